@@ -184,7 +184,6 @@ def _cmd_show(args, console: Console) -> int:
 def _cmd_animate(args, console: Console) -> int:
     from .mdp import CleanupMDP
     from .planners.base import make_planner
-    from .runner import _budget
     from .simulate import simulate
     from .viz import animate_plans
     from .world import World
@@ -196,7 +195,7 @@ def _cmd_animate(args, console: Console) -> int:
     planners = [(n, make_planner(n)) for n in names]  # fail on a bad name before any planning
     plans = []
     for name, planner in planners:
-        plan = planner.plan(CleanupMDP(world), _budget(planner, None))
+        plan = planner.plan(CleanupMDP(world), None)
         res = simulate(world, plan.actions, planner=name)
         plans.append((name, plan.actions))
         console.print(f"{name}: t_total {res.t_total:.2f} s")

@@ -143,10 +143,11 @@ def expand_tasks(instances: Iterable[Scenario], specs: Sequence[PlannerSpec], fi
     return out
 
 
-def _budget(planner, spec: Optional[dict]) -> Optional[Budget]:
-    if spec is not None:
-        return Budget(iterations=spec.get("iterations"), seconds=spec.get("seconds"))
-    return getattr(planner, "default_budget", None)
+def budget_from_spec(spec: Optional[dict]) -> Optional[Budget]:
+    """A task's budget dict as a ``Budget``; None (no budget given) means the planner's default."""
+    if spec is None:
+        return None
+    return Budget(iterations=spec.get("iterations"), seconds=spec.get("seconds"))
 
 
 def execute(task: RunTask) -> Record:
@@ -157,7 +158,7 @@ def execute(task: RunTask) -> Record:
 
     sc = task.scenario
     planner = make_planner(task.planner, **task.params)
-    budget = _budget(planner, task.budget)
+    budget = budget_from_spec(task.budget)
     world = World.from_scenario(sc)
     mdp = CleanupMDP(world)
     base = dict(scenario=sc.name, episode=sc.episode, planner=task.label, seed=sc.seed, n_objects=sc.n_objects,

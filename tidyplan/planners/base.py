@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -24,44 +25,97 @@ from ..errors import UnknownPlannerError
 ENTRY_POINT_GROUP = "tidyplan.planners"
 
 
-@dataclass
+def grace_seconds(seconds: float) -> float:
+    """How far past a seconds budget a planner may return: ``max(0.05 s, 5% of seconds)``."""
+    return max(0.05, 0.05 * seconds)
+
+
+@dataclass(frozen=True)
 class Budget:
     """Compute budget: iterations and/or wall seconds (either may be None = unlimited).
 
-    ``clock`` is injectable so tests can run a seconds-budget deterministically.
+    Immutable: a planner's default is ``None`` passed to ``plan`` (the only "use the default"
+    sentinel), never a shared instance. ``seconds`` covers everything ``plan`` does after it is
+    called, setup included; compiling kernels is never planning (``tidyplan.warmup``). A planner
+    returns by ``seconds + grace_seconds(seconds)``. What one *iteration* is differs per planner
+    (docs/plugins.md has the table). ``clock`` is injectable so tests can drive a seconds budget
+    deterministically.
     """
 
     iterations: Optional[int] = None
     seconds: Optional[float] = None
     clock: Callable[[], float] = field(default=time.perf_counter, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        it, sec = self.iterations, self.seconds
+        if it is not None and (isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < 1):
+            raise ValueError(f"Budget.iterations: expected a positive integer or None, got {it!r}")
+        if sec is not None and (isinstance(sec, bool) or not isinstance(sec, (int, float, np.floating))
+                                or not math.isfinite(sec) or sec <= 0):
+            raise ValueError(f"Budget.seconds: expected a positive finite number or None, got {sec!r}")
+
+    @property
+    def unlimited(self) -> bool:
+        return self.iterations is None and self.seconds is None
+
     def start(self) -> "BudgetMeter":
+        """A meter whose clock starts now."""
         return BudgetMeter(self)
+
+    def replace(self, **changes: Any) -> "Budget":
+        """A copy with some fields changed (the budget itself is frozen)."""
+        return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         return {"iterations": self.iterations, "seconds": self.seconds}
 
 
 class BudgetMeter:
-    """Counts iterations and elapsed time against a Budget."""
+    """Counts iterations and elapsed time against a Budget, from the moment it is made.
+
+    ``deadline`` is the clock reading by which the seconds budget ends (None without one);
+    ``remaining()`` the seconds left; ``cut(what)`` notes a piece of work skipped or shortened to
+    meet the deadline, and ``report()`` is the record's ``stats.budget``.
+    """
 
     def __init__(self, budget: Budget):
         self.budget = budget
+        self.clock = budget.clock
         self.t0 = budget.clock()
         self.iterations = 0
+        self.deadline: Optional[float] = None if budget.seconds is None else self.t0 + budget.seconds
+        self.cuts: list[str] = []
 
     def tick(self, n: int = 1) -> None:
         self.iterations += n
 
     @property
     def elapsed(self) -> float:
-        return self.budget.clock() - self.t0
+        return self.clock() - self.t0
+
+    def remaining(self) -> float:
+        """Seconds left of the seconds budget (inf without one; may be negative)."""
+        return math.inf if self.deadline is None else self.deadline - self.clock()
+
+    def time_up(self) -> bool:
+        return self.deadline is not None and self.clock() >= self.deadline
 
     def exhausted(self) -> bool:
         b = self.budget
         if b.iterations is not None and self.iterations >= b.iterations:
             return True
-        return b.seconds is not None and self.elapsed >= b.seconds
+        return self.time_up()
+
+    def cut(self, what: str) -> None:
+        """Record that ``what`` was skipped or shortened to keep the budget."""
+        if what not in self.cuts:
+            self.cuts.append(what)
+
+    def report(self) -> dict:
+        """``stats.budget``: what was asked, what was used, and what was cut to fit."""
+        b = self.budget
+        return {"requested_s": b.seconds, "requested_iterations": b.iterations,
+                "used_s": self.elapsed, "iterations": self.iterations, "cut": list(self.cuts)}
 
 
 @dataclass
@@ -96,6 +150,7 @@ class Planner:
     """
 
     name: ClassVar[str] = "planner"
+    #: The budget ``plan(mdp, None)`` uses (never mutated; ``Budget`` is frozen).
     default_budget: ClassVar[Budget] = Budget()
     #: True for anytime planners that search until their seconds budget is spent (the CLI then
     #: counts that budget when it warns up front about a long run); False for planners that stop
@@ -104,6 +159,10 @@ class Planner:
 
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:  # pragma: no cover - interface
         raise NotImplementedError
+
+    def resolve_budget(self, budget: Optional[Budget]) -> Budget:
+        """The budget to plan with: ``budget``, or the planner's default when it is None."""
+        return type(self).default_budget if budget is None else budget
 
     def params(self) -> dict:
         """The planner's parameters as a dict (dataclass fields)."""
