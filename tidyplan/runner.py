@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import PlannerRefusedError
 from .mdp import CleanupMDP
-from .planners.base import Budget, make_planner
+from .planners.base import Budget, grace_seconds, make_planner
 from .scenario import PlannerSpec, Scenario, budget_label
 from .simulate import simulate
 from .world import World
@@ -174,9 +174,29 @@ def execute(task: RunTask) -> Record:
                       optimal=False, valid=False, refused=str(exc))
     plan_s = time.perf_counter() - t0
     res = simulate(world, plan.actions, planner=task.label)  # raises on an invalid plan: a planner bug
+    stats = dict(plan.stats)
+    stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
     return Record(**base, t_total=res.t_total, t_travel=res.t_travel, t_handling=res.t_handling, plan_s=plan_s,
                   optimal=bool(plan.optimal), valid=res.valid, path_length_m=res.path_length_m,
-                  n_actions=res.n_actions, stats=_jsonable(plan.stats))
+                  n_actions=res.n_actions, stats=_jsonable(stats))
+
+
+def budget_report(planner, budget: Optional[Budget], plan_s: float, reported: Optional[dict] = None) -> dict:
+    """The record's ``stats.budget``: the budget that applied (the planner's default when none was
+    given), the wall seconds the runner measured around ``plan`` (``used_s``), whether that is
+    within the contract (``seconds + grace_seconds(seconds)``), and what the planner says it cut."""
+    applied = budget if budget is not None else getattr(type(planner), "default_budget", None)
+    out = {"requested_s": getattr(applied, "seconds", None),
+           "requested_iterations": getattr(applied, "iterations", None),
+           "default": budget is None}
+    if isinstance(reported, dict):
+        out.update({k: v for k, v in reported.items() if k not in ("requested_s", "requested_iterations")})
+        out.setdefault("planner_used_s", reported.get("used_s"))
+    out["used_s"] = plan_s
+    secs = out["requested_s"]
+    out["within"] = None if secs is None else bool(plan_s <= secs + grace_seconds(secs))
+    out.setdefault("cut", [])
+    return out
 
 
 def _execute_monte_carlo(task: RunTask, planner, budget, mdp, base: dict) -> Record:

@@ -20,7 +20,7 @@ from typing import Any, Callable, ClassVar, Optional
 
 import numpy as np
 
-from ..errors import UnknownPlannerError
+from ..errors import InvalidPlanError, UnknownPlannerError
 
 ENTRY_POINT_GROUP = "tidyplan.planners"
 
@@ -132,7 +132,12 @@ class Plan:
     stats: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.actions = np.asarray(self.actions, dtype=np.int64).ravel()
+        arr = np.asarray(self.actions).ravel()
+        if arr.size and arr.dtype.kind not in "iu":
+            # a float code would be truncated into another action (9.7 -> pick(0)): a planner bug
+            raise InvalidPlanError(0, repr(arr[0].item()) if arr.dtype.kind != "O" else repr(arr[0]),
+                                   f"action codes must be integers, got an array of {arr.dtype}", self.planner)
+        self.actions = arr.astype(np.int64)
 
 
 class Planner:
