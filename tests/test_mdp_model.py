@@ -60,6 +60,9 @@ def test_simulator_rejects_exactly_what_the_reference_rejects(sc, acts):
     pos, done, carried = sc.start, frozenset(), -1
     first_bad = None
     for k, a in enumerate(acts):
+        if len(done) == sc.n_objects:  # the plan is complete: any further action is refused
+            first_bad = k
+            break
         nxt = ref_step(sc, pos, done, carried, a) if a < 9 + sc.n_objects else None
         if nxt is None:
             first_bad = k
