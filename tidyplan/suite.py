@@ -39,7 +39,16 @@ def run_study(study: Study, executor, *, out: Optional[ResultStore] = None,
     """Run the study's tasks not yet in ``out``; return all its records in task order.
 
     ``on_record(record, cached)`` sees each record: first those loaded from ``out`` (cached=True),
-    then each new one as it completes (it is already written to ``out`` by then)."""
+    then each new one as it completes (it is already written to ``out`` by then). While it runs it
+    holds ``out``'s writer lock: a second study on the same directory gets ``StoreInUseError``."""
+    if out is None:
+        return _run(study, executor, None, on_record)
+    with out.writing():  # one writer per --out directory; a second run is refused here
+        return _run(study, executor, out, on_record)
+
+
+def _run(study: Study, executor, out: Optional[ResultStore],
+         on_record: Optional[Callable[[Record, bool], None]]) -> list[Record]:
     have: dict[tuple, Record] = {}
     if out is not None:
         out.repair()
