@@ -103,6 +103,38 @@ def test_second_process_on_same_out_is_refused_with_exit_2(write_yaml, tmp_path,
     assert len((out / "records.jsonl").read_text().splitlines()) == 3
 
 
+FORKING_HOLDER = ("import os, sys, time; from tidyplan.store import ResultStore; s = ResultStore(sys.argv[1]); "
+                  "s.acquire(); pid = os.fork()\n"
+                  "if pid == 0:\n    print('child', s.lock.held, flush=True); time.sleep(120); os._exit(0)\n"
+                  "time.sleep(0.5); print('locked', pid, flush=True); sys.stdin.read()")
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork only")
+def test_forked_child_does_not_keep_the_lock_after_its_parent_dies(tmp_path):
+    out = tmp_path / "d"
+    holder = subprocess.Popen([sys.executable, "-c", FORKING_HOLDER, str(out)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    child = None
+    try:
+        assert holder.stdout.readline().split() == ["child", "False"]
+        word, child = holder.stdout.readline().split()
+        child = int(child)
+        assert word == "locked"
+        with pytest.raises(StoreInUseError, match=f"pid {holder.pid}"):
+            ResultStore(out).acquire()
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+        holder.stdin.close()
+        holder.stdout.close()
+    try:
+        os.kill(child, 0)  # the forked child still lives (its parent was kill -9'd) ...
+        with ResultStore(out) as store:  # ... yet the directory is free
+            assert store.lock.held
+    finally:
+        os.kill(child, signal.SIGKILL)
+
+
 # ----------------------------------------------------------------------------- damaged files
 def _lines(store):
     return store.jsonl.read_text().splitlines(keepends=True)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import weakref
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Optional, Sequence
@@ -46,7 +47,8 @@ class DirLock:
     """An exclusive, non-blocking lock on ``DIR/.lock`` (``fcntl.flock``; ``msvcrt`` on Windows).
 
     The lock file holds the holder's pid so the refusal can name it. Re-acquiring through the
-    same object is a no-op; ``release`` (or process exit) frees it."""
+    same object is a no-op; ``release`` (or process exit) frees it. A forked child (a pool
+    worker) closes its inherited copy at once, so only the holder's own death frees the lock."""
 
     def __init__(self, directory: Path):
         self.dir = Path(directory)
@@ -74,11 +76,13 @@ class DirLock:
         os.lseek(fd, 0, os.SEEK_SET)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd
+        _HELD.add(self)
 
     def release(self) -> None:
         fd, self._fd = self._fd, None
         if fd is None:
             return
+        _HELD.discard(self)
         try:
             os.ftruncate(fd, 0)
         except OSError:  # pragma: no cover - the lock goes with the descriptor anyway
@@ -91,6 +95,26 @@ class DirLock:
             self.release()
         except Exception:  # noqa: BLE001 - interpreter shutdown; the OS frees the lock anyway
             pass
+
+
+_HELD: "weakref.WeakSet[DirLock]" = weakref.WeakSet()
+
+
+def _forget_in_child() -> None:
+    """After fork: drop the child's copies of held lock descriptors (closing, not unlocking, which
+    would free the parent's lock), so a worker that outlives its parent cannot keep DIR locked."""
+    for lk in list(_HELD):
+        fd, lk._fd = lk._fd, None
+        if fd is not None:
+            try:
+                os.close(fd)
+            except OSError:  # pragma: no cover
+                pass
+    _HELD.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_in_child)
 
 
 def _try_lock(fd: int) -> bool:
