@@ -383,22 +383,16 @@ def _popcount(x):
 
 
 @nb.njit(cache=True)
-def _local_graph(T, M, P, ids):
-    """The transitions of states ``ids`` as arrays, for sweeps without hashing or stepping: per
-    state the successor id and seconds of each move (-1: illegal) and a CSR list of (action,
-    successor id, seconds) of the legal handling actions (place, then picks; a pick's seconds are
-    its expected cost). Every successor must be in the table already (``greedy`` touched it)."""
-    n = len(ids)
+def _graph_rows(T, M, P, ids, i0, i1, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec):
+    """Rows ``i0 <= i < i1`` of the local graph of states ``ids`` (for sweeps without hashing or
+    stepping): per state the successor id and seconds of each move (-1: illegal) and a CSR list of
+    (action, successor id, seconds) of the legal handling actions (place, then picks; a pick's
+    seconds are its expected cost), appended after ``h_ptr[i0]`` entries. Every successor must be
+    in the table already (``greedy`` touched it). Returns the CSR arrays (they grow)."""
     hold = 1.0 - P[3][1]
-    mv_sid = np.full((n, 8), -1, dtype=np.int64)
-    mv_sec = np.zeros((n, 8))
-    h_ptr = np.zeros(n + 1, dtype=np.int64)
-    cap = 2 * n + 8
-    h_a = np.empty(cap, dtype=np.int64)
-    h_sid = np.empty(cap, dtype=np.int64)
-    h_sec = np.empty(cap)
-    m = 0
-    for i in range(n):
+    m = h_ptr[i0]
+    cap = len(h_a)
+    for i in range(i0, i1):
         cell, done, carried = unpack(P[0], T[1][ids[i]])
         for a in range(9 + len(M[2])):
             if a >= 8 and not _may_be_legal(P, cell, done, carried, a):
@@ -413,7 +407,7 @@ def _local_graph(T, M, P, ids):
                 mv_sec[i, a] = sec
                 continue
             if m == cap:
-                cap *= 2
+                cap = 2 * cap + 8
                 h_a2, h_sid2, h_sec2 = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap)
                 h_a2[:m], h_sid2[:m], h_sec2[:m] = h_a[:m], h_sid[:m], h_sec[:m]
                 h_a, h_sid, h_sec = h_a2, h_sid2, h_sec2
@@ -422,7 +416,7 @@ def _local_graph(T, M, P, ids):
             h_sec[m] = sec / hold if a >= 9 else sec
             m += 1
         h_ptr[i + 1] = m
-    return mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec
+    return h_a, h_sid, h_sec
 
 
 @nb.njit(cache=True)
@@ -469,138 +463,286 @@ def _local_backup(T, P, G, i, sid):
     return 0.0 if best_q == old else abs(best_q - old)
 
 
-@nb.njit(cache=True)
-def _layered_sweeps(T, M, Hh, P, eps, states, n):
-    """Back up ``states[:n]`` by status layers in reverse topological order (a handling action
-    always leads to a later layer, so layers with more objects handled go first), each layer with
-    alternating forward/backward Gauss-Seidel sweeps until no value in it moves by more than
-    ``eps`` (at most SWEEPS_PER_LAYER). The sweeps run on the states' transitions compiled once
-    into arrays (``_local_graph``), about 5x faster than ``backup``. Returns T."""
-    rank = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        _, done, carried = unpack(P[0], T[1][states[i]])
-        rank[i] = -(2 * _popcount(done) + (1 if carried >= 0 else 0))
-    order = np.argsort(rank, kind="mergesort")
-    ids = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        ids[i] = states[order[i]]
-    G = _local_graph(T, M, P, ids)
-    i = 0
-    while i < n:
-        j = i
-        while j < n and rank[order[j]] == rank[order[i]]:
-            j += 1
-        m = j - i
-        for _ in range(SWEEPS_PER_LAYER):
-            worst = 0.0
-            for t in range(2 * m):
-                k = i + t if t < m else i + 2 * m - 1 - t
-                r = _local_backup(T, P, G, k, ids[k])
-                if r > worst:
-                    worst = r
-            if worst <= eps:
-                break
-        i = j
-    return T
+# The LRTDP run is a resumable state machine: ``advance`` does at most ``max_work`` units of work
+# (a Bellman backup, a greedy evaluation in CheckSolved, a sweep backup, a local-graph row) and
+# returns, so that the caller can read its clock between calls and stop at a deadline even inside
+# one long trial or one long labelling check. Where it stands lives in the job W:
+# W = (reg int64[16], freg float64[2], visited, open_, closed, ids, lrank, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec).
+# Values only ever rise by backups of lower bounds and labels are set only when a CheckSolved walk
+# completes, so stopping anywhere (and never resuming) leaves a valid table.
+R_PHASE, R_S, R_NV, R_NOPEN, R_NCLOSED, R_RV, R_STAMP, R_K, R_LI, R_LJ, R_SWEEP, R_T, R_TRIALS = range(13)
+PH_IDLE, PH_DESCENT, PH_POP, PH_WALK, PH_BACKUPS, PH_GRAPH, PH_SWEEPS = 0, 1, 2, 3, 4, 5, 6
+#: advance's status: the work quota ran out (call again), s0 is solved, the trial quota is met, the
+#: max_states guard stopped it.
+ST_WORK, ST_SOLVED, ST_TRIALS, ST_GUARD = 0, 1, 2, 3
 
 
 @nb.njit(cache=True)
-def check_solved(T, M, Hh, P, eps, s):
-    """CheckSolved of LRTDP: label the greedy graph below ``s`` (every stochastic successor of
-    each greedy action) solved when every residual in it is <= eps. Otherwise, with slip = 0 (the
-    greedy graph is a path), back the collected states up once in reverse order, as Bonet and
+def new_job():
+    """An idle job (no trial under way)."""
+    return (np.zeros(16, dtype=np.int64), np.zeros(2), np.empty(256, dtype=np.int64), np.empty(64, dtype=np.int64),
+            np.empty(64, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64),
+            np.empty((0, 8), dtype=np.int64), np.empty((0, 8)), np.zeros(1, dtype=np.int64),
+            np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0))
+
+
+@nb.njit(cache=True)
+def job_idle(W):
+    """True when no trial is under way (the last one completed, or none started)."""
+    return W[0][R_PHASE] == PH_IDLE
+
+
+@nb.njit(cache=True)
+def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
+    """LRTDP from ``s0``, resumed where ``W`` stands: trials (greedy descent with backups, outcomes
+    sampled, to a solved state; then CheckSolved back up the visited states) until ``s0`` is
+    solved, ``max_trials`` more trials are complete, the table passes ``max_states`` or
+    ``max_work`` units of work are done. Returns (T, W, trials completed, status ST_*).
+
+    CheckSolved labels the greedy graph below a state (every stochastic successor of each greedy
+    action) solved when every residual in it is <= eps. Otherwise, with slip = 0 (the greedy
+    graph is a path), the collected states are backed up once in reverse order, as Bonet and
     Geffner do; with slip > 0 (cycles inside status layers) the walk goes on below unconverged
     states too, so it collects the whole current greedy graph, and the collected states get
-    ``_layered_sweeps`` (measured 8x to 100x fewer backups to a label; docs/rtdp.md).
-    The labelling rule is the same either way. Returns (T, labelled)."""
+    layered sweeps: by status layers in reverse topological order (a handling action always
+    leads to a later layer), each layer swept forward/backward (Gauss-Seidel) until no value in
+    it moves by more than eps (at most SWEEPS_PER_LAYER), on their transitions compiled once into
+    arrays (``_graph_rows``). The order of every operation is that of the Python reference."""
+    reg, freg, visited, open_, closed, ids, lrank, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec = W
     room = len(M[2]) + 9
     cyclic = P[3][0] > 0.0
     B = _buffers()
     oc, od, ok, op, osec = B
-    T[6][M_STAMP] += 1
-    stamp = T[6][M_STAMP]
-    rv = True
-    open_ = np.empty(64, dtype=np.int64)
-    closed = np.empty(64, dtype=np.int64)
-    n_open = 0
-    n_closed = 0
-    if T[3][s] == 0:
-        open_, n_open = _push(open_, n_open, s)
-        T[5][s] = stamp
-    while n_open > 0:
-        n_open -= 1
-        s = open_[n_open]
-        closed, n_closed = _push(closed, n_closed, s)
-        T = ensure(T, room)
-        q, a = greedy(T, M, Hh, P, s)
-        T[4][s] = a
-        if abs(q - T[2][s]) > eps:
-            rv = False
-            if not cyclic:
-                continue
-        if a < 0:
+    work = 0
+    trials = 0
+    status = ST_WORK
+    while True:
+        ph = reg[R_PHASE]
+        if ph == PH_IDLE:
+            if T[3][s0] != 0:
+                status = ST_SOLVED
+                break
+            if trials >= max_trials:
+                status = ST_TRIALS
+                break
+            reg[R_S] = s0
+            reg[R_NV] = 0
+            reg[R_PHASE] = PH_DESCENT
             continue
-        cell, done, carried = unpack(P[0], T[1][s])
-        m = outcomes_into(M, P, cell, done, carried, a, oc, od, ok, op, osec)
-        for o in range(m):
-            s2 = find(T, pack(P[0], oc[o], od[o], ok[o]))
-            if T[3][s2] == 0 and T[5][s2] != stamp:
-                T[5][s2] = stamp
-                open_, n_open = _push(open_, n_open, s2)
-    if rv:
-        for i in range(n_closed):
-            T[3][closed[i]] = 1
-    elif cyclic:
-        T = _layered_sweeps(T, M, Hh, P, eps, closed, n_closed)
-    else:
-        while n_closed > 0:
-            n_closed -= 1
+        if work >= max_work:
+            break
+        if ph == PH_DESCENT:
+            s = reg[R_S]
+            if T[3][s] != 0:
+                reg[R_PHASE] = PH_POP
+                continue
+            visited, nv = _push(visited, reg[R_NV], s)
+            reg[R_NV] = nv
             T = ensure(T, room)
-            backup(T, M, Hh, P, closed[n_closed])
-    return T, rv
+            backup(T, M, Hh, P, s)
+            work += 1
+            if T[4][s] < 0:  # no legal action at all: a dead end
+                T[2][s] = np.inf
+                T[3][s] = 1
+                reg[R_PHASE] = PH_POP
+                continue
+            if T[6][M_COUNT] > max_states or nv > max_states:  # the second: an undetected dead end
+                status = ST_GUARD
+                break
+            reg[R_S] = _sample(T, M, Hh, P, s, T[4][s], B)
+        elif ph == PH_POP:  # CheckSolved of the next visited state, deepest first
+            nv = reg[R_NV]
+            if nv == 0:
+                reg[R_PHASE] = PH_IDLE
+                trials += 1
+                continue
+            nv -= 1
+            reg[R_NV] = nv
+            s = visited[nv]
+            T[6][M_STAMP] += 1
+            reg[R_STAMP] = T[6][M_STAMP]
+            reg[R_RV] = 1
+            reg[R_NOPEN] = 0
+            reg[R_NCLOSED] = 0
+            if T[3][s] == 0:
+                open_, n_open = _push(open_, 0, s)
+                reg[R_NOPEN] = n_open
+                T[5][s] = reg[R_STAMP]
+            reg[R_PHASE] = PH_WALK
+        elif ph == PH_WALK:
+            n_open = reg[R_NOPEN]
+            if n_open == 0:
+                n_closed = reg[R_NCLOSED]
+                if reg[R_RV] == 1:
+                    for i in range(n_closed):
+                        T[3][closed[i]] = 1
+                    reg[R_PHASE] = PH_POP
+                    if T[6][M_COUNT] > max_states:
+                        status = ST_GUARD
+                        break
+                elif cyclic:  # order the collected states by layer, then compile their graph
+                    rank = np.empty(n_closed, dtype=np.int64)
+                    for i in range(n_closed):
+                        _, done, carried = unpack(P[0], T[1][closed[i]])
+                        rank[i] = -(2 * _popcount(done) + (1 if carried >= 0 else 0))
+                    order = np.argsort(rank, kind="mergesort")
+                    ids = np.empty(n_closed, dtype=np.int64)
+                    lrank = np.empty(n_closed, dtype=np.int64)
+                    for i in range(n_closed):
+                        ids[i] = closed[order[i]]
+                        lrank[i] = rank[order[i]]
+                    mv_sid = np.full((n_closed, 8), -1, dtype=np.int64)
+                    mv_sec = np.zeros((n_closed, 8))
+                    h_ptr = np.zeros(n_closed + 1, dtype=np.int64)
+                    h_a = np.empty(2 * n_closed + 8, dtype=np.int64)
+                    h_sid = np.empty(2 * n_closed + 8, dtype=np.int64)
+                    h_sec = np.empty(2 * n_closed + 8)
+                    work += n_closed // 8
+                    reg[R_K] = 0
+                    reg[R_PHASE] = PH_GRAPH
+                else:
+                    reg[R_K] = n_closed
+                    reg[R_PHASE] = PH_BACKUPS
+                continue
+            if T[6][M_COUNT] > max_states:
+                status = ST_GUARD
+                break
+            n_open -= 1
+            s = open_[n_open]
+            closed, n_closed = _push(closed, reg[R_NCLOSED], s)
+            reg[R_NCLOSED] = n_closed
+            T = ensure(T, room)
+            q, a = greedy(T, M, Hh, P, s)
+            work += 1
+            T[4][s] = a
+            if abs(q - T[2][s]) > eps:
+                reg[R_RV] = 0
+                if not cyclic:
+                    reg[R_NOPEN] = n_open
+                    continue
+            if a >= 0:
+                cell, done, carried = unpack(P[0], T[1][s])
+                m = outcomes_into(M, P, cell, done, carried, a, oc, od, ok, op, osec)
+                stamp = reg[R_STAMP]
+                for o in range(m):
+                    s2 = find(T, pack(P[0], oc[o], od[o], ok[o]))
+                    if T[3][s2] == 0 and T[5][s2] != stamp:
+                        T[5][s2] = stamp
+                        open_, n_open = _push(open_, n_open, s2)
+            reg[R_NOPEN] = n_open
+        elif ph == PH_BACKUPS:  # a failed check with slip 0: one reverse pass, then the trial ends
+            k = reg[R_K]
+            if k == 0:
+                reg[R_PHASE] = PH_IDLE
+                trials += 1
+                continue
+            k -= 1
+            reg[R_K] = k
+            T = ensure(T, room)
+            backup(T, M, Hh, P, closed[k])
+            work += 1
+        elif ph == PH_GRAPH:
+            n = reg[R_NCLOSED]
+            i0 = reg[R_K]
+            i1 = min(n, i0 + max(1, max_work - work))
+            h_a, h_sid, h_sec = _graph_rows(T, M, P, ids, i0, i1, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec)
+            work += i1 - i0
+            reg[R_K] = i1
+            if i1 == n:
+                reg[R_LI] = 0
+                reg[R_LJ] = -1
+                reg[R_PHASE] = PH_SWEEPS
+        else:  # PH_SWEEPS
+            n = reg[R_NCLOSED]
+            i = reg[R_LI]
+            if i >= n:
+                reg[R_PHASE] = PH_IDLE
+                trials += 1
+                continue
+            j = reg[R_LJ]
+            if j < 0:
+                j = i
+                while j < n and lrank[j] == lrank[i]:
+                    j += 1
+                reg[R_LJ] = j
+                reg[R_SWEEP] = 0
+                reg[R_T] = 0
+                freg[0] = 0.0
+            m = j - i
+            t = reg[R_T]
+            k = i + t if t < m else i + 2 * m - 1 - t
+            r = _local_backup(T, P, (mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec), k, ids[k])
+            work += 1
+            if r > freg[0]:
+                freg[0] = r
+            t += 1
+            if t < 2 * m:
+                reg[R_T] = t
+            elif freg[0] <= eps or reg[R_SWEEP] + 1 >= SWEEPS_PER_LAYER:
+                reg[R_LI] = j
+                reg[R_LJ] = -1
+            else:
+                reg[R_SWEEP] += 1
+                reg[R_T] = 0
+                freg[0] = 0.0
+    reg[R_TRIALS] += trials
+    return T, (reg, freg, visited, open_, closed, ids, lrank, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec), trials, status
 
 
 @nb.njit(cache=True)
-def trial(T, M, Hh, P, eps, s0, max_states):
-    """One LRTDP trial from ``s0``: greedy descent with backups, outcomes sampled, to a solved state;
-    then CheckSolved back up the visited states. Returns (T, stopped_by_max_states)."""
-    room = len(M[2]) + 9
-    B = _buffers()
-    visited = np.empty(256, dtype=np.int64)
-    nv = 0
-    s = s0
-    while T[3][s] == 0:
-        visited, nv = _push(visited, nv, s)
-        T = ensure(T, room)
-        backup(T, M, Hh, P, s)
-        if T[4][s] < 0:  # no legal action at all: a dead end
-            T[2][s] = np.inf
-            T[3][s] = 1
-            break
-        if T[6][M_COUNT] > max_states or nv > max_states:  # the second: an undetected dead end
-            return T, True
-        s = _sample(T, M, Hh, P, s, T[4][s], B)
-    while nv > 0:
-        nv -= 1
-        T, ok = check_solved(T, M, Hh, P, eps, visited[nv])
-        if not ok:
-            break
-        if T[6][M_COUNT] > max_states:
-            return T, True
-    return T, False
-
-
-@nb.njit(cache=True)
-def run_trials(T, M, Hh, P, eps, s0, max_trials, max_states):
-    """Up to ``max_trials`` trials from ``s0`` until it is solved. Returns (T, trials run,
-    stopped_by_max_states)."""
-    k = 0
-    while k < max_trials and T[3][s0] == 0:
-        T, stop = trial(T, M, Hh, P, eps, s0, max_states)
-        k += 1
-        if stop:
-            return T, k, True
-    return T, k, False
+def policy_walk(T, M, Hh, P, cell, done, carried, full):
+    """Follow the greedy policy (``peek_action``, intended outcomes) from (cell, done, carried) to the
+    goal; on a repeated state (a greedy policy of unconverged values can loop) cut back to its
+    first visit, and stop there or where no action is legal. Returns (actions, seconds of each,
+    end cell, end done, end carried, reached the goal?) with the seconds summed by the caller in
+    order (the MDP's own step)."""
+    cap = 1024
+    acts = np.empty(cap, dtype=np.int64)
+    secs = np.empty(cap)
+    hmask = 4095
+    hkey = np.full(hmask + 1, EMPTY, dtype=np.int64)
+    hidx = np.zeros(hmask + 1, dtype=np.int64)
+    n = 0
+    cb = P[0]
+    key = pack(cb, cell, done, carried)
+    hkey[_slot(key, hmask)] = key
+    while done != full:
+        a = peek_action(T, M, Hh, P, cell, done, carried)
+        if a < 0:
+            return acts[:n], secs[:n], cell, done, carried, False
+        c2, d2, k2, sec = step_kernel(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
+                                      cell, done, carried, a)
+        key = pack(cb, c2, d2, k2)
+        i = _slot(key, hmask)
+        while hkey[i] != EMPTY and hkey[i] != key:
+            i = (i + 1) & hmask
+        if hkey[i] == key:  # a loop: back to the first visit of that state
+            n = hidx[i]
+            return acts[:n], secs[:n], c2, d2, k2, False
+        if n == cap:
+            cap *= 2
+            acts2, secs2 = np.empty(cap, dtype=np.int64), np.empty(cap)
+            acts2[:n], secs2[:n] = acts[:n], secs[:n]
+            acts, secs = acts2, secs2
+        acts[n] = a
+        secs[n] = sec
+        n += 1
+        hkey[i] = key
+        hidx[i] = n
+        cell, done, carried = c2, d2, k2
+        if 2 * n > hmask:  # keep the visited set's load <= 1/2
+            keys_old, idx_old = hkey, hidx
+            hmask = 2 * hmask + 1
+            hkey = np.full(hmask + 1, EMPTY, dtype=np.int64)
+            hidx = np.zeros(hmask + 1, dtype=np.int64)
+            for j in range(len(keys_old)):
+                if keys_old[j] != EMPTY:
+                    t = _slot(keys_old[j], hmask)
+                    while hkey[t] != EMPTY:
+                        t = (t + 1) & hmask
+                    hkey[t] = keys_old[j]
+                    hidx[t] = idx_old[j]
+    return acts[:n], secs[:n], cell, done, carried, True
 
 
 @nb.njit(cache=True)
