@@ -3,6 +3,7 @@
 Run:  python benchmarks/bench_rtdp.py               (everything, a few minutes on one core)
       python benchmarks/bench_rtdp.py --quick       (golden files and the two 50x50 settings)
       python benchmarks/bench_rtdp.py --stochastic  (table 6 only)
+      python benchmarks/bench_rtdp.py --budgets     (table 7 only: budgets kept, memory on huge floors)
 
 Tables:
 1. every golden file at the planner's defaults (heuristic "relaxed", default budget);
@@ -14,7 +15,10 @@ Tables:
 5. the numba value table against the Python-dict backend (same algorithm, same counts), and the
    table's hash against numba's typed.Dict;
 6. stochastic dynamics (slip 0.1, grasp_fail 0.1): states touched against VI's full count, trials,
-   seconds, proved?, and V(s0) against the exact expected-time solver (``solve_expected_values``).
+   seconds, proved?, and V(s0) against the exact expected-time solver (``solve_expected_values``);
+7. (``--budgets``) seconds budgets kept: requested vs used wall seconds of ``plan``, worst of 3 seeds,
+   for 0.05, 0.5 and 2 s on random floors up to 200x200 with 150 objects, and the 1000x1000/20 and
+   2000x2000/20 floors at 2 s (seconds and peak RSS, each in a fresh process).
 Times are wall seconds of ``plan`` after JIT warm-up, including the heuristic's tables; a shared
 machine inflates them.
 """
@@ -24,7 +28,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import resource
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -41,6 +48,7 @@ import tidyplan as tp  # noqa: E402
 from _instances import random_instances  # noqa: E402
 from tidyplan.heuristics import build_heuristic  # noqa: E402
 from tidyplan.planners import rtdp_kernels as K  # noqa: E402
+from tidyplan.planners.base import grace_seconds  # noqa: E402
 from tidyplan.planners.rtdp import RTDPPlanner  # noqa: E402
 from tidyplan.planners.vi_stochastic import solve_expected_values  # noqa: E402
 
@@ -229,11 +237,88 @@ def stochastic_table(budget_s: float = 120.0) -> Table:
     return t
 
 
+BUDGET_SETTINGS = [(50, 15), (100, 40), (200, 40), (200, 100), (200, 150)]
+BUDGETS = (0.05, 0.5, 2.0)
+
+
+def budget_table(seeds=(0, 1, 2)) -> Table:
+    """Requested vs used wall seconds of ``plan`` (after warm-up), worst of the seeds."""
+    t = Table(title="seconds budgets kept (worst of 3 seeds; allowed = s + grace_seconds(s))")
+    for col in ("floor/objects", "budget s", "allowed s", "worst used s", "kept", "trials max", "what was cut",
+                "plan from"):
+        t.add_column(col, justify="right")
+    for size, n in BUDGET_SETTINGS:
+        worlds = [tp.CleanupMDP(tp.World.from_scenario(random_instances(size, n, n // 2, seed=sd)[0]))
+                  for sd in seeds]
+        for b in BUDGETS:
+            used, trials, cuts, sources, refused = [], [], set(), set(), ""
+            for mdp in worlds:
+                mdp = tp.CleanupMDP(mdp.world)  # fresh caches per run
+                t0 = time.perf_counter()
+                try:
+                    plan = RTDPPlanner().plan(mdp, tp.Budget(seconds=b))
+                except tp.PlannerRefusedError as exc:
+                    used.append(time.perf_counter() - t0)
+                    refused = str(exc).split(";")[0].split("(")[0].strip()[:48]
+                    continue
+                used.append(time.perf_counter() - t0)
+                tp.simulate(mdp.world, plan.actions)
+                trials.append(plan.stats["trials"])
+                cuts.update(c.split(" (")[0] for c in plan.stats["budget"]["cut"])
+                sources.add(plan.stats["plan_source"])
+            allowed = b + grace_seconds(b)
+            t.add_row(f"{size}x{size}/{n}", f"{b:g}", f"{allowed:.3f}", f"{max(used):.3f}",
+                      "yes" if max(used) <= allowed else "NO", str(max(trials)) if trials else "-",
+                      "; ".join(sorted(cuts)) or ("refused: " + refused if refused else "-"),
+                      ", ".join(sorted(sources)) or "-")
+    return t
+
+
+def one_big(size: int, n: int, seconds: float, max_memory: float) -> dict:
+    """One plan on a huge random floor in this process: wall seconds and peak RSS."""
+    from tidyplan.warmup import warm_up
+
+    warm_up(["rtdp", "greedy"])
+    sc = random_instances(size, n, n // 2, seed=0)[0]
+    mdp = tp.CleanupMDP(tp.World.from_scenario(sc))
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    t0 = time.perf_counter()
+    out = {"floor": f"{size}x{size}/{n}", "budget_s": seconds, "max_memory": max_memory, "rss_before": rss0}
+    try:
+        plan = RTDPPlanner(max_memory=max_memory).plan(mdp, tp.Budget(seconds=seconds))
+        out.update(result=plan.stats["plan_source"], cut=plan.stats["budget"]["cut"], trials=plan.stats["trials"])
+    except tp.PlannerRefusedError as exc:
+        out.update(result="refused", message=str(exc))
+    out["used_s"] = time.perf_counter() - t0
+    out["peak_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return out
+
+
+def big_table() -> Table:
+    t = Table(title="huge floors at 2 s (each in a fresh process; RSS includes the World and numba)")
+    for col in ("floor/objects", "max_memory GB", "result", "used s", "RSS before plan GB", "peak RSS GB", "message"):
+        t.add_column(col, justify="right")
+    for size, n, mm in ((1000, 20, 2e9), (2000, 20, 2e9), (1000, 20, 8e9)):
+        cmd = [sys.executable, __file__, "--one-big", f"{size},{n},2,{mm}"]
+        r = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True, env=os.environ).stdout
+                       .strip().splitlines()[-1])
+        msg = r.get("message", "; ".join(r.get("cut", [])))
+        t.add_row(r["floor"], f"{mm / 1e9:g}", r["result"], f"{r['used_s']:.3f}", f"{r['rss_before'] / 1e9:.2f}",
+                  f"{r['peak_rss'] / 1e9:.2f}", msg[:110])
+    return t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="golden files and the two 50x50 settings only")
     ap.add_argument("--stochastic", action="store_true", help="the stochastic table (6) only")
+    ap.add_argument("--budgets", action="store_true", help="table 7 only: seconds budgets kept, memory on huge floors")
+    ap.add_argument("--one-big", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.one_big:
+        size, n, sec, mm = args.one_big.split(",")
+        print(json.dumps(one_big(int(size), int(n), float(sec), float(mm))))
+        return
     console = Console(width=200)
     t0 = time.perf_counter()
     warm = tp.load_instances(GOLDEN / "golden-00.yaml")[0]
@@ -243,6 +328,15 @@ def main() -> None:
     solve_expected_values(tp.CleanupMDP(tp.World.from_scenario(dataclasses.replace(
         warm, dynamics=tp.Dynamics(slip=0.1, grasp_fail=0.1)))))
     console.print(f"JIT warm-up (compile or cache load): {time.perf_counter() - t0:.1f} s")
+    if args.budgets:
+        from tidyplan.warmup import warm_up
+
+        warm_up(["rtdp", "greedy"])
+        console.print(f"uptime: {os.popen('uptime').read().strip()}")
+        console.print(budget_table())
+        console.print(big_table())
+        console.print(f"uptime: {os.popen('uptime').read().strip()}")
+        return
     if args.stochastic:
         console.print(stochastic_table())
         return

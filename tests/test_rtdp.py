@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 import tidyplan as tp
 from tidyplan.closed_loop import run_episode
 from tidyplan.dynamics import Dynamics
-from tidyplan.heuristics import build_heuristic, heuristic_value
+from tidyplan.heuristics import HeuristicCut, build_heuristic, built_kind, heuristic_value, kind_name, layout
 from tidyplan.mdp import State
 from tidyplan.planners.rtdp import RTDPPlanner, greedy_from, vi_state_count
 from tidyplan.planners.vi_stochastic import solve_expected_values
@@ -390,3 +390,149 @@ def test_noisy_solve_is_deterministic_for_a_seed():
     keys = ("states_touched", "trials", "backups", "value")
     a, b = RTDPPlanner(seed=7).plan(mdp), RTDPPlanner(seed=7).plan(mdp)
     assert [a.stats[k] for k in keys] == [b.stats[k] for k in keys]
+
+
+# ----------------------------------------------------------------------------- budget and memory contract
+def ticking_clock(step: float):
+    """A fake clock that advances ``step`` seconds at every read (deterministic budgets)."""
+    ticks = itertools.count(step=step)
+    return lambda: next(ticks)
+
+
+@pytest.mark.parametrize("backend,heuristic", [("numba", "zero"), ("python", "zero")])
+def test_fake_clock_stops_rtdp_inside_one_trial(backend, heuristic):
+    """With h = 0 one trial on golden-08 takes 10,300 backups; a clock that says the budget is over
+    after a few dozen reads must stop it inside that trial (setup included) with a valid plan."""
+    mdp = golden_mdp("golden-08.yaml")
+    full = RTDPPlanner(heuristic=heuristic, backend=backend).plan(mdp, tp.Budget(iterations=1))
+    assert full.stats["trials"] == 1 and full.stats["backups"] == 10_300
+    plan = RTDPPlanner(heuristic=heuristic, backend=backend).plan(mdp, tp.Budget(seconds=40.0,
+                                                                                  clock=ticking_clock(1.0)))
+    st_ = plan.stats
+    assert st_["trials"] == 0 and 0 < st_["backups"] < full.stats["backups"]
+    assert "the trial under way (stopped at the deadline)" in st_["budget"]["cut"]
+    assert st_["budget"]["requested_s"] == 40.0 and st_["budget"]["iterations"] == 0
+    assert 40.0 <= st_["budget"]["used_s"] <= 40.0 + 6  # a few clock reads after the deadline
+    assert not plan.optimal and st_["stop"] == "budget"
+    res = tp.simulate(mdp.world, plan.actions)
+    assert res.t_total == pytest.approx(st_["plan_cost"], abs=1e-6)
+    assert res.t_total <= FIGURES["golden-08.yaml"]["greedy_t_total"] + 1e-9
+
+
+def test_fake_clock_cuts_the_heuristic_setup_and_returns_the_baseline():
+    mdp = golden_mdp("golden-11.yaml")
+    plan = RTDPPlanner().plan(mdp, tp.Budget(seconds=2.5, clock=ticking_clock(1.0)))
+    st_ = plan.stats
+    assert any(c.startswith("heuristic setup") for c in st_["budget"]["cut"])
+    assert st_["plan_source"] == "greedy" and st_["trials"] == 0 and not plan.optimal
+    assert list(plan.actions) == list(tp.make_planner("greedy").plan(mdp).actions)
+    assert st_["lower_bound"] == 0.0 <= FIGURES["golden-11.yaml"]["exact_t_total"]
+    tp.simulate(mdp.world, plan.actions)
+
+
+def test_budgeted_heuristic_build_stops_or_falls_back():
+    mdp = golden_mdp("golden-08.yaml")
+    with pytest.raises(HeuristicCut):
+        build_heuristic(mdp, "relaxed", stop=lambda: True)
+    lay = layout(mdp)
+    n_checks = len(lay.key_cell) + int((~mdp.world.obj_toss).sum())  # one per field, one per place object
+    calls = itertools.count()
+    cut = build_heuristic(mdp, "relaxed", stop=lambda: next(calls) >= n_checks)
+    max_leg = build_heuristic(mdp, "max_leg")
+    assert kind_name(cut) == "max_leg" and np.array_equal(cut.J, max_leg.J)
+    assert built_kind(lay, "relaxed") == build_heuristic(mdp, "relaxed").kind
+    exact = exact_cost_to_go(golden_mdp("golden-00.yaml"))
+    g0 = golden_mdp("golden-00.yaml")
+    chunked = build_heuristic(g0, "relaxed", stop=lambda: False)
+    for s, v in exact.items():  # the chunked relaxed table is the same bound
+        assert heuristic_value(chunked, s) <= v + 1e-9
+
+
+def test_fake_clock_under_noise_stops_inside_the_sweeps_and_keeps_a_lower_bound():
+    mdp = golden_noisy("golden-02.yaml", 0.2, 0.3)
+    exact = solve_expected_values(mdp).value(mdp.initial_state)
+    plan = RTDPPlanner().plan(mdp, tp.Budget(seconds=60.0, clock=ticking_clock(1.0)))
+    st_ = plan.stats
+    assert not st_["solved"] and st_["budget"]["cut"] and not plan.optimal
+    assert st_["h0"] <= st_["value"] <= exact + 1e-9
+    tp.simulate(mdp.world, plan.actions)
+
+
+@pytest.mark.parametrize("name,noise", [("golden-11.yaml", None), ("golden-02.yaml", (0.2, 0.3))])
+def test_resumed_kernel_calls_equal_one_call(name, noise):
+    """advance() stopped after every few units of work and resumed reaches the same table as
+    one uninterrupted call (same values, labels, counts)."""
+    from tidyplan.planners import rtdp_kernels as K
+    from tidyplan.planners.rtdp import _NumbaLRTDP
+
+    mdp = golden_noisy(name, *noise) if noise else golden_mdp(name)
+    tables = build_heuristic(mdp, "relaxed")
+    cb = max(1, int(mdp.world.n_cells - 1).bit_length())
+    results = []
+    for work in (1 << 40, 7):
+        sol = _NumbaLRTDP(mdp, tables, cb, 1e-6, 1_000_000, 0)
+        sid, calls, trials = sol._sid(mdp.initial_state), 0, 0
+        while True:
+            sol.T, sol.W, ran, status = K.advance(sol.T, sol.W, sol.M, sol.Hh, sol.P, 1e-6, np.int64(sid),
+                                                  np.int64(1 << 40), np.int64(1_000_000), np.int64(work))
+            calls, trials = calls + 1, trials + int(ran)
+            if status != K.ST_WORK:
+                break
+        assert status == K.ST_SOLVED
+        n = sol.touched
+        results.append((calls, trials, sol.backups, n, sol.T[2][:n].copy(), sol.T[3][:n].copy()))
+    (c1, *one), (c2, *many) = results
+    assert c1 == 1 and c2 > 100
+    assert one[:3] == many[:3]
+    assert np.array_equal(one[3], many[3]) and np.array_equal(one[4], many[4])
+
+
+def test_none_budget_is_the_default_and_iterations_are_trials():
+    mdp = golden_mdp("golden-03.yaml")
+    plan = RTDPPlanner().plan(mdp, None)
+    assert plan.stats["budget"]["requested_s"] == RTDPPlanner.default_budget.seconds == 300.0
+    assert plan.stats["budget"]["cut"] == [] and plan.optimal
+    assert "trial" in RTDPPlanner.iteration_means and "\n" not in RTDPPlanner.iteration_means
+    cut = RTDPPlanner().plan(golden_mdp("golden-11.yaml"), tp.Budget(iterations=5))
+    assert cut.stats["trials"] == cut.stats["budget"]["iterations"] == 5
+
+
+def huge_floor(side: int, n: int) -> tp.CleanupMDP:
+    """An empty side x side floor with n objects along the top row (no feasibility flood is needed
+    for the refusal; World arrays are a few bytes a cell)."""
+    objs = tuple(tp.ObjectSpec((2 + 3 * i, 2), "place" if i % 2 else "toss", "r") for i in range(n))
+    sc = tp.Scenario(width=side, height=side, start=(0, 0), receptacles=(("r", (side - 1, side - 1)),), objects=objs)
+    return tp.CleanupMDP(tp.World.from_scenario(sc))
+
+
+def test_memory_refusal_on_a_huge_floor_happens_before_allocating():
+    import tracemalloc
+
+    mdp = huge_floor(2000, 20)
+    tracemalloc.start()
+    try:
+        with pytest.raises(tp.PlannerRefusedError, match=r"GB.*max_memory=2e\+09.*greedy.*raise max_memory"):
+            RTDPPlanner().plan(mdp, tp.Budget(seconds=2))
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6  # nothing per cell was allocated for the refusal
+    with pytest.raises(tp.PlannerRefusedError, match="max_memory"):
+        RTDPPlanner().controller(mdp)
+
+
+def test_max_memory_bounds_the_value_table_and_refuses_below_a_minimal_one():
+    mdp = golden_mdp("golden-11.yaml")
+    plan = RTDPPlanner(max_memory=8e6).plan(mdp)
+    mem = plan.stats["memory"]
+    assert mem["bounded"] and 8000 < mem["max_states"] < RTDPPlanner().max_states and mem["heuristic"] == "relaxed"
+    assert mem["estimate_bytes"] <= 8e6
+    assert plan.optimal  # golden-11 needs about 2,000 states
+    small = RTDPPlanner(max_memory=8e6, heuristic="zero").plan(mdp, tp.Budget(seconds=600))
+    assert small.stats["stop"] == "max_states" and small.stats["states_touched"] <= mem["max_states"] + 20
+    tp.simulate(mdp.world, small.actions)
+    tight = RTDPPlanner(max_memory=3e6).plan(mdp)  # the relaxed table does not fit beside a table
+    assert tight.stats["memory"]["heuristic"] == "max_leg" and tight.stats["heuristic"].startswith("max_leg")
+    tp.simulate(mdp.world, tight.actions)
+    with pytest.raises(tp.PlannerRefusedError, match="max_memory"):
+        RTDPPlanner(max_memory=1e5).plan(mdp)
