@@ -435,7 +435,7 @@ def test_budgeted_heuristic_build_stops_or_falls_back():
     with pytest.raises(HeuristicCut):
         build_heuristic(mdp, "relaxed", stop=lambda: True)
     lay = layout(mdp)
-    n_checks = len(lay.key_cell) + int((~mdp.world.obj_toss).sum())  # one per field, one per place object
+    n_checks = len(lay.key_cell) + 2 * mdp.n_objects  # one per field, two per object (Gp, J)
     calls = itertools.count()
     cut = build_heuristic(mdp, "relaxed", stop=lambda: next(calls) >= n_checks)
     max_leg = build_heuristic(mdp, "max_leg")

@@ -306,15 +306,17 @@ def build_heuristic(mdp, name: str = "relaxed", max_entries: int = MAX_RELAXED_E
         if stop():
             raise HeuristicCut(f"distance fields ({i} of {len(key_cell)} built)")
         F[i] = distance_field(free, w, h, [int(c)])[0] * world.s_per_cell
-    Gp = np.full((n, R, C), np.inf)
+    Gp = np.empty((n, R, C))  # filled object by object (a full() up front is 0.1 s on 200x200/40)
     for b in range(n):
-        if world.obj_toss[b]:
-            continue
         if stop():
             raise HeuristicCut(f"place fields ({b} of {n} objects)")
-        _place_fields(b, F, ent_row, ent_n, rec_row, rec_n, world.obj_rec, key_cell, Gp)
+        Gp[b] = np.inf
+        if not world.obj_toss[b]:
+            _place_fields(b, F, ent_row, ent_n, rec_row, rec_n, world.obj_rec, key_cell, Gp)
     J = np.empty((n, C))
     for b in range(n):
+        if stop():
+            raise HeuristicCut(f"lone-job fields ({b} of {n} objects)")
         alone = F[ent_row[b, : ent_n[b]]] if world.obj_toss[b] else Gp[b, : rec_n[world.obj_rec[b]]]
         J[b] = alone.min(axis=0)
     post_rows, n_post = lay.post_rows, lay.n_post
