@@ -490,7 +490,7 @@ class _NumbaLRTDP(_LRTDPBase):
                 break
             # size the next call to a few milliseconds, and to a fraction of what is left
             dt = meter.clock() - t
-            target = min(0.02, max(0.001, meter.remaining() / 8))
+            target = min(0.01, max(0.001, meter.remaining() / 8))
             work = work * 2 if dt < target / 2 and work < (1 << 24) else (max(16, work // 2) if dt > target else work)
         return trials, ("solved" if self.T[3][sid] else stop)
 
