@@ -27,7 +27,6 @@ Example::
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass
 from typing import Any, Callable, ClassVar, Optional
 
