@@ -87,3 +87,22 @@ def test_field_cache_reuses_fields():
     c = cache.get(np.array([False]), [0])
     assert c is not a and cache.misses == 2
     assert np.isinf(a[0][12]) and c[0][12] == 2 * math.sqrt(2)
+
+
+def test_field_cache_is_bounded_in_bytes():
+    """The cache evicts by bytes as well as by count, and always keeps the newest field."""
+    import tidyplan as tp
+    from tidyplan.paths import FieldCache
+
+    sc = tp.load_instances("tests/data/golden/golden-00.yaml")[0]
+    world = tp.World.from_scenario(sc)
+    on_floor = np.ones(world.n_objects, dtype=bool)
+    one = FieldCache(world).get(on_floor, [0])
+    per_field = sum(a.nbytes for a in one)
+    cache = FieldCache(world, max_bytes=int(2.5 * per_field))
+    for src in range(6):
+        cache.get(on_floor, [src])
+    assert len(cache._fields) == 2 and cache.nbytes == 2 * per_field
+    tiny = FieldCache(world, max_bytes=1)
+    d, _ = tiny.get(on_floor, [3])
+    assert len(tiny._fields) == 1 and np.array_equal(d, cache.get(on_floor, [3])[0])

@@ -229,12 +229,18 @@ def moves_along(cells: list[int], w: int) -> list[int]:
 
 class FieldCache:
     """LRU cache of distance fields keyed by (floor mask, sources): fields are reused across
-    planners and legs because the blocking depends only on which objects lie on the floor."""
+    planners and legs because the blocking depends only on which objects lie on the floor.
 
-    def __init__(self, world, maxsize: int = 4096):
+    Bounded both in entries (``maxsize``) and in bytes (``max_bytes``, default 512 MiB): on a
+    2000x2000 floor one field and its parents take 64 MB, so a count alone would let the cache
+    grow to hundreds of gigabytes. The newest field is always kept."""
+
+    def __init__(self, world, maxsize: int = 4096, max_bytes: int = 512 * 2**20):
         self.world = world
         self.maxsize = maxsize
+        self.max_bytes = max_bytes
         self._fields: OrderedDict = OrderedDict()
+        self.nbytes = 0
         self.hits = 0
         self.misses = 0
 
@@ -250,9 +256,15 @@ class FieldCache:
         w = self.world
         res = distance_field(w.enterable(on_floor), w.width, w.height, src, init)
         self._fields[key] = res
-        if len(self._fields) > self.maxsize:
-            self._fields.popitem(last=False)
+        self.nbytes += _field_bytes(res)
+        while len(self._fields) > 1 and (len(self._fields) > self.maxsize or self.nbytes > self.max_bytes):
+            _, old = self._fields.popitem(last=False)
+            self.nbytes -= _field_bytes(old)
         return res
+
+
+def _field_bytes(res) -> int:
+    return int(sum(getattr(a, "nbytes", 0) for a in res))
 
 
 @nb.njit(cache=True)
