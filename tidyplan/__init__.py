@@ -10,45 +10,44 @@ Example::
     mdp = tp.CleanupMDP(world)
     plan = tp.make_planner("greedy").plan(mdp)
     print(tp.simulate(world, plan.actions).t_total)
+
+Names are imported lazily (PEP 562): ``import tidyplan`` loads no planner, numba kernel,
+OR-Tools, matplotlib or Gymnasium until a name that needs it is first used, so the command line
+and ``import tidyplan`` start fast. ``from tidyplan import X`` and ``tidyplan.X`` work as before.
 """
 
-from .actions import PLACE, action_name, pick
-from .errors import (
-    InfeasibleScenarioError,
-    InvalidPlanError,
-    PlannerRefusedError,
-    ScenarioError,
-    TidyplanError,
-    UnknownPlannerError,
-)
-from .instances import load_instances, scenario_instances
-from .mdp import CleanupMDP, State
-from .paths import FieldCache, distance_field
-from .planners import (
-    Budget,
-    GreedyPlanner,
-    Plan,
-    Planner,
-    available_planners,
-    make_planner,
-    register_planner,
-    resolve_planner,
-)
-from .planners.mcts import MCTSPlanner
-from .planners.ordering import OrderingPlanner
-from .planners.rtdp import RTDPPlanner
-from .planners.value_iteration import ValueIterationPlanner, ValueTable, solve_values
-from .ordering import evaluate_order
-from .dynamics import Dynamics, outcomes
-from .closed_loop import ReplanController, controller_for, run_episode
-from .runner import Record, RunTask, execute
-from .suite import prepare_study, run_study
-from .executors import DaskExecutor, LocalExecutor
-from .scenario import ObjectSpec, PlannerSpec, Scenario, ScenarioFile, load_scenario, parse_scenario
-from .simulate import Result, simulate
-from .world import World, check_feasible, feasibility_report
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from ._version import __version__
+
+#: public name -> the submodule (relative to this package) that defines it
+_LAZY: dict[str, str] = {
+    **dict.fromkeys(("PLACE", "action_name", "pick"), ".actions"),
+    **dict.fromkeys(("InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
+                     "TidyplanError", "UnknownPlannerError"), ".errors"),
+    **dict.fromkeys(("load_instances", "scenario_instances"), ".instances"),
+    **dict.fromkeys(("CleanupMDP", "State"), ".mdp"),
+    **dict.fromkeys(("FieldCache", "distance_field"), ".paths"),
+    **dict.fromkeys(("Budget", "GreedyPlanner", "Plan", "Planner", "available_planners", "make_planner",
+                     "register_planner", "resolve_planner"), ".planners"),
+    "MCTSPlanner": ".planners.mcts",
+    "OrderingPlanner": ".planners.ordering",
+    "RTDPPlanner": ".planners.rtdp",
+    **dict.fromkeys(("ValueIterationPlanner", "ValueTable", "solve_values"), ".planners.value_iteration"),
+    "evaluate_order": ".ordering",
+    **dict.fromkeys(("Dynamics", "outcomes"), ".dynamics"),
+    **dict.fromkeys(("ReplanController", "controller_for", "run_episode"), ".closed_loop"),
+    **dict.fromkeys(("Record", "RunTask", "execute"), ".runner"),
+    **dict.fromkeys(("prepare_study", "run_study"), ".suite"),
+    **dict.fromkeys(("DaskExecutor", "LocalExecutor"), ".executors"),
+    **dict.fromkeys(("ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile", "load_scenario", "parse_scenario"),
+                    ".scenario"),
+    **dict.fromkeys(("Result", "simulate"), ".simulate"),
+    **dict.fromkeys(("World", "check_feasible", "feasibility_report"), ".world"),
+}
 
 __all__ = [
     "PLACE", "action_name", "pick",
@@ -68,3 +67,41 @@ __all__ = [
     "World", "check_feasible", "feasibility_report",
     "__version__",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import the submodule behind a public name on first use and cache the name here."""
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'tidyplan' has no attribute {name!r}")
+    value = getattr(importlib.import_module(mod, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run time
+    from .actions import PLACE, action_name, pick  # noqa: F401
+    from .closed_loop import ReplanController, controller_for, run_episode  # noqa: F401
+    from .dynamics import Dynamics, outcomes  # noqa: F401
+    from .errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
+                         TidyplanError, UnknownPlannerError)
+    from .executors import DaskExecutor, LocalExecutor  # noqa: F401
+    from .instances import load_instances, scenario_instances  # noqa: F401
+    from .mdp import CleanupMDP, State  # noqa: F401
+    from .ordering import evaluate_order  # noqa: F401
+    from .paths import FieldCache, distance_field  # noqa: F401
+    from .planners import (Budget, GreedyPlanner, Plan, Planner, available_planners, make_planner,  # noqa: F401
+                           register_planner, resolve_planner)
+    from .planners.mcts import MCTSPlanner  # noqa: F401
+    from .planners.ordering import OrderingPlanner  # noqa: F401
+    from .planners.rtdp import RTDPPlanner  # noqa: F401
+    from .planners.value_iteration import ValueIterationPlanner, ValueTable, solve_values  # noqa: F401
+    from .runner import Record, RunTask, execute  # noqa: F401
+    from .scenario import ObjectSpec, PlannerSpec, Scenario, ScenarioFile, load_scenario, parse_scenario  # noqa: F401
+    from .simulate import Result, simulate  # noqa: F401
+    from .suite import prepare_study, run_study  # noqa: F401
+    from .world import World, check_feasible, feasibility_report  # noqa: F401
