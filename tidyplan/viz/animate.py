@@ -146,6 +146,12 @@ def _writer(path: Path, fps: int):
     raise TidyplanError(f"{path}: unknown animation format {suffix or '(none)'!r}; use .gif or .mp4")
 
 
+def check_animation_path(path) -> None:
+    """Raise ``TidyplanError`` now if ``path`` cannot be written (unknown suffix, .mp4 without
+    ffmpeg), so a command fails before any planning rather than after it."""
+    _writer(Path(path), 10)
+
+
 def _bake_background(fig, views: Sequence[InstanceView], extra_static: Sequence) -> None:
     """Render everything that never changes (axes, ticks, grid, obstacles, receptacles, legend) once
     into a figure image and hide those artists, so a frame draws only what moves: drawing the text

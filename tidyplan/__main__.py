@@ -1,0 +1,8 @@
+"""``python -m tidyplan``: the same command line as the ``tidyplan`` console script."""
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())
