@@ -19,6 +19,8 @@ and ``import tidyplan`` start fast. ``from tidyplan import X`` and ``tidyplan.X`
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import TYPE_CHECKING, Any
 
 from ._version import __version__
@@ -81,6 +83,21 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """Keeps a public name that is also a submodule's name (``simulate``) bound to the function:
+    importing ``tidyplan.simulate`` would otherwise rebind ``tidyplan.simulate`` to the module, as
+    the eager ``from .simulate import simulate`` used to prevent."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if (isinstance(value, types.ModuleType) and _LAZY.get(name) == f".{name}"
+                and value.__name__ == f"{__name__}.{name}" and hasattr(value, name)):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run time

@@ -13,6 +13,13 @@ tidyplan codes as ``Discrete(9 + n)`` (moves 0..7, place 8, pick(i) 9+i) with th
 ``info["action_mask"]``. The reward is minus the seconds the action took; an illegal action changes
 nothing and costs ``illegal_penalty`` seconds. Outcomes follow the scenario's ``dynamics:`` through
 the same sampler (and random-number contract) as ``tidyplan run``; ``reset(seed=s)`` seeds it.
+
+Floors: a file with ``random:`` instances gives a fresh floor at every ``reset()``, drawn from the
+environment's generator (so ``reset(seed=s)`` gives the same floor and outcomes every time);
+``reset(options={"episode": k})`` gives instance ``k`` of the file, the same floor as episode
+``k`` of ``tidyplan run``. A file with explicit objects (or a ``Scenario`` / ``World``) is one
+floor. Episodes are truncated after ``max_steps`` steps (default ``10 * cells * (objects + 1)``),
+which ``env.spec.max_episode_steps`` reports for ``gym.make``.
 """
 
 from __future__ import annotations
@@ -25,29 +32,43 @@ import numpy as np
 from gymnasium import spaces
 
 from .dynamics import sample_step
-from .instances import load_instances
+from .instances import load_instances, scenario_instances
 from .paths import move_target
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioFile, load_scenarios
 from .world import World
 
 ENV_ID = "tidyplan/Cleanup-v0"
+
+
+def _is_random(sf: ScenarioFile) -> bool:
+    """Whether a file draws its floors (random objects, start or receptacle cells), as
+    ``scenario_instances`` decides."""
+    return sf.random is not None or sf.robot.start is None or not isinstance(sf.receptacles, dict)
 
 
 class CleanupEnv(gym.Env):
     """One cleanup instance as a Gymnasium environment (see the module docstring)."""
 
     metadata = {"render_modes": ["rgb_array", "human", "ansi"], "render_fps": 8}
+    _spec = None
 
     def __init__(self, scenario: Union[str, Path, Scenario, World], *, episode: int = 0,
                  render_mode: Optional[str] = None, flat: bool = False, max_steps: Optional[int] = None,
                  illegal_penalty: float = 1.0):
+        self._file: Optional[ScenarioFile] = None  # set for a random-instance file: a floor per reset
+        self._path = str(scenario)
         if isinstance(scenario, World):
             self.world = scenario
         elif isinstance(scenario, Scenario):
             self.world = World.from_scenario(scenario)
         else:
-            insts = load_instances(scenario)
-            self.world = World.from_scenario(insts[episode])
+            sfs = load_scenarios(scenario)
+            if len(sfs) == 1 and _is_random(sfs[0]):
+                self._file = sfs[0]
+                self.world = World.from_scenario(self._instance(episode=episode))
+            else:
+                insts = load_instances(scenario)
+                self.world = World.from_scenario(insts[episode])
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
@@ -73,6 +94,33 @@ class CleanupEnv(gym.Env):
         self._reset_state()
 
     # -- state -------------------------------------------------------------------------------
+    # -- floors ------------------------------------------------------------------------------
+    def _instance(self, *, episode: Optional[int] = None, seed: Optional[int] = None) -> Scenario:
+        """Instance ``episode`` of the random file (its seed + episode, as ``tidyplan run``), or
+        the first instance drawn with base seed ``seed``."""
+        sf = self._file
+        if episode is not None:
+            if not isinstance(episode, (int, np.integer)) or episode < 0:
+                raise ValueError(f"options['episode']: expected a non-negative integer, got {episode!r}")
+            base = sf.random.seed if sf.random is not None else 0
+            return scenario_instances(sf, seed=base + int(episode), episodes=1, path=self._path)[0]
+        return scenario_instances(sf, seed=int(seed), episodes=1, path=self._path)[0]
+
+    @property
+    def spec(self):
+        """The registration's spec, reporting this floor's ``max_steps`` as ``max_episode_steps``
+        (the environment truncates by itself, so no ``TimeLimit`` wrapper is needed)."""
+        spec = self._spec
+        if spec is not None and spec.max_episode_steps is None:
+            from dataclasses import replace
+
+            spec = replace(spec, max_episode_steps=self.max_steps)
+        return spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        self._spec = value
+
     def _reset_state(self) -> None:
         w = self.world
         self.free = w.enterable()
@@ -112,6 +160,13 @@ class CleanupEnv(gym.Env):
     # -- gym API -----------------------------------------------------------------------------
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
+        if self._file is not None:
+            episode = (options or {}).get("episode")
+            if episode is not None:
+                sc = self._instance(episode=episode)
+            else:  # a fresh floor, drawn from the env's generator: reproducible under reset(seed=s)
+                sc = self._instance(seed=int(self.np_random.integers(2**31 - 1)))
+            self.world = World.from_scenario(sc)
         self._reset_state()
         if self.render_mode == "human":
             self.render()

@@ -19,9 +19,10 @@ from matplotlib.figure import Figure
 # tab10 without its grey (index 7), which is kept for obstacles and the greedy baseline.
 _TAB10 = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf"]
 _TAB20_EXTRA = ["#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5"]
-# planners: no red (it marks refused runs) and no pale olive (hard to see on white)
-_PLANNERS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#1b9e77"]
-_PLANNERS_EXTRA = ["#393b79", "#e6550d", "#637939", "#7b4173", "#843c39", "#3182bd", "#31a354", "#756bb1"]
+# planners: the built-ins have fixed, distinct hues (no red: it marks refused runs; no grey: it is
+# greedy's); any other planner takes a hue from _PLUGIN_HUES by a hash of its name
+_BUILTIN = {"vi": "#9467bd", "rtdp": "#1f77b4", "ordering": "#ff7f0e", "mcts": "#2ca02c", "ortools": "#8c564b"}
+_PLUGIN_HUES = ["#e377c2", "#17becf", "#d4a017", "#7b4173", "#637939", "#393b79", "#e6550d", "#1b9e77"]
 OBSTACLE = "#4a4a4a"
 FLOOR = "#f6f5f0"
 ROBOT = "#1b1b2f"
@@ -43,21 +44,22 @@ def palette(k: int) -> str:
 
 
 def planner_colours(names: Iterable[str]) -> dict[str, str]:
-    """A colour per planner: greedy is grey; every other name starts from a slot chosen by a hash
-    of the name (so a planner keeps its colour across figures) and moves to the next free slot
-    when two names collide within one figure."""
-    colours = _PLANNERS + _PLANNERS_EXTRA
+    """A colour per planner, the same in every figure: greedy is grey, each built-in planner has
+    its own fixed hue, and any other name takes the hue a hash of the name picks from the rest
+    (moving to the next free one only if two such names collide within one figure)."""
     out: dict[str, str] = {}
     used: set[int] = set()
     for name in sorted(set(names)):
         if name == "greedy":
             out[name] = GREEDY
-            continue
-        slot = zlib.crc32(name.encode()) % len(_PLANNERS)
-        while slot in used and len(used) < len(colours):
-            slot = (slot + 1) % len(colours)
-        used.add(slot)
-        out[name] = colours[slot]
+        elif name in _BUILTIN:
+            out[name] = _BUILTIN[name]
+        else:
+            slot = zlib.crc32(name.encode()) % len(_PLUGIN_HUES)
+            while slot in used and len(used) < len(_PLUGIN_HUES):
+                slot = (slot + 1) % len(_PLUGIN_HUES)
+            used.add(slot)
+            out[name] = _PLUGIN_HUES[slot]
     return out
 
 

@@ -25,6 +25,21 @@ from ._common import FLOOR, OBSTACLE, ROBOT, TRAIL, new_figure, palette
 _OUTLINE = [pe.withStroke(linewidth=2.5, foreground="white")]
 
 
+#: longest object name drawn on the floor; longer (or absent) names are drawn as the index
+MAX_LABEL = 8
+
+
+def object_label(world: World, i: int) -> str:
+    """The short label of object ``i``: the name the file gives it when there is one of at most
+    ``MAX_LABEL`` characters, else its index (the loader names unnamed objects ``toss3`` and
+    ``place4``, after primitive and index; those are drawn as the index too)."""
+    o = world.scenario.objects[i]
+    name = (o.name or "").strip()
+    if not name or name == f"{o.primitive}{i}" or len(name) > MAX_LABEL:
+        return str(i)
+    return name
+
+
 def item_scale(world: World) -> float:
     """Size of items in cells: 1 on small floors, larger on big ones so items stay visible."""
     return max(1.0, max(world.width, world.height) / 30.0)
@@ -53,7 +68,8 @@ def legend_handles() -> list[Line2D]:
 class InstanceView:
     """The artists of one instance on one Axes; ``update`` shows a state of the cleaning.
 
-    ``labels``: write each object's index (default: when there are at most 120 objects).
+    ``labels``: write each object's label, its short name or index (``object_label``; default:
+    when there are at most 120 objects).
     """
 
     def __init__(self, world: World, ax: Axes, *, labels: Optional[bool] = None):
@@ -112,7 +128,8 @@ class InstanceView:
             colour = self.rec_colour[world.obj_rec[i]]
             self.obj_patches.append(ax.add_patch(self._object_patch(bool(world.obj_toss[i]), x, y, 1.0, colour)))
             if label:
-                self.obj_texts.append(self._index_text(i, x + self._label_off, y + self._label_off))
+                self.obj_texts.append(self._index_text(object_label(world, i), x + self._label_off,
+                                                       y + self._label_off))
 
         self.trail = Line2D([], [], color=TRAIL, lw=2.5 if max(w, h) <= 40 else 1.2, alpha=0.75, zorder=2,
                             solid_capstyle="round", solid_joinstyle="round")
@@ -120,14 +137,14 @@ class InstanceView:
         self.robot = RegularPolygon((0, 0), numVertices=6, radius=0.48 * u, fc=ROBOT, ec="white", lw=1.2, zorder=7)
         ax.add_patch(self.robot)
         self.carried_patch = None
-        self.carried_text = self._index_text(0, 0, 0, zorder=10, visible=False)
+        self.carried_text = self._index_text("0", 0, 0, zorder=10, visible=False)
 
-    def _index_text(self, i: int, x: float, y: float, **kw):
+    def _index_text(self, text: str, x: float, y: float, **kw):
         on_top = self._label_off == 0.0
         # white on the object with a dark outline; beside it, plain dark text (outlines are drawn as
         # paths, which made big-floor animation frames several times slower)
         return self.ax.text(
-            x, y, str(i), ha="center" if on_top else "left", va="center" if on_top else "bottom",
+            x, y, text, ha="center" if on_top else "left", va="center" if on_top else "bottom",
             fontsize=_font(self.world, True), fontweight="bold", zorder=kw.pop("zorder", 5),
             color="white" if on_top else "#202020",
             path_effects=[pe.withStroke(linewidth=1.5, foreground="black")] if on_top else None, **kw)
@@ -173,7 +190,7 @@ class InstanceView:
                 self._object_patch(bool(world.obj_toss[carried]), cx, cy, 0.8, colour, carried=True))
             if self.obj_texts:
                 self.carried_text.set_position((cx + self._label_off, cy + self._label_off))
-                self.carried_text.set_text(str(int(carried)))
+                self.carried_text.set_text(object_label(world, int(carried)))
                 self.carried_text.set_visible(True)
 
 

@@ -75,13 +75,20 @@ def _decade_xlim(ax, xs: list[float]) -> None:
 def plot_budget_curves(records: list[dict], path_stem, *, metric: str = "t_total") -> list[Path]:
     """Quality vs compute: x = mean planning seconds at each budget (log), y = mean ``t_total`` (s)
     or mean gap to the optimum / best known (%, ``metric="gap"``), one line per planner with a 95%
-    CI band, one point per budget label, one panel per scenario."""
+    CI band (clipped at 0: neither a time nor a gap is negative), one point per budget label
+    (labels placed so they do not overlap), one panel per scenario."""
+    return save_png_svg(budget_curves_figure(records, metric=metric), path_stem)
+
+
+def budget_curves_figure(records: list[dict], *, metric: str = "t_total"):
+    """The figure of ``plot_budget_curves`` (returned, not saved)."""
     if metric not in ("t_total", "gap"):
         raise TidyplanError(f"plot_budget_curves: metric must be 't_total' or 'gap', not {metric!r}")
     key = "t_total" if metric == "t_total" else "gap_pct"
     scenarios = ordered_unique(r["scenario"] for r in records)
     colours = planner_colours(r["planner"] for r in records)
     fig, axes = _grid(len(scenarios))
+    labels: list = []
     for ax, scen in zip(axes, scenarios):
         rs = [r for r in records if r["scenario"] == scen]
         drawn = False
@@ -105,13 +112,15 @@ def plot_budget_curves(records: list[dict], path_stem, *, metric: str = "t_total
             xs, ys, cis = (np.array([p[i] for p in pts]) for i in range(3))
             c = colours[planner]
             ax.plot(xs, ys, marker="o", ms=5, color=c, lw=1.6, label=planner, zorder=3)
+            lo = np.maximum(ys - cis, 0.0)  # a time or a gap is never negative
             if len(pts) > 1:
-                ax.fill_between(xs, ys - cis, ys + cis, color=c, alpha=0.18, lw=0, zorder=2)
+                ax.fill_between(xs, lo, ys + cis, color=c, alpha=0.18, lw=0, zorder=2)
             else:
-                ax.errorbar(xs, ys, yerr=cis, color=c, capsize=3, lw=1.2, zorder=3)
+                ax.errorbar(xs, ys, yerr=[ys - lo, cis], color=c, capsize=3, lw=1.2, zorder=3)
             if len(pts) > 1:  # name each budget next to its point
                 for x, y, _, _, label in pts:
-                    ax.annotate(label, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=6.5, color=c)
+                    labels.append(ax.annotate(label, (x, y), textcoords="offset points", xytext=(4, 4),
+                                              fontsize=6.5, color=c))
         missing = {}
         for r in rs:
             if _value(r, key) is None:
@@ -134,7 +143,36 @@ def plot_budget_curves(records: list[dict], path_stem, *, metric: str = "t_total
     what = "mean t_total" if metric == "t_total" else "mean gap"
     fig.suptitle(f"Quality vs compute budget: {what} (band: 95% CI over episodes)", fontsize=11)
     _figure_legend(fig, axes)
-    return save_png_svg(fig, path_stem)
+    place_labels(fig, labels)
+    return fig
+
+
+#: where a point's label may go, in points from the point: upper right first
+_LABEL_OFFSETS = [(4, 4), (4, -11), (-6, 6), (-6, -12), (4, 14), (4, -21), (-6, 16), (-6, -22)]
+
+
+def place_labels(fig, labels: list) -> None:
+    """Move each annotation to the first of ``_LABEL_OFFSETS`` where it overlaps no label placed
+    before it (on its own axes); hide it where none is free, rather than print labels on top of
+    each other."""
+    if not labels:
+        return
+    fig.canvas.draw()  # fixes the layout, so the extents below are final
+    renderer = fig.canvas.get_renderer()
+    placed: dict = {}
+    for ann in labels:
+        ann.set_in_layout(False)
+        taken = placed.setdefault(ann.axes, [])
+        for dx, dy in _LABEL_OFFSETS:
+            ann.set_position((dx, dy))
+            ann.set_horizontalalignment("left" if dx >= 0 else "right")
+            ann.set_verticalalignment("bottom" if dy >= 0 else "top")
+            box = ann.get_window_extent(renderer)
+            if not any(box.overlaps(b) for b in taken):
+                taken.append(box)
+                break
+        else:
+            ann.set_visible(False)
 
 
 # ----------------------------------------------------------------------------- improvement
