@@ -215,7 +215,7 @@ class _Resumed:
         if self.cached and not self.said:
             self.said = True
             self.err.print(f"resumed: {self.cached} of {self.total} runs already in {self.where}",
-                           markup=False, highlight=False)
+                           markup=False, highlight=False, soft_wrap=True)
 
 
 def _with_budget(sfs, planners: Sequence[str], budget: Optional[str]):
