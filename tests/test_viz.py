@@ -258,3 +258,65 @@ def test_mean_ci_and_stems():
     assert mean_ci([5.0])[:2] == (5.0, 0.0)
     assert stem_paths("out/v1.2/budget") == (Path("out/v1.2/budget.png"), Path("out/v1.2/budget.svg"))
     assert stem_paths("out/b.png")[1] == Path("out/b.svg")
+
+
+# ----------------------------------------------------------------------------- names, colours, labels
+ROOT = Path(__file__).parents[1]
+
+
+def test_objects_are_drawn_with_their_short_names():
+    from tidyplan.viz.draw import InstanceView, instance_figure, object_label
+
+    sc = tp.load_instances(ROOT / "scenarios" / "small.yaml")[0]
+    w = tp.World.from_scenario(sc)
+    fig, (ax,) = instance_figure(w)
+    view = InstanceView(w, ax)
+    assert [t.get_text() for t in view.obj_texts] == ["can", "ball", "box", "toy", "bottle"]
+    view.update(carried=3, robot_cell=int(w.start))
+    assert view.carried_text.get_text() == "toy"
+    # unnamed objects (the loader calls them toss0, place1, ...) and long names are numbered
+    from dataclasses import replace
+
+    long = replace(sc, objects=tuple(replace(o, name="a_very_long_name" if i == 0 else o.name)
+                                     for i, o in enumerate(sc.objects)))
+    assert object_label(tp.World.from_scenario(long), 0) == "0"
+    golden = tp.World.from_scenario(tp.load_instances(GOLDEN / "golden-00.yaml")[0])
+    assert [object_label(golden, i) for i in range(golden.n_objects)] == [str(i) for i in range(golden.n_objects)]
+
+
+def test_planner_colours_distinct_and_stable_by_name():
+    from tidyplan.viz._common import GREEDY, planner_colours
+
+    builtin = ["greedy", "vi", "rtdp", "ordering", "mcts", "ortools"]
+    full = planner_colours(builtin + ["mypkg:Mine"])
+    assert len(set(full.values())) == len(full) and full["greedy"] == GREEDY
+    for subset in (["greedy", "ordering", "mcts", "rtdp"], ["ordering", "rtdp"], ["mcts", "mypkg:Mine"]):
+        assert planner_colours(subset) == {k: full[k] for k in subset}
+    # ordering and rtdp no longer share a blue
+    assert full["ordering"] != full["rtdp"] and not full["ordering"].startswith("#39")
+
+
+def test_budget_curves_clip_bands_at_zero_and_labels_do_not_overlap():
+    from matplotlib.collections import PolyCollection
+
+    from tidyplan.viz.plots import budget_curves_figure
+
+    recs = []
+    for ep in range(3):  # gaps near 0 with a wide spread: the 95% CI would reach below 0
+        for planner, gaps in (("mcts", (3.0, 0.4, 0.0)), ("ordering", (2.8, 0.5, 0.0)), ("rtdp", (0.1, 0.0, 0.0))):
+            for label, g, s in zip(("s=0.05", "s=0.5", "s=5"), gaps, (0.05, 0.5, 5.0)):
+                spread = g * (0.1 if ep == 0 else 1.9 if ep == 1 else 1.0)
+                recs.append(dict(scenario="b", episode=ep, planner=planner, budget_label=label,
+                                 t_total=100 + spread, plan_s=s, gap_pct=spread))
+    fig = budget_curves_figure(recs, metric="gap")
+    ax = fig.axes[0]
+    bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert bands
+    for band in bands:
+        ys = np.concatenate([p.vertices[:, 1] for p in band.get_paths()])
+        assert ys.min() >= -1e-12
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in ax.texts if t.get_visible() and t.get_text().startswith("s=")]
+    assert len(boxes) >= 6
+    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
