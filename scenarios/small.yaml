@@ -1,5 +1,6 @@
 # A small living room: 12x12, furniture, five objects. Small enough for exact value iteration;
-# the nearest-object baseline is 32% slower than the optimum here.
+# the nearest-object baseline is 47% slower than the optimum here (196.97 s against 133.98 s:
+# the optimum is 32% faster), as `tidyplan run scenarios/small.yaml` shows.
 name: small
 grid: {size: 12, cell_m: 1.0}
 robot: {start: [1, 1]}
