@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import sys
+import textwrap
 from typing import Optional, Sequence
 
 from rich.console import Console
@@ -24,33 +25,51 @@ EXIT_USAGE = 2
 DESCRIPTION = """\
 tidyplan: plan how a mobile manipulator tidies a cluttered floor.
 
-Every plan is replayed by one simulator of the canonical model; reported times are replayed ones."""
+Every plan is replayed by one simulator of the canonical model; reported times
+are replayed ones."""
 
 RUN_EPILOG = """\
-The planners run are --planner names if given, else the file's planners: list, else greedy.
-greedy (TidyBot's nearest-object baseline) always runs as the reference for improvements.
-With --json, stdout holds one JSON array of records (scenario, episode, planner, t_total,
-t_travel, t_handling, plan_s, optimal, valid, ...); progress goes to stderr.
+The planners run are --planner names if given, else the file's planners: list,
+else greedy. greedy (TidyBot's nearest-object baseline) always runs as the
+reference for improvements. With --json, stdout holds one JSON array of records
+(scenario, episode, planner, t_total, t_travel, t_handling, plan_s, optimal,
+valid, ...); progress goes to stderr.
 
 examples:
   tidyplan run scenarios/large.yaml
   tidyplan run scenarios/small.yaml --planner greedy --json
   tidyplan run scenarios/paper.yaml --seed 3 --episodes 5
-  tidyplan run my.yaml --planner mypkg.planners:MyPlanner     (mypkg/ in the current directory)
+  tidyplan run my.yaml --planner mypkg.planners:MyPlanner   (mypkg/ in the cwd)
   tidyplan run scenarios/large.yaml --out results/ --workers 2
-  tidyplan run scenarios/budgets.yaml --budget 0.5s           (every planner but greedy at 0.5 s)
+  tidyplan run scenarios/budgets.yaml --budget 0.5s    (all but greedy at 0.5 s)
   tidyplan run scenarios/large.yaml -p ordering --budget 2s,5000it
 
 A planner entry in the file may give a budget ladder, one run per budget:
-  planners: [greedy, {name: mcts, budgets: [{iterations: 100}, {iterations: 1000}]}]
---budget replaces the file's budgets (ladders included) for the --planner planners, or for all
-the file's planners but greedy when no --planner is given.
+  planners: [greedy, {name: mcts, budgets: [{iterations: 100},
+                                            {iterations: 1000}]}]
+--budget replaces the file's budgets (ladders included) for the --planner
+planners, or for all the file's planners but greedy when no --planner is given.
 
-The first run after an install compiles numba kernels (about 2 min, once; it says so on
-stderr); `tidyplan warmup` does it ahead of time."""
+The first run after an install compiles numba kernels (about 2 min, once; it
+says so on stderr); `tidyplan warmup` does it ahead of time."""
+
+SWEEP_EPILOG = """\
+example file:
+  grid: {size: 10}
+  receptacles: [drawer, closet, bin]
+  sweep: {size: [25, 50, 100], objects: [5, 10, 20], toss_fraction: 0.5,
+          seeds: 3}
+  planners: [greedy, vi]
+
+(grid.size is replaced by each swept size)"""
 
 BUDGET_HELP = ("compute budget replacing the file's budgets: seconds (2s), iterations (5000it) or both "
                "(2s,5000it); for the --planner planners, else all the file's planners but greedy")
+
+
+def _wrap(text: str) -> str:
+    """A description wrapped to 78 columns (raw-description parsers keep line breaks as given)."""
+    return textwrap.fill(" ".join(text.split()), 78)
 
 
 def _executor_args(p: argparse.ArgumentParser) -> None:
@@ -88,13 +107,10 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
 
     sw = sub.add_parser("sweep", help="scalability study over floor sizes and object counts",
-                        description="Run a scalability sweep: every (size, objects) setting of the file's sweep: "
-                                    "section, K seeds each; print planning time and t_total per setting with fitted "
-                                    "growth exponents, and plot them log-log.",
-                        epilog="example file:\n  grid: {size: 10}\n  receptacles: [drawer, closet, bin]\n"
-                               "  sweep: {size: [25, 50, 100], objects: [5, 10, 20], toss_fraction: 0.5, seeds: 3}\n"
-                               "  planners: [greedy, vi]\n\n(grid.size is replaced by each swept size)",
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
+                        description=_wrap("Run a scalability sweep: every (size, objects) setting of the file's "
+                                          "sweep: section, K seeds each; print planning time and t_total per "
+                                          "setting with fitted growth exponents, and plot them log-log."),
+                        epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     sw.add_argument("file", help="sweep YAML file (a scenario file with a sweep: section)")
     sw.add_argument("--out", metavar="DIR", required=True, help="write records, CSV and plots here; re-running resumes")
     sw.add_argument("--planner", "-p", action="append", default=[], metavar="NAME", help="planner to run (repeatable)")
@@ -128,12 +144,11 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--json", action="store_true", help="print the rows as JSON")
 
     pl = sub.add_parser("planners", help="list the available planners, or one planner's parameters",
-                        description="List built-in planners and those installed through the tidyplan.planners entry "
-                                    "points; with a NAME, that planner's parameters (default, type, one line each), "
-                                    "its default budget and what one iteration is.",
-                        epilog="examples:\n  tidyplan planners\n  tidyplan planners mcts\n"
-                               "  tidyplan run FILE --planner mcts  (parameters go in the file: "
-                               "{name: mcts, c: 2.0})",
+                        description=_wrap("List built-in planners and those installed through the tidyplan.planners "
+                                          "entry points; with a NAME, that planner's parameters (default, type, one "
+                                          "line each), its default budget and what one iteration is."),
+                        epilog="examples:\n  tidyplan planners\n  tidyplan planners mcts\n\n"
+                               "Parameters go in the scenario file: planners: [{name: mcts, c: 2.0}]",
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     pl.add_argument("name", nargs="?", default=None, metavar="NAME", help="a planner name or module:Class")
 
