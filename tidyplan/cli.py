@@ -572,8 +572,8 @@ def numba_cache_dir() -> tuple[str, bool]:
 def _import_from_cwd(args) -> None:
     """Let ``--planner module:Class`` import from the current directory, as ``python -m`` would:
     the console script's sys.path does not hold the cwd."""
-    names = list(getattr(args, "planner", None) or []) if not isinstance(getattr(args, "planner", None), str) \
-        else [args.planner]
+    given = getattr(args, "planner", None)  # a list (run, sweep, warmup) or one name (animate)
+    names = [given] if isinstance(given, str) else list(given or [])
     names += [v for v in (getattr(args, "vs", None), getattr(args, "name", None)) if isinstance(v, str)]
     if any(":" in n for n in names):
         cwd = os.getcwd()
