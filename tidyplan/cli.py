@@ -7,6 +7,7 @@ the field and the fix, and exit with status 2; nothing is half-written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -172,43 +173,44 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
     executor = make_executor(args.workers, args.scheduler)
     _cold_note(err)
     store = ResultStore(args.out)
-    resumed = _Resumed(err, len(study.tasks), store.dir)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=err, transient=True, disable=not err.is_terminal) as prog:
-        task = prog.add_task("sweep", total=len(study.tasks))
+    with store.writing():  # one writer per --out, plots included
+        resumed = _Resumed(err, len(study.tasks), store.dir)
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=err, transient=True, disable=not err.is_terminal) as prog:
+            task = prog.add_task("sweep", total=len(study.tasks))
 
-        def tick(rec, cached):
-            resumed.see(cached)
-            prog.update(task, advance=1, description=f"{rec.scenario}: {rec.planner}")
+            def tick(rec, cached):
+                resumed.see(cached)
+                prog.update(task, advance=1, description=f"{rec.scenario}: {rec.planner}")
 
-        records = run_study(study, executor, out=store, on_record=tick)
-    resumed.flush()
-    rows = sweep_rows(records)
-    cols = [Col("planner", "left"), Col("size"), Col("objects"), Col("runs"), Col("plan s"), Col("t_total s")]
-    cells = []
-    for r in rows:
-        refused = f"refused ({r['n_refused']}/{r['runs']})" if r["n_refused"] else None
-        cells.append([r["planner"], str(r["size"]), str(r["objects"]), str(r["runs"]),
-                      refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
-                      refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else "")])
-    table, _ = fitted_table(console, cols, cells, title=f"{args.file}: scalability ({len(records)} runs; "
-                                                        "means over the seeds)")
-    console.print(table)
-    fits_t, fits_q = fit_growth(rows, "plan_s"), fit_growth(rows, "t_total")
-    fit_cells = [[p, format_fit(fits_t.get(p, {})), format_fit(fits_q.get(p, {}))]
-                 for p in dict.fromkeys(r["planner"] for r in rows)]
-    fits, _ = fitted_table(console, [Col("planner", "left"), Col("planning time ~", "left"), Col("t_total ~", "left")],
-                           fit_cells, title="fitted growth (log-log least squares over the settings)")
-    console.print(fits)
-    from .viz import plot_scaling
+            records = run_study(study, executor, out=store, on_record=tick)
+        resumed.flush()
+        rows = sweep_rows(records)
+        cols = [Col("planner", "left"), Col("size"), Col("objects"), Col("runs"), Col("plan s"), Col("t_total s")]
+        cells = []
+        for r in rows:
+            refused = f"refused ({r['n_refused']}/{r['runs']})" if r["n_refused"] else None
+            cells.append([r["planner"], str(r["size"]), str(r["objects"]), str(r["runs"]),
+                          refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
+                          refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else "")])
+        table, _ = fitted_table(console, cols, cells, title=f"{args.file}: scalability ({len(records)} runs; "
+                                                            "means over the seeds)")
+        console.print(table)
+        fits_t, fits_q = fit_growth(rows, "plan_s"), fit_growth(rows, "t_total")
+        fit_cells = [[p, format_fit(fits_t.get(p, {})), format_fit(fits_q.get(p, {}))]
+                     for p in dict.fromkeys(r["planner"] for r in rows)]
+        fits, _ = fitted_table(console, [Col("planner", "left"), Col("planning time ~", "left"), Col("t_total ~", "left")],
+                               fit_cells, title="fitted growth (log-log least squares over the settings)")
+        console.print(fits)
+        from .viz import plot_scaling
 
-    files = [store.jsonl, store.csv]
-    for x in ("size", "objects"):
-        if len({r[x] for r in rows}) > 1:
-            files += plot_scaling(rows, str(store.dir / f"scaling_{x}"), x=x,
-                                  fits={p: f[x] for p, f in fits_t.items() if x in f})
-    err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
-    return 0
+        files = [store.jsonl, store.csv]
+        for x in ("size", "objects"):
+            if len({r[x] for r in rows}) > 1:
+                files += plot_scaling(rows, str(store.dir / f"scaling_{x}"), x=x,
+                                      fits={p: f[x] for p, f in fits_t.items() if x in f})
+        err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
+        return 0
 
 
 class _Resumed:
@@ -501,44 +503,45 @@ def _cmd_run(args, console: Console, err: Console) -> int:
         err.print(note, markup=False, highlight=False)
     _cold_note(err)
     store = ResultStore(args.out) if args.out else None
-    resumed = _Resumed(err, len(study.tasks), store.dir if store else "")
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=err, transient=True, disable=not err.is_terminal) as prog:
-        task = prog.add_task("planning", total=len(study.tasks))
+    with store.writing() if store is not None else contextlib.nullcontext():  # one writer per --out, plots included
+        resumed = _Resumed(err, len(study.tasks), store.dir if store else "")
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=err, transient=True, disable=not err.is_terminal) as prog:
+            task = prog.add_task("planning", total=len(study.tasks))
 
-        def tick(rec, cached):
-            resumed.see(cached)
-            prog.update(task, advance=1, description=f"{rec.scenario} ep {rec.episode}: {rec.planner}"
-                        + (" (already done)" if cached else ""))
+            def tick(rec, cached):
+                resumed.see(cached)
+                prog.update(task, advance=1, description=f"{rec.scenario} ep {rec.episode}: {rec.planner}"
+                            + (" (already done)" if cached else ""))
 
-        records = run_study(study, executor, out=store, on_record=tick)
-    resumed.flush()
-    if args.json:
-        json.dump([r.as_dict() for r in records], sys.stdout, indent=1)
-        sys.stdout.write("\n")
-    else:
-        n_inst = len({r.scenario_hash for r in records})
-        console.print(f"{args.file}: {n_inst} instance(s); mean t_total in seconds, replayed by the simulator",
-                      markup=False, highlight=False)
-        tables, explain = _summary_tables(console, records)
-        for t in tables:
-            console.print(t)
-        console.print(explain, markup=False, highlight=False)
-        for r in records:
-            if r.refused:
-                console.print(f"[yellow]refused[/yellow] {r.planner} on {r.scenario} episode {r.episode}: {r.refused}")
-    if store is not None:
-        from .runner import enrich
-        from .viz import plot_budget_curves, plot_improvement
+            records = run_study(study, executor, out=store, on_record=tick)
+        resumed.flush()
+        if args.json:
+            json.dump([r.as_dict() for r in records], sys.stdout, indent=1)
+            sys.stdout.write("\n")
+        else:
+            n_inst = len({r.scenario_hash for r in records})
+            console.print(f"{args.file}: {n_inst} instance(s); mean t_total in seconds, replayed by the simulator",
+                          markup=False, highlight=False)
+            tables, explain = _summary_tables(console, records)
+            for t in tables:
+                console.print(t)
+            console.print(explain, markup=False, highlight=False)
+            for r in records:
+                if r.refused:
+                    console.print(f"[yellow]refused[/yellow] {r.planner} on {r.scenario} episode {r.episode}: {r.refused}")
+        if store is not None:
+            from .runner import enrich
+            from .viz import plot_budget_curves, plot_improvement
 
-        rows = enrich(records)
-        files = [store.jsonl, store.csv]
-        files += plot_budget_curves(rows, str(store.dir / "budget_curves"), metric="t_total")
-        if any(d["gap_pct"] is not None for d in rows):
-            files += plot_budget_curves(rows, str(store.dir / "budget_gap"), metric="gap")
-        files += plot_improvement(rows, str(store.dir / "improvement"))
-        err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
-    return 0
+            rows = enrich(records)
+            files = [store.jsonl, store.csv]
+            files += plot_budget_curves(rows, str(store.dir / "budget_curves"), metric="t_total")
+            if any(d["gap_pct"] is not None for d in rows):
+                files += plot_budget_curves(rows, str(store.dir / "budget_gap"), metric="gap")
+            files += plot_improvement(rows, str(store.dir / "improvement"))
+            err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
+        return 0
 
 
 def _cmd_warmup(args, console: Console) -> int:
