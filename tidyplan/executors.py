@@ -126,6 +126,11 @@ class LocalExecutor:
             for t in tasks:
                 yield execute(t)
             return
+        if self.warm_up is None:
+            from .warmup import needs_compiling
+
+            if needs_compiling():  # compile once here, so the workers load the cache instead of
+                safe_warm_up(names)  # each compiling the same kernels at the same time
         with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), initializer=_init_worker,
                                  initargs=(os.getpid(), names, self.warm_up, WATCHDOG_PERIOD_S)) as pool:
             # Submit at most 2 tasks per worker at a time, so an interrupt loses little work.
