@@ -52,7 +52,8 @@ def test_params_and_budget_from_scenario_file(tmp_path, capsys):
         p.write_text(text)
         import json
 
-        assert main(["run", str(p), "--json"]) == 0
+        # the file names module:Class, so it needs the opt-in (issue 14: files import nothing by default)
+        assert main(["run", str(p), "--json", "--allow-import"]) == 0
         recs = json.loads(capsys.readouterr().out)
         mine = [r for r in recs if r["planner"].endswith("IndexOrderPlanner")]
         assert mine[0]["stats"]["order"] == [3, 2, 1, 0]

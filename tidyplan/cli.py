@@ -67,6 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR", default=None,
                      help="write records.jsonl (as runs finish), records.csv and plots here; re-running with the "
                           "same DIR skips the runs already there")
+    run.add_argument("--allow-import", action="store_true",
+                     help="let the file's planners: name module:Class planners, importing (running) that module's "
+                          "code; only for files you trust (--planner module:Class needs no flag)")
     _executor_args(run)
 
     val = sub.add_parser("validate", help="check a scenario file and report its instances",
@@ -74,6 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("file", help="scenario YAML file")
     val.add_argument("--seed", type=int, default=None, help="base seed for random instances")
     val.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
+    val.add_argument("--allow-import", action="store_true",
+                     help="let the file's planners: name module:Class planners (their modules are imported to "
+                          "check them); without it such a file is refused and nothing is imported")
 
     sw = sub.add_parser("sweep", help="scalability study over floor sizes and object counts",
                         description="Run a scalability sweep: every (size, objects) setting of the file's sweep: "
@@ -164,7 +170,8 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
 def _pick_instance(args):
     from .instances import load_instances
 
-    insts = load_instances(args.file, seed=args.seed, episodes=None if args.seed is None else args.episode + 1)
+    insts = load_instances(args.file, seed=args.seed, episodes=None if args.seed is None else args.episode + 1,
+                           allow_import=getattr(args, "allow_import", False))
     if not 0 <= args.episode < len(insts):
         raise TidyplanError(f"{args.file}: --episode: expected 0..{len(insts) - 1}, got {args.episode}")
     return insts[args.episode]
@@ -258,12 +265,24 @@ def _cmd_validate(args, console: Console) -> int:
     from .instances import scenario_instances
     from .scenario import load_scenarios
 
-    for sf in load_scenarios(args.file):
+    for sf in load_scenarios(args.file, allow_import=args.allow_import):
         insts = scenario_instances(sf, seed=args.seed, episodes=args.episodes, path=args.file)
         sc = insts[0]
-        console.print(f"[green]ok[/green] {args.file}: {sf.name}: {len(insts)} instance(s), {sc.width}x{sc.height} grid, "
-                      f"{sc.n_objects} objects ({sc.n_toss} toss), {len(sc.receptacles)} receptacles, "
-                      f"{len(sc.obstacles)} obstacle cells; all feasible")
+        if sf.sweep is not None:
+            sw = sf.sweep
+            console.print(f"[green]ok[/green] {args.file}: {sf.name}: sweep of {len(sw.size) * len(sw.objects)} "
+                          f"setting(s), sizes {sw.size} x objects {sw.objects}, toss fraction {sw.toss_fraction:g}, "
+                          f"{args.episodes or sw.seeds} seed(s) each from seed {sw.seed if args.seed is None else args.seed}: "
+                          f"{len(insts)} instance(s), {len(sc.receptacles)} receptacles; all feasible",
+                          markup=True, highlight=False)
+        else:
+            console.print(f"[green]ok[/green] {args.file}: {sf.name}: {len(insts)} instance(s), {sc.width}x{sc.height} "
+                          f"grid, {sc.n_objects} objects ({sc.n_toss} toss), {len(sc.receptacles)} receptacles, "
+                          f"{len(sc.obstacles)} obstacle cells; all feasible", highlight=False)
+        imports = sorted({s.imports for s in sf.planners or () if s.imports})
+        if imports:
+            console.print(f"imports (allowed by --allow-import): {', '.join(imports)} for planners "
+                          f"{', '.join(s.name for s in sf.planners if s.imports)}", markup=False, highlight=False)
     return 0
 
 
@@ -337,7 +356,8 @@ def _cmd_run(args, console: Console, err: Console) -> int:
 
     if args.episodes is not None and args.episodes < 1:
         raise TidyplanError(f"{args.file}: --episodes: expected a positive integer, got {args.episodes}")
-    study = prepare_study(args.file, args.planner, seed=args.seed, episodes=args.episodes)  # validates all first
+    study = prepare_study(args.file, args.planner, seed=args.seed, episodes=args.episodes,
+                          allow_import=args.allow_import)  # validates all first
     executor = make_executor(args.workers, args.scheduler)
     note = _estimate_note(study, getattr(executor, "workers", 1))
     if note:

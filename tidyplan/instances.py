@@ -4,6 +4,13 @@ Random contract: episode ``k`` uses ``numpy.random.default_rng(seed + k)``; on t
 this order, the file's missing receptacle cells, the missing start, the object cells and each
 object's receptacle are drawn from the free cells; an infeasible draw is redrawn from the same
 generator. The same file and seed give the same instances on every machine.
+
+Free cells are an index array in row order (``y * W + x`` ascending), the same order and the same
+generator calls as a list of cells would give, so the draws are those of the documented contract;
+nothing here builds a Python object per floor cell.
+
+Sweep files: their instances are the sweep's drawn instances, setting by setting (sizes outer,
+object counts inner, as ``tidyplan.sweep.expand_sweep`` lists them), each with its seeds.
 """
 
 from __future__ import annotations
@@ -12,46 +19,59 @@ from typing import Optional
 
 import numpy as np
 
+from . import limits as L
 from .errors import InfeasibleScenarioError, ScenarioError
-from .scenario import ObjectSpec, Scenario, ScenarioFile, _instance, explicit_instance
+from .scenario import Cell, ObjectSpec, Scenario, ScenarioFile, _instance, explicit_instance, file_layout
 from .world import World, check_feasible
 
 MAX_DRAWS = 1000
 
 
-def _free_cells(sf: ScenarioFile, taken: set) -> list:
-    w, h = sf.size
-    return [(x, y) for y in range(h) for x in range(w) if (x, y) not in taken]
+def _pick(free: np.ndarray, w: int, i) -> Cell:
+    c = int(free[int(i)])
+    return (c % w, c // w)
 
 
-def _draw(sf: ScenarioFile, rng: np.random.Generator, k: int, seed: int) -> Scenario:
-    taken = set(sf.obstacle_cells)
+def _draw(sf: ScenarioFile, rng: np.random.Generator, k: int, seed: int, base_taken: np.ndarray,
+          obstacles: tuple, on_object: Optional[np.ndarray]) -> Optional[Scenario]:
+    w, _ = sf.size
+    taken = base_taken.copy()
     if isinstance(sf.receptacles, dict):
         recs = list(sf.receptacles.items())
-        taken |= set(sf.receptacles.values())
     else:
-        recs = []
-    if not isinstance(sf.receptacles, dict):
-        free = _free_cells(sf, taken)
+        free = np.flatnonzero(~taken)
         idx = rng.choice(len(free), size=len(sf.receptacles), replace=False)
-        recs = [(name, free[int(i)]) for name, i in zip(sf.receptacles, idx)]
-        taken |= {c for _, c in recs}
+        recs = [(name, _pick(free, w, i)) for name, i in zip(sf.receptacles, idx)]
+        if sf.robot.start is not None and tuple(sf.robot.start) in {c for _, c in recs}:
+            return None  # a receptacle drawn on the given start: an infeasible draw, redrawn
+        for _, (x, y) in recs:
+            taken[y * w + x] = True
     start = sf.robot.start
     if start is None:
-        free = _free_cells(sf, taken)
-        start = free[int(rng.integers(len(free)))]
-    taken.add(start)
+        free = np.flatnonzero(~taken)
+        start = _pick(free, w, rng.integers(len(free)))
+        while on_object is not None and on_object[start[1] * w + start[0]]:
+            start = _pick(free, w, rng.integers(len(free)))  # on an explicit object: redraw
+    taken[start[1] * w + start[0]] = True
     if sf.random is None:
         return explicit_instance(sf, start, k, seed)
     r = sf.random
-    free = _free_cells(sf, taken)
+    free = np.flatnonzero(~taken)
     idx = rng.choice(len(free), size=r.objects, replace=False)
     rec_ids = rng.integers(len(recs), size=r.objects)
     objs = tuple(
-        ObjectSpec(free[int(i)], "toss" if j < r.toss else "place", recs[int(q)][0], f"{'toss' if j < r.toss else 'place'}{j}")
+        ObjectSpec(_pick(free, w, i), "toss" if j < r.toss else "place", recs[int(q)][0], f"{'toss' if j < r.toss else 'place'}{j}")
         for j, (i, q) in enumerate(zip(idx, rec_ids))
     )
-    return _instance(sf, start, recs, objs, k, seed)
+    return _instance(sf, start, recs, objs, k, seed, obstacles=obstacles)
+
+
+def _check_overrides(path: str, seed: Optional[int], episodes: Optional[int]) -> None:
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed <= L.MAX_SEED):
+        raise ScenarioError(path, "--seed", f"expected an integer in 0..{L.MAX_SEED}, got {L.quote(seed)}")
+    if episodes is not None and not (isinstance(episodes, int) and not isinstance(episodes, bool)
+                                     and 1 <= episodes <= L.MAX_EPISODES):
+        raise ScenarioError(path, "--episodes", f"expected an integer in 1..{L.MAX_EPISODES}, got {L.quote(episodes)}")
 
 
 def scenario_instances(
@@ -59,21 +79,42 @@ def scenario_instances(
 ) -> list[Scenario]:
     """All instances of a validated file (``seed``/``episodes`` override the file's ``random:``).
 
-    Explicit files with a fixed start give one instance; random files give ``episodes`` instances.
-    Raises ``InfeasibleScenarioError`` for an infeasible explicit file.
+    Explicit files with a fixed start give one instance; random files give ``episodes`` instances;
+    sweep files give every setting's instances (``seed``/``episodes`` override the sweep's
+    ``seed``/``seeds``). Raises ``InfeasibleScenarioError`` for an infeasible explicit file.
     """
+    _check_overrides(path, seed, episodes)
+    if sf.sweep is not None:
+        from .sweep import expand_sweep
+
+        return [sc for sub in expand_sweep(sf, path) for sc in scenario_instances(sub, seed=seed, episodes=episodes, path=path)]
     random = sf.random is not None or sf.robot.start is None or not isinstance(sf.receptacles, dict)
     if not random:
-        sc = explicit_instance(sf, sf.robot.start)
+        sc = explicit_instance(sf, sf.robot.start, path=path)
         check_feasible(World.from_scenario(sc), path)
         return [sc]
     base = seed if seed is not None else (sf.random.seed if sf.random is not None else 0)
     n_ep = episodes if episodes is not None else (sf.random.episodes if sf.random is not None else 1)
+    if base + n_ep - 1 > L.MAX_SEED:
+        raise ScenarioError(path, "--seed", f"seed + episodes - 1 must be at most {L.MAX_SEED}; use a smaller seed")
+    lay = file_layout(sf, path)
+    base_taken = lay.blocked.copy()  # obstacles and fixed receptacles are never drawn on
+    if isinstance(sf.receptacles, dict):
+        for x, y in sf.receptacles.values():
+            base_taken[y * lay.w + x] = True
+    on_object = None
+    if sf.objects is not None:  # explicit objects with a random start (redrawn if on an object)
+        on_object = np.zeros_like(base_taken)
+        for o in sf.objects:
+            on_object[o.at[1] * lay.w + o.at[0]] = True
+    obstacles = sf.obstacle_cells
     out = []
     for k in range(n_ep):
         rng = np.random.default_rng(base + k)
         for _attempt in range(MAX_DRAWS):
-            sc = _draw(sf, rng, k, base)
+            sc = _draw(sf, rng, k, base, base_taken, obstacles, on_object)
+            if sc is None:
+                continue
             try:
                 check_feasible(World.from_scenario(sc), path)
             except InfeasibleScenarioError:
@@ -89,8 +130,11 @@ def scenario_instances(
     return out
 
 
-def load_instances(path, *, seed: Optional[int] = None, episodes: Optional[int] = None) -> list[Scenario]:
-    """Load a scenario file (every YAML document in it) and return its concrete instances."""
+def load_instances(path, *, seed: Optional[int] = None, episodes: Optional[int] = None,
+                   allow_import: bool = False) -> list[Scenario]:
+    """Load a scenario file (every YAML document in it, sweep files included) and return its
+    concrete instances; ``module:Class`` planners in it import nothing unless ``allow_import``."""
     from .scenario import load_scenarios
 
-    return [sc for sf in load_scenarios(path) for sc in scenario_instances(sf, seed=seed, episodes=episodes, path=str(path))]
+    return [sc for sf in load_scenarios(path, allow_import=allow_import)
+            for sc in scenario_instances(sf, seed=seed, episodes=episodes, path=str(path))]

@@ -22,9 +22,12 @@ class Study:
 
 
 def prepare_study(path, planner_names: Sequence[str] = (), *, seed: Optional[int] = None,
-                  episodes: Optional[int] = None, scenarios: Optional[list[ScenarioFile]] = None) -> Study:
-    """Validate the file, draw its instances and check its planners; nothing is run yet."""
-    sfs = scenarios if scenarios is not None else load_scenarios(path)
+                  episodes: Optional[int] = None, scenarios: Optional[list[ScenarioFile]] = None,
+                  allow_import: bool = False) -> Study:
+    """Validate the file, draw its instances and check its planners; nothing is run yet.
+
+    ``allow_import``: the file's ``module:Class`` planners may import their modules."""
+    sfs = scenarios if scenarios is not None else load_scenarios(path, allow_import=allow_import)
     tasks: list[RunTask] = []
     for sf in sfs:
         insts = scenario_instances(sf, seed=seed, episodes=episodes, path=str(path))

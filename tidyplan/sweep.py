@@ -10,35 +10,40 @@ import numpy as np
 
 from .errors import ScenarioError
 from .runner import Record
-from .scenario import ScenarioFile, load_scenarios
+from .scenario import ScenarioFile, check_semantics, load_scenarios
 
 
 def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
-    """One random ScenarioFile per (size, objects) of ``sf.sweep``; settings whose objects do not
-    fit on the floor are an error naming them."""
+    """One random ScenarioFile per (size, objects) of ``sf.sweep``, sizes outer and object counts
+    inner; each is validated like a file. Settings whose objects do not fit on the floor are an
+    error naming them."""
     sw = sf.sweep
-    assert sw is not None
+    if sw is None:
+        raise ScenarioError(path, "sweep", "required field is missing; expected a sweep: section")
+    n_obstacles = len(sf.obstacle_cells)
     out = []
     for i, size in enumerate(sw.size):
         for j, n in enumerate(sw.objects):
-            free = size * size - len(sf.obstacle_cells) - len(sf.receptacles) - 1
+            free = size * size - n_obstacles - len(sf.receptacles) - 1
             if n > free // 2:
                 raise ScenarioError(path, "sweep.objects", f"{n} objects on a {size}x{size} floor leave too little room; "
-                                                           f"use at most {free // 2} there or drop that size")
-            data = sf.model_dump(exclude={"sweep", "name", "planners"}, exclude_none=True)
-            data["obstacles"] = [list(c) for c in sf.obstacle_cells]
+                                                           f"use at most {max(0, free // 2)} there or drop that size")
+            data = sf.model_dump(exclude={"sweep", "name", "planners", "obstacles"}, exclude_none=True)
+            data["obstacles"] = [{"rect": list(r)} for r in sf.obstacles]
             data["grid"] = {"size": [size, size], "cell_m": sf.grid.cell_m}
             data["random"] = {"objects": n, "toss": int(round(sw.toss_fraction * n)), "seed": sw.seed,
                               "episodes": sw.seeds}
             sub = ScenarioFile.model_validate(data)
-            out.append(sub.model_copy(update={"name": f"{sf.name}-{size}x{size}-{n}", "planners": sf.planners}))
+            sub = sub.model_copy(update={"name": f"{sf.name}-{size}x{size}-{n}", "planners": sf.planners})
+            check_semantics(sub, path)
+            out.append(sub)
     return out
 
 
-def load_sweep(path) -> list[ScenarioFile]:
+def load_sweep(path, *, allow_import: bool = False) -> list[ScenarioFile]:
     """The scenarios of a sweep file (every document must have a ``sweep:`` section)."""
     out = []
-    for k, sf in enumerate(load_scenarios(path)):
+    for k, sf in enumerate(load_scenarios(path, allow_import=allow_import)):
         if sf.sweep is None:
             raise ScenarioError(str(path), "sweep", "required field is missing; tidyplan sweep needs a sweep: section "
                                                     "(e.g. sweep: {size: [25, 50], objects: [5, 10]}); use tidyplan run for plain files")

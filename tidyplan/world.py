@@ -11,7 +11,7 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import InfeasibleScenarioError
+from .errors import InfeasibleScenarioError, ScenarioError
 from .scenario import Cell, Scenario
 
 
@@ -42,12 +42,41 @@ class World:
     t_toss: float
     t_pick: float
 
+    def __post_init__(self) -> None:
+        """A World made by hand is held to the arrays ``from_scenario`` would make."""
+        def bad(fld: str, msg: str) -> ScenarioError:
+            return ScenarioError("World", fld, msg)
+
+        if not isinstance(self.scenario, Scenario):
+            raise bad("scenario", f"expected a tidyplan.Scenario, got {type(self.scenario).__name__}; "
+                                  f"use World.from_scenario")
+        sc = self.scenario
+        if (self.width, self.height) != (sc.width, sc.height):
+            raise bad("width/height", f"expected the scenario's {sc.width}x{sc.height}, got {self.width}x{self.height}")
+        C, n, m = sc.width * sc.height, len(sc.objects), len(sc.receptacles)
+        for fld, arr, shape, kind in (("static_free", self.static_free, (C,), "b"), ("obj_at", self.obj_at, (C,), "i"),
+                                      ("obj_cell", self.obj_cell, (n,), "i"), ("obj_toss", self.obj_toss, (n,), "b"),
+                                      ("obj_rec", self.obj_rec, (n,), "i"), ("rec_cell", self.rec_cell, (m,), "i")):
+            if not isinstance(arr, np.ndarray) or arr.shape != shape or arr.dtype.kind != kind:
+                got = f"{arr.dtype}{list(arr.shape)}" if isinstance(arr, np.ndarray) else type(arr).__name__
+                raise bad(fld, f"expected an array of shape {list(shape)} and kind {kind!r}, got {got}")
+        for fld, arr, hi in (("obj_cell", self.obj_cell, C), ("rec_cell", self.rec_cell, C), ("obj_rec", self.obj_rec, m)):
+            if len(arr) and (arr.min() < 0 or arr.max() >= hi):
+                raise bad(fld, f"expected values in 0..{hi - 1}")
+        if not (isinstance(self.start, (int, np.integer)) and 0 <= self.start < C):
+            raise bad("start", f"expected a cell index in 0..{C - 1}, got {self.start!r}")
+        if not (np.isfinite(self.s_per_cell) and self.s_per_cell > 0):
+            raise bad("s_per_cell", f"expected a positive finite number, got {self.s_per_cell!r}")
+
     @classmethod
     def from_scenario(cls, sc: Scenario) -> "World":
+        if not isinstance(sc, Scenario):
+            raise ScenarioError("World", "scenario", f"expected a tidyplan.Scenario, got {type(sc).__name__}")
         w, h = sc.width, sc.height
         free = np.ones(w * h, dtype=np.bool_)
-        for x, y in sc.obstacles:
-            free[y * w + x] = False
+        if len(sc.obstacles):
+            obs = np.asarray(sc.obstacles, dtype=np.int64).reshape(-1, 2)
+            free[obs[:, 1] * w + obs[:, 0]] = False
         rec_cell = np.array([y * w + x for _, (x, y) in sc.receptacles], dtype=np.int64)
         free[rec_cell] = False
         obj_cell = np.array([o.cell[1] * w + o.cell[0] for o in sc.objects], dtype=np.int64)

@@ -200,8 +200,14 @@ def available_planners() -> list[str]:
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
-def resolve_planner(name: str) -> type:
-    """The planner class for a registry name, an entry-point name or ``module:Class``."""
+def resolve_planner(name: str, *, allow_import: bool = True) -> type:
+    """The planner class for a registry name, an entry-point name or ``module:Class``.
+
+    ``module:Class`` imports ``module``; with ``allow_import=False`` such a name is refused
+    without importing anything (registry and entry-point names always resolve). The Python API
+    and ``--planner`` on the command line are the user's own choice, so they default to allowing
+    it; names read from scenario files are gated earlier, by the loader (``allow_import=False``
+    there unless the user passes ``--allow-import``)."""
     from . import _builtin  # noqa: F401
 
     if name in _REGISTRY:
@@ -211,9 +217,12 @@ def resolve_planner(name: str) -> type:
         return eps[name].load()
     if ":" in name:
         mod, _, attr = name.partition(":")
+        if not allow_import:
+            raise UnknownPlannerError(f"planner {name!r} would import module {mod!r}, and importing is not allowed "
+                                      f"here; pass --allow-import (allow_import=True) if you trust it")
         try:
             cls = getattr(importlib.import_module(mod), attr)
-        except (ImportError, AttributeError) as exc:
+        except (ImportError, AttributeError, ValueError, TypeError) as exc:
             raise UnknownPlannerError(f"cannot load planner {name!r}: {exc}") from None
         if not (isinstance(cls, type) and callable(getattr(cls, "plan", None))):
             raise UnknownPlannerError(f"{name!r} is not a planner class (it needs a plan(mdp, budget) method)")
@@ -223,9 +232,11 @@ def resolve_planner(name: str) -> type:
     )
 
 
-def make_planner(name: str, **params: Any) -> Planner:
-    """Instantiate a planner by name with keyword parameters; bad parameters raise UnknownPlannerError."""
-    cls = resolve_planner(name)
+def make_planner(name: str, *, allow_import: bool = True, **params: Any) -> Planner:
+    """Instantiate a planner by name with keyword parameters; bad parameters raise UnknownPlannerError.
+
+    ``allow_import`` as in ``resolve_planner``."""
+    cls = resolve_planner(name, allow_import=allow_import)
     try:
         return cls(**params)
     except TypeError as exc:
