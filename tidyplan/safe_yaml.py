@@ -16,7 +16,7 @@ import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from .errors import ScenarioError
-from .limits import MAX_FILE_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, quote
+from .limits import MAX_FILE_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES, clip, quote
 
 _MERGE = "tag:yaml.org,2002:merge"
 
@@ -60,7 +60,7 @@ class _Loader(yaml.SafeLoader):
                 key = self.construct_object(key_node, deep=True)
                 if not isinstance(key, str):
                     raise _Refusal(_where(key_node.start_mark),
-                                   f"mapping key {quote(key)} is a {type(key).__name__}; keys must be names: quote it")
+                                   f"mapping key {quote(key)} ({type(key).__name__}) is not a name; keys must be text: quote it")
                 if key in seen:
                     raise _Refusal(_where(key_node.start_mark),
                                    f"duplicate key {quote(key)} (first at {seen[key]}); give each key once")
@@ -118,7 +118,7 @@ def read_text(path: Union[str, Path]) -> str:
     except FileNotFoundError:
         raise ScenarioError(name, "", "file not found") from None
     except (OSError, ValueError) as exc:
-        raise ScenarioError(name, "", f"cannot read file: {quote(str(exc))}") from None
+        raise ScenarioError(name, "", f"cannot read file: {clip(exc)}") from None
     if n > MAX_FILE_BYTES:
         raise ScenarioError(name, "", f"file is {n / 2**20:.1f} MiB, over the limit of {MAX_FILE_BYTES // 2**20} MiB "
                                       f"for a scenario file (tidyplan.limits.MAX_FILE_BYTES); use random: or rects")
@@ -131,7 +131,7 @@ def read_text(path: Union[str, Path]) -> str:
     except UnicodeDecodeError as exc:
         raise ScenarioError(name, "", f"cannot read file: not UTF-8 text (byte {exc.start})") from None
     except OSError as exc:
-        raise ScenarioError(name, "", f"cannot read file: {quote(str(exc))}") from None
+        raise ScenarioError(name, "", f"cannot read file: {clip(exc)}") from None
 
 
 def load_documents(text: str, name: str = "<yaml>") -> list:
@@ -152,17 +152,18 @@ def load_documents(text: str, name: str = "<yaml>") -> list:
             tag = problem.split("tag", 1)[1].strip().strip("'")
             problem = (f"unsupported YAML tag {quote(tag.replace('tag:yaml.org,2002:', '!!'))}; scenario files hold "
                        f"plain data only (mappings, lists, strings, numbers): remove the tag")
-        raise ScenarioError(name, where, f"YAML error: {quote(problem, 200)}") from None
+        raise ScenarioError(name, where, f"YAML error: {clip(problem, 200)}") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = _where(mark) or "unknown position"
-        raise ScenarioError(name, where, f"YAML syntax error: {quote(str(exc.problem or exc), 200)}") from None
+        raise ScenarioError(name, where, f"YAML syntax error: {clip(exc.problem or exc, 200)}") from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(name, "", f"YAML error: {quote(str(exc), 200)}") from None
+        raise ScenarioError(name, "", f"YAML error: {clip(exc, 200)}") from None
     except RecursionError:
         raise ScenarioError(name, "", f"YAML nested too deeply; a scenario file needs about 5 levels") from None
     except ValueError as exc:  # e.g. an integer literal with more digits than Python converts
-        raise ScenarioError(name, "", f"YAML value out of range: {quote(str(exc), 120)}") from None
+        what = "an integer with more than 4300 digits" if "digits" in str(exc) else clip(exc, 120)
+        raise ScenarioError(name, "", f"YAML value out of range: {what}; use a number in the documented range") from None
     finally:
         loader.dispose()
     return docs

@@ -332,7 +332,7 @@ def check_planner(name: str, params: dict, path: str, fld: str, *, allow_import:
         if mod is None:
             names = available_planners()
             raise ScenarioError(path, fld, f"unknown planner {L.quote(name)}{_suggest(name, names)}, or module:Class") from None
-        raise ScenarioError(path, fld, L.quote(str(exc), 200)) from None
+        raise ScenarioError(path, fld, L.clip(exc, 200)) from None
     known = _planner_parameters(cls)
     short = name if mod is None else name.rpartition(":")[2]
     for k in params:
@@ -345,7 +345,7 @@ def check_planner(name: str, params: dict, path: str, fld: str, *, allow_import:
     try:
         cls(**params)
     except Exception as exc:  # a planner's own parameter checks: refuse now, not at run time
-        raise ScenarioError(path, fld, f"bad parameters for planner {L.quote(name)}: {L.quote(str(exc), 200)}") from None
+        raise ScenarioError(path, fld, f"bad parameters for planner {L.quote(name)}: {L.clip(exc, 200)}") from None
     return cls
 
 
@@ -618,7 +618,15 @@ def _error_text(e: dict) -> str:
     if e["type"] == "missing":
         return "required field is missing"
     if "input" in e and e["type"] not in ("value_error",):
-        return f"{msg} (got {L.quote(e['input'])})"
+        hint = ""
+        if e["type"] in ("float_type", "int_type") and isinstance(e["input"], str) and "e" in e["input"].lower():
+            try:
+                float(e["input"])
+                hint = ("; YAML read it as text: write numbers unquoted, with a dot and a signed exponent "
+                        "(1.0e+9, not 1e9)")
+            except ValueError:
+                pass
+        return f"{msg} (got {L.quote(e['input'])}){hint}"
     return msg
 
 
@@ -648,10 +656,11 @@ def _from_validation_error(path: str, err: ValidationError, prefix: str = "", mo
         ploc = tuple(e["loc"][:-1])
         parent = _fmt_loc(ploc)
         parent = (prefix if parent == "(top level)" else f"{prefix}.{parent}") if prefix else parent
+        parent = "at the top level" if parent == "(top level)" else f"in {parent}"
         pmodel = _model_at(ploc, root)
         allowed = list(getattr(pmodel, "model_fields", {})) if pmodel else []
         key = e["loc"][-1]
-        msg = f"unknown key {L.quote(key, 60)} in {parent}" + (_suggest(key, allowed) if allowed else "")
+        msg = f"unknown key {L.quote(key, 60)} {parent}" + (_suggest(key, allowed) if allowed else "")
     else:
         msg = _error_text(e)
     more = len(errors) - 1 - (1 if extra and missing else 0)  # a misspelt key is also a missing one

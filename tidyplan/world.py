@@ -153,31 +153,31 @@ def _component(world: World, enterable: np.ndarray, start: int) -> np.ndarray:
 
 
 def feasibility_report(world: World) -> tuple[list[int], list[int]]:
-    """Run the SPEC section 5 fixpoint; return (objects never done, receptacles never reached)."""
-    n = world.n_objects
-    on_floor = np.ones(n, dtype=np.bool_)
-    progress = True
-    while progress and on_floor.any():
-        progress = False
+    """Run the SPEC section 5 fixpoint; return (objects never done, receptacles never reached).
+
+    Doing an object only ever frees cells, so the set of objects that can be done is the same in
+    whatever order they are done: each round floods the floor once and does every object it can
+    (a second flood only for a place object whose receptacle needs that object lifted first)."""
+    on_floor = np.ones(world.n_objects, dtype=np.bool_)
+    while on_floor.any():
         ent = world.enterable(on_floor)
         comp = _component(world, ent, world.start)
+        done = []
         for i in np.flatnonzero(on_floor):
-            cells = world.reach_cells(int(world.obj_cell[i]), ent)
-            if not comp[cells].any():
+            if not comp[world.reach_cells(int(world.obj_cell[i]), ent)].any():
                 continue
-            if world.obj_toss[i]:
-                on_floor[i] = False
-                progress = True
-                break
+            rec = int(world.rec_cell[world.obj_rec[i]])
+            if world.obj_toss[i] or comp[world.reach_cells(rec, ent)].any():
+                done.append(i)
+                continue
             lifted = on_floor.copy()
             lifted[i] = False
             ent2 = world.enterable(lifted)
-            comp2 = _component(world, ent2, world.start)
-            rcells = world.reach_cells(int(world.rec_cell[world.obj_rec[i]]), ent2)
-            if comp2[rcells].any():
-                on_floor[i] = False
-                progress = True
-                break
+            if _component(world, ent2, world.start)[world.reach_cells(rec, ent2)].any():
+                done.append(i)
+        if not done:
+            break
+        on_floor[np.asarray(done, dtype=np.int64)] = False
     stuck = [int(i) for i in np.flatnonzero(on_floor)]
     # A receptacle is to blame when a stuck place object could be reached but its receptacle not.
     bad_recs: set[int] = set()
