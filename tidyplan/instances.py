@@ -25,6 +25,14 @@ from .scenario import Cell, ObjectSpec, Scenario, ScenarioFile, _instance, expli
 from .world import World, check_feasible
 
 MAX_DRAWS = 1000
+#: Redraw work cap: an episode makes at most ``MAX_DRAW_WORK // (cells + 10000 * objects)`` draws
+#: (and at most MAX_DRAWS), so hopeless dense floors are refused instead of redrawn for hours.
+MAX_DRAW_WORK = 200_000_000
+
+
+def max_draws(width: int, height: int, n_objects: int) -> int:
+    """How many draws an episode may make before its file is refused (deterministic)."""
+    return max(10, min(MAX_DRAWS, MAX_DRAW_WORK // (width * height + 10_000 * n_objects)))
 
 
 def _pick(free: np.ndarray, w: int, i) -> Cell:
@@ -108,10 +116,12 @@ def scenario_instances(
         for o in sf.objects:
             on_object[o.at[1] * lay.w + o.at[0]] = True
     obstacles = sf.obstacle_cells
+    n_obj = len(sf.objects) if sf.objects is not None else sf.random.objects if sf.random is not None else 0
+    draws = max_draws(lay.w, lay.h, n_obj)
     out = []
     for k in range(n_ep):
         rng = np.random.default_rng(base + k)
-        for _attempt in range(MAX_DRAWS):
+        for _attempt in range(draws):
             sc = _draw(sf, rng, k, base, base_taken, obstacles, on_object)
             if sc is None:
                 continue
@@ -125,7 +135,7 @@ def scenario_instances(
             break
         else:
             raise ScenarioError(
-                path, "random", f"no feasible instance in {MAX_DRAWS} draws for episode {k}; clear obstacles or use fewer objects"
+                path, "random", f"no feasible instance in {draws} draws for episode {k}; clear obstacles or use fewer objects"
             )
     return out
 
