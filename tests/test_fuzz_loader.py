@@ -42,7 +42,8 @@ TYPOS = {"primitive": "primative", "receptacles": "recepticles", "seconds": "sec
          "start": "strat", "size": "sise", "rect": "rekt", "episodes": "episdoes", "budget": "budjet"}
 EPISODE_CAP = 2
 DRAW_CELLS = 40_000   # instances are drawn (feasibility included) for floors up to 200x200
-MAX_RSS_KB = 1 << 20  # 1 GiB
+MAX_RSS_KB = 1 << 20  # 1 GiB more than the process had already used when this module was imported
+BASE_RSS_KB = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
 class Hang(Exception):
@@ -147,7 +148,7 @@ def check_case(tmp_path, text: str) -> None:
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss < MAX_RSS_KB
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - BASE_RSS_KB < MAX_RSS_KB
 
 
 FUZZ = settings(derandomize=True, max_examples=2500, deadline=None, database=None,
