@@ -313,6 +313,8 @@ def test_cli_seed_and_episodes_ranges(write_yaml, capsys):
         assert main(["validate", str(p)] + argv) == 2
         err = capsys.readouterr().err
         assert fld in err and "Traceback" not in err
+    assert main(["show", str(p), "--out", "never.png", "--seed", "1", "--episode", "99999999999"]) == 2
+    assert "--episode" in capsys.readouterr().err
 
 
 def test_explicit_objects_with_random_start_never_start_on_an_object(write_yaml):

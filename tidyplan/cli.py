@@ -169,7 +169,10 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
 
 def _pick_instance(args):
     from .instances import load_instances
+    from .limits import MAX_EPISODES
 
+    if not 0 <= args.episode < MAX_EPISODES:
+        raise TidyplanError(f"{args.file}: --episode: expected 0..{MAX_EPISODES - 1}, got {args.episode}")
     insts = load_instances(args.file, seed=args.seed, episodes=None if args.seed is None else args.episode + 1,
                            allow_import=getattr(args, "allow_import", False))
     if not 0 <= args.episode < len(insts):
