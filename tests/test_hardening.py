@@ -16,8 +16,6 @@ import tidyplan as tp
 from tidyplan import limits
 from tidyplan.cli import main
 
-from conftest import GOLDEN
-
 ROOT = Path(__file__).parents[1]
 BASE = """\
 grid: {size: [10, 8]}
@@ -228,7 +226,9 @@ def test_opt_in_imports_and_validate_says_what(write_yaml, tmp_path, capsys):
         assert main(["validate", str(p), "--allow-import"]) == 0
         assert "imports (allowed by --allow-import): hardening_plugin" in capsys.readouterr().out
         bad = write_yaml(BASE + "planners: [{name: 'hardening_plugin:P', kk: 2}]\n", "bad.yaml")
-        e = refusal(lambda t, n="x": bad, "", allow_import=True)
+        with pytest.raises(tp.ScenarioError) as ei:
+            tp.load_instances(bad, allow_import=True)
+        e = ei.value
         assert e.field == "planners[0].kk" and "did you mean 'k'?" in e.detail
     finally:
         sys.path.remove(str(tmp_path))
@@ -267,8 +267,8 @@ ROBOT = "robot: {start: [1, 1]}"
     ("name: " + "x" * 100000 + "\n" + BASE, "name", "at most 200 characters"),
     (BASE + "planners: [{name: greedy, budget: {seconds: 0}}]\n", "planners[0].budget.seconds", "greater than 0"),
     (BASE + "planners: [{name: greedy, budget: {seconds: .inf}}]\n", "planners[0].budget.seconds", "finite"),
-    (BASE + "planners: [{name: greedy, budget: {iterations: -5}}]\n", "planners[0].budget.iterations", ">= 1"
-     .replace(">= 1", "greater than or equal to 1")),
+    (BASE + "planners: [{name: greedy, budget: {iterations: -5}}]\n", "planners[0].budget.iterations",
+     "greater than or equal to 1"),
 ])
 def test_values_out_of_range(write_yaml, text, field, words):
     e = refusal(write_yaml, text)
