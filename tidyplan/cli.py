@@ -80,6 +80,12 @@ def _executor_args(p: argparse.ArgumentParser) -> None:
                    help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (pip install 'tidyplan[dask]')")
 
 
+def _allow_import_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-import", action="store_true",
+                   help="let the file's planners: name module:Class planners, importing (running) that module's "
+                        "code; only for files you trust (--planner module:Class needs no flag)")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tidyplan", description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -99,6 +105,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="write records.jsonl (as runs finish), records.csv and plots here; re-running with the "
                           "same DIR skips the runs already there")
     run.add_argument("--budget", metavar="BUDGET", default=None, help=BUDGET_HELP)
+    _allow_import_arg(run)
     _executor_args(run)
 
     val = sub.add_parser("validate", help="check a scenario file and report its instances",
@@ -106,6 +113,9 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("file", help="scenario YAML file")
     val.add_argument("--seed", type=int, default=None, help="base seed for random instances")
     val.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
+    val.add_argument("--allow-import", action="store_true",
+                     help="let the file's planners: name module:Class planners (their modules are imported to "
+                          "check them); without it such a file is refused and nothing is imported")
 
     sw = sub.add_parser("sweep", help="scalability study over floor sizes and object counts",
                         description=_wrap("Run a scalability sweep: every (size, objects) setting of the file's "
@@ -116,6 +126,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", metavar="DIR", required=True, help="write records, CSV and plots here; re-running resumes")
     sw.add_argument("--planner", "-p", action="append", default=[], metavar="NAME", help="planner to run (repeatable)")
     sw.add_argument("--budget", metavar="BUDGET", default=None, help=BUDGET_HELP)
+    _allow_import_arg(sw)
     _executor_args(sw)
 
     an = sub.add_parser("animate", help="animate a planner cleaning one instance (GIF or MP4)",
@@ -130,6 +141,7 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("--seed", type=int, default=None, help="base seed for random instances")
     an.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
     an.add_argument("--max-frames", type=int, default=400, help="frame cap; long plans are subsampled (default 400)")
+    _allow_import_arg(an)
 
     sh = sub.add_parser("show", help="draw one instance as a PNG",
                         description="Draw one instance of a scenario file (obstacles, receptacles, objects, start).")
@@ -137,6 +149,7 @@ def _parser() -> argparse.ArgumentParser:
     sh.add_argument("--out", required=True, metavar="FILE", help="output PNG")
     sh.add_argument("--episode", type=int, default=0, metavar="K", help="which instance of the file (default 0)")
     sh.add_argument("--seed", type=int, default=None, help="base seed for random instances")
+    _allow_import_arg(sh)
 
     rep = sub.add_parser("reproduce", help="reproduce the seed paper's two published rows",
                          description="Reproduce the seed paper's published baseline and MDP times with its own "
@@ -168,8 +181,8 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
     from .suite import prepare_study, run_study
     from .sweep import fit_growth, format_fit, load_sweep, sweep_rows
 
-    sfs, names = _with_budget(load_sweep(args.file), args.planner, args.budget)
-    study = prepare_study(args.file, names, scenarios=sfs)
+    sfs, names = _with_budget(load_sweep(args.file, allow_import=args.allow_import), args.planner, args.budget)
+    study = prepare_study(args.file, names, scenarios=sfs, allow_import=args.allow_import)
     executor = make_executor(args.workers, args.scheduler)
     _cold_note(err)
     store = ResultStore(args.out)
@@ -269,8 +282,12 @@ def _explicit_note(sfs, args) -> Optional[str]:
 
 def _pick_instance(args):
     from .instances import load_instances
+    from .limits import MAX_EPISODES
 
-    insts = load_instances(args.file, seed=args.seed, episodes=None if args.seed is None else args.episode + 1)
+    if not 0 <= args.episode < MAX_EPISODES:
+        raise TidyplanError(f"{args.file}: --episode: expected 0..{MAX_EPISODES - 1}, got {args.episode}")
+    insts = load_instances(args.file, seed=args.seed, episodes=None if args.seed is None else args.episode + 1,
+                           allow_import=getattr(args, "allow_import", False))
     if not 0 <= args.episode < len(insts):
         raise TidyplanError(f"{args.file}: --episode: expected 0..{len(insts) - 1}, got {args.episode}")
     return insts[args.episode]
@@ -300,7 +317,7 @@ def _cmd_animate(args, console: Console) -> int:
     world = World.from_scenario(_pick_instance(args))
     names = [args.planner] + ([args.vs] if args.vs else [])
     planners = [(n, make_planner(n)) for n in names]  # fail on a bad name before any planning
-    _cold_note(Console(stderr=True))
+    _cold_note(Console(stderr=True, emoji=False))
     plans = []
     for name, planner in planners:
         plan = planner.plan(CleanupMDP(world), None)
@@ -395,12 +412,24 @@ def _cmd_validate(args, console: Console) -> int:
     from .instances import scenario_instances
     from .scenario import load_scenarios
 
-    for sf in load_scenarios(args.file):
+    for sf in load_scenarios(args.file, allow_import=args.allow_import):
         insts = scenario_instances(sf, seed=args.seed, episodes=args.episodes, path=args.file)
         sc = insts[0]
-        console.print(f"[green]ok[/green] {args.file}: {sf.name}: {len(insts)} instance(s), {sc.width}x{sc.height} grid, "
-                      f"{sc.n_objects} objects ({sc.n_toss} toss), {len(sc.receptacles)} receptacles, "
-                      f"{len(sc.obstacles)} obstacle cells; all feasible")
+        if sf.sweep is not None:
+            sw = sf.sweep
+            console.print(f"[green]ok[/green] {args.file}: {sf.name}: sweep of {len(sw.size) * len(sw.objects)} "
+                          f"setting(s), sizes {sw.size} x objects {sw.objects}, toss fraction {sw.toss_fraction:g}, "
+                          f"{args.episodes or sw.seeds} seed(s) each from seed {sw.seed if args.seed is None else args.seed}: "
+                          f"{len(insts)} instance(s), {len(sc.receptacles)} receptacles; all feasible",
+                          markup=True, highlight=False)
+        else:
+            console.print(f"[green]ok[/green] {args.file}: {sf.name}: {len(insts)} instance(s), {sc.width}x{sc.height} "
+                          f"grid, {sc.n_objects} objects ({sc.n_toss} toss), {len(sc.receptacles)} receptacles, "
+                          f"{len(sc.obstacles)} obstacle cells; all feasible", highlight=False)
+        imports = sorted({s.imports for s in sf.planners or () if s.imports})
+        if imports:
+            console.print(f"imports (allowed by --allow-import): {', '.join(imports)} for planners "
+                          f"{', '.join(s.name for s in sf.planners if s.imports)}", markup=False, highlight=False)
     return 0
 
 
@@ -492,8 +521,9 @@ def _cmd_run(args, console: Console, err: Console) -> int:
 
     if args.episodes is not None and args.episodes < 1:
         raise TidyplanError(f"{args.file}: --episodes: expected a positive integer, got {args.episodes}")
-    sfs, names = _with_budget(load_scenarios(args.file), args.planner, args.budget)
-    study = prepare_study(args.file, names, seed=args.seed, episodes=args.episodes, scenarios=sfs)  # validates all
+    sfs, names = _with_budget(load_scenarios(args.file, allow_import=args.allow_import), args.planner, args.budget)
+    study = prepare_study(args.file, names, seed=args.seed, episodes=args.episodes, scenarios=sfs,
+                          allow_import=args.allow_import)  # validates all
     explicit = _explicit_note(sfs, args)
     if explicit:
         err.print(explicit, markup=False, highlight=False, soft_wrap=True)
@@ -588,8 +618,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``tidyplan`` command; returns the exit status."""
     parser = _parser()
     args = parser.parse_args(argv)
-    console = Console(highlight=False)  # the terminal's width; piped: COLUMNS, else 80
-    err = Console(stderr=True)
+    console = Console(highlight=False, emoji=False)  # the terminal's width; piped: COLUMNS, else 80
+    err = Console(stderr=True, emoji=False)
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

@@ -42,7 +42,9 @@ ENV_ID = "tidyplan/Cleanup-v0"
 
 def _is_random(sf: ScenarioFile) -> bool:
     """Whether a file draws its floors (random objects, start or receptacle cells), as
-    ``scenario_instances`` decides."""
+    ``scenario_instances`` decides). A sweep file is a fixed list of instances, picked by ``episode``."""
+    if sf.sweep is not None:
+        return False
     return sf.random is not None or sf.robot.start is None or not isinstance(sf.receptacles, dict)
 
 

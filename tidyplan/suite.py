@@ -22,9 +22,13 @@ class Study:
 
 
 def prepare_study(path, planner_names: Sequence[str] = (), *, seed: Optional[int] = None,
-                  episodes: Optional[int] = None, scenarios: Optional[list[ScenarioFile]] = None) -> Study:
-    """Validate the file, draw its instances and check its planners; nothing is run yet."""
-    sfs = scenarios if scenarios is not None else load_scenarios(path)
+                  episodes: Optional[int] = None, scenarios: Optional[list[ScenarioFile]] = None,
+                  allow_import: bool = False) -> Study:
+    """Validate the file, draw its instances and check its planners; nothing is run yet.
+
+    ``allow_import``: the file's ``module:Class`` planners may import their modules."""
+    sfs = scenarios if scenarios is not None else load_scenarios(path, allow_import=allow_import)
+    _check_cli_names(planner_names)
     tasks: list[RunTask] = []
     for sf in sfs:
         insts = scenario_instances(sf, seed=seed, episodes=episodes, path=str(path))
@@ -32,6 +36,20 @@ def prepare_study(path, planner_names: Sequence[str] = (), *, seed: Optional[int
         check_planners(specs)
         tasks += expand_tasks(insts, specs, str(path))
     return Study(str(path), sfs, tasks)
+
+
+def _check_cli_names(names: Sequence[str]) -> None:
+    """Planner names given on the command line: an unknown one is named with its flag and a hint."""
+    from .errors import UnknownPlannerError
+    from .planners.base import available_planners, resolve_planner
+    from .scenario import _did_you_mean
+
+    for name in names:
+        try:
+            resolve_planner(name)
+        except UnknownPlannerError as exc:
+            close = "" if ":" in name else _did_you_mean(name, available_planners())
+            raise UnknownPlannerError(f"--planner {name}: {close[2:] + ' ' if close else ''}{exc}") from None
 
 
 def run_study(study: Study, executor, *, out: Optional[ResultStore] = None,

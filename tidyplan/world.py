@@ -11,7 +11,7 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import InfeasibleScenarioError
+from .errors import InfeasibleScenarioError, ScenarioError
 from .scenario import Cell, Scenario
 
 
@@ -42,12 +42,41 @@ class World:
     t_toss: float
     t_pick: float
 
+    def __post_init__(self) -> None:
+        """A World made by hand is held to the arrays ``from_scenario`` would make."""
+        def bad(fld: str, msg: str) -> ScenarioError:
+            return ScenarioError("World", fld, msg)
+
+        if not isinstance(self.scenario, Scenario):
+            raise bad("scenario", f"expected a tidyplan.Scenario, got {type(self.scenario).__name__}; "
+                                  f"use World.from_scenario")
+        sc = self.scenario
+        if (self.width, self.height) != (sc.width, sc.height):
+            raise bad("width/height", f"expected the scenario's {sc.width}x{sc.height}, got {self.width}x{self.height}")
+        C, n, m = sc.width * sc.height, len(sc.objects), len(sc.receptacles)
+        for fld, arr, shape, kind in (("static_free", self.static_free, (C,), "b"), ("obj_at", self.obj_at, (C,), "i"),
+                                      ("obj_cell", self.obj_cell, (n,), "i"), ("obj_toss", self.obj_toss, (n,), "b"),
+                                      ("obj_rec", self.obj_rec, (n,), "i"), ("rec_cell", self.rec_cell, (m,), "i")):
+            if not isinstance(arr, np.ndarray) or arr.shape != shape or arr.dtype.kind != kind:
+                got = f"{arr.dtype}{list(arr.shape)}" if isinstance(arr, np.ndarray) else type(arr).__name__
+                raise bad(fld, f"expected an array of shape {list(shape)} and kind {kind!r}, got {got}")
+        for fld, arr, hi in (("obj_cell", self.obj_cell, C), ("rec_cell", self.rec_cell, C), ("obj_rec", self.obj_rec, m)):
+            if len(arr) and (arr.min() < 0 or arr.max() >= hi):
+                raise bad(fld, f"expected values in 0..{hi - 1}")
+        if not (isinstance(self.start, (int, np.integer)) and 0 <= self.start < C):
+            raise bad("start", f"expected a cell index in 0..{C - 1}, got {self.start!r}")
+        if not (np.isfinite(self.s_per_cell) and self.s_per_cell > 0):
+            raise bad("s_per_cell", f"expected a positive finite number, got {self.s_per_cell!r}")
+
     @classmethod
     def from_scenario(cls, sc: Scenario) -> "World":
+        if not isinstance(sc, Scenario):
+            raise ScenarioError("World", "scenario", f"expected a tidyplan.Scenario, got {type(sc).__name__}")
         w, h = sc.width, sc.height
         free = np.ones(w * h, dtype=np.bool_)
-        for x, y in sc.obstacles:
-            free[y * w + x] = False
+        if len(sc.obstacles):
+            obs = np.asarray(sc.obstacles, dtype=np.int64).reshape(-1, 2)
+            free[obs[:, 1] * w + obs[:, 0]] = False
         rec_cell = np.array([y * w + x for _, (x, y) in sc.receptacles], dtype=np.int64)
         free[rec_cell] = False
         obj_cell = np.array([o.cell[1] * w + o.cell[0] for o in sc.objects], dtype=np.int64)
@@ -124,31 +153,31 @@ def _component(world: World, enterable: np.ndarray, start: int) -> np.ndarray:
 
 
 def feasibility_report(world: World) -> tuple[list[int], list[int]]:
-    """Run the SPEC section 5 fixpoint; return (objects never done, receptacles never reached)."""
-    n = world.n_objects
-    on_floor = np.ones(n, dtype=np.bool_)
-    progress = True
-    while progress and on_floor.any():
-        progress = False
+    """Run the SPEC section 5 fixpoint; return (objects never done, receptacles never reached).
+
+    Doing an object only ever frees cells, so the set of objects that can be done is the same in
+    whatever order they are done: each round floods the floor once and does every object it can
+    (a second flood only for a place object whose receptacle needs that object lifted first)."""
+    on_floor = np.ones(world.n_objects, dtype=np.bool_)
+    while on_floor.any():
         ent = world.enterable(on_floor)
         comp = _component(world, ent, world.start)
+        done = []
         for i in np.flatnonzero(on_floor):
-            cells = world.reach_cells(int(world.obj_cell[i]), ent)
-            if not comp[cells].any():
+            if not comp[world.reach_cells(int(world.obj_cell[i]), ent)].any():
                 continue
-            if world.obj_toss[i]:
-                on_floor[i] = False
-                progress = True
-                break
+            rec = int(world.rec_cell[world.obj_rec[i]])
+            if world.obj_toss[i] or comp[world.reach_cells(rec, ent)].any():
+                done.append(i)
+                continue
             lifted = on_floor.copy()
             lifted[i] = False
             ent2 = world.enterable(lifted)
-            comp2 = _component(world, ent2, world.start)
-            rcells = world.reach_cells(int(world.rec_cell[world.obj_rec[i]]), ent2)
-            if comp2[rcells].any():
-                on_floor[i] = False
-                progress = True
-                break
+            if _component(world, ent2, world.start)[world.reach_cells(rec, ent2)].any():
+                done.append(i)
+        if not done:
+            break
+        on_floor[np.asarray(done, dtype=np.int64)] = False
     stuck = [int(i) for i in np.flatnonzero(on_floor)]
     # A receptacle is to blame when a stuck place object could be reached but its receptacle not.
     bad_recs: set[int] = set()
