@@ -157,7 +157,8 @@ def test_iteration_budget_changes_between_calls():
     assert big.stats["iterations"] > small.stats["iterations"]
     assert sum(r["visits"] for r in small.stats["root"]) <= 20
     assert sum(r["visits"] for r in big.stats["root"]) > 20
-    assert planner.plan(mdp).stats["budget"] == {"iterations": 20_000, "seconds": None}  # default
+    report = planner.plan(mdp).stats["budget"]  # the default: BudgetMeter.report() of 20k iterations per decision
+    assert (report["requested_iterations"], report["requested_s"], report["cut"]) == (20_000, None, [])
 
 
 def test_seconds_budget_with_an_injected_clock_is_deterministic():
@@ -394,7 +395,10 @@ def test_static_seconds_budget_with_an_injected_clock(large):
 def test_default_budget_at_scale_is_a_seconds_budget():
     p = MCTSPlanner()
     assert p._budget(None, "static") is MCTSPlanner.static_budget and MCTSPlanner.static_budget.seconds <= 5
-    assert p._budget(MCTSPlanner.default_budget, "static") is MCTSPlanner.static_budget  # what `tidyplan run` passes
+    # None is the only default sentinel (what `tidyplan run` passes); an explicit budget is used as given,
+    # even one equal to (or identical with) the class default
+    assert p._budget(MCTSPlanner.default_budget, "static") is MCTSPlanner.default_budget
+    assert p._budget(Budget(iterations=20_000), "static").iterations == 20_000
     assert p._budget(Budget(iterations=7), "static").iterations == 7
     assert p._budget(None, "exact") is MCTSPlanner.default_budget
 

@@ -45,10 +45,12 @@ def _reach_cells(target, ent, w, h, reach):
     """Enterable cells within Chebyshev ``reach`` of ``target``, ascending."""
     tx = target % w
     ty = target // w
-    out = np.empty((2 * reach + 1) * (2 * reach + 1), dtype=np.int64)
+    x0, x1 = max(0, tx - reach), min(w - 1, tx + reach)
+    y0, y1 = max(0, ty - reach), min(h - 1, ty + reach)
+    out = np.empty((x1 - x0 + 1) * (y1 - y0 + 1), dtype=np.int64)  # the box clipped to the grid
     k = 0
-    for y in range(max(0, ty - reach), min(h - 1, ty + reach) + 1):
-        for x in range(max(0, tx - reach), min(w - 1, tx + reach) + 1):
+    for y in range(y0, y1 + 1):
+        for x in range(x0, x1 + 1):
             c = y * w + x
             if ent[c]:
                 out[k] = c

@@ -3,16 +3,21 @@
 ``PortSearch`` is what ``MCTSPlanner`` runs with ``model="static"`` (``"auto"`` picks it past the
 exact model's size). Steps:
 
+0. with a seconds budget: estimate what steps 1, 2 and 4 cost on this floor (``costs``, from the
+   measured seconds per settled cell); when they do not fit in what is left, stop here (the
+   planner returns its nearest-first fallback) and say so in ``stats["budget"]["cut"]``;
 1. build the port model (``ports.PortModel``: the ordering module's static port distances);
 2. the first incumbent: the ordering construction (better of nearest neighbour and cheapest
-   insertion) on the model; with a seconds budget, time the exact evaluation of its first ten
-   jobs to set aside a reserve for the final exact evaluation;
+   insertion) on the model, or the fallback's order when that is cheaper there; the estimate
+   of the final exact evaluation is kept in reserve;
 3. per decision: grow the tree (``porttree``) at the root for the decision's share of the budget,
    commit the incumbent's next job (with a built-in completion; with a callable or a constant
    leaf value, the child with the least best return), keep the committed child's subtree (bounded);
 4. evaluate the committed order exactly and backtrack it into primitive actions (the ordering
    module's evaluator); an order that blocks itself on the real floor is repaired first (blocked
-   jobs postponed, ``stats["repaired"]``).
+   jobs postponed, ``stats["repaired"]``). Once the search's share of the budget is spent, the
+   remaining decisions take the incumbent's order as it stands; an exact evaluation that no longer
+   fits is skipped (the fallback is returned).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import numpy as np
 from ..mdp import State
 from ..ordering.evaluate import evaluator_for
 from ..ordering.surrogate import push
+from .costs import SAFETY, box_cells, free_cells, legs_cells, max_ports, node_bytes, port_model_cells, static_bytes
 from .policies import CALLABLE, CONST, GREEDY, ORDERING, RANDOM
 from .porttree import PORT_CALLABLE, PORT_CONST, PortTree, backup, descend, run_chunk, unmark
 from .ports import NEAREST, ORDER, RAND, PortModel, chain_cost, construct_complete, nn_complete
@@ -36,7 +42,7 @@ KIND = {GREEDY: NEAREST, ORDERING: ORDER, RANDOM: RAND, CONST: PORT_CONST, CALLA
 class PortSearch:
     """Runtime of one ``mcts`` planner on one MDP with the static port model."""
 
-    def __init__(self, planner, mdp, rollout, rng: np.ndarray, clock):
+    def __init__(self, planner, mdp, rollout, rng: np.ndarray, meter, fallback, rate: float):
         self.p = planner
         self.mdp = mdp
         self.world = mdp.world
@@ -44,13 +50,13 @@ class PortSearch:
         self.rollout = rollout
         self.kind = KIND[rollout.kind]
         self.rng = rng
-        t0 = clock()
-        self.ev = evaluator_for(mdp)
-        self.pm = PortModel.build(self.world, self.ev.comp, planner.k_near)
-        self.model_s = clock() - t0
-        self.A = self.pm.args
+        self.meter = meter
+        self.fb = fallback
+        self.rate = rate
         self.sp = self.world.s_per_cell
         self.max_depth = planner.max_depth if planner.max_depth is not None else self.n
+        room = planner.max_memory - static_bytes(self.world, planner.width)
+        self.max_nodes = int(min(MAX_NODES, max(1024, room // node_bytes(planner.width, max_ports(self.world)))))
         self.iterations = 0
         self.nodes_created = 0
         self.decisions = 0
@@ -58,22 +64,47 @@ class PortSearch:
         self.rollout_calls = 0
         self.capped = False
 
+    def estimates(self) -> dict:
+        """Estimated seconds of the evaluator's flood, the port model, the construction and the exact
+        evaluation (with its backtrack) of an order like the fallback's, on this floor."""
+        r, w, n = SAFETY * self.rate, self.world, self.n
+        P = max_ports(w)
+        cached = getattr(self.mdp, "_ordering_evaluator", None) is not None
+        return {"evaluator": 0.0 if cached else r * free_cells(w), "port_model": r * port_model_cells(w, self.p.k_near),
+                "construction": r * n * n * P, "evaluation": 3.0 * r * (legs_cells(w, self.fb.legs) + box_cells(w, 0.0))}
+
     def seconds(self, cells: float) -> float:
         """A whole plan's model cells of travel, as seconds of ``t_total`` (handling included)."""
         return float(cells * self.sp + self.world.t_handling)
 
     # -- the plan ----------------------------------------------------------------------------------
-    def plan(self, budget, clock0: float) -> tuple[list[int], dict]:
-        clock = budget.clock
-        n, A, ev = self.n, self.A, self.ev
+    def plan(self) -> tuple[Optional[list[int]], dict, float]:
+        """(actions or None, stats, exact seconds of the actions); None when the budget left no room
+        for the search or its evaluation (then the planner's fallback stands)."""
+        meter = self.meter
+        clock = meter.clock
+        n = self.n
+        est = self.estimates()
+        stats: dict = {"model": "static", "estimates_s": est}
+        if meter.deadline is not None and sum(est.values()) > meter.remaining():
+            meter.cut(f"static model: port model, search and exact evaluation (about {sum(est.values()):.2g} s) "
+                      f"do not fit in the {max(meter.remaining(), 0.0):.2g} s left; the nearest-first fallback")
+            return None, stats, math.inf
+        t0 = clock()
+        self.ev = ev = evaluator_for(self.mdp)
+        self.pm = PortModel.build(self.world, ev.comp, self.p.k_near)
+        self.model_s = clock() - t0
+        self.A = A = self.pm.args
         done = np.zeros(n, dtype=np.bool_)
         x0 = self.pm.start_vector()
         inc = np.empty(max(n, 1), dtype=np.int64)
         inc_cost = np.array([construct_complete(-1, x0, done, n, self.pm.R, *A, inc)])
-        construction = [int(j) for j in inc[:n]]
-        stats: dict = {"model": "static", "static_model_s": self.model_s,
-                       "t_construction": self.seconds(float(inc_cost[0]))}
-        reserve = self._reserve(construction, clock) if budget.seconds is not None else 0.0
+        stats.update(static_model_s=self.model_s, t_construction=self.seconds(float(inc_cost[0])))
+        fb_cells = _chain(self.pm, self.fb.order) if len(self.fb.order) == n else math.inf
+        if fb_cells < inc_cost[0]:  # the fallback's order is the better first incumbent
+            inc[:n] = self.fb.order
+            inc_cost[0] = fb_cells
+        reserve = est["evaluation"] if meter.deadline is not None else 0.0
         tree = PortTree(self.p.width, self.pm.P, 1024)
         root = tree.add_root(-1, x0)
         self.nodes_created += 1
@@ -81,9 +112,14 @@ class PortSearch:
         root_stats = None
         while len(order) < n:
             left = n - len(order)
-            deadline = self._deadline(budget, clock0, left, reserve)
+            if meter.deadline is not None and meter.remaining() <= reserve and left > 1:
+                rest = self._rest(tree, root, done, inc, left)
+                order += rest
+                meter.cut(f"search: the last {len(rest)} of {n} job decisions took the incumbent's order")
+                break
+            deadline = self._deadline(left, reserve)
             self.decisions += 1
-            self._search(tree, root, done, left, inc, inc_cost, budget.iterations, deadline, clock)
+            self._search(tree, root, done, left, inc, inc_cost, meter.budget.iterations, deadline, clock)
             a = self._commit(tree, root, done, inc, left)
             if root_stats is None:
                 root_stats = [{"job": r["job"], "visits": r["visits"],
@@ -96,29 +132,38 @@ class PortSearch:
                 inc[: left - 1] = inc[1:left].copy()
         stats.update(order=order, t_model=self.seconds(_chain(self.pm, order)), root=root_stats or [],
                      table_slots=0, table_capped=self.capped, reranked_decisions=0)
+        if meter.deadline is not None and meter.remaining() <= 0.0:
+            meter.cut("exact evaluation: the searched order was not evaluated (the deadline had passed)")
+            return None, stats, math.inf
+        t_ev = clock()
         travel, actions = ev.plan(order)
         stats["repaired"] = actions is None
         if actions is None:  # the order blocks itself on the real floor: postpone the blocked jobs
+            if meter.deadline is not None and meter.remaining() < 2.0 * (clock() - t_ev):
+                meter.cut("repair: the searched order blocks itself and there is no time to repair it")
+                return None, stats, math.inf
             _, fixed = ev.repaired(order)
             travel, actions = ev.plan(fixed)
             stats["order"] = [int(j) for j in fixed]
         stats["t_refined"] = travel * self.sp + self.world.t_handling
-        return actions, stats
+        return actions, stats, stats["t_refined"]
 
-    def _reserve(self, order: list[int], clock) -> float:
-        """Seconds to keep for the final exact evaluation and backtracking (about one recorded
-        evaluation): twice an exact evaluation, extrapolated from the first ten jobs of ``order``."""
-        k = min(len(order), 10)
-        t = clock()
-        self.ev.cost(order[:k])
-        return 2.0 * (clock() - t) * len(order) / max(k, 1)
+    def _rest(self, tree: PortTree, root: int, done, inc, left: int) -> list[int]:
+        """The jobs still to do, in the incumbent's order (order-building completions), else by the
+        nearest-neighbour completion from the root."""
+        if self.kind not in (PORT_CALLABLE, PORT_CONST):
+            return [int(j) for j in inc[:left]]
+        out = np.empty(left, dtype=np.int64)
+        nn_complete(int(tree.action[root]), tree.X[root].copy(), done, left, self.pm.R, *self.A, out)
+        return [int(j) for j in out]
 
-    def _deadline(self, budget, clock0: float, left: int, reserve: float) -> Optional[float]:
+    def _deadline(self, left: int, reserve: float) -> Optional[float]:
         """This decision gets 2/(left+1) of the seconds left after the final evaluation's reserve."""
-        if budget.seconds is None:
+        meter = self.meter
+        if meter.deadline is None:
             return None
-        now = budget.clock()
-        rest = clock0 + budget.seconds - reserve - now
+        now = meter.clock()
+        rest = meter.deadline - reserve - now
         return now + max(0.0, rest) * 2.0 / (left + 1)
 
     # -- one decision ------------------------------------------------------------------------------
@@ -140,12 +185,12 @@ class PortSearch:
             if deadline is not None and now >= deadline:
                 break
             want = chunk if iterations is None else min(chunk, iterations - ran)
-            if tree.size + want + 2 > MAX_NODES:
-                want = MAX_NODES - tree.size - 2
+            if tree.size + want + 2 > self.max_nodes:
+                want = self.max_nodes - tree.size - 2
                 if want <= 0:
                     self.capped = True
                     break
-            tree.ensure_free(want + 2, MAX_NODES)
+            tree.ensure_free(want + 2, self.max_nodes)
             before = tree.size
             if self.kind == PORT_CALLABLE:
                 did = self._chunk_callable(tree, root, done, left, want, scale)

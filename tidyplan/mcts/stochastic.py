@@ -121,19 +121,23 @@ def nearest_job(W, free, obj_cell, status, cell):
 
 # ----------------------------------------------------------------------------- open-loop UCT
 @nb.njit(cache=True)
-def open_loop_search(W, dyn, free0, obj_cell0, status0, cell0, iterations, c_uct, rng, N, Wsum, Csum, children, job):
+def open_loop_search(W, dyn, free0, obj_cell0, status0, cell0, iterations, c_uct, rng, N, Wsum, Csum, children, job,
+                     size0=0):
     """Run ``iterations`` open-loop UCT iterations from the root (node 0) of a tree over job prefixes.
 
     ``N``/``Wsum``/``Csum``/``job`` (per node) and ``children[node, object]`` are preallocated for
-    ``iterations + 1`` nodes; ``Wsum`` sums sampled seconds to go from the node's parent, ``Csum`` the
-    sampled seconds of the node's own job.
-    Returns the number of nodes used."""
+    one node per iteration plus the root; ``Wsum`` sums sampled seconds to go from the node's parent,
+    ``Csum`` the sampled seconds of the node's own job. ``size0`` = 0 starts a fresh tree, else the
+    node count a previous call returned (the search goes on: chunks of one search give the same
+    tree as one call). Returns the number of nodes used."""
     n = len(status0)
-    size = 1
-    N[0] = 0
-    Wsum[0] = 0.0
-    for j in range(n):
-        children[0, j] = -1
+    size = size0
+    if size0 == 0:
+        size = 1
+        N[0] = 0
+        Wsum[0] = 0.0
+        for j in range(n):
+            children[0, j] = -1
     path = np.empty(n + 1, dtype=np.int64)
     costs = np.empty(n + 1, dtype=np.float64)
     for it in range(iterations):
@@ -221,10 +225,14 @@ class OpenLoopController:
     Deterministic for a planner seed and an episode seed: the planning stream is the planner's own
     (splitmix64, seeded once per controller), never the episode's."""
 
-    def __init__(self, mdp, iterations: int, c: float, seed: int, min_visits: int = 4):
+    def __init__(self, mdp, iterations: int, c: float, seed: int, min_visits: int = 4,
+                 seconds: Optional[float] = None, clock=time.perf_counter):
         world = mdp.world
         self.world = world
         self.iterations = max(1, int(iterations))
+        self.seconds = seconds      # per job decision (None: the iterations alone)
+        self.clock = clock
+        self.cut_decisions = 0      # decisions that stopped at ``seconds`` before ``iterations``
         self.c = float(c)
         self.min_visits = int(min_visits)
         self.dyn = mdp.dynamics.as_array()
@@ -283,9 +291,7 @@ class OpenLoopController:
         left = [int(j) for j in np.flatnonzero(status == 0)]
         if len(left) == 1:
             return left[0], left
-        size = open_loop_search(self.W, self.dyn, free, obj_cell.astype(np.int64), status.astype(np.int8),
-                                int(cell), self.iterations, self.c, self.rng, self._N, self._Wsum,
-                                self._Csum, self._children, self._job)
+        size = self._search(free, obj_cell.astype(np.int64), status.astype(np.int8), int(cell))
         u, j, mean = self._best_child(0, left)
         order = [j]
         rest = [x for x in left if x != j]
@@ -298,6 +304,27 @@ class OpenLoopController:
             rest.remove(x)
         self.decisions.append({"left": len(left), "nodes": int(size), "job": j, "mean_s": mean})
         return j, order + rest
+
+    def _search(self, free, obj_cell, status, cell) -> int:
+        """``iterations`` open-loop iterations, in chunks that stop at the seconds budget if any."""
+        args = (self.W, self.dyn, free, obj_cell, status, cell)
+        tail = (self.c, self.rng, self._N, self._Wsum, self._Csum, self._children, self._job)
+        if self.seconds is None:
+            return open_loop_search(*args, self.iterations, *tail, 0)
+        t0 = self.clock()
+        deadline = t0 + self.seconds
+        size, ran, chunk = 0, 0, 4
+        while ran < self.iterations:
+            k = min(chunk, self.iterations - ran)
+            size = open_loop_search(*args, k, *tail, size)
+            ran += k
+            now = self.clock()
+            if now >= deadline:
+                if ran < self.iterations:
+                    self.cut_decisions += 1
+                break
+            chunk = int(max(1, min(1024, 0.25 * (deadline - now) / (max(now - t0, 1e-9) / ran))))
+        return size
 
     def _value(self, u: int) -> float:
         """Mean sampled seconds from ``u``'s parent along ``u``'s best continuation: the node's own

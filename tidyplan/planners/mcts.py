@@ -33,13 +33,17 @@ import numpy as np
 
 from ..errors import PlannerRefusedError
 from ..mdp import State
+from ..mcts.costs import (SAFETY, calibrate, exact_bytes, fallback_bytes, fields_cells, max_ports, port_model_cells,
+                          static_bytes)
+from ..mcts.fallback import FallbackPlan, fallback_plan
 from ..mcts.jobs import JobTables, refine_order
 from ..mcts.policies import CALLABLE, GREEDY, ORDERING, complete, complete_into, parse_rollout
 from ..mcts.ports import PortModel, leaf_args
 from ..mcts.scale import PortSearch
 from ..mcts.tree import JOBS, PRIMITIVE, Tree, backup, descend, run_chunk, run_chunk_ports
 from ..ordering.evaluate import evaluator_for
-from .base import Budget, Plan, Planner, register_planner
+from ..simulate import simulate
+from .base import Budget, BudgetMeter, Plan, Planner, register_planner
 
 CHUNK = 512                     # iterations per jitted call (the seconds budget is checked between calls)
 MAX_TABLE_BYTES = 1 << 29       # job tables past 512 MiB: primitive mode refuses, jobs mode stops searching
@@ -76,11 +80,16 @@ class MCTSPlanner(Planner):
        the budget is the default one (an explicit ``Budget.iterations`` is used as given).
     stochastic_max_objects: past this many objects ``controller`` re-plans the deterministic plan
        after each deviation (``ReplanController``) instead of sampling.
+    max_memory: bytes; an instance whose model (job tables, port distances, search fields) would
+       take more is refused up front with ``PlannerRefusedError``.
 
-    Budget: ``iterations`` per decision and/or ``seconds`` for the whole ``plan`` (split over the
-    decisions, earlier ones getting more), or per ``act`` call. ``plan(mdp)`` and the
-    ``default_budget`` object mean 20k iterations per decision on the exact model and
-    ``static_budget`` (2 s in all) on the static one.
+    Budget: ``iterations`` per decision and/or ``seconds`` for the whole ``plan``, setup included
+    (split over the decisions, earlier ones getting more), or per ``act`` call / per job decision of
+    ``controller``. ``plan(mdp)`` (``None``, the only default sentinel) means 20k iterations per
+    decision on the exact model and ``static_budget`` (2 s in all) on the static one. With
+    ``seconds`` the plan is returned by ``seconds + grace_seconds(seconds)``: a nearest-first
+    fallback plan is made first and every later step runs only if its estimated cost fits;
+    ``stats["budget"]["cut"]`` says what was skipped.
     """
 
     c: float = 1.0
@@ -99,32 +108,49 @@ class MCTSPlanner(Planner):
     max_objects: Optional[int] = None
     stochastic_iterations: int = 300
     stochastic_max_objects: int = 10
+    max_memory: float = 2e9
 
+    iteration_means: ClassVar[str] = ("one UCT iteration (select, expand, leaf value, back-up); "
+                                      "Budget.iterations is per decision")
     default_budget: ClassVar[Budget] = Budget(iterations=20_000)
     spends_budget: ClassVar[bool] = True
     static_budget: ClassVar[Budget] = Budget(seconds=2.0)
 
     # -- public API ------------------------------------------------------------------------------
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
-        """Receding-horizon plan: search, commit the best root action, advance, until done."""
-        model = self.model_for(mdp.world)
-        budget = self._budget(budget, model)
+        """Receding-horizon plan: search, commit the best root action, advance, until done.
+
+        The nearest-first fallback (``tidyplan.mcts.fallback``) is computed first; with a seconds
+        budget every later step runs only when its estimated cost fits in what is left
+        (``tidyplan.mcts.costs``), and what was skipped is listed in ``stats["budget"]["cut"]``.
+        The better of the search's plan and the fallback is returned."""
         t0 = time.perf_counter()
-        clock0 = budget.clock()
+        world = mdp.world
+        model = self.model_for(world)
+        budget = self._budget(budget, model)
+        meter = budget.start()
+        self._check(world)
+        self._check_memory(world, model)
+        fb = fallback_plan(world, budget.clock)
+        rate = calibrate(world, budget.clock)
         if model == "static":
-            self._check(mdp.world)
             rollout = parse_rollout(self._rollout_spec(model))
-            search = PortSearch(self, mdp, rollout, _rng(self.seed), budget.clock)
-            actions, stats = search.plan(budget, clock0)
+            search = PortSearch(self, mdp, rollout, _rng(self.seed), meter, fb, rate)
+            actions, stats, cost = search.plan()
         else:
-            search = _Search(self, mdp)
+            search = _Search(self, mdp, meter, rate)
             rollout = search.rollout
             if self.mode == "jobs":
-                actions, stats = search.plan_jobs(budget, clock0)
+                actions, stats, cost = search.plan_jobs(fb)
             else:
-                actions, stats = search.plan_primitive(budget, clock0)
+                actions, stats, cost = search.plan_primitive(fb)
             stats["model"] = "exact"
-        stats.update(search.counters(), wall_s=time.perf_counter() - t0, budget=budget.as_dict(),
+        stats["fallback"] = {"t_total": fb.seconds, "order": fb.order, "used": False}
+        if actions is None or fb.seconds < cost - 1e-9:
+            actions, cost = fb.actions, fb.seconds
+            stats["fallback"]["used"] = True
+        meter.tick(search.iterations)
+        stats.update(search.counters(), wall_s=time.perf_counter() - t0, budget=meter.report(), t_total=cost,
                      mode=self.mode, rollout=rollout.label)
         return Plan(np.array(actions, dtype=np.int64), planner=self.name, optimal=False, stats=stats)
 
@@ -141,9 +167,16 @@ class MCTSPlanner(Planner):
         if mdp.dynamics.deterministic or mdp.world.n_objects > self.stochastic_max_objects:
             return ReplanController(self, budget)
         self._check(mdp.world)
-        default = budget is None or budget is type(self).default_budget or budget.iterations is None
-        iterations = self.stochastic_iterations if default else int(budget.iterations)
-        return OpenLoopController(mdp, iterations, self.c, self.seed)
+        iterations = self.stochastic_iterations if budget is None or budget.iterations is None else int(budget.iterations)
+        need = (iterations + 2) * (8 * max(mdp.world.n_objects, 1) + 40) + fallback_bytes(mdp.world)
+        if need > self.max_memory:
+            raise PlannerRefusedError(
+                f"mcts controller: {iterations:,} open-loop iterations per decision would take about "
+                f"{need / 2**20:,.0f} MiB, over max_memory={self.max_memory:.3g} bytes; lower Budget.iterations "
+                "or raise max_memory")
+        seconds = None if budget is None else budget.seconds
+        clock = time.perf_counter if budget is None else budget.clock
+        return OpenLoopController(mdp, iterations, self.c, self.seed, seconds=seconds, clock=clock)
 
     def model_for(self, world) -> str:
         """The cost model this planner uses on ``world``: "exact" or "static"."""
@@ -177,24 +210,49 @@ class MCTSPlanner(Planner):
         only when the gripper is empty and the robot is off the committed job's path; the tree is kept
         between calls while the state follows it. ``mdp`` is needed on the first call (and to switch).
         Exact model only (instances with at most 20 objects)."""
+        budget = self._budget(budget, "exact")
+        meter = budget.start()  # a seconds budget is per call, the setup of a first call included
         pol = self.__dict__.get("_policy")
         if mdp is not None and (pol is None or pol.mdp is not mdp):
-            pol = _Search(self, mdp)
+            self._check(mdp.world)
+            self._check_memory(mdp.world, "exact")
+            pol = _Search(self, mdp, meter, calibrate(mdp.world, budget.clock))
             self.__dict__["_policy"] = pol
         if pol is None:
             raise ValueError("act() needs mdp= on its first call")
-        return pol.act(State(*(int(v) for v in state)), self._budget(budget, "exact"))
+        pol.meter = meter
+        return pol.act(State(*(int(v) for v in state)), budget)
 
     def reset(self) -> None:
         """Forget the closed-loop tree and committed actions (the next ``act`` needs ``mdp=``)."""
         self.__dict__.pop("_policy", None)
 
     def _budget(self, budget: Optional[Budget], model: str = "exact") -> Budget:
-        default = budget is None or budget is type(self).default_budget or (
-            budget.iterations is None and budget.seconds is None)
-        if not default:
-            return budget
-        return self.static_budget if model == "static" else self.default_budget
+        """The budget to plan with: ``budget`` itself, or for None (the only "use the default" sentinel)
+        ``static_budget`` on the static model and ``default_budget`` on the exact one. An unlimited
+        ``Budget()`` cannot bound an anytime search, so it gets the default too."""
+        if budget is None or budget.unlimited:
+            return self.static_budget if model == "static" else self.resolve_budget(None)
+        return budget
+
+    def _check_memory(self, world, model: str) -> None:
+        """Refuse, before allocating anything, an instance whose model would not fit in ``max_memory``."""
+        n = world.n_objects
+        if model == "static":
+            need, what = static_bytes(world, self.width), (
+                f"port distances for {n} objects with up to {max_ports(world)} ports each")
+        else:
+            if n > EXACT_MAX_OBJECTS:
+                return  # refused with its own message by _Search
+            need, per_slot = exact_bytes(world, self.mode == "primitive")
+            if self.mode == "primitive":
+                need = max(need, per_slot * (1 << n))
+            what = f"job tables over 2**{n} done masks, {per_slot:,} bytes per mask"
+        if need > self.max_memory:
+            raise PlannerRefusedError(
+                f"mcts: the {model} model would take about {need / 2**20:,.0f} MiB ({what}; "
+                f"{world.width}x{world.height} floor, reach {world.reach}), over max_memory={self.max_memory:.3g} "
+                "bytes; use 'greedy', or raise max_memory")
 
 
 def _rng(seed: int) -> np.ndarray:
@@ -205,9 +263,11 @@ def _rng(seed: int) -> np.ndarray:
 class _Search:
     """Runtime of one planner on one MDP: job tables, tree, RNG, counters (the policy, in MCTS.jl terms)."""
 
-    def __init__(self, planner: MCTSPlanner, mdp):
+    def __init__(self, planner: MCTSPlanner, mdp, meter: Optional[BudgetMeter] = None, rate: float = 1e-8):
         planner._check(mdp.world)
         self.p = planner
+        self.meter = meter if meter is not None else Budget(iterations=1).start()
+        self.rate = rate
         self.mdp = mdp
         self.world = mdp.world
         n = self.world.n_objects
@@ -227,7 +287,12 @@ class _Search:
         self.rollout = parse_rollout(planner._rollout_spec("exact"))
         pm = None
         if self.rollout.kind == ORDERING:  # leaf values from the port model (ordering construction)
-            pm = PortModel.build(self.world, evaluator_for(mdp).comp, planner.k_near)
+            est = SAFETY * rate * port_model_cells(self.world, planner.k_near)
+            if self.meter.remaining() < 2.0 * est:
+                self.meter.cut(f"ordering rollout: the port model (about {est:.2g} s) does not fit; greedy leaves")
+                self.rollout = parse_rollout("greedy")
+            else:
+                pm = PortModel.build(self.world, evaluator_for(mdp).comp, planner.k_near)
         self.S = leaf_args(pm, self.tables.cand, int(self.world.start), n)
         self.mode_code = PRIMITIVE if self.primitive else JOBS
         self.A = 9 + n if self.primitive else n
@@ -236,7 +301,14 @@ class _Search:
         self.rng = _rng(planner.seed)
         self.KA = mdp.kernel_args
         self.need_slots = (self.A + 1) * (n + 1)   # most new done masks one iteration can touch
-        self.max_slots = max(1, MAX_TABLE_BYTES // max(self.tables.bytes_per_slot, 1))
+        room = min(MAX_TABLE_BYTES, planner.max_memory - exact_bytes(self.world, self.primitive)[0])
+        self.max_slots = max(1, int(room) // max(self.tables.bytes_per_slot, 1))
+        n_place = int(n - self.world.obj_toss.sum())
+        # seconds of one layered refinement of a whole order (a full field per handling event)
+        self.refine_est = SAFETY * rate * fields_cells(self.world, n + n_place)
+        # fixed cost of a decision before its search (first: the root's rows and a greedy completion)
+        self.decision_est = SAFETY * rate * fields_cells(self.world, 2 * (n + n * (n + 1) // 2))
+        self.search_s = 0.0
         self.capped = False
         self.tree: Optional[Tree] = None
         self.root = -1
@@ -285,10 +357,17 @@ class _Search:
         scale = scale if 0.0 < scale < math.inf else 1.0
         kind, const = self.rollout.kind, self.rollout.value
         ran = 0
+        t_start = clock() if deadline is not None else 0.0
+        chunk0 = CHUNK if deadline is None else 4
         while iterations is None or ran < iterations:
-            if deadline is not None and clock() >= deadline:
-                break
-            chunk = CHUNK if iterations is None else min(CHUNK, iterations - ran)
+            if deadline is not None:
+                now = clock()
+                if now >= deadline:
+                    break
+                if ran:  # size the next chunk to about a quarter of the time left
+                    per = max(now - t_start, 1e-9) / ran
+                    chunk0 = int(min(CHUNK, max(1, 0.25 * (deadline - now) / per)))
+            chunk = chunk0 if iterations is None else min(chunk0, iterations - ran)
             t.ensure_free(chunk + 2)
             if not self._room():
                 break
@@ -303,6 +382,8 @@ class _Search:
                                     self.max_depth, kind, const, self.rng, self.full, self.need_slots))
             self.nodes_created += t.size - before
             ran += did
+        if deadline is not None:
+            self.search_s += clock() - t_start
         self.iterations += ran
         return ran
 
@@ -355,6 +436,9 @@ class _Search:
         near = [c for c in cands if c[0] <= cands[0][0] * (1.0 + self.p.rerank) + 1e-9]
         if self.primitive or origin is None or self.p.rerank <= 0 or len(near) < 2:
             return cands[0][2]
+        if self.meter.remaining() < self.refine_est * (len(near) + 1):
+            self.meter.cut("rerank: root jobs were committed by model cost (no time to refine each)")
+            return cands[0][2]
         cell0, done0, prefix = origin
         scored = []
         for model, negn, a, u in near:
@@ -396,17 +480,31 @@ class _Search:
         return self.best_action(origin)
 
     # -- receding horizon over jobs ---------------------------------------------------------------------
-    def plan_jobs(self, budget: Budget, clock0: float) -> tuple[list[int], dict]:
-        world, tab = self.world, self.tables
+    def plan_jobs(self, fb: FallbackPlan) -> tuple[list[int], dict, float]:
+        """(actions, stats, exact seconds of the actions) of the receding-horizon search over jobs."""
+        world, tab, meter = self.world, self.tables, self.meter
         s = State(int(world.start), 0, -1)
         actions: list[int] = []
         order: list[int] = []
         t_model = 0.0
         root_stats = None
+        reserve = self.refine_est if self.p.refine else 0.0
+        finished_by = 0
         while s.done != self.full:
             left = self.n - bin(s.done).count("1")
-            deadline = self._deadline(budget, clock0, left)
-            a = self._decide(s, budget.iterations, deadline, budget.clock,
+            if meter.deadline is not None and meter.remaining() < self.decision_est + reserve:
+                tail = self._fallback_from(s)
+                if tail is not None:  # no time for another decision: the fallback finishes the plan
+                    actions += tail.actions
+                    order += tail.order
+                    t_model += tail.seconds
+                    finished_by = len(tail.order)
+                    meter.cut(f"search: the nearest-first fallback made the last {finished_by} of {self.n} job decisions")
+                    break
+            t_dec = meter.clock()
+            searched = self.search_s
+            deadline = self._deadline(left, reserve)
+            a = self._decide(s, meter.budget.iterations, deadline, meter.clock,
                              (int(world.start), 0, order) if self.p.refine else None)
             if root_stats is None:
                 root_stats = [{"job": r["action"], **{k: v for k, v in r.items() if k != "action"}}
@@ -417,13 +515,25 @@ class _Search:
             t_model += sec
             s = State(int(end), s.done | (1 << a), -1)
             self._follow(a, s)
-        stats = {"order": order, "t_model": t_model, "root": root_stats or []}
+            if meter.deadline is not None:  # what this decision cost besides its search: the next one's estimate
+                self.decision_est = SAFETY * max(0.0, meter.clock() - t_dec - (self.search_s - searched))
+        stats = {"order": order, "t_model": t_model, "root": root_stats or [], "fallback_decisions": finished_by}
+        cost = t_model
         if self.p.refine and order:
-            t_ref, acts = refine_order(world, order)
-            stats["t_refined"] = t_ref
-            if t_ref <= t_model + 1e-9:
-                actions = acts
-        return actions, stats
+            if meter.deadline is not None and meter.remaining() < self.refine_est / SAFETY:
+                meter.cut("refine: the committed order was not realised by the layered shortest path")
+            else:
+                t_ref, acts = refine_order(world, order)
+                stats["t_refined"] = t_ref
+                if t_ref <= t_model + 1e-9:
+                    actions, cost = acts, t_ref
+        return actions, stats, cost
+
+    def _fallback_from(self, s: State) -> Optional[FallbackPlan]:
+        """The nearest-first fallback from state ``s`` (None if it cannot finish from there)."""
+        on = np.array([((s.done >> j) & 1) == 0 and j != s.carried for j in range(self.n)], dtype=np.bool_)
+        tail = fallback_plan(self.world, self.meter.clock, on, int(s.cell), int(s.carried))
+        return tail if math.isfinite(tail.seconds) else None
 
     def _follow(self, a: int, s: State) -> None:
         """Keep the tree pointer on the committed child so that the next ``_set_root`` can reuse it."""
@@ -432,35 +542,48 @@ class _Search:
         if u < 0:  # never expanded (e.g. zero budget): the next decision starts a fresh tree
             self.tree, self.root = None, -1
 
-    def _deadline(self, budget: Budget, clock0: float, left: int) -> Optional[float]:
-        """Seconds budget split over the decisions still to make: this one gets 2/(left+1) of the rest."""
-        if budget.seconds is None:
+    def _deadline(self, left: int, reserve: float = 0.0) -> Optional[float]:
+        """Seconds budget split over the decisions still to make: this one gets 2/(left+1) of what is
+        left after ``reserve`` (what the steps after the search need)."""
+        meter = self.meter
+        if meter.deadline is None:
             return None
-        now = budget.clock()
-        rest = clock0 + budget.seconds - now
+        now = meter.clock()
+        rest = meter.deadline - reserve - now
         return now + max(0.0, rest) * 2.0 / (left + 1)
 
     # -- receding horizon over primitive actions ------------------------------------------------------
-    def plan_primitive(self, budget: Budget, clock0: float) -> tuple[list[int], dict]:
-        mdp = self.mdp
+    def plan_primitive(self, fb: FallbackPlan) -> tuple[list[int], dict, float]:
+        mdp, meter = self.mdp, self.meter
         s = mdp.initial_state
         actions: list[int] = []
         root_stats = None
         cap = 20 * (self.world.width + self.world.height) * (self.n + 1)
         fallback = False
+        step_est = 0.0
         while not mdp.is_terminal(s):
             if len(actions) >= cap:  # a livelock guard; finish with the greedy jobs policy, and say so
                 fallback = True
                 actions += self._finish_greedy(s)
                 break
-            deadline = self._deadline(budget, clock0, self._steps_left(s))
-            a = self._decide(s, budget.iterations, deadline, budget.clock)
+            if meter.deadline is not None and meter.remaining() < SAFETY * (step_est + fb.elapsed_s):
+                tail = self._fallback_from(s)
+                if tail is not None:
+                    actions += tail.actions
+                    meter.cut(f"primitive search: the nearest-first fallback finished the plan after {len(actions) - len(tail.actions)} actions")
+                    break
+            t_step = meter.clock()
+            searched = self.search_s
+            deadline = self._deadline(self._steps_left(s))
+            a = self._decide(s, meter.budget.iterations, deadline, meter.clock)
             if root_stats is None:
                 root_stats = self.tree.root_children(self.root)
             s, _ = mdp.step(s, a)
             actions.append(a)
             self._follow(a, s)
-        return actions, {"root": root_stats or [], "fallback_greedy": fallback}
+            if meter.deadline is not None:
+                step_est = max(0.0, meter.clock() - t_step - (self.search_s - searched))
+        return actions, {"root": root_stats or [], "fallback_greedy": fallback}, float(simulate(self.world, actions).t_total)
 
     def _steps_left(self, s: State) -> int:
         """Rough count of primitive decisions still to make: the greedy completion's moves + handlings."""
@@ -495,7 +618,7 @@ class _Search:
 
     # -- closed loop ---------------------------------------------------------------------------------
     def act(self, s: State, budget: Budget) -> int:
-        deadline = None if budget.seconds is None else budget.clock() + budget.seconds
+        deadline = self.meter.deadline
         if self.primitive:
             a = self._decide(s, budget.iterations, deadline, budget.clock)
             self._follow(a, self.mdp.step(s, a)[0])
