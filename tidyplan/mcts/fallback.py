@@ -81,11 +81,11 @@ def _pop(hk, hv, n):
 
 
 @nb.njit(cache=True)
-def astar_leg(free, w, h, src, target, reach, g, parent, seen, closed, stamp, heap):
+def astar_leg(free, w, h, src, target, reach, g, parent, mark, stamp, heap):
     """Shortest drive from ``src`` to a cell of ``free`` within Chebyshev ``reach`` of ``target``.
 
-    ``g``/``parent`` (per cell) are valid where ``seen == stamp``, closed cells where ``closed ==
-    stamp``; ``stamp`` must differ from every earlier call's (nothing is reset). Returns (goal cell
+    ``g``/``parent`` (per cell) are valid where ``mark >= 2 * stamp``, closed cells have ``mark ==
+    2 * stamp + 1``; ``stamp`` must exceed every earlier call's (nothing is reset). Returns (goal cell
     or -1, travel cells, settled cells, heap) - the heap may have grown."""
     tx = target % w
     ty = target // w
@@ -93,14 +93,16 @@ def astar_leg(free, w, h, src, target, reach, g, parent, seen, closed, stamp, he
     n = 0
     g[src] = 0.0
     parent[src] = -1
-    seen[src] = stamp
+    open_ = 2 * stamp
+    done_ = open_ + 1
+    mark[src] = open_
     hk, hv, n = _push(hk, hv, n, _h(src, w, tx, ty, reach), src)
     settled = 0
     while n > 0:
         f, c, n = _pop(hk, hv, n)
-        if closed[c] == stamp:
+        if mark[c] == done_:
             continue
-        closed[c] = stamp
+        mark[c] = done_
         settled += 1
         x = c % w
         y = c // w
@@ -113,14 +115,14 @@ def astar_leg(free, w, h, src, target, reach, g, parent, seen, closed, stamp, he
             if nx < 0 or ny < 0 or nx >= w or ny >= h:
                 continue
             t = ny * w + nx
-            if not free[t] or closed[t] == stamp:
+            if not free[t] or mark[t] == done_:
                 continue
             if DX[d] != 0 and DY[d] != 0:
                 if not free[y * w + nx] or not free[ny * w + x]:
                     continue
             nd = gc + MOVE_LEN[d]
-            if seen[t] != stamp or nd < g[t]:
-                seen[t] = stamp
+            if mark[t] < open_ or nd < g[t]:
+                mark[t] = open_
                 g[t] = nd
                 parent[t] = c
                 ht = _h(t, w, tx, ty, reach)
@@ -150,21 +152,20 @@ def _append_path(parent, goal, w, acts, na):
 
 
 @nb.njit(cache=True)
-def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, on_floor, cell, carried):
+def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, on_floor, cell, carried,
+                  g, parent, mark):
     """The fallback plan from (cell, objects ``on_floor``, ``carried`` or -1).
 
+    ``g``/``parent`` (f8/int32 per cell, any content) and ``mark`` (int32 per cell, zero) are the
+    searches' work arrays, allocated by the caller with numpy, whose fresh pages cost nothing
+    until a search touches them (on a floor of millions of cells a leg touches a few thousand).
     Returns (actions int64[], order int64[], leg cells f8[], travel cells, settled cells, ok); ``ok``
     is False when some object could not be finished (an infeasible instance)."""
-    C = w * h
     n = len(obj_cell)
     free = static_free.copy()
     for j in range(n):
         if on_floor[j]:
             free[obj_cell[j]] = False
-    g = np.empty(C)
-    parent = np.empty(C, dtype=np.int64)
-    seen = np.zeros(C, dtype=np.int32)
-    closed = np.zeros(C, dtype=np.int32)
     heap = (np.empty(1024), np.empty(1024, dtype=np.int64))
     cap = 1024
     acts = np.empty(cap, dtype=np.int64)
@@ -184,8 +185,8 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
     key = np.empty(n)
     if carried >= 0:
         stamp += 1
-        goal, d, s, heap = astar_leg(free, w, h, cell, rec_cell[obj_rec[carried]], reach, g, parent, seen, closed,
-                                     stamp, heap)
+        goal, d, s, heap = astar_leg(free, w, h, cell, rec_cell[obj_rec[carried]], reach, g, parent, mark, stamp,
+                                     heap)
         settled += s
         if goal < 0:
             return acts[:0], order[:0], legs[:0], np.inf, settled, False
@@ -210,7 +211,7 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
         for q in range(left):
             j = cands[q]
             stamp += 1
-            goal, d, s, heap = astar_leg(free, w, h, cell, obj_cell[j], reach, g, parent, seen, closed, stamp, heap)
+            goal, d, s, heap = astar_leg(free, w, h, cell, obj_cell[j], reach, g, parent, mark, stamp, heap)
             settled += s
             if goal < 0:
                 continue
@@ -220,7 +221,7 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
                 a2 = np.empty(cap, dtype=np.int64)
                 a2[:na] = acts[:na]
                 acts = a2
-            mark = na
+            undo = na
             na = _append_path(parent, goal, w, acts, na)
             acts[na] = PICK0 + j
             na += 1
@@ -232,12 +233,12 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
                 cell = goal
             else:
                 stamp += 1
-                goal2, d2, s2, heap = astar_leg(free, w, h, goal, rec_cell[obj_rec[j]], reach, g, parent, seen,
-                                                closed, stamp, heap)
+                goal2, d2, s2, heap = astar_leg(free, w, h, goal, rec_cell[obj_rec[j]], reach, g, parent, mark,
+                                                stamp, heap)
                 settled += s2
                 if goal2 < 0:  # its receptacle is out of reach even once lifted: skip it for now
                     free[obj_cell[j]] = False
-                    na = mark
+                    na = undo
                     continue
                 need = na + int(d2) + 2
                 if need > cap:
@@ -290,9 +291,11 @@ def fallback_plan(world, clock, on_floor=None, cell=None, carried: int = -1) -> 
     fl = np.ones(n, dtype=np.bool_) if on_floor is None else np.asarray(on_floor, dtype=np.bool_)
     c0 = int(world.start if cell is None else cell)
     t0 = clock()
+    C = world.n_cells
+    work = (np.empty(C), np.empty(C, dtype=np.int32), np.zeros(C, dtype=np.int32))
     acts, order, legs, travel, settled, ok = nearest_first(
         world.static_free, world.obj_cell, world.obj_toss, world.obj_rec, world.rec_cell, np.int64(world.width),
-        np.int64(world.height), np.int64(world.reach), fl, np.int64(c0), np.int64(carried))
+        np.int64(world.height), np.int64(world.reach), fl, np.int64(c0), np.int64(carried), *work)
     elapsed = clock() - t0
     sec = np.inf
     if ok:
