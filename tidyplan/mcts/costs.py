@@ -104,7 +104,15 @@ def static_bytes(world, width: int, min_nodes: int = 1024) -> int:
     n, m = world.n_objects, len(world.rec_cell)
     P = max_ports(world)
     model = 8 * (n * P + m * n * P * P + n * n * P * P)
-    return int(model + min_nodes * node_bytes(width, P) + fallback_bytes(world))
+    return int(model + min_nodes * node_bytes(width, P) + fallback_bytes(world) + evaluator_bytes(world))
+
+
+def evaluator_bytes(world) -> int:
+    """The exact order evaluation (``tidyplan.ordering.kernels.chain``, recording for the backtrack):
+    its port buffers are sized by the whole reach box, ``(2 reach + 1)**2``, not clipped to the grid."""
+    box = (2 * int(world.reach) + 1) ** 2
+    legs = 2 * world.n_objects + 1
+    return int(8 * box * (6 + 2 * legs) + 16 * world.n_cells)
 
 
 def node_bytes(width: int, P: int) -> int:
