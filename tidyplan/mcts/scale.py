@@ -104,6 +104,9 @@ class PortSearch:
         if fb_cells < inc_cost[0]:  # the fallback's order is the better first incumbent
             inc[:n] = self.fb.order
             inc_cost[0] = fb_cells
+        # the port model's own seconds per cell (a long run, so a better rate than the calibration's)
+        rate = self.model_s / max(port_model_cells(self.world, self.p.k_near), 1.0)
+        est["evaluation"] = 3.0 * SAFETY * rate * (legs_cells(self.world, self.fb.legs) + box_cells(self.world, 0.0))
         reserve = est["evaluation"] if meter.deadline is not None else 0.0
         tree = PortTree(self.p.width, self.pm.P, 1024)
         root = tree.add_root(-1, x0)
