@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _instances import random_instances  # noqa: E402
 
 import tidyplan as tp  # noqa: E402
-from tidyplan.errors import PlannerRefusedError, UnknownPlannerError  # noqa: E402
+from tidyplan.errors import PlannerRefusedError, TidyplanError, UnknownPlannerError  # noqa: E402
 from tidyplan.planners.base import Budget, grace_seconds, resolve_planner  # noqa: E402
 
 PLANNERS = ("ordering", "mcts", "rtdp", "ortools", "lkh")
@@ -65,6 +65,8 @@ def time_plan(name: str, world, seconds: float) -> tuple[float, str]:
         plan = planner.plan(mdp, Budget(seconds=seconds))
     except PlannerRefusedError as exc:
         return time.perf_counter() - t0, f"refused: {str(exc)[:60]}"
+    except TidyplanError as exc:  # another planner's failure is a row, not the end of the benchmark
+        return time.perf_counter() - t0, f"error: {str(exc)[:60]}"
     used = time.perf_counter() - t0
     res = tp.simulate(world, plan.actions)
     cut = (plan.stats.get("budget") or {}).get("cut") or []
@@ -94,7 +96,7 @@ def main(argv=None) -> int:
         print(f"warm-up (compiling or loading kernels): {warm_up(names):.1f} s")
         print(f"load average before: {os.getloadavg()}{'  (with a CPU-bound process beside it)' if hog else ''}")
         print(f"{'planner':9s} {'floor':22s} {'budget s':>8s} {'worst s':>8s} {'limit s':>8s}  ok   note (worst seed)")
-        bad = 0
+        bad = errors = 0
         for label, size, objects, furnished in floors:
             worlds = [tp.World.from_scenario(random_instances(size, objects, objects // 2, seed=s,
                                                               furniture=furnished)[0]) for s in range(seeds)]
@@ -105,10 +107,11 @@ def main(argv=None) -> int:
                     limit = sec + grace_seconds(sec)
                     ok = used <= limit or note.startswith("refused")
                     bad += not ok
+                    errors += note.startswith("error")
                     print(f"{name:9s} {label:22s} {sec:8.2f} {used:8.3f} {limit:8.3f}  {'yes' if ok else 'NO '}  {note}",
                           flush=True)
         print(f"load average after: {os.getloadavg()}")
-        print(f"{bad} row(s) over the limit")
+        print(f"{bad} row(s) over the limit, {errors} row(s) with an error")
     finally:
         if hog is not None:
             hog.kill()

@@ -24,8 +24,12 @@ SAFETY = 1.5          # estimates are multiplied by this
 FIELD_BYTES = 48      # bytes per cell of one search's work arrays (dist, parent, marks, queue)
 
 
-def calibrate(world, clock) -> float:
-    """Seconds per settled cell of a Dijkstra here and now, measured on ``clock`` (at least 1 ns)."""
+def calibrate(world, clock, target_s: float = 0.0) -> float:
+    """Seconds per settled cell of a Dijkstra here and now, measured on ``clock`` (at least 1 ns).
+
+    Runs at least ``MIN_CELLS`` cells, then goes on until ``target_s`` seconds have passed (the
+    planner asks for 1% of its budget), so that on a loaded machine the measurement spans several
+    scheduler time slices and gives the average slowdown, not a lucky or an unlucky millisecond."""
     w, h = world.width, world.height
     sx, sy = world.xy(world.start)
     x0, y0 = max(0, min(sx - WINDOW // 2, w - WINDOW)), max(0, min(sy - WINDOW // 2, h - WINDOW))
@@ -38,11 +42,14 @@ def calibrate(world, clock) -> float:
     src = np.array([(sy - y0) * ww + (sx - x0)], dtype=np.int64)
     settled = 0
     t0 = clock()
-    for _ in range(MIN_CELLS):  # repeated on small floors, so that the timing covers MIN_CELLS cells
-        settled += int(dijkstra(free, np.int64(ww), np.int64(hh), src, np.zeros(1), dist, parent))
-        if settled >= MIN_CELLS:
+    while True:
+        goal = settled + MIN_CELLS  # a round: repeated on small floors until it covers MIN_CELLS cells
+        while settled < goal:
+            settled += max(int(dijkstra(free, np.int64(ww), np.int64(hh), src, np.zeros(1), dist, parent)), 1)
+        elapsed = clock() - t0
+        if elapsed >= target_s or settled >= 1000 * MIN_CELLS:
             break
-    return max((clock() - t0) / max(settled, 1), 1e-9)
+    return max(elapsed / max(settled, 1), 1e-9)
 
 
 def free_cells(world) -> int:

@@ -71,7 +71,7 @@ class PortSearch:
         P = max_ports(w)
         cached = getattr(self.mdp, "_ordering_evaluator", None) is not None
         return {"evaluator": 0.0 if cached else r * free_cells(w), "port_model": r * port_model_cells(w, self.p.k_near),
-                "construction": r * n * n * P, "evaluation": 3.0 * r * (legs_cells(w, self.fb.legs) + box_cells(w, 0.0))}
+                "construction": r * n * n * P, "evaluation": 2.0 * r * (legs_cells(w, self.fb.legs) + box_cells(w, 0.0))}
 
     def seconds(self, cells: float) -> float:
         """A whole plan's model cells of travel, as seconds of ``t_total`` (handling included)."""
@@ -106,7 +106,7 @@ class PortSearch:
             inc_cost[0] = fb_cells
         # the port model's own seconds per cell (a long run, so a better rate than the calibration's)
         rate = self.model_s / max(port_model_cells(self.world, self.p.k_near), 1.0)
-        est["evaluation"] = 3.0 * SAFETY * rate * (legs_cells(self.world, self.fb.legs) + box_cells(self.world, 0.0))
+        est["evaluation"] = 2.0 * SAFETY * rate * (legs_cells(self.world, self.fb.legs) + box_cells(self.world, 0.0))
         reserve = est["evaluation"] if meter.deadline is not None else 0.0
         tree = PortTree(self.p.width, self.pm.P, 1024)
         root = tree.add_root(-1, x0)

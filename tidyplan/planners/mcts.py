@@ -132,7 +132,7 @@ class MCTSPlanner(Planner):
         self._check(world)
         self._check_memory(world, model)
         fb = fallback_plan(world, budget.clock)
-        rate = calibrate(world, budget.clock)
+        rate = calibrate(world, budget.clock, 0.01 * (budget.seconds or 0.0))
         if model == "static":
             rollout = parse_rollout(self._rollout_spec(model))
             search = PortSearch(self, mdp, rollout, _rng(self.seed), meter, fb, rate)
@@ -149,6 +149,8 @@ class MCTSPlanner(Planner):
         if actions is None or fb.seconds < cost - 1e-9:
             actions, cost = fb.actions, fb.seconds
             stats["fallback"]["used"] = True
+            if self.mode == "jobs":
+                stats["order"] = list(fb.order)  # the order of the plan returned
         meter.tick(search.iterations)
         stats.update(search.counters(), wall_s=time.perf_counter() - t0, budget=meter.report(), t_total=cost,
                      mode=self.mode, rollout=rollout.label)
