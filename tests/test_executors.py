@@ -44,7 +44,7 @@ def log(tmp_path, monkeypatch):
 
 @pytest.fixture
 def study(write_yaml):
-    return prepare_study(write_yaml(STUDY))
+    return prepare_study(write_yaml(STUDY), allow_import=True)  # the file names a test helper module
 
 
 def _check_warm_before_tasks(entries, n_tasks):
