@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import ClassVar, Optional
 
 import numpy as np
 
@@ -25,6 +25,8 @@ from .base import Budget, Plan, Planner, register_planner
 @dataclass
 class GreedyPlanner(Planner):
     """Nearest-object baseline. It has no parameters and ignores the budget."""
+
+    iteration_means: ClassVar[str] = "nothing: greedy ignores the budget (one pass, no search)"
 
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
         t0 = time.perf_counter()

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import ClassVar, Optional
 
 import numpy as np
 
@@ -289,6 +289,9 @@ class ValueIterationPlanner(Planner):
     gamma: float = 0.9
     tol: float = 1e-3
     max_memory: float = 2e9
+
+    iteration_means: ClassVar[str] = ("nothing: vi ignores the budget (its exact solve has a size known up front, "
+                                      "refused beyond max_memory)")
 
     def __post_init__(self) -> None:
         _check_params(self.reward, self.method, self.gamma, self.tol)
