@@ -38,11 +38,11 @@ class OrderEvaluator:
         self.n_evals = 0
 
     # -- costs ------------------------------------------------------------------------------------
-    def _run(self, order, on_floor, start, carried, record, repair):
+    def _run(self, order, on_floor, start, carried, record, repair, quick=False):
         fl = self.all_on_floor if on_floor is None else np.asarray(on_floor, dtype=np.bool_)
         st = self.world.start if start is None else int(start)
         return chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
-                     record, repair)
+                     record, repair, quick)
 
     def cost(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
              carried: int = -1) -> float:
@@ -72,12 +72,27 @@ class OrderEvaluator:
     def plan(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
              carried: int = -1) -> tuple[float, Optional[list[int]]]:
         """(travel cells, primitive actions) of the cheapest plan with ``order``; (inf, None) if none."""
+        cost, _, actions = self._plan(order, on_floor, start, carried, False)
+        return cost, actions
+
+    def repaired_plan(self, order: Sequence[int], quick: bool = False) -> tuple[float, np.ndarray, list[int]]:
+        """(travel cells, repaired order, primitive actions) in one evaluation: ``repaired`` and
+        ``plan`` together (a fallback plan on a large floor costs one pass, not two). With
+        ``quick`` each leg ends at the first reaching cell it finds (A* towards the item): a valid
+        plan for the order, much faster on large open floors, whose cost is at least the exact one."""
+        self.n_evals += 1
+        cost, order, actions = self._plan(order, None, None, -1, True, quick)
+        if actions is None:  # pragma: no cover - cannot happen on a feasible instance
+            raise AssertionError("ordering: the repaired order cannot be executed")
+        return cost, order, actions
+
+    def _plan(self, order, on_floor, start, carried, repair, quick=False):
         w = self.world
         order = np.asarray(order, dtype=np.int64)
-        cost, _, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off = self._run(
-            order, on_floor, start, carried, True, False)
+        cost, order, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off = self._run(
+            order, on_floor, start, carried, True, repair, quick)
         if not math.isfinite(cost):
-            return math.inf, None
+            return math.inf, order, None
         ends: list[int] = [PLACE] if carried >= 0 else []  # the action done at the end of each leg
         for j in order:
             ends.append(pick(int(j)))
@@ -92,7 +107,7 @@ class OrderEvaluator:
         for k, end in enumerate(ends):
             actions.extend(moves[off[k]: off[k + 1] - 1].tolist())
             actions.append(end)
-        return float(cost), actions
+        return float(cost), order, actions
 
 
 _LUT = np.full(9, -1, dtype=np.int64)

@@ -8,8 +8,11 @@ approach cells of an order are chosen jointly, not greedily.
 Why not ``tidyplan.paths.dijkstra`` for every leg: it settles the whole grid and allocates its heap
 per call. A leg only needs the costs at the target's ports, which are final as soon as they are
 settled, so these kernels stop there and reset only the cells they touched. On a 200x200 floor a
-whole order of 150 jobs evaluates in a few tens of milliseconds instead of about a second. Tests
-check these kernels against a chain of ``tidyplan.paths.dijkstra`` legs (``evaluate.reference_cost``).
+whole order of 150 jobs evaluates in a few tens of milliseconds instead of about a second. The
+exact evaluation (``chain``) drives its legs with ``leg_astar`` (A* towards the one target item,
+same results, far fewer cells on large floors); the static model and the DP keep ``leg``, whose
+fields serve many targets at once. Tests check these kernels against a chain of
+``tidyplan.paths.dijkstra`` legs (``evaluate.reference_cost``).
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import numba as nb
 import numpy as np
 
 from ..paths import DX, DY, MOVE_LEN
+
+TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
 
 
 @nb.njit(cache=True)
@@ -163,6 +168,156 @@ def leg(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, i
     return nt
 
 
+@nb.njit(cache=True, inline="always")
+def _octile_cells(w, a, b):
+    dx = abs(a % w - b % w)
+    dy = abs(a // w - b // w)
+    lo = min(dx, dy)
+    return (max(dx, dy) - lo) + lo * 1.4142135623730951
+
+
+@nb.njit(cache=True)
+def _hpush(hk, hc, n, key, cell):
+    """Push (key, cell) on the binary min-heap ``hk/hc[:n]``; returns the (maybe grown) arrays."""
+    if n >= len(hk):
+        k2 = np.empty(2 * len(hk), dtype=np.float64)
+        c2 = np.empty(2 * len(hk), dtype=np.int64)
+        k2[:n] = hk[:n]
+        c2[:n] = hc[:n]
+        hk, hc = k2, c2
+    i = n
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= key:
+            break
+        hk[i] = hk[p]
+        hc[i] = hc[p]
+        i = p
+    hk[i] = key
+    hc[i] = cell
+    return hk, hc
+
+
+@nb.njit(cache=True)
+def _hpop(hk, hc, n):
+    """Pop the minimum of ``hk/hc[:n]`` (n > 0); returns its cell (the heap then holds n - 1)."""
+    top = hc[0]
+    n -= 1
+    key = hk[n]
+    cell = hc[n]
+    i = 0
+    while True:
+        l = 2 * i + 1
+        if l >= n:
+            break
+        r = l + 1
+        m = r if (r < n and hk[r] < hk[l]) else l
+        if hk[m] >= key:
+            break
+        hk[i] = hk[m]
+        hc[i] = hc[m]
+        i = m
+    if n > 0:
+        hk[i] = key
+        hc[i] = cell
+    return top
+
+
+@nb.njit(cache=True)
+def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dist, settled, is_port, parent,
+              touched, first=False):
+    """``leg`` towards one item (cell ``tcell``, ports ``ports[:n_ports]``, n_ports > 0), as A*.
+
+    The heuristic ``max(0, octile(x, tcell) - r)``, r the largest octile distance from the item to
+    one of its ports, is consistent (octile distance is a lower bound of every 8-connected path and
+    changes by at most one move's length per move), so every settled cell has its exact distance
+    and the port costs equal ``leg``'s; only far fewer cells are touched on open floors (a leg
+    across a 1000x1000 floor settles a band along its path, not a disc). Same outputs and
+    workspace protocol as ``leg`` (``reset`` afterwards; ``lastb`` and buckets are not used).
+
+    Ties of f = g + h are broken towards the target (key ``g + h (1 + TIE)``): on an open grid
+    every cell of a whole parallelogram lies on some octile-shortest path, and without the
+    tie-break A* would settle all of them. The tilt is below any true difference of f (sums of 1
+    and sqrt 2 along paths of up to 10^4 cells differ by more than 2e-5), so the order by f, and
+    with it exactness, is kept.
+
+    With ``first`` the leg stops at the first port settled (only it gets a finite cost): the
+    cheapest way to *some* port, not the costs at all of them, for a quick plan (``chain``'s
+    ``quick``) that is valid but chooses approach cells greedily. Settling every port is what
+    costs on open floors: the far ports lie behind the item, and every cell of the octile
+    parallelogram towards it is cheaper.
+    """
+    nt = 0
+    r = 0.0
+    remaining = 0
+    for i in range(n_ports):
+        p = ports[i]
+        if not is_port[p]:
+            is_port[p] = True
+            remaining += 1
+        o = _octile_cells(w, p, tcell)
+        if o > r:
+            r = o
+    cap = 1024
+    hk = np.empty(cap, dtype=np.float64)
+    hc = np.empty(cap, dtype=np.int64)
+    nh = 0
+    for i in range(n_src):
+        s = src_c[i]
+        v = src_v[i]
+        if v < dist[s]:
+            if dist[s] == np.inf:
+                touched[nt] = s
+                nt += 1
+            dist[s] = v
+            parent[s] = -1
+            hv = max(_octile_cells(w, s, tcell) - r, 0.0)
+            hk, hc = _hpush(hk, hc, nh, v + hv * (1.0 + TIE), s)
+            nh += 1
+    while nh > 0 and remaining > 0:
+        c = _hpop(hk, hc, nh)
+        nh -= 1
+        if settled[c]:
+            continue
+        settled[c] = True
+        if is_port[c]:
+            remaining -= 1
+            if remaining == 0 or first:
+                break
+        k = dist[c]
+        x = c % w
+        y = c - x
+        y = y // w
+        for d in range(8):
+            dx = DX[d]
+            dy = DY[d]
+            nx = x + dx
+            ny = y + dy
+            if nx < 0 or ny < 0 or nx >= w or ny >= h:
+                continue
+            t = c + dy * w + dx
+            if settled[t] or not free[t]:
+                continue
+            if dx != 0 and dy != 0:
+                if not free[c + dx] or not free[c + dy * w]:
+                    continue
+            nd = k + MOVE_LEN[d]
+            if nd < dist[t]:
+                if dist[t] == np.inf:
+                    touched[nt] = t
+                    nt += 1
+                dist[t] = nd
+                parent[t] = c
+                hv = max(_octile_cells(w, t, tcell) - r, 0.0)
+                hk, hc = _hpush(hk, hc, nh, nd + hv * (1.0 + TIE), t)
+                nh += 1
+    for i in range(n_ports):
+        p = ports[i]
+        out_v[i] = dist[p] if settled[p] else np.inf
+        is_port[p] = False
+    return nt
+
+
 @nb.njit(cache=True)
 def reset(dist, settled, parent, lastb, touched, nt):
     """Undo a leg's marks on the ``nt`` touched cells."""
@@ -194,16 +349,18 @@ def _record(rec_c, rec_p, nrec, touched, parent, nt):
 
 @nb.njit(cache=True)
 def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
-          on_floor, start, carried, order, record, repair):
+          on_floor, start, carried, order, record, repair, quick=False):
     """Exact cost (cells of travel) of doing the jobs of ``order`` in turn from robot cell ``start``
     with objects ``on_floor`` blocking (and object ``carried`` in the gripper, placed first).
 
     Returns (cost, order, rec_cells, rec_parent, leg_off, leg_ports, leg_vals, port_off). Cost is
     inf when the order cannot be done. With ``repair``, a job that cannot be done when its turn
     comes is postponed: the first later job that can be done takes its place (the returned order
-    is the one evaluated). With ``record`` the touched cells of each leg and their parents are kept
+    is the one evaluated; with ``record`` too, the failed attempts' records are dropped). With ``record`` the touched cells of each leg and their parents are kept
     (leg ``k`` at ``leg_off[k]:leg_off[k+1]``), with each leg's ports and costs, so the caller can
-    backtrack the plan; otherwise those arrays are empty.
+    backtrack the plan; otherwise those arrays are empty. With ``quick`` every leg ends at the
+    first port it settles (``leg_astar``'s ``first``): a valid plan for the order, fast on any
+    floor, but not the cheapest one (its cost is an upper bound of the exact one).
     """
     C = w * h
     order = order.copy()
@@ -241,6 +398,7 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
         q = step
         ok = False
         while not ok:
+            s_nrec, s_nleg, s_npv = nrec, nleg, npv  # to drop the records of a job that fails
             # one job = the leg to its object (then pick) and, for a place object, the leg to its
             # receptacle (then place); the carried object's place comes first (q = -1)
             if q < 0:
@@ -259,8 +417,11 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                 sv = src_v if part == 0 else mid_v
                 ns = n_src if part == 0 else n_mid
                 n_ports = ports_of(free, comp, w, h, reach, tcell, ports)
-                nt = leg(free, w, h, sc, sv, ns, ports, n_ports, vals, dist, settled, is_port, parent,
-                         lastb, touched, buckets)
+                if n_ports > 0:
+                    nt = leg_astar(free, w, h, sc, sv, ns, ports, n_ports, tcell, vals, dist, settled, is_port,
+                                   parent, touched, quick)
+                else:
+                    nt = 0
                 n_mid = 0
                 for i in range(n_ports):
                     if vals[i] < np.inf:
@@ -294,7 +455,8 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
             else:
                 if q >= 0:
                     free[obj_cell[j]] = False  # undo a pick whose carry leg failed
-                if record or not repair or q < 0 or q + 1 >= n_jobs:
+                nrec, nleg, npv = s_nrec, s_nleg, s_npv
+                if not repair or q < 0 or q + 1 >= n_jobs:
                     return (np.inf, order, rec_c[:nrec], rec_p[:nrec], leg_off[: nleg + 1], leg_ports[:npv],
                             leg_vals[:npv], port_off[: nleg + 1])
                 q += 1

@@ -20,6 +20,7 @@ approach cells jointly, exactly like the exact evaluation, only without object b
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numba as nb
 import numpy as np
@@ -78,20 +79,17 @@ def _octile(w, a, b):
 
 
 @nb.njit(cache=True)
-def _fill(free, w, h, start, obj_cell, obj_ports, obj_np, rec_ports, rec_np, k_near):
+def _full_fields(free, w, h, start, obj_ports, obj_np, rec_ports, rec_np, SO, RO, s0, s1):
+    """Full fields from sources ``s0 <= s < s1``: s = -1 the start (fills SO), s = r * P + q port q
+    of receptacle r (fills RO[r, :, q, :])."""
     n, P = obj_ports.shape
-    m = rec_ports.shape[0]
     C = w * h
     dist, settled, is_port, parent, lastb, touched, buckets = make_work(C)
-    SO = np.full((n, P), np.inf)
-    RO = np.full((m, n, P, P), np.inf)
-    OO = np.full((n, n, P, P), np.inf)
     src_c = np.empty(1, dtype=np.int64)
     src_v = np.zeros(1)
     none = np.empty(0, dtype=np.int64)
     nonev = np.empty(0)
-    # full fields: start, and every receptacle port
-    for s in range(-1, m * P):
+    for s in range(s0, s1):
         if s < 0:
             src_c[0] = start
         else:
@@ -109,13 +107,22 @@ def _fill(free, w, h, start, obj_cell, obj_ports, obj_np, rec_ports, rec_np, k_n
                 else:
                     RO[s // P, j, s % P, b] = d
         reset(dist, settled, parent, lastb, touched, nt)
-    # stopped fields from every object port to the ports of its k_near nearest objects
+
+
+@nb.njit(cache=True)
+def _object_fields(free, w, h, obj_cell, obj_ports, obj_np, k_near, OO, frontier, i0, i1):
+    """Stopped fields from every port of objects ``i0 <= i < i1`` to the ports of their
+    ``k_near`` nearest objects (fills OO[i] and frontier[i])."""
+    n, P = obj_ports.shape
+    C = w * h
+    dist, settled, is_port, parent, lastb, touched, buckets = make_work(C)
+    src_c = np.empty(1, dtype=np.int64)
+    src_v = np.zeros(1)
     kk = min(k_near, n - 1)
     key = np.empty(n)
     tports = np.empty(max(kk, 1) * P, dtype=np.int64)
     tvals = np.empty(max(kk, 1) * P)
-    frontier = np.zeros((n, P))
-    for i in range(n):
+    for i in range(i0, i1):
         for j in range(n):
             key[j] = np.inf if j == i else _octile(w, obj_cell[i], obj_cell[j])
         near = np.argsort(key)[:kk]
@@ -140,7 +147,12 @@ def _fill(free, w, h, start, obj_cell, obj_ports, obj_np, rec_ports, rec_np, k_n
                     if settled[c]:
                         OO[i, j, a, b] = dist[c]
             reset(dist, settled, parent, lastb, touched, nt)
-    # symmetry (the static floor's moves are reversible), then lower bounds where nothing is known
+
+
+@nb.njit(cache=True)
+def _complete(w, obj_ports, obj_np, OO, frontier):
+    """Symmetry (the static floor's moves are reversible), then lower bounds where nothing is known."""
+    n = obj_ports.shape[0]
     for i in range(n):
         for a in range(obj_np[i]):
             for j in range(n):
@@ -156,11 +168,28 @@ def _fill(free, w, h, start, obj_cell, obj_ports, obj_np, rec_ports, rec_np, k_n
                     if OO[i, j, a, b] == np.inf:
                         OO[i, j, a, b] = max(_octile(w, obj_ports[i, a], obj_ports[j, b]),
                                              max(frontier[i, a], frontier[j, b]))
-    return SO, RO, OO
 
 
-def build_static(world, comp: np.ndarray, k_near: int = 12) -> StaticModel:
-    """Port distances on the static floor for every object, receptacle and the start."""
+def static_bytes(world, P: int) -> int:
+    """Bytes of the static port model's matrices for ``P`` ports per item (OO dominates: n^2 P^2)."""
+    n, m = world.n_objects, len(world.rec_cell)
+    return 8 * (n * n * P * P + m * n * P * P + n * P) + 16 * (n + m) * P
+
+
+def max_ports(world) -> int:
+    """Most ports an item can have: the (2 reach + 1)^2 - 1 cells around it."""
+    return (2 * world.reach + 1) ** 2 - 1
+
+
+def build_static(world, comp: np.ndarray, k_near: int = 12, meter=None, reserve: float = 0.0,
+                 share: float = 1.0) -> Optional[StaticModel]:
+    """Port distances on the static floor for every object, receptacle and the start.
+
+    With a ``BudgetMeter`` the model is built in pieces and given up (None) as soon as what is
+    left of it would not finish ``reserve`` seconds before the deadline or within ``share`` of
+    the seconds budget: after the first full field (the start's) its whole cost is predicted,
+    then each piece is checked before it runs. Without a meter it always completes.
+    """
     n, m = world.n_objects, len(world.rec_cell)
     op = [_ports(world, comp, int(c)) for c in world.obj_cell]
     rp = [_ports(world, comp, int(c)) for c in world.rec_cell]
@@ -174,6 +203,64 @@ def build_static(world, comp: np.ndarray, k_near: int = 12) -> StaticModel:
     obj_np = np.array([len(p) for p in op], dtype=np.int64)
     rec_np = np.array([len(p) for p in rp], dtype=np.int64)
     free = world.static_free & comp
-    SO, RO, OO = _fill(free, np.int64(world.width), np.int64(world.height), np.int64(world.start), world.obj_cell,
-                       obj_ports, obj_np, rec_ports, rec_np, np.int64(k_near))
+    w, h = np.int64(world.width), np.int64(world.height)
+    SO = np.full((n, P), np.inf)
+    RO = np.full((m, n, P, P), np.inf)
+    OO = np.full((n, n, P, P), np.inf)
+    frontier = np.zeros((n, P))
+    args = (free, w, h, np.int64(world.start), obj_ports, obj_np, rec_ports, rec_np, SO, RO)
+    timed = meter is not None and meter.deadline is not None
+    if not timed:
+        _full_fields(*args, np.int64(-1), np.int64(m * P))
+        _object_fields(free, w, h, world.obj_cell, obj_ports, obj_np, np.int64(k_near), OO, frontier, 0, n)
+    else:
+        limit = min(meter.deadline - reserve, meter.t0 + share * meter.budget.seconds)
+        t = meter.clock()
+        _full_fields(*args, np.int64(-1), np.int64(0))
+        t_field = max(meter.clock() - t, 1e-6)
+        # predicted: one field per receptacle port, and per object port a field stopped at the
+        # ports of its k_near nearest objects (about that fraction of the floor, twice over)
+        frac = min(1.0, 2.0 * k_near / max(1, n))
+        est = t_field * (float(rec_np.sum()) + float(obj_np.sum()) * frac)
+        if meter.clock() + est > limit:
+            return None
+        for r in range(m):
+            t = meter.clock()
+            _full_fields(*args, np.int64(r * P), np.int64((r + 1) * P))
+            if meter.clock() + (meter.clock() - t) > limit:
+                return None
+        step = max(1, n // 16)
+        for i0 in range(0, n, step):
+            t = meter.clock()
+            i1 = min(n, i0 + step)
+            _object_fields(free, w, h, world.obj_cell, obj_ports, obj_np, np.int64(k_near), OO, frontier, i0, i1)
+            if i1 < n and meter.clock() + (meter.clock() - t) > limit:
+                return None
+    _complete(w, obj_ports, obj_np, OO, frontier)
     return StaticModel(obj_ports, obj_np, rec_ports, rec_np, SO, RO, OO, world.obj_toss.copy(), world.obj_rec.copy())
+
+
+def octile_model(world) -> StaticModel:
+    """The free fallback model: one port per item (the item's own cell; a receptacle's nearest
+    reaching cell is not known without a field) and octile distances between them.
+
+    Exact on an open floor up to the last step to a reaching cell, blind to furniture; no field
+    is computed, so it costs nothing on any floor. Not a lower bound (the search only ranks orders
+    with it; every order is then evaluated on the real floor).
+    """
+    n, m, w = world.n_objects, len(world.rec_cell), world.width
+    oc = np.asarray(world.obj_cell, dtype=np.int64)
+    rc = np.asarray(world.rec_cell, dtype=np.int64)
+
+    def octile(a, b):
+        dx = np.abs(a[:, None] % w - b[None, :] % w)
+        dy = np.abs(a[:, None] // w - b[None, :] // w)
+        lo = np.minimum(dx, dy)
+        return (np.maximum(dx, dy) - lo) + lo * SQRT2
+
+    SO = octile(np.array([world.start]), oc).reshape(n, 1)
+    RO = octile(rc, oc).reshape(m, n, 1, 1)
+    OO = octile(oc, oc).reshape(n, n, 1, 1)
+    ones = np.ones(n, dtype=np.int64)
+    return StaticModel(oc.reshape(n, 1), ones, rc.reshape(m, 1), np.ones(m, dtype=np.int64), SO, RO, OO,
+                       world.obj_toss.copy(), world.obj_rec.copy())
