@@ -15,14 +15,15 @@ Example::
 from __future__ import annotations
 
 import math
+import time
 from typing import Optional, Sequence
 
 import numpy as np
 
 from ..actions import PLACE, pick
-from ..paths import DX, DY, dijkstra, reachable_mask
+from ..paths import DX, DY, dijkstra
 from ..world import World
-from .kernels import backtrack, chain
+from .kernels import backtrack, chain, flood
 
 
 class OrderEvaluator:
@@ -31,18 +32,24 @@ class OrderEvaluator:
     def __init__(self, world: World):
         self.world = world
         w = world
-        self.comp = reachable_mask(w.static_free, w.width, w.height, w.start)
+        self.comp = flood(w.static_free, np.int64(w.width), np.int64(w.height), np.int64(w.start))
         self._args = (w.static_free, self.comp, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell,
                       np.int64(w.width), np.int64(w.height), np.int64(w.reach))
         self.all_on_floor = np.ones(w.n_objects, dtype=np.bool_)
         self.n_evals = 0
+        self.last_work = 0  # cells the last evaluation's legs touched, and its kernel's seconds:
+        self.last_s = 0.0   # a measure of speed (wall clock: it sizes work, it decides nothing alone)
 
     # -- costs ------------------------------------------------------------------------------------
-    def _run(self, order, on_floor, start, carried, record, repair, quick=False):
+    def _run(self, order, on_floor, start, carried, record, repair, quick=False, max_work=0):
         fl = self.all_on_floor if on_floor is None else np.asarray(on_floor, dtype=np.bool_)
         st = self.world.start if start is None else int(start)
-        return chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
-                     record, repair, quick)
+        t = time.perf_counter()
+        res = chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
+                    record, repair, quick, np.int64(max_work))
+        self.last_s = time.perf_counter() - t
+        self.last_work = int(res[-1])
+        return res[:-1]
 
     def cost(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
              carried: int = -1) -> float:
@@ -75,22 +82,29 @@ class OrderEvaluator:
         cost, _, actions = self._plan(order, on_floor, start, carried, False)
         return cost, actions
 
-    def repaired_plan(self, order: Sequence[int], quick: bool = False) -> tuple[float, np.ndarray, list[int]]:
+    def repaired_plan(self, order: Sequence[int], quick: bool = False,
+                      max_work: int = 0) -> tuple[float, np.ndarray, Optional[list[int]]]:
         """(travel cells, repaired order, primitive actions) in one evaluation: ``repaired`` and
         ``plan`` together (a fallback plan on a large floor costs one pass, not two). With
         ``quick`` each leg ends at the first reaching cell it finds (A* towards the item): a valid
-        plan for the order, much faster on large open floors, whose cost is at least the exact one."""
+        plan for the order, much faster on large open floors, whose cost is at least the exact one.
+        With ``max_work`` > 0 it gives up after touching that many cells: (-1, order, None).
+        ``last_work`` then holds the cells touched (a measure of the evaluation's speed)."""
         self.n_evals += 1
-        cost, order, actions = self._plan(order, None, None, -1, True, quick)
+        cost, order, actions = self._plan(order, None, None, -1, True, quick, max_work)
+        if cost < 0:
+            return -1.0, order, None
         if actions is None:  # pragma: no cover - cannot happen on a feasible instance
             raise AssertionError("ordering: the repaired order cannot be executed")
         return cost, order, actions
 
-    def _plan(self, order, on_floor, start, carried, repair, quick=False):
+    def _plan(self, order, on_floor, start, carried, repair, quick=False, max_work=0):
         w = self.world
         order = np.asarray(order, dtype=np.int64)
         cost, order, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off = self._run(
-            order, on_floor, start, carried, True, repair, quick)
+            order, on_floor, start, carried, True, repair, quick, max_work)
+        if cost < 0:
+            return -1.0, order, None
         if not math.isfinite(cost):
             return math.inf, order, None
         ends: list[int] = [PLACE] if carried >= 0 else []  # the action done at the end of each leg

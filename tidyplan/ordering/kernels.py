@@ -42,6 +42,41 @@ def ports_of(free, comp, w, h, reach, t, out):
 
 
 @nb.njit(cache=True)
+def flood(free, w, h, start):
+    """bool[C]: the cells reachable from ``start`` by legal moves, like ``paths.reachable_mask``
+    but about ten times faster on large floors: a diagonal move is legal only when both cells it
+    cuts past are free, so it can always be replaced by two straight moves, and the component
+    is the 4-connected one (four neighbours, no divisions per move)."""
+    C = w * h
+    seen = np.zeros(C, dtype=np.bool_)
+    stack = np.empty(C + 1, dtype=np.int64)
+    seen[start] = True
+    stack[0] = start
+    top = 1
+    while top > 0:
+        top -= 1
+        c = stack[top]
+        x = c % w
+        if x > 0 and free[c - 1] and not seen[c - 1]:
+            seen[c - 1] = True
+            stack[top] = c - 1
+            top += 1
+        if x < w - 1 and free[c + 1] and not seen[c + 1]:
+            seen[c + 1] = True
+            stack[top] = c + 1
+            top += 1
+        if c >= w and free[c - w] and not seen[c - w]:
+            seen[c - w] = True
+            stack[top] = c - w
+            top += 1
+        if c + w < C and free[c + w] and not seen[c + w]:
+            seen[c + w] = True
+            stack[top] = c + w
+            top += 1
+    return seen
+
+
+@nb.njit(cache=True)
 def make_work(C):
     """Allocate a leg workspace for a grid of ``C`` cells (dist = inf, flags cleared)."""
     dist = np.full(C, np.inf)
@@ -349,7 +384,7 @@ def _record(rec_c, rec_p, nrec, touched, parent, nt):
 
 @nb.njit(cache=True)
 def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
-          on_floor, start, carried, order, record, repair, quick=False):
+          on_floor, start, carried, order, record, repair, quick=False, max_work=0):
     """Exact cost (cells of travel) of doing the jobs of ``order`` in turn from robot cell ``start``
     with objects ``on_floor`` blocking (and object ``carried`` in the gripper, placed first).
 
@@ -361,6 +396,10 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     backtrack the plan; otherwise those arrays are empty. With ``quick`` every leg ends at the
     first port it settles (``leg_astar``'s ``first``): a valid plan for the order, fast on any
     floor, but not the cheapest one (its cost is an upper bound of the exact one).
+
+    ``work`` (the last value returned) counts the cells the legs touched: the caller's measure of
+    speed. With ``max_work`` > 0 the evaluation gives up once that many cells were touched and
+    returns cost -1 (a budget's way to bound a call it cannot interrupt).
     """
     C = w * h
     order = order.copy()
@@ -393,6 +432,7 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     nrec = 0
     nleg = 0
     npv = 0
+    work = 0
     step = -1 if carried >= 0 else 0
     while step < n_jobs:
         q = step
@@ -422,6 +462,7 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                                    parent, touched, quick)
                 else:
                     nt = 0
+                work += nt
                 n_mid = 0
                 for i in range(n_ports):
                     if vals[i] < np.inf:
@@ -438,6 +479,9 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                     port_off[nleg + 1] = npv
                     nleg += 1
                 reset(dist, settled, parent, lastb, touched, nt)
+                if max_work > 0 and work > max_work:
+                    return (-1.0, order, rec_c[:0], rec_p[:0], leg_off[:1], leg_ports[:0], leg_vals[:0],
+                            port_off[:1], work)
                 if n_mid == 0:
                     break
                 if q >= 0 and part == 0:
@@ -458,14 +502,15 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                 nrec, nleg, npv = s_nrec, s_nleg, s_npv
                 if not repair or q < 0 or q + 1 >= n_jobs:
                     return (np.inf, order, rec_c[:nrec], rec_p[:nrec], leg_off[: nleg + 1], leg_ports[:npv],
-                            leg_vals[:npv], port_off[: nleg + 1])
+                            leg_vals[:npv], port_off[: nleg + 1], work)
                 q += 1
         step += 1
     best = np.inf
     for i in range(n_src):
         if src_v[i] < best:
             best = src_v[i]
-    return best, order, rec_c[:nrec], rec_p[:nrec], leg_off[: nleg + 1], leg_ports[:npv], leg_vals[:npv], port_off[: nleg + 1]
+    return (best, order, rec_c[:nrec], rec_p[:nrec], leg_off[: nleg + 1], leg_ports[:npv], leg_vals[:npv],
+            port_off[: nleg + 1], work)
 
 
 @nb.njit(cache=True)

@@ -182,15 +182,26 @@ def max_ports(world) -> int:
 
 
 def build_static(world, comp: np.ndarray, k_near: int = 12, meter=None, reserve: float = 0.0,
-                 share: float = 1.0) -> Optional[StaticModel]:
+                 share: float = 1.0, field_s: float = 0.0) -> Optional[StaticModel]:
     """Port distances on the static floor for every object, receptacle and the start.
 
     With a ``BudgetMeter`` the model is built in pieces and given up (None) as soon as what is
     left of it would not finish ``reserve`` seconds before the deadline or within ``share`` of
     the seconds budget: after the first full field (the start's) its whole cost is predicted,
-    then each piece is checked before it runs. Without a meter it always completes.
+    then each piece is checked before it runs (``field_s``, a guess at one full field's seconds,
+    lets it give up before the first). Without a meter it always completes.
     """
     n, m = world.n_objects, len(world.rec_cell)
+    timed = meter is not None and meter.deadline is not None
+    if timed:
+        limit = min(meter.deadline - reserve, meter.clock() + share * meter.budget.seconds)
+        # predicted: one field per receptacle port, and per object port a field stopped at the
+        # ports of its k_near nearest objects: measured 0.12-0.47 of a full field for 20-150
+        # objects with k_near = 12 (about 1.6 k_near / n, at most half a field)
+        frac = min(0.5, 1.6 * k_near / max(1, n))
+        fields = 1 + m * max_ports(world) * 0.5 + n * max_ports(world) * frac  # ports: about half the max
+        if field_s > 0 and meter.clock() + field_s * fields > limit + 2 * share * meter.budget.seconds:
+            return None
     op = [_ports(world, comp, int(c)) for c in world.obj_cell]
     rp = [_ports(world, comp, int(c)) for c in world.rec_cell]
     P = max(1, max(len(p) for p in op + rp))
@@ -209,18 +220,13 @@ def build_static(world, comp: np.ndarray, k_near: int = 12, meter=None, reserve:
     OO = np.full((n, n, P, P), np.inf)
     frontier = np.zeros((n, P))
     args = (free, w, h, np.int64(world.start), obj_ports, obj_np, rec_ports, rec_np, SO, RO)
-    timed = meter is not None and meter.deadline is not None
     if not timed:
         _full_fields(*args, np.int64(-1), np.int64(m * P))
         _object_fields(free, w, h, world.obj_cell, obj_ports, obj_np, np.int64(k_near), OO, frontier, 0, n)
     else:
-        limit = min(meter.deadline - reserve, meter.t0 + share * meter.budget.seconds)
         t = meter.clock()
         _full_fields(*args, np.int64(-1), np.int64(0))
         t_field = max(meter.clock() - t, 1e-6)
-        # predicted: one field per receptacle port, and per object port a field stopped at the
-        # ports of its k_near nearest objects (about that fraction of the floor, twice over)
-        frac = min(1.0, 2.0 * k_near / max(1, n))
         est = t_field * (float(rec_np.sum()) + float(obj_np.sum()) * frac)
         if meter.clock() + est > limit:
             return None

@@ -136,30 +136,33 @@ class OrderingPlanner(Planner):
 
     # -- many jobs --------------------------------------------------------------------------------
     def _search(self, world, ev: OrderEvaluator, meter, stats: dict, model_fits: bool):
-        """(order, its actions or None, lower bound or None) of the LNS; stats["_travel"] with actions."""
+        """(order, its actions, lower bound or None) of the LNS; stats["_travel"] = its travel."""
         clock = meter.clock
         timed = meter.deadline is not None
         n = world.n_objects
-        # 1. a geometric order, free on any floor; on a large floor planned at once with quick legs
-        #    (the fallback: always a valid plan in hand, whatever the rest manages)
         om = octile_model(world)
-        geo = insertion(farthest_first(om), *om.arrays)
-        fb = None  # (travel, order, actions) of the best plan in hand
+        # 1. on a large floor, a plan in hand first: a geometric order planned with quick legs
+        inc = None  # (travel, order, actions) of the best plan in hand
+        rate = 0.0  # cells per second the evaluation touches (bounds the calls it cannot interrupt)
         reserve = 0.0  # seconds kept for the final plan
         if timed and world.n_cells * n > FALLBACK_WORK:
             t = clock()
-            c, o, a = ev.repaired_plan(geo, quick=True)
-            fb = (c, o, a)
-            reserve = 1.5 * (clock() - t)
-            stats["fallback_s"] = clock() - t
+            c, o, a = ev.repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
+            t_quick = max(clock() - t, 1e-6)
+            inc, rate = (c, o, a, "quick legs"), ev.last_work / max(ev.last_s, 1e-6)
+            reserve = 1.5 * t_quick + 0.01
+            stats["fallback_s"] = t_quick
         # 2. the static port model, while it fits its share of the budget (else octile distances)
         t = clock()
         sm = None
         if not model_fits:
             meter.cut("static port model (over max_memory): searched on octile distances")
         else:
+            # a gross early check (a Dial field settles cells faster than A* legs; the model then
+            # measures its first field and decides)
+            field_s = float(ev.comp.sum()) / (3.0 * rate) if rate > 0 else 0.0
             sm = build_static(world, ev.comp, self.k_near, meter if timed else None, reserve=reserve + 0.05,
-                              share=STATIC_SHARE)
+                              share=STATIC_SHARE, field_s=field_s)
             if sm is None:
                 meter.cut("static port model (would not fit the budget): searched on octile distances")
         stats["static_model_s"] = clock() - t
@@ -175,68 +178,96 @@ class OrderingPlanner(Planner):
         near = neighbours(model, 10)
         kmax = max(1, min(self.ruin_max, n // 3))
         polish = sm is not None and self.polish_evals > 0 and n * world.n_cells <= self.polish_max_work
-        # 3. the incumbent, exactly evaluated (when the floor allows; it also prices the reserve:
-        #    the search stops where two recorded evaluations and the bound still fit)
-        lb_s = (1e-7 * n ** 3 + 0.02) if (self.lower_bound and sm is not None) else 0.0
-        inc_cost, inc_order = math.inf, None
-        exact_ok = fb is None or meter.remaining() > 8 * reserve + 0.1
-        if exact_ok:
-            t = clock()
-            inc_cost, inc_order = ev.repaired(state.best)
-            t_eval = clock() - t
-            reserve = 2.6 * t_eval + lb_s + 0.01
-            stats["exact_eval_s"] = t_eval
-        else:
-            meter.cut("exact evaluation (too slow for the budget on this floor): quick legs instead")
-            reserve = 2 * reserve + lb_s
-        seen_best = state.best_cost
         every = self.checkpoint if self.checkpoint > 0 else max(200, 20 * n)
         chunk = 50 if every % 50 == 0 else math.gcd(every, 50)
+
+        def search(stop: float) -> None:
+            """LNS chunks until the budget ends or only ``stop`` seconds remain."""
+            nonlocal inc, seen_best
+            while n >= 2 and not meter.exhausted() and not (timed and meter.remaining() <= stop):
+                it = chunk
+                if meter.budget.iterations is not None:
+                    it = min(it, meter.budget.iterations - meter.iterations)
+                run_lns(state.cur, state.best, state.scal, state.rng, it, self.epoch, self.t0, self.t1, kmax,
+                        near, *A)
+                meter.tick(it)
+                if exact_ok and state.iterations % every == 0 and state.best_cost < seen_best and \
+                        meter.remaining() > 3 * reserve:
+                    seen_best = state.best_cost
+                    inc, _ = self._better(ev, state.best, inc, meter, reserve, polish, rate)
+
+        # 3. the incumbent, exactly evaluated: at once on a floor without a fallback (it prices
+        #    the reserve); on a large floor after a first slice of search, and only if it fits
+        seen_best = state.best_cost
         t_search = clock()
-        while n >= 2 and not meter.exhausted() and not (timed and meter.remaining() <= reserve):
-            it = chunk
-            if meter.budget.iterations is not None:
-                it = min(it, meter.budget.iterations - meter.iterations)
-            run_lns(state.cur, state.best, state.scal, state.rng, it, self.epoch, self.t0, self.t1, kmax, near, *A)
-            meter.tick(it)
-            if exact_ok and state.iterations % every == 0 and state.best_cost < seen_best and \
-                    meter.remaining() > 2 * reserve:
+        exact_ok = True
+        if inc is None:
+            t = clock()
+            inc, _ = self._better(ev, state.best, None, meter, 0.0, False, 0.0)
+            t_eval = max(clock() - t, 1e-6)
+            rate = ev.last_work / max(ev.last_s, 1e-6)
+        else:
+            exact_ok = False
+            search(0.6 * meter.remaining())
+            t = clock()
+            cand, aborted = self._better(ev, state.best, inc, meter, reserve, False, rate)
+            t_eval = clock() - t
+            if aborted:
+                meter.cut("exact evaluation (too slow for the budget on this floor): quick legs instead")
+            else:
+                inc, exact_ok = cand, True
                 seen_best = state.best_cost
-                c, o = self._exact(ev, state.best, meter, 2 * reserve, polish)
-                if c < inc_cost:
-                    inc_cost, inc_order = c, o
+                rate = ev.last_work / max(ev.last_s, 1e-6)
+        if exact_ok:
+            reserve = 1.4 * t_eval + 0.01  # the final plan: one more evaluation, with records
+        stats["exact_eval_s"] = t_eval
+        search(reserve)
         stats["search_s"] = clock() - t_search
-        # 4. the final plan: the search's last best (planned and evaluated in one pass) against
-        #    the incumbent and the fallback
-        actions = None
-        quick = not exact_ok
-        if polish and state.best_cost < seen_best:  # small floors: exact relocate moves as time allows
-            c, o = self._exact(ev, state.best, meter, 1.3 * stats["exact_eval_s"] + lb_s, polish)
-            if c < inc_cost:
-                inc_cost, inc_order = c, o
-        elif state.best_cost < seen_best or quick:
-            c, o, a = ev.repaired_plan(state.best, quick=quick)
-            if c < inc_cost:
-                inc_cost, inc_order, actions = c, o, a
-        if fb is not None and fb[0] <= inc_cost:
-            inc_cost, inc_order, actions = fb
-            stats["plan"] = "quick legs"
-        if actions is not None:
-            stats["_travel"] = inc_cost
+        # 4. the final plan: the search's last best against the plan in hand
+        if state.best_cost < seen_best or not exact_ok:
+            inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok)
+            if aborted:
+                meter.cut("exact evaluation of the search's last best order")
+        stats["plan"] = inc[3]
         stats.update(method="lns", iterations=state.iterations, surrogate_best=state.best_cost, polish=polish)
         # 5. the certified lower bound, reported (the search does not need it): as time allows
         lb = None
         if self.lower_bound and sm is not None:
-            t = clock()
-            if not timed or meter.remaining() > lb_s + (1.3 * stats.get("exact_eval_s", 0.0) if actions is None else 0):
+            lb_s = 2e-9 * n ** 3 + 0.01  # job matrix and assignment (SciPy): about 10 ms at n = 150
+            if not timed or meter.remaining() > lb_s:
+                t = clock()
                 lb, how = lower_bound_cells(sm)
                 stats.update(lower_bound_method=how, lower_bound_s=clock() - t)
             else:
                 meter.cut("lower bound")
         elif self.lower_bound:
             meter.cut("lower bound (no static port model)")
-        return [int(j) for j in inc_order], actions, lb
+        stats["_travel"] = inc[0]
+        return [int(j) for j in inc[1]], inc[2], lb
 
+    def _better(self, ev: OrderEvaluator, order, inc, meter, reserve: float, polish: bool, rate: float,
+                quick: bool = False):
+        """(the plan in hand after trying ``order``, whether its evaluation was given up).
+
+        A plan is (travel, order, actions, how): ``order`` repaired (and polished where cheap)
+        replaces ``inc`` (None: no plan yet) if it is better. Under a seconds budget an evaluation
+        that would not end by the deadline (at ``rate`` cells per second) is given up."""
+        timed = meter.deadline is not None and inc is not None and rate > 0
+        max_work = 0
+        if timed:
+            max_work = int(rate * max(meter.remaining() - reserve, 0.0)) + 1
+        if polish:
+            c, o = self._exact(ev, order, meter, reserve, polish)
+            if inc is not None and c >= inc[0]:
+                return inc, False
+            c, a = ev.plan(o)
+            return (c, np.asarray(o), a, "exact"), False
+        c, o, a = ev.repaired_plan(order, quick=quick, max_work=max_work)
+        if a is None:  # given up
+            return inc, True
+        if inc is None or c < inc[0]:
+            return (c, o, a, "quick legs" if quick else "exact"), False
+        return inc, False
     def _exact(self, ev: OrderEvaluator, order, meter, reserve: float, polish: bool):
         """Exact cost of ``order`` (repaired), improved by first-improvement relocate moves."""
         cost, order = ev.repaired(order)
