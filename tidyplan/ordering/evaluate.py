@@ -15,7 +15,6 @@ Example::
 from __future__ import annotations
 
 import math
-import time
 from typing import Optional, Sequence
 
 import numpy as np
@@ -37,17 +36,14 @@ class OrderEvaluator:
                       np.int64(w.width), np.int64(w.height), np.int64(w.reach))
         self.all_on_floor = np.ones(w.n_objects, dtype=np.bool_)
         self.n_evals = 0
-        self.last_work = 0  # cells the last evaluation's legs touched, and its kernel's seconds:
-        self.last_s = 0.0   # a measure of speed (wall clock: it sizes work, it decides nothing alone)
+        self.last_work = 0  # cells the last evaluation's legs touched (a measure of its speed)
 
     # -- costs ------------------------------------------------------------------------------------
     def _run(self, order, on_floor, start, carried, record, repair, quick=False, max_work=0):
         fl = self.all_on_floor if on_floor is None else np.asarray(on_floor, dtype=np.bool_)
         st = self.world.start if start is None else int(start)
-        t = time.perf_counter()
         res = chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
                     record, repair, quick, np.int64(max_work))
-        self.last_s = time.perf_counter() - t
         self.last_work = int(res[-1])
         return res[:-1]
 

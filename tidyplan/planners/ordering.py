@@ -30,23 +30,10 @@ from ..ordering.construct import farthest_first, insertion, nearest
 from ..ordering.evaluate import OrderEvaluator, evaluator_for
 from ..ordering.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
 from ..ordering.lns import SearchState, neighbours, run_lns
-from ..ordering.static import build_static, max_ports, octile_model, static_bytes
+from ..ordering.budgeted import fallback, memory_estimate, try_plan
+from ..ordering.budgeted import model as build_model
 from ..ordering.surrogate import tour_cost
 from .base import Budget, Plan, Planner, register_planner
-
-#: Bytes per floor cell the exact evaluation holds (workspace, recorded legs, the floor masks).
-CELL_BYTES = 80
-#: Largest share of a seconds budget the static port model may take before the search falls back
-#: to the octile model (the search, not the model, is what buys plan quality).
-STATIC_SHARE = 0.4
-#: Floors above this many cells x jobs get a quick fallback plan before anything else.
-FALLBACK_WORK = 4e6
-
-
-def memory_estimate(world) -> tuple[int, int]:
-    """(bytes the exact evaluation needs on this floor, bytes of the static port model)."""
-    return CELL_BYTES * world.n_cells, static_bytes(world, max_ports(world))
-
 
 @register_planner("ordering")
 @dataclass
@@ -117,7 +104,7 @@ class OrderingPlanner(Planner):
         else:
             if dp_est <= self.exact_max_s:
                 meter.cut("exact DP (its estimate exceeds half the seconds budget)")
-            order, actions, lb = self._search(world, ev, meter, stats, model_b <= self.max_memory - floor_b)
+            order, actions, lb = self._search(world, ev, meter, stats)
         if actions is None:
             travel, actions = ev.plan(order)
         else:
@@ -135,39 +122,16 @@ class OrderingPlanner(Planner):
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=optimal, stats=stats)
 
     # -- many jobs --------------------------------------------------------------------------------
-    def _search(self, world, ev: OrderEvaluator, meter, stats: dict, model_fits: bool):
+    def _search(self, world, ev: OrderEvaluator, meter, stats: dict):
         """(order, its actions, lower bound or None) of the LNS; stats["_travel"] = its travel."""
         clock = meter.clock
         timed = meter.deadline is not None
         n = world.n_objects
-        om = octile_model(world)
-        # 1. on a large floor, a plan in hand first: a geometric order planned with quick legs
-        inc = None  # (travel, order, actions) of the best plan in hand
-        rate = 0.0  # cells per second the evaluation touches (bounds the calls it cannot interrupt)
-        reserve = 0.0  # seconds kept for the final plan
-        if timed and world.n_cells * n > FALLBACK_WORK:
-            t = clock()
-            c, o, a = ev.repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
-            t_quick = max(clock() - t, 1e-6)
-            inc, rate = (c, o, a, "quick legs"), ev.last_work / max(ev.last_s, 1e-6)
-            reserve = 1.5 * t_quick + 0.01
-            stats["fallback_s"] = t_quick
+        # 1. on a large floor, a plan in hand first (a geometric order planned with quick legs);
         # 2. the static port model, while it fits its share of the budget (else octile distances)
-        t = clock()
-        sm = None
-        if not model_fits:
-            meter.cut("static port model (over max_memory): searched on octile distances")
-        else:
-            # a gross early check (a Dial field settles cells faster than A* legs; the model then
-            # measures its first field and decides)
-            field_s = float(ev.comp.sum()) / (3.0 * rate) if rate > 0 else 0.0
-            sm = build_static(world, ev.comp, self.k_near, meter if timed else None, reserve=reserve + 0.05,
-                              share=STATIC_SHARE, field_s=field_s)
-            if sm is None:
-                meter.cut("static port model (would not fit the budget): searched on octile distances")
-        stats["static_model_s"] = clock() - t
-        stats["model"] = "ports" if sm is not None else "octile"
-        model = sm if sm is not None else om
+        inc, rate, reserve = fallback(world, ev, meter, stats)
+        model, ports = build_model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
+        sm = model if ports else None
         A = model.arrays
         cands = [nearest(*A), insertion(farthest_first(model), *A)]
         costs = [tour_cost(c, *A) for c in cands]
@@ -205,7 +169,7 @@ class OrderingPlanner(Planner):
             t = clock()
             inc, _ = self._better(ev, state.best, None, meter, 0.0, False, 0.0)
             t_eval = max(clock() - t, 1e-6)
-            rate = ev.last_work / max(ev.last_s, 1e-6)
+            rate = ev.last_work / t_eval
         else:
             exact_ok = False
             search(0.6 * meter.remaining())
@@ -217,9 +181,12 @@ class OrderingPlanner(Planner):
             else:
                 inc, exact_ok = cand, True
                 seen_best = state.best_cost
-                rate = ev.last_work / max(ev.last_s, 1e-6)
+                rate = ev.last_work / max(t_eval, 1e-6)
         if exact_ok:
             reserve = 1.4 * t_eval + 0.01  # the final plan: one more evaluation, with records
+        lb_s = 2e-9 * n ** 3 + 0.01  # job matrix and assignment (SciPy): about 10 ms at n = 150
+        if self.lower_bound and sm is not None and timed and lb_s <= 0.05 * meter.budget.seconds:
+            reserve += lb_s  # cheap enough to keep time for
         stats["exact_eval_s"] = t_eval
         search(reserve)
         stats["search_s"] = clock() - t_search
@@ -233,7 +200,6 @@ class OrderingPlanner(Planner):
         # 5. the certified lower bound, reported (the search does not need it): as time allows
         lb = None
         if self.lower_bound and sm is not None:
-            lb_s = 2e-9 * n ** 3 + 0.01  # job matrix and assignment (SciPy): about 10 ms at n = 150
             if not timed or meter.remaining() > lb_s:
                 t = clock()
                 lb, how = lower_bound_cells(sm)
@@ -252,22 +218,13 @@ class OrderingPlanner(Planner):
         A plan is (travel, order, actions, how): ``order`` repaired (and polished where cheap)
         replaces ``inc`` (None: no plan yet) if it is better. Under a seconds budget an evaluation
         that would not end by the deadline (at ``rate`` cells per second) is given up."""
-        timed = meter.deadline is not None and inc is not None and rate > 0
-        max_work = 0
-        if timed:
-            max_work = int(rate * max(meter.remaining() - reserve, 0.0)) + 1
-        if polish:
+        if polish:  # small floors only: evaluations are cheap there
             c, o = self._exact(ev, order, meter, reserve, polish)
             if inc is not None and c >= inc[0]:
                 return inc, False
             c, a = ev.plan(o)
             return (c, np.asarray(o), a, "exact"), False
-        c, o, a = ev.repaired_plan(order, quick=quick, max_work=max_work)
-        if a is None:  # given up
-            return inc, True
-        if inc is None or c < inc[0]:
-            return (c, o, a, "quick legs" if quick else "exact"), False
-        return inc, False
+        return try_plan(ev, order, inc, meter, reserve, rate, quick)
     def _exact(self, ev: OrderEvaluator, order, meter, reserve: float, polish: bool):
         """Exact cost of ``order`` (repaired), improved by first-improvement relocate moves."""
         cost, order = ev.repaired(order)

@@ -5,25 +5,28 @@ path is open). A toss object is one node that must be reached with an empty grip
 object is a pickup node (its object) paired with a delivery node (its receptacle), on the same
 vehicle, pickup first. Arc costs are the static set-to-set distances of
 ``tidyplan.ordering.bounds.job_matrix`` (integers, milli-cells). OR-Tools searches with its
-parallel cheapest insertion and guided local search for the budget's seconds (an iterations
-budget becomes its solution limit); the order it returns is then evaluated exactly, like any other
-order, and backtracked into primitive actions.
+parallel cheapest insertion and guided local search for what is left of the budget's seconds
+after the model and a reserve for the final exact evaluation (an iterations budget becomes its
+solution limit); the order it returns is then evaluated exactly, like any other order, and
+backtracked into primitive actions. The frame (a quick fallback plan on large floors, the model
+only if it fits, octile distances otherwise, the final evaluation bounded) is
+``tidyplan.ordering.budgeted``'s, shared with ``ordering`` and ``lkh``.
 
 Install with ``pip install ortools`` (``tidyplan[ortools]``).
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import ClassVar, Optional
 
 import numpy as np
 
-from ..errors import TidyplanError
+from ..errors import PlannerRefusedError, TidyplanError
+from ..ordering import budgeted
 from ..ordering.bounds import job_matrix
+from ..ordering.construct import nearest
 from ..ordering.evaluate import evaluator_for
-from ..ordering.static import build_static
 from .base import Budget, Plan, Planner, register_planner
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
@@ -132,26 +135,53 @@ class OrToolsPlanner(Planner):
 
     Parameters:
         k_near: as for ``ordering`` (the static port model's exact neighbourhood).
+        max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
 
     k_near: int = 12
+    max_memory: float = 2e9
 
     default_budget: ClassVar[Budget] = Budget(seconds=10.0)
     spends_budget: ClassVar[bool] = True
+    iteration_means: ClassVar[str] = "one OR-Tools solution (its solution_limit)"
+
+    #: Seconds OR-Tools takes beyond its time limit to build the model and return (measured on
+    #: the dev machine: 0.02-0.1 s for 60-300 routing nodes); kept out of its limit.
+    overhead_s: ClassVar[float] = 0.1
 
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
-        budget = budget if budget is not None else self.default_budget
-        t0 = time.perf_counter()
+        budget = self.resolve_budget(budget)
+        _import_ortools()  # fail early and clearly without OR-Tools
+        meter = budget.start()
         world = mdp.world
+        n = world.n_objects
+        floor_b, model_b = budgeted.memory_estimate(world)
+        if floor_b > self.max_memory:
+            raise PlannerRefusedError(
+                f"ortools: the exact evaluation of this {world.width}x{world.height} floor needs about {floor_b:,} "
+                f"bytes, over max_memory={self.max_memory:.3g}; use greedy, or raise max_memory")
         ev = evaluator_for(mdp)
-        sm = build_static(world, ev.comp, self.k_near)
-        build_s = time.perf_counter() - t0
-        secs = None if budget.seconds is None else max(0.01, budget.seconds - build_s)
-        order = solve_order(sm, secs, budget.iterations) if world.n_objects else []
-        cost, order = ev.repaired(order)
-        travel, actions = ev.plan(order)
+        stats: dict = {"memory_estimate": floor_b + model_b}
+        inc, rate, reserve = budgeted.fallback(world, ev, meter, stats)
+        sm, ports = budgeted.model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
+        base = [int(j) for j in nearest(*sm.arrays)] if n else []
+        inc, exact_ok, reserve, rate = budgeted.first_exact(ev, base, inc, meter, reserve, rate, stats)
+        order = base
+        if n:
+            secs = None
+            if budget.seconds is not None:
+                secs = meter.remaining() - reserve - self.overhead_s * (1 + n / 100)
+            if secs is not None and secs < 0.01:
+                meter.cut("OR-Tools (no time left for it): the model's nearest-neighbour order")
+            else:
+                t = meter.clock()
+                order = solve_order(sm, secs, budget.iterations)
+                stats["solver_s"] = meter.clock() - t
+                meter.tick(1)
+        inc = budgeted.final(ev, order, inc, meter, rate, exact_ok, stats)
+        travel, order, actions = inc[0], inc[1], inc[2]
         if actions is None:  # pragma: no cover
             raise TidyplanError("ortools: the repaired order cannot be executed")
-        return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=False,
-                    stats={"order": [int(j) for j in order], "t_total": travel * world.s_per_cell + world.t_handling,
-                           "static_model_s": build_s, "wall_s": time.perf_counter() - t0})
+        stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,
+                     exact_evals=ev.n_evals, wall_s=meter.elapsed, budget=meter.report())
+        return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=False, stats=stats)
