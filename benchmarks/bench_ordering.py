@@ -2,8 +2,9 @@
 
 Per setting (50x50/15, 100x100/40, 200x200/100, 200x200/150 objects; without and with furniture;
 a few seeds): greedy t_total, ordering at its defaults (2 s budget) and its wall time, OR-Tools,
-the best known t_total (min over long LNS runs with other seeds, OR-Tools and the above), the
-improvement over greedy, the gap to the best known, and the certified lower-bound gap.
+the best known t_total (min over long LNS runs with other seeds, OR-Tools, LKH-3 run long and the
+above), the improvement over greedy, the gap to the best known, and the certified lower-bound
+gap. The JIT is warmed up first. ``bench_quality.py`` is the focused comparison at 2 s.
 
     python benchmarks/bench_ordering.py --quick      # about 6 minutes on one core
     python benchmarks/bench_ordering.py              # full: 3 seeds, 3 x 60 s LNS + 30 s OR-Tools each
@@ -92,7 +93,16 @@ def run_instance(size: int, n_obj: int, obstacles: bool, seed: int, *, long_s: f
             row["ortools"] = _t(world, p)
         except tp.TidyplanError:  # OR-Tools not installed
             pass
-    row["best_known"] = float(np.nanmin([row["ordering"], row["long_best"], row["ortools"], row["greedy"]]))
+    row["lkh"] = float("nan")
+    try:
+        p = tp.make_planner("lkh", max_runs=1000).plan(tp.CleanupMDP(world), tp.Budget(seconds=long_s))
+        row["lkh"] = _t(world, p)
+    except tp.TidyplanError:  # elkai not installed
+        pass
+    # best known: the best of independent methods run long (LKH-3, OR-Tools, searches with other
+    # seeds) and the runs above, never ordering's own short run alone
+    row["best_known"] = float(np.nanmin([row["ordering"], row["long_best"], row["ortools"], row["lkh"],
+                                         row["greedy"]]))
     return row
 
 
@@ -113,6 +123,9 @@ def main(argv=None) -> None:
     long_seeds = a.long_seeds if a.long_seeds is not None else (2 if q else 3)
     ortools_s = a.ortools_s if a.ortools_s is not None else (10.0 if q else 30.0)
     settings = SETTINGS if a.settings is None else [tuple(int(v) for v in s.split("x")) for s in a.settings.split(",")]
+    from tidyplan.warmup import warm_up
+
+    warm_up(["ordering"])  # compiling is not planning: nothing below is timed cold
     print(f"# bench_ordering: seeds={seeds} long={long_s:g}s x {long_seeds} ortools={ortools_s:g}s "
           f"({'quick' if q else 'full'} mode); times in seconds of t_total")
     hdr = (f"{'setting':<13}{'furn':>5}{'seed':>5}{'greedy':>11}{'ordering':>11}{'plan_s':>7}{'iters':>7}"
