@@ -12,7 +12,9 @@ an exact evaluation of its order. The JIT is warmed up before anything is timed.
     python benchmarks/bench_quality.py --quick    # 1 seed, short long-runs: about 2 minutes
 
 The machine's load (``os.getloadavg()``) is printed before and after: other processes change the
-2 s figures (the budget is wall time), not the long ones much.
+2 s figures (the budget is wall time), not the long ones much. ``model`` is the model ordering
+searched: ``p12`` the static port model with k_near 12 (smaller when the budget forced it), ``o``
+octile distances.
 """
 
 from __future__ import annotations
@@ -82,7 +84,7 @@ def main(argv=None) -> None:
         time.sleep(1.0)
         print(f"# --loaded: a CPU-bound process (pid {hog.pid}) runs beside the benchmark")
     nan = float("nan")
-    hdr = (f"{'floor':<16}{'seed':>4}{'best':>10} | {'ord 2s':>7}{'wall':>6}{'iters':>6} | {'lkh 2s':>7}{'wall':>6}"
+    hdr = (f"{'floor':<16}{'seed':>4}{'best':>10} | {'ord 2s':>7}{'wall':>6}{'iters':>6}{'model':>6} | {'lkh 2s':>7}{'wall':>6}"
            f" | {'lkh long':>8} | {'ortools':>7} | {'ord long':>8}   (gaps to best, %)")
     print(hdr)
     rows = []
@@ -93,6 +95,7 @@ def main(argv=None) -> None:
                 r = {"floor": f"{size}x{size}/{n}{'/f' if furn else ''}", "seed": seed}
                 r["ord"], r["ord_wall"], st = _run(world, "ordering", a.budget)
                 r["iters"] = st.get("iterations", 0)
+                r["model"] = st.get("model", "-")[0] + ("" if st.get("model") != "ports" else str(st.get("k_near", "")))
                 r["lkh"] = r["lkh_wall"] = r["lkh_long"] = nan
                 if have_lkh:
                     r["lkh"], r["lkh_wall"], _ = _run(world, "lkh", a.budget)
@@ -105,7 +108,7 @@ def main(argv=None) -> None:
                 def g(k):
                     return 100 * (r[k] / r["best"] - 1)
 
-                print(f"{r['floor']:<16}{seed:>4}{r['best']:>10.1f} | {g('ord'):>7.3f}{r['ord_wall']:>6.2f}{r['iters']:>6}"
+                print(f"{r['floor']:<16}{seed:>4}{r['best']:>10.1f} | {g('ord'):>7.3f}{r['ord_wall']:>6.2f}{r['iters']:>6}{r['model']:>6}"
                       f" | {g('lkh'):>7.3f}{r['lkh_wall']:>6.2f} | {g('lkh_long'):>8.3f} | {g('ort'):>7.3f}"
                       f" | {g('ord_long'):>8.3f}", flush=True)
     finally:

@@ -8,8 +8,9 @@ Public helpers (see docs/ordering.md):
 * ``solve_exact(world)``: the (done set, robot cell) DP, proven optimal, for few objects.
 * ``build_static`` / ``lower_bound_cells``: the static port model and its certified lower bound.
 
-The planners live in ``tidyplan.planners.ordering`` (``ordering``) and
-``tidyplan.planners.ortools_planner`` (``ortools``).
+The planners live in ``tidyplan.planners.ordering`` (``ordering``),
+``tidyplan.planners.ortools_planner`` (``ortools``) and ``tidyplan.planners.lkh_planner`` (``lkh``);
+``budgeted`` is the frame they share under a seconds budget.
 """
 
 from .bounds import lower_bound_cells

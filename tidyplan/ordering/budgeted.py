@@ -20,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..planners.base import grace_seconds
 from .construct import farthest_first, insertion
 from .evaluate import OrderEvaluator
 from .static import StaticModel, build_static, max_ports, octile_model, static_bytes
@@ -57,7 +58,8 @@ def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[Pl
     c, o, a = ev.repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
     t_quick = max(meter.clock() - t, 1e-6)
     stats["fallback_s"] = t_quick
-    return (c, o, a, "quick legs"), ev.last_work / t_quick, 1.5 * t_quick + 0.01
+    # the exact evaluation touches cells more slowly than quick legs: its bound counts on EXACT_SPEED
+    return (c, o, a, "quick legs"), EXACT_SPEED * ev.last_work / t_quick, 1.5 * t_quick + 0.01
 
 
 def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: float, rate: float,
@@ -73,25 +75,33 @@ def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: f
         # a gross early check from the measured speed (a Dial field settles cells faster than A*
         # legs; the model then times its own first field and decides)
         field_s = float(ev.comp.sum()) / (3.0 * rate) if rate > 0 else 0.0
-        sm = build_static(world, ev.comp, k_near, meter if timed else None, reserve=reserve + 0.05,
+        # soft: STATIC_SHARE of the budget (then k_near shrinks); hard: a quarter is left to search
+        hard_reserve = reserve + 0.05 + (0.25 * meter.budget.seconds if timed else 0.0)
+        sm = build_static(world, ev.comp, k_near, meter if timed else None, reserve=hard_reserve,
                           share=STATIC_SHARE, field_s=field_s)
         if sm is None:
             meter.cut("static port model (would not fit the budget): searched on octile distances")
     stats["static_model_s"] = meter.clock() - t
     stats["model"] = "ports" if sm is not None else "octile"
+    if sm is not None and sm.k_near < k_near:
+        meter.cut(f"static port model's k_near ({k_near} -> {sm.k_near}: more far pairs are bounds)")
     return (sm if sm is not None else octile_model(world)), sm is not None
 
 
 def try_plan(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, reserve: float, rate: float,
-             quick: bool = False) -> tuple[Optional[PlanInHand], bool]:
+             quick: bool = False, slack: float = 0.0) -> tuple[Optional[PlanInHand], bool]:
     """(the plan in hand after trying ``order``, whether its evaluation was given up).
 
     ``order`` (repaired) replaces ``inc`` (None: no plan yet) if it is better. Under a seconds
-    budget, with a plan in hand and a measured ``rate`` (cells per second), the evaluation is given
-    up once it would not end ``reserve`` seconds before the deadline."""
+    budget, with a plan in hand and a measured ``rate`` (cells per second of an exact
+    evaluation), the evaluation is given up once it would not end ``reserve`` seconds before the
+    deadline (``slack`` seconds after it: the last call may use part of the grace)."""
     max_work = 0
     if meter.deadline is not None and inc is not None and rate > 0:
-        max_work = int(EXACT_SPEED * rate * max(meter.remaining() - reserve, 0.0)) + 1
+        allowance = meter.remaining() - reserve + slack
+        if allowance <= 0:
+            return inc, True  # no time: not even started
+        max_work = int(rate * allowance) + 1
     c, o, a = ev.repaired_plan(order, quick=quick, max_work=max_work)
     if a is None:
         return inc, True
@@ -118,10 +128,11 @@ def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: flo
           stats: dict) -> PlanInHand:
     """The plan to return: ``order`` planned (exactly if that fits, else with quick legs) against
     the plan in hand."""
+    slack = 0.5 * grace_seconds(meter.budget.seconds) if meter.deadline is not None else 0.0
     if exact_ok or inc is None:
-        inc, aborted = try_plan(ev, order, inc, meter, 0.0, rate)
+        inc, aborted = try_plan(ev, order, inc, meter, 0.0, rate, slack=slack)
         if aborted:
-            meter.cut("exact evaluation of the solver's order")
+            meter.cut("exact evaluation of the solver's order: quick legs instead")
         else:
             stats["plan"] = inc[3]
             return inc

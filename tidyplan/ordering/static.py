@@ -50,6 +50,7 @@ class StaticModel:
     OO: np.ndarray
     toss: np.ndarray
     rec: np.ndarray
+    k_near: int = 0  # the k_near it was built with (smaller than asked when a budget forced it)
 
     @property
     def arrays(self) -> tuple:
@@ -185,21 +186,21 @@ def build_static(world, comp: np.ndarray, k_near: int = 12, meter=None, reserve:
                  share: float = 1.0, field_s: float = 0.0) -> Optional[StaticModel]:
     """Port distances on the static floor for every object, receptacle and the start.
 
-    With a ``BudgetMeter`` the model is built in pieces and given up (None) as soon as what is
-    left of it would not finish ``reserve`` seconds before the deadline or within ``share`` of
-    the seconds budget: after the first full field (the start's) its whole cost is predicted,
-    then each piece is checked before it runs (``field_s``, a guess at one full field's seconds,
-    lets it give up before the first). Without a meter it always completes.
+    With a ``BudgetMeter`` the model is built in pieces, timed as it goes: after the start's and
+    the first receptacle's fields its cost is predicted, and ``k_near`` is halved (for the objects
+    not yet done) while the rest would not end within ``share`` of the seconds budget; it is given
+    up (None) when even ``k_near = 1`` would not end ``reserve`` seconds before the deadline
+    (``field_s``, a guess at one full field's seconds, lets it give up before the first field).
+    A smaller ``k_near`` only turns more far pairs into lower bounds; the model stays valid and
+    says what it used (``StaticModel.k_near``). Without a meter it always completes.
     """
     n, m = world.n_objects, len(world.rec_cell)
     timed = meter is not None and meter.deadline is not None
     if timed:
         limit = min(meter.deadline - reserve, meter.clock() + share * meter.budget.seconds)
         # predicted: one field per receptacle port, and per object port a field stopped at the
-        # ports of its k_near nearest objects: measured 0.12-0.47 of a full field for 20-150
-        # objects with k_near = 12 (about 1.6 k_near / n, at most half a field)
-        frac = min(0.5, 1.6 * k_near / max(1, n))
-        fields = 1 + m * max_ports(world) * 0.5 + n * max_ports(world) * frac  # ports: about half the max
+        # ports of its nearest objects (ports: about half the most an item can have)
+        fields = 1 + m * max_ports(world) * 0.5 + n * max_ports(world) * 0.5 * _frac(1, n)
         if field_s > 0 and meter.clock() + field_s * fields > limit + 2 * share * meter.budget.seconds:
             return None
     op = [_ports(world, comp, int(c)) for c in world.obj_cell]
@@ -224,26 +225,63 @@ def build_static(world, comp: np.ndarray, k_near: int = 12, meter=None, reserve:
         _full_fields(*args, np.int64(-1), np.int64(m * P))
         _object_fields(free, w, h, world.obj_cell, obj_ports, obj_np, np.int64(k_near), OO, frontier, 0, n)
     else:
-        t = meter.clock()
-        _full_fields(*args, np.int64(-1), np.int64(0))
-        t_field = max(meter.clock() - t, 1e-6)
-        est = t_field * (float(rec_np.sum()) + float(obj_np.sum()) * frac)
-        if meter.clock() + est > limit:
+        k_used = _build_timed(meter, limit, meter.deadline - reserve, args, free, w, h, world.obj_cell, obj_ports,
+                              obj_np, rec_np, m, P, k_near, OO, frontier)
+        if k_used == 0:
             return None
-        for r in range(m):
-            t = meter.clock()
-            _full_fields(*args, np.int64(r * P), np.int64((r + 1) * P))
-            if meter.clock() + (meter.clock() - t) > limit:
-                return None
-        step = max(1, n // 16)
-        for i0 in range(0, n, step):
-            t = meter.clock()
-            i1 = min(n, i0 + step)
-            _object_fields(free, w, h, world.obj_cell, obj_ports, obj_np, np.int64(k_near), OO, frontier, i0, i1)
-            if i1 < n and meter.clock() + (meter.clock() - t) > limit:
-                return None
+        k_near = k_used
     _complete(w, obj_ports, obj_np, OO, frontier)
-    return StaticModel(obj_ports, obj_np, rec_ports, rec_np, SO, RO, OO, world.obj_toss.copy(), world.obj_rec.copy())
+    return StaticModel(obj_ports, obj_np, rec_ports, rec_np, SO, RO, OO, world.obj_toss.copy(), world.obj_rec.copy(),
+                       int(k_near))
+
+
+def _frac(k: int, n: int) -> float:
+    """Share of a full field one object port's stopped field costs with ``k`` nearest objects:
+    measured 0.12-0.47 for 20-150 objects with k = 12 (about 1.6 k / n, at most half a field)."""
+    return min(0.5, 1.6 * k / max(1, n))
+
+
+def _build_timed(meter, soft: float, hard: float, args, free, w, h, obj_cell, obj_ports, obj_np, rec_np, m, P,
+                 k_near: int, OO, frontier) -> int:
+    """Fill the fields under a meter; returns the k_near used (halved while the rest would not
+    end by ``soft``), or 0 when even k_near = 1 would not end by ``hard`` (then give up)."""
+    n = len(obj_np)
+    ports = float(obj_np.sum())
+    t = meter.clock()
+    _full_fields(*args, np.int64(-1), np.int64(0))  # the start's field: a first price
+    t1 = max(meter.clock() - t, 1e-9)
+    if meter.clock() + t1 * (float(rec_np.sum()) + ports * _frac(1, n)) > hard:
+        return 0
+    if m:  # the first receptacle's fields: a steadier price (one short field is a noisy clock read)
+        _full_fields(*args, np.int64(0), np.int64(P))
+    t_field = max((meter.clock() - t) / (1 + (int(rec_np[0]) if m else 0)), 1e-9)
+    rest_rec = t_field * float(rec_np[1:].sum())
+    k = k_near
+    while k > 1 and meter.clock() + rest_rec + t_field * ports * _frac(k, n) > soft:
+        k //= 2
+    if meter.clock() + rest_rec + t_field * ports * _frac(k, n) > hard:
+        return 0
+    for r in range(1, m):
+        _full_fields(*args, np.int64(r * P), np.int64((r + 1) * P))
+        if meter.clock() + t_field * ports * _frac(1, n) > hard:
+            return 0
+    step = max(1, n // 16)
+    k_min = k
+    for i0 in range(0, n, step):
+        i1 = min(n, i0 + step)
+        t = meter.clock()
+        _object_fields(free, w, h, obj_cell, obj_ports, obj_np, np.int64(k), OO, frontier, i0, i1)
+        if i1 >= n:
+            break
+        per_port = (meter.clock() - t) / max(1, int(obj_np[i0:i1].sum()))  # measured, at this k
+        left = float(obj_np[i1:].sum())
+        while k > 1 and meter.clock() + per_port * left > soft:
+            per_port *= _frac(k // 2, n) / _frac(k, n)
+            k //= 2
+        if meter.clock() + per_port * left > hard:
+            return 0
+        k_min = min(k_min, k)
+    return k_min
 
 
 def octile_model(world) -> StaticModel:
@@ -269,4 +307,4 @@ def octile_model(world) -> StaticModel:
     OO = octile(oc, oc).reshape(n, n, 1, 1)
     ones = np.ones(n, dtype=np.int64)
     return StaticModel(oc.reshape(n, 1), ones, rc.reshape(m, 1), np.ones(m, dtype=np.int64), SO, RO, OO,
-                       world.obj_toss.copy(), world.obj_rec.copy())
+                       world.obj_toss.copy(), world.obj_rec.copy(), 0)

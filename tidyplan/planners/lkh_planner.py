@@ -136,8 +136,9 @@ class LkhPlanner(Planner):
         if actions is None or not math.isfinite(travel):  # pragma: no cover
             raise TidyplanError("lkh: the repaired order cannot be executed")
         stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,
-                     runs=runs, exact_evals=ev.n_evals, wall_s=meter.elapsed)
+                     runs=runs, exact_evals=ev.n_evals)
         stats["budget"] = meter.report()
+        stats["wall_s"] = stats["budget"]["used_s"]
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=False, stats=stats)
 
     def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict) -> tuple[list[int], int]:

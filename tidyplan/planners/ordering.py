@@ -33,7 +33,7 @@ from ..ordering.lns import SearchState, neighbours, run_lns
 from ..ordering.budgeted import fallback, memory_estimate, try_plan
 from ..ordering.budgeted import model as build_model
 from ..ordering.surrogate import tour_cost
-from .base import Budget, Plan, Planner, register_planner
+from .base import Budget, Plan, Planner, grace_seconds, register_planner
 
 @register_planner("ordering")
 @dataclass
@@ -117,8 +117,9 @@ class OrderingPlanner(Planner):
             stats["gap_to_lower_bound"] = (t_total - stats["lower_bound"]) / t_total if t_total > 0 else 0.0
             if not optimal and travel <= lb + 1e-9:
                 optimal = True  # met the certified bound
+        report = meter.report()  # the last clock read
         stats.update(order=[int(j) for j in order], t_total=t_total, optimal=optimal,
-                     exact_evals=ev.n_evals, wall_s=meter.elapsed, budget=meter.report())
+                     exact_evals=ev.n_evals, wall_s=report["used_s"], budget=report)
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=optimal, stats=stats)
 
     # -- many jobs --------------------------------------------------------------------------------
@@ -132,6 +133,8 @@ class OrderingPlanner(Planner):
         inc, rate, reserve = fallback(world, ev, meter, stats)
         model, ports = build_model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
         sm = model if ports else None
+        if sm is not None:
+            stats["k_near"] = sm.k_near
         A = model.arrays
         cands = [nearest(*A), insertion(farthest_first(model), *A)]
         costs = [tour_cost(c, *A) for c in cands]
@@ -174,7 +177,10 @@ class OrderingPlanner(Planner):
             exact_ok = False
             search(0.6 * meter.remaining())
             t = clock()
-            cand, aborted = self._better(ev, state.best, inc, meter, reserve, False, rate)
+            if meter.remaining() > 3 * reserve:
+                cand, aborted = self._better(ev, state.best, inc, meter, reserve, False, rate)
+            else:
+                aborted = True  # not even worth trying
             t_eval = clock() - t
             if aborted:
                 meter.cut("exact evaluation (too slow for the budget on this floor): quick legs instead")
@@ -192,9 +198,12 @@ class OrderingPlanner(Planner):
         stats["search_s"] = clock() - t_search
         # 4. the final plan: the search's last best against the plan in hand
         if state.best_cost < seen_best or not exact_ok:
-            inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok)
-            if aborted:
-                meter.cut("exact evaluation of the search's last best order")
+            slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
+            inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok,
+                                        slack=slack)
+            if aborted:  # the exact plan did not fit: quick legs for the same order
+                meter.cut("exact evaluation of the search's last best order: quick legs instead")
+                inc, _ = self._better(ev, state.best, inc, meter, 0.0, False, rate, quick=True, slack=slack)
         stats["plan"] = inc[3]
         stats.update(method="lns", iterations=state.iterations, surrogate_best=state.best_cost, polish=polish)
         # 5. the certified lower bound, reported (the search does not need it): as time allows
@@ -212,7 +221,7 @@ class OrderingPlanner(Planner):
         return [int(j) for j in inc[1]], inc[2], lb
 
     def _better(self, ev: OrderEvaluator, order, inc, meter, reserve: float, polish: bool, rate: float,
-                quick: bool = False):
+                quick: bool = False, slack: float = 0.0):
         """(the plan in hand after trying ``order``, whether its evaluation was given up).
 
         A plan is (travel, order, actions, how): ``order`` repaired (and polished where cheap)
@@ -224,7 +233,7 @@ class OrderingPlanner(Planner):
                 return inc, False
             c, a = ev.plan(o)
             return (c, np.asarray(o), a, "exact"), False
-        return try_plan(ev, order, inc, meter, reserve, rate, quick)
+        return try_plan(ev, order, inc, meter, reserve, rate, quick, slack)
     def _exact(self, ev: OrderEvaluator, order, meter, reserve: float, polish: bool):
         """Exact cost of ``order`` (repaired), improved by first-improvement relocate moves."""
         cost, order = ev.repaired(order)

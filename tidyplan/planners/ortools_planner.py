@@ -183,5 +183,6 @@ class OrToolsPlanner(Planner):
         if actions is None:  # pragma: no cover
             raise TidyplanError("ortools: the repaired order cannot be executed")
         stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,
-                     exact_evals=ev.n_evals, wall_s=meter.elapsed, budget=meter.report())
+                     exact_evals=ev.n_evals, budget=meter.report())
+        stats["wall_s"] = stats["budget"]["used_s"]
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=False, stats=stats)
