@@ -20,9 +20,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..actions import PLACE, pick
-from ..paths import DX, DY, dijkstra, reachable_mask
+from ..paths import DX, DY, dijkstra
 from ..world import World
-from .kernels import backtrack, chain
+from .kernels import backtrack, chain, flood
 
 
 class OrderEvaluator:
@@ -31,18 +31,21 @@ class OrderEvaluator:
     def __init__(self, world: World):
         self.world = world
         w = world
-        self.comp = reachable_mask(w.static_free, w.width, w.height, w.start)
+        self.comp = flood(w.static_free, np.int64(w.width), np.int64(w.height), np.int64(w.start))
         self._args = (w.static_free, self.comp, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell,
                       np.int64(w.width), np.int64(w.height), np.int64(w.reach))
         self.all_on_floor = np.ones(w.n_objects, dtype=np.bool_)
         self.n_evals = 0
+        self.last_work = 0  # cells the last evaluation's legs touched (a measure of its speed)
 
     # -- costs ------------------------------------------------------------------------------------
-    def _run(self, order, on_floor, start, carried, record, repair):
+    def _run(self, order, on_floor, start, carried, record, repair, quick=False, max_work=0):
         fl = self.all_on_floor if on_floor is None else np.asarray(on_floor, dtype=np.bool_)
         st = self.world.start if start is None else int(start)
-        return chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
-                     record, repair)
+        res = chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
+                    record, repair, quick, np.int64(max_work))
+        self.last_work = int(res[-1])
+        return res[:-1]
 
     def cost(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
              carried: int = -1) -> float:
@@ -72,12 +75,34 @@ class OrderEvaluator:
     def plan(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
              carried: int = -1) -> tuple[float, Optional[list[int]]]:
         """(travel cells, primitive actions) of the cheapest plan with ``order``; (inf, None) if none."""
+        cost, _, actions = self._plan(order, on_floor, start, carried, False)
+        return cost, actions
+
+    def repaired_plan(self, order: Sequence[int], quick: bool = False,
+                      max_work: int = 0) -> tuple[float, np.ndarray, Optional[list[int]]]:
+        """(travel cells, repaired order, primitive actions) in one evaluation: ``repaired`` and
+        ``plan`` together (a fallback plan on a large floor costs one pass, not two). With
+        ``quick`` each leg ends at the first reaching cell it finds (A* towards the item): a valid
+        plan for the order, much faster on large open floors, whose cost is at least the exact one.
+        With ``max_work`` > 0 it gives up after touching that many cells: (-1, order, None).
+        ``last_work`` then holds the cells touched (a measure of the evaluation's speed)."""
+        self.n_evals += 1
+        cost, order, actions = self._plan(order, None, None, -1, True, quick, max_work)
+        if cost < 0:
+            return -1.0, order, None
+        if actions is None:  # pragma: no cover - cannot happen on a feasible instance
+            raise AssertionError("ordering: the repaired order cannot be executed")
+        return cost, order, actions
+
+    def _plan(self, order, on_floor, start, carried, repair, quick=False, max_work=0):
         w = self.world
         order = np.asarray(order, dtype=np.int64)
-        cost, _, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off = self._run(
-            order, on_floor, start, carried, True, False)
+        cost, order, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off = self._run(
+            order, on_floor, start, carried, True, repair, quick, max_work)
+        if cost < 0:
+            return -1.0, order, None
         if not math.isfinite(cost):
-            return math.inf, None
+            return math.inf, order, None
         ends: list[int] = [PLACE] if carried >= 0 else []  # the action done at the end of each leg
         for j in order:
             ends.append(pick(int(j)))
@@ -92,7 +117,7 @@ class OrderEvaluator:
         for k, end in enumerate(ends):
             actions.extend(moves[off[k]: off[k + 1] - 1].tolist())
             actions.append(end)
-        return float(cost), actions
+        return float(cost), order, actions
 
 
 _LUT = np.full(9, -1, dtype=np.int64)

@@ -4,33 +4,36 @@
   proven optimal (``optimal=True``, ``stats["lower_bound"]`` = its t_total).
 * Otherwise: a starting order (nearest neighbour / insertion on the static port model), then
   ruin-and-recreate LNS with simulated annealing on that model, anytime under the budget; at every
-  ``checkpoint`` iterations the best order so far is evaluated exactly (chained Dijkstra legs on
-  the real floor), and the plan is the exactly best of those. ``stats["lower_bound"]`` is a
-  certified bound (assignment relaxation on static distances).
+  ``checkpoint`` iterations the best order so far is evaluated exactly (chained legs on the real
+  floor), and the plan is the exactly best of those. ``stats["lower_bound"]`` is a certified bound
+  (assignment relaxation on static distances), computed after the search if time is left.
 
-Every plan is the backtracked cheapest plan of its order; its replayed ``t_total`` equals the
-exact evaluation. See docs/ordering.md for the method and measurements.
+Under a seconds budget every timing decision is the budget's meter's (its clock is injectable):
+a cheap fallback plan comes first on large floors (a geometric order, planned with quick legs), the
+static port model is built only while it fits its share of the budget (else the search runs on
+octile distances), the search keeps a reserve for the final exact evaluation, and whatever was
+skipped is named in ``stats["budget"]["cut"]``. Every plan is the backtracked plan of its order;
+its replayed ``t_total`` equals ``stats["t_total"]``. See docs/ordering.md.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import ClassVar, Optional
 
 import numpy as np
 
-from ..errors import TidyplanError
+from ..errors import PlannerRefusedError, TidyplanError
 from ..ordering.bounds import lower_bound_cells
 from ..ordering.construct import farthest_first, insertion, nearest
 from ..ordering.evaluate import OrderEvaluator, evaluator_for
 from ..ordering.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
 from ..ordering.lns import SearchState, neighbours, run_lns
-from ..ordering.static import build_static
+from ..ordering.budgeted import fallback, memory_estimate, try_plan
+from ..ordering.budgeted import model as build_model
 from ..ordering.surrogate import tour_cost
-from .base import Budget, Plan, Planner, register_planner
-
+from .base import Budget, Plan, Planner, grace_seconds, register_planner
 
 @register_planner("ordering")
 @dataclass
@@ -46,10 +49,14 @@ class OrderingPlanner(Planner):
         ruin_max: most jobs removed by one ruin step.
         checkpoint: iterations between exact evaluations of the best order (0: 20 per job, at least
             200; exact evaluations are the costly part on large floors).
-        lower_bound: compute ``stats["lower_bound"]`` (the assignment relaxation).
+        lower_bound: compute ``stats["lower_bound"]`` (the assignment relaxation; after the search,
+            and under a seconds budget only if time is left).
         polish_evals: at each checkpoint, at most this many exact evaluations of relocate moves
             (window ``polish_window`` positions) around the evaluated order; only where an exact
             evaluation is cheap (n x cells <= ``polish_max_work``). 0 = off.
+        max_memory: bytes the planner may allocate for the exact evaluation's per-cell arrays and
+            the static port model (estimated up front): over it for the floor alone the planner
+            refuses; over it with the model, it searches on octile distances instead.
     """
 
     seed: int = 0
@@ -64,32 +71,44 @@ class OrderingPlanner(Planner):
     polish_evals: int = 300
     polish_window: int = 6
     polish_max_work: float = 1e5
+    max_memory: float = 2e9
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
     spends_budget: ClassVar[bool] = True
+    iteration_means: ClassVar[str] = "one LNS move (ruin-and-recreate, relocate or swap) priced on the port model"
 
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
-        budget = budget if budget is not None else self.default_budget
+        budget = self.resolve_budget(budget)
         meter = budget.start()
-        t_start = time.perf_counter()
         world = mdp.world
         n = world.n_objects
+        floor_b, model_b = memory_estimate(world)
+        if floor_b > self.max_memory:
+            raise PlannerRefusedError(
+                f"ordering: the exact evaluation of this {world.width}x{world.height} floor needs about "
+                f"{floor_b:,} bytes, over max_memory={self.max_memory:.3g}; use greedy, or raise max_memory")
         ev = evaluator_for(mdp)
         sp = world.s_per_cell
-        stats: dict = {"seed": self.seed}
-        dp_est = estimate_seconds(world, int(ev.comp.sum()))
+        stats: dict = {"seed": self.seed, "memory_estimate": floor_b + model_b}
         optimal = False
+        lb = None
+        dp_est = estimate_seconds(world, int(ev.comp.sum())) if n <= MAX_DP_OBJECTS else math.inf
+        actions = None
         if n == 0:
-            order, cost, lb, stats["method"] = [], 0.0, 0.0, "empty"
-            optimal = True
-        elif n <= MAX_DP_OBJECTS and dp_est <= self.exact_max_s:
+            order, stats["method"] = [], "empty"
+            lb, optimal = 0.0, True
+        elif dp_est <= self.exact_max_s and dp_est <= 0.5 * meter.remaining():
             cost, order = solve_exact(world, ev)
-            lb = cost
-            optimal = True
+            lb, optimal = cost, True
             stats.update(method="exact-dp", dp_estimate_s=dp_est, lower_bound_method="exact")
         else:
-            order, cost, lb = self._search(world, ev, meter, stats)
-        travel, actions = ev.plan(order)
+            if dp_est <= self.exact_max_s:
+                meter.cut("exact DP (its estimate exceeds half the seconds budget)")
+            order, actions, lb = self._search(world, ev, meter, stats)
+        if actions is None:
+            travel, actions = ev.plan(order)
+        else:
+            travel = stats.pop("_travel")
         if actions is None or not math.isfinite(travel):  # pragma: no cover - a bug, not an instance
             raise TidyplanError("ordering: the chosen order cannot be executed")
         t_total = travel * sp + world.t_handling
@@ -98,65 +117,129 @@ class OrderingPlanner(Planner):
             stats["gap_to_lower_bound"] = (t_total - stats["lower_bound"]) / t_total if t_total > 0 else 0.0
             if not optimal and travel <= lb + 1e-9:
                 optimal = True  # met the certified bound
+        report = meter.report()  # the last clock read
         stats.update(order=[int(j) for j in order], t_total=t_total, optimal=optimal,
-                     exact_evals=ev.n_evals, wall_s=time.perf_counter() - t_start)
+                     exact_evals=ev.n_evals, wall_s=report["used_s"], budget=report)
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=optimal, stats=stats)
 
     # -- many jobs --------------------------------------------------------------------------------
     def _search(self, world, ev: OrderEvaluator, meter, stats: dict):
-        t0 = time.perf_counter()
-        sm = build_static(world, ev.comp, self.k_near)
-        A = sm.arrays
-        stats["static_model_s"] = time.perf_counter() - t0
-        cands = [nearest(*A), insertion(farthest_first(sm), *A)]
+        """(order, its actions, lower bound or None) of the LNS; stats["_travel"] = its travel."""
+        clock = meter.clock
+        timed = meter.deadline is not None
+        n = world.n_objects
+        # 1. on a large floor, a plan in hand first (a geometric order planned with quick legs);
+        # 2. the static port model, while it fits its share of the budget (else octile distances)
+        inc, rate, reserve = fallback(world, ev, meter, stats)
+        model, ports = build_model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
+        sm = model if ports else None
+        if sm is not None:
+            stats["k_near"] = sm.k_near
+        A = model.arrays
+        cands = [nearest(*A), insertion(farthest_first(model), *A)]
         costs = [tour_cost(c, *A) for c in cands]
         k = int(np.argmin(costs))
         state = SearchState.start(cands[k], costs[k], self.seed)
         stats["construction"] = ["nearest", "insertion"][k]
-        near = neighbours(sm, 10)
-        n = len(sm.obj_np)
+        stats["surrogate_start"] = float(costs[k])
+        near = neighbours(model, 10)
         kmax = max(1, min(self.ruin_max, n // 3))
-        lb = None
-        if self.lower_bound:  # before the search, so that its time counts against the budget
-            t1 = time.perf_counter()
-            lb, how = lower_bound_cells(sm)
-            stats.update(lower_bound_method=how, lower_bound_s=time.perf_counter() - t1)
-        polish = self.polish_evals > 0 and n * world.n_cells <= self.polish_max_work
-        t1 = time.perf_counter()
-        inc_cost, inc_order = ev.repaired(state.best)  # the incumbent: exactly evaluated
-        # a seconds budget covers the whole plan: keep time for the last exact evaluation and the
-        # backtracking of the plan (about two more evaluations)
-        reserve = 3.0 * (time.perf_counter() - t1)
-        secs = meter.budget.seconds
-        seen_best = state.best_cost
+        polish = sm is not None and self.polish_evals > 0 and n * world.n_cells <= self.polish_max_work
         every = self.checkpoint if self.checkpoint > 0 else max(200, 20 * n)
         chunk = 50 if every % 50 == 0 else math.gcd(every, 50)
-        stats["surrogate_start"] = float(costs[k])
-        while n >= 2 and not meter.exhausted() and not (secs is not None and meter.elapsed + reserve >= secs):
-            it = chunk
-            if meter.budget.iterations is not None:
-                it = min(it, meter.budget.iterations - meter.iterations)
-            run_lns(state.cur, state.best, state.scal, state.rng, it, self.epoch, self.t0, self.t1, kmax, near, *A)
-            meter.tick(it)
-            if state.iterations % every == 0 and state.best_cost < seen_best:
-                seen_best = state.best_cost
-                c, o = self._exact(ev, state.best, meter, secs, reserve, polish)
-                if c < inc_cost:
-                    inc_cost, inc_order = c, o
-        if state.best_cost < seen_best:  # the final best, if not yet evaluated
-            c, o = self._exact(ev, state.best, meter, secs, reserve, polish)
-            if c < inc_cost:
-                inc_cost, inc_order = c, o
-        stats.update(method="lns", iterations=state.iterations, surrogate_best=state.best_cost,
-                     search_s=time.perf_counter() - t0)
-        stats["polish"] = polish
-        return [int(j) for j in inc_order], inc_cost, lb
 
-    def _exact(self, ev: OrderEvaluator, order, meter, secs, reserve: float, polish: bool):
+        def search(stop: float) -> None:
+            """LNS chunks until the budget ends or only ``stop`` seconds remain."""
+            nonlocal inc, seen_best
+            while n >= 2 and not meter.exhausted() and not (timed and meter.remaining() <= stop):
+                it = chunk
+                if meter.budget.iterations is not None:
+                    it = min(it, meter.budget.iterations - meter.iterations)
+                run_lns(state.cur, state.best, state.scal, state.rng, it, self.epoch, self.t0, self.t1, kmax,
+                        near, *A)
+                meter.tick(it)
+                if exact_ok and state.iterations % every == 0 and state.best_cost < seen_best and \
+                        meter.remaining() > 3 * reserve:
+                    seen_best = state.best_cost
+                    inc, _ = self._better(ev, state.best, inc, meter, reserve, polish, rate)
+
+        # 3. the incumbent, exactly evaluated: at once on a floor without a fallback (it prices
+        #    the reserve); on a large floor after a first slice of search, and only if it fits
+        seen_best = state.best_cost
+        t_search = clock()
+        exact_ok = True
+        if inc is None:
+            t = clock()
+            inc, _ = self._better(ev, state.best, None, meter, 0.0, False, 0.0)
+            t_eval = max(clock() - t, 1e-6)
+            rate = ev.last_work / t_eval
+        else:
+            exact_ok = False
+            search(0.6 * meter.remaining())
+            t = clock()
+            if meter.remaining() > 3 * reserve:
+                cand, aborted = self._better(ev, state.best, inc, meter, reserve, False, rate)
+            else:
+                aborted = True  # not even worth trying
+            t_eval = clock() - t
+            if aborted:
+                meter.cut("exact evaluation (too slow for the budget on this floor): quick legs instead")
+            else:
+                inc, exact_ok = cand, True
+                seen_best = state.best_cost
+                rate = ev.last_work / max(t_eval, 1e-6)
+        if exact_ok:
+            reserve = 1.4 * t_eval + 0.01  # the final plan: one more evaluation, with records
+        lb_s = 2e-9 * n ** 3 + 0.01  # job matrix and assignment (SciPy): about 10 ms at n = 150
+        if self.lower_bound and sm is not None and timed and lb_s <= 0.05 * meter.budget.seconds:
+            reserve += lb_s  # cheap enough to keep time for
+        stats["exact_eval_s"] = t_eval
+        search(reserve)
+        stats["search_s"] = clock() - t_search
+        # 4. the final plan: the search's last best against the plan in hand
+        if state.best_cost < seen_best or not exact_ok:
+            slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
+            inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok,
+                                        slack=slack)
+            if aborted:  # the exact plan did not fit: quick legs for the same order
+                meter.cut("exact evaluation of the search's last best order: quick legs instead")
+                inc, _ = self._better(ev, state.best, inc, meter, 0.0, False, rate, quick=True, slack=slack)
+        stats["plan"] = inc[3]
+        stats.update(method="lns", iterations=state.iterations, surrogate_best=state.best_cost, polish=polish)
+        # 5. the certified lower bound, reported (the search does not need it): as time allows
+        lb = None
+        if self.lower_bound and sm is not None:
+            if not timed or meter.remaining() > lb_s:
+                t = clock()
+                lb, how = lower_bound_cells(sm)
+                stats.update(lower_bound_method=how, lower_bound_s=clock() - t)
+            else:
+                meter.cut("lower bound")
+        elif self.lower_bound:
+            meter.cut("lower bound (no static port model)")
+        stats["_travel"] = inc[0]
+        return [int(j) for j in inc[1]], inc[2], lb
+
+    def _better(self, ev: OrderEvaluator, order, inc, meter, reserve: float, polish: bool, rate: float,
+                quick: bool = False, slack: float = 0.0):
+        """(the plan in hand after trying ``order``, whether its evaluation was given up).
+
+        A plan is (travel, order, actions, how): ``order`` repaired (and polished where cheap)
+        replaces ``inc`` (None: no plan yet) if it is better. Under a seconds budget an evaluation
+        that would not end by the deadline (at ``rate`` cells per second) is given up."""
+        if polish:  # small floors only: evaluations are cheap there
+            c, o = self._exact(ev, order, meter, reserve, polish)
+            if inc is not None and c >= inc[0]:
+                return inc, False
+            c, a = ev.plan(o)
+            return (c, np.asarray(o), a, "exact"), False
+        return try_plan(ev, order, inc, meter, reserve, rate, quick, slack)
+    def _exact(self, ev: OrderEvaluator, order, meter, reserve: float, polish: bool):
         """Exact cost of ``order`` (repaired), improved by first-improvement relocate moves."""
         cost, order = ev.repaired(order)
         if not polish:
             return cost, order
+        timed = meter.deadline is not None
         order = [int(j) for j in order]
         n = len(order)
         evals = 0
@@ -167,7 +250,8 @@ class OrderingPlanner(Planner):
                 for b in range(max(0, a - self.polish_window), min(n, a + self.polish_window + 1)):
                     if b == a or evals >= self.polish_evals:
                         continue
-                    if secs is not None and meter.elapsed + reserve >= secs:
+                    if timed and meter.remaining() <= reserve:
+                        meter.cut("polishing")
                         return cost, np.asarray(order, dtype=np.int64)
                     cand = order[:a] + order[a + 1:]
                     cand.insert(b, order[a])
