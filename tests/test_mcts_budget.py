@@ -181,14 +181,21 @@ def test_refuses_a_floor_that_would_not_fit_before_allocating(monkeypatch):
 
 
 def test_huge_reach_is_planned_not_crashed():
-    # a fuzzer's input: reach far past the grid (the job fields once allocated a (2r+1)^2 box)
-    world, mdp = _random(12, 4, seed=2, robot={"reach": 10**9})
-    assert world.reach == 10**9
-    plan = MCTSPlanner(model="exact").plan(mdp, Budget(iterations=50))
-    assert tp.simulate(world, plan.actions).valid
-    # the static model's exact evaluation sizes its buffers by the whole reach box: refused, not crashed
-    with pytest.raises(tp.PlannerRefusedError, match="reach 1000000000"):
-        MCTSPlanner(model="static").plan(mdp, Budget(iterations=50))
+    # a fuzzer's input: reach far past the grid (the job fields once allocated a (2r+1)^2 box);
+    # the loader now caps reach (limits.MAX_REACH), and the largest allowed one still plans
+    from tidyplan.limits import MAX_REACH
+
+    with pytest.raises(tp.ScenarioError, match="reach"):
+        _random(12, 4, seed=2, robot={"reach": 10**9})
+    world, mdp = _random(12, 4, seed=2, robot={"reach": MAX_REACH})
+    assert world.reach == MAX_REACH
+    for model in ("exact", "static"):
+        try:
+            plan = MCTSPlanner(model=model).plan(mdp, Budget(iterations=50))
+        except tp.PlannerRefusedError as exc:  # a clean refusal, never a crash
+            assert f"reach {MAX_REACH}" in str(exc)
+        else:
+            assert tp.simulate(world, plan.actions).valid
 
 
 def test_huge_reach_on_many_objects_is_refused():

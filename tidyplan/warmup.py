@@ -31,7 +31,7 @@ _VARIANTS: dict[str, tuple[dict, ...]] = {
     "mcts": ({}, {"model": "static"}),
 }
 #: Planners whose warm-up is skipped unless named (they load an optional library and compile nothing).
-_OPTIONAL = ("ortools",)
+_OPTIONAL = ("ortools", "lkh")
 
 _done: set[tuple[str, bool]] = set()
 
