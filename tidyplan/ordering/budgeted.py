@@ -30,8 +30,11 @@ CELL_BYTES = 80
 #: Largest share of a seconds budget the static port model may take before the search falls back
 #: to the octile model (the search, not the model, is what buys plan quality).
 STATIC_SHARE = 0.4
-#: Floors above this many cells x jobs get a quick fallback plan before anything else.
+#: Floors above this many cells x jobs get a quick fallback plan before anything else; under a
+#: budget shorter than ``FALLBACK_FULL_S`` the threshold shrinks in proportion (a first exact
+#: evaluation takes about 0.08 s at 4e6, more than a 0.05 s budget allows).
 FALLBACK_WORK = 4e6
+FALLBACK_FULL_S = 0.4
 #: The exact evaluation touches cells more slowly than the quick legs it is sized by (more cells
 #: per leg, a larger working set): the share of the measured speed a bound counts on.
 EXACT_SPEED = 0.5
@@ -48,10 +51,12 @@ def memory_estimate(world) -> tuple[int, int]:
 def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[PlanInHand], float, float]:
     """(plan in hand or None, cells per second, seconds to keep for one more quick plan).
 
-    Only under a seconds budget on a floor above ``FALLBACK_WORK`` cells x jobs; elsewhere the first
-    exact evaluation is cheap and serves as the plan in hand."""
+    Only under a seconds budget on a floor above ``FALLBACK_WORK`` cells x jobs (less under a short
+    budget); elsewhere the first exact evaluation is cheap and serves as the plan in hand."""
     n = world.n_objects
-    if meter.deadline is None or world.n_cells * n <= FALLBACK_WORK or n == 0:
+    if meter.deadline is None or n == 0:
+        return None, 0.0, 0.0
+    if world.n_cells * n <= FALLBACK_WORK * min(1.0, meter.budget.seconds / FALLBACK_FULL_S):
         return None, 0.0, 0.0
     om = octile_model(world)
     t = meter.clock()
@@ -136,6 +141,10 @@ def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: flo
         else:
             stats["plan"] = inc[3]
             return inc
+    if inc is not None and meter.time_up():  # past the deadline with a plan in hand: keep it
+        meter.cut("quick-leg plan of the solver's order (past the deadline): the plan in hand")
+        stats["plan"] = inc[3]
+        return inc
     inc, _ = try_plan(ev, order, inc, meter, 0.0, 0.0, quick=True)
     stats["plan"] = inc[3]
     return inc
