@@ -148,3 +148,36 @@ def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: flo
     inc, _ = try_plan(ev, order, inc, meter, 0.0, 0.0, quick=True)
     stats["plan"] = inc[3]
     return inc
+
+
+def peer_plan(name: str, mdp, meter, k_near: int, max_memory: float, solve) -> tuple[np.ndarray, dict]:
+    """The frame of an external order solver (``ortools``, ``lkh``): (primitive actions, stats).
+
+    Refuses a floor whose exact evaluation alone exceeds ``max_memory``; then a plan in hand
+    (``fallback``), a model that fits (``model``), the model's nearest-neighbour order exactly
+    evaluated (``first_exact``), ``solve(sm, base, reserve, stats) -> order`` (with at least two
+    jobs; it keeps to ``meter`` itself), and the final plan (``final``)."""
+    from ..errors import PlannerRefusedError, TidyplanError
+    from .construct import nearest
+    from .evaluate import evaluator_for
+
+    world = mdp.world
+    floor_b, model_b = memory_estimate(world)
+    if floor_b > max_memory:
+        raise PlannerRefusedError(
+            f"{name}: the exact evaluation of this {world.width}x{world.height} floor needs about {floor_b:,} bytes, "
+            f"over max_memory={max_memory:.3g}; use greedy, or raise max_memory")
+    ev = evaluator_for(mdp)
+    stats: dict = {"memory_estimate": floor_b + model_b}
+    inc, rate, reserve = fallback(world, ev, meter, stats)
+    sm, _ = model(world, ev, meter, stats, k_near, reserve, rate, max_memory)
+    base = [int(j) for j in nearest(*sm.arrays)] if world.n_objects else []
+    inc, exact_ok, reserve, rate = first_exact(ev, base, inc, meter, reserve, rate, stats)
+    order = solve(sm, base, reserve, stats) if world.n_objects >= 2 else base
+    travel, order, actions = final(ev, order, inc, meter, rate, exact_ok, stats)[:3]
+    if actions is None or not np.isfinite(travel):  # pragma: no cover - a bug, not an instance
+        raise TidyplanError(f"{name}: the repaired order cannot be executed")
+    stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,
+                 exact_evals=ev.n_evals, budget=meter.report())
+    stats["wall_s"] = stats["budget"]["used_s"]
+    return np.asarray(actions, dtype=np.int64), stats

@@ -26,17 +26,14 @@ conservative). With an iterations budget, ``iterations`` is the number of runs. 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar, Optional
 
 import numpy as np
 
-from ..errors import PlannerRefusedError, TidyplanError
+from ..errors import TidyplanError
 from ..ordering import budgeted
 from ..ordering.bounds import job_matrix
-from ..ordering.construct import nearest
-from ..ordering.evaluate import evaluator_for
 from .base import Budget, Plan, Planner, register_planner
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
@@ -115,31 +112,15 @@ class LkhPlanner(Planner):
         budget = self.resolve_budget(budget)
         _import_elkai()  # fail early and clearly without elkai
         meter = budget.start()
-        world = mdp.world
-        n = world.n_objects
-        floor_b, model_b = budgeted.memory_estimate(world)
-        if floor_b > self.max_memory:
-            raise PlannerRefusedError(
-                f"lkh: the exact evaluation of this {world.width}x{world.height} floor needs about {floor_b:,} bytes, "
-                f"over max_memory={self.max_memory:.3g}; use greedy, or raise max_memory")
-        ev = evaluator_for(mdp)
-        stats: dict = {"memory_estimate": floor_b + model_b}
-        inc, rate, reserve = budgeted.fallback(world, ev, meter, stats)
-        sm, ports = budgeted.model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
-        base = [int(j) for j in nearest(*sm.arrays)] if n else []
-        inc, exact_ok, reserve, rate = budgeted.first_exact(ev, base, inc, meter, reserve, rate, stats)
-        order, runs = base, 0
-        if n >= 2:
-            order, runs = self._lkh(sm, base, meter, reserve, stats)
-        inc = budgeted.final(ev, order, inc, meter, rate, exact_ok, stats)
-        travel, order, actions = inc[0], inc[1], inc[2]
-        if actions is None or not math.isfinite(travel):  # pragma: no cover
-            raise TidyplanError("lkh: the repaired order cannot be executed")
-        stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,
-                     runs=runs, exact_evals=ev.n_evals)
-        stats["budget"] = meter.report()
-        stats["wall_s"] = stats["budget"]["used_s"]
-        return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=False, stats=stats)
+        runs = [0]
+
+        def solve(sm, base, reserve, stats):
+            order, runs[0] = self._lkh(sm, base, meter, reserve, stats)
+            return order
+
+        actions, stats = budgeted.peer_plan("lkh", mdp, meter, self.k_near, self.max_memory, solve)
+        stats["runs"] = runs[0]
+        return Plan(actions, planner=self.name, optimal=False, stats=stats)
 
     def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict) -> tuple[list[int], int]:
         """(LKH's best order, runs made) within the budget; ``base`` if no run fits."""

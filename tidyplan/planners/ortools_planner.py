@@ -22,11 +22,9 @@ from typing import ClassVar, Optional
 
 import numpy as np
 
-from ..errors import PlannerRefusedError, TidyplanError
+from ..errors import TidyplanError
 from ..ordering import budgeted
 from ..ordering.bounds import job_matrix
-from ..ordering.construct import nearest
-from ..ordering.evaluate import evaluator_for
 from .base import Budget, Plan, Planner, register_planner
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
@@ -153,36 +151,20 @@ class OrToolsPlanner(Planner):
         budget = self.resolve_budget(budget)
         _import_ortools()  # fail early and clearly without OR-Tools
         meter = budget.start()
-        world = mdp.world
-        n = world.n_objects
-        floor_b, model_b = budgeted.memory_estimate(world)
-        if floor_b > self.max_memory:
-            raise PlannerRefusedError(
-                f"ortools: the exact evaluation of this {world.width}x{world.height} floor needs about {floor_b:,} "
-                f"bytes, over max_memory={self.max_memory:.3g}; use greedy, or raise max_memory")
-        ev = evaluator_for(mdp)
-        stats: dict = {"memory_estimate": floor_b + model_b}
-        inc, rate, reserve = budgeted.fallback(world, ev, meter, stats)
-        sm, ports = budgeted.model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
-        base = [int(j) for j in nearest(*sm.arrays)] if n else []
-        inc, exact_ok, reserve, rate = budgeted.first_exact(ev, base, inc, meter, reserve, rate, stats)
-        order = base
-        if n:
+
+        def solve(sm, base, reserve, stats):
+            n = len(base)
             secs = None
             if budget.seconds is not None:
                 secs = meter.remaining() - reserve - self.overhead_s * (1 + n / 100)
             if secs is not None and secs < 0.01:
                 meter.cut("OR-Tools (no time left for it): the model's nearest-neighbour order")
-            else:
-                t = meter.clock()
-                order = solve_order(sm, secs, budget.iterations)
-                stats["solver_s"] = meter.clock() - t
-                meter.tick(1)
-        inc = budgeted.final(ev, order, inc, meter, rate, exact_ok, stats)
-        travel, order, actions = inc[0], inc[1], inc[2]
-        if actions is None:  # pragma: no cover
-            raise TidyplanError("ortools: the repaired order cannot be executed")
-        stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,
-                     exact_evals=ev.n_evals, budget=meter.report())
-        stats["wall_s"] = stats["budget"]["used_s"]
-        return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=False, stats=stats)
+                return base
+            t = meter.clock()
+            order = solve_order(sm, secs, budget.iterations)
+            stats["solver_s"] = meter.clock() - t
+            meter.tick(1)
+            return order
+
+        actions, stats = budgeted.peer_plan("ortools", mdp, meter, self.k_near, self.max_memory, solve)
+        return Plan(actions, planner=self.name, optimal=False, stats=stats)
