@@ -46,41 +46,57 @@ def move_target(free, w, h, c, d):
 
 @nb.njit(cache=True)
 def _heap_push(hk, hv, n, k, v):
+    """Push (k, v) on the binary min-heap ``hk/hv[:n]`` (room for one more); returns n + 1."""
     i = n
-    hk[i] = k
-    hv[i] = v
     while i > 0:
         p = (i - 1) >> 1
-        if hk[p] <= hk[i]:
+        if hk[p] <= k:
             break
-        hk[p], hk[i] = hk[i], hk[p]
-        hv[p], hv[i] = hv[i], hv[p]
+        hk[i] = hk[p]
+        hv[i] = hv[p]
         i = p
+    hk[i] = k
+    hv[i] = v
     return n + 1
 
 
 @nb.njit(cache=True)
-def _heap_pop(hk, hv, n):
-    k = hk[0]
-    v = hv[0]
+def heap_push(hk, hv, n, k, v):
+    """Push (k, v) on the min-heap ``hk/hv[:n]``, doubling the arrays when full; returns
+    (hk, hv, n + 1) (the arrays may be new). The one heap of the project's A* and Dijkstra kernels."""
+    if n >= len(hk):
+        hk2 = np.empty(2 * len(hk), dtype=hk.dtype)
+        hv2 = np.empty(2 * len(hv), dtype=hv.dtype)
+        hk2[:n] = hk[:n]
+        hv2[:n] = hv[:n]
+        hk, hv = hk2, hv2
+    return hk, hv, _heap_push(hk, hv, n, k, v)
+
+
+@nb.njit(cache=True)
+def heap_pop(hk, hv, n):
+    """Pop the minimum of the min-heap ``hk/hv[:n]`` (n > 0); returns (key, value, n - 1)."""
+    top_k = hk[0]
+    top_v = hv[0]
     n -= 1
-    hk[0] = hk[n]
-    hv[0] = hv[n]
+    k = hk[n]
+    v = hv[n]
     i = 0
     while True:
         l = 2 * i + 1
         if l >= n:
             break
         r = l + 1
-        m = l
-        if r < n and hk[r] < hk[l]:
-            m = r
-        if hk[i] <= hk[m]:
+        m = r if (r < n and hk[r] < hk[l]) else l
+        if hk[m] >= k:
             break
-        hk[m], hk[i] = hk[i], hk[m]
-        hv[m], hv[i] = hv[i], hv[m]
+        hk[i] = hk[m]
+        hv[i] = hv[m]
         i = m
-    return k, v, n
+    if n > 0:
+        hk[i] = k
+        hv[i] = v
+    return top_k, top_v, n
 
 
 @nb.njit(cache=True)

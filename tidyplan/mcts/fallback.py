@@ -21,7 +21,7 @@ import numba as nb
 import numpy as np
 
 from ..actions import PICK0, PLACE
-from ..paths import DX, DY, MOVE_LEN
+from ..paths import DX, DY, MOVE_LEN, heap_pop, heap_push
 
 SQRT2M1 = float(np.sqrt(2.0) - 1.0)
 TIE = 1e-7   # among equal f, expand the cell nearer the goal first (legs stay within 1e-7 of shortest)
@@ -34,50 +34,6 @@ def _h(c, w, tx, ty, reach):
     dy = max(0, abs(c // w - ty) - reach)
     lo = min(dx, dy)
     return max(dx, dy) + SQRT2M1 * lo
-
-
-@nb.njit(cache=True)
-def _push(hk, hv, n, k, v):
-    if n >= len(hk):  # grow the heap (doubling)
-        hk2 = np.empty(2 * len(hk))
-        hv2 = np.empty(2 * len(hv), dtype=np.int64)
-        hk2[:n] = hk[:n]
-        hv2[:n] = hv[:n]
-        hk, hv = hk2, hv2
-    i = n
-    hk[i] = k
-    hv[i] = v
-    while i > 0:
-        p = (i - 1) >> 1
-        if hk[p] <= hk[i]:
-            break
-        hk[p], hk[i] = hk[i], hk[p]
-        hv[p], hv[i] = hv[i], hv[p]
-        i = p
-    return hk, hv, n + 1
-
-
-@nb.njit(cache=True)
-def _pop(hk, hv, n):
-    k = hk[0]
-    v = hv[0]
-    n -= 1
-    hk[0] = hk[n]
-    hv[0] = hv[n]
-    i = 0
-    while True:
-        l = 2 * i + 1
-        if l >= n:
-            break
-        m = l
-        if l + 1 < n and hk[l + 1] < hk[l]:
-            m = l + 1
-        if hk[i] <= hk[m]:
-            break
-        hk[m], hk[i] = hk[i], hk[m]
-        hv[m], hv[i] = hv[i], hv[m]
-        i = m
-    return k, v, n
 
 
 @nb.njit(cache=True)
@@ -96,10 +52,10 @@ def astar_leg(free, w, h, src, target, reach, g, parent, mark, stamp, heap):
     open_ = 2 * stamp
     done_ = open_ + 1
     mark[src] = open_
-    hk, hv, n = _push(hk, hv, n, _h(src, w, tx, ty, reach), src)
+    hk, hv, n = heap_push(hk, hv, n, _h(src, w, tx, ty, reach), src)
     settled = 0
     while n > 0:
-        f, c, n = _pop(hk, hv, n)
+        f, c, n = heap_pop(hk, hv, n)
         if mark[c] == done_:
             continue
         mark[c] = done_
@@ -126,7 +82,7 @@ def astar_leg(free, w, h, src, target, reach, g, parent, mark, stamp, heap):
                 g[t] = nd
                 parent[t] = c
                 ht = _h(t, w, tx, ty, reach)
-                hk, hv, n = _push(hk, hv, n, nd + ht * (1.0 + TIE), t)
+                hk, hv, n = heap_push(hk, hv, n, nd + ht * (1.0 + TIE), t)
     return -1, np.inf, settled, (hk, hv)
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..paths import DX, DY, MOVE_LEN
+from ..paths import DX, DY, MOVE_LEN, heap_pop, heap_push
 
 TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
 
@@ -212,53 +212,6 @@ def _octile_cells(w, a, b):
 
 
 @nb.njit(cache=True)
-def _hpush(hk, hc, n, key, cell):
-    """Push (key, cell) on the binary min-heap ``hk/hc[:n]``; returns the (maybe grown) arrays."""
-    if n >= len(hk):
-        k2 = np.empty(2 * len(hk), dtype=np.float64)
-        c2 = np.empty(2 * len(hk), dtype=np.int64)
-        k2[:n] = hk[:n]
-        c2[:n] = hc[:n]
-        hk, hc = k2, c2
-    i = n
-    while i > 0:
-        p = (i - 1) >> 1
-        if hk[p] <= key:
-            break
-        hk[i] = hk[p]
-        hc[i] = hc[p]
-        i = p
-    hk[i] = key
-    hc[i] = cell
-    return hk, hc
-
-
-@nb.njit(cache=True)
-def _hpop(hk, hc, n):
-    """Pop the minimum of ``hk/hc[:n]`` (n > 0); returns its cell (the heap then holds n - 1)."""
-    top = hc[0]
-    n -= 1
-    key = hk[n]
-    cell = hc[n]
-    i = 0
-    while True:
-        l = 2 * i + 1
-        if l >= n:
-            break
-        r = l + 1
-        m = r if (r < n and hk[r] < hk[l]) else l
-        if hk[m] >= key:
-            break
-        hk[i] = hk[m]
-        hc[i] = hc[m]
-        i = m
-    if n > 0:
-        hk[i] = key
-        hc[i] = cell
-    return top
-
-
-@nb.njit(cache=True)
 def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dist, settled, is_port, parent,
               touched, first=False):
     """``leg`` towards one item (cell ``tcell``, ports ``ports[:n_ports]``, n_ports > 0), as A*.
@@ -307,11 +260,9 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
             dist[s] = v
             parent[s] = -1
             hv = max(_octile_cells(w, s, tcell) - r, 0.0)
-            hk, hc = _hpush(hk, hc, nh, v + hv * (1.0 + TIE), s)
-            nh += 1
+            hk, hc, nh = heap_push(hk, hc, nh, v + hv * (1.0 + TIE), s)
     while nh > 0 and remaining > 0:
-        c = _hpop(hk, hc, nh)
-        nh -= 1
+        _, c, nh = heap_pop(hk, hc, nh)
         if settled[c]:
             continue
         settled[c] = True
@@ -344,8 +295,7 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
                 dist[t] = nd
                 parent[t] = c
                 hv = max(_octile_cells(w, t, tcell) - r, 0.0)
-                hk, hc = _hpush(hk, hc, nh, nd + hv * (1.0 + TIE), t)
-                nh += 1
+                hk, hc, nh = heap_push(hk, hc, nh, nd + hv * (1.0 + TIE), t)
     for i in range(n_ports):
         p = ports[i]
         out_v[i] = dist[p] if settled[p] else np.inf

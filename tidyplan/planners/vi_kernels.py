@@ -22,7 +22,7 @@ import numba as nb
 import numpy as np
 
 from ..mdp import step_kernel
-from ..paths import DX, DY, _heap_pop, _heap_push, dijkstra, move_target
+from ..paths import DX, DY, _heap_push, dijkstra, heap_pop, move_target
 
 INF = np.inf
 
@@ -97,7 +97,7 @@ def _layer_discounted(free, w, h, src, val, c_move, gamma, loop_value, out, hk, 
             out[src[i]] = val[i]
             n = _heap_push(hk, hv, n, val[i], src[i])
     while n > 0:
-        k, c, n = _heap_pop(hk, hv, n)
+        k, c, n = heap_pop(hk, hv, n)
         if settled[c]:
             continue
         settled[c] = True
