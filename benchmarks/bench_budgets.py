@@ -4,7 +4,7 @@ For each anytime planner that resolves (``ordering``, ``mcts``, ``rtdp``, ``orto
 missing one is skipped), each budget and each floor class, the worst wall time of ``plan()`` over
 the seeds, timed exactly as the runner times it (a fresh ``CleanupMDP``, ``time.perf_counter``
 around ``plan(mdp, budget)``), and whether it is within ``s + grace_seconds(s)``. A refusal
-(``PlannerRefusedError``) is shown as such. Kernels are compiled first (``tidyplan.warmup``), so
+(``PlannerRefusedError``) is shown as such. Kernels are compiled first (``tidyplan.study.warmup``), so
 no row pays for compiling.
 
     python benchmarks/bench_budgets.py                 # 4 budgets x 6 floors x 3 seeds (about 25 min)
@@ -91,7 +91,7 @@ def main(argv=None) -> int:
     names = available(args.planners or PLANNERS)
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.loaded else None
     try:
-        from tidyplan.warmup import warm_up
+        from tidyplan.study.warmup import warm_up
 
         print(f"warm-up (compiling or loading kernels): {warm_up(names):.1f} s")
         print(f"load average before: {os.getloadavg()}{'  (with a CPU-bound process beside it)' if hog else ''}")

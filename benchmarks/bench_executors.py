@@ -19,9 +19,9 @@ import time
 from rich.console import Console
 from rich.table import Table
 
-from tidyplan.executors import DaskExecutor, LocalExecutor
-from tidyplan.scenario import parse_scenario
-from tidyplan.suite import prepare_study, run_study
+from tidyplan.study.executors import DaskExecutor, LocalExecutor
+from tidyplan.model.scenario import parse_scenario
+from tidyplan.study.suite import prepare_study, run_study
 
 
 def study(runs: int):

@@ -19,7 +19,7 @@ from rich.table import Table
 sys.path.insert(0, str(Path(__file__).parent))
 import tidyplan as tp  # noqa: E402
 from _instances import random_instances  # noqa: E402
-from tidyplan.paths import dijkstra  # noqa: E402
+from tidyplan.model.paths import dijkstra  # noqa: E402
 
 SETTINGS = [(50, 7, 3), (100, 40, 20), (200, 100, 50)]
 

@@ -2,7 +2,7 @@
 
 One row per (floor, command): validate, show, run with greedy / ordering / mcts / rtdp (greedy is
 always run beside them as the reference), animate. Each command runs as a fresh child process of
-the command line (``python -m tidyplan.cli``), started from a small measuring process of its own,
+the command line (``python -m tidyplan.cli.app``), started from a small measuring process of its own,
 so ``resource.getrusage(RUSAGE_CHILDREN)`` there is that one command's peak RSS.
 
     python benchmarks/bench_huge.py            # 1000x1000 and 2000x2000, 600 s per command
@@ -34,7 +34,7 @@ def scenario_text(size: int, planner: str, seconds: float) -> str:
 
 
 def argv_for(command: str, file: Path, out: Path) -> list[str]:
-    cli = [sys.executable, "-m", "tidyplan.cli"]
+    cli = [sys.executable, "-m", "tidyplan.cli.app"]
     if command == "validate":
         return cli + ["validate", str(file)]
     if command == "show":
@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     timeout = args.timeout or (120.0 if args.quick else 600.0)
     seconds = args.seconds or (0.5 if args.quick else 2.0)
     # warm-up: compile (or load from cache) the numba kernels once, outside the timings
-    subprocess.run([sys.executable, "-c", "from tidyplan.warmup import warm_up; warm_up()"], check=False)
+    subprocess.run([sys.executable, "-c", "from tidyplan.study.warmup import warm_up; warm_up()"], check=False)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)

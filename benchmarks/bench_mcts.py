@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 import tidyplan as tp
-from tidyplan.mcts.jobs import refine_order
+from tidyplan.planners.mcts.jobs import refine_order
 from tidyplan.planners.base import Budget
-from tidyplan.planners.mcts import MCTSPlanner
+from tidyplan.planners.mcts.planner import MCTSPlanner
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _instances import random_instances  # noqa: E402
@@ -133,8 +133,8 @@ def noise(episodes: int) -> None:
     and the common-random-numbers difference to greedy with its 95% CI."""
     import dataclasses
 
-    import tidyplan.planners.value_iteration  # noqa: F401  (registers vi)
-    from tidyplan.runner import RunTask, execute
+    import tidyplan.planners.vi.planner  # noqa: F401  (registers vi)
+    from tidyplan.study.runner import RunTask, execute
 
     (sc,) = tp.load_instances(Path(__file__).resolve().parents[1] / "tests/data/stochastic-small.yaml")
     sc = dataclasses.replace(sc, mc_episodes=episodes)

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 import tidyplan as tp
-from tidyplan.scenario import parse_scenario
-from tidyplan.instances import scenario_instances
+from tidyplan.model.scenario import parse_scenario
+from tidyplan.model.instances import scenario_instances
 
 
 def furniture(size: int, seed: int, density: float = 0.12) -> list[dict]:
@@ -87,7 +87,7 @@ def run_instance(size: int, n_obj: int, obstacles: bool, seed: int, *, long_s: f
     row["ortools"] = float("nan")
     if ortools_s > 0:
         try:
-            import tidyplan.planners.ortools_planner  # noqa: F401
+            import tidyplan.planners.peers.ortools_planner  # noqa: F401
 
             p = tp.make_planner("ortools").plan(tp.CleanupMDP(world), tp.Budget(seconds=ortools_s))
             row["ortools"] = _t(world, p)
@@ -123,7 +123,7 @@ def main(argv=None) -> None:
     long_seeds = a.long_seeds if a.long_seeds is not None else (2 if q else 3)
     ortools_s = a.ortools_s if a.ortools_s is not None else (10.0 if q else 30.0)
     settings = SETTINGS if a.settings is None else [tuple(int(v) for v in s.split("x")) for s in a.settings.split(",")]
-    from tidyplan.warmup import warm_up
+    from tidyplan.study.warmup import warm_up
 
     warm_up(["ordering"])  # compiling is not planning: nothing below is timed cold
     print(f"# bench_ordering: seeds={seeds} long={long_s:g}s x {long_seeds} ortools={ortools_s:g}s "

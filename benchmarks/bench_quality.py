@@ -32,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import tidyplan as tp  # noqa: E402
 from bench_ordering import instance  # noqa: E402
-from tidyplan.warmup import warm_up  # noqa: E402
+from tidyplan.study.warmup import warm_up  # noqa: E402
 
 FLOORS = [(100, 60, False), (150, 80, True), (200, 100, True), (200, 150, False)]
 

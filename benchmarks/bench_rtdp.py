@@ -46,11 +46,11 @@ from rich.table import Table
 sys.path.insert(0, str(Path(__file__).parent))
 import tidyplan as tp  # noqa: E402
 from _instances import random_instances  # noqa: E402
-from tidyplan.heuristics import build_heuristic  # noqa: E402
-from tidyplan.planners import rtdp_kernels as K  # noqa: E402
+from tidyplan.search.heuristics import build_heuristic  # noqa: E402
+import tidyplan.planners.rtdp.kernels as K  # noqa: E402
 from tidyplan.planners.base import grace_seconds  # noqa: E402
-from tidyplan.planners.rtdp import RTDPPlanner  # noqa: E402
-from tidyplan.planners.vi_stochastic import solve_expected_values  # noqa: E402
+from tidyplan.planners.rtdp.planner import RTDPPlanner  # noqa: E402
+from tidyplan.planners.vi.stochastic import solve_expected_values  # noqa: E402
 
 GOLDEN = Path(__file__).parent.parent / "tests" / "data" / "golden"
 FIGURES = {f["file"]: f for f in json.loads((GOLDEN / "figures.json").read_text())}
@@ -276,7 +276,7 @@ def budget_table(seeds=(0, 1, 2)) -> Table:
 
 def one_big(size: int, n: int, seconds: float, max_memory: float) -> dict:
     """One plan on a huge random floor in this process: wall seconds and peak RSS."""
-    from tidyplan.warmup import warm_up
+    from tidyplan.study.warmup import warm_up
 
     warm_up(["rtdp", "greedy"])
     sc = random_instances(size, n, n // 2, seed=0)[0]
@@ -329,7 +329,7 @@ def main() -> None:
         warm, dynamics=tp.Dynamics(slip=0.1, grasp_fail=0.1)))))
     console.print(f"JIT warm-up (compile or cache load): {time.perf_counter() - t0:.1f} s")
     if args.budgets:
-        from tidyplan.warmup import warm_up
+        from tidyplan.study.warmup import warm_up
 
         warm_up(["rtdp", "greedy"])
         console.print(f"uptime: {os.popen('uptime').read().strip()}")

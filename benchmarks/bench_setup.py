@@ -12,7 +12,7 @@ sys.path.insert(0, "benchmarks")
 from _instances import random_instances
 import tidyplan as tp
 from tidyplan.planners.base import Budget
-from tidyplan.warmup import warm_up
+from tidyplan.study.warmup import warm_up
 warm_up(["ordering"])
 for size, n, furn in ((200, 150, False), (200, 100, True)):
     for seed in range(3):

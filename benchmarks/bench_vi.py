@@ -36,7 +36,7 @@ from rich.table import Table
 sys.path.insert(0, str(Path(__file__).parent))
 import tidyplan as tp  # noqa: E402
 from _instances import random_instances  # noqa: E402
-from tidyplan.planners.value_iteration import estimate_size  # noqa: E402
+from tidyplan.planners.vi.planner import estimate_size  # noqa: E402
 
 # (side, objects, toss); the last rung is over 2 GB and shows the refusal.
 LADDER = [(25, 5, 2), (50, 7, 3), (50, 9, 3), (100, 9, 3), (100, 11, 3), (150, 11, 3), (200, 11, 3)]

@@ -8,7 +8,7 @@ sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
 import tidyplan as tp
 from _instances import random_instances
 from tidyplan.planners.base import Budget
-from tidyplan.warmup import warm_up
+from tidyplan.study.warmup import warm_up
 
 warm_up(["ordering"])
 rows = []

@@ -57,9 +57,9 @@ def orphan_parent(no_prctl: bool) -> None:
     """Start a 2-worker pool, print its worker pids, then hang with the pool open (until killed)."""
     import multiprocessing
 
-    import tidyplan.executors as ex
-    from tidyplan.scenario import parse_scenario
-    from tidyplan.suite import prepare_study
+    import tidyplan.study.executors as ex
+    from tidyplan.model.scenario import parse_scenario
+    from tidyplan.study.suite import prepare_study
 
     if no_prctl:  # exercise the portable fallback alone (the pool forks, so workers see this)
         ex._set_parent_death_signal = lambda: False

@@ -9,7 +9,7 @@ import pytest
 
 import tidyplan as tp
 from tidyplan.planners.base import Budget, BudgetMeter, grace_seconds
-from tidyplan.runner import budget_report
+from tidyplan.study.runner import budget_report
 
 
 class FakeClock:

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 import tidyplan as tp
-from tidyplan.cli import main
+from tidyplan.cli.app import main
 
 from conftest import GOLDEN
 

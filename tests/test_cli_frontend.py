@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 
 import tidyplan as tp
-from tidyplan.cli import main
-from tidyplan.cli_budget import override_budgets, parse_budget
+from tidyplan.cli.app import main
+from tidyplan.cli.budget import override_budgets, parse_budget
 from tidyplan.errors import TidyplanError
-from tidyplan.planner_info import UNDOCUMENTED, docstring_params, planner_params
-from tidyplan.scenario import BudgetModel, PlannerSpec
+from tidyplan.cli.planner_info import UNDOCUMENTED, docstring_params, planner_params
+from tidyplan.model.scenario import BudgetModel, PlannerSpec
 
 from conftest import GOLDEN
 
@@ -215,7 +215,7 @@ def test_resumed_run_says_how_many_runs_it_skipped(tmp_path, capsys):
 
 
 def test_cold_cache_note_is_printed_once_before_the_study(monkeypatch, capsys):
-    import tidyplan.warmup as warmup
+    import tidyplan.study.warmup as warmup
 
     monkeypatch.setattr(warmup, "needs_compiling", lambda: True)
     assert main(["run", str(GOLDEN / "golden-00.yaml"), "--json"]) == 0
@@ -240,7 +240,7 @@ def test_mp4_without_ffmpeg_fails_before_any_planning(monkeypatch, tmp_path, cap
 
 # ----------------------------------------------------------------------------- warmup
 def test_warmup_command_reports_time_and_cache(monkeypatch, tmp_path, capsys):
-    import tidyplan.warmup as warmup
+    import tidyplan.study.warmup as warmup
 
     calls = []
     monkeypatch.setattr(warmup, "warm_up", lambda names=None: calls.append(names) or 1.25)
@@ -311,12 +311,12 @@ def test_import_tidyplan_is_lazy_and_complete():
     code = ("import sys, tidyplan as tp; heavy = [m for m in sys.modules if m.split('.')[0] in "
             "('numba', 'matplotlib', 'gymnasium', 'ortools') or m.startswith('tidyplan.planners')]; "
             "print(heavy); missing = [n for n in tp.__all__ if getattr(tp, n, None) is None]; print(missing); "
-            "import tidyplan.simulate; print(callable(tp.simulate) and tp.simulate.__module__)")
+            "import tidyplan.model.simulate; print(callable(tp.simulate) and tp.simulate.__module__)")
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=_env(), capture_output=True, text=True,
                          timeout=120)
     assert res.returncode == 0, res.stderr
     heavy, missing, sim = res.stdout.splitlines()
-    assert heavy == "[]" and missing == "[]" and sim == "tidyplan.simulate"
+    assert heavy == "[]" and missing == "[]" and sim == "tidyplan.model.simulate"
 
 
 def test_version_is_written_once():

@@ -1,7 +1,7 @@
 """A planner name typed on the command line is named with its flag, a hint, and exit 2; rich
 never turns ``module:Class`` into an emoji."""
 
-from tidyplan.cli import main
+from tidyplan.cli.app import main
 
 
 def test_misspelt_cli_planner(capsys):

@@ -8,8 +8,8 @@ import pytest
 from scipy.stats import chisquare
 
 import tidyplan as tp
-from tidyplan.closed_loop import ReplanController, run_episode
-from tidyplan.dynamics import Dynamics, landing_cells, outcomes, sample_step
+from tidyplan.study.closed_loop import ReplanController, run_episode
+from tidyplan.model.dynamics import Dynamics, landing_cells, outcomes, sample_step
 
 from conftest import GOLDEN, GOLDEN_FIGURES
 
@@ -122,7 +122,7 @@ def test_monte_carlo_records(write_yaml):
     text = (GOLDEN / "golden-01.yaml").read_text() + "dynamics: {slip: 0.1, grasp_fail: 0.1, episodes: 20, seed: 3}\n"
     (sc,) = tp.load_instances(write_yaml(text))
     assert sc.dynamics == Dynamics(0.1, 0.1, 0.0) and sc.mc_episodes == 20
-    from tidyplan.runner import RunTask, execute, summarise
+    from tidyplan.study.runner import RunTask, execute, summarise
 
     rec = execute(RunTask(sc, "greedy", "greedy", {}, None, "default"))
     mc = rec.stats["mc"]

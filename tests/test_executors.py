@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-import tidyplan.executors as ex
-from tidyplan.executors import LocalExecutor, planner_names, warm_then_execute
-from tidyplan.suite import prepare_study, run_study
+import tidyplan.study.executors as ex
+from tidyplan.study.executors import LocalExecutor, planner_names, warm_then_execute
+from tidyplan.study.suite import prepare_study, run_study
 
 from _executor_helpers import LOG_ENV, failing_warm_up, log_warm_up, read_log
 
@@ -82,7 +82,7 @@ def test_pool_warms_each_worker_once_before_tasks_and_records_equal(study, log):
 
 def test_dask_warms_each_worker_once_before_tasks_and_records_equal(study, log):
     distributed = pytest.importorskip("distributed")
-    from tidyplan.executors import DaskExecutor
+    from tidyplan.study.executors import DaskExecutor
 
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         with distributed.Client(cl) as client:
@@ -102,7 +102,7 @@ def test_warm_then_execute_warms_once_per_process(study, log):
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_failed_warm_up_never_kills_a_study(study, log, workers, caplog):
-    with caplog.at_level(logging.WARNING, logger="tidyplan.executors"):
+    with caplog.at_level(logging.WARNING, logger="tidyplan.study.executors"):
         recs = run_study(study, LocalExecutor(workers, warm_up=failing_warm_up))
     assert len(recs) == len(study.tasks) and all(r.valid for r in recs)
     if workers == 1:

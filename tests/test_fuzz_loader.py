@@ -23,9 +23,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import tidyplan as tp
-from tidyplan.cli import main
-from tidyplan.instances import scenario_instances
-from tidyplan.scenario import load_scenarios
+from tidyplan.cli.app import main
+from tidyplan.model.instances import scenario_instances
+from tidyplan.model.scenario import load_scenarios
 
 ROOT = Path(__file__).parents[1]
 README_EXAMPLE = re.search(r"## Scenario files\n\n```yaml\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)

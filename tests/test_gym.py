@@ -68,7 +68,7 @@ def test_seeded_dynamics_replay():
     text = (GOLDEN / "golden-00.yaml").read_text()
     from dataclasses import replace
 
-    from tidyplan.dynamics import Dynamics
+    from tidyplan.model.dynamics import Dynamics
 
     (sc,) = tp.load_instances(GOLDEN / "golden-00.yaml")
     sc = replace(sc, dynamics=Dynamics(slip=0.5))

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import tidyplan as tp
-from tidyplan import limits
-from tidyplan.cli import main
+import tidyplan.model.limits as limits
+from tidyplan.cli.app import main
 
 ROOT = Path(__file__).parents[1]
 BASE = """\
@@ -299,8 +299,7 @@ def test_recursive_alias_has_a_position(write_yaml):
 
 def test_file_size_cap(write_yaml, monkeypatch):
     monkeypatch.setattr(limits, "MAX_FILE_BYTES", 1000)
-    from tidyplan import safe_yaml
-
+    import tidyplan.model.safe_yaml as safe_yaml
     monkeypatch.setattr(safe_yaml, "MAX_FILE_BYTES", 1000)
     e = refusal(write_yaml, BASE + "#" * 2000 + "\n")
     assert "over the limit" in e.detail
@@ -351,7 +350,7 @@ random: {objects: 3, toss: 1, seed: 0, episodes: 30}
 ])
 def test_random_draws_unchanged_by_array_drawing(write_yaml, source, pins, n):
     """Content hashes of the instances drawn by the list-of-cells loader before this change."""
-    from tidyplan.runner import scenario_hash
+    from tidyplan.study.runner import scenario_hash
 
     p = ROOT / "scenarios" / source if source.endswith(".yaml") else write_yaml(source)
     insts = tp.load_instances(p)

@@ -13,15 +13,15 @@ import pytest
 
 import tidyplan as tp
 from conftest import GOLDEN, GOLDEN_FIGURES
-from tidyplan.legs import plan_leg
-from tidyplan.mcts.jobs import JobTables, job_row, refine_order
-from tidyplan.mcts.porttree import PortTree
-from tidyplan.mcts.ports import (PortModel, chain_cost, construct_complete, insertion_complete, nn_complete,
+from tidyplan.model.legs import plan_leg
+from tidyplan.planners.mcts.jobs import JobTables, job_row, refine_order
+from tidyplan.planners.mcts.porttree import PortTree
+from tidyplan.planners.mcts.ports import (PortModel, chain_cost, construct_complete, insertion_complete, nn_complete,
                                  quick_insertion_complete)
-from tidyplan.mcts.tree import Tree
-from tidyplan.ordering import evaluate_order, evaluator_for
+from tidyplan.planners.mcts.tree import Tree
+from tidyplan.search import evaluate_order, evaluator_for
 from tidyplan.planners.base import Budget
-from tidyplan.planners.mcts import MCTSPlanner
+from tidyplan.planners.mcts.planner import MCTSPlanner
 
 
 def _mdp(name):
@@ -270,7 +270,7 @@ def test_bounded_tree_reuse():
 def test_compaction_keeps_a_consistent_subtree():
     _, mdp = _mdp("golden-08.yaml")
     planner = MCTSPlanner()
-    from tidyplan.planners.mcts import _Search
+    from tidyplan.planners.mcts.planner import _Search
 
     srch = _Search(planner, mdp)
     srch._set_root(mdp.initial_state)
@@ -446,7 +446,7 @@ def test_port_completions_price_their_orders_and_bound_the_exact_cost(large):
 
 def test_port_tree_compaction_keeps_a_consistent_subtree(large):
     world, mdp, _ = large
-    from tidyplan.mcts.porttree import run_chunk
+    from tidyplan.planners.mcts.porttree import run_chunk
 
     pm = PortModel.build(world, evaluator_for(mdp).comp)
     n = world.n_objects
@@ -511,14 +511,14 @@ def _stoch(**dyn):
 
 
 def _episodes(world, make, m):
-    from tidyplan.closed_loop import run_episode
+    from tidyplan.study.closed_loop import run_episode
 
     return [run_episode(world, make(), np.random.default_rng(k)) for k in range(m)]
 
 
 def test_open_loop_controller_is_valid_and_no_worse_than_greedy_replanning():
-    from tidyplan.closed_loop import ReplanController
-    from tidyplan.mcts.stochastic import OpenLoopController
+    from tidyplan.study.closed_loop import ReplanController
+    from tidyplan.planners.mcts.stochastic import OpenLoopController
     from tidyplan.planners.greedy import GreedyPlanner
 
     _, world, mdp = _stoch()
@@ -558,8 +558,8 @@ def test_open_loop_controller_is_deterministic_and_handles_toss_misses():
 
 
 def test_sampler_at_zero_noise_is_the_exact_job_model():
-    from tidyplan.closed_loop import ReplanController, run_episode
-    from tidyplan.mcts.stochastic import OpenLoopController
+    from tidyplan.study.closed_loop import ReplanController, run_episode
+    from tidyplan.planners.mcts.stochastic import OpenLoopController
 
     _, world, mdp = _stoch(slip=0.0, grasp_fail=0.0)
     plan = MCTSPlanner().plan(mdp)
@@ -579,8 +579,8 @@ def test_sampler_at_zero_noise_is_the_exact_job_model():
 def test_runner_executes_mcts_under_noise_and_large_instances_fall_back():
     import dataclasses
 
-    from tidyplan.closed_loop import ReplanController
-    from tidyplan.runner import RunTask, execute
+    from tidyplan.study.closed_loop import ReplanController
+    from tidyplan.study.runner import RunTask, execute
 
     sc, world, mdp = _stoch()
     rec = execute(RunTask(dataclasses.replace(sc, mc_episodes=5), "mcts", "mcts", {}, None, "default"))

@@ -13,10 +13,10 @@ import pytest
 
 import tidyplan as tp
 from conftest import GOLDEN
-from tidyplan.actions import PICK0
-from tidyplan.mcts.fallback import fallback_plan
+from tidyplan.model.actions import PICK0
+from tidyplan.planners.mcts.fallback import fallback_plan
 from tidyplan.planners.base import Budget, grace_seconds
-from tidyplan.planners.mcts import MCTSPlanner
+from tidyplan.planners.mcts.planner import MCTSPlanner
 
 
 class FakeClock:
@@ -143,7 +143,7 @@ def test_act_keeps_a_seconds_budget_per_call():
 
 # ----------------------------------------------------------------------------- under noise
 def test_open_loop_controller_stops_each_decision_at_its_seconds():
-    from tidyplan.closed_loop import run_episode
+    from tidyplan.study.closed_loop import run_episode
 
     (sc,) = tp.load_instances(GOLDEN.parent / "stochastic-small.yaml")
     world = tp.World.from_scenario(sc)
@@ -165,7 +165,7 @@ def test_open_loop_controller_stops_each_decision_at_its_seconds():
 # ----------------------------------------------------------------------------- memory
 def test_refuses_a_floor_that_would_not_fit_before_allocating(monkeypatch):
     world, mdp = _random(600, 20, seed=1)
-    import tidyplan.planners.mcts as mod
+    import tidyplan.planners.mcts.planner as mod
 
     def boom(*a, **k):
         raise AssertionError("allocated before refusing")
@@ -183,7 +183,7 @@ def test_refuses_a_floor_that_would_not_fit_before_allocating(monkeypatch):
 def test_huge_reach_is_planned_not_crashed():
     # a fuzzer's input: reach far past the grid (the job fields once allocated a (2r+1)^2 box);
     # the loader now caps reach (limits.MAX_REACH), and the largest allowed one still plans
-    from tidyplan.limits import MAX_REACH
+    from tidyplan.model.limits import MAX_REACH
 
     with pytest.raises(tp.ScenarioError, match="reach"):
         _random(12, 4, seed=2, robot={"reach": 10**9})

@@ -17,7 +17,7 @@ import tidyplan as tp
 import tidyplan.planners.ordering  # noqa: F401  (registers "ordering")
 from conftest import GOLDEN, GOLDEN_FIGURES
 from strategies import feasible, tiny_scenarios
-from tidyplan.ordering import OrderEvaluator, evaluate_order, reference_cost, solve_exact
+from tidyplan.search import OrderEvaluator, evaluate_order, reference_cost, solve_exact
 
 GOLDEN_IDS = [f["file"] for f in GOLDEN_FIGURES]
 
@@ -98,7 +98,7 @@ def test_planner_equals_brute_force_over_orders(sc):
     ev = OrderEvaluator(world)
     best = math.inf
     for perm in itertools.permutations(range(world.n_objects)):
-        ref = reference_cost(world, perm)  # full tidyplan.paths.dijkstra fields, leg by leg
+        ref = reference_cost(world, perm)  # full tidyplan.model.paths.dijkstra fields, leg by leg
         fast = ev.cost(perm)
         assert (math.isinf(ref) and math.isinf(fast)) or fast == pytest.approx(ref, abs=1e-9)
         best = min(best, ref)
@@ -193,7 +193,7 @@ def test_one_object():
 # ----------------------------------------------------------------------------- ortools peer
 def test_ortools_planner_gives_a_valid_exactly_evaluated_plan():
     pytest.importorskip("ortools")
-    import tidyplan.planners.ortools_planner  # noqa: F401
+    import tidyplan.planners.peers.ortools_planner  # noqa: F401
 
     for fig in GOLDEN_FIGURES[:3]:
         world, mdp = _golden(fig)

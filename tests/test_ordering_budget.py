@@ -14,14 +14,14 @@ import pytest
 
 import tidyplan as tp
 from conftest import GOLDEN, GOLDEN_FIGURES
-from tidyplan.ordering import budgeted
-from tidyplan.ordering.evaluate import OrderEvaluator
-from tidyplan.ordering.kernels import flood
-from tidyplan.paths import reachable_mask
+import tidyplan.search.budgeted as budgeted
+from tidyplan.search.evaluate import OrderEvaluator
+from tidyplan.search.order_kernels import flood
+from tidyplan.model.paths import reachable_mask
 from tidyplan.planners.base import grace_seconds
-from tidyplan.planners.lkh_planner import LkhPlanner, atsp_matrix, path_cost, solve_atsp, tour_order
+from tidyplan.planners.peers.lkh_planner import LkhPlanner, atsp_matrix, path_cost, solve_atsp, tour_order
 from tidyplan.planners.ordering import OrderingPlanner
-from tidyplan.planners.ortools_planner import OrToolsPlanner
+from tidyplan.planners.peers.ortools_planner import OrToolsPlanner
 
 
 class FakeClock:
@@ -141,8 +141,8 @@ def test_atsp_mapping_is_the_job_sequence():
     """On a tiny instance the ATSP path cost of every order equals the job matrix's sum, and LKH-3
     finds the order a brute force over all orders finds."""
     pytest.importorskip("elkai")
-    from tidyplan.ordering.bounds import job_matrix
-    from tidyplan.ordering.static import build_static
+    from tidyplan.search.bounds import job_matrix
+    from tidyplan.search.port_model import build_static
 
     world = _random_world(20, 6, seed=7)
     sm = build_static(world, OrderEvaluator(world).comp)

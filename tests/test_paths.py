@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tidyplan.paths import FieldCache, distance_field, moves_along, path_to, reachable_mask
+from tidyplan.model.paths import FieldCache, distance_field, moves_along, path_to, reachable_mask
 
 DIRS = [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)]
 
@@ -92,7 +92,7 @@ def test_field_cache_reuses_fields():
 def test_field_cache_is_bounded_in_bytes():
     """The cache evicts by bytes as well as by count, and always keeps the newest field."""
     import tidyplan as tp
-    from tidyplan.paths import FieldCache
+    from tidyplan.model.paths import FieldCache
 
     sc = tp.load_instances("tests/data/golden/golden-00.yaml")[0]
     world = tp.World.from_scenario(sc)

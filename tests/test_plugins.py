@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import tidyplan as tp
-from tidyplan.cli import main
+from tidyplan.cli.app import main
 
 from conftest import GOLDEN
 

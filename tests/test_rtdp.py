@@ -18,12 +18,12 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import tidyplan as tp
-from tidyplan.closed_loop import run_episode
-from tidyplan.dynamics import Dynamics
-from tidyplan.heuristics import HeuristicCut, build_heuristic, built_kind, heuristic_value, kind_name, layout
-from tidyplan.mdp import State
-from tidyplan.planners.rtdp import RTDPPlanner, greedy_from, vi_state_count
-from tidyplan.planners.vi_stochastic import solve_expected_values
+from tidyplan.study.closed_loop import run_episode
+from tidyplan.model.dynamics import Dynamics
+from tidyplan.search.heuristics import HeuristicCut, build_heuristic, built_kind, heuristic_value, kind_name, layout
+from tidyplan.model.mdp import State
+from tidyplan.planners.rtdp.planner import RTDPPlanner, greedy_from, vi_state_count
+from tidyplan.planners.vi.stochastic import solve_expected_values
 
 from strategies import feasible, tiny_scenarios
 
@@ -462,8 +462,8 @@ def test_fake_clock_under_noise_stops_inside_the_sweeps_and_keeps_a_lower_bound(
 def test_resumed_kernel_calls_equal_one_call(name, noise):
     """advance() stopped after every few units of work and resumed reaches the same table as
     one uninterrupted call (same values, labels, counts)."""
-    from tidyplan.planners import rtdp_kernels as K
-    from tidyplan.planners.rtdp import _NumbaLRTDP
+    import tidyplan.planners.rtdp.kernels as K
+    from tidyplan.planners.rtdp.planner import _NumbaLRTDP
 
     mdp = golden_noisy(name, *noise) if noise else golden_mdp(name)
     tables = build_heuristic(mdp, "relaxed")

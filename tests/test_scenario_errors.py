@@ -4,7 +4,7 @@ the CLI exits 2 without a traceback and without half-written output. One test pe
 import pytest
 
 import tidyplan as tp
-from tidyplan.cli import main
+from tidyplan.cli.app import main
 
 BASE = """\
 grid: {size: [10, 8]}

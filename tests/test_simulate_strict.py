@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import tidyplan as tp
-from tidyplan.simulate import simulate
+from tidyplan.model.simulate import simulate
 
 from conftest import GOLDEN
 

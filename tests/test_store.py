@@ -9,11 +9,11 @@ import sys
 
 import pytest
 
-from tidyplan.cli import main
+from tidyplan.cli.app import main
 from tidyplan.errors import TidyplanError
-from tidyplan.executors import LocalExecutor
-from tidyplan.store import CorruptStoreError, ResultStore, StoreInUseError
-from tidyplan.suite import prepare_study, run_study
+from tidyplan.study.executors import LocalExecutor
+from tidyplan.study.store import CorruptStoreError, ResultStore, StoreInUseError
+from tidyplan.study.suite import prepare_study, run_study
 
 STUDY = """\
 name: st
@@ -22,7 +22,7 @@ receptacles: [drawer, bin]
 random: {objects: 2, toss: 1, seed: 3, episodes: 3}
 planners: [greedy]
 """
-HOLDER = ("import sys; from tidyplan.store import ResultStore; s = ResultStore(sys.argv[1]); s.acquire(); "
+HOLDER = ("import sys; from tidyplan.study.store import ResultStore; s = ResultStore(sys.argv[1]); s.acquire(); "
           "print('locked', flush=True); sys.stdin.read()")
 
 
@@ -103,7 +103,7 @@ def test_second_process_on_same_out_is_refused_with_exit_2(write_yaml, tmp_path,
     assert len((out / "records.jsonl").read_text().splitlines()) == 3
 
 
-FORKING_HOLDER = ("import os, sys, time; from tidyplan.store import ResultStore; s = ResultStore(sys.argv[1]); "
+FORKING_HOLDER = ("import os, sys, time; from tidyplan.study.store import ResultStore; s = ResultStore(sys.argv[1]); "
                   "s.acquire(); pid = os.fork()\n"
                   "if pid == 0:\n    print('child', s.lock.held, flush=True); time.sleep(120); os._exit(0)\n"
                   "time.sleep(0.5); print('locked', pid, flush=True); sys.stdin.read()")

@@ -5,12 +5,12 @@ import json
 import pytest
 
 import tidyplan as tp
-from tidyplan.cli import main
-from tidyplan.executors import LocalExecutor
-from tidyplan.runner import enrich, summarise
-from tidyplan.store import ResultStore
-from tidyplan.suite import prepare_study, run_study
-from tidyplan.sweep import fit_growth, load_sweep, sweep_rows
+from tidyplan.cli.app import main
+from tidyplan.study.executors import LocalExecutor
+from tidyplan.study.runner import enrich, summarise
+from tidyplan.study.store import ResultStore
+from tidyplan.study.suite import prepare_study, run_study
+from tidyplan.study.sweep import fit_growth, load_sweep, sweep_rows
 
 from conftest import GOLDEN
 
@@ -103,7 +103,7 @@ def test_process_pool_records_equal_in_process(write_yaml):
 
 def test_dask_local_cluster_records_equal_local(write_yaml):
     distributed = pytest.importorskip("distributed")
-    from tidyplan.executors import DaskExecutor
+    from tidyplan.study.executors import DaskExecutor
 
     study = prepare_study(write_yaml(LADDER))
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:

@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import tidyplan as tp
-from tidyplan.planners import vi_kernels as K
-from tidyplan.planners.value_iteration import (
+import tidyplan.planners.vi.kernels as K
+from tidyplan.planners.vi.planner import (
     PAPER_REWARDS,
     ValueIterationPlanner,
     estimate_size,

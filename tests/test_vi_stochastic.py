@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 
 import tidyplan as tp
-from tidyplan.dynamics import Dynamics, outcomes
-from tidyplan.planners.vi_stochastic import solve_expected_values
-from tidyplan.runner import RunTask, execute, summarise
+from tidyplan.model.dynamics import Dynamics, outcomes
+from tidyplan.planners.vi.stochastic import solve_expected_values
+from tidyplan.study.runner import RunTask, execute, summarise
 
 from conftest import DATA
 from strategies import feasible, tiny_scenarios

@@ -23,32 +23,32 @@ import sys
 import types
 from typing import TYPE_CHECKING, Any
 
-from ._version import __version__
+from tidyplan._version import __version__
 
 #: public name -> the submodule (relative to this package) that defines it
 _LAZY: dict[str, str] = {
-    **dict.fromkeys(("PLACE", "action_name", "pick"), ".actions"),
+    **dict.fromkeys(("PLACE", "action_name", "pick"), "tidyplan.model.actions"),
     **dict.fromkeys(("InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
-                     "TidyplanError", "UnknownPlannerError"), ".errors"),
-    **dict.fromkeys(("load_instances", "scenario_instances"), ".instances"),
-    **dict.fromkeys(("CleanupMDP", "State"), ".mdp"),
-    **dict.fromkeys(("FieldCache", "distance_field"), ".paths"),
+                     "TidyplanError", "UnknownPlannerError"), "tidyplan.errors"),
+    **dict.fromkeys(("load_instances", "scenario_instances"), "tidyplan.model.instances"),
+    **dict.fromkeys(("CleanupMDP", "State"), "tidyplan.model.mdp"),
+    **dict.fromkeys(("FieldCache", "distance_field"), "tidyplan.model.paths"),
     **dict.fromkeys(("Budget", "GreedyPlanner", "Plan", "Planner", "available_planners", "make_planner",
-                     "register_planner", "resolve_planner"), ".planners"),
-    "MCTSPlanner": ".planners.mcts",
-    "OrderingPlanner": ".planners.ordering",
-    "RTDPPlanner": ".planners.rtdp",
-    **dict.fromkeys(("ValueIterationPlanner", "ValueTable", "solve_values"), ".planners.value_iteration"),
-    "evaluate_order": ".ordering",
-    **dict.fromkeys(("Dynamics", "outcomes"), ".dynamics"),
-    **dict.fromkeys(("ReplanController", "controller_for", "run_episode"), ".closed_loop"),
-    **dict.fromkeys(("Record", "RunTask", "execute"), ".runner"),
-    **dict.fromkeys(("prepare_study", "run_study"), ".suite"),
-    **dict.fromkeys(("DaskExecutor", "LocalExecutor"), ".executors"),
+                     "register_planner", "resolve_planner"), "tidyplan.planners"),
+    "MCTSPlanner": "tidyplan.planners.mcts.planner",
+    "OrderingPlanner": "tidyplan.planners.ordering",
+    "RTDPPlanner": "tidyplan.planners.rtdp.planner",
+    **dict.fromkeys(("ValueIterationPlanner", "ValueTable", "solve_values"), "tidyplan.planners.vi.planner"),
+    "evaluate_order": "tidyplan.search",
+    **dict.fromkeys(("Dynamics", "outcomes"), "tidyplan.model.dynamics"),
+    **dict.fromkeys(("ReplanController", "controller_for", "run_episode"), "tidyplan.study.closed_loop"),
+    **dict.fromkeys(("Record", "RunTask", "execute"), "tidyplan.study.runner"),
+    **dict.fromkeys(("prepare_study", "run_study"), "tidyplan.study.suite"),
+    **dict.fromkeys(("DaskExecutor", "LocalExecutor"), "tidyplan.study.executors"),
     **dict.fromkeys(("ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile", "load_scenario", "parse_scenario"),
-                    ".scenario"),
-    **dict.fromkeys(("Result", "simulate"), ".simulate"),
-    **dict.fromkeys(("World", "check_feasible", "feasibility_report"), ".world"),
+                    "tidyplan.model.scenario"),
+    **dict.fromkeys(("Result", "simulate"), "tidyplan.model.simulate"),
+    **dict.fromkeys(("World", "check_feasible", "feasibility_report"), "tidyplan.model.world"),
 }
 
 __all__ = [
@@ -87,7 +87,7 @@ def __dir__() -> list[str]:
 
 class _Package(types.ModuleType):
     """Keeps a public name that is also a submodule's name (``simulate``) bound to the function:
-    importing ``tidyplan.simulate`` would otherwise rebind ``tidyplan.simulate`` to the module, as
+    importing ``tidyplan.model.simulate`` would otherwise rebind ``tidyplan.model.simulate`` to the module, as
     the eager ``from .simulate import simulate`` used to prevent."""
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -101,24 +101,24 @@ sys.modules[__name__].__class__ = _Package
 
 
 if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run time
-    from .actions import PLACE, action_name, pick  # noqa: F401
-    from .closed_loop import ReplanController, controller_for, run_episode  # noqa: F401
-    from .dynamics import Dynamics, outcomes  # noqa: F401
-    from .errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
+    from tidyplan.model.actions import PLACE, action_name, pick  # noqa: F401
+    from tidyplan.study.closed_loop import ReplanController, controller_for, run_episode  # noqa: F401
+    from tidyplan.model.dynamics import Dynamics, outcomes  # noqa: F401
+    from tidyplan.errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
                          TidyplanError, UnknownPlannerError)
-    from .executors import DaskExecutor, LocalExecutor  # noqa: F401
-    from .instances import load_instances, scenario_instances  # noqa: F401
-    from .mdp import CleanupMDP, State  # noqa: F401
-    from .ordering import evaluate_order  # noqa: F401
-    from .paths import FieldCache, distance_field  # noqa: F401
-    from .planners import (Budget, GreedyPlanner, Plan, Planner, available_planners, make_planner,  # noqa: F401
+    from tidyplan.study.executors import DaskExecutor, LocalExecutor  # noqa: F401
+    from tidyplan.model.instances import load_instances, scenario_instances  # noqa: F401
+    from tidyplan.model.mdp import CleanupMDP, State  # noqa: F401
+    from tidyplan.search import evaluate_order  # noqa: F401
+    from tidyplan.model.paths import FieldCache, distance_field  # noqa: F401
+    from tidyplan.planners import (Budget, GreedyPlanner, Plan, Planner, available_planners, make_planner,  # noqa: F401
                            register_planner, resolve_planner)
-    from .planners.mcts import MCTSPlanner  # noqa: F401
-    from .planners.ordering import OrderingPlanner  # noqa: F401
-    from .planners.rtdp import RTDPPlanner  # noqa: F401
-    from .planners.value_iteration import ValueIterationPlanner, ValueTable, solve_values  # noqa: F401
-    from .runner import Record, RunTask, execute  # noqa: F401
-    from .scenario import ObjectSpec, PlannerSpec, Scenario, ScenarioFile, load_scenario, parse_scenario  # noqa: F401
-    from .simulate import Result, simulate  # noqa: F401
-    from .suite import prepare_study, run_study  # noqa: F401
-    from .world import World, check_feasible, feasibility_report  # noqa: F401
+    from tidyplan.planners.mcts.planner import MCTSPlanner  # noqa: F401
+    from tidyplan.planners.ordering import OrderingPlanner  # noqa: F401
+    from tidyplan.planners.rtdp.planner import RTDPPlanner  # noqa: F401
+    from tidyplan.planners.vi.planner import ValueIterationPlanner, ValueTable, solve_values  # noqa: F401
+    from tidyplan.study.runner import Record, RunTask, execute  # noqa: F401
+    from tidyplan.model.scenario import ObjectSpec, PlannerSpec, Scenario, ScenarioFile, load_scenario, parse_scenario  # noqa: F401
+    from tidyplan.model.simulate import Result, simulate  # noqa: F401
+    from tidyplan.study.suite import prepare_study, run_study  # noqa: F401
+    from tidyplan.model.world import World, check_feasible, feasibility_report  # noqa: F401

@@ -31,11 +31,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .dynamics import sample_step
-from .instances import load_instances, scenario_instances
-from .paths import move_target
-from .scenario import Scenario, ScenarioFile, load_scenarios
-from .world import World
+from tidyplan.model.dynamics import sample_step
+from tidyplan.model.instances import load_instances, scenario_instances
+from tidyplan.model.paths import move_target
+from tidyplan.model.scenario import Scenario, ScenarioFile, load_scenarios
+from tidyplan.model.world import World
 
 ENV_ID = "tidyplan/Cleanup-v0"
 
@@ -205,7 +205,7 @@ class CleanupEnv(gym.Env):
             return None
         if self.render_mode == "ansi":
             return self._ansi()
-        from .viz import draw_instance
+        from tidyplan.viz import draw_instance
 
         fig = draw_instance(self.world, on_floor=self.status == 0, carried=self.carried if self.carried >= 0 else None,
                             robot_cell=self.cell, trail=self.trail,

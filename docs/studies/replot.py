@@ -8,8 +8,8 @@ import csv
 import json
 from pathlib import Path
 
-from tidyplan.runner import Record
-from tidyplan.sweep import fit_growth, sweep_rows
+from tidyplan.study.runner import Record
+from tidyplan.study.sweep import fit_growth, sweep_rows
 from tidyplan.viz import plot_budget_curves, plot_improvement, plot_scaling
 
 HERE = Path(__file__).parent

@@ -1,7 +1,7 @@
 """Planners behind one interface; see ``base`` for the plug-in API."""
 
-from .base import Budget, BudgetMeter, Plan, Planner, available_planners, make_planner, register_planner, resolve_planner
-from .greedy import GreedyPlanner
+from tidyplan.planners.base import Budget, BudgetMeter, Plan, Planner, available_planners, make_planner, register_planner, resolve_planner
+from tidyplan.planners.greedy import GreedyPlanner
 
 __all__ = [
     "Budget", "BudgetMeter", "Plan", "Planner", "available_planners", "make_planner", "register_planner",

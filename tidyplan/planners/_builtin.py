@@ -1,9 +1,9 @@
 """Imports the built-in planners so that their ``register_planner`` decorators run."""
 
-from . import greedy  # noqa: F401
-from . import value_iteration  # noqa: F401
-from . import mcts  # noqa: F401
-from . import ordering  # noqa: F401
-from . import ortools_planner  # noqa: F401  (OR-Tools is imported only when it plans)
-from . import lkh_planner  # noqa: F401  (elkai is imported only when it plans)
-from . import rtdp  # noqa: F401
+from tidyplan.planners import greedy  # noqa: F401
+import tidyplan.planners.vi.planner as value_iteration  # noqa: F401
+import tidyplan.planners.mcts.planner as mcts  # noqa: F401
+from tidyplan.planners import ordering  # noqa: F401
+import tidyplan.planners.peers.ortools_planner as ortools_planner  # noqa: F401  (OR-Tools is imported only when it plans)
+import tidyplan.planners.peers.lkh_planner as lkh_planner  # noqa: F401  (elkai is imported only when it plans)
+import tidyplan.planners.rtdp.planner as rtdp  # noqa: F401

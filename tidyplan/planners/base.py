@@ -20,7 +20,7 @@ from typing import Any, Callable, ClassVar, Optional
 
 import numpy as np
 
-from ..errors import InvalidPlanError, UnknownPlannerError
+from tidyplan.errors import InvalidPlanError, UnknownPlannerError
 
 ENTRY_POINT_GROUP = "tidyplan.planners"
 
@@ -36,7 +36,7 @@ class Budget:
 
     Immutable: a planner's default is ``None`` passed to ``plan`` (the only "use the default"
     sentinel), never a shared instance. ``seconds`` covers everything ``plan`` does after it is
-    called, setup included; compiling kernels is never planning (``tidyplan.warmup``). A planner
+    called, setup included; compiling kernels is never planning (``tidyplan.study.warmup``). A planner
     returns by ``seconds + grace_seconds(seconds)``. What one *iteration* is differs per planner
     (docs/plugins.md has the table). ``clock`` is injectable so tests can drive a seconds budget
     deterministically.
@@ -120,7 +120,7 @@ class BudgetMeter:
 
 @dataclass
 class Plan:
-    """A planner's answer: primitive action codes (see ``tidyplan.actions``) and statistics.
+    """A planner's answer: primitive action codes (see ``tidyplan.model.actions``) and statistics.
 
     ``optimal`` is true only when the planner proved the plan time-optimal. ``stats`` holds
     planner-specific numbers (iterations, nodes, lower bounds, ...), JSON-serialisable.
@@ -200,7 +200,7 @@ def _entry_points() -> dict[str, Any]:
 
 def available_planners() -> list[str]:
     """Names of built-in and entry-point planners."""
-    from . import _builtin  # noqa: F401  (registers the built-ins)
+    from tidyplan.planners import _builtin  # noqa: F401  (registers the built-ins)
 
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
@@ -213,7 +213,7 @@ def resolve_planner(name: str, *, allow_import: bool = True) -> type:
     and ``--planner`` on the command line are the user's own choice, so they default to allowing
     it; names read from scenario files are gated earlier, by the loader (``allow_import=False``
     there unless the user passes ``--allow-import``)."""
-    from . import _builtin  # noqa: F401
+    from tidyplan.planners import _builtin  # noqa: F401
 
     if name in _REGISTRY:
         return _REGISTRY[name]

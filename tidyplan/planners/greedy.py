@@ -14,11 +14,11 @@ from typing import ClassVar, Optional
 
 import numpy as np
 
-from ..actions import PLACE, pick
-from ..errors import TidyplanError
-from ..legs import plan_leg
-from ..paths import nearest_reach_cells
-from .base import Budget, Plan, Planner, register_planner
+from tidyplan.model.actions import PLACE, pick
+from tidyplan.errors import TidyplanError
+from tidyplan.model.legs import plan_leg
+from tidyplan.model.paths import nearest_reach_cells
+from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 
 @register_planner("greedy")

@@ -1,6 +1,6 @@
 """``ordering``: plan by choosing the order of the jobs (capacity 1 makes every plan an order).
 
-* Few jobs: the exact (done set, robot cell) DP of ``tidyplan.ordering.heldkarp``; the plan is
+* Few jobs: the exact (done set, robot cell) DP of ``tidyplan.search.heldkarp``; the plan is
   proven optimal (``optimal=True``, ``stats["lower_bound"]`` = its t_total).
 * Otherwise: a starting order (nearest neighbour / insertion on the static port model), then
   ruin-and-recreate LNS with simulated annealing on that model, anytime under the budget; at every
@@ -24,16 +24,16 @@ from typing import ClassVar, Optional
 
 import numpy as np
 
-from ..errors import PlannerRefusedError, TidyplanError
-from ..ordering.bounds import lower_bound_cells
-from ..ordering.construct import farthest_first, insertion, nearest
-from ..ordering.evaluate import OrderEvaluator, evaluator_for
-from ..ordering.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
-from ..ordering.lns import SearchState, neighbours, run_lns
-from ..ordering.budgeted import fallback, memory_estimate, try_plan
-from ..ordering.budgeted import model as build_model
-from ..ordering.surrogate import tour_cost
-from .base import Budget, Plan, Planner, grace_seconds, register_planner
+from tidyplan.errors import PlannerRefusedError, TidyplanError
+from tidyplan.search.bounds import lower_bound_cells
+from tidyplan.search.construct import farthest_first, insertion, nearest
+from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
+from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
+from tidyplan.search.lns import SearchState, neighbours, run_lns
+from tidyplan.search.budgeted import fallback, memory_estimate, try_plan
+from tidyplan.search.budgeted import model as build_model
+from tidyplan.search.surrogate import tour_cost
+from tidyplan.planners.base import Budget, Plan, Planner, grace_seconds, register_planner
 
 @register_planner("ordering")
 @dataclass

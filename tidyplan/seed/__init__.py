@@ -8,12 +8,12 @@ reproduced exactly.  See docs/seed-compat.md.
     >>> rows = reproduce_paper()  # doctest: +SKIP
 """
 
-from .baseline import seed_baseline
-from .mdp import seed_value_iteration
-from .reproduce import reproduce_paper, time_seed
-from .result import SeedResult, SeedStats
-from .scene import PAPER_SCENES, PaperScene, SeedScene
-from .tables import SeedTables, build_tables
+from tidyplan.seed.baseline import seed_baseline
+from tidyplan.seed.mdp import seed_value_iteration
+from tidyplan.seed.reproduce import reproduce_paper, time_seed
+from tidyplan.seed.result import SeedResult, SeedStats
+from tidyplan.seed.scene import PAPER_SCENES, PaperScene, SeedScene
+from tidyplan.seed.tables import SeedTables, build_tables
 
 __all__ = [
     "PAPER_SCENES",

@@ -12,9 +12,9 @@ import heapq
 import math
 import time
 
-from .cost import path_distance, seed_time
-from .result import SeedResult, SeedStats
-from .scene import Point, SeedScene, corners
+from tidyplan.seed.cost import path_distance, seed_time
+from tidyplan.seed.result import SeedResult, SeedStats
+from tidyplan.seed.scene import Point, SeedScene, corners
 
 _SQRT2 = math.sqrt(2.0)
 #: The 8 moves with their Euclidean lengths.

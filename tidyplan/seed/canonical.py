@@ -8,8 +8,8 @@ never uses) are tossed into the recycling bin.
 
 from __future__ import annotations
 
-from ..scenario import ObjectSpec, Scenario
-from .scene import RECEPTACLE_NAMES, SeedScene
+from tidyplan.model.scenario import ObjectSpec, Scenario
+from tidyplan.seed.scene import RECEPTACLE_NAMES, SeedScene
 
 CANONICAL_NAMES = tuple(n.replace(" ", "_") for n in RECEPTACLE_NAMES)
 TOSS_RECEPTACLE = "recycling_bin"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from .scene import Point, SeedScene
+from tidyplan.seed.scene import Point, SeedScene
 
 #: Robot speed used by the seed (m/s); one lattice step is one metre.
 SPEED = 0.45

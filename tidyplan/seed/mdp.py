@@ -9,11 +9,11 @@ import time
 
 import numpy as np
 
-from .cost import path_distance, seed_time
-from .result import SeedResult, SeedStats
-from .scene import Point, SeedScene
-from .tables import SeedTables, build_tables, offgrid_loop_states
-from .vi import GAMMA, greedy_policy, value_iteration
+from tidyplan.seed.cost import path_distance, seed_time
+from tidyplan.seed.result import SeedResult, SeedStats
+from tidyplan.seed.scene import Point, SeedScene
+from tidyplan.seed.tables import SeedTables, build_tables, offgrid_loop_states
+from tidyplan.seed.vi import GAMMA, greedy_policy, value_iteration
 
 #: Rollout step limit.
 MAX_ROLLOUT_STEPS = 200

@@ -6,9 +6,9 @@ import statistics
 import time
 from typing import Any
 
-from .baseline import seed_baseline
-from .mdp import seed_value_iteration
-from .scene import PAPER_SCENES, SeedScene
+from tidyplan.seed.baseline import seed_baseline
+from tidyplan.seed.mdp import seed_value_iteration
+from tidyplan.seed.scene import PAPER_SCENES, SeedScene
 
 
 def time_seed(scene: SeedScene, repeats: int = 5) -> tuple[float, float, float]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .scene import Point
+from tidyplan.seed.scene import Point
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .scene import SeedScene, corners
-from .states import StatusSpace, enumerate_statuses
+from tidyplan.seed.scene import SeedScene, corners
+from tidyplan.seed.states import StatusSpace, enumerate_statuses
 
 #: Move names and offsets in the seed's order (n = +y, e = +x).
 MOVE_NAMES: tuple[str, ...] = ("n", "ne", "e", "se", "s", "sw", "w", "nw")

@@ -4,9 +4,9 @@ Nothing here uses pyplot or shows a window: every figure is a ``Figure`` on its 
 written to a file. Importing this package does not change the user's matplotlib backend.
 """
 
-from .animate import animate_plans, check_animation_path
-from .draw import draw_instance, save_instance_png
-from .plots import plot_budget_curves, plot_improvement, plot_scaling
+from tidyplan.viz.animate import animate_plans, check_animation_path
+from tidyplan.viz.draw import draw_instance, save_instance_png
+from tidyplan.viz.plots import plot_budget_curves, plot_improvement, plot_scaling
 
 __all__ = [
     "draw_instance",

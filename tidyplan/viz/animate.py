@@ -1,6 +1,6 @@
 """Animating plans: the cleaning replayed frame by frame, several planners side by side.
 
-Each plan is first judged by ``tidyplan.simulate`` (an illegal plan raises ``InvalidPlanError``),
+Each plan is first judged by ``tidyplan.model.simulate`` (an illegal plan raises ``InvalidPlanError``),
 then replayed here in plain Python to know the robot's cell, the objects still on the floor and the
 carried object after every action, and the simulated clock (the sum of action durations).
 The panels share one clock: a frame at time ``t`` shows every plan after its actions finished by
@@ -17,12 +17,12 @@ import numpy as np
 from matplotlib import animation
 from matplotlib.artist import Artist
 
-from ..actions import PICK0, PLACE
-from ..errors import TidyplanError
-from ..paths import DX, DY, MOVE_LEN
-from ..simulate import simulate
-from ..world import World
-from .draw import InstanceView, add_legend, instance_figure
+from tidyplan.model.actions import PICK0, PLACE
+from tidyplan.errors import TidyplanError
+from tidyplan.model.paths import DX, DY, MOVE_LEN
+from tidyplan.model.simulate import simulate
+from tidyplan.model.world import World
+from tidyplan.viz.draw import InstanceView, add_legend, instance_figure
 
 _EPS = 1e-9
 

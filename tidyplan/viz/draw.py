@@ -19,8 +19,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle, RegularPolygon
 from matplotlib.ticker import MaxNLocator
 
-from ..world import World
-from ._common import FLOOR, OBSTACLE, ROBOT, TRAIL, new_figure, palette
+from tidyplan.model.world import World
+from tidyplan.viz._common import FLOOR, OBSTACLE, ROBOT, TRAIL, new_figure, palette
 
 _OUTLINE = [pe.withStroke(linewidth=2.5, foreground="white")]
 

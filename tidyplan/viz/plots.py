@@ -19,8 +19,8 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 from matplotlib.transforms import blended_transform_factory
 
-from ..errors import TidyplanError
-from ._common import mean_ci, new_figure, ordered_unique, planner_colours, save_png_svg
+from tidyplan.errors import TidyplanError
+from tidyplan.viz._common import mean_ci, new_figure, ordered_unique, planner_colours, save_png_svg
 
 _MIN_SECONDS = 1e-6  # log axes cannot show 0 s; faster runs are drawn at 1 us
 

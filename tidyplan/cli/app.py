@@ -1,0 +1,655 @@
+"""The ``tidyplan`` command line: run, sweep, animate, show, validate, reproduce, planners.
+
+Errors a user can fix (bad files, unknown planners, refused work) print one line naming the file,
+the field and the fix, and exit with status 2; nothing is half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+import textwrap
+from typing import Optional, Sequence
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from tidyplan import __version__
+from tidyplan.cli.tables import Col, fitted_table, fitted_tables
+from tidyplan.errors import TidyplanError
+
+EXIT_USAGE = 2
+
+DESCRIPTION = """\
+tidyplan: plan how a mobile manipulator tidies a cluttered floor.
+
+Every plan is replayed by one simulator of the canonical model; reported times
+are replayed ones."""
+
+RUN_EPILOG = """\
+The planners run are --planner names if given, else the file's planners: list,
+else greedy. greedy (TidyBot's nearest-object baseline) always runs as the
+reference for improvements. With --json, stdout holds one JSON array of records
+(scenario, episode, planner, t_total, t_travel, t_handling, plan_s, optimal,
+valid, ...); progress goes to stderr.
+
+examples:
+  tidyplan run scenarios/large.yaml
+  tidyplan run scenarios/small.yaml --planner greedy --json
+  tidyplan run scenarios/paper.yaml --seed 3 --episodes 5
+  tidyplan run my.yaml --planner mypkg.planners:MyPlanner   (mypkg/ in the cwd)
+  tidyplan run scenarios/large.yaml --out results/ --workers 2
+  tidyplan run scenarios/budgets.yaml --budget 0.5s    (all but greedy at 0.5 s)
+  tidyplan run scenarios/large.yaml -p ordering --budget 2s,5000it
+
+A planner entry in the file may give a budget ladder, one run per budget:
+  planners: [greedy, {name: mcts, budgets: [{iterations: 100},
+                                            {iterations: 1000}]}]
+--budget replaces the file's budgets (ladders included) for the --planner
+planners, or for all the file's planners but greedy when no --planner is given.
+
+The first run after an install compiles numba kernels (about 2 min, once; it
+says so on stderr); `tidyplan warmup` does it ahead of time."""
+
+SWEEP_EPILOG = """\
+example file:
+  grid: {size: 10}
+  receptacles: [drawer, closet, bin]
+  sweep: {size: [25, 50, 100], objects: [5, 10, 20], toss_fraction: 0.5,
+          seeds: 3}
+  planners: [greedy, vi]
+
+(grid.size is replaced by each swept size)"""
+
+BUDGET_HELP = ("compute budget replacing the file's budgets: seconds (2s), iterations (5000it) or both "
+               "(2s,5000it); for the --planner planners, else all the file's planners but greedy")
+
+
+def _wrap(text: str) -> str:
+    """A description wrapped to 78 columns (raw-description parsers keep line breaks as given)."""
+    return textwrap.fill(" ".join(text.split()), 78)
+
+
+def _executor_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes (default: one per core; 1 = in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (pip install 'tidyplan[dask]')")
+
+
+def _allow_import_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-import", action="store_true",
+                   help="let the file's planners: name module:Class planners, importing (running) that module's "
+                        "code; only for files you trust (--planner module:Class needs no flag)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tidyplan", description=DESCRIPTION,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"tidyplan {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser("run", help="run planners on every instance of a scenario file",
+                         description="Run planners on every instance of a scenario file and compare them.",
+                         epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    run.add_argument("file", help="scenario YAML file (format: README, docs/scenarios.md)")
+    run.add_argument("--planner", "-p", action="append", default=[], metavar="NAME",
+                     help="planner to run (repeatable): a name from `tidyplan planners` or module:Class")
+    run.add_argument("--json", action="store_true", help="print the records as one JSON array on stdout")
+    run.add_argument("--seed", type=int, default=None, help="base seed for random instances (episode k uses seed+k)")
+    run.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
+    run.add_argument("--out", metavar="DIR", default=None,
+                     help="write records.jsonl (as runs finish), records.csv and plots here; re-running with the "
+                          "same DIR skips the runs already there")
+    run.add_argument("--budget", metavar="BUDGET", default=None, help=BUDGET_HELP)
+    _allow_import_arg(run)
+    _executor_args(run)
+
+    val = sub.add_parser("validate", help="check a scenario file and report its instances",
+                         description="Validate a scenario file: schema, cells, names and feasibility.")
+    val.add_argument("file", help="scenario YAML file")
+    val.add_argument("--seed", type=int, default=None, help="base seed for random instances")
+    val.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
+    val.add_argument("--allow-import", action="store_true",
+                     help="let the file's planners: name module:Class planners (their modules are imported to "
+                          "check them); without it such a file is refused and nothing is imported")
+
+    sw = sub.add_parser("sweep", help="scalability study over floor sizes and object counts",
+                        description=_wrap("Run a scalability sweep: every (size, objects) setting of the file's "
+                                          "sweep: section, K seeds each; print planning time and t_total per "
+                                          "setting with fitted growth exponents, and plot them log-log."),
+                        epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sw.add_argument("file", help="sweep YAML file (a scenario file with a sweep: section)")
+    sw.add_argument("--out", metavar="DIR", required=True, help="write records, CSV and plots here; re-running resumes")
+    sw.add_argument("--planner", "-p", action="append", default=[], metavar="NAME", help="planner to run (repeatable)")
+    sw.add_argument("--budget", metavar="BUDGET", default=None, help=BUDGET_HELP)
+    _allow_import_arg(sw)
+    _executor_args(sw)
+
+    an = sub.add_parser("animate", help="animate a planner cleaning one instance (GIF or MP4)",
+                        description="Animate the cleaning of one instance: objects vanish as they are picked, the "
+                                    "carried object rides on the robot, the trail and a clock in seconds are drawn. "
+                                    "--vs puts a second planner beside it on the same instance.")
+    an.add_argument("file", help="scenario YAML file")
+    an.add_argument("--planner", "-p", required=True, metavar="NAME", help="planner to animate")
+    an.add_argument("--vs", metavar="NAME", default=None, help="a second planner, drawn side by side")
+    an.add_argument("--out", required=True, metavar="FILE", help="output .gif (or .mp4 where ffmpeg exists)")
+    an.add_argument("--episode", type=int, default=0, metavar="K", help="which instance of the file (default 0)")
+    an.add_argument("--seed", type=int, default=None, help="base seed for random instances")
+    an.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    an.add_argument("--max-frames", type=int, default=400, help="frame cap; long plans are subsampled (default 400)")
+    _allow_import_arg(an)
+
+    sh = sub.add_parser("show", help="draw one instance as a PNG",
+                        description="Draw one instance of a scenario file (obstacles, receptacles, objects, start).")
+    sh.add_argument("file", help="scenario YAML file")
+    sh.add_argument("--out", required=True, metavar="FILE", help="output PNG")
+    sh.add_argument("--episode", type=int, default=0, metavar="K", help="which instance of the file (default 0)")
+    sh.add_argument("--seed", type=int, default=None, help="base seed for random instances")
+    _allow_import_arg(sh)
+
+    rep = sub.add_parser("reproduce", help="reproduce the seed paper's two published rows",
+                         description="Reproduce the seed paper's published baseline and MDP times with its own "
+                                     "model (tidyplan.seed), beside the canonical model's greedy and exact vi "
+                                     "on the same scenes.")
+    rep.add_argument("--json", action="store_true", help="print the rows as JSON")
+
+    pl = sub.add_parser("planners", help="list the available planners, or one planner's parameters",
+                        description=_wrap("List built-in planners and those installed through the tidyplan.planners "
+                                          "entry points; with a NAME, that planner's parameters (default, type, one "
+                                          "line each), its default budget and what one iteration is."),
+                        epilog="examples:\n  tidyplan planners\n  tidyplan planners mcts\n\n"
+                               "Parameters go in the scenario file: planners: [{name: mcts, c: 2.0}]",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    pl.add_argument("name", nargs="?", default=None, metavar="NAME", help="a planner name or module:Class")
+
+    wu = sub.add_parser("warmup", help="compile the numba kernels ahead of the first run",
+                        description="Compile (or load from numba's disk cache) every kernel the planners use, so "
+                                    "that the first timed run does not pay for it; prints how long it took and where "
+                                    "the cache lives (NUMBA_CACHE_DIR, else __pycache__ beside the installed modules).")
+    wu.add_argument("--planner", "-p", action="append", default=[], metavar="NAME",
+                    help="only these built-in planners (repeatable; default: all)")
+    return p
+
+
+def _cmd_sweep(args, console: Console, err: Console) -> int:
+    from tidyplan.study.executors import make_executor
+    from tidyplan.study.store import ResultStore
+    from tidyplan.study.suite import prepare_study, run_study
+    from tidyplan.study.sweep import fit_growth, format_fit, load_sweep, sweep_rows
+
+    sfs, names = _with_budget(load_sweep(args.file, allow_import=args.allow_import), args.planner, args.budget)
+    study = prepare_study(args.file, names, scenarios=sfs, allow_import=args.allow_import)
+    executor = make_executor(args.workers, args.scheduler)
+    _cold_note(err)
+    store = ResultStore(args.out)
+    with store.writing():  # one writer per --out, plots included
+        resumed = _Resumed(err, len(study.tasks), store.dir)
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=err, transient=True, disable=not err.is_terminal) as prog:
+            task = prog.add_task("sweep", total=len(study.tasks))
+
+            def tick(rec, cached):
+                resumed.see(cached)
+                prog.update(task, advance=1, description=f"{rec.scenario}: {rec.planner}")
+
+            records = run_study(study, executor, out=store, on_record=tick)
+        resumed.flush()
+        rows = sweep_rows(records)
+        cols = [Col("planner", "left"), Col("size"), Col("objects"), Col("runs"), Col("plan s"), Col("t_total s")]
+        cells = []
+        for r in rows:
+            refused = f"refused ({r['n_refused']}/{r['runs']})" if r["n_refused"] else None
+            cells.append([r["planner"], str(r["size"]), str(r["objects"]), str(r["runs"]),
+                          refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
+                          refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else "")])
+        table, _ = fitted_table(console, cols, cells, title=f"{args.file}: scalability ({len(records)} runs; "
+                                                            "means over the seeds)")
+        console.print(table)
+        fits_t, fits_q = fit_growth(rows, "plan_s"), fit_growth(rows, "t_total")
+        fit_cells = [[p, format_fit(fits_t.get(p, {})), format_fit(fits_q.get(p, {}))]
+                     for p in dict.fromkeys(r["planner"] for r in rows)]
+        fits, _ = fitted_table(console, [Col("planner", "left"), Col("planning time ~", "left"), Col("t_total ~", "left")],
+                               fit_cells, title="fitted growth (log-log least squares over the settings)")
+        console.print(fits)
+        from tidyplan.viz import plot_scaling
+
+        files = [store.jsonl, store.csv]
+        for x in ("size", "objects"):
+            if len({r[x] for r in rows}) > 1:
+                files += plot_scaling(rows, str(store.dir / f"scaling_{x}"), x=x,
+                                      fits={p: f[x] for p, f in fits_t.items() if x in f})
+        err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
+        return 0
+
+
+class _Resumed:
+    """Counts the runs a study found already done (``cached`` in run_study's callback) and says so
+    once: "resumed: N of M runs already in DIR", as soon as the first new run completes (or at
+    the end when nothing was left to run)."""
+
+    def __init__(self, err: Console, total: int, where):
+        self.err, self.total, self.where = err, total, where
+        self.cached, self.said = 0, False
+
+    def see(self, cached: bool) -> None:
+        if cached:
+            self.cached += 1
+        else:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.cached and not self.said:
+            self.said = True
+            self.err.print(f"resumed: {self.cached} of {self.total} runs already in {self.where}",
+                           markup=False, highlight=False, soft_wrap=True)
+
+
+def _with_budget(sfs, planners: Sequence[str], budget: Optional[str]):
+    """(scenario files, planner names) for prepare_study, with ``--budget`` written into each
+    file's planner list (then the names are already in it)."""
+    if budget is None:
+        return sfs, list(planners)
+    from tidyplan.cli.budget import override_budgets, parse_budget
+
+    b = parse_budget(budget)
+    return [sf.model_copy(update={"planners": override_budgets(sf.planners, planners, b)}) for sf in sfs], []
+
+
+def _cold_note(err: Console) -> None:
+    """Say once, before a study starts, that numba's cache is cold and the first run compiles."""
+    from tidyplan.study.warmup import COLD_ESTIMATE_S, needs_compiling
+
+    if needs_compiling():
+        err.print(f"compiling kernels, first run only: about {COLD_ESTIMATE_S} s (see tidyplan warmup)",
+                  markup=False, highlight=False, soft_wrap=True)
+
+
+def _explicit_note(sfs, args) -> Optional[str]:
+    """A one-line warning when --episodes/--seed cannot apply: files with explicit objects (and a
+    fixed start) describe exactly one instance."""
+    given = [f"--{k} {v}" for k, v in (("episodes", args.episodes), ("seed", args.seed)) if v is not None]
+    fixed = [sf.name for sf in sfs if sf.random is None and sf.robot.start is not None
+             and isinstance(sf.receptacles, dict)]
+    if not given or not fixed:
+        return None
+    which = fixed[0] if len(fixed) == 1 else f"{len(fixed)} of {len(sfs)} scenarios"
+    return f"warning: {' and '.join(given)} ignored: {which} has explicit objects (one instance)"
+
+
+def _pick_instance(args):
+    from tidyplan.model.instances import load_instances
+    from tidyplan.model.limits import MAX_EPISODES
+
+    if not 0 <= args.episode < MAX_EPISODES:
+        raise TidyplanError(f"{args.file}: --episode: expected 0..{MAX_EPISODES - 1}, got {args.episode}")
+    insts = load_instances(args.file, seed=args.seed, episodes=None if args.seed is None else args.episode + 1,
+                           allow_import=getattr(args, "allow_import", False))
+    if not 0 <= args.episode < len(insts):
+        raise TidyplanError(f"{args.file}: --episode: expected 0..{len(insts) - 1}, got {args.episode}")
+    return insts[args.episode]
+
+
+def _cmd_show(args, console: Console) -> int:
+    from tidyplan.viz import save_instance_png
+    from tidyplan.model.world import World
+
+    if not args.out.lower().endswith(".png"):
+        raise TidyplanError(f"--out {args.out}: expected a .png file name")
+    path = save_instance_png(World.from_scenario(_pick_instance(args)), args.out)
+    console.print(f"wrote {path}")
+    return 0
+
+
+def _cmd_animate(args, console: Console) -> int:
+    from tidyplan.model.mdp import CleanupMDP
+    from tidyplan.planners.base import make_planner
+    from tidyplan.model.simulate import simulate
+    from tidyplan.viz import animate_plans, check_animation_path
+    from tidyplan.model.world import World
+
+    if not args.out.lower().endswith((".gif", ".mp4")):
+        raise TidyplanError(f"--out {args.out}: expected a .gif or .mp4 file name")
+    check_animation_path(args.out)  # a missing ffmpeg fails now, not after the planning
+    world = World.from_scenario(_pick_instance(args))
+    names = [args.planner] + ([args.vs] if args.vs else [])
+    planners = [(n, make_planner(n)) for n in names]  # fail on a bad name before any planning
+    _cold_note(Console(stderr=True, emoji=False))
+    plans = []
+    for name, planner in planners:
+        plan = planner.plan(CleanupMDP(world), None)
+        res = simulate(world, plan.actions, planner=name)
+        plans.append((name, plan.actions))
+        console.print(f"{name}: t_total {res.t_total:.2f} s")
+    path = animate_plans(world, plans, args.out, fps=args.fps, max_frames=args.max_frames)
+    console.print(f"wrote {path}")
+    return 0
+
+
+def _cmd_reproduce(args, console: Console) -> int:
+    from tidyplan.model.mdp import CleanupMDP
+    from tidyplan.planners.base import make_planner
+    from tidyplan.seed import PAPER_SCENES, reproduce_paper
+    from tidyplan.seed.canonical import to_canonical
+    from tidyplan.model.simulate import simulate
+    from tidyplan.model.world import World, check_feasible
+
+    rows = reproduce_paper()
+    for row, ps in zip(rows, PAPER_SCENES):
+        world = World.from_scenario(to_canonical(ps.scene))
+        check_feasible(world, f"seed scene {ps.label}")
+        for key, name in (("canonical_greedy", "greedy"), ("canonical_vi", "vi")):
+            plan = make_planner(name).plan(CleanupMDP(world))
+            row[key] = simulate(world, plan.actions, planner=name).t_total
+            row[key + "_optimal"] = bool(plan.optimal)
+    if args.json:
+        json.dump(rows, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    cols = [Col("scene", "left"), Col("paper baseline"), Col("paper MDP"), Col("seed baseline"), Col("seed MDP"),
+            Col("greedy"), Col("vi (opt.)"), Col("vi vs greedy")]
+    cells = [[r["scene"], f"{r['paper_baseline']:.2f}", f"{r['paper_mdp']:.2f}", f"{r['seed_baseline']:.2f}",
+              f"{r['seed_mdp']:.2f}", f"{r['canonical_greedy']:.2f}", f"{r['canonical_vi']:.2f}",
+              f"{100 * (r['canonical_greedy'] - r['canonical_vi']) / r['canonical_greedy']:+.2f}%"] for r in rows]
+    table, _ = fitted_table(console, cols, cells, title="The seed paper reproduced, and the same scenes in the "
+                                                        "canonical model (seconds)")
+    console.print(table)
+    console.print("scene: (N, n_obj, n_t). paper: the published figures; seed: tidyplan.seed, the paper's own "
+                  "model; greedy and vi (proven optimal): the canonical model on the same scenes.",
+                  highlight=False)
+    for r in rows:
+        console.print(f"{r['scene']}: seed value iteration {r['vi_sweeps']} sweeps in {1e3 * r['vi_seconds']:.1f} ms "
+                      f"(first call, JIT compile or cache load: {r['compile_seconds']:.2f} s)")
+    return 0
+
+
+def _cmd_planners(args, console: Console) -> int:
+    from tidyplan.cli.planner_info import budget_text, summary_line
+    from tidyplan.planners.base import available_planners, resolve_planner
+
+    if args.name is not None:
+        return _cmd_planner_detail(args.name, console)
+    cells = [[name, summary_line(resolve_planner(name)), budget_text(resolve_planner(name).default_budget)]
+             for name in available_planners()]
+    table, _ = fitted_table(console, [Col("name", "left"), Col("description", "left"), Col("default budget", "left", 1)],
+                            cells, title="planners")
+    console.print(table)
+    console.print("`tidyplan planners NAME` lists a planner's parameters.", markup=False, highlight=False)
+    return 0
+
+
+def _cmd_planner_detail(name: str, console: Console) -> int:
+    """One planner: what it is, its default budget, what an iteration is, and its parameters."""
+    from tidyplan.cli.planner_info import budget_text, planner_params, summary_line
+    from tidyplan.planners.base import resolve_planner
+
+    cls = resolve_planner(name)
+    console.print(f"{name}: {summary_line(cls)}", markup=False, highlight=False)
+    default = getattr(cls, "default_budget", None)
+    how = ("anytime: it searches until the budget is spent" if getattr(cls, "spends_budget", False)
+           else "the budget is a cap: it stops as soon as it is done")
+    console.print(f"default budget: {budget_text(default)} ({how})", markup=False, highlight=False)
+    means = getattr(cls, "iteration_means", None)
+    if means:
+        console.print(f"one iteration: {means}", markup=False, highlight=False)
+    params = planner_params(cls)
+    if not params:
+        console.print("parameters: none", markup=False, highlight=False)
+        return 0
+    table, _ = fitted_table(console, [Col("parameter", "left"), Col("default", "left"), Col("type", "left", 1),
+                                      Col("what", "left")],
+                            [[p.name, p.default, p.type, p.help] for p in params], title="parameters")
+    console.print(table)
+    console.print(f"set them in a scenario file: planners: [{{name: {name}, {params[0].name}: {params[0].default}}}]",
+                  markup=False, highlight=False)
+    return 0
+
+
+def _cmd_validate(args, console: Console) -> int:
+    from tidyplan.model.instances import scenario_instances
+    from tidyplan.model.scenario import load_scenarios
+
+    for sf in load_scenarios(args.file, allow_import=args.allow_import):
+        insts = scenario_instances(sf, seed=args.seed, episodes=args.episodes, path=args.file)
+        sc = insts[0]
+        if sf.sweep is not None:
+            sw = sf.sweep
+            console.print(f"[green]ok[/green] {args.file}: {sf.name}: sweep of {len(sw.size) * len(sw.objects)} "
+                          f"setting(s), sizes {sw.size} x objects {sw.objects}, toss fraction {sw.toss_fraction:g}, "
+                          f"{args.episodes or sw.seeds} seed(s) each from seed {sw.seed if args.seed is None else args.seed}: "
+                          f"{len(insts)} instance(s), {len(sc.receptacles)} receptacles; all feasible",
+                          markup=True, highlight=False)
+        else:
+            console.print(f"[green]ok[/green] {args.file}: {sf.name}: {len(insts)} instance(s), {sc.width}x{sc.height} "
+                          f"grid, {sc.n_objects} objects ({sc.n_toss} toss), {len(sc.receptacles)} receptacles, "
+                          f"{len(sc.obstacles)} obstacle cells; all feasible", highlight=False)
+        imports = sorted({s.imports for s in sf.planners or () if s.imports})
+        if imports:
+            console.print(f"imports (allowed by --allow-import): {', '.join(imports)} for planners "
+                          f"{', '.join(s.name for s in sf.planners if s.imports)}", markup=False, highlight=False)
+    return 0
+
+
+def _fmt(x: Optional[float], spec: str = ".2f") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+#: the run summary's columns; ``drop`` says which go first on a narrow terminal
+_SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=2),
+                 Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5), Col("plan s", drop=1),
+                 Col("optimal", drop=3)]
+_MEANINGS = {
+    "t_total s": "mean t_total in seconds over the instances",
+    "±95%": "its 95% CI",
+    "vs greedy": "mean improvement over the greedy baseline on the same instances",
+    "CRN Δ s": "mean paired difference to greedy on the same outcome streams, negative = faster, with its 95% CI",
+    "gap": "mean excess over the proven optimum, or (*) over the best plan any run found",
+    "cert. gap": "the worst excess over the planner's own lower bound, so the plan is at most that far from optimal",
+    "plan s": "mean planning seconds",
+    "optimal": "plans proven optimal / plans",
+}
+
+
+def _summary_tables(console: Console, records) -> tuple[list, str]:
+    """The run summary, one table per scenario (its name as the title), fitted to the console; and
+    the note that explains the columns shown and names those left out for lack of width."""
+    from tidyplan.study.runner import summarise
+
+    rows = summarise(records)
+    stochastic = any(r["mc_episodes"] for r in rows)
+    cols = [c for c in _SUMMARY_COLS if stochastic or c.header != "CRN Δ s"]
+    groups: dict[str, list] = {}
+    for row in rows:
+        imp, gap, ok = row["improvement_pct"], row["gap_pct"], row["runs"] - row["refused"]
+        d, ci = row["crn_diff"], row["crn_ci95"]
+        cells = {
+            "planner": row["planner"], "budget": row["budget_label"],
+            "runs": f"{row['runs']}" + (f" ({row['refused']} refused)" if row["refused"] else ""),
+            "t_total s": _fmt(row["mean"]), "±95%": "-" if row["ci95"] is None else f"±{row['ci95']:.2f}",
+            "vs greedy": "-" if imp is None else f"{imp:+.2f}%",
+            "CRN Δ s": "-" if d is None else f"{d:+.2f}" + ("" if ci is None else f" ±{ci:.2f}"),
+            "gap": "-" if gap is None else f"{gap:.2f}%" + ("" if row["reference"] == "optimum" else "*"),
+            "cert. gap": "-" if row["lb_gap_pct"] is None else f"<={max(0.0, row['lb_gap_pct']):.2f}%",
+            "plan s": _fmt(row["plan_s"], ".3f"), "optimal": f"{row['optimal']}/{ok}",
+        }
+        groups.setdefault(row["scenario"], []).append([cells[c.header] for c in cols])
+    n_inst = {}
+    for r in records:
+        n_inst.setdefault(r.scenario, set()).add(r.scenario_hash)
+    titled = [(f"{scen} ({len(n_inst.get(scen, ()))} instance{'s' if len(n_inst.get(scen, ())) != 1 else ''})", cells)
+              for scen, cells in groups.items()]
+    tables, hidden = fitted_tables(console, cols, titled)
+    shown = [c.header for c in cols if c.header not in hidden]
+    note = "; ".join(f"{h}: {_MEANINGS[h]}" for h in shown if h in _MEANINGS) + "."
+    if stochastic:
+        note += " Stochastic dynamics: t_total is the mean over Monte Carlo episodes."
+    if hidden:
+        note += f" Not shown at this width: {', '.join(hidden)} (a wider terminal or --json shows them)."
+    return tables, note
+
+
+def _estimate_note(study, workers: int) -> Optional[str]:
+    """A warning when the planners' budgets add up to more than about two minutes."""
+    from tidyplan.planners.base import resolve_planner
+
+    per_planner: dict[str, float] = {}
+    for t in study.tasks:
+        cls = resolve_planner(t.planner)
+        if not getattr(cls, "spends_budget", False):
+            continue
+        secs = (t.budget or {}).get("seconds")
+        if secs is None:
+            secs = getattr(getattr(cls, "default_budget", None), "seconds", None)
+        if secs:
+            per_planner[t.label] = per_planner.get(t.label, 0.0) + secs
+    total = sum(per_planner.values()) / max(1, workers)
+    if total <= 120:
+        return None
+    worst = max(per_planner, key=per_planner.get)
+    return (f"note: the planners' budgets add up to about {total / 60:.1f} min on {workers} worker(s) "
+            f"({worst}: {per_planner[worst]:.0f} s in all); lower budgets or --episodes for a quicker run")
+
+
+def _cmd_run(args, console: Console, err: Console) -> int:
+    from tidyplan.study.executors import make_executor
+    from tidyplan.model.scenario import load_scenarios
+    from tidyplan.study.store import ResultStore
+    from tidyplan.study.suite import prepare_study, run_study
+
+    if args.episodes is not None and args.episodes < 1:
+        raise TidyplanError(f"{args.file}: --episodes: expected a positive integer, got {args.episodes}")
+    sfs, names = _with_budget(load_scenarios(args.file, allow_import=args.allow_import), args.planner, args.budget)
+    study = prepare_study(args.file, names, seed=args.seed, episodes=args.episodes, scenarios=sfs,
+                          allow_import=args.allow_import)  # validates all
+    explicit = _explicit_note(sfs, args)
+    if explicit:
+        err.print(explicit, markup=False, highlight=False, soft_wrap=True)
+    executor = make_executor(args.workers, args.scheduler)
+    note = _estimate_note(study, getattr(executor, "workers", 1))
+    if note:
+        err.print(note, markup=False, highlight=False)
+    _cold_note(err)
+    store = ResultStore(args.out) if args.out else None
+    with store.writing() if store is not None else contextlib.nullcontext():  # one writer per --out, plots included
+        resumed = _Resumed(err, len(study.tasks), store.dir if store else "")
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=err, transient=True, disable=not err.is_terminal) as prog:
+            task = prog.add_task("planning", total=len(study.tasks))
+
+            def tick(rec, cached):
+                resumed.see(cached)
+                prog.update(task, advance=1, description=f"{rec.scenario} ep {rec.episode}: {rec.planner}"
+                            + (" (already done)" if cached else ""))
+
+            records = run_study(study, executor, out=store, on_record=tick)
+        resumed.flush()
+        if args.json:
+            json.dump([r.as_dict() for r in records], sys.stdout, indent=1)
+            sys.stdout.write("\n")
+        else:
+            n_inst = len({r.scenario_hash for r in records})
+            console.print(f"{args.file}: {n_inst} instance(s); mean t_total in seconds, replayed by the simulator",
+                          markup=False, highlight=False)
+            tables, explain = _summary_tables(console, records)
+            for t in tables:
+                console.print(t)
+            console.print(explain, markup=False, highlight=False)
+            for r in records:
+                if r.refused:
+                    console.print(f"[yellow]refused[/yellow] {r.planner} on {r.scenario} episode {r.episode}: {r.refused}")
+        if store is not None:
+            from tidyplan.study.runner import enrich
+            from tidyplan.viz import plot_budget_curves, plot_improvement
+
+            rows = enrich(records)
+            files = [store.jsonl, store.csv]
+            files += plot_budget_curves(rows, str(store.dir / "budget_curves"), metric="t_total")
+            if any(d["gap_pct"] is not None for d in rows):
+                files += plot_budget_curves(rows, str(store.dir / "budget_gap"), metric="gap")
+            files += plot_improvement(rows, str(store.dir / "improvement"))
+            err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
+        return 0
+
+
+def _cmd_warmup(args, console: Console) -> int:
+    """Compile or load every kernel now; say how long it took and where numba keeps them."""
+    from tidyplan.study.warmup import COLD_ESTIMATE_S, needs_compiling, warm_up
+
+    cold = needs_compiling()
+    if cold:
+        console.print(f"compiling kernels, first run only: about {COLD_ESTIMATE_S} s", markup=False, highlight=False)
+    secs = warm_up(args.planner or None)
+    console.print(f"{'compiled' if cold else 'loaded'} the kernels of "
+                  f"{', '.join(args.planner) if args.planner else 'every built-in planner'} in {secs:.1f} s",
+                  markup=False, highlight=False)
+    where, writable = numba_cache_dir()
+    console.print(f"numba cache: {where}" + ("" if writable else " (not writable: every process compiles again; "
+                                                                   "set NUMBA_CACHE_DIR to a writable directory)"),
+                  markup=False, highlight=False)
+    return 0
+
+
+def numba_cache_dir() -> tuple[str, bool]:
+    """Where numba keeps tidyplan's compiled kernels, and whether it can write there:
+    ``NUMBA_CACHE_DIR`` if set, else the ``__pycache__`` folders beside the installed modules."""
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if env:
+        return env, os.access(env, os.W_OK) or not os.path.exists(env)
+    pkg = os.path.dirname(os.path.abspath(__file__))
+    return f"__pycache__ folders under {pkg}", os.access(pkg, os.W_OK)
+
+
+def _import_from_cwd(args) -> None:
+    """Let ``--planner module:Class`` import from the current directory, as ``python -m`` would:
+    the console script's sys.path does not hold the cwd."""
+    given = getattr(args, "planner", None)  # a list (run, sweep, warmup) or one name (animate)
+    names = [given] if isinstance(given, str) else list(given or [])
+    names += [v for v in (getattr(args, "vs", None), getattr(args, "name", None)) if isinstance(v, str)]
+    if any(":" in n for n in names):
+        cwd = os.getcwd()
+        if cwd not in sys.path and "" not in sys.path:
+            sys.path.insert(0, cwd)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``tidyplan`` command; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    console = Console(highlight=False, emoji=False)  # the terminal's width; piped: COLUMNS, else 80
+    err = Console(stderr=True, emoji=False)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    _import_from_cwd(args)
+    try:
+        if args.command == "run":
+            return _cmd_run(args, console, err)
+        if args.command == "validate":
+            return _cmd_validate(args, console)
+        if args.command == "sweep":
+            return _cmd_sweep(args, console, err)
+        if args.command == "show":
+            return _cmd_show(args, console)
+        if args.command == "animate":
+            return _cmd_animate(args, console)
+        if args.command == "reproduce":
+            return _cmd_reproduce(args, console)
+        if args.command == "planners":
+            return _cmd_planners(args, console)
+        if args.command == "warmup":
+            return _cmd_warmup(args, console)
+    except TidyplanError as exc:
+        err.print(f"tidyplan: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        err.print("tidyplan: interrupted", markup=False)
+        return 130
+    parser.error(f"unknown command {args.command!r}")
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

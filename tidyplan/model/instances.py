@@ -1,0 +1,150 @@
+"""Concrete instances of a scenario file: explicit ones, or random ones drawn reproducibly.
+
+Random contract: episode ``k`` uses ``numpy.random.default_rng(seed + k)``; on that generator, in
+this order, the file's missing receptacle cells, the missing start, the object cells and each
+object's receptacle are drawn from the free cells; an infeasible draw is redrawn from the same
+generator. The same file and seed give the same instances on every machine.
+
+Free cells are an index array in row order (``y * W + x`` ascending), the same order and the same
+generator calls as a list of cells would give, so the draws are those of the documented contract;
+nothing here builds a Python object per floor cell.
+
+Sweep files: their instances are the sweep's drawn instances, setting by setting (sizes outer,
+object counts inner, as ``tidyplan.study.sweep.expand_sweep`` lists them), each with its seeds.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+import tidyplan.model.limits as L
+from tidyplan.errors import InfeasibleScenarioError, ScenarioError
+from tidyplan.model.scenario import Cell, ObjectSpec, Scenario, ScenarioFile, _instance, explicit_instance, file_layout
+from tidyplan.model.world import World, check_feasible
+
+MAX_DRAWS = 1000
+#: Redraw work cap: an episode makes at most ``MAX_DRAW_WORK // (cells + 10000 * objects)`` draws
+#: (and at most MAX_DRAWS), so hopeless dense floors are refused instead of redrawn for hours.
+MAX_DRAW_WORK = 200_000_000
+
+
+def max_draws(width: int, height: int, n_objects: int) -> int:
+    """How many draws an episode may make before its file is refused (deterministic)."""
+    return max(10, min(MAX_DRAWS, MAX_DRAW_WORK // (width * height + 10_000 * n_objects)))
+
+
+def _pick(free: np.ndarray, w: int, i) -> Cell:
+    c = int(free[int(i)])
+    return (c % w, c // w)
+
+
+def _draw(sf: ScenarioFile, rng: np.random.Generator, k: int, seed: int, base_taken: np.ndarray,
+          obstacles: tuple, on_object: Optional[np.ndarray]) -> Optional[Scenario]:
+    w, _ = sf.size
+    taken = base_taken.copy()
+    if isinstance(sf.receptacles, dict):
+        recs = list(sf.receptacles.items())
+    else:
+        free = np.flatnonzero(~taken)
+        idx = rng.choice(len(free), size=len(sf.receptacles), replace=False)
+        recs = [(name, _pick(free, w, i)) for name, i in zip(sf.receptacles, idx)]
+        if sf.robot.start is not None and tuple(sf.robot.start) in {c for _, c in recs}:
+            return None  # a receptacle drawn on the given start: an infeasible draw, redrawn
+        for _, (x, y) in recs:
+            taken[y * w + x] = True
+    start = sf.robot.start
+    if start is None:
+        free = np.flatnonzero(~taken)
+        start = _pick(free, w, rng.integers(len(free)))
+        while on_object is not None and on_object[start[1] * w + start[0]]:
+            start = _pick(free, w, rng.integers(len(free)))  # on an explicit object: redraw
+    taken[start[1] * w + start[0]] = True
+    if sf.random is None:
+        return explicit_instance(sf, start, k, seed)
+    r = sf.random
+    free = np.flatnonzero(~taken)
+    idx = rng.choice(len(free), size=r.objects, replace=False)
+    rec_ids = rng.integers(len(recs), size=r.objects)
+    objs = tuple(
+        ObjectSpec(_pick(free, w, i), "toss" if j < r.toss else "place", recs[int(q)][0], f"{'toss' if j < r.toss else 'place'}{j}")
+        for j, (i, q) in enumerate(zip(idx, rec_ids))
+    )
+    return _instance(sf, start, recs, objs, k, seed, obstacles=obstacles)
+
+
+def _check_overrides(path: str, seed: Optional[int], episodes: Optional[int]) -> None:
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed <= L.MAX_SEED):
+        raise ScenarioError(path, "--seed", f"expected an integer in 0..{L.MAX_SEED}, got {L.quote(seed)}")
+    if episodes is not None and not (isinstance(episodes, int) and not isinstance(episodes, bool)
+                                     and 1 <= episodes <= L.MAX_EPISODES):
+        raise ScenarioError(path, "--episodes", f"expected an integer in 1..{L.MAX_EPISODES}, got {L.quote(episodes)}")
+
+
+def scenario_instances(
+    sf: ScenarioFile, *, seed: Optional[int] = None, episodes: Optional[int] = None, path: str = "<scenario>"
+) -> list[Scenario]:
+    """All instances of a validated file (``seed``/``episodes`` override the file's ``random:``).
+
+    Explicit files with a fixed start give one instance; random files give ``episodes`` instances;
+    sweep files give every setting's instances (``seed``/``episodes`` override the sweep's
+    ``seed``/``seeds``). Raises ``InfeasibleScenarioError`` for an infeasible explicit file.
+    """
+    _check_overrides(path, seed, episodes)
+    if sf.sweep is not None:
+        from tidyplan.study.sweep import expand_sweep
+
+        return [sc for sub in expand_sweep(sf, path) for sc in scenario_instances(sub, seed=seed, episodes=episodes, path=path)]
+    random = sf.random is not None or sf.robot.start is None or not isinstance(sf.receptacles, dict)
+    if not random:
+        sc = explicit_instance(sf, sf.robot.start, path=path)
+        check_feasible(World.from_scenario(sc), path)
+        return [sc]
+    base = seed if seed is not None else (sf.random.seed if sf.random is not None else 0)
+    n_ep = episodes if episodes is not None else (sf.random.episodes if sf.random is not None else 1)
+    if base + n_ep - 1 > L.MAX_SEED:
+        raise ScenarioError(path, "--seed", f"seed + episodes - 1 must be at most {L.MAX_SEED}; use a smaller seed")
+    lay = file_layout(sf, path)
+    base_taken = lay.blocked.copy()  # obstacles and fixed receptacles are never drawn on
+    if isinstance(sf.receptacles, dict):
+        for x, y in sf.receptacles.values():
+            base_taken[y * lay.w + x] = True
+    on_object = None
+    if sf.objects is not None:  # explicit objects with a random start (redrawn if on an object)
+        on_object = np.zeros_like(base_taken)
+        for o in sf.objects:
+            on_object[o.at[1] * lay.w + o.at[0]] = True
+    obstacles = sf.obstacle_cells
+    n_obj = len(sf.objects) if sf.objects is not None else sf.random.objects if sf.random is not None else 0
+    draws = max_draws(lay.w, lay.h, n_obj)
+    out = []
+    for k in range(n_ep):
+        rng = np.random.default_rng(base + k)
+        for _attempt in range(draws):
+            sc = _draw(sf, rng, k, base, base_taken, obstacles, on_object)
+            if sc is None:
+                continue
+            try:
+                check_feasible(World.from_scenario(sc), path)
+            except InfeasibleScenarioError:
+                if sf.random is None and isinstance(sf.receptacles, dict):
+                    raise  # nothing random but the start: the file itself is at fault
+                continue
+            out.append(sc)
+            break
+        else:
+            raise ScenarioError(
+                path, "random", f"no feasible instance in {draws} draws for episode {k}; clear obstacles or use fewer objects"
+            )
+    return out
+
+
+def load_instances(path, *, seed: Optional[int] = None, episodes: Optional[int] = None,
+                   allow_import: bool = False) -> list[Scenario]:
+    """Load a scenario file (every YAML document in it, sweep files included) and return its
+    concrete instances; ``module:Class`` planners in it import nothing unless ``allow_import``."""
+    from tidyplan.model.scenario import load_scenarios
+
+    return [sc for sf in load_scenarios(path, allow_import=allow_import)
+            for sc in scenario_instances(sf, seed=seed, episodes=episodes, path=str(path))]

@@ -1,0 +1,830 @@
+"""Scenario files (SPEC section 7): validated loading and the concrete, immutable instances.
+
+A *scenario file* (``ScenarioFile``, pydantic) is what the user writes; it may describe random
+instances. A ``Scenario`` is one concrete instance: every cell fixed, ready to compile into a World.
+Every validation failure becomes a ``ScenarioError`` naming the file, the field and the fix. A
+``Scenario`` built in code is checked by the same rules (the same field models and the same
+``Layout`` of cells) as one loaded from a file. Limits live in ``tidyplan.model.limits``.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Optional, Union
+
+import numpy as np
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+)
+from typing_extensions import Annotated
+
+import tidyplan.model.limits as L
+from tidyplan.model.dynamics import DETERMINISTIC, Dynamics
+from tidyplan.errors import ScenarioError
+
+Cell = tuple[int, int]
+Rect = tuple[int, int, int, int]
+
+
+# ----------------------------------------------------------------------------- concrete instances
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object on the floor: its cell, primitive (``toss``/``place``) and receptacle name."""
+
+    cell: Cell
+    primitive: Literal["toss", "place"]
+    receptacle: str
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One concrete cleanup instance: the world of SPEC section 1 with every cell fixed.
+
+    Construction validates it exactly as a file is validated (bounds, distinct cells, known
+    receptacles, value ranges, memory) and raises ``ScenarioError`` naming the field.
+    """
+
+    width: int
+    height: int
+    start: Cell
+    receptacles: tuple[tuple[str, Cell], ...]
+    objects: tuple[ObjectSpec, ...]
+    obstacles: tuple[Cell, ...] = ()
+    cell_m: float = 1.0
+    v_peak: float = 0.45
+    t_toss: float = 4.0
+    t_pick: float = 2.5
+    reach: int = 1
+    name: str = "scenario"
+    episode: int = 0
+    seed: Optional[int] = None
+    dynamics: Dynamics = DETERMINISTIC
+    mc_episodes: int = 1
+    mc_seed: int = 0
+
+    def __post_init__(self) -> None:
+        validate_scenario(self)
+
+    @property
+    def n_objects(self) -> int:
+        return len(self.objects)
+
+    @property
+    def n_toss(self) -> int:
+        return sum(o.primitive == "toss" for o in self.objects)
+
+    def receptacle_index(self, name: str) -> int:
+        for i, (rname, _) in enumerate(self.receptacles):
+            if rname == name:
+                return i
+        raise KeyError(name)
+
+
+# ----------------------------------------------------------------------------- field types
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _cell(value: Any) -> Cell:
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(_is_int(v) for v in value):
+        return (int(value[0]), int(value[1]))
+    raise ValueError(f"expected a cell [x, y] of two integers, got {L.quote(value)}")
+
+
+CellField = Annotated[Cell, BeforeValidator(_cell)]
+
+
+def _size(value: Any) -> Cell:
+    if _is_int(value):
+        value = [value, value]
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"expected an integer or [W, H], got {L.quote(value)}")
+    w, h = _cell(value)
+    if not (1 <= w <= L.MAX_SIDE and 1 <= h <= L.MAX_SIDE):
+        raise ValueError(f"expected sizes in 1..{L.MAX_SIDE}, got {L.quote(list(value))}")
+    return (w, h)
+
+
+def _obstacle(value: Any) -> Rect:
+    """An obstacle entry: a cell [x, y] or {rect: [x0, y0, x1, y1]} (inclusive), kept as a rect."""
+    if isinstance(value, dict):
+        if set(value) != {"rect"}:
+            extra = [k for k in value if k != "rect"]
+            hint = _did_you_mean(str(extra[0]), ["rect"]) if extra else ""
+            raise ValueError(f"expected {{rect: [x0, y0, x1, y1]}}, got keys {L.quote(sorted(map(str, value)))}{hint}")
+        r = value["rect"]
+        if not (isinstance(r, (list, tuple)) and len(r) == 4 and all(_is_int(v) for v in r)):
+            raise ValueError(f"rect: expected four integers [x0, y0, x1, y1], got {L.quote(r)}")
+        x0, y0, x1, y1 = (int(v) for v in r)
+        if x1 < x0 or y1 < y0:
+            raise ValueError(f"rect: expected x0 <= x1 and y0 <= y1, got {L.quote(list(r))}")
+        return (x0, y0, x1, y1)
+    try:
+        x, y = _cell(value)
+    except ValueError:
+        raise ValueError(f"expected a cell [x, y] or {{rect: [x0, y0, x1, y1]}}, got {L.quote(value)}") from None
+    return (x, y, x, y)
+
+
+def _at_least(lo: float):
+    def check(v: float) -> float:
+        if v < lo:
+            raise ValueError(f"Input should be at least {lo:g} (got {v:g})")
+        return v
+
+    return AfterValidator(check)
+
+
+def Int(lo: int, hi: int, default: Any = ...) -> Any:
+    """A strict integer field in ``lo..hi`` (bools, floats and strings refused)."""
+    return Field(default, strict=True, ge=lo, le=hi)
+
+
+def Float(lo: float, hi: float, default: Any = ..., *, open_low: bool = False, open_high: bool = False) -> Any:
+    """A strict, finite float field in the range (ints accepted, bools and strings refused)."""
+    kw: dict = {"gt" if open_low else "ge": lo, "lt" if open_high else "le": hi}
+    return Field(default, strict=True, allow_inf_nan=False, **kw)
+
+
+Name = Annotated[str, Field(strict=True, min_length=1, max_length=L.MAX_STRING)]
+Seed = Annotated[int, Int(0, L.MAX_SEED)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class GridModel(_Model):
+    size: Annotated[Cell, BeforeValidator(_size)]
+    cell_m: Annotated[float, Float(0, L.CELL_M[1], 1.0, open_low=True), _at_least(L.CELL_M[0])] = 1.0
+
+
+class RobotModel(_Model):
+    start: Optional[CellField] = None
+    v_peak: Annotated[float, Float(0, L.V_PEAK[1], 0.45, open_low=True), _at_least(L.V_PEAK[0])] = 0.45
+    t_toss: Annotated[float, Float(0, L.MAX_HANDLING_S)] = 4.0
+    t_pick: Annotated[float, Float(0, L.MAX_HANDLING_S)] = 2.5
+    reach: Annotated[int, Int(1, L.MAX_REACH)] = 1
+
+
+class ObjectModel(_Model):
+    at: CellField
+    primitive: Literal["toss", "place"]
+    receptacle: Name
+    name: Optional[Name] = None
+
+
+class RandomModel(_Model):
+    objects: Annotated[int, Int(1, L.MAX_OBJECTS)]
+    toss: Annotated[int, Int(0, L.MAX_OBJECTS)] = 0
+    seed: Seed = 0
+    episodes: Annotated[int, Int(1, L.MAX_EPISODES)] = 1
+
+
+class SweepModel(_Model):
+    """A scalability study: one random scenario per (size, objects), ``seeds`` instances each."""
+
+    size: list[Annotated[int, Int(3, L.MAX_SIDE)]] = Field(min_length=1, max_length=100)
+    objects: list[Annotated[int, Int(1, L.MAX_OBJECTS)]] = Field(min_length=1, max_length=100)
+    toss_fraction: Annotated[float, Float(0, 1)] = 0.5
+    seeds: Annotated[int, Int(1, L.MAX_EPISODES)] = 3
+    seed: Seed = 0
+
+
+class DynamicsModel(_Model):
+    """Outcome noise (docs/dynamics.md) and the Monte Carlo evaluation that goes with it."""
+
+    slip: Annotated[float, Float(0, 1, open_high=True)] = 0.0
+    grasp_fail: Annotated[float, Float(0, 1, open_high=True)] = 0.0
+    toss_miss: Annotated[float, Float(0, 1, open_high=True)] = 0.0
+    episodes: Annotated[int, Int(1, L.MAX_MC_EPISODES)] = 100
+    seed: Seed = 0
+
+
+class BudgetModel(_Model):
+    iterations: Optional[Annotated[int, Int(1, L.MAX_ITERATIONS)]] = None
+    seconds: Optional[Annotated[float, Float(0, L.MAX_SECONDS, open_low=True)]] = None
+
+
+MODELS: dict[str, type] = {
+    "grid": GridModel, "robot": RobotModel, "objects": ObjectModel, "random": RandomModel, "sweep": SweepModel,
+    "dynamics": DynamicsModel, "budget": BudgetModel, "budgets": BudgetModel,
+}
+
+
+# ----------------------------------------------------------------------------- planners
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A planner named in a scenario file: registry name or ``module:Class``, parameters, and
+    either one budget or a ladder of budgets (one run per budget)."""
+
+    name: str
+    params: dict = field(default_factory=dict)
+    budget: Optional[BudgetModel] = None
+    budgets: Optional[tuple[BudgetModel, ...]] = None
+    label_: Optional[str] = None
+
+    @property
+    def label(self) -> str:
+        return self.label_ or self.name
+
+    def budget_ladder(self) -> tuple[Optional[BudgetModel], ...]:
+        """The budgets to run: the ladder, or the single budget (None = the planner's default)."""
+        return self.budgets if self.budgets else (self.budget,)
+
+    @property
+    def imports(self) -> Optional[str]:
+        """The module a ``module:Class`` name would import (None for registry and entry points)."""
+        return _import_of(self.name)
+
+
+PLANNER_KEYS = ("name", "budget", "budgets", "label")
+
+
+def budget_label(b: Optional[BudgetModel]) -> str:
+    """Short label of a budget: ``default``, ``it=1000``, ``s=2``, ``it=1000,s=2``."""
+    if b is None:
+        return "default"
+    parts = ([f"it={b.iterations}"] if b.iterations is not None else []) + ([f"s={b.seconds:g}"] if b.seconds is not None else [])
+    return ",".join(parts) or "default"
+
+
+def _did_you_mean(word: str, choices) -> str:
+    close = difflib.get_close_matches(str(word)[: L.MAX_STRING], [str(c) for c in choices], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _suggest(word: Any, choices) -> str:
+    """``; did you mean 'x'? expected one of: a, b`` (the first part only when one is close)."""
+    hint = _did_you_mean(str(word), choices)
+    return (hint + " expected" if hint else "; expected") + f" one of: {', '.join(map(str, choices))}"
+
+
+def _import_of(name: str) -> Optional[str]:
+    from tidyplan.planners.base import _REGISTRY, _entry_points, available_planners
+
+    available_planners()  # registers the built-ins
+    if name in _REGISTRY or ":" not in name or name in _entry_points():
+        return None
+    return name.partition(":")[0]
+
+
+def _budget(value: Any, path: str, fld: str) -> BudgetModel:
+    if not isinstance(value, dict):
+        raise ScenarioError(path, fld, f"expected {{iterations: N, seconds: S}}, got {L.quote(value)}")
+    try:
+        return BudgetModel.model_validate(value)
+    except ValidationError as err:
+        raise _from_validation_error(path, err, prefix=fld, model=BudgetModel) from None
+
+
+def _param_value_ok(v: Any, depth: int = 0) -> bool:
+    if v is None or isinstance(v, (bool, int)):
+        return True
+    if isinstance(v, float):
+        return np.isfinite(v)
+    if isinstance(v, str):
+        return len(v) <= L.MAX_STRING
+    if isinstance(v, list) and depth == 0:
+        return len(v) <= 1000 and all(_param_value_ok(x, 1) for x in v)
+    return False
+
+
+def _planner_parameters(cls: type) -> Optional[list[str]]:
+    """The keyword parameters a planner class takes (None when it takes any keyword)."""
+    import dataclasses
+    import inspect
+
+    if dataclasses.is_dataclass(cls):
+        return [f.name for f in dataclasses.fields(cls) if f.init]
+    try:
+        sig = inspect.signature(cls)
+    except (TypeError, ValueError):
+        return None
+    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        return None
+    return [n for n, p in sig.parameters.items() if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+
+
+def check_planner(name: str, params: dict, path: str, fld: str, *, allow_import: bool = False) -> type:
+    """Resolve planner ``name`` and check ``params`` against its parameters; ``module:Class``
+    names import nothing unless ``allow_import``. Raises ``ScenarioError`` at ``fld``."""
+    from tidyplan.errors import UnknownPlannerError
+    from tidyplan.planners.base import available_planners, resolve_planner
+
+    mod = _import_of(name)
+    if mod is not None and not allow_import:
+        raise ScenarioError(path, fld, f"planner {L.quote(name)} would import module {L.quote(mod)}; a scenario file "
+                                       f"imports no code unless you opt in: pass --allow-import (allow_import=True "
+                                       f"in Python) if you trust this file")
+    try:
+        cls = resolve_planner(name, allow_import=allow_import)
+    except UnknownPlannerError as exc:
+        if mod is None:
+            names = available_planners()
+            raise ScenarioError(path, fld, f"unknown planner {L.quote(name)}{_suggest(name, names)}, or module:Class") from None
+        raise ScenarioError(path, fld, L.clip(exc, 200)) from None
+    known = _planner_parameters(cls)
+    short = name if mod is None else name.rpartition(":")[2]
+    for k in params:
+        if known is not None and k not in known:
+            raise ScenarioError(path, f"{fld}.{L.quote(k, 40).strip(chr(39))}",
+                                f"unknown parameter of {short}{_suggest(k, list(PLANNER_KEYS) + known)}")
+        if not _param_value_ok(params[k]):
+            raise ScenarioError(path, f"{fld}.{k}", f"expected a number, string, true/false or a short list, "
+                                                  f"got {L.quote(params[k])}")
+    try:
+        cls(**params)
+    except Exception as exc:  # a planner's own parameter checks: refuse now, not at run time
+        raise ScenarioError(path, fld, f"bad parameters for planner {L.quote(name)}: {L.clip(exc, 200)}") from None
+    return cls
+
+
+def parse_planner(value: Any, path: str, fld: str, *, allow_import: bool = False,
+                  check: bool = True) -> PlannerSpec:
+    """One entry of ``planners:`` as a PlannerSpec, with every problem at its exact field."""
+    if isinstance(value, str):
+        name, rest = value, {}
+    elif isinstance(value, dict):
+        if "name" not in value:
+            raise ScenarioError(path, f"{fld}.name", "required field is missing; give the planner's name "
+                                                     "(e.g. {name: mcts, budget: {seconds: 1}})")
+        name, rest = value["name"], value
+    else:
+        raise ScenarioError(path, fld, f"expected a planner name or {{name: NAME, budget: {{...}} or budgets: [...], "
+                                       f"...params}}, got {L.quote(value)}")
+    if not isinstance(name, str) or not name or len(name) > L.MAX_STRING:
+        raise ScenarioError(path, f"{fld}.name" if isinstance(value, dict) else fld,
+                            f"expected a planner name of 1..{L.MAX_STRING} characters, got {L.quote(name)}")
+    params = {k: v for k, v in rest.items() if k not in PLANNER_KEYS}
+    if rest.get("budget") is not None and rest.get("budgets") is not None:
+        raise ScenarioError(path, fld, "give either budget: or budgets:, not both")
+    budget = _budget(rest["budget"], path, f"{fld}.budget") if rest.get("budget") is not None else None
+    budgets = None
+    if rest.get("budgets") is not None:
+        bl = rest["budgets"]
+        if not isinstance(bl, list) or not bl or len(bl) > L.MAX_BUDGETS:
+            raise ScenarioError(path, f"{fld}.budgets", f"expected a list of 1..{L.MAX_BUDGETS} "
+                                                        f"{{iterations: N, seconds: S}}, got {L.quote(bl)}")
+        budgets = tuple(_budget(b, path, f"{fld}.budgets[{j}]") for j, b in enumerate(bl))
+    label = rest.get("label")
+    if label is not None and not (isinstance(label, str) and 0 < len(label) <= L.MAX_STRING):
+        raise ScenarioError(path, f"{fld}.label", f"expected a string of 1..{L.MAX_STRING} characters, got {L.quote(label)}")
+    if check:
+        check_planner(name, params, path, fld, allow_import=allow_import)
+    return PlannerSpec(name, params, budget, budgets, label)
+
+
+def _planner(value: Any) -> Any:
+    """Pydantic hook for ``planners:`` entries (shape only; names are checked by the loader)."""
+    if isinstance(value, PlannerSpec):
+        return value
+    try:
+        return parse_planner(value, "", "", check=False)
+    except ScenarioError as exc:
+        raise ValueError(exc.detail) from None
+
+
+# ----------------------------------------------------------------------------- the file model
+class ScenarioFile(_Model):
+    """The validated content of one scenario YAML file."""
+
+    name: Optional[Name] = None
+    grid: GridModel
+    robot: RobotModel = RobotModel()
+    receptacles: Union[dict[Name, CellField], list[Name]]
+    obstacles: list[Annotated[Rect, BeforeValidator(_obstacle)]] = Field([], max_length=L.MAX_OBSTACLE_ENTRIES)
+    objects: Optional[list[ObjectModel]] = Field(None, max_length=L.MAX_OBJECTS)
+    random: Optional[RandomModel] = None
+    sweep: Optional[SweepModel] = None
+    dynamics: Optional[DynamicsModel] = None
+    planners: Optional[list[Annotated[PlannerSpec, BeforeValidator(_planner)]]] = Field(None, max_length=L.MAX_PLANNERS)
+
+    @field_validator("receptacles", mode="before")
+    @classmethod
+    def _receptacles_shape(cls, v: Any) -> Any:
+        if isinstance(v, dict):
+            if not v:
+                raise ValueError("expected at least one receptacle")
+            if len(v) > L.MAX_RECEPTACLES:
+                raise ValueError(f"expected at most {L.MAX_RECEPTACLES} receptacles, got {len(v)}")
+            return v
+        if isinstance(v, list):
+            if not v or not all(isinstance(n, str) for n in v):
+                raise ValueError("expected a mapping {name: [x, y]} or a non-empty list of names")
+            if len(v) > L.MAX_RECEPTACLES:
+                raise ValueError(f"expected at most {L.MAX_RECEPTACLES} receptacles, got {len(v)}")
+            if len(set(v)) != len(v):
+                raise ValueError(f"receptacle names must be distinct, got {L.quote(v)}")
+            return v
+        raise ValueError(f"expected a mapping {{name: [x, y]}} or a list of names, got {L.quote(v)}")
+
+    @property
+    def size(self) -> Cell:
+        return self.grid.size
+
+    @property
+    def obstacle_cells(self) -> tuple[Cell, ...]:
+        """Every obstacle cell once, in file order (a rect row by row in x, then y)."""
+        return rects_to_cells(self.obstacles, self.size[0])
+
+
+def rects_to_cells(rects, width: int) -> tuple[Cell, ...]:
+    """The cells of inclusive rects, first occurrence kept, in order (x outer, y inner per rect)."""
+    lin = _rect_indices(rects, width)
+    if not len(lin):
+        return ()
+    _, first = np.unique(lin, return_index=True)
+    lin = lin[np.sort(first)]
+    return tuple(zip((lin % width).tolist(), (lin // width).tolist()))
+
+
+def _rect_indices(rects, width: int) -> np.ndarray:
+    parts = []
+    for x0, y0, x1, y1 in rects:
+        xs = np.arange(x0, x1 + 1, dtype=np.int64)
+        ys = np.arange(y0, y1 + 1, dtype=np.int64)
+        parts.append((ys[None, :] * width + xs[:, None]).ravel())
+    return np.concatenate(parts) if parts else np.empty(0, dtype=np.int64)
+
+
+# ----------------------------------------------------------------------------- one set of cell rules
+class Layout:
+    """The cells of one floor: bounds, obstacles (a mask) and items that each need their own cell.
+
+    Used for files and for ``Scenario`` objects alike, so both follow the same rules."""
+
+    def __init__(self, path: str, width: int, height: int, n_objects: int = 0, size_field: str = "grid.size"):
+        self.path, self.w, self.h = path, width, height
+        problem = L.floor_problem(width, height, n_objects)
+        if problem:
+            raise ScenarioError(path, size_field, problem)
+        self.blocked = np.zeros(width * height, dtype=np.bool_)
+        self.taken: dict[Cell, str] = {}
+
+    def inside(self, c: Cell, fld: str) -> None:
+        if not (0 <= c[0] < self.w and 0 <= c[1] < self.h):
+            raise ScenarioError(self.path, fld, f"cell {L.quote(list(c))} is outside the {self.w}x{self.h} grid "
+                                                f"(x in 0..{self.w - 1}, y in 0..{self.h - 1})")
+
+    def add_rects(self, rects, fld_of) -> None:
+        """Obstacles as inclusive rects; each checked against the bounds before it is expanded."""
+        area = 0
+        for i, (x0, y0, x1, y1) in enumerate(rects):
+            for c in ((x0, y0), (x1, y1)):
+                self.inside(c, fld_of(i))
+            area += (x1 - x0 + 1) * (y1 - y0 + 1)
+            if area > L.MAX_OBSTACLE_CELLS:
+                raise ScenarioError(self.path, fld_of(i), f"obstacles cover more than {L.MAX_OBSTACLE_CELLS} cells "
+                                                          f"(tidyplan.model.limits.MAX_OBSTACLE_CELLS); use fewer or smaller rects")
+            self.blocked.reshape(self.h, self.w)[y0:y1 + 1, x0:x1 + 1] = True
+
+    def add_cells(self, cells: np.ndarray, fld: str) -> None:
+        """Obstacles as an (n, 2) integer array of cells."""
+        if len(cells) > L.MAX_OBSTACLE_CELLS:
+            raise ScenarioError(self.path, fld, f"{len(cells)} obstacle cells, over the limit of {L.MAX_OBSTACLE_CELLS}")
+        bad = (cells[:, 0] < 0) | (cells[:, 0] >= self.w) | (cells[:, 1] < 0) | (cells[:, 1] >= self.h)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            self.inside((int(cells[i, 0]), int(cells[i, 1])), f"{fld}[{i}]")
+        self.blocked[cells[:, 1] * self.w + cells[:, 0]] = True
+
+    def claim(self, c: Cell, fld: str) -> None:
+        self.inside(c, fld)
+        if c in self.taken:
+            raise ScenarioError(self.path, fld, f"cell {list(c)} is already taken by {self.taken[c]}; every item needs its own cell")
+        if self.blocked[c[1] * self.w + c[0]]:
+            raise ScenarioError(self.path, fld, f"cell {list(c)} is already taken by an obstacle; every item needs its own cell")
+        self.taken[c] = fld
+
+    @property
+    def n_free(self) -> int:
+        return self.w * self.h - int(self.blocked.sum()) - len(self.taken)
+
+
+# ----------------------------------------------------------------------------- Scenario validation
+_SCENARIO_FIELDS = {("grid", "size"): "width/height", ("grid", "cell_m"): "cell_m", ("robot", "v_peak"): "v_peak",
+                    ("robot", "t_toss"): "t_toss", ("robot", "t_pick"): "t_pick", ("robot", "reach"): "reach"}
+
+
+def _scenario_where(sc: Any) -> str:
+    name = getattr(sc, "name", None)
+    return f"Scenario {L.quote(name, 40)}" if isinstance(name, str) else "Scenario"
+
+
+def validate_scenario(sc: Scenario) -> None:
+    """Check a concrete instance with the file's rules; raise ``ScenarioError`` naming the field."""
+    where = _scenario_where(sc)
+    if not (isinstance(sc.name, str) and len(sc.name) <= L.MAX_STRING):
+        raise ScenarioError(where, "name", f"expected a string of at most {L.MAX_STRING} characters, got {L.quote(sc.name)}")
+    for model, key, data in ((GridModel, "grid", {"size": [sc.width, sc.height], "cell_m": sc.cell_m}),
+                             (RobotModel, "robot", {"v_peak": sc.v_peak, "t_toss": sc.t_toss, "t_pick": sc.t_pick,
+                                                    "reach": sc.reach})):
+        try:
+            model.model_validate(data)
+        except ValidationError as err:
+            e = err.errors(include_url=False)[0]
+            fld = _SCENARIO_FIELDS.get((key, e["loc"][0]), str(e["loc"][0]))
+            raise ScenarioError(where, fld, _error_text(e)) from None
+    if not isinstance(sc.dynamics, Dynamics):
+        raise ScenarioError(where, "dynamics", f"expected a tidyplan.Dynamics, got {L.quote(sc.dynamics)}")
+    try:
+        DynamicsModel.model_validate({"slip": sc.dynamics.slip, "grasp_fail": sc.dynamics.grasp_fail,
+                                      "toss_miss": sc.dynamics.toss_miss, "episodes": sc.mc_episodes,
+                                      "seed": sc.mc_seed})
+    except ValidationError as err:
+        e = err.errors(include_url=False)[0]
+        fld = {"episodes": "mc_episodes", "seed": "mc_seed"}.get(e["loc"][0], f"dynamics.{e['loc'][0]}")
+        raise ScenarioError(where, fld, _error_text(e)) from None
+    for fld, v, lo, hi, opt in (("episode", sc.episode, 0, L.MAX_SEED, False), ("seed", sc.seed, 0, L.MAX_SEED, True)):
+        if (v is None and opt) or (_is_int(v) and lo <= v <= hi):
+            continue
+        raise ScenarioError(where, fld, f"expected an integer in {lo}..{hi}{' or None' if opt else ''}, got {L.quote(v)}")
+    if not isinstance(sc.receptacles, (tuple, list)) or not sc.receptacles or len(sc.receptacles) > L.MAX_RECEPTACLES:
+        raise ScenarioError(where, "receptacles", f"expected 1..{L.MAX_RECEPTACLES} (name, (x, y)) pairs, got {L.quote(sc.receptacles)}")
+    if not isinstance(sc.objects, (tuple, list)) or len(sc.objects) > L.MAX_OBJECTS:
+        raise ScenarioError(where, "objects", f"expected at most {L.MAX_OBJECTS} ObjectSpec, got {L.quote(sc.objects)}")
+    lay = Layout(where, sc.width, sc.height, len(sc.objects), size_field="width/height")
+    if len(sc.obstacles):
+        try:
+            cells = np.asarray(sc.obstacles)
+        except (ValueError, TypeError):
+            cells = np.empty(0)
+        if cells.ndim != 2 or cells.shape[1] != 2 or not np.issubdtype(cells.dtype, np.integer):
+            raise ScenarioError(where, "obstacles", f"expected a tuple of (x, y) integer cells, got {L.quote(sc.obstacles)}")
+        lay.add_cells(cells.astype(np.int64), "obstacles")
+    names: list[str] = []
+    for i, rc in enumerate(sc.receptacles):
+        if not (isinstance(rc, (tuple, list)) and len(rc) == 2 and isinstance(rc[0], str)
+                and 0 < len(rc[0]) <= L.MAX_STRING):
+            raise ScenarioError(where, f"receptacles[{i}]", f"expected (name, (x, y)) with a name of 1..{L.MAX_STRING} "
+                                                            f"characters, got {L.quote(rc)}")
+        if rc[0] in names:
+            raise ScenarioError(where, f"receptacles[{i}]", f"receptacle names must be distinct; {L.quote(rc[0])} is given twice")
+        names.append(rc[0])
+        lay.claim(_scenario_cell(rc[1], where, f"receptacles[{i}]"), f"receptacles[{i}] ({rc[0]})")
+    lay.claim(_scenario_cell(sc.start, where, "start"), "start")
+    for i, o in enumerate(sc.objects):
+        fld = f"objects[{i}]"
+        if not isinstance(o, ObjectSpec):
+            raise ScenarioError(where, fld, f"expected an ObjectSpec, got {L.quote(o)}")
+        if o.primitive not in ("toss", "place"):
+            raise ScenarioError(where, f"{fld}.primitive", f"expected 'toss' or 'place', got {L.quote(o.primitive)}")
+        if o.receptacle not in names:
+            raise ScenarioError(where, f"{fld}.receptacle", f"{L.quote(o.receptacle)} is not a receptacle; expected one "
+                                                            f"of: {', '.join(names)}")
+        if not (isinstance(o.name, str) and len(o.name) <= L.MAX_STRING):
+            raise ScenarioError(where, f"{fld}.name", f"expected a string of at most {L.MAX_STRING} characters, got {L.quote(o.name)}")
+        lay.claim(_scenario_cell(o.cell, where, f"{fld}.cell"), f"{fld}.cell")
+
+
+def _scenario_cell(c: Any, where: str, fld: str) -> Cell:
+    try:
+        return _cell(c)
+    except ValueError as exc:
+        raise ScenarioError(where, fld, str(exc)) from None
+
+
+# ----------------------------------------------------------------------------- loading
+_NOISE = ("function-", "tuple[", "dict[", "list[", "union[", "json-or-python", "constrained-", "lax-or-strict",
+          "nullable[", "literal[")
+
+
+def _fmt_loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("int", "float", "str", "bool", "none", "list", "dict") or part.startswith(_NOISE):
+            continue  # pydantic's internal union/validator branch names are noise for the user
+        else:
+            out += ("." if out else "") + L.quote(part, 60).strip("'")
+    return out or "(top level)"
+
+
+def _error_text(e: dict) -> str:
+    msg = e["msg"]
+    if msg.startswith("Value error, "):
+        return msg[len("Value error, "):]
+    if e["type"] == "missing":
+        return "required field is missing"
+    if "input" in e and e["type"] not in ("value_error",):
+        hint = ""
+        if e["type"] in ("float_type", "int_type") and isinstance(e["input"], str) and "e" in e["input"].lower():
+            try:
+                float(e["input"])
+                hint = ("; YAML read it as text: write numbers unquoted, with a dot and a signed exponent "
+                        "(1.0e+9, not 1e9)")
+            except ValueError:
+                pass
+        return f"{msg} (got {L.quote(e['input'])}){hint}"
+    return msg
+
+
+def _model_at(loc: tuple, root: type) -> Optional[type]:
+    """The model class whose keys live at ``loc`` (None where it is not a model)."""
+    model: Any = root
+    for part in loc:
+        if isinstance(part, int) or (isinstance(part, str) and (part.startswith(_NOISE) or part in ("list", "dict"))):
+            continue
+        if model is None or part not in getattr(model, "model_fields", {}):
+            return None
+        model = MODELS.get(part) if root is ScenarioFile or part in MODELS else None
+    return model
+
+
+def _from_validation_error(path: str, err: ValidationError, prefix: str = "", model: type = None) -> ScenarioError:
+    """The one error to show first: an unknown key (with "did you mean"), else the most specific one."""
+    root = model or ScenarioFile
+    errors = err.errors(include_url=False)
+    extra = [e for e in errors if e["type"] == "extra_forbidden"]
+    missing = [e for e in errors if e["type"] == "missing"]
+    e = extra[0] if extra else max(errors, key=lambda e: len(e["loc"]))
+    fld = _fmt_loc(tuple(e["loc"]))
+    if prefix:
+        fld = prefix if fld == "(top level)" else f"{prefix}.{fld}"
+    if e["type"] == "extra_forbidden":
+        ploc = tuple(e["loc"][:-1])
+        parent = _fmt_loc(ploc)
+        parent = (prefix if parent == "(top level)" else f"{prefix}.{parent}") if prefix else parent
+        parent = "at the top level" if parent == "(top level)" else f"in {parent}"
+        pmodel = _model_at(ploc, root)
+        allowed = list(getattr(pmodel, "model_fields", {})) if pmodel else []
+        key = e["loc"][-1]
+        msg = f"unknown key {L.quote(key, 60)} {parent}" + (_suggest(key, allowed) if allowed else "")
+    else:
+        msg = _error_text(e)
+    more = len(errors) - 1 - (1 if extra and missing else 0)  # a misspelt key is also a missing one
+    tail = f" ({more} more problem(s) after fixing this)" if more > 0 else ""
+    return ScenarioError(path, fld, msg + tail)
+
+
+def parse_scenario(data: Any, path: str = "<scenario>", *, allow_import: bool = False) -> ScenarioFile:
+    """Validate already-parsed YAML data; raise ``ScenarioError`` naming ``path`` and the field.
+
+    Planner names are resolved and their parameters checked; a ``module:Class`` name imports its
+    module only with ``allow_import=True``."""
+    if data is None:
+        raise ScenarioError(path, "", "file is empty; expected a mapping with grid, receptacles and objects (or random)")
+    if not isinstance(data, dict):
+        raise ScenarioError(path, "", f"expected a mapping at the top level, got {type(data).__name__}")
+    planners = data.get("planners")
+    body = {k: v for k, v in data.items() if k != "planners"}
+    try:
+        sf = ScenarioFile.model_validate(body)
+    except ValidationError as err:
+        raise _from_validation_error(path, err) from None
+    if planners is not None:
+        if not isinstance(planners, list) or len(planners) > L.MAX_PLANNERS:
+            raise ScenarioError(path, "planners", f"expected a list of at most {L.MAX_PLANNERS} planners, got {L.quote(planners)}")
+        specs = [parse_planner(p, path, f"planners[{i}]", allow_import=allow_import) for i, p in enumerate(planners)]
+        sf = sf.model_copy(update={"planners": specs})
+    check_semantics(sf, path)
+    return sf
+
+
+def _read_documents(path: Union[str, Path]) -> list:
+    from tidyplan.model.safe_yaml import load_documents, read_text
+
+    docs = load_documents(read_text(path), str(path))
+    return [d for d in docs if d is not None] or [None]
+
+
+def load_scenarios(path: Union[str, Path], *, allow_import: bool = False) -> list[ScenarioFile]:
+    """Read and validate a scenario YAML file (SPEC section 7); a file may hold several scenarios
+    as YAML documents separated by ``---`` (e.g. the paper's settings). Unnamed ones are named after
+    the file (``stem``, or ``stem-K`` for document K of several). ``module:Class`` planners import
+    nothing unless ``allow_import``."""
+    docs = _read_documents(path)
+    stem = Path(path).stem
+    out = []
+    for k, data in enumerate(docs):
+        label = str(path) if len(docs) == 1 else f"{path} (document {k + 1})"
+        sf = parse_scenario(data, label, allow_import=allow_import)
+        if sf.name is None:
+            sf = sf.model_copy(update={"name": stem if len(docs) == 1 else f"{stem}-{k + 1}"})
+        out.append(sf)
+    names = [sf.name for sf in out]
+    if len(set(names)) != len(names):
+        raise ScenarioError(str(path), "name", f"scenario names must be distinct within a file, got {L.quote(names)}")
+    return out
+
+
+def load_scenario(path: Union[str, Path], *, allow_import: bool = False) -> ScenarioFile:
+    """Read and validate a file holding exactly one scenario."""
+    sfs = load_scenarios(path, allow_import=allow_import)
+    if len(sfs) != 1:
+        raise ScenarioError(str(path), "", f"expected one scenario, found {len(sfs)} YAML documents; use load_scenarios")
+    return sfs[0]
+
+
+def file_layout(sf: ScenarioFile, path: str) -> Layout:
+    """The Layout of a file's fixed cells (obstacles, receptacles given as cells, the start)."""
+    w, h = sf.size
+    n = len(sf.objects) if sf.objects is not None else (sf.random.objects if sf.random is not None else 0)
+    lay = Layout(path, w, h, n)
+    lay.add_rects(sf.obstacles, lambda i: f"obstacles[{i}]")
+    if isinstance(sf.receptacles, dict):
+        for rname, c in sf.receptacles.items():
+            lay.claim(c, f"receptacles.{L.quote(rname, 40).strip(chr(39))}")
+    if sf.robot.start is not None:
+        lay.claim(sf.robot.start, "robot.start")
+    return lay
+
+
+def check_semantics(sf: ScenarioFile, path: str) -> None:
+    """Cross-field rules pydantic cannot express per field: bounds, distinct cells, names, counts."""
+    if sf.sweep is not None:
+        if sf.objects is not None or sf.random is not None:
+            raise ScenarioError(path, "sweep", "a sweep draws its own random instances; remove objects: and random:")
+        if not isinstance(sf.receptacles, list):
+            raise ScenarioError(path, "receptacles", "a sweep changes the grid size; give receptacles as a list of names")
+        w, h = sf.size
+        Layout(path, w, h).add_rects(sf.obstacles, lambda i: f"obstacles[{i}]")
+        big = max(sf.sweep.size)
+        problem = L.floor_problem(big, big, max(sf.sweep.objects))
+        if problem:
+            raise ScenarioError(path, "sweep.size", problem.replace("grid.size", "sweep.size"))
+        return
+    if not isinstance(sf.receptacles, dict) and sf.random is None:
+        raise ScenarioError(path, "receptacles", "a list of names is only allowed with random: instances; give {name: [x, y]}")
+    if sf.objects is None and sf.random is None:
+        raise ScenarioError(path, "objects", "required field is missing; give an objects: list, a random: or a sweep: section")
+    if sf.objects is not None and sf.random is not None:
+        raise ScenarioError(path, "random", "give either objects: or random:, not both")
+    lay = file_layout(sf, path)
+    names = list(sf.receptacles)
+    if sf.objects is not None:
+        if not sf.objects:
+            raise ScenarioError(path, "objects", "expected at least one object")
+        for i, o in enumerate(sf.objects):
+            lay.claim(o.at, f"objects[{i}].at")
+            if o.receptacle not in names:
+                raise ScenarioError(path, f"objects[{i}].receptacle", f"{L.quote(o.receptacle)} is not a receptacle; "
+                                                                      f"expected one of: {', '.join(names)}")
+        if sf.robot.start is None and lay.n_free < 1:
+            raise ScenarioError(path, "robot.start", f"no free cell is left for the robot on the {lay.w}x{lay.h} grid; "
+                                                     f"give a larger grid.size or fewer items")
+    if sf.random is not None:
+        r = sf.random
+        if r.toss > r.objects:
+            raise ScenarioError(path, "random.toss", f"{r.toss} toss objects but only {r.objects} objects; expected toss <= objects")
+        if r.seed + r.episodes - 1 > L.MAX_SEED:
+            raise ScenarioError(path, "random.seed", f"seed + episodes - 1 must be at most {L.MAX_SEED}; use a smaller seed")
+        drawn = (0 if isinstance(sf.receptacles, dict) else len(names)) + (1 if sf.robot.start is None else 0)
+        need = r.objects + drawn
+        if need > lay.n_free:
+            parts = ([f"{len(names)} receptacle(s)"] if not isinstance(sf.receptacles, dict) else []) + (
+                ["the robot start"] if sf.robot.start is None else [])
+            what = f"{r.objects} object(s)" + (" plus " + " and ".join(parts) if parts else "")
+            raise ScenarioError(path, "random.objects", f"{what} need {need} free cell(s), but the {lay.w}x{lay.h} grid "
+                                                        f"has only {max(0, lay.n_free)} left after obstacles and fixed "
+                                                        f"items; use a larger grid.size or fewer objects")
+
+
+def explicit_instance(sf: ScenarioFile, start: Cell, episode: int = 0, seed: Optional[int] = None,
+                      path: str = "<scenario>") -> Scenario:
+    """The concrete instance of a file with an explicit objects list and receptacle cells."""
+    if sf.objects is None or not isinstance(sf.receptacles, dict):
+        raise ScenarioError(path, "objects", "expected an explicit objects: list with receptacles given as "
+                                             "{name: [x, y]}; draw random or sweep files with scenario_instances")
+    objs = tuple(
+        ObjectSpec(o.at, o.primitive, o.receptacle, o.name or f"{o.primitive}{i}") for i, o in enumerate(sf.objects)
+    )
+    return _instance(sf, start, tuple(sf.receptacles.items()), objs, episode, seed)
+
+
+def _instance(sf: ScenarioFile, start: Cell, recs, objs, episode: int, seed: Optional[int],
+              obstacles: Optional[tuple] = None) -> Scenario:
+    w, h = sf.size
+    r = sf.robot
+    d = sf.dynamics
+    dyn = Dynamics(d.slip, d.grasp_fail, d.toss_miss) if d is not None else DETERMINISTIC
+    return Scenario(
+        width=w,
+        height=h,
+        start=start,
+        receptacles=tuple(recs),
+        objects=tuple(objs),
+        obstacles=sf.obstacle_cells if obstacles is None else obstacles,
+        cell_m=sf.grid.cell_m,
+        v_peak=r.v_peak,
+        t_toss=r.t_toss,
+        t_pick=r.t_pick,
+        reach=r.reach,
+        name=sf.name or "scenario",
+        episode=episode,
+        seed=seed,
+        dynamics=dyn,
+        mc_episodes=d.episodes if d is not None and not dyn.deterministic else 1,
+        mc_seed=d.seed if d is not None else 0,
+    )

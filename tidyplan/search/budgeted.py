@@ -1,0 +1,183 @@
+"""The budgeted frame the order planners share: a plan in hand first, a model that fits, a final
+exact plan that cannot overrun.
+
+A seconds budget covers everything ``plan`` does, and the costly calls (a static model, an exact
+evaluation on a large floor, an external solver) cannot be interrupted. So every decision is made
+on the budget's meter (its clock is injectable) from what was measured on this floor:
+
+* ``fallback``: on a large floor, a geometric order (octile insertion) planned at once with quick
+  legs, which also measures how fast this floor's legs are (cells touched per second of the
+  meter's clock, so a test's fake clock drives the sizing too);
+* ``model``: the static port model if it fits its share of the budget (and ``max_memory``), else
+  octile distances (``static.octile_model``), the cut named in ``stats["budget"]``;
+* ``try_plan``: the exact plan of an order if it beats the plan in hand, given up (the plan in hand
+  kept) once it has touched as many cells as the time left allows at the measured speed.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from tidyplan.planners.base import grace_seconds
+from tidyplan.search.construct import farthest_first, insertion
+from tidyplan.search.evaluate import OrderEvaluator
+from tidyplan.search.port_model import StaticModel, build_static, max_ports, octile_model, static_bytes
+
+#: Bytes per floor cell the exact evaluation holds (workspace, recorded legs, the floor masks).
+CELL_BYTES = 80
+#: Largest share of a seconds budget the static port model may take before the search falls back
+#: to the octile model (the search, not the model, is what buys plan quality).
+STATIC_SHARE = 0.4
+#: Floors above this many cells x jobs get a quick fallback plan before anything else; under a
+#: budget shorter than ``FALLBACK_FULL_S`` the threshold shrinks in proportion (a first exact
+#: evaluation takes about 0.08 s at 4e6, more than a 0.05 s budget allows).
+FALLBACK_WORK = 4e6
+FALLBACK_FULL_S = 0.4
+#: The exact evaluation touches cells more slowly than the quick legs it is sized by (more cells
+#: per leg, a larger working set): the share of the measured speed a bound counts on.
+EXACT_SPEED = 0.5
+
+#: A plan in hand: (travel cells, order, primitive actions, how it was planned).
+PlanInHand = tuple
+
+
+def memory_estimate(world) -> tuple[int, int]:
+    """(bytes the exact evaluation needs on this floor, bytes of the static port model)."""
+    return CELL_BYTES * world.n_cells, static_bytes(world, max_ports(world))
+
+
+def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[PlanInHand], float, float]:
+    """(plan in hand or None, cells per second, seconds to keep for one more quick plan).
+
+    Only under a seconds budget on a floor above ``FALLBACK_WORK`` cells x jobs (less under a short
+    budget); elsewhere the first exact evaluation is cheap and serves as the plan in hand."""
+    n = world.n_objects
+    if meter.deadline is None or n == 0:
+        return None, 0.0, 0.0
+    if world.n_cells * n <= FALLBACK_WORK * min(1.0, meter.budget.seconds / FALLBACK_FULL_S):
+        return None, 0.0, 0.0
+    om = octile_model(world)
+    t = meter.clock()
+    c, o, a = ev.repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
+    t_quick = max(meter.clock() - t, 1e-6)
+    stats["fallback_s"] = t_quick
+    # the exact evaluation touches cells more slowly than quick legs: its bound counts on EXACT_SPEED
+    return (c, o, a, "quick legs"), EXACT_SPEED * ev.last_work / t_quick, 1.5 * t_quick + 0.01
+
+
+def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: float, rate: float,
+          max_memory: float) -> tuple[StaticModel, bool]:
+    """(the model to search on, whether it is the static port model), within budget and memory."""
+    floor_b, model_b = memory_estimate(world)
+    timed = meter.deadline is not None
+    t = meter.clock()
+    sm = None
+    if model_b > max_memory - floor_b:
+        meter.cut("static port model (over max_memory): searched on octile distances")
+    else:
+        # a gross early check from the measured speed (a Dial field settles cells faster than A*
+        # legs; the model then times its own first field and decides)
+        field_s = float(ev.comp.sum()) / (3.0 * rate) if rate > 0 else 0.0
+        # soft: STATIC_SHARE of the budget (then k_near shrinks); hard: a quarter is left to search
+        hard_reserve = reserve + 0.05 + (0.25 * meter.budget.seconds if timed else 0.0)
+        sm = build_static(world, ev.comp, k_near, meter if timed else None, reserve=hard_reserve,
+                          share=STATIC_SHARE, field_s=field_s)
+        if sm is None:
+            meter.cut("static port model (would not fit the budget): searched on octile distances")
+    stats["static_model_s"] = meter.clock() - t
+    stats["model"] = "ports" if sm is not None else "octile"
+    if sm is not None and sm.k_near < k_near:
+        meter.cut(f"static port model's k_near ({k_near} -> {sm.k_near}: more far pairs are bounds)")
+    return (sm if sm is not None else octile_model(world)), sm is not None
+
+
+def try_plan(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, reserve: float, rate: float,
+             quick: bool = False, slack: float = 0.0) -> tuple[Optional[PlanInHand], bool]:
+    """(the plan in hand after trying ``order``, whether its evaluation was given up).
+
+    ``order`` (repaired) replaces ``inc`` (None: no plan yet) if it is better. Under a seconds
+    budget, with a plan in hand and a measured ``rate`` (cells per second of an exact
+    evaluation), the evaluation is given up once it would not end ``reserve`` seconds before the
+    deadline (``slack`` seconds after it: the last call may use part of the grace)."""
+    max_work = 0
+    if meter.deadline is not None and inc is not None and rate > 0:
+        allowance = meter.remaining() - reserve + slack
+        if allowance <= 0:
+            return inc, True  # no time: not even started
+        max_work = int(rate * allowance) + 1
+    c, o, a = ev.repaired_plan(order, quick=quick, max_work=max_work)
+    if a is None:
+        return inc, True
+    if inc is None or c < inc[0]:
+        return (c, np.asarray(o, dtype=np.int64), a, "quick legs" if quick else "exact"), False
+    return inc, False
+
+
+def first_exact(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, reserve: float, rate: float,
+                stats: dict) -> tuple[PlanInHand, bool, float, float]:
+    """The first exact evaluation: (plan in hand, exact evaluations fit, seconds to keep for the
+    final plan, cells per second). Without a plan in hand it always runs (and prices the rest)."""
+    t = meter.clock()
+    cand, aborted = try_plan(ev, order, inc, meter, reserve, rate)
+    t_eval = meter.clock() - t
+    stats["exact_eval_s"] = t_eval
+    if aborted:
+        meter.cut("exact evaluation (too slow for the budget on this floor): quick legs instead")
+        return inc, False, reserve, rate
+    return cand, True, 1.4 * t_eval + 0.01, ev.last_work / max(t_eval, 1e-6)
+
+
+def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: float, exact_ok: bool,
+          stats: dict) -> PlanInHand:
+    """The plan to return: ``order`` planned (exactly if that fits, else with quick legs) against
+    the plan in hand."""
+    slack = 0.5 * grace_seconds(meter.budget.seconds) if meter.deadline is not None else 0.0
+    if exact_ok or inc is None:
+        inc, aborted = try_plan(ev, order, inc, meter, 0.0, rate, slack=slack)
+        if aborted:
+            meter.cut("exact evaluation of the solver's order: quick legs instead")
+        else:
+            stats["plan"] = inc[3]
+            return inc
+    if inc is not None and meter.time_up():  # past the deadline with a plan in hand: keep it
+        meter.cut("quick-leg plan of the solver's order (past the deadline): the plan in hand")
+        stats["plan"] = inc[3]
+        return inc
+    inc, _ = try_plan(ev, order, inc, meter, 0.0, 0.0, quick=True)
+    stats["plan"] = inc[3]
+    return inc
+
+
+def peer_plan(name: str, mdp, meter, k_near: int, max_memory: float, solve) -> tuple[np.ndarray, dict]:
+    """The frame of an external order solver (``ortools``, ``lkh``): (primitive actions, stats).
+
+    Refuses a floor whose exact evaluation alone exceeds ``max_memory``; then a plan in hand
+    (``fallback``), a model that fits (``model``), the model's nearest-neighbour order exactly
+    evaluated (``first_exact``), ``solve(sm, base, reserve, stats) -> order`` (with at least two
+    jobs; it keeps to ``meter`` itself), and the final plan (``final``)."""
+    from tidyplan.errors import PlannerRefusedError, TidyplanError
+    from tidyplan.search.construct import nearest
+    from tidyplan.search.evaluate import evaluator_for
+
+    world = mdp.world
+    floor_b, model_b = memory_estimate(world)
+    if floor_b > max_memory:
+        raise PlannerRefusedError(
+            f"{name}: the exact evaluation of this {world.width}x{world.height} floor needs about {floor_b:,} bytes, "
+            f"over max_memory={max_memory:.3g}; use greedy, or raise max_memory")
+    ev = evaluator_for(mdp)
+    stats: dict = {"memory_estimate": floor_b + model_b}
+    inc, rate, reserve = fallback(world, ev, meter, stats)
+    sm, _ = model(world, ev, meter, stats, k_near, reserve, rate, max_memory)
+    base = [int(j) for j in nearest(*sm.arrays)] if world.n_objects else []
+    inc, exact_ok, reserve, rate = first_exact(ev, base, inc, meter, reserve, rate, stats)
+    order = solve(sm, base, reserve, stats) if world.n_objects >= 2 else base
+    travel, order, actions = final(ev, order, inc, meter, rate, exact_ok, stats)[:3]
+    if actions is None or not np.isfinite(travel):  # pragma: no cover - a bug, not an instance
+        raise TidyplanError(f"{name}: the repaired order cannot be executed")
+    stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,
+                 exact_evals=ev.n_evals, budget=meter.report())
+    stats["wall_s"] = stats["budget"]["used_s"]
+    return np.asarray(actions, dtype=np.int64), stats

@@ -1,0 +1,196 @@
+"""Exact evaluation of a job order, and its conversion to primitive actions.
+
+With capacity 1 every plan is an order of jobs plus, for each handling action, the cell it is done
+from. For a fixed order the floor of every leg is known (the objects not yet picked block), so the
+cheapest plan with that order is a layered shortest path: chain multi-source Dijkstra legs, each
+starting from the arrival costs at all the cells that reach the previous item. The result is the
+minimum over ALL plans doing the jobs in that order, i.e. the order's true ``t_total``.
+
+Example::
+
+    t, actions = evaluate_order(mdp, [2, 0, 1])
+    assert abs(simulate(mdp.world, actions).t_total - t) < 1e-6
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+from tidyplan.model.actions import PLACE, pick
+from tidyplan.model.paths import DX, DY, dijkstra
+from tidyplan.model.world import World
+from tidyplan.search.order_kernels import backtrack, chain, flood
+
+
+class OrderEvaluator:
+    """Exact order costs for one world (cells of travel; ``seconds`` converts)."""
+
+    def __init__(self, world: World):
+        self.world = world
+        w = world
+        self.comp = flood(w.static_free, np.int64(w.width), np.int64(w.height), np.int64(w.start))
+        self._args = (w.static_free, self.comp, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell,
+                      np.int64(w.width), np.int64(w.height), np.int64(w.reach))
+        self.all_on_floor = np.ones(w.n_objects, dtype=np.bool_)
+        self.n_evals = 0
+        self.last_work = 0  # cells the last evaluation's legs touched (a measure of its speed)
+
+    # -- costs ------------------------------------------------------------------------------------
+    def _run(self, order, on_floor, start, carried, record, repair, quick=False, max_work=0):
+        fl = self.all_on_floor if on_floor is None else np.asarray(on_floor, dtype=np.bool_)
+        st = self.world.start if start is None else int(start)
+        res = chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
+                    record, repair, quick, np.int64(max_work))
+        self.last_work = int(res[-1])
+        return res[:-1]
+
+    def cost(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
+             carried: int = -1) -> float:
+        """Travel (cells) of the cheapest plan doing ``order``; inf if the order cannot be done."""
+        self.n_evals += 1
+        return float(self._run(order, on_floor, start, carried, False, False)[0])
+
+    def repaired(self, order: Sequence[int]) -> tuple[float, np.ndarray]:
+        """(travel cells, order) after postponing each job that cannot be done in its turn (the first
+        later job that can be done goes first). Always finite on a feasible instance."""
+        self.n_evals += 1
+        res = self._run(order, None, None, -1, False, True)
+        return float(res[0]), res[1]
+
+    def handling(self, order: Sequence[int], carried: int = -1) -> float:
+        """Handling seconds of the jobs in ``order`` (plus the place of a carried object)."""
+        w = self.world
+        toss = int(w.obj_toss[np.asarray(order, dtype=np.int64)].sum()) if len(order) else 0
+        t = toss * w.t_toss + 2 * (len(order) - toss) * w.t_pick
+        return float(t + (w.t_pick if carried >= 0 else 0.0))
+
+    def seconds(self, order: Sequence[int]) -> float:
+        """Exact ``t_total`` (seconds) of the best plan with this order, from the initial state."""
+        return self.cost(order) * self.world.s_per_cell + self.world.t_handling
+
+    # -- plans ------------------------------------------------------------------------------------
+    def plan(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
+             carried: int = -1) -> tuple[float, Optional[list[int]]]:
+        """(travel cells, primitive actions) of the cheapest plan with ``order``; (inf, None) if none."""
+        cost, _, actions = self._plan(order, on_floor, start, carried, False)
+        return cost, actions
+
+    def repaired_plan(self, order: Sequence[int], quick: bool = False,
+                      max_work: int = 0) -> tuple[float, np.ndarray, Optional[list[int]]]:
+        """(travel cells, repaired order, primitive actions) in one evaluation: ``repaired`` and
+        ``plan`` together (a fallback plan on a large floor costs one pass, not two). With
+        ``quick`` each leg ends at the first reaching cell it finds (A* towards the item): a valid
+        plan for the order, much faster on large open floors, whose cost is at least the exact one.
+        With ``max_work`` > 0 it gives up after touching that many cells: (-1, order, None).
+        ``last_work`` then holds the cells touched (a measure of the evaluation's speed)."""
+        self.n_evals += 1
+        cost, order, actions = self._plan(order, None, None, -1, True, quick, max_work)
+        if cost < 0:
+            return -1.0, order, None
+        if actions is None:  # pragma: no cover - cannot happen on a feasible instance
+            raise AssertionError("ordering: the repaired order cannot be executed")
+        return cost, order, actions
+
+    def _plan(self, order, on_floor, start, carried, repair, quick=False, max_work=0):
+        w = self.world
+        order = np.asarray(order, dtype=np.int64)
+        cost, order, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off = self._run(
+            order, on_floor, start, carried, True, repair, quick, max_work)
+        if cost < 0:
+            return -1.0, order, None
+        if not math.isfinite(cost):
+            return math.inf, order, None
+        ends: list[int] = [PLACE] if carried >= 0 else []  # the action done at the end of each leg
+        for j in order:
+            ends.append(pick(int(j)))
+            if not w.obj_toss[j]:
+                ends.append(PLACE)
+        cells, off = backtrack(w.n_cells, w.width, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, len(ends))
+        st = w.start if start is None else int(start)
+        if len(cells) == 0 or cells[0] != st:  # pragma: no cover - a kernel bug
+            raise AssertionError("ordering: backtracking did not end at the start cell")
+        moves = _moves(cells, w.width)
+        actions: list[int] = []
+        for k, end in enumerate(ends):
+            actions.extend(moves[off[k]: off[k + 1] - 1].tolist())
+            actions.append(end)
+        return float(cost), order, actions
+
+
+_LUT = np.full(9, -1, dtype=np.int64)
+for _d, (_dx, _dy) in enumerate(zip(DX, DY)):
+    _LUT[(_dy + 1) * 3 + (_dx + 1)] = _d
+
+
+def _moves(cells: np.ndarray, w: int) -> np.ndarray:
+    """Move code from each cell to the next (-1 where two cells are not neighbours, i.e. at the
+    joints between concatenated legs)."""
+    dx = np.diff(cells % w)
+    dy = np.diff(cells // w)
+    code = _LUT[np.clip((dy + 1) * 3 + (dx + 1), 0, 8)]
+    ok = (np.abs(dx) <= 1) & (np.abs(dy) <= 1)
+    code[~ok] = -1
+    return code
+
+
+def evaluator_for(mdp) -> OrderEvaluator:
+    """The exact evaluator of an MDP's world, cached on the MDP (its world never changes)."""
+    ev = getattr(mdp, "_ordering_evaluator", None)
+    if ev is None or ev.world is not mdp.world:
+        ev = OrderEvaluator(mdp.world)
+        try:
+            mdp._ordering_evaluator = ev
+        except AttributeError:  # pragma: no cover - an MDP class with __slots__
+            pass
+    return ev
+
+
+def evaluate_order(mdp, order: Sequence[int], state=None) -> tuple[float, Optional[list[int]]]:
+    """Exact seconds and primitive actions of the cheapest plan doing the jobs in ``order``.
+
+    From the initial state (``state=None``) the seconds are the plan's ``t_total``; from a given
+    ``tidyplan.model.mdp.State`` they are the cost to go (travel plus the handling still owed), with a
+    carried object placed first and ``order`` listing the objects still on the floor. Returns
+    ``(math.inf, None)`` when the jobs cannot be done in that order. Cheap enough for rollouts:
+    legs stop as soon as the target's reaching cells are settled.
+    """
+    world = mdp.world
+    ev = evaluator_for(mdp)
+    if state is None:
+        on_floor, start, carried = None, None, -1
+    else:
+        on_floor, start, carried = mdp.on_floor(state), int(state.cell), int(state.carried)
+    travel, actions = ev.plan(order, on_floor=on_floor, start=start, carried=carried)
+    if actions is None:
+        return math.inf, None
+    return travel * world.s_per_cell + ev.handling(order, carried), actions
+
+
+def reference_cost(world: World, order: Sequence[int]) -> float:
+    """The same exact cost, the slow and plain way (for tests): every leg is a full
+    ``tidyplan.model.paths.dijkstra`` field whose sources are all cells with a finite arrival cost."""
+    w, h, C = world.width, world.height, world.n_cells
+    on_floor = np.ones(world.n_objects, dtype=np.bool_)
+    arrive = np.full(C, np.inf)
+    arrive[world.start] = 0.0
+    dist = np.empty(C)
+    parent = np.empty(C, dtype=np.int64)
+
+    def go(target: int) -> np.ndarray:
+        ent = world.enterable(on_floor)
+        src = np.flatnonzero(np.isfinite(arrive))
+        dijkstra(ent, w, h, src.astype(np.int64), arrive[src], dist, parent)
+        out = np.full(C, np.inf)
+        cells = world.reach_cells(target, ent)
+        out[cells] = dist[cells]
+        return out
+
+    for j in order:
+        arrive = go(int(world.obj_cell[j]))
+        on_floor[j] = False
+        if not world.obj_toss[j]:
+            arrive = go(int(world.rec_cell[world.obj_rec[j]]))
+    return float(arrive.min())

@@ -1,0 +1,90 @@
+"""Scalability sweeps: a grid of (floor size, object count) settings, K seeds each, and the growth
+exponents of planning time and cleanup time fitted on a log-log scale."""
+
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+from tidyplan.errors import ScenarioError
+from tidyplan.study.runner import Record
+from tidyplan.model.scenario import ScenarioFile, check_semantics, load_scenarios
+
+
+def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
+    """One random ScenarioFile per (size, objects) of ``sf.sweep``, sizes outer and object counts
+    inner; each is validated like a file. Settings whose objects do not fit on the floor are an
+    error naming them."""
+    sw = sf.sweep
+    if sw is None:
+        raise ScenarioError(path, "sweep", "required field is missing; expected a sweep: section")
+    n_obstacles = len(sf.obstacle_cells)
+    out = []
+    for i, size in enumerate(sw.size):
+        for j, n in enumerate(sw.objects):
+            free = size * size - n_obstacles - len(sf.receptacles) - 1
+            if n > free // 2:
+                raise ScenarioError(path, "sweep.objects", f"{n} objects on a {size}x{size} floor leave too little room; "
+                                                           f"use at most {max(0, free // 2)} there or drop that size")
+            data = sf.model_dump(exclude={"sweep", "name", "planners", "obstacles"}, exclude_none=True)
+            data["obstacles"] = [{"rect": list(r)} for r in sf.obstacles]
+            data["grid"] = {"size": [size, size], "cell_m": sf.grid.cell_m}
+            data["random"] = {"objects": n, "toss": int(round(sw.toss_fraction * n)), "seed": sw.seed,
+                              "episodes": sw.seeds}
+            sub = ScenarioFile.model_validate(data)
+            sub = sub.model_copy(update={"name": f"{sf.name}-{size}x{size}-{n}", "planners": sf.planners})
+            check_semantics(sub, path)
+            out.append(sub)
+    return out
+
+
+def load_sweep(path, *, allow_import: bool = False) -> list[ScenarioFile]:
+    """The scenarios of a sweep file (every document must have a ``sweep:`` section)."""
+    out = []
+    for k, sf in enumerate(load_scenarios(path, allow_import=allow_import)):
+        if sf.sweep is None:
+            raise ScenarioError(str(path), "sweep", "required field is missing; tidyplan sweep needs a sweep: section "
+                                                    "(e.g. sweep: {size: [25, 50], objects: [5, 10]}); use tidyplan run for plain files")
+        out += expand_sweep(sf, str(path))
+    return out
+
+
+def sweep_rows(records: Sequence[Record]) -> list[dict]:
+    """Per (planner, size, objects): means over the seeds; refusals counted, not dropped."""
+    groups: dict[tuple, list[Record]] = {}
+    for r in records:
+        groups.setdefault((r.planner, r.budget_label, r.grid[0], r.n_objects), []).append(r)
+    rows = []
+    for (planner, blabel, size, n), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], kv[0][3])):
+        ok = [r for r in rs if r.t_total is not None]
+        rows.append(dict(planner=planner if blabel == "default" else f"{planner} [{blabel}]", size=size, objects=n,
+                         runs=len(rs), refused=(rs[0].refused if not ok else None) if len(ok) < len(rs) else None,
+                         n_refused=len(rs) - len(ok),
+                         plan_s=float(np.mean([r.plan_s for r in ok])) if ok else None,
+                         t_total=float(np.mean([r.t_total for r in ok])) if ok else None))
+    return rows
+
+
+def fit_growth(rows: Sequence[dict], y: str = "plan_s") -> dict[str, dict[str, float]]:
+    """Least-squares fit of log y = a + b log size + c log objects per planner (only the factors
+    that vary); returns {planner: {"size": b, "objects": c}}. Refused settings are left out."""
+    out: dict[str, dict[str, float]] = {}
+    for planner in dict.fromkeys(r["planner"] for r in rows):
+        pts = [r for r in rows if r["planner"] == planner and r[y] is not None and r[y] > 0]
+        factors = [f for f in ("size", "objects") if len({r[f] for r in pts}) > 1]
+        if not factors or len(pts) < len(factors) + 1:
+            continue
+        X = np.column_stack([np.ones(len(pts))] + [np.log([r[f] for r in pts]) for f in factors])
+        coef, *_ = np.linalg.lstsq(X, np.log([r[y] for r in pts]), rcond=None)
+        out[planner] = {f: float(c) for f, c in zip(factors, coef[1:])}
+    return out
+
+
+def format_fit(fit: dict[str, float]) -> str:
+    return " * ".join(f"{f}^{e:.2f}" for f, e in fit.items()) if fit else "-"
+
+
+def _is_finite(x: Optional[float]) -> bool:
+    return x is not None and math.isfinite(x)
