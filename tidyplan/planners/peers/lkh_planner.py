@@ -29,11 +29,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Optional
 
+import numba as nb
 import numpy as np
 
 from tidyplan.errors import TidyplanError
 import tidyplan.search.budgeted as budgeted
+from tidyplan.search import gtsp
 from tidyplan.search.bounds import job_matrix
+from tidyplan.search.surrogate import tour_cost
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
@@ -69,14 +72,7 @@ def tour_order(tour) -> list[int]:
 
 def solve_atsp(M: np.ndarray, runs: int, max_trials: Optional[int] = None, seed: int = 1) -> list[int]:
     """LKH-3's tour (0-based node indices) of the ATSP with arc costs ``M``."""
-    lib = _import_elkai()
-    n = len(M)
-    params = f"RUNS = {int(runs)}\nSEED = {int(seed)}\nPROBLEM_FILE = :stdin:\n"
-    if max_trials is not None:
-        params += f"MAX_TRIALS = {int(max_trials)}\n"
-    problem = (f"TYPE : ATSP\nDIMENSION : {n}\nEDGE_WEIGHT_TYPE : EXPLICIT\nEDGE_WEIGHT_FORMAT : FULL_MATRIX\n"
-               "EDGE_WEIGHT_SECTION\n" + "\n".join(" ".join(map(str, row)) for row in M.tolist()) + "\nEOF\n")
-    return [i - 1 for i in lib.solve_problem(params, problem)]
+    return _solve(atsp_problem(M), runs, max_trials, seed)
 
 
 def path_cost(M: np.ndarray, order) -> int:
@@ -85,42 +81,224 @@ def path_cost(M: np.ndarray, order) -> int:
     return int(sum(M[a, b] for a, b in zip(nodes, nodes[1:])))
 
 
+#: LKH's ATSP-to-TSP transformation adds INT_MAX / 2 / PRECISION (about 1e7): every arc must stay
+#: below it, so the Noon-Bean constants (3 M, M > the model cost of a known path) are kept at 3e6.
+NB_MAX = 3_000_000
+#: Seconds of one LKH trial on the Noon-Bean ATSP, per node^2, and of a call's fixed part (reading,
+#: candidate sets) in trials (measured at 472 nodes with ``SUBGRADIENT = NO``: 7 ms a trial, 0.1 s
+#: fixed); the first run's measured time replaces the guess.
+TRIAL_S_PER_NODE2 = 3.6e-8
+FIXED_TRIALS = 14
+
+
+def noon_bean(g, sm, ub_cells: float) -> tuple[np.ndarray, float]:
+    """(ATSP arc costs int64[N + 1, N + 1], cells -> units scale) of the port-level GTSP
+    (``tidyplan.search.gtsp``) by the Noon-Bean transformation, node 0 the start (a cluster alone).
+
+    Each cluster's nodes form a zero-cost cycle; an arc u -> w between clusters costs
+    c(succ(u), w) + M, succ(u) u's successor on its cluster's cycle: a tour entering a cluster at v
+    runs its cycle and leaves from v's predecessor at v's price. With M > ``ub_cells`` (the cost of a
+    known path) every optimal tour visits each cluster in one run, and its cost is (clusters + 1) M
+    + the GTSP path's cost. Arcs no plan uses cost 3 M."""
+    start, C = gtsp.dense(g, sm)
+    N = g.n_nodes
+    scale = min(float(SCALE), NB_MAX / 3.0 / max(ub_cells, 1.0))
+    M = int(scale * ub_cells) + 1
+    F = 3 * M
+    succ = np.empty(N, dtype=np.int64)
+    for mem in g.members:
+        succ[mem] = np.roll(mem, -1)
+    cs = np.where(np.isfinite(C), np.round(np.where(np.isfinite(C), C, 0) * scale), -1).astype(np.int64)
+    A = np.full((N + 1, N + 1), F, dtype=np.int64)
+    inner = np.where(cs[succ] >= 0, cs[succ] + M, F)
+    inner[g.cluster[:, None] == g.cluster[None, :]] = F
+    inner[np.arange(N), succ] = 0
+    A[1:, 1:] = inner
+    A[0, 1:] = np.where(np.isfinite(start), np.round(np.where(np.isfinite(start), start, 0) * scale) + M, F)
+    A[1:, 0] = M  # the path may end anywhere
+    np.fill_diagonal(A, 0)
+    return A, scale
+
+
+def gtsp_path(g, tour) -> list[int]:
+    """The GTSP path of a Noon-Bean tour (0-based ATSP nodes, node 0 the start): the first node of
+    each run of a cluster, after the start."""
+    tour = [int(t) for t in tour]
+    k = tour.index(0)
+    out: list[int] = []
+    for t in tour[k + 1:] + tour[:k]:
+        v = t - 1
+        if not out or g.cluster[v] != g.cluster[out[-1]]:
+            out.append(v)
+    return out
+
+
+def gtsp_order(g, sm, tour) -> tuple[list[int], list[int], bool]:
+    """(job order, GTSP path, whether LKH's tour was a proper GTSP tour) of a Noon-Bean tour; a
+    tour that splits a cluster still gives an order (jobs by their first visit, ports re-chosen)."""
+    path = gtsp_path(g, tour)
+    try:
+        order, _, _ = gtsp.read_path(g, path)
+        return order, path, True
+    except ValueError:
+        seen, order = set(), []
+        for v in path:
+            j = int(g.job[v])
+            if g.kind[v] == 0 and j not in seen:
+                seen.add(j)
+                order.append(j)
+        return order, gtsp.best_ports(g, sm, order)[1], False
+
+
+def _solve(problem: str, runs: int, trials: Optional[int], seed: int, extra: str = "") -> list[int]:
+    lib = _import_elkai()
+    params = f"RUNS = {int(runs)}\nSEED = {int(seed)}\nPROBLEM_FILE = :stdin:\n" + extra
+    if trials is not None:
+        params += f"MAX_TRIALS = {int(trials)}\n"
+    return [i - 1 for i in lib.solve_problem(params, problem)]
+
+
+def atsp_problem(M: np.ndarray) -> str:
+    """The TSPLIB text of an ATSP with arc costs ``M`` (non-negative integers)."""
+    n = len(M)
+    buf = np.empty(M.size * 21 + 16, dtype=np.uint8)
+    k = _format(np.ascontiguousarray(M, dtype=np.int64), buf)
+    return (f"TYPE : ATSP\nDIMENSION : {n}\nEDGE_WEIGHT_TYPE : EXPLICIT\nEDGE_WEIGHT_FORMAT : FULL_MATRIX\n"
+            "EDGE_WEIGHT_SECTION\n" + buf[:k].tobytes().decode("ascii") + "EOF\n")
+
+
+@nb.njit(cache=True)
+def _format(M, out):
+    """Write the rows of ``M`` as decimal text into ``out`` (a Python join of 3 million numbers
+    takes about a second); returns the bytes written."""
+    k = 0
+    n, m = M.shape
+    tmp = np.empty(24, dtype=np.uint8)
+    for i in range(n):
+        for j in range(m):
+            x = M[i, j]
+            t = 0
+            while True:
+                tmp[t] = 48 + x % 10
+                x //= 10
+                t += 1
+                if x == 0:
+                    break
+            for s in range(t - 1, -1, -1):
+                out[k] = tmp[s]
+                k += 1
+            out[k] = 32 if j < m - 1 else 10
+            k += 1
+    return k
+
+
 @register_planner("lkh")
 @dataclass
 class LkhPlanner(Planner):
-    """LKH-3 (elkai) on the job-level ATSP of the static port model; the order is evaluated exactly.
+    """LKH-3 (elkai) on the port-level GTSP of the static port model (Noon-Bean ATSP), or on the
+    job-level ATSP (``model="jobs"``); the order is evaluated exactly.
 
     Parameters:
+        model: "ports" (default: the approach-cell model ``ordering`` searches) or "jobs" (one
+            set-to-set number per pair of jobs: smaller, a relaxation of the plan's cost).
         k_near: as for ``ordering`` (the static port model's exact neighbourhood).
         first_trials: LKH trials of the first, timing run (0: a full run first).
-        max_runs: most LKH runs of the sized call.
+        max_runs: most LKH runs of the sized call (model "jobs").
+        max_trials: most LKH trials of the sized call (model "ports"; 0: LKH's default, the
+            dimension).
         seed: LKH's random seed.
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
 
+    model: str = "ports"
     k_near: int = 12
     first_trials: int = 10
     max_runs: int = 100
+    max_trials: int = 0
     seed: int = 1
     max_memory: float = 2e9
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
     spends_budget: ClassVar[bool] = True
-    iteration_means: ClassVar[str] = "one LKH-3 run (RUNS) on the job-level ATSP"
+    iteration_means: ClassVar[str] = "one LKH-3 run (RUNS) on the port-level GTSP (or the job-level ATSP)"
 
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+        if self.model not in ("ports", "jobs"):
+            raise TidyplanError(f"lkh: model must be 'ports' or 'jobs', not {self.model!r}")
         budget = self.resolve_budget(budget)
         _import_elkai()  # fail early and clearly without elkai
         meter = budget.start()
         runs = [0]
 
         def solve(sm, base, reserve, stats):
+            if self.model == "ports" and sm.k_near > 0:
+                if 3 * gtsp.dense_bytes(sm) > self.max_memory - budgeted.memory_estimate(mdp.world)[0]:
+                    meter.cut("port-level GTSP (over max_memory): LKH-3 on the job-level ATSP")
+                else:
+                    got = self._lkh_ports(sm, base, meter, reserve, stats)
+                    if got is not None:
+                        stats["solver_model"] = "ports"
+                        order, runs[0] = got
+                        return order
+            stats["solver_model"] = "jobs"
             order, runs[0] = self._lkh(sm, base, meter, reserve, stats)
             return order
 
         actions, stats = budgeted.peer_plan("lkh", mdp, meter, self.k_near, self.max_memory, solve)
         stats["runs"] = runs[0]
         return Plan(actions, planner=self.name, optimal=False, stats=stats)
+
+    def _lkh_ports(self, sm, base: list[int], meter, reserve: float, stats: dict) -> Optional[tuple[list[int], int]]:
+        """(LKH's best order on the port-level GTSP, runs) within the budget; None (and a cut) when
+        not even a timing run of ``first_trials`` trials fits (then the job-level ATSP is tried)."""
+        timed = meter.deadline is not None
+        it_budget = meter.budget.iterations
+        n_nodes = int(sm.obj_np.sum()) + int(sum(sm.rec_np[sm.rec[j]] for j in range(len(base)) if not sm.toss[j]))
+        trial_s = TRIAL_S_PER_NODE2 * (n_nodes + 1) ** 2
+        first = self.first_trials if self.first_trials > 0 else n_nodes + 1
+        if timed and meter.remaining() - reserve < 2.0 * (first + FIXED_TRIALS) * trial_s:
+            meter.cut("LKH-3 on the port-level GTSP (no timing run fits the budget): the job-level ATSP")
+            return None
+        t = meter.clock()
+        g = gtsp.build(sm)
+        base_arr = np.asarray(base, dtype=np.int64)
+        ub = float(tour_cost(base_arr, *sm.arrays))
+        A, scale = noon_bean(g, sm, ub)
+        problem = atsp_problem(A)
+        stats["lkh_setup_s"] = meter.clock() - t
+        extra = "SUBGRADIENT = NO\n"  # the ascent costs seconds at this size and helps little here
+        best, best_c, proper = base, ub, True
+        t = meter.clock()
+        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra))
+        t_first = max(meter.clock() - t, 1e-6)
+        runs, meter.iterations = 1, 1
+        c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
+        if c < best_c:
+            best, best_c, proper = order, c, ok
+        per_trial = t_first / (first + FIXED_TRIALS)
+        if it_budget is not None:
+            k, trials = it_budget - 1, (self.max_trials or None)
+        elif timed:
+            k = 1
+            trials = int(0.8 * (meter.remaining() - reserve) / per_trial) - FIXED_TRIALS  # 20% for noise
+            if self.max_trials:
+                trials = min(trials, self.max_trials)
+            if trials <= first:
+                k = 0
+        else:
+            k, trials = 1, (self.max_trials or None)
+        if k >= 1:
+            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, self.seed + 1, extra))
+            runs += k
+            meter.tick(k)
+            c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
+            if c < best_c:
+                best, best_c, proper = order, c, ok
+        elif timed:
+            meter.cut("LKH-3 sized run on the port-level GTSP (only the timing run fit the budget)")
+        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=(trials if k >= 1 else first),
+                     gtsp_nodes=n_nodes, gtsp_cost=best_c, gtsp_tour_proper=proper)
+        return best, runs
 
     def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict) -> tuple[list[int], int]:
         """(LKH's best order, runs made) within the budget; ``base`` if no run fits."""

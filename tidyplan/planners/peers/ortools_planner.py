@@ -1,6 +1,14 @@
 """``ortools``: the job order from Google OR-Tools' vehicle routing solver (optional extra).
 
-One vehicle, capacity 1, starting at the robot and ending at a dummy node (free arcs into it: the
+Default (``model="ports"``): the same approach-cell model ``ordering`` searches, as the port-level
+generalized TSP of ``tidyplan.search.gtsp``: one routing node per port option, one disjunction per
+cluster (max cardinality 1, a prohibitive penalty), a place job's object and receptacle clusters a
+pickup-and-delivery pair of disjunctions on a capacity-1 load; arc costs the port-to-port static
+distances (milli-cells, a full matrix: not sparsified). Parallel cheapest insertion gives the first
+route up to ``PCI_MAX_NODES`` routing nodes; beyond, the route starts from the port model's
+construction (a hint), then guided local search.
+
+``model="jobs"`` (the older relaxation): one vehicle, capacity 1, starting at the robot and ending at a dummy node (free arcs into it: the
 path is open). A toss object is one node that must be reached with an empty gripper; a place
 object is a pickup node (its object) paired with a delivery node (its receptacle), on the same
 vehicle, pickup first. Arc costs are the static set-to-set distances of
@@ -24,7 +32,10 @@ import numpy as np
 
 from tidyplan.errors import TidyplanError
 import tidyplan.search.budgeted as budgeted
+from tidyplan.search import gtsp
 from tidyplan.search.bounds import job_matrix
+from tidyplan.search.construct import farthest_first, insertion
+from tidyplan.search.surrogate import tour_cost
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
@@ -126,16 +137,104 @@ def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int]) -> 
     return order
 
 
+def build_gtsp_matrix(g, sm) -> np.ndarray:
+    """Integer arc costs (milli-cells) of the port-level routing model: node 0 the start, node 1
+    the dummy end, node 2 + v the GTSP node v (``tidyplan.search.gtsp``); BIG where no plan goes."""
+    start, C = gtsp.dense(g, sm)
+    N = g.n_nodes
+    M = np.full((N + 2, N + 2), BIG, dtype=np.int64)
+    M[0, 2:] = np.where(np.isfinite(start), np.round(np.where(np.isfinite(start), start, 0) * SCALE), BIG)
+    M[2:, 2:] = np.where(np.isfinite(C), np.round(np.where(np.isfinite(C), C, 0) * SCALE), BIG)
+    M[2:, 1] = 0  # the path may end anywhere
+    M[0, 1] = 0 if N == 0 else BIG
+    np.fill_diagonal(M, 0)
+    return M
+
+
+def solve_gtsp(g, sm, seconds: Optional[float], solution_limit: Optional[int],
+               initial=None) -> tuple[list[int], dict]:
+    """(GTSP path of OR-Tools' best route, solver statistics) on the port-level model.
+
+    One disjunction per cluster (max cardinality 1, a prohibitive penalty: every job is done, by
+    exactly one port option); a place job's object and receptacle clusters are a pickup and
+    delivery pair of disjunctions (``AddPickupAndDeliverySets``) on a capacity-1 load, which with
+    toss nodes entered empty-handed forces the receptacle visit right after its pickup. With
+    ``initial`` (a GTSP path) the local search starts from it instead of a first-solution
+    strategy."""
+    pywrapcp, enums = _import_ortools()
+    M = build_gtsp_matrix(g, sm)
+    N = len(M)
+    manager = pywrapcp.RoutingIndexManager(N, 1, [0], [1])
+    routing = pywrapcp.RoutingModel(manager)
+    cb = routing.RegisterTransitMatrix(M.tolist())
+    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    demand = [0, 0] + [0 if sm.toss[j] else (1 if k == 0 else -1) for j, k in zip(g.job, g.kind)]
+    dem = routing.RegisterUnaryTransitVector(demand)
+    routing.AddDimensionWithVehicleCapacity(dem, 0, [1], True, "load")
+    load = routing.GetDimensionOrDie("load")
+    load.CumulVar(routing.End(0)).SetRange(0, 0)
+    penalty = 100 * BIG
+    disj = []
+    for mem in g.members:
+        disj.append(routing.AddDisjunction([manager.NodeToIndex(int(v) + 2) for v in mem], penalty, 1))
+    for v in range(g.n_nodes):
+        if sm.toss[g.job[v]]:
+            load.CumulVar(manager.NodeToIndex(v + 2)).SetRange(0, 0)  # a toss with an empty gripper
+    for j in range(len(sm.toss)):
+        if g.rec_cluster[j] >= 0:
+            routing.AddPickupAndDeliverySets(disj[j], disj[int(g.rec_cluster[j])])
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = enums.FirstSolutionStrategy.PARALLEL_CHEAPEST_INSERTION
+    params.local_search_metaheuristic = enums.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    if seconds is not None:
+        params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
+    if solution_limit is not None:
+        params.solution_limit = int(solution_limit)
+    if seconds is None and solution_limit is None:
+        params.time_limit.FromSeconds(10)
+    if initial is not None:
+        routing.CloseModelWithParameters(params)
+        hint = routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(int(v) + 2) for v in initial]], True)
+        sol = routing.SolveFromAssignmentWithParameters(hint, params) if hint is not None else None
+    else:
+        sol = routing.SolveWithParameters(params)
+    if sol is None:
+        raise TidyplanError("ortools: OR-Tools found no route")
+    nodes = []
+    idx = sol.Value(routing.NextVar(routing.Start(0)))
+    while not routing.IsEnd(idx):
+        nodes.append(manager.IndexToNode(idx) - 2)
+        idx = sol.Value(routing.NextVar(idx))
+    return nodes, {"routing_nodes": N, "objective": sol.ObjectiveValue() / SCALE}
+
+
+#: Routing nodes above which OR-Tools' parallel cheapest insertion is too slow for a first
+#: solution (measured: 0.5-2 s at 473 nodes, none within 8 s at 1793): start from a hint instead.
+PCI_MAX_NODES = 600
+#: Seconds per routing node^2 parallel cheapest insertion needs (none within 0.5 s at 473 nodes).
+PCI_S_PER_NODE2 = 4e-6
+
+
+def _overhead_s(n_nodes: int) -> float:
+    """Seconds OR-Tools takes beyond its time limit (the matrix handed over, the model built):
+    measured about 1 s at 1793 routing nodes, 0.05 s at 473."""
+    return 0.05 + 3e-7 * n_nodes * n_nodes
+
+
 @register_planner("ortools")
 @dataclass
 class OrToolsPlanner(Planner):
-    """OR-Tools pickup-and-delivery routing; the order is evaluated exactly.
+    """OR-Tools routing on the port-level GTSP of the static port model (or, ``model="jobs"``, the
+    job-level pickup-and-delivery model); the order is evaluated exactly.
 
     Parameters:
+        model: "ports" (default: the approach-cell model ``ordering`` searches, a GTSP by
+            disjunctions) or "jobs" (set-to-set distances between jobs, the older relaxation).
         k_near: as for ``ordering`` (the static port model's exact neighbourhood).
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
 
+    model: str = "ports"
     k_near: int = 12
     max_memory: float = 2e9
 
@@ -143,25 +242,46 @@ class OrToolsPlanner(Planner):
     spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one OR-Tools solution (its solution_limit)"
 
-    #: Seconds OR-Tools takes beyond its time limit to build the model and return (measured on
-    #: the dev machine: 0.02-0.1 s for 60-300 routing nodes); kept out of its limit.
-    overhead_s: ClassVar[float] = 0.1
-
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+        if self.model not in ("ports", "jobs"):
+            raise TidyplanError(f"ortools: model must be 'ports' or 'jobs', not {self.model!r}")
         budget = self.resolve_budget(budget)
         _import_ortools()  # fail early and clearly without OR-Tools
         meter = budget.start()
 
         def solve(sm, base, reserve, stats):
-            n = len(base)
+            ports = self.model == "ports" and sm.k_near > 0  # the octile model has no ports to choose
+            if ports and 3 * gtsp.dense_bytes(sm) > self.max_memory - budgeted.memory_estimate(mdp.world)[0]:
+                meter.cut("port-level GTSP (over max_memory): the job-level model")
+                ports = False
+            stats["solver_model"] = "ports" if ports else "jobs"
+            g = gtsp.build(sm) if ports else None
+            n_nodes = g.n_nodes + 2 if ports else 2 + len(base) + int((~sm.toss).sum())
             secs = None
             if budget.seconds is not None:
-                secs = meter.remaining() - reserve - self.overhead_s * (1 + n / 100)
+                secs = meter.remaining() - reserve - _overhead_s(n_nodes)
             if secs is not None and secs < 0.01:
                 meter.cut("OR-Tools (no time left for it): the model's nearest-neighbour order")
                 return base
             t = meter.clock()
-            order = solve_order(sm, secs, budget.iterations)
+            if not ports:
+                order = solve_order(sm, secs, budget.iterations)
+            else:
+                hint = None
+                if n_nodes > PCI_MAX_NODES or (secs is not None and secs < PCI_S_PER_NODE2 * n_nodes ** 2):
+                    # too large (or too little time) for a first solution: the model's construction
+                    seq = insertion(farthest_first(sm), *sm.arrays)
+                    hint = gtsp.best_ports(g, sm, seq if tour_cost(seq, *sm.arrays) < tour_cost(
+                        np.asarray(base, dtype=np.int64), *sm.arrays) else base)[1]
+                    stats["ortools_start"] = "hint (port model's insertion or nearest-neighbour order)"
+                nodes, info = solve_gtsp(g, sm, secs, budget.iterations, hint)
+                stats.update(routing_nodes=info["routing_nodes"], gtsp_cost=info["objective"])
+                try:
+                    order, entry, exit_ = gtsp.read_path(g, nodes)
+                    stats["ports"] = {"entry": entry, "exit": exit_}
+                except ValueError:  # no complete route within the time (penalised, dropped jobs)
+                    meter.cut("OR-Tools (no complete route within its time): the model's nearest-neighbour order")
+                    order = base
             stats["solver_s"] = meter.clock() - t
             meter.tick(1)
             return order
