@@ -207,6 +207,8 @@ class LkhPlanner(Planner):
         max_trials: most LKH trials of the sized call (model "ports"; 0: LKH's default, the
             dimension).
         seed: LKH's random seed.
+        subgradient: LKH's subgradient ascent for the port-level GTSP's candidate sets (better
+            candidates, seconds of preprocessing on large floors).
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
 
@@ -216,6 +218,7 @@ class LkhPlanner(Planner):
     max_runs: int = 100
     max_trials: int = 0
     seed: int = 1
+    subgradient: bool = False
     max_memory: float = 2e9
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
@@ -266,7 +269,8 @@ class LkhPlanner(Planner):
         A, scale = noon_bean(g, sm, ub)
         problem = atsp_problem(A)
         stats["lkh_setup_s"] = meter.clock() - t
-        extra = "SUBGRADIENT = NO\n"  # the ascent costs seconds at this size and helps little here
+        # the ascent costs seconds at this size; without it the candidate sets are weaker
+        extra = "" if self.subgradient else "SUBGRADIENT = NO\n"
         best, best_c, proper = base, ub, True
         t = meter.clock()
         order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra))
