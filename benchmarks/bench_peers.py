@@ -76,7 +76,7 @@ def main(argv=None) -> None:
                     cells.append(f"{r['t']:>8.1f} {g:>6.3f} {r['wall']:>5.2f} {r['solver'] if p != 'ordering' else ' ':>1}")
                 lb = rows[s]["ordering"]["lb"]
                 print(f"{floor:<14}{seed:>4}{s:>5g}{best:>10.1f} | " + " | ".join(cells)
-                      + f" | {lb if lb is None else f'{lb:9.1f}':>9}", flush=True)
+                      + f" | {'-' if lb is None else f'{lb:.1f}':>9}", flush=True)
     print("# mean gap to best known, %: " + ", ".join(f"{p} {np.mean(g):.3f} (worst {np.max(g):.3f})"
                                                   for p, g in gaps.items()))
     la = os.getloadavg()
