@@ -1,6 +1,12 @@
-"""``lkh``: the job order from LKH-3 (through the ``elkai`` package) on the job-level matrix (optional).
+"""``lkh``: the job order from LKH-3 (through the ``elkai`` package), optional.
 
-The same model ``ordering`` searches, reduced to one number per pair of jobs: the static port
+Default (``model="ports"``): the port-level generalized TSP of ``tidyplan.search.gtsp`` (the
+approach-cell model ``ordering`` searches, ports part of the decision), turned into an ATSP by the
+Noon-Bean transformation (``noon_bean``) and read back (``gtsp_order``); a timing run of
+``first_trials`` trials, then one run with as many trials as the budget allows. When not even the
+timing run fits, the job-level model below is used (named in the cuts).
+
+``model="jobs"``: the same model ``ordering`` searches, reduced to one number per pair of jobs: the static port
 model's set-to-set distances (``tidyplan.search.bounds.job_matrix``; octile distances when the
 port model does not fit the budget). A job sequence is then an asymmetric TSP (ATSP) tour:
 
