@@ -50,6 +50,7 @@ def main(argv=None) -> None:
     ap.add_argument("--budgets", type=str, default="0.5,2,10", help="seconds, comma-separated")
     ap.add_argument("--floors", type=int, default=len(FLOORS), help="first K floors only")
     ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--skip", type=int, default=0, help="skip the first K floors")
     a = ap.parse_args(argv)
     budgets = [float(b) for b in a.budgets.split(",")]
     w_s = warm_up(list(PLANNERS))
@@ -59,7 +60,7 @@ def main(argv=None) -> None:
     print(f"{'floor':<14}{'seed':>4}{'s':>5}{'best':>10} | " + " | ".join(
         f"{p:>8} {'gap%':>6} {'wall':>5}{'':>2}" for p in PLANNERS) + f" | {'LB(ord)':>9}")
     gaps = {p: [] for p in PLANNERS}
-    for size, n, furn in FLOORS[: a.floors]:
+    for size, n, furn in FLOORS[a.skip: a.floors]:
         for seed in range(a.seeds):
             (sc,) = random_instances(size, n, n // 2, seed=seed, furniture=furn)
             world = tp.World.from_scenario(sc)

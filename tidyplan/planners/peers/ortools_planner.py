@@ -259,13 +259,18 @@ class OrToolsPlanner(Planner):
             n_nodes = g.n_nodes + 2 if ports else 2 + len(base) + int((~sm.toss).sum())
             secs = None
             if budget.seconds is not None:
-                secs = meter.remaining() - reserve - _overhead_s(n_nodes)
+                over = _overhead_s(n_nodes) if ports else 0.1 * (1 + len(base) / 100)
+                secs = meter.remaining() - reserve - over
             if secs is not None and secs < 0.01:
                 meter.cut("OR-Tools (no time left for it): the model's nearest-neighbour order")
                 return base
             t = meter.clock()
             if not ports:
-                order = solve_order(sm, secs, budget.iterations)
+                try:
+                    order = solve_order(sm, secs, budget.iterations)
+                except TidyplanError:  # no route within a short time limit
+                    meter.cut("OR-Tools (no route within its time): the model's nearest-neighbour order")
+                    order = base
             else:
                 hint = None
                 if n_nodes > PCI_MAX_NODES or (secs is not None and secs < PCI_S_PER_NODE2 * n_nodes ** 2):
