@@ -28,6 +28,7 @@ from typing_extensions import Annotated
 
 import tidyplan.model.limits as L
 from tidyplan.model.dynamics import DETERMINISTIC, Dynamics
+from tidyplan.model.observe import Observe
 from tidyplan.errors import ScenarioError
 
 Cell = tuple[int, int]
@@ -70,6 +71,7 @@ class Scenario:
     dynamics: Dynamics = DETERMINISTIC
     mc_episodes: int = 1
     mc_seed: int = 0
+    observe: Optional[Observe] = None  # None: every object is known from the start
 
     def __post_init__(self) -> None:
         validate_scenario(self)
@@ -210,6 +212,14 @@ class DynamicsModel(_Model):
     seed: Seed = 0
 
 
+class ObserveModel(_Model):
+    """Partial observability (docs/observability.md): sight radius, occlusion, known object count."""
+
+    radius: Annotated[int, Int(1, L.MAX_SIDE)] = 6
+    occlusion: Annotated[bool, Field(strict=True)] = True
+    count_known: Annotated[bool, Field(strict=True)] = True
+
+
 class BudgetModel(_Model):
     iterations: Optional[Annotated[int, Int(1, L.MAX_ITERATIONS)]] = None
     seconds: Optional[Annotated[float, Float(0, L.MAX_SECONDS, open_low=True)]] = None
@@ -217,7 +227,7 @@ class BudgetModel(_Model):
 
 MODELS: dict[str, type] = {
     "grid": GridModel, "robot": RobotModel, "objects": ObjectModel, "random": RandomModel, "sweep": SweepModel,
-    "dynamics": DynamicsModel, "budget": BudgetModel, "budgets": BudgetModel,
+    "dynamics": DynamicsModel, "observe": ObserveModel, "budget": BudgetModel, "budgets": BudgetModel,
 }
 
 
@@ -407,6 +417,7 @@ class ScenarioFile(_Model):
     random: Optional[RandomModel] = None
     sweep: Optional[SweepModel] = None
     dynamics: Optional[DynamicsModel] = None
+    observe: Optional[ObserveModel] = None
     planners: Optional[list[Annotated[PlannerSpec, BeforeValidator(_planner)]]] = Field(None, max_length=L.MAX_PLANNERS)
 
     @field_validator("receptacles", mode="before")
@@ -545,6 +556,7 @@ def validate_scenario(sc: Scenario) -> None:
         e = err.errors(include_url=False)[0]
         fld = {"episodes": "mc_episodes", "seed": "mc_seed"}.get(e["loc"][0], f"dynamics.{e['loc'][0]}")
         raise ScenarioError(where, fld, _error_text(e)) from None
+    _validate_observe(sc, where)
     for fld, v, lo, hi, opt in (("episode", sc.episode, 0, L.MAX_SEED, False), ("seed", sc.seed, 0, L.MAX_SEED, True)):
         if (v is None and opt) or (_is_int(v) and lo <= v <= hi):
             continue
@@ -585,6 +597,46 @@ def validate_scenario(sc: Scenario) -> None:
         if not (isinstance(o.name, str) and len(o.name) <= L.MAX_STRING):
             raise ScenarioError(where, f"{fld}.name", f"expected a string of at most {L.MAX_STRING} characters, got {L.quote(o.name)}")
         lay.claim(_scenario_cell(o.cell, where, f"{fld}.cell"), f"{fld}.cell")
+
+
+def _validate_observe(sc: Scenario, where: str) -> None:
+    ob = sc.observe
+    if ob is None:
+        return
+    if not isinstance(ob, Observe):
+        raise ScenarioError(where, "observe", f"expected a tidyplan Observe or None, got {L.quote(ob)}")
+    try:
+        ObserveModel.model_validate({"radius": ob.radius, "occlusion": ob.occlusion, "count_known": ob.count_known})
+    except ValidationError as err:
+        e = err.errors(include_url=False)[0]
+        raise ScenarioError(where, f"observe.{e['loc'][0]}", _error_text(e)) from None
+    problem = observe_radius_problem(ob.radius, sc.reach if _is_int(sc.reach) else 1)
+    if problem:
+        raise ScenarioError(where, "observe.radius", problem)
+
+
+def observe_radius_problem(radius: int, reach: int) -> Optional[str]:
+    """SPEC 8: radius >= max(1, reach), so every cell a move or pick could touch was seen first."""
+    if radius < max(1, reach):
+        return (f"radius {radius} is less than the robot's reach {reach}; the robot must see every cell it can "
+                f"touch: use radius >= max(1, robot.reach) = {max(1, reach)}")
+    return None
+
+
+def check_observing_planners(specs, path: str, fld_of=lambda i: f"planners[{i}]") -> None:
+    """Refuse planners that cannot act under partial observability, naming those that can."""
+    from tidyplan.planners.base import resolve_planner
+    from tidyplan.planners.explore import observing_planners
+
+    for i, s in enumerate(specs):
+        try:
+            cls = resolve_planner(s.name, allow_import=False)
+        except Exception:
+            continue  # a module:Class planner without --allow-import is refused elsewhere
+        if not callable(getattr(cls, "observing_controller", None)):
+            raise ScenarioError(path, fld_of(i), f"planner {L.quote(s.name)} cannot act under partial observability "
+                                                 f"(observe:): it needs every object known up front; use one of: "
+                                                 f"{', '.join(observing_planners())}")
 
 
 def _scenario_cell(c: Any, where: str, fld: str) -> Cell:
@@ -755,6 +807,12 @@ def check_semantics(sf: ScenarioFile, path: str) -> None:
         if problem:
             raise ScenarioError(path, "sweep.size", problem.replace("grid.size", "sweep.size"))
         return
+    if sf.observe is not None:
+        problem = observe_radius_problem(sf.observe.radius, sf.robot.reach)
+        if problem:
+            raise ScenarioError(path, "observe.radius", problem)
+        if sf.planners:
+            check_observing_planners(sf.planners, path)
     if not isinstance(sf.receptacles, dict) and sf.random is None:
         raise ScenarioError(path, "receptacles", "a list of names is only allowed with random: instances; give {name: [x, y]}")
     if sf.objects is None and sf.random is None:
@@ -827,4 +885,5 @@ def _instance(sf: ScenarioFile, start: Cell, recs, objs, episode: int, seed: Opt
         dynamics=dyn,
         mc_episodes=d.episodes if d is not None and not dyn.deterministic else 1,
         mc_seed=d.seed if d is not None else 0,
+        observe=None if sf.observe is None else Observe(sf.observe.radius, sf.observe.occlusion, sf.observe.count_known),
     )

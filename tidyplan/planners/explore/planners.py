@@ -1,0 +1,75 @@
+"""``frontier``, ``frontier_ordering`` and ``coverage``: the baselines of partial observability.
+
+Each is a planner (parameters only) whose ``observing_controller(map_world, observe, budget)``
+makes the episode's controller (``ExploreController``). On a fully observed instance ``plan`` is
+its counterpart's plan (greedy or ordering): with nothing to find, the rules reduce to it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Optional
+
+from tidyplan.model.observe import Observe
+from tidyplan.model.world import World
+from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+from tidyplan.planners.explore.controller import ExploreController
+from tidyplan.planners.greedy import GreedyPlanner
+from tidyplan.planners.ordering import OrderingPlanner
+
+
+class _ExplorePlanner(Planner):
+    coverage: ClassVar[bool] = False
+
+    def tidy_planner(self) -> Planner:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+        """Fully observed: the counterpart's plan (nothing to explore)."""
+        p = self.tidy_planner().plan(mdp, budget)
+        return Plan(p.actions, planner=self.name, optimal=p.optimal, stats=dict(p.stats, fully_observed=True))
+
+    def observing_controller(self, map_world: World, observe: Observe, budget: Optional[Budget] = None):
+        """The controller of one episode under partial observability (``budget``: per re-plan)."""
+        return ExploreController(map_world, observe, self.tidy_planner(), self.resolve_budget(budget),
+                                 coverage=self.coverage, name=self.name)
+
+
+@register_planner("frontier")
+@dataclass
+class FrontierPlanner(_ExplorePlanner):
+    """TidyBot's greedy over the known objects; with none known, drive to the nearest frontier cell."""
+
+    iteration_means: ClassVar[str] = "nothing: frontier ignores the budget (greedy and frontier rules, no search)"
+
+    def tidy_planner(self) -> Planner:
+        return GreedyPlanner()
+
+
+@register_planner("frontier_ordering")
+@dataclass
+class FrontierOrderingPlanner(_ExplorePlanner):
+    """Re-planning ``ordering`` over the known objects, with frontier's exploration rule.
+
+    The budget applies to each re-plan (a new object known, or a deviation); ``seed`` and the
+    ordering's ``seed`` and ``exact_max_s`` are passed on."""
+
+    seed: int = 0
+    exact_max_s: float = 0.2
+
+    default_budget: ClassVar[Budget] = Budget(seconds=0.3)
+    spends_budget: ClassVar[bool] = True
+    iteration_means: ClassVar[str] = "per re-plan: one ordering LNS move"
+
+    def tidy_planner(self) -> Planner:
+        return OrderingPlanner(seed=self.seed, exact_max_s=self.exact_max_s)
+
+
+@register_planner("coverage")
+@dataclass
+class CoveragePlanner(FrontierOrderingPlanner):
+    """Look, then plan: sweep viewpoints that cover the floor (greedy set cover, nearest-neighbour
+    order), then tidy with ``ordering`` (re-planned like frontier_ordering if more turns up)."""
+
+    coverage: ClassVar[bool] = True
+    default_budget: ClassVar[Budget] = Budget(seconds=1.0)
