@@ -440,7 +440,7 @@ def _fmt(x: Optional[float], spec: str = ".2f") -> str:
 #: the run summary's columns; ``drop`` says which go first on a narrow terminal
 _SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=2),
                  Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5), Col("plan s", drop=1),
-                 Col("optimal", drop=3)]
+                 Col("optimal", drop=3), Col("regret")]
 _MEANINGS = {
     "t_total s": "mean t_total in seconds over the instances",
     "±95%": "its 95% CI",
@@ -450,6 +450,8 @@ _MEANINGS = {
     "cert. gap": "the worst excess over the planner's own lower bound, so the plan is at most that far from optimal",
     "plan s": "mean planning seconds",
     "optimal": "plans proven optimal / plans",
+    "regret": "observe: mean t_total / clairvoyant - 1, the clairvoyant figure being the best known with every "
+              "object known from the start (docs/observability.md)",
 }
 
 
@@ -460,7 +462,8 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
 
     rows = summarise(records)
     stochastic = any(r["mc_episodes"] for r in rows)
-    cols = [c for c in _SUMMARY_COLS if stochastic or c.header != "CRN Δ s"]
+    observing = any(r.get("regret") is not None for r in rows)
+    cols = [c for c in _SUMMARY_COLS if (stochastic or c.header != "CRN Δ s") and (observing or c.header != "regret")]
     groups: dict[str, list] = {}
     for row in rows:
         imp, gap, ok = row["improvement_pct"], row["gap_pct"], row["runs"] - row["refused"]
@@ -474,6 +477,7 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
             "gap": "-" if gap is None else f"{gap:.2f}%" + ("" if row["reference"] == "optimum" else "*"),
             "cert. gap": "-" if row["lb_gap_pct"] is None else f"<={max(0.0, row['lb_gap_pct']):.2f}%",
             "plan s": _fmt(row["plan_s"], ".3f"), "optimal": f"{row['optimal']}/{ok}",
+            "regret": "-" if row.get("regret") is None else f"{100 * row['regret']:.1f}%",
         }
         groups.setdefault(row["scenario"], []).append([cells[c.header] for c in cols])
     n_inst = {}

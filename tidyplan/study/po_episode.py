@@ -182,3 +182,94 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
 
 
 __all__ = ["POView", "POEpisodeResult", "Judge", "run_po_episode", "map_world", "KnownObject"]
+
+
+# ----------------------------------------------------------------------------- the yardstick
+from tidyplan.planners.base import Budget  # noqa: E402
+
+#: The clairvoyant ordering run: an iterations budget, so the figure is the same on every machine.
+CLAIRVOYANT_BUDGET = Budget(iterations=20000)
+#: vi is tried for a proven optimum when ordering did not prove one and the instance is this small.
+CLAIRVOYANT_VI_OBJECTS, CLAIRVOYANT_VI_CELLS = 6, 900
+_CLAIRVOYANT: dict[str, tuple[float, bool, str]] = {}
+
+
+def clairvoyant(sc: Scenario) -> tuple[float, bool, str]:
+    """(t_total, proven optimal, method) of the true instance with every object known from the
+    start and no noise: ordering (exact DP where it fits, else LNS at ``CLAIRVOYANT_BUDGET``), and
+    vi on small instances where ordering proved nothing. Cached per instance in this process."""
+    from tidyplan.errors import PlannerRefusedError
+    from tidyplan.model.dynamics import DETERMINISTIC
+    from tidyplan.model.mdp import CleanupMDP
+    from tidyplan.model.simulate import simulate
+    from tidyplan.planners.base import make_planner
+    from tidyplan.study.runner import scenario_hash
+
+    det = replace(sc, observe=None, dynamics=DETERMINISTIC, mc_episodes=1, mc_seed=0)
+    key = scenario_hash(det)
+    if key in _CLAIRVOYANT:
+        return _CLAIRVOYANT[key]
+    world = World.from_scenario(det)
+    mdp = CleanupMDP(world)
+    plan = make_planner("ordering").plan(mdp, CLAIRVOYANT_BUDGET)
+    best = (simulate(world, plan.actions).t_total, bool(plan.optimal), "ordering")
+    if not best[1] and world.n_objects <= CLAIRVOYANT_VI_OBJECTS and world.n_cells <= CLAIRVOYANT_VI_CELLS:
+        try:
+            p = make_planner("vi").plan(mdp, None)
+            t = simulate(world, p.actions).t_total
+            if p.optimal or t < best[0]:
+                best = (min(t, best[0]), bool(p.optimal), "vi")
+        except PlannerRefusedError:
+            pass
+    _CLAIRVOYANT[key] = best
+    return best
+
+
+def execute_observe(task, planner, budget, world: World, base: dict):
+    """The record of one planner on one ``observe:`` instance: ``mc_episodes`` PO episodes (one
+    without noise; episode m draws from ``default_rng(mc_seed + m)``), with the clairvoyant
+    figure and the regret."""
+    from tidyplan.errors import PlannerRefusedError
+    from tidyplan.planners.explore import observing_planners
+    from tidyplan.study.runner import Record, _ci95
+
+    sc = world.scenario
+    t0 = time.perf_counter()
+    make = getattr(planner, "observing_controller", None)
+    if not callable(make):
+        return Record(**base, t_total=None, t_travel=None, t_handling=None, plan_s=0.0, optimal=False, valid=False,
+                      refused=f"{task.label} cannot act under partial observability (observe:); use one of: "
+                              f"{', '.join(observing_planners())}")
+    eps, setup = [], []
+    try:
+        for m in range(sc.mc_episodes):
+            t1 = time.perf_counter()
+            ctl = make(map_world(sc), sc.observe, budget)  # the controller's setup (sight table) is planning
+            setup.append(time.perf_counter() - t1)
+            eps.append(run_po_episode(world, ctl, np.random.default_rng(sc.mc_seed + m), planner=task.label))
+    except PlannerRefusedError as exc:
+        return Record(**base, t_total=None, t_travel=None, t_handling=None, plan_s=time.perf_counter() - t0,
+                      optimal=False, valid=False, refused=str(exc))
+    c_t, c_opt, c_method = clairvoyant(sc)
+    totals = [e.t_total for e in eps]
+    mean = float(np.mean(totals))
+    stats = {"po": {"episodes": len(eps), "t_totals": totals, "seen_fraction": float(np.mean([e.seen_fraction for e in eps])),
+                    "replans": float(np.mean([e.replans for e in eps])), "n_actions": float(np.mean([e.n_actions for e in eps])),
+                    "decide_s_max": float(max(e.decide_s_max for e in eps)), "setup_s": float(np.mean(setup)),
+                    "clairvoyant_method": c_method,
+                    "observe": {"radius": sc.observe.radius, "occlusion": sc.observe.occlusion,
+                                "count_known": sc.observe.count_known}}}
+    if not sc.dynamics.deterministic:
+        import dataclasses
+
+        stats["mc"] = {"episodes": len(eps), "seed": sc.mc_seed, "t_totals": totals, "ci95": _ci95(np.array(totals)),
+                       "mean_deviations": float(np.mean([e.deviations for e in eps])),
+                       "dynamics": dataclasses.asdict(sc.dynamics)}
+    return Record(**base, t_total=mean, t_travel=float(np.mean([e.t_travel for e in eps])),
+                  t_handling=float(np.mean([e.t_handling for e in eps])), plan_s=float(np.mean([e.plan_s + s for e, s in zip(eps, setup)])),
+                  optimal=False, valid=True, n_actions=int(round(stats["po"]["n_actions"])), stats=stats,
+                  clairvoyant=c_t, clairvoyant_optimal=c_opt and sc.dynamics.deterministic,
+                  regret=mean / c_t - 1.0 if c_t > 0 else None)
+
+
+__all__ += ["clairvoyant", "execute_observe", "CLAIRVOYANT_BUDGET"]

@@ -26,6 +26,8 @@ from tidyplan.model.simulate import simulate
 from tidyplan.model.world import World
 
 REFERENCE = "greedy"
+#: The reference under partial observability (observe:): TidyBot's greedy with the frontier rule.
+PO_REFERENCE = "frontier"
 
 
 def scenario_hash(sc: Scenario) -> str:
@@ -78,6 +80,9 @@ class Record:
     file: str = ""
     tidyplan_version: str = ""
     stats: dict = field(default_factory=dict)
+    clairvoyant: Optional[float] = None  # observe: the best t_total known with every object known
+    clairvoyant_optimal: Optional[bool] = None  # ... and whether it is a proven optimum
+    regret: Optional[float] = None  # observe: t_total / clairvoyant - 1
 
     @property
     def key(self) -> tuple:
@@ -117,12 +122,13 @@ def _jsonable(x):
     return repr(x)
 
 
-def planner_specs(names: Sequence[str] = (), from_file: Optional[Sequence[PlannerSpec]] = None) -> list[PlannerSpec]:
-    """The planners to run: ``names`` if given, else the file's list, else greedy; greedy is always
-    included (first) as the reference for improvements."""
-    specs = [PlannerSpec(n) for n in names] if names else list(from_file or [PlannerSpec(REFERENCE)])
-    if not any(s.name == REFERENCE for s in specs):
-        specs.insert(0, PlannerSpec(REFERENCE))
+def planner_specs(names: Sequence[str] = (), from_file: Optional[Sequence[PlannerSpec]] = None,
+                  reference: str = REFERENCE) -> list[PlannerSpec]:
+    """The planners to run: ``names`` if given, else the file's list, else the reference; the
+    reference (greedy; frontier under observe:) is always included (first) for improvements."""
+    specs = [PlannerSpec(n) for n in names] if names else list(from_file or [PlannerSpec(reference)])
+    if not any(s.name == reference for s in specs):
+        specs.insert(0, PlannerSpec(reference))
     return specs
 
 
@@ -164,6 +170,10 @@ def execute(task: RunTask) -> Record:
     base = dict(scenario=sc.name, episode=sc.episode, planner=task.label, seed=sc.seed, n_objects=sc.n_objects,
                 n_toss=sc.n_toss, grid=(sc.width, sc.height), budget=task.budget, budget_label=task.budget_label,
                 scenario_hash=scenario_hash(sc), file=task.file, tidyplan_version=__version__)
+    if sc.observe is not None:
+        from tidyplan.study.po_episode import execute_observe
+
+        return execute_observe(task, planner, budget, world, base)
     if not sc.dynamics.deterministic:
         return _execute_monte_carlo(task, planner, budget, mdp, base)
     t0 = time.perf_counter()
@@ -236,18 +246,20 @@ def enrich(records: Sequence[Record]) -> list[dict]:
     """Records as dicts with ``improvement_pct`` (over greedy on the same instance, default budget)
     and ``gap_pct`` (to the proven optimum if any run proved one, else to the best run known),
     plus ``reference`` = "optimum" or "best known"."""
-    greedy, best, proven = {}, {}, {}
+    greedy, best, proven, clair = {}, {}, {}, {}
     for r in records:
+        if r.clairvoyant is not None:
+            clair[r.scenario_hash] = min(clair.get(r.scenario_hash, math.inf), r.clairvoyant)
         if r.t_total is None:
             continue
         h = r.scenario_hash
-        if r.planner == REFERENCE:
+        if r.planner == (PO_REFERENCE if r.clairvoyant is not None else REFERENCE):
             greedy.setdefault(h, r.t_total)
         best[h] = min(best.get(h, math.inf), r.t_total)
         if r.optimal:
             proven[h] = min(proven.get(h, math.inf), r.t_total)
     greedy_mc = {r.scenario_hash: r.stats["mc"]["t_totals"] for r in records
-                 if r.planner == REFERENCE and r.t_total is not None and "mc" in r.stats}
+                 if r.planner == (PO_REFERENCE if r.clairvoyant is not None else REFERENCE) and r.t_total is not None and "mc" in r.stats}
     out = []
     for r in records:
         d = r.as_dict()
@@ -261,6 +273,8 @@ def enrich(records: Sequence[Record]) -> list[dict]:
         d["reference"] = "optimum" if h in proven else "best known"
         lb = r.stats.get("lower_bound") if isinstance(r.stats, dict) else None
         d["lb_gap_pct"] = (100.0 * (r.t_total - lb) / lb) if r.t_total is not None and lb else None
+        c = clair.get(h)
+        d["regret"] = (r.t_total / c - 1.0) if r.t_total is not None and c else None
         out.append(d)
     return out
 
@@ -285,6 +299,7 @@ def summarise(records: Sequence[Record]) -> list[dict]:
         gap = np.array([d["gap_pct"] for d in ok if d["gap_pct"] is not None])
         lbg = np.array([d["lb_gap_pct"] for d in ok if d["lb_gap_pct"] is not None])
         diffs = np.array([x for d in ok if d.get("crn_diffs") for x in d["crn_diffs"]])
+        reg = np.array([d["regret"] for d in ok if d["regret"] is not None])
         mc_t = np.array([x for d in ok if "mc" in d["stats"] for x in d["stats"]["mc"]["t_totals"]])
         rows.append(dict(
             scenario=scen, planner=name, budget_label=blabel, runs=len(ds), refused=len(ds) - len(ok),
@@ -299,5 +314,6 @@ def summarise(records: Sequence[Record]) -> list[dict]:
             reference="optimum" if ds and all(d["reference"] == "optimum" for d in ds) else "best known",
             plan_s=float(np.mean([d["plan_s"] for d in ds])),
             optimal=sum(bool(d["optimal"]) for d in ok),
+            regret=float(reg.mean()) if len(reg) else None,
         ))
     return rows

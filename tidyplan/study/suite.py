@@ -32,8 +32,12 @@ def prepare_study(path, planner_names: Sequence[str] = (), *, seed: Optional[int
     tasks: list[RunTask] = []
     for sf in sfs:
         insts = scenario_instances(sf, seed=seed, episodes=episodes, path=str(path))
-        specs = planner_specs(planner_names, sf.planners)
+        specs = planner_specs(planner_names, sf.planners, reference="frontier" if sf.observe is not None else "greedy")
         check_planners(specs)
+        if sf.observe is not None:
+            from tidyplan.model.scenario import check_observing_planners
+
+            check_observing_planners(specs, str(path), lambda i: f"planner {specs[i].name!r}")
         tasks += expand_tasks(insts, specs, str(path))
     return Study(str(path), sfs, tasks)
 

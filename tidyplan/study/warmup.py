@@ -29,7 +29,12 @@ _VARIANTS: dict[str, tuple[dict, ...]] = {
     "rtdp": ({},),
     "ordering": ({}, {"exact_max_s": 0.0}),
     "mcts": ({}, {"model": "static"}),
+    "frontier": ({},),
+    "frontier_ordering": ({}, {"exact_max_s": 0.0}),
+    "coverage": ({}, {"exact_max_s": 0.0}),
 }
+#: Planners that act under observe: also warm up on a tiny partially observed floor.
+_OBSERVING = ("frontier", "frontier_ordering", "coverage")
 #: Planners whose warm-up is skipped unless named (they load an optional library and compile nothing).
 _OPTIONAL = ("ortools", "lkh")
 
@@ -58,6 +63,12 @@ def _tasks(planners: Iterable[str]):
             budget = {"iterations": 50, "seconds": None} if name in ("mcts", "ordering", "rtdp", "ortools") else None
             for sc in (small, many) if params else (small, noisy):
                 yield RunTask(sc, name, name, dict(params), budget, "warmup")
+        if name in _OBSERVING:
+            from dataclasses import replace
+
+            from tidyplan.model.observe import Observe
+
+            yield RunTask(replace(small, observe=Observe(radius=2)), name, name, {}, None, "warmup")
 
 
 def needs_compiling() -> bool:
