@@ -167,7 +167,10 @@ class SightTable:
         """int64[len(cells)]: unseen cells each of ``cells`` would see."""
         cells = np.asarray(cells, dtype=np.int64)
         if self.precomputed:
-            return _gain(self.off, self.data, self.row_of, unseen, cells)
+            out = _gain(self.off, self.data, self.row_of, unseen, cells)
+            for i in np.flatnonzero(self.row_of[cells] < 0):  # cells nobody stands on (obstacles, receptacles)
+                out[i] = int(unseen[self.cells(int(cells[i]))].sum())
+            return out
         return np.array([int(unseen[self.cells(int(c))].sum()) for c in cells], dtype=np.int64)
 
 
