@@ -44,9 +44,9 @@ def bresenham(p, c):
     return pts
 
 
-def seen_from(sc: tp.Scenario, p, radius: int, occlusion: bool) -> set:
+def seen_from(sc: tp.Scenario, p, radius: int, occlusion: bool, near: int = 1) -> set:
     """SPEC 8, read literally: Chebyshev radius; with occlusion, one of the two lines is clear of
-    obstacle and receptacle cells strictly between its ends."""
+    obstacle and receptacle cells strictly between its ends, or the cell is within reach."""
     blocking = set(map(tuple, sc.obstacles)) | {c for _, c in sc.receptacles}
     out = set()
     for x in range(sc.width):
@@ -54,7 +54,7 @@ def seen_from(sc: tp.Scenario, p, radius: int, occlusion: bool) -> set:
             c = (x, y)
             if max(abs(x - p[0]), abs(y - p[1])) > radius:
                 continue
-            if not occlusion or any(not (set(line[1:-1]) & blocking) for line in (bresenham(p, c), bresenham(c, p))):
+            if not occlusion or max(abs(x - p[0]), abs(y - p[1])) <= near or any(not (set(line[1:-1]) & blocking) for line in (bresenham(p, c), bresenham(c, p))):
                 out.add(c)
     return out
 
@@ -65,12 +65,12 @@ def _cells(world, idx):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(sc=tiny_scenarios(max_side=9, max_obstacles=14), radius=st.integers(1, 9), occlusion=st.booleans(),
-       data=st.data())
-def test_sight_kernel_matches_spec(sc, radius, occlusion, data):
+       near=st.integers(1, 3), data=st.data())
+def test_sight_kernel_matches_spec(sc, radius, occlusion, near, data):
     world = World.from_scenario(sc)
     p = data.draw(st.sampled_from(range(world.n_cells)))
-    got = _cells(world, sight_cells(~world.static_free, world.width, world.height, p, radius, occlusion))
-    assert got == seen_from(sc, world.xy(p), radius, occlusion)
+    got = _cells(world, sight_cells(~world.static_free, world.width, world.height, p, radius, occlusion, near))
+    assert got == seen_from(sc, world.xy(p), radius, occlusion, near)
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -108,6 +108,7 @@ def test_occlusion_by_a_wall_and_both_directions():
     seen = _cells(world, sight_cells(~world.static_free, 6, 4, 0, 5, True))
     assert (2, 1) in seen and (3, 0) not in seen and (4, 1) not in seen
     assert (1, 3) in seen  # nothing between
+    assert (3, 0) in _cells(world, sight_cells(~world.static_free, 6, 4, 0, 5, True, 3))  # within reach 3
     # the two directions differ on a tie: (0,0)->(2,1) passes (1,0), (2,1)->(0,0) passes (1,1)
     assert bresenham((0, 0), (2, 1))[1] == (1, 0) and bresenham((2, 1), (0, 0))[1] == (1, 1)
     sc2 = tp.Scenario(width=4, height=3, start=(0, 0), receptacles=(("bin", (3, 2)),),

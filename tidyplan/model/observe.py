@@ -3,7 +3,9 @@
 The robot sees, at the start and after every action, every cell ``c`` with Chebyshev distance at
 most ``radius`` from its own cell ``p``. With ``occlusion`` on, ``c`` is seen only when at least
 one of the two Bresenham lines ``p -> c`` and ``c -> p`` passes no obstacle or receptacle cell
-strictly between its ends (objects never occlude). Bresenham here is the classic integer
+strictly between its ends (objects never occlude). Cells within the robot's reach are always
+seen: with reach >= 2 an occluded cell could otherwise be picked from without ever being seen,
+and SPEC 8 promises that every cell a pick could touch was seen first. Bresenham here is the classic integer
 algorithm stepping along the longer axis (``|dx| >= |dy|`` steps x; the error term starts at
 ``2*minor - major`` and the minor coordinate steps when it is ``> 0``), so the two directions can
 differ on ties, which is why both are tried.
@@ -72,8 +74,9 @@ def line_clear(blocked, w, x0, y0, x1, y1):
 
 
 @nb.njit(cache=True)
-def sight_cells(blocked, w, h, p, radius, occlusion):
-    """Cells seen from cell ``p``, ascending (``blocked``: obstacles and receptacles)."""
+def sight_cells(blocked, w, h, p, radius, occlusion, near=1):
+    """Cells seen from cell ``p``, ascending (``blocked``: obstacles and receptacles); cells within
+    Chebyshev ``near`` (the robot's reach) are seen whatever occludes them."""
     px = p % w
     py = p // w
     x0 = max(0, px - radius)
@@ -84,7 +87,7 @@ def sight_cells(blocked, w, h, p, radius, occlusion):
     k = 0
     for y in range(y0, y1 + 1):
         for x in range(x0, x1 + 1):
-            if (not occlusion or line_clear(blocked, w, px, py, x, y)
+            if (not occlusion or max(abs(x - px), abs(y - py)) <= near or line_clear(blocked, w, px, py, x, y)
                     or line_clear(blocked, w, x, y, px, py)):
                 out[k] = y * w + x
                 k += 1
@@ -92,7 +95,7 @@ def sight_cells(blocked, w, h, p, radius, occlusion):
 
 
 @nb.njit(cache=True)
-def _sight_csr(blocked, w, h, cells, radius, occlusion):
+def _sight_csr(blocked, w, h, cells, radius, occlusion, near):
     """Sight of every cell in ``cells`` as CSR: (offsets[len(cells)+1], seen cells int32)."""
     side = 2 * radius + 1
     cap = len(cells) * side * side
@@ -100,7 +103,7 @@ def _sight_csr(blocked, w, h, cells, radius, occlusion):
     off = np.zeros(len(cells) + 1, dtype=np.int64)
     k = 0
     for i in range(len(cells)):
-        s = sight_cells(blocked, w, h, cells[i], radius, occlusion)
+        s = sight_cells(blocked, w, h, cells[i], radius, occlusion, near)
         for j in range(len(s)):
             data[k + j] = s[j]
         k += len(s)
@@ -132,8 +135,9 @@ class SightTable:
     ``(2 radius + 1)^2`` per cell; over ``max_bytes`` rows are computed on demand and cached."""
 
     def __init__(self, static_free: np.ndarray, width: int, height: int, start: int, observe: Observe,
-                 max_bytes: int = SIGHT_TABLE_BYTES):
+                 max_bytes: int = SIGHT_TABLE_BYTES, reach: int = 1):
         self.w, self.h = int(width), int(height)
+        self.near = int(reach)
         self.radius, self.occlusion = int(observe.radius), bool(observe.occlusion)
         self.blocked = ~np.asarray(static_free, dtype=np.bool_)
         stand = np.asarray(static_free, dtype=np.bool_).copy()
@@ -145,7 +149,7 @@ class SightTable:
         self._lazy: dict[int, np.ndarray] = {}
         if self.precomputed:
             r = min(self.radius, max(self.w, self.h))
-            self.off, self.data = _sight_csr(self.blocked, self.w, self.h, self.stand, r, self.occlusion)
+            self.off, self.data = _sight_csr(self.blocked, self.w, self.h, self.stand, r, self.occlusion, self.near)
             self.row_of = np.full(self.w * self.h, -1, dtype=np.int64)
             self.row_of[self.stand] = np.arange(len(self.stand))
 
@@ -157,7 +161,7 @@ class SightTable:
         hit = self._lazy.get(int(p))
         if hit is None:
             hit = sight_cells(self.blocked, self.w, self.h, np.int64(p), np.int64(min(self.radius, max(self.w, self.h))),
-                              self.occlusion)
+                              self.occlusion, self.near)
             if len(self._lazy) > 100_000:
                 self._lazy.clear()
             self._lazy[int(p)] = hit

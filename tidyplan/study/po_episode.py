@@ -83,7 +83,8 @@ class Judge:
         if self.observe is None:
             raise ValueError("run_po_episode needs a scenario with observe: (or an Observe)")
         self.map = map_world(sc)
-        self.table = SightTable(world.static_free, world.width, world.height, world.start, self.observe)
+        self.table = SightTable(world.static_free, world.width, world.height, world.start, self.observe,
+                                reach=world.reach)
         self.observable = observable_cells(world.static_free, world.width, world.height, world.start, self.table)
         self.know = Knowledge(world.n_cells)
         self.obj_at = world.obj_at.copy()

@@ -72,7 +72,7 @@ class ExploreController:
         self.coverage = coverage
         self.name = name
         m = map_world
-        self.table = SightTable(m.static_free, m.width, m.height, m.start, observe)
+        self.table = SightTable(m.static_free, m.width, m.height, m.start, observe, reach=m.reach)
         self.observable = observable_cells(m.static_free, m.width, m.height, m.start, self.table)
         could = m.static_free.copy()
         could[m.start] = False
