@@ -126,7 +126,7 @@ def test_knowledge_numbers_objects_in_discovery_order():
     t = SightTable(world.static_free, 9, 1, world.start, Observe(2, True))
     assert k.see(t.cells(4), world.obj_at, world.obj_toss, world.obj_rec) == 2
     assert k.truth_of == [1, 2]  # found together: instance order
-    assert [o.cell for o in k.objects] == [6, 3] and not k.objects[1].toss is False
+    assert [o.cell for o in k.objects] == [6, 3] and k.objects[1].toss and not k.objects[0].toss
     assert k.see(t.cells(2), world.obj_at, world.obj_toss, world.obj_rec) == 1 and k.truth_of == [1, 2, 0]
     assert k.see(t.cells(2), world.obj_at, world.obj_toss, world.obj_rec) == 0
 

@@ -32,7 +32,10 @@ PO_REFERENCE = "frontier"
 
 def scenario_hash(sc: Scenario) -> str:
     """Content hash of one concrete instance (every cell, time and parameter; 16 hex digits)."""
-    blob = json.dumps(dataclasses.asdict(sc), sort_keys=True, default=list).encode()
+    d = dataclasses.asdict(sc)
+    if d.get("observe") is None:
+        d.pop("observe", None)  # fully observed instances keep the hashes they had before observe:
+    blob = json.dumps(d, sort_keys=True, default=list).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
