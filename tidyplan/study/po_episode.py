@@ -1,0 +1,276 @@
+"""The judge of partial observability (SPEC section 8): hold the truth, show only what is seen.
+
+``run_po_episode`` is the closed-loop simulator of an ``observe:`` scenario. It keeps the true
+objects, applies each action through ``tidyplan.model.dynamics.sample_step`` (so ``dynamics:``
+noise combines, two uniforms per action as always), updates what the robot has seen after every
+action, and gives the controller a ``POView``: the object-free map, the seen mask and the objects
+seen so far (numbered in discovery order), never the true object list. A ``pick(k)`` names known
+object ``k``; a pick of an id not yet known (an object not yet seen) is refused with
+``InvalidPlanError``, as is every other illegal action. The episode ends when every object is
+done, and with ``count_known: false`` also every observable cell has been seen.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+import numpy as np
+
+from tidyplan.errors import InvalidPlanError
+from tidyplan.model.actions import PICK0, action_name
+from tidyplan.model.dynamics import sample_step
+from tidyplan.model.observe import Knowledge, KnownObject, Observe, SightTable, observable_cells
+from tidyplan.model.paths import SQRT2
+from tidyplan.model.scenario import Scenario
+from tidyplan.model.simulate import _REASONS
+from tidyplan.model.world import World
+
+
+def map_world(sc: Scenario) -> World:
+    """The static map a controller may know: grid, obstacles, receptacles, start; no objects."""
+    return World.from_scenario(replace(sc, objects=(), observe=None, dynamics=sc.dynamics, mc_episodes=1))
+
+
+@dataclass
+class POView:
+    """What a controller sees under partial observability.
+
+    ``objects[k]`` is known object ``k`` (``KnownObject``: cell, toss, receptacle index) and
+    ``status[k]`` its state (0 floor, 1 carried, 2 done); ``carried`` is a known id or -1;
+    ``seen`` is the seen mask (bool[C], read-only); ``n_objects`` the object count when
+    ``count_known``, else None. ``map`` is the object-free World."""
+
+    map: World
+    observe: Observe
+    cell: int
+    carried: int
+    seen: np.ndarray
+    objects: list
+    status: np.ndarray
+    n_objects: Optional[int]
+    step: int = 0
+
+    @property
+    def n_known(self) -> int:
+        return len(self.objects)
+
+
+@dataclass
+class POEpisodeResult:
+    """One episode under partial observability (times replayed here, in seconds)."""
+
+    t_total: float
+    t_travel: float
+    t_handling: float
+    n_actions: int
+    deviations: int
+    replans: int
+    plan_s: float
+    seen_fraction: float
+    decide_s_max: float
+    path: list = field(repr=False, default_factory=list)
+
+
+class Judge:
+    """The truth of one episode and the robot's knowledge of it (used by ``run_po_episode``)."""
+
+    def __init__(self, world: World, observe: Optional[Observe] = None):
+        sc = world.scenario
+        self.world = world
+        self.observe = observe or sc.observe
+        if self.observe is None:
+            raise ValueError("run_po_episode needs a scenario with observe: (or an Observe)")
+        self.map = map_world(sc)
+        self.table = SightTable(world.static_free, world.width, world.height, world.start, self.observe,
+                                reach=world.reach)
+        self.observable = observable_cells(world.static_free, world.width, world.height, world.start, self.table)
+        self.know = Knowledge(world.n_cells)
+        self.obj_at = world.obj_at.copy()
+        self.obj_cell = world.obj_cell.copy()
+        self.status = np.zeros(world.n_objects, dtype=np.int8)
+        self.free = world.enterable()
+        self.cell, self.carried = int(world.start), -1
+        self.see()
+
+    def see(self) -> int:
+        w = self.world
+        return self.know.see(self.table.cells(self.cell), self.obj_at, w.obj_toss, w.obj_rec)
+
+    def done(self) -> bool:
+        if np.any(self.status != 2):
+            return False
+        return self.observe.count_known or not np.any(self.observable & ~self.know.seen)
+
+    def view(self, step: int) -> POView:
+        know = self.know
+        seen = know.seen.view()
+        seen.flags.writeable = False
+        st = np.array([self.status[i] for i in know.truth_of], dtype=np.int8)
+        carried = know.id_of(self.carried) if self.carried >= 0 else -1
+        return POView(self.map, self.observe, self.cell, -1 if carried is None else carried, seen, list(know.objects),
+                      st, self.world.n_objects if self.observe.count_known else None, step)
+
+
+def run_po_episode(world: World, controller, rng: np.random.Generator, *, planner: str = "",
+                   observe: Optional[Observe] = None, max_actions: Optional[int] = None) -> POEpisodeResult:
+    """Run ``controller`` on ``world`` (the truth) under its ``observe:`` and ``dynamics:``."""
+    w = world
+    dyn = w.scenario.dynamics.as_array()
+    j = Judge(w, observe)
+    n = w.n_objects
+    cap = max_actions or 20 * w.n_cells * (n + 1) + 1000
+    orth = diag = deviations = 0
+    handling = 0.0
+    path = [j.cell]
+    k = 0
+    t_plan0 = getattr(controller, "plan_s", 0.0)
+    wall = worst = 0.0
+    while not j.done():
+        if k >= cap:
+            raise InvalidPlanError(k, "-", f"episode not finished after {cap} actions", planner)
+        t0 = time.perf_counter()
+        a = int(controller.act(j.view(k)))
+        dt = time.perf_counter() - t0
+        wall += dt
+        worst = max(worst, dt)
+        a_true = a
+        if a >= PICK0:
+            kid = a - PICK0
+            if kid >= j.know.n_known:
+                raise InvalidPlanError(k, action_name(a), f"pick of an object not yet seen (known ids: 0..{j.know.n_known - 1}; "
+                                                          f"robot at {list(w.xy(j.cell))})", planner)
+            a_true = PICK0 + j.know.truth_of[kid]
+        u1, u2 = rng.random(2)
+        i = a_true - PICK0
+        before = int(j.obj_cell[i]) if i >= 0 else -1
+        new_cell, new_carried, sec, deviated, code = sample_step(
+            j.free, j.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, j.status, w.width, w.height, w.reach,
+            w.s_per_cell, w.t_toss, w.t_pick, dyn, j.cell, j.carried, a_true, u1, u2)
+        if code > 0:
+            raise InvalidPlanError(k, action_name(a), _REASONS.get(int(code), "illegal action")
+                                   + f" (robot at {list(w.xy(j.cell))})", planner)
+        if a < 8:
+            dx = abs(new_cell % w.width - j.cell % w.width)
+            dy = abs(new_cell // w.width - j.cell // w.width)
+            if dx and dy:
+                diag += 1
+            else:
+                orth += 1
+            path.append(int(new_cell))
+        else:
+            handling += sec
+        if i >= 0:
+            if j.status[i] != 0 or j.obj_cell[i] != before:
+                j.obj_at[before] = -1
+            if j.status[i] == 0 and j.obj_cell[i] != before:  # a missed toss: it landed elsewhere
+                j.obj_at[int(j.obj_cell[i])] = i
+                j.know.moved(i, int(j.obj_cell[i]))
+        j.cell, j.carried = int(new_cell), int(new_carried)
+        j.see()
+        deviations += bool(deviated)
+        notify = getattr(controller, "notify", None)
+        if notify:
+            notify(bool(deviated))
+        k += 1
+    t_travel = w.s_per_cell * (orth + diag * SQRT2)
+    plan_s = getattr(controller, "plan_s", None)
+    plan_s = (plan_s - t_plan0) if plan_s is not None else wall
+    seen_frac = float(j.know.seen[j.observable].mean()) if j.observable.any() else 1.0
+    return POEpisodeResult(t_travel + handling, t_travel, handling, k, deviations, getattr(controller, "replans", 0),
+                           plan_s, seen_frac, worst, path)
+
+
+__all__ = ["POView", "POEpisodeResult", "Judge", "run_po_episode", "map_world", "KnownObject"]
+
+
+# ----------------------------------------------------------------------------- the yardstick
+from tidyplan.planners.base import Budget  # noqa: E402
+
+#: The clairvoyant ordering run: an iterations budget, so the figure is the same on every machine.
+CLAIRVOYANT_BUDGET = Budget(iterations=20000)
+#: vi is tried for a proven optimum when ordering did not prove one and the instance is this small.
+CLAIRVOYANT_VI_OBJECTS, CLAIRVOYANT_VI_CELLS = 6, 900
+_CLAIRVOYANT: dict[str, tuple[float, bool, str]] = {}
+
+
+def clairvoyant(sc: Scenario) -> tuple[float, bool, str]:
+    """(t_total, proven optimal, method) of the true instance with every object known from the
+    start and no noise: ordering (exact DP where it fits, else LNS at ``CLAIRVOYANT_BUDGET``), and
+    vi on small instances where ordering proved nothing. Cached per instance in this process."""
+    from tidyplan.errors import PlannerRefusedError
+    from tidyplan.model.dynamics import DETERMINISTIC
+    from tidyplan.model.mdp import CleanupMDP
+    from tidyplan.model.simulate import simulate
+    from tidyplan.planners.base import make_planner
+    from tidyplan.study.runner import scenario_hash
+
+    det = replace(sc, observe=None, dynamics=DETERMINISTIC, mc_episodes=1, mc_seed=0)
+    key = scenario_hash(det)
+    if key in _CLAIRVOYANT:
+        return _CLAIRVOYANT[key]
+    world = World.from_scenario(det)
+    mdp = CleanupMDP(world)
+    plan = make_planner("ordering").plan(mdp, CLAIRVOYANT_BUDGET)
+    best = (simulate(world, plan.actions).t_total, bool(plan.optimal), "ordering")
+    if not best[1] and world.n_objects <= CLAIRVOYANT_VI_OBJECTS and world.n_cells <= CLAIRVOYANT_VI_CELLS:
+        try:
+            p = make_planner("vi").plan(mdp, None)
+            t = simulate(world, p.actions).t_total
+            if p.optimal or t < best[0]:
+                best = (min(t, best[0]), bool(p.optimal), "vi")
+        except PlannerRefusedError:
+            pass
+    _CLAIRVOYANT[key] = best
+    return best
+
+
+def execute_observe(task, planner, budget, world: World, base: dict):
+    """The record of one planner on one ``observe:`` instance: ``mc_episodes`` PO episodes (one
+    without noise; episode m draws from ``default_rng(mc_seed + m)``), with the clairvoyant
+    figure and the regret."""
+    from tidyplan.errors import PlannerRefusedError
+    from tidyplan.planners.explore import observing_planners
+    from tidyplan.study.runner import Record, _ci95
+
+    sc = world.scenario
+    t0 = time.perf_counter()
+    make = getattr(planner, "observing_controller", None)
+    if not callable(make):
+        return Record(**base, t_total=None, t_travel=None, t_handling=None, plan_s=0.0, optimal=False, valid=False,
+                      refused=f"{task.label} cannot act under partial observability (observe:); use one of: "
+                              f"{', '.join(observing_planners())}")
+    eps, setup = [], []
+    try:
+        for m in range(sc.mc_episodes):
+            t1 = time.perf_counter()
+            ctl = make(map_world(sc), sc.observe, budget)  # the controller's setup (sight table) is planning
+            setup.append(time.perf_counter() - t1)
+            eps.append(run_po_episode(world, ctl, np.random.default_rng(sc.mc_seed + m), planner=task.label))
+    except PlannerRefusedError as exc:
+        return Record(**base, t_total=None, t_travel=None, t_handling=None, plan_s=time.perf_counter() - t0,
+                      optimal=False, valid=False, refused=str(exc))
+    c_t, c_opt, c_method = clairvoyant(sc)
+    totals = [e.t_total for e in eps]
+    mean = float(np.mean(totals))
+    stats = {"po": {"episodes": len(eps), "t_totals": totals, "seen_fraction": float(np.mean([e.seen_fraction for e in eps])),
+                    "replans": float(np.mean([e.replans for e in eps])), "n_actions": float(np.mean([e.n_actions for e in eps])),
+                    "decide_s_max": float(max(e.decide_s_max for e in eps)), "setup_s": float(np.mean(setup)),
+                    "clairvoyant_method": c_method,
+                    "observe": {"radius": sc.observe.radius, "occlusion": sc.observe.occlusion,
+                                "count_known": sc.observe.count_known}}}
+    if not sc.dynamics.deterministic:
+        import dataclasses
+
+        stats["mc"] = {"episodes": len(eps), "seed": sc.mc_seed, "t_totals": totals, "ci95": _ci95(np.array(totals)),
+                       "mean_deviations": float(np.mean([e.deviations for e in eps])),
+                       "dynamics": dataclasses.asdict(sc.dynamics)}
+    return Record(**base, t_total=mean, t_travel=float(np.mean([e.t_travel for e in eps])),
+                  t_handling=float(np.mean([e.t_handling for e in eps])), plan_s=float(np.mean([e.plan_s + s for e, s in zip(eps, setup)])),
+                  optimal=False, valid=True, n_actions=int(round(stats["po"]["n_actions"])), stats=stats,
+                  clairvoyant=c_t, clairvoyant_optimal=c_opt and sc.dynamics.deterministic,
+                  regret=mean / c_t - 1.0 if c_t > 0 else None)
+
+
+__all__ += ["clairvoyant", "execute_observe", "CLAIRVOYANT_BUDGET"]
