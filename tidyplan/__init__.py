@@ -41,7 +41,8 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("ValueIterationPlanner", "ValueTable", "solve_values"), "tidyplan.planners.vi.planner"),
     "evaluate_order": "tidyplan.search",
     **dict.fromkeys(("Dynamics", "outcomes"), "tidyplan.model.dynamics"),
-    **dict.fromkeys(("ReplanController", "controller_for", "run_episode"), "tidyplan.study.closed_loop"),
+    **dict.fromkeys(("Controller", "ReplanController"), "tidyplan.planners.policy"),
+    **dict.fromkeys(("controller_for", "run_episode"), "tidyplan.study.closed_loop"),
     **dict.fromkeys(("Record", "RunTask", "execute"), "tidyplan.study.runner"),
     **dict.fromkeys(("prepare_study", "run_study"), "tidyplan.study.suite"),
     **dict.fromkeys(("DaskExecutor", "LocalExecutor"), "tidyplan.study.executors"),
@@ -62,7 +63,7 @@ __all__ = [
     "resolve_planner",
     "MCTSPlanner", "OrderingPlanner", "RTDPPlanner", "ValueIterationPlanner", "ValueTable", "solve_values",
     "evaluate_order",
-    "Dynamics", "outcomes", "ReplanController", "controller_for", "run_episode",
+    "Dynamics", "outcomes", "Controller", "ReplanController", "controller_for", "run_episode",
     "Record", "RunTask", "execute", "prepare_study", "run_study", "DaskExecutor", "LocalExecutor",
     "ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile", "load_scenario", "parse_scenario",
     "Result", "simulate",
@@ -102,7 +103,8 @@ sys.modules[__name__].__class__ = _Package
 
 if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run time
     from tidyplan.model.actions import PLACE, action_name, pick  # noqa: F401
-    from tidyplan.study.closed_loop import ReplanController, controller_for, run_episode  # noqa: F401
+    from tidyplan.planners.policy import Controller, ReplanController  # noqa: F401
+    from tidyplan.study.closed_loop import controller_for, run_episode  # noqa: F401
     from tidyplan.model.dynamics import Dynamics, outcomes  # noqa: F401
     from tidyplan.errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
                          TidyplanError, UnknownPlannerError)

@@ -33,7 +33,7 @@ from gymnasium import spaces
 
 from tidyplan.model.dynamics import sample_step
 from tidyplan.model.instances import load_instances, scenario_instances
-from tidyplan.model.paths import move_target
+from tidyplan.model.mdp import legal_kernel
 from tidyplan.model.scenario import Scenario, ScenarioFile, load_scenarios
 from tidyplan.model.world import World
 
@@ -140,19 +140,12 @@ class CleanupEnv(gym.Env):
         return obs
 
     def action_mask(self) -> np.ndarray:
-        """int8[9 + n]: 1 for the actions legal now."""
+        """int8[9 + n]: 1 for the actions legal now (the MDP's ``legal_kernel`` on this floor)."""
         w = self.world
         mask = np.zeros(9 + w.n_objects, dtype=np.int8)
-        for d in range(8):
-            mask[d] = move_target(self.free, w.width, w.height, self.cell, d) >= 0
-        cx, cy = w.xy(self.cell)
-        if self.carried >= 0:
-            rx, ry = w.xy(int(w.rec_cell[w.obj_rec[self.carried]]))
-            mask[8] = max(abs(cx - rx), abs(cy - ry)) <= w.reach
-        else:
-            for i in np.flatnonzero(self.status == 0):
-                ox, oy = w.xy(int(self.obj_cell[i]))
-                mask[9 + i] = max(abs(cx - ox), abs(cy - oy)) <= w.reach
+        mask[legal_kernel(self.free, None, self.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, np.int64(w.width),
+                          np.int64(w.height), np.int64(w.reach), float(w.s_per_cell), float(w.t_toss),
+                          float(w.t_pick), np.int64(self.cell), self.status, np.int64(self.carried))] = 1
         return mask
 
     def _info(self) -> dict:

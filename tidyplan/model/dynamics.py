@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import DX, DY, MOVE_LEN, move_target
+from tidyplan.model.mdp import step_kernel
+from tidyplan.model.paths import DX, DY
 
 MISS_RADIUS = 2
 
@@ -70,48 +71,43 @@ def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach
     """Apply intended action ``a`` with noise decided by ``(u1, u2)``; mutates ``free``,
     ``status`` (0 floor, 1 carried, 2 done) and ``obj_cell`` in place.
 
-    Returns (cell, carried, seconds, deviated, code): ``deviated`` is true when the outcome differs
-    from the intended one; ``code`` > 0 marks an illegal intended action (nothing changed).
+    The intended outcome, its legality and the other legal moves of a slip are the MDP's
+    ``step_kernel`` on the episode's floor (live grid ``free``, per-object ``status``); only the
+    noise is decided here. Returns (cell, carried, seconds, deviated, code): ``deviated`` is true
+    when the outcome differs from the intended one; ``code`` > 0 marks an illegal intended action
+    (nothing changed; the simulator's reason code).
     """
     slip, grasp_fail, toss_miss = dyn[0], dyn[1], dyn[2]
+    t, _, _, sec = step_kernel(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss,
+                               t_pick, cell, status, carried, a)
+    if sec < 0.0:
+        return cell, carried, 0.0, False, int(-sec)
     if a < 8:
-        t = move_target(free, w, h, cell, a)
-        if t < 0:
-            return cell, carried, 0.0, False, 1
         if u1 < slip:
             n_other = 0
             for d in range(8):
-                if d != a and move_target(free, w, h, cell, d) >= 0:
+                if d != a and _move_seconds(free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell,
+                                            t_toss, t_pick, cell, status, carried, d) >= 0.0:
                     n_other += 1
             if n_other > 0:
                 pick_k = min(int(u2 * n_other), n_other - 1)
                 for d in range(8):
-                    if d != a and move_target(free, w, h, cell, d) >= 0:
+                    if d == a:
+                        continue
+                    t2, _, _, sec2 = step_kernel(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
+                                                 s_per_cell, t_toss, t_pick, cell, status, carried, d)
+                    if sec2 >= 0.0:
                         if pick_k == 0:
-                            return move_target(free, w, h, cell, d), carried, MOVE_LEN[d] * s_per_cell, True, 0
+                            return t2, carried, sec2, True, 0
                         pick_k -= 1
-        return t, carried, MOVE_LEN[a] * s_per_cell, False, 0
+        return t, carried, sec, False, 0
     if a == 8:
-        if carried < 0:
-            return cell, carried, 0.0, False, 2
-        rc = rec_cell[obj_rec[carried]]
-        if max(abs(cell % w - rc % w), abs(cell // w - rc // w)) > reach:
-            return cell, carried, 0.0, False, 3
         status[carried] = 2
-        return cell, -1, t_pick, False, 0
+        return cell, -1, sec, False, 0
     i = a - 9
-    if i >= len(obj_cell):
-        return cell, carried, 0.0, False, 4
-    if carried >= 0:
-        return cell, carried, 0.0, False, 5
-    if status[i] != 0:
-        return cell, carried, 0.0, False, 6
-    oc = obj_cell[i]
-    if max(abs(cell % w - oc % w), abs(cell // w - oc // w)) > reach:
-        return cell, carried, 0.0, False, 7
-    sec = t_toss if obj_toss[i] else t_pick
     if u1 < grasp_fail:
         return cell, carried, sec, True, 0
+    oc = obj_cell[i]
     free[oc] = True
     if not obj_toss[i]:
         status[i] = 1
@@ -127,6 +123,15 @@ def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach
         return cell, carried, sec, True, 0
     status[i] = 2
     return cell, carried, sec, False, 0
+
+
+@nb.njit(cache=True, inline="always")
+def _move_seconds(free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss, t_pick, cell, status,
+                  carried, d):
+    """Seconds of move ``d`` on the episode's floor (< 0: illegal), by the MDP's step."""
+    _, _, _, sec = step_kernel(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss,
+                               t_pick, cell, status, carried, d)
+    return sec
 
 
 def outcomes(mdp, s, a: int) -> list[tuple[float, object, float]]:

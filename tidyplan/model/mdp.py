@@ -4,18 +4,26 @@ A state is three integers: the robot's cell ``y*W + x``, a bitmask of done objec
 object (-1 for none). ``step`` is deterministic and returns the elapsed seconds, which is the cost
 every planner minimises. The primitive kernels use an int64 mask, so they take up to 62 objects;
 job-level planners (greedy, ordering) work on any number through the distance fields.
+
+``step_kernel`` is the planners' rule book: the closed-loop sampler (``tidyplan.model.dynamics``),
+the Gym view's action mask and the jitted planners all call it. Only the simulator
+(``tidyplan.model.simulate``), the judge, checks plans with its own independent code.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from tidyplan.model.actions import PICK0, PLACE, action_name
 from tidyplan.model.paths import DX, DY, MOVE_LEN, FieldCache
-from tidyplan.model.world import World
+
+if TYPE_CHECKING:  # pragma: no cover - world imports scenario, which imports dynamics, which uses this module
+    from tidyplan.model.world import World
 
 MAX_MASK_OBJECTS = 62
 
@@ -28,13 +36,66 @@ class State(NamedTuple):
     carried: int
 
 
-@nb.njit(cache=True, inline="always")
-def _open(static_free, obj_at, c, done, carried):
+# ----------------------------------------------------------------------------- the rule book
+# The movement and handling rules, written once. The kernels take the objects' status in one of two
+# forms (numba compiles each form separately, so neither pays for the other):
+#
+# - planners: ``done`` is the MDP's int64 bitmask and ``obj_at`` the world's object-per-cell map
+#   (``CleanupMDP.kernel_args``); a cell is open when it is free and its object, if any, is done or
+#   carried.
+# - an episode's floor (closed loop, gym): ``done`` is a per-object status array (0 on the floor,
+#   1 carried, 2 done), ``obj_at`` is None and ``static_free`` is the floor's live enterable grid
+#   (``World.enterable()`` with the cells of lifted objects opened and relocated ones closed), and
+#   ``obj_cell`` the objects' current cells. This form holds any number of objects.
+#
+# Illegal actions return ``seconds = -code`` with the simulator's reason codes (1 move, 2 place with
+# an empty gripper, 3 place out of reach, 4 no such object, 5 pick while carrying, 6 pick of an
+# object not on the floor, 7 pick out of reach, 8 unknown code), so ``seconds < 0`` is "illegal"
+# and ``-seconds`` says why.
+ILLEGAL_MOVE, PLACE_EMPTY, PLACE_UNREACHED, NO_OBJECT, PICK_CARRYING, PICK_OFF_FLOOR, PICK_UNREACHED, UNKNOWN = \
+    range(1, 9)
+
+
+def _open(static_free, obj_at, c, done, carried):  # pragma: no cover - typed by the overload below
     """Is cell ``c`` enterable in status (done, carried)?"""
-    if not static_free[c]:
-        return False
-    o = obj_at[c]
-    return o < 0 or ((done >> o) & 1) == 1 or carried == o
+    raise NotImplementedError
+
+
+@overload(_open)
+def _open_impl(static_free, obj_at, c, done, carried):
+    if isinstance(obj_at, types.NoneType):  # the episode's floor: its live grid says it
+        return lambda static_free, obj_at, c, done, carried: static_free[c]
+
+    def impl(static_free, obj_at, c, done, carried):
+        o = obj_at[c]
+        return static_free[c] and (o < 0 or ((done >> o) & 1) == 1 or carried == o)
+
+    return impl
+
+
+def _on_floor(done, i):  # pragma: no cover - typed by the overload below
+    """Is object ``i`` neither done nor carried (``done``: bitmask, or status array)?"""
+    raise NotImplementedError
+
+
+@overload(_on_floor)
+def _on_floor_impl(done, i):
+    if isinstance(done, types.Array):
+        return lambda done, i: done[i] == 0
+    return lambda done, i: ((done >> i) & 1) == 0
+
+
+def _with_done(done, i):  # pragma: no cover - typed by the overload below
+    """``done`` with object ``i`` done: a new bitmask; a status array is returned as it is (the
+    episode's floor records the outcome itself, after the noise)."""
+    raise NotImplementedError
+
+
+@overload(_with_done)
+def _with_done_impl(done, i):
+    if isinstance(done, types.Array):
+        return lambda done, i: done
+    return lambda done, i: done | (np.int64(1) << i)
 
 
 @nb.njit(cache=True, inline="always")
@@ -44,38 +105,54 @@ def _cheb(w, a, b):
     return dx if dx > dy else dy
 
 
-@nb.njit(cache=True)
-def step_kernel(static_free, obj_at, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell,
-                t_toss, t_pick, cell, done, carried, a):
-    """One transition. Returns (cell, done, carried, seconds); seconds < 0 marks an illegal action."""
+def _step(static_free, obj_at, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss, t_pick,
+          cell, done, carried, a):
+    """One transition. Returns (cell, done, carried, seconds); seconds < 0 marks an illegal action
+    (``-seconds`` is the reason code)."""
+    if a < 0:
+        return cell, done, carried, -float(UNKNOWN)
     if a < 8:
         x = cell % w
         y = cell // w
         nx = x + DX[a]
         ny = y + DY[a]
         if nx < 0 or ny < 0 or nx >= w or ny >= h:
-            return cell, done, carried, -1.0
+            return cell, done, carried, -float(ILLEGAL_MOVE)
         t = ny * w + nx
         if not _open(static_free, obj_at, t, done, carried):
-            return cell, done, carried, -1.0
+            return cell, done, carried, -float(ILLEGAL_MOVE)
         if DX[a] != 0 and DY[a] != 0:
             if not _open(static_free, obj_at, y * w + nx, done, carried) or not _open(
                 static_free, obj_at, ny * w + x, done, carried
             ):
-                return cell, done, carried, -1.0
+                return cell, done, carried, -float(ILLEGAL_MOVE)
         return t, done, carried, MOVE_LEN[a] * s_per_cell
     if a == 8:
-        if carried < 0 or _cheb(w, cell, rec_cell[obj_rec[carried]]) > reach:
-            return cell, done, carried, -1.0
-        return cell, done | (np.int64(1) << carried), np.int64(-1), t_pick
+        if carried < 0:
+            return cell, done, carried, -float(PLACE_EMPTY)
+        if _cheb(w, cell, rec_cell[obj_rec[carried]]) > reach:
+            return cell, done, carried, -float(PLACE_UNREACHED)
+        return cell, _with_done(done, carried), np.int64(-1), t_pick
     i = a - 9
-    if i < 0 or i >= len(obj_cell) or carried >= 0 or ((done >> i) & 1) == 1:
-        return cell, done, carried, -1.0
+    if i >= len(obj_cell):
+        return cell, done, carried, -float(NO_OBJECT)
+    if carried >= 0:
+        return cell, done, carried, -float(PICK_CARRYING)
+    if not _on_floor(done, i):
+        return cell, done, carried, -float(PICK_OFF_FLOOR)
     if _cheb(w, cell, obj_cell[i]) > reach:
-        return cell, done, carried, -1.0
+        return cell, done, carried, -float(PICK_UNREACHED)
     if obj_toss[i]:
-        return cell, done | (np.int64(1) << i), carried, t_toss
+        return cell, _with_done(done, i), carried, t_toss
     return cell, done, np.int64(i), t_pick
+
+
+#: The transition kernel. Jitted planners call it as is; ``step_inline`` is the same rule inlined at
+#: the numba-IR level, for hot loops where a plain call costs more than the transition (rtdp's
+#: backup). (Not cached itself: its callers are, and two cached dispatchers of one function would
+#: share a cache file.)
+step_kernel = nb.njit(cache=True)(_step)
+step_inline = nb.njit(inline="always")(_step)
 
 
 @nb.njit(cache=True)
@@ -92,6 +169,30 @@ def legal_kernel(static_free, obj_at, obj_cell, obj_toss, obj_rec, rec_cell, w, 
             out[k] = a
             k += 1
     return out[:k]
+
+
+@nb.njit(cache=True, inline="always")
+def may_be_legal(near, cell, done, carried, a):
+    """A necessary condition for handling action ``a`` (>= 8) to be legal, from ``near`` =
+    ``near_masks(world)`` (no call, no division): a quick filter before ``step_kernel`` decides.
+    Moves always pass."""
+    if a < 8:
+        return True
+    if a == 8:
+        return carried >= 0
+    return carried < 0 and ((near[cell] & ~done) >> (a - 9)) & 1 == 1
+
+
+def near_masks(world: World) -> np.ndarray:
+    """int64[C]: bit i set on the cells within Chebyshev reach of object i (for ``may_be_legal``)."""
+    w, h, r = world.width, world.height, world.reach
+    near = np.zeros(world.n_cells, dtype=np.int64)
+    for i, oc in enumerate(world.obj_cell):
+        x, y = world.xy(int(oc))
+        for yy in range(max(0, y - r), min(h, y + r + 1)):
+            for xx in range(max(0, x - r), min(w, x + r + 1)):
+                near[yy * w + xx] |= np.int64(1) << i
+    return near
 
 
 class CleanupMDP:
@@ -160,4 +261,5 @@ class CleanupMDP:
         return flags
 
 
-__all__ = ["CleanupMDP", "State", "step_kernel", "legal_kernel", "PICK0", "PLACE"]
+__all__ = ["CleanupMDP", "State", "step_kernel", "step_inline", "legal_kernel", "may_be_legal", "near_masks",
+           "MAX_MASK_OBJECTS", "PICK0", "PLACE"]

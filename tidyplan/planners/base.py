@@ -16,11 +16,15 @@ import math
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any, Callable, ClassVar, Optional
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Optional
 
 import numpy as np
 
 from tidyplan.errors import InvalidPlanError, UnknownPlannerError
+
+if TYPE_CHECKING:  # pragma: no cover - the model is imported only when a planner runs
+    from tidyplan.model.mdp import CleanupMDP
+    from tidyplan.planners.policy import Controller
 
 ENTRY_POINT_GROUP = "tidyplan.planners"
 
@@ -141,7 +145,8 @@ class Plan:
 
 
 class Planner:
-    """Base class of planners. Subclasses are dataclasses of parameters and implement ``plan``.
+    """Base class of planners. Subclasses are dataclasses of parameters and implement ``plan``;
+    ``controller`` gives the closed-loop policy (the re-planning one unless overridden).
 
     Example::
 
@@ -162,8 +167,17 @@ class Planner:
     #: as soon as they are done and treat the budget as a cap.
     spends_budget: ClassVar[bool] = False
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:  # pragma: no cover - interface
+    def plan(self, mdp: "CleanupMDP", budget: Optional[Budget] = None) -> Plan:  # pragma: no cover - interface
         raise NotImplementedError
+
+    def controller(self, mdp: "CleanupMDP", budget: Optional[Budget] = None) -> "Controller":
+        """The closed-loop policy of one episode on ``mdp`` (``tidyplan.planners.policy``): by
+        default the re-planning controller (follow ``plan``'s deterministic plan, re-plan from
+        the actual state after a deviation, each plan under ``budget``). Planners that model the
+        noise or keep a search between decisions override it."""
+        from tidyplan.planners.policy import ReplanController
+
+        return ReplanController(self, budget, mdp)
 
     def resolve_budget(self, budget: Optional[Budget]) -> Budget:
         """The budget to plan with: ``budget``, or the planner's default when it is None."""

@@ -1,8 +1,9 @@
 """Animating plans: the cleaning replayed frame by frame, several planners side by side.
 
-Each plan is first judged by ``tidyplan.model.simulate`` (an illegal plan raises ``InvalidPlanError``),
-then replayed here in plain Python to know the robot's cell, the objects still on the floor and the
-carried object after every action, and the simulated clock (the sum of action durations).
+Each plan is judged by ``tidyplan.model.simulate`` (an illegal plan raises ``InvalidPlanError``), and
+its replay's trajectory (the robot's cell, the carried object and the objects still on the floor
+after every action, and each action's seconds) is what is drawn; the clock is the sum of the
+simulator's action durations.
 The panels share one clock: a frame at time ``t`` shows every plan after its actions finished by
 ``t``, so the faster plan visibly finishes first ("done at X s").
 """
@@ -17,10 +18,8 @@ import numpy as np
 from matplotlib import animation
 from matplotlib.artist import Artist
 
-from tidyplan.model.actions import PICK0, PLACE
 from tidyplan.errors import TidyplanError
-from tidyplan.model.paths import DX, DY, MOVE_LEN
-from tidyplan.model.simulate import simulate
+from tidyplan.model.simulate import K_TOSS, simulate
 from tidyplan.model.world import World
 from tidyplan.viz.draw import InstanceView, add_legend, instance_figure
 
@@ -48,40 +47,14 @@ class Timeline:
 
 
 def replay(world: World, name: str, actions: Sequence[int] | np.ndarray) -> Timeline:
-    """Validate ``actions`` with the simulator and replay them into a ``Timeline``."""
+    """Judge ``actions`` with the simulator and take its trajectory as the ``Timeline``: the
+    animation draws exactly what the simulator replayed (an illegal plan raises ``InvalidPlanError``)."""
     acts = np.asarray(actions, dtype=np.int64).ravel()
     res = simulate(world, acts, planner=name)
-    n, w = world.n_objects, world.width
-    end = np.empty(len(acts))
-    cell = np.empty(len(acts) + 1, dtype=np.int64)
-    carried = np.full(len(acts) + 1, -1, dtype=np.int64)
-    off = np.full(n, len(acts) + 1, dtype=np.int64)
-    events = []
-    c, held, t = int(world.start), -1, 0.0
-    cell[0] = c
-    for k, a in enumerate(acts.tolist()):
-        if a < PLACE:
-            c += int(DX[a]) + int(DY[a]) * w
-            t += float(MOVE_LEN[a]) * world.s_per_cell
-        elif a == PLACE:
-            held = -1
-            t += world.t_pick
-            events.append(t)
-        else:
-            i = a - PICK0
-            off[i] = k + 1
-            if world.obj_toss[i]:
-                t += world.t_toss
-            else:
-                held = i
-                t += world.t_pick
-            events.append(t)
-        end[k], cell[k + 1], carried[k + 1] = t, c, held
-    moves = np.concatenate([[world.start], cell[1:][acts < PLACE]])
-    if not np.array_equal(moves, res.path) or abs(t - res.t_total) > 1e-6 * max(1.0, res.t_total):
-        raise TidyplanError(f"animation replay of {name!r} disagrees with the simulator "
-                            f"({t:.6f} s vs {res.t_total:.6f} s): a tidyplan bug, please report it")
-    return Timeline(name, end, cell, carried, off, np.asarray(events), float(res.t_total))
+    tr = res.trajectory
+    end = tr.end
+    events = end[tr.kind >= K_TOSS]  # every pick (toss or lift) and place
+    return Timeline(name, end, tr.cell, tr.carried, tr.off_floor_at, events, float(res.t_total))
 
 
 def _evenly(values: np.ndarray, k: int) -> np.ndarray:

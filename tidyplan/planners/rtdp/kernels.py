@@ -19,11 +19,11 @@ import numba as nb
 import numpy as np
 
 from tidyplan.search.heuristics import h_eval
-from tidyplan.model.mdp import step_kernel
+from tidyplan.model.mdp import may_be_legal, near_masks, step_inline, step_kernel
 
-# The MDP's own transition, inlined at the numba-IR level into the Bellman backup (the hot loop):
-# there a plain call costs more than the transition itself. Elsewhere the plain kernel is called.
-_step_inline = nb.njit(inline="always")(step_kernel.py_func)
+# The MDP's own transition and legality filter: ``step_inline`` (inlined at the numba-IR level) in
+# the Bellman backup, the hot loop, where a plain call costs more than the transition itself;
+# elsewhere the plain ``step_kernel``.
 
 EMPTY = np.int64(-1)
 CARRY_BITS = 7
@@ -150,16 +150,6 @@ def ensure(T, extra):
 # Bellman equation with the loop has the same solution and greedy actions; docs/rtdp.md). Place is
 # deterministic. Probabilities and sums are formed in the same order as the Python backend's, so
 # both compute bit-identical values.
-@nb.njit(cache=True, inline="always")
-def _may_be_legal(P, cell, done, carried, a):
-    """Necessary condition for legality; the MDP's step decides."""
-    if a < 8:
-        return True
-    if a == 8:
-        return carried >= 0
-    return carried < 0 and ((P[2][cell] & ~done) >> (a - 9)) & 1 == 1
-
-
 @nb.njit(cache=True)
 def outcomes_into(M, P, cell, done, carried, a, oc, od, ok, op, osec):
     """Outcomes of ``a`` in (cell, done, carried), written to oc/od/ok (successor), op
@@ -266,7 +256,7 @@ def greedy(T, M, Hh, P, sid):
     best_a = np.int64(-1)
     n_legal = 0
     for d in range(8):
-        c2, d2, k2, sec = _step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
+        c2, d2, k2, sec = step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
                                        cell, done, carried, d)
         if sec < 0.0:
             mv[d] = -1.0
@@ -292,9 +282,9 @@ def greedy(T, M, Hh, P, sid):
             best_q = q
             best_a = a
     for a in range(8, 9 + len(M[2])):
-        if not _may_be_legal(P, cell, done, carried, a):
+        if not may_be_legal(P[2], cell, done, carried, a):
             continue
-        c2, d2, k2, sec = _step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
+        c2, d2, k2, sec = step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
                                        cell, done, carried, a)
         if sec < 0.0:
             continue
@@ -395,9 +385,9 @@ def _graph_rows(T, M, P, ids, i0, i1, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec):
     for i in range(i0, i1):
         cell, done, carried = unpack(P[0], T[1][ids[i]])
         for a in range(9 + len(M[2])):
-            if a >= 8 and not _may_be_legal(P, cell, done, carried, a):
+            if a >= 8 and not may_be_legal(P[2], cell, done, carried, a):
                 continue
-            c2, d2, k2, sec = _step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10],
+            c2, d2, k2, sec = step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10],
                                            M[11], cell, done, carried, a)
             if sec < 0.0:
                 continue
@@ -774,7 +764,7 @@ def peek_action(T, M, Hh, P, cell, done, carried):
     best_q = np.inf
     best_a = np.int64(-1)
     for a in range(9 + len(M[2])):
-        if not _may_be_legal(P, cell, done, carried, a):
+        if not may_be_legal(P[2], cell, done, carried, a):
             continue
         m = outcomes_into(M, P, cell, done, carried, a, oc, od, ok, op, osec)
         if m == 0:
@@ -795,15 +785,3 @@ def model_params(mdp, cb: int) -> tuple:
     dyn = mdp.dynamics
     return (np.int64(cb), np.int64(mdp.full_mask), near_masks(mdp.world),
             np.array([dyn.slip, dyn.grasp_fail], dtype=np.float64), np.empty(8))
-
-
-def near_masks(world) -> np.ndarray:
-    """int64[C]: bit i set on the cells within Chebyshev reach of object i."""
-    w, h, r = world.width, world.height, world.reach
-    near = np.zeros(world.n_cells, dtype=np.int64)
-    for i, oc in enumerate(world.obj_cell):
-        x, y = world.xy(int(oc))
-        for yy in range(max(0, y - r), min(h, y + r + 1)):
-            for xx in range(max(0, x - r), min(w, x + r + 1)):
-                near[yy * w + xx] |= np.int64(1) << i
-    return near

@@ -27,8 +27,9 @@ Example::
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar, Optional
+from typing import Any, Callable, ClassVar, Optional, Union
 
 import numpy as np
 
@@ -39,6 +40,7 @@ import tidyplan.search.heuristics as H
 from tidyplan.search.heuristics import HeuristicTables, heuristic_value, kind_name
 from tidyplan.model.legs import plan_leg
 from tidyplan.model.mdp import CleanupMDP, State
+from tidyplan.model.observation import EpisodeView, as_state
 from tidyplan.model.world import World
 import tidyplan.planners.rtdp.kernels as K
 from tidyplan.planners.base import Budget, BudgetMeter, Plan, Planner, grace_seconds, register_planner
@@ -365,19 +367,24 @@ class RTDPController:
         self.expected_t_total = solver.value(s0)
         self.optimal = solver.is_solved(s0)
         self.replans = 0  # act() calls that had to run trials
+        self.plan_s = 0.0  # seconds spent in act() (trials and greedy choices)
 
-    def act(self, view) -> int:
-        s = view.state
+    def act(self, view: Union[EpisodeView, State], budget: Optional[Budget] = None) -> int:
+        """The greedy action in ``view``'s state, after trials under ``budget`` (default: the
+        controller's) when the state is not labelled solved yet."""
+        t0 = time.perf_counter()
+        s = as_state(view)
         if not self.solver.is_solved(s):
             self.replans += 1
-            self.solver.run(s, self.budget.start(), min_trials=1)
+            self.solver.run(s, (self.budget if budget is None else budget).start(), min_trials=1)
         a = self.solver.action(s)
+        self.plan_s += time.perf_counter() - t0
         if a < 0 or not np.isfinite(self.solver.value(s)):
             raise TidyplanError(f"rtdp: no action finishes from state {s}")
         return int(a)
 
     def notify(self, deviated: bool) -> None:
-        pass
+        """Nothing to do: the next ``act`` looks the actual state up."""
 
 
 def _cost(mdp: CleanupMDP, actions) -> float:

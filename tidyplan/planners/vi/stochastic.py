@@ -13,11 +13,15 @@ state cannot express: such scenarios are refused.
 from __future__ import annotations
 
 import time
+from typing import Optional, Union
 
 import numba as nb
 import numpy as np
 
 from tidyplan.model.dynamics import outcomes
+from tidyplan.model.mdp import CleanupMDP, State
+from tidyplan.model.observation import EpisodeView, as_state
+from tidyplan.planners.base import Budget
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.model.paths import DX, DY, MOVE_LEN, dijkstra
 import tidyplan.planners.vi.kernels as K
@@ -187,29 +191,37 @@ def solve_expected_values(mdp, *, tol: float = 1e-10, max_sweeps: int = 200_000,
 
 
 class ExpectedTimeController:
-    """Closed-loop policy of the exact expected-time values: in each state the action with the
-    least expected seconds-to-go (ties: lowest action code within 1e-9 s)."""
+    """Closed-loop policy (a ``tidyplan.planners.policy.Controller``) of the exact expected-time
+    values: in each state the action with the least expected seconds-to-go (ties: lowest action
+    code within 1e-9 s). The values are solved before the episode, so no decision re-plans
+    (``replans`` stays 0); ``plan_s`` is the seconds spent choosing actions."""
 
     optimal = True
 
-    def __init__(self, mdp, table: ValueTable):
+    def __init__(self, mdp: CleanupMDP, table: ValueTable):
         self.mdp = mdp
         self.table = table
         self.expected_t_total = table.value(mdp.initial_state)
+        self.plan_s = 0.0
+        self.replans = 0
 
-    def q(self, s, a: int) -> float:
+    def q(self, s: State, a: int) -> float:
         return sum(p * (sec + self.table.value(s2)) for p, s2, sec in outcomes(self.mdp, s, a))
 
-    def act(self, view) -> int:
-        s = view.state
+    def act(self, view: Union[EpisodeView, State], budget: Optional[Budget] = None) -> int:
+        """The least-expected-time action in ``view``'s state (``budget`` is not needed: the
+        values are exact)."""
+        t0 = time.perf_counter()
+        s = as_state(view)
         best_a, best_q = -1, INF
         for a in self.mdp.legal_actions(s):
             q = self.q(s, int(a))
             if q < best_q - 1e-9:
                 best_a, best_q = int(a), q
+        self.plan_s += time.perf_counter() - t0
         if best_a < 0 or best_q == INF:
             raise TidyplanError(f"vi: no action finishes from state {s}")
         return best_a
 
     def notify(self, deviated: bool) -> None:
-        pass
+        """Nothing to do: the values cover every state."""
