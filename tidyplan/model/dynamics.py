@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from tidyplan.model.mdp import step_kernel
+from tidyplan.model.mdp import step_inline
 from tidyplan.model.paths import DX, DY
 
 MISS_RADIUS = 2
@@ -72,32 +72,32 @@ def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach
     ``status`` (0 floor, 1 carried, 2 done) and ``obj_cell`` in place.
 
     The intended outcome, its legality and the other legal moves of a slip are the MDP's
-    ``step_kernel`` on the episode's floor (live grid ``free``, per-object ``status``); only the
+    ``step_kernel`` (inlined) on the episode's floor (live grid ``free``, per-object ``status``); only the
     noise is decided here. Returns (cell, carried, seconds, deviated, code): ``deviated`` is true
     when the outcome differs from the intended one; ``code`` > 0 marks an illegal intended action
     (nothing changed; the simulator's reason code).
     """
     slip, grasp_fail, toss_miss = dyn[0], dyn[1], dyn[2]
-    t, _, _, sec = step_kernel(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss,
+    t, _, _, sec = step_inline(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss,
                                t_pick, cell, status, carried, a)
     if sec < 0.0:
         return cell, carried, 0.0, False, int(-sec)
     if a < 8:
         if u1 < slip:
+            legal = 0  # bit d: move d (not a) is legal
             n_other = 0
             for d in range(8):
-                if d != a and _move_seconds(free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell,
-                                            t_toss, t_pick, cell, status, carried, d) >= 0.0:
+                if d != a and step_inline(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell,
+                                          t_toss, t_pick, cell, status, carried, d)[3] >= 0.0:
+                    legal |= 1 << d
                     n_other += 1
             if n_other > 0:
                 pick_k = min(int(u2 * n_other), n_other - 1)
                 for d in range(8):
-                    if d == a:
-                        continue
-                    t2, _, _, sec2 = step_kernel(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
-                                                 s_per_cell, t_toss, t_pick, cell, status, carried, d)
-                    if sec2 >= 0.0:
+                    if (legal >> d) & 1:
                         if pick_k == 0:
+                            t2, _, _, sec2 = step_inline(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h,
+                                                         reach, s_per_cell, t_toss, t_pick, cell, status, carried, d)
                             return t2, carried, sec2, True, 0
                         pick_k -= 1
         return t, carried, sec, False, 0
@@ -123,15 +123,6 @@ def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach
         return cell, carried, sec, True, 0
     status[i] = 2
     return cell, carried, sec, False, 0
-
-
-@nb.njit(cache=True, inline="always")
-def _move_seconds(free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss, t_pick, cell, status,
-                  carried, d):
-    """Seconds of move ``d`` on the episode's floor (< 0: illegal), by the MDP's step."""
-    _, _, _, sec = step_kernel(free, None, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss,
-                               t_pick, cell, status, carried, d)
-    return sec
 
 
 def outcomes(mdp, s, a: int) -> list[tuple[float, object, float]]:

@@ -46,7 +46,8 @@ class State(NamedTuple):
 # - an episode's floor (closed loop, gym): ``done`` is a per-object status array (0 on the floor,
 #   1 carried, 2 done), ``obj_at`` is None and ``static_free`` is the floor's live enterable grid
 #   (``World.enterable()`` with the cells of lifted objects opened and relocated ones closed), and
-#   ``obj_cell`` the objects' current cells. This form holds any number of objects.
+#   ``obj_cell`` the objects' current cells. This form holds any number of objects; the step returns
+#   0 for ``done`` and the caller records the outcome (after the noise, ``dynamics.sample_step``).
 #
 # Illegal actions return ``seconds = -code`` with the simulator's reason codes (1 move, 2 place with
 # an empty gripper, 3 place out of reach, 4 no such object, 5 pick while carrying, 6 pick of an
@@ -61,14 +62,14 @@ def _open(static_free, obj_at, c, done, carried):  # pragma: no cover - typed by
     raise NotImplementedError
 
 
-@overload(_open)
+@overload(_open, inline="always")
 def _open_impl(static_free, obj_at, c, done, carried):
     if isinstance(obj_at, types.NoneType):  # the episode's floor: its live grid says it
         return lambda static_free, obj_at, c, done, carried: static_free[c]
 
-    def impl(static_free, obj_at, c, done, carried):
+    def impl(static_free, obj_at, c, done, carried):  # branch-free (``o & 63``: no shift by -1)
         o = obj_at[c]
-        return static_free[c] and (o < 0 or ((done >> o) & 1) == 1 or carried == o)
+        return static_free[c] & ((o < 0) | (((done >> (o & 63)) & 1) == 1) | (carried == o))
 
     return impl
 
@@ -78,23 +79,37 @@ def _on_floor(done, i):  # pragma: no cover - typed by the overload below
     raise NotImplementedError
 
 
-@overload(_on_floor)
+@overload(_on_floor, inline="always")
 def _on_floor_impl(done, i):
     if isinstance(done, types.Array):
         return lambda done, i: done[i] == 0
     return lambda done, i: ((done >> i) & 1) == 0
 
 
-def _with_done(done, i):  # pragma: no cover - typed by the overload below
-    """``done`` with object ``i`` done: a new bitmask; a status array is returned as it is (the
-    episode's floor records the outcome itself, after the noise)."""
+def _kept(done):  # pragma: no cover - typed by the overload below
+    """The ``done`` a step returns when no object gets done: the bitmask as it is; for a status
+    array 0 (the episode's floor records outcomes itself, after the noise, and returning the
+    array would cost reference counting on every step)."""
     raise NotImplementedError
 
 
-@overload(_with_done)
+@overload(_kept, inline="always")
+def _kept_impl(done):
+    if isinstance(done, types.Array):
+        return lambda done: np.int64(0)
+    return lambda done: done
+
+
+def _with_done(done, i):  # pragma: no cover - typed by the overload below
+    """The ``done`` a step returns when object ``i`` gets done: the bitmask with bit ``i``; for a
+    status array 0, as ``_kept``."""
+    raise NotImplementedError
+
+
+@overload(_with_done, inline="always")
 def _with_done_impl(done, i):
     if isinstance(done, types.Array):
-        return lambda done, i: done
+        return lambda done, i: np.int64(0)
     return lambda done, i: done | (np.int64(1) << i)
 
 
@@ -108,43 +123,43 @@ def _cheb(w, a, b):
 def _step(static_free, obj_at, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, s_per_cell, t_toss, t_pick,
           cell, done, carried, a):
     """One transition. Returns (cell, done, carried, seconds); seconds < 0 marks an illegal action
-    (``-seconds`` is the reason code)."""
+    (``-seconds`` is the reason code). On the episode's floor the returned ``done`` is 0."""
     if a < 0:
-        return cell, done, carried, -float(UNKNOWN)
+        return cell, _kept(done), carried, -float(UNKNOWN)
     if a < 8:
         x = cell % w
         y = cell // w
         nx = x + DX[a]
         ny = y + DY[a]
         if nx < 0 or ny < 0 or nx >= w or ny >= h:
-            return cell, done, carried, -float(ILLEGAL_MOVE)
+            return cell, _kept(done), carried, -float(ILLEGAL_MOVE)
         t = ny * w + nx
         if not _open(static_free, obj_at, t, done, carried):
-            return cell, done, carried, -float(ILLEGAL_MOVE)
+            return cell, _kept(done), carried, -float(ILLEGAL_MOVE)
         if DX[a] != 0 and DY[a] != 0:
             if not _open(static_free, obj_at, y * w + nx, done, carried) or not _open(
                 static_free, obj_at, ny * w + x, done, carried
             ):
-                return cell, done, carried, -float(ILLEGAL_MOVE)
-        return t, done, carried, MOVE_LEN[a] * s_per_cell
+                return cell, _kept(done), carried, -float(ILLEGAL_MOVE)
+        return t, _kept(done), carried, MOVE_LEN[a] * s_per_cell
     if a == 8:
         if carried < 0:
-            return cell, done, carried, -float(PLACE_EMPTY)
+            return cell, _kept(done), carried, -float(PLACE_EMPTY)
         if _cheb(w, cell, rec_cell[obj_rec[carried]]) > reach:
-            return cell, done, carried, -float(PLACE_UNREACHED)
+            return cell, _kept(done), carried, -float(PLACE_UNREACHED)
         return cell, _with_done(done, carried), np.int64(-1), t_pick
     i = a - 9
     if i >= len(obj_cell):
-        return cell, done, carried, -float(NO_OBJECT)
+        return cell, _kept(done), carried, -float(NO_OBJECT)
     if carried >= 0:
-        return cell, done, carried, -float(PICK_CARRYING)
+        return cell, _kept(done), carried, -float(PICK_CARRYING)
     if not _on_floor(done, i):
-        return cell, done, carried, -float(PICK_OFF_FLOOR)
+        return cell, _kept(done), carried, -float(PICK_OFF_FLOOR)
     if _cheb(w, cell, obj_cell[i]) > reach:
-        return cell, done, carried, -float(PICK_UNREACHED)
+        return cell, _kept(done), carried, -float(PICK_UNREACHED)
     if obj_toss[i]:
         return cell, _with_done(done, i), carried, t_toss
-    return cell, done, np.int64(i), t_pick
+    return cell, _kept(done), np.int64(i), t_pick
 
 
 #: The transition kernel. Jitted planners call it as is; ``step_inline`` is the same rule inlined at
