@@ -21,7 +21,7 @@ import numpy as np
 
 import tidyplan.model.limits as L
 from tidyplan.errors import InfeasibleScenarioError, ScenarioError
-from tidyplan.model.scenario import Cell, ObjectSpec, Scenario, ScenarioFile, _instance, explicit_instance, file_layout
+from tidyplan.model.scenario import Cell, ObjectSpec, Scenario, ScenarioFile, make_instance, explicit_instance, file_layout
 from tidyplan.model.world import World, check_feasible
 
 MAX_DRAWS = 1000
@@ -71,7 +71,7 @@ def _draw(sf: ScenarioFile, rng: np.random.Generator, k: int, seed: int, base_ta
         ObjectSpec(_pick(free, w, i), "toss" if j < r.toss else "place", recs[int(q)][0], f"{'toss' if j < r.toss else 'place'}{j}")
         for j, (i, q) in enumerate(zip(idx, rec_ids))
     )
-    return _instance(sf, start, recs, objs, k, seed, obstacles=obstacles)
+    return make_instance(sf, start, recs, objs, k, seed, obstacles=obstacles)
 
 
 def _check_overrides(path: str, seed: Optional[int], episodes: Optional[int]) -> None:

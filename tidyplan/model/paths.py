@@ -45,7 +45,7 @@ def move_target(free, w, h, c, d):
 
 
 @nb.njit(cache=True)
-def _heap_push(hk, hv, n, k, v):
+def heap_push_fixed(hk, hv, n, k, v):
     """Push (k, v) on the binary min-heap ``hk/hv[:n]`` (room for one more); returns n + 1."""
     i = n
     while i > 0:
@@ -70,7 +70,7 @@ def heap_push(hk, hv, n, k, v):
         hk2[:n] = hk[:n]
         hv2[:n] = hv[:n]
         hk, hv = hk2, hv2
-    return hk, hv, _heap_push(hk, hv, n, k, v)
+    return hk, hv, heap_push_fixed(hk, hv, n, k, v)
 
 
 @nb.njit(cache=True)

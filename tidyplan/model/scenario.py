@@ -119,7 +119,7 @@ def _obstacle(value: Any) -> Rect:
     if isinstance(value, dict):
         if set(value) != {"rect"}:
             extra = [k for k in value if k != "rect"]
-            hint = _did_you_mean(str(extra[0]), ["rect"]) if extra else ""
+            hint = did_you_mean(str(extra[0]), ["rect"]) if extra else ""
             raise ValueError(f"expected {{rect: [x0, y0, x1, y1]}}, got keys {L.quote(sorted(map(str, value)))}{hint}")
         r = value["rect"]
         if not (isinstance(r, (list, tuple)) and len(r) == 4 and all(_is_int(v) for v in r)):
@@ -258,24 +258,21 @@ def budget_label(b: Optional[BudgetModel]) -> str:
     return ",".join(parts) or "default"
 
 
-def _did_you_mean(word: str, choices) -> str:
+def did_you_mean(word: str, choices) -> str:
     close = difflib.get_close_matches(str(word)[: L.MAX_STRING], [str(c) for c in choices], n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def _suggest(word: Any, choices) -> str:
     """``; did you mean 'x'? expected one of: a, b`` (the first part only when one is close)."""
-    hint = _did_you_mean(str(word), choices)
+    hint = did_you_mean(str(word), choices)
     return (hint + " expected" if hint else "; expected") + f" one of: {', '.join(map(str, choices))}"
 
 
 def _import_of(name: str) -> Optional[str]:
-    from tidyplan.planners.base import _REGISTRY, _entry_points, available_planners
+    from tidyplan.planners.base import module_to_import
 
-    available_planners()  # registers the built-ins
-    if name in _REGISTRY or ":" not in name or name in _entry_points():
-        return None
-    return name.partition(":")[0]
+    return module_to_import(name)
 
 
 def _budget(value: Any, path: str, fld: str) -> BudgetModel:
@@ -800,10 +797,10 @@ def explicit_instance(sf: ScenarioFile, start: Cell, episode: int = 0, seed: Opt
     objs = tuple(
         ObjectSpec(o.at, o.primitive, o.receptacle, o.name or f"{o.primitive}{i}") for i, o in enumerate(sf.objects)
     )
-    return _instance(sf, start, tuple(sf.receptacles.items()), objs, episode, seed)
+    return make_instance(sf, start, tuple(sf.receptacles.items()), objs, episode, seed)
 
 
-def _instance(sf: ScenarioFile, start: Cell, recs, objs, episode: int, seed: Optional[int],
+def make_instance(sf: ScenarioFile, start: Cell, recs, objs, episode: int, seed: Optional[int],
               obstacles: Optional[tuple] = None) -> Scenario:
     w, h = sf.size
     r = sf.robot

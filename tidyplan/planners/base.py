@@ -219,6 +219,15 @@ def available_planners() -> list[str]:
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
+def module_to_import(name: str) -> Optional[str]:
+    """The module that resolving planner ``name`` would import: None for registry and entry-point
+    names (and names without ``module:``), else the ``module`` of ``module:Class``."""
+    available_planners()  # registers the built-ins
+    if name in _REGISTRY or ":" not in name or name in _entry_points():
+        return None
+    return name.partition(":")[0]
+
+
 def resolve_planner(name: str, *, allow_import: bool = True) -> type:
     """The planner class for a registry name, an entry-point name or ``module:Class``.
 

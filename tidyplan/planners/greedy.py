@@ -18,6 +18,7 @@ from tidyplan.model.actions import PLACE, pick
 from tidyplan.errors import TidyplanError
 from tidyplan.model.legs import plan_leg
 from tidyplan.model.paths import nearest_reach_cells
+from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 
@@ -28,7 +29,7 @@ class GreedyPlanner(Planner):
 
     iteration_means: ClassVar[str] = "nothing: greedy ignores the budget (one pass, no search)"
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+    def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
         t0 = time.perf_counter()
         world = mdp.world
         on_floor = np.ones(world.n_objects, dtype=np.bool_)

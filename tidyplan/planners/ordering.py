@@ -33,6 +33,7 @@ from tidyplan.search.lns import SearchState, neighbours, run_lns
 from tidyplan.search.budgeted import fallback, memory_estimate, try_plan
 from tidyplan.search.budgeted import model as build_model
 from tidyplan.search.surrogate import tour_cost
+from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, Planner, grace_seconds, register_planner
 
 @register_planner("ordering")
@@ -77,7 +78,7 @@ class OrderingPlanner(Planner):
     spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one LNS move (ruin-and-recreate, relocate or swap) priced on the port model"
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+    def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
         budget = self.resolve_budget(budget)
         meter = budget.start()
         world = mdp.world

@@ -42,13 +42,13 @@ def _check_cli_names(names: Sequence[str]) -> None:
     """Planner names given on the command line: an unknown one is named with its flag and a hint."""
     from tidyplan.errors import UnknownPlannerError
     from tidyplan.planners.base import available_planners, resolve_planner
-    from tidyplan.model.scenario import _did_you_mean
+    from tidyplan.model.scenario import did_you_mean
 
     for name in names:
         try:
             resolve_planner(name)
         except UnknownPlannerError as exc:
-            close = "" if ":" in name else _did_you_mean(name, available_planners())
+            close = "" if ":" in name else did_you_mean(name, available_planners())
             raise UnknownPlannerError(f"--planner {name}: {close[2:] + ' ' if close else ''}{exc}") from None
 
 

@@ -34,6 +34,7 @@ import numpy as np
 from tidyplan.errors import TidyplanError
 import tidyplan.search.budgeted as budgeted
 from tidyplan.search.bounds import job_matrix
+from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
@@ -108,7 +109,7 @@ class LkhPlanner(Planner):
     spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one LKH-3 run (RUNS) on the job-level ATSP"
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+    def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
         budget = self.resolve_budget(budget)
         _import_elkai()  # fail early and clearly without elkai
         meter = budget.start()

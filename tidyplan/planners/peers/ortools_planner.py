@@ -25,6 +25,7 @@ import numpy as np
 from tidyplan.errors import TidyplanError
 import tidyplan.search.budgeted as budgeted
 from tidyplan.search.bounds import job_matrix
+from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
@@ -147,7 +148,7 @@ class OrToolsPlanner(Planner):
     #: the dev machine: 0.02-0.1 s for 60-300 routing nodes); kept out of its limit.
     overhead_s: ClassVar[float] = 0.1
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+    def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
         budget = self.resolve_budget(budget)
         _import_ortools()  # fail early and clearly without OR-Tools
         meter = budget.start()

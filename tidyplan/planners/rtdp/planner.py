@@ -39,6 +39,7 @@ from tidyplan.errors import PlannerRefusedError, TidyplanError
 import tidyplan.search.heuristics as H
 from tidyplan.search.heuristics import HeuristicTables, heuristic_value, kind_name
 from tidyplan.model.legs import plan_leg
+from tidyplan.model.limits import available_memory
 from tidyplan.model.mdp import CleanupMDP, State
 from tidyplan.model.observation import EpisodeView, as_state
 from tidyplan.model.world import World
@@ -210,12 +211,10 @@ class RTDPPlanner(Planner):
         dead-end check's scratch and the value table; refuse (``PlannerRefusedError``) when even a
         minimal table does not fit ``max_memory`` (or the memory available now), else bound
         ``max_states`` to fit. Returns ``stats["memory"]``."""
-        from tidyplan.planners.vi.planner import _available_bytes
-
         world = mdp.world
         n, C = world.n_objects, world.n_cells
         limit, why = float(self.max_memory), f"max_memory={self.max_memory:.3g} bytes"
-        avail = _available_bytes()
+        avail = available_memory()
         if avail is not None and avail < limit:
             limit, why = float(avail), f"the {avail / 1e9:.2f} GB of memory available now"
         h_name, h_bytes, notes = None, 0, []

@@ -22,7 +22,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.mdp import step_kernel
-from tidyplan.model.paths import DX, DY, _heap_push, dijkstra, heap_pop, move_target
+from tidyplan.model.paths import DX, DY, heap_push_fixed, dijkstra, heap_pop, move_target
 
 INF = np.inf
 
@@ -53,7 +53,7 @@ def status_of_index(row, n, place_obj):
 
 
 @nb.njit(cache=True)
-def _layer_free(static_free, obj_cell, done, carried, out):
+def layer_free(static_free, obj_cell, done, carried, out):
     """out = enterable mask of status (done, carried)."""
     out[:] = static_free
     for i in range(len(obj_cell)):
@@ -62,7 +62,7 @@ def _layer_free(static_free, obj_cell, done, carried, out):
 
 
 @nb.njit(cache=True)
-def _add_exits(free, w, h, reach, target, cost, gamma, nxt, src, val, m):
+def add_exits(free, w, h, reach, target, cost, gamma, nxt, src, val, m):
     """Append (c, cost + gamma * nxt[c]) for every enterable cell c reaching ``target`` with a
     finite value to the exit list ``src``/``val`` of length ``m``; return the new length."""
     tx = target % w
@@ -95,7 +95,7 @@ def _layer_discounted(free, w, h, src, val, c_move, gamma, loop_value, out, hk, 
     for i in range(len(src)):
         if val[i] < out[src[i]]:
             out[src[i]] = val[i]
-            n = _heap_push(hk, hv, n, val[i], src[i])
+            n = heap_push_fixed(hk, hv, n, val[i], src[i])
     while n > 0:
         k, c, n = heap_pop(hk, hv, n)
         if settled[c]:
@@ -116,7 +116,7 @@ def _layer_discounted(free, w, h, src, val, c_move, gamma, loop_value, out, hk, 
             q = c_move[d] + gamma * k
             if q < out[t]:
                 out[t] = q
-                n = _heap_push(hk, hv, n, q, t)
+                n = heap_push_fixed(hk, hv, n, q, t)
     if loop_value < INF:
         for c in range(C):
             if free[c] and not settled[c]:
@@ -171,21 +171,21 @@ def solve_layered(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
         for k in range(n):
             if obj_toss[k] or ((D >> k) & 1) == 1:
                 continue
-            _layer_free(static_free, obj_cell, D, k, free)
-            m = _add_exits(free, w, h, reach, rec_cell[obj_rec[k]], c_place, gamma, V[D | (np.int64(1) << k)],
+            layer_free(static_free, obj_cell, D, k, free)
+            m = add_exits(free, w, h, reach, rec_cell[obj_rec[k]], c_place, gamma, V[D | (np.int64(1) << k)],
                            src, val, 0)
             _solve_layer(free, w, h, src[:m], val[:m], c_move, gamma, unit, loop_value,
                          V[status_index(D, k, n, place_rank)], parent, hk, hv, settled)
             layers += 1
-        _layer_free(static_free, obj_cell, D, -1, free)
+        layer_free(static_free, obj_cell, D, -1, free)
         m = 0
         for i in range(n):
             if ((D >> i) & 1) == 1:
                 continue
             if obj_toss[i]:
-                m = _add_exits(free, w, h, reach, obj_cell[i], c_toss, gamma, V[D | (np.int64(1) << i)], src, val, m)
+                m = add_exits(free, w, h, reach, obj_cell[i], c_toss, gamma, V[D | (np.int64(1) << i)], src, val, m)
             else:
-                m = _add_exits(free, w, h, reach, obj_cell[i], c_lift, gamma, V[status_index(D, i, n, place_rank)],
+                m = add_exits(free, w, h, reach, obj_cell[i], c_lift, gamma, V[status_index(D, i, n, place_rank)],
                                src, val, m)
         _solve_layer(free, w, h, src[:m], val[:m], c_move, gamma, unit, loop_value, V[D], parent, hk, hv, settled)
         layers += 1
@@ -220,7 +220,7 @@ def sweep(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, place
     err = 0.0
     for row in range(V_old.shape[0]):
         done, carried = status_of_index(row, n, place_obj)
-        _layer_free(static_free, obj_cell, done, carried, free)
+        layer_free(static_free, obj_cell, done, carried, free)
         old_row = V_old[row]
         for y in range(h):
             for x in range(w):

@@ -19,15 +19,19 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import ClassVar, Optional
+from typing import TYPE_CHECKING, ClassVar, Optional
 
 import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, TidyplanError
-from tidyplan.model.mdp import MAX_MASK_OBJECTS, State
+from tidyplan.model.limits import available_memory
+from tidyplan.model.mdp import MAX_MASK_OBJECTS, CleanupMDP, State
 from tidyplan.model.paths import MOVE_LEN
 import tidyplan.planners.vi.kernels as K
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+
+if TYPE_CHECKING:  # pragma: no cover
+    from tidyplan.planners.vi.stochastic import ExpectedTimeController
 
 REWARDS = ("time", "paper")
 METHODS = ("layered", "sweep")
@@ -73,22 +77,6 @@ def _rollout_cap(world) -> int:
     return (world.n_objects + n_place + 1) * world.n_cells
 
 
-def _available_bytes() -> Optional[int]:
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        import os
-
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
 def check_size(world, method: str = "layered", max_memory: float = 2e9) -> tuple[int, int]:
     """Refuse (``PlannerRefusedError``) an instance VI cannot hold; else return (states, bytes).
 
@@ -103,7 +91,7 @@ def check_size(world, method: str = "layered", max_memory: float = 2e9) -> tuple
         )
     states, nbytes = estimate_size(world, method)
     limit, why = float(max_memory), f"max_memory={max_memory:.3g} bytes"
-    avail = _available_bytes()
+    avail = available_memory()
     if avail is not None and avail < limit:
         limit, why = float(avail), f"the {avail / 1e9:.2f} GB of memory available now"
     if nbytes > limit:
@@ -161,7 +149,7 @@ class ValueTable:
         return float(self.values[self.status_row(s.done, s.carried), int(s.cell)])
 
 
-def _place_arrays(world) -> tuple[np.ndarray, np.ndarray]:
+def place_arrays(world) -> tuple[np.ndarray, np.ndarray]:
     place_obj = np.flatnonzero(~world.obj_toss).astype(np.int64)
     place_rank = np.full(world.n_objects, -1, dtype=np.int64)
     place_rank[place_obj] = np.arange(len(place_obj))
@@ -202,7 +190,7 @@ def solve_values(mdp, *, reward: str = "time", method: str = "layered", gamma: f
     _, nbytes = check_size(world, method, max_memory)
     t0 = time.perf_counter()
     n, C = world.n_objects, world.n_cells
-    place_rank, place_obj = _place_arrays(world)
+    place_rank, place_obj = place_arrays(world)
     S = n_statuses(n, len(place_obj))
     g = 1.0 if reward == "time" else float(gamma)
     costs = _costs(world, reward)
@@ -296,7 +284,7 @@ class ValueIterationPlanner(Planner):
     def __post_init__(self) -> None:
         _check_params(self.reward, self.method, self.gamma, self.tol)
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+    def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
         t0 = time.perf_counter()
         table = solve_values(mdp, reward=self.reward, method=self.method, gamma=self.gamma, tol=self.tol,
                              max_memory=self.max_memory)
@@ -319,7 +307,7 @@ class ValueIterationPlanner(Planner):
             stats["gamma"] = table.gamma
         return Plan(actions, planner=self.name, optimal=time_obj, stats=stats)
 
-    def controller(self, mdp, budget: Optional[Budget] = None):
+    def controller(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> "ExpectedTimeController":
         """Closed-loop policy under the scenario's dynamics: greedy in the exact expected-time
         values (solved once per instance; docs/dynamics.md)."""
         from tidyplan.planners.vi.stochastic import ExpectedTimeController, solve_expected_values

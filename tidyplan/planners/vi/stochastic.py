@@ -25,7 +25,7 @@ from tidyplan.planners.base import Budget
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.model.paths import DX, DY, MOVE_LEN, dijkstra
 import tidyplan.planners.vi.kernels as K
-from tidyplan.planners.vi.planner import ValueTable, _place_arrays, check_size, n_statuses
+from tidyplan.planners.vi.planner import ValueTable, place_arrays, check_size, n_statuses
 
 INF = np.inf
 
@@ -143,23 +143,23 @@ def solve_stochastic(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, r
         for k in range(n):
             if obj_toss[k] or ((D >> k) & 1) == 1:
                 continue
-            K._layer_free(static_free, obj_cell, D, k, free)
-            m = K._add_exits(free, w, h, reach, rec_cell[obj_rec[k]], t_pick, 1.0, V[D | (np.int64(1) << k)],
+            K.layer_free(static_free, obj_cell, D, k, free)
+            m = K.add_exits(free, w, h, reach, rec_cell[obj_rec[k]], t_pick, 1.0, V[D | (np.int64(1) << k)],
                              src, val, 0)
             _exit_values(free, w, h, reach, C, src, val, m, exit_v)
             s = _slip_layer(free, w, h, exit_v, c_move, s_per_cell, slip, V[K.status_index(D, k, n, place_rank)],
                             parent, tol, max_sweeps)
             worst = -1 if s < 0 or worst < 0 else max(worst, s)
-        K._layer_free(static_free, obj_cell, D, -1, free)
+        K.layer_free(static_free, obj_cell, D, -1, free)
         m = 0
         for i in range(n):
             if ((D >> i) & 1) == 1:
                 continue
             if obj_toss[i]:
-                m = K._add_exits(free, w, h, reach, obj_cell[i], c_grasp_toss, 1.0, V[D | (np.int64(1) << i)],
+                m = K.add_exits(free, w, h, reach, obj_cell[i], c_grasp_toss, 1.0, V[D | (np.int64(1) << i)],
                                  src, val, m)
             else:
-                m = K._add_exits(free, w, h, reach, obj_cell[i], c_grasp_lift, 1.0,
+                m = K.add_exits(free, w, h, reach, obj_cell[i], c_grasp_lift, 1.0,
                                  V[K.status_index(D, i, n, place_rank)], src, val, m)
         _exit_values(free, w, h, reach, C, src, val, m, exit_v)
         s = _slip_layer(free, w, h, exit_v, c_move, s_per_cell, slip, V[D], parent, tol, max_sweeps)
@@ -177,7 +177,7 @@ def solve_expected_values(mdp, *, tol: float = 1e-10, max_sweeps: int = 200_000,
             "solution is computed; use 'mcts', 'ordering' or 'greedy' (they re-plan in closed loop)")
     _, nbytes = check_size(world, "layered", max_memory)
     t0 = time.perf_counter()
-    place_rank, place_obj = _place_arrays(world)
+    place_rank, place_obj = place_arrays(world)
     V = np.empty((n_statuses(world.n_objects, len(place_obj)), world.n_cells))
     w = world
     sweeps = solve_stochastic(w.static_free, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, np.int64(w.width),
