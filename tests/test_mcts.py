@@ -541,6 +541,9 @@ def test_open_loop_controller_is_deterministic_and_handles_toss_misses():
     assert all(np.isfinite(e.t_total) and e.t_total > 0 for e in a)
 
     class Watch:  # records whether the controller ever saw a relocated object
+        plan_s = property(lambda self: self.inner.plan_s)  # the Controller protocol, delegated
+        replans = property(lambda self: self.inner.replans)
+
         def __init__(self):
             self.inner, self.moved = planner.controller(mdp), False
 

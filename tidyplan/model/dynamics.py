@@ -72,8 +72,8 @@ def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach
     ``status`` (0 floor, 1 carried, 2 done) and ``obj_cell`` in place.
 
     The intended outcome, its legality and the other legal moves of a slip are the MDP's
-    ``step_kernel`` (inlined) on the episode's floor (live grid ``free``, per-object ``status``); only the
-    noise is decided here. Returns (cell, carried, seconds, deviated, code): ``deviated`` is true
+    ``step_kernel`` (inlined) on the episode's floor (live grid ``free``, per-object ``status``);
+    only the noise is decided here. Returns (cell, carried, seconds, deviated, code): ``deviated`` is true
     when the outcome differs from the intended one; ``code`` > 0 marks an illegal intended action
     (nothing changed; the simulator's reason code).
     """

@@ -11,9 +11,8 @@ one primitive action at a time and tells it whether the last action did what was
 Every planner has ``controller``: ``Planner.controller`` returns the re-planning controller
 (``ReplanController``: follow the deterministic plan, re-plan after a deviation); planners that
 model the noise or keep a search tree between decisions (``vi``, ``rtdp``, ``mcts``) return their
-own. The split follows
-POMDPs.jl's solver / policy: the planner can be shared between episodes and processes, each
-controller belongs to one episode.
+own. The split follows POMDPs.jl's solver / policy: the planner can be shared between episodes and
+processes, each controller belongs to one episode.
 """
 
 from __future__ import annotations
