@@ -43,6 +43,7 @@ import tidyplan.search.budgeted as budgeted
 from tidyplan.search import gtsp
 from tidyplan.search.bounds import job_matrix
 from tidyplan.search.surrogate import tour_cost
+from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
@@ -231,7 +232,7 @@ class LkhPlanner(Planner):
     spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one LKH-3 run (RUNS) on the port-level GTSP (or the job-level ATSP)"
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+    def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
         if self.model not in ("ports", "jobs"):
             raise TidyplanError(f"lkh: model must be 'ports' or 'jobs', not {self.model!r}")
         budget = self.resolve_budget(budget)

@@ -36,6 +36,7 @@ from tidyplan.search import gtsp
 from tidyplan.search.bounds import job_matrix
 from tidyplan.search.construct import farthest_first, insertion
 from tidyplan.search.surrogate import tour_cost
+from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
@@ -242,7 +243,7 @@ class OrToolsPlanner(Planner):
     spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one OR-Tools solution (its solution_limit)"
 
-    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+    def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
         if self.model not in ("ports", "jobs"):
             raise TidyplanError(f"ortools: model must be 'ports' or 'jobs', not {self.model!r}")
         budget = self.resolve_budget(budget)

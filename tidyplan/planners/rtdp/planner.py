@@ -27,8 +27,9 @@ Example::
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar, Optional
+from typing import Any, Callable, ClassVar, Optional, Union
 
 import numpy as np
 
@@ -38,7 +39,9 @@ from tidyplan.errors import PlannerRefusedError, TidyplanError
 import tidyplan.search.heuristics as H
 from tidyplan.search.heuristics import HeuristicTables, heuristic_value, kind_name
 from tidyplan.model.legs import plan_leg
+from tidyplan.model.limits import available_memory
 from tidyplan.model.mdp import CleanupMDP, State
+from tidyplan.model.observation import EpisodeView, as_state
 from tidyplan.model.world import World
 import tidyplan.planners.rtdp.kernels as K
 from tidyplan.planners.base import Budget, BudgetMeter, Plan, Planner, grace_seconds, register_planner
@@ -208,12 +211,10 @@ class RTDPPlanner(Planner):
         dead-end check's scratch and the value table; refuse (``PlannerRefusedError``) when even a
         minimal table does not fit ``max_memory`` (or the memory available now), else bound
         ``max_states`` to fit. Returns ``stats["memory"]``."""
-        from tidyplan.planners.vi.planner import _available_bytes
-
         world = mdp.world
         n, C = world.n_objects, world.n_cells
         limit, why = float(self.max_memory), f"max_memory={self.max_memory:.3g} bytes"
-        avail = _available_bytes()
+        avail = available_memory()
         if avail is not None and avail < limit:
             limit, why = float(avail), f"the {avail / 1e9:.2f} GB of memory available now"
         h_name, h_bytes, notes = None, 0, []
@@ -365,19 +366,24 @@ class RTDPController:
         self.expected_t_total = solver.value(s0)
         self.optimal = solver.is_solved(s0)
         self.replans = 0  # act() calls that had to run trials
+        self.plan_s = 0.0  # seconds spent in act() (trials and greedy choices)
 
-    def act(self, view) -> int:
-        s = view.state
+    def act(self, view: Union[EpisodeView, State], budget: Optional[Budget] = None) -> int:
+        """The greedy action in ``view``'s state, after trials under ``budget`` (default: the
+        controller's) when the state is not labelled solved yet."""
+        t0 = time.perf_counter()
+        s = as_state(view)
         if not self.solver.is_solved(s):
             self.replans += 1
-            self.solver.run(s, self.budget.start(), min_trials=1)
+            self.solver.run(s, (self.budget if budget is None else budget).start(), min_trials=1)
         a = self.solver.action(s)
+        self.plan_s += time.perf_counter() - t0
         if a < 0 or not np.isfinite(self.solver.value(s)):
             raise TidyplanError(f"rtdp: no action finishes from state {s}")
         return int(a)
 
     def notify(self, deviated: bool) -> None:
-        pass
+        """Nothing to do: the next ``act`` looks the actual state up."""
 
 
 def _cost(mdp: CleanupMDP, actions) -> float:

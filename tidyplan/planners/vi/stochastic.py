@@ -13,15 +13,19 @@ state cannot express: such scenarios are refused.
 from __future__ import annotations
 
 import time
+from typing import Optional, Union
 
 import numba as nb
 import numpy as np
 
 from tidyplan.model.dynamics import outcomes
+from tidyplan.model.mdp import CleanupMDP, State
+from tidyplan.model.observation import EpisodeView, as_state
+from tidyplan.planners.base import Budget
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.model.paths import DX, DY, MOVE_LEN, dijkstra
 import tidyplan.planners.vi.kernels as K
-from tidyplan.planners.vi.planner import ValueTable, _place_arrays, check_size, n_statuses
+from tidyplan.planners.vi.planner import ValueTable, place_arrays, check_size, n_statuses
 
 INF = np.inf
 
@@ -139,23 +143,23 @@ def solve_stochastic(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, r
         for k in range(n):
             if obj_toss[k] or ((D >> k) & 1) == 1:
                 continue
-            K._layer_free(static_free, obj_cell, D, k, free)
-            m = K._add_exits(free, w, h, reach, rec_cell[obj_rec[k]], t_pick, 1.0, V[D | (np.int64(1) << k)],
+            K.layer_free(static_free, obj_cell, D, k, free)
+            m = K.add_exits(free, w, h, reach, rec_cell[obj_rec[k]], t_pick, 1.0, V[D | (np.int64(1) << k)],
                              src, val, 0)
             _exit_values(free, w, h, reach, C, src, val, m, exit_v)
             s = _slip_layer(free, w, h, exit_v, c_move, s_per_cell, slip, V[K.status_index(D, k, n, place_rank)],
                             parent, tol, max_sweeps)
             worst = -1 if s < 0 or worst < 0 else max(worst, s)
-        K._layer_free(static_free, obj_cell, D, -1, free)
+        K.layer_free(static_free, obj_cell, D, -1, free)
         m = 0
         for i in range(n):
             if ((D >> i) & 1) == 1:
                 continue
             if obj_toss[i]:
-                m = K._add_exits(free, w, h, reach, obj_cell[i], c_grasp_toss, 1.0, V[D | (np.int64(1) << i)],
+                m = K.add_exits(free, w, h, reach, obj_cell[i], c_grasp_toss, 1.0, V[D | (np.int64(1) << i)],
                                  src, val, m)
             else:
-                m = K._add_exits(free, w, h, reach, obj_cell[i], c_grasp_lift, 1.0,
+                m = K.add_exits(free, w, h, reach, obj_cell[i], c_grasp_lift, 1.0,
                                  V[K.status_index(D, i, n, place_rank)], src, val, m)
         _exit_values(free, w, h, reach, C, src, val, m, exit_v)
         s = _slip_layer(free, w, h, exit_v, c_move, s_per_cell, slip, V[D], parent, tol, max_sweeps)
@@ -173,7 +177,7 @@ def solve_expected_values(mdp, *, tol: float = 1e-10, max_sweeps: int = 200_000,
             "solution is computed; use 'mcts', 'ordering' or 'greedy' (they re-plan in closed loop)")
     _, nbytes = check_size(world, "layered", max_memory)
     t0 = time.perf_counter()
-    place_rank, place_obj = _place_arrays(world)
+    place_rank, place_obj = place_arrays(world)
     V = np.empty((n_statuses(world.n_objects, len(place_obj)), world.n_cells))
     w = world
     sweeps = solve_stochastic(w.static_free, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, np.int64(w.width),
@@ -187,29 +191,37 @@ def solve_expected_values(mdp, *, tol: float = 1e-10, max_sweeps: int = 200_000,
 
 
 class ExpectedTimeController:
-    """Closed-loop policy of the exact expected-time values: in each state the action with the
-    least expected seconds-to-go (ties: lowest action code within 1e-9 s)."""
+    """Closed-loop policy (a ``tidyplan.planners.policy.Controller``) of the exact expected-time
+    values: in each state the action with the least expected seconds-to-go (ties: lowest action
+    code within 1e-9 s). The values are solved before the episode, so no decision re-plans
+    (``replans`` stays 0); ``plan_s`` is the seconds spent choosing actions."""
 
     optimal = True
 
-    def __init__(self, mdp, table: ValueTable):
+    def __init__(self, mdp: CleanupMDP, table: ValueTable):
         self.mdp = mdp
         self.table = table
         self.expected_t_total = table.value(mdp.initial_state)
+        self.plan_s = 0.0
+        self.replans = 0
 
-    def q(self, s, a: int) -> float:
+    def q(self, s: State, a: int) -> float:
         return sum(p * (sec + self.table.value(s2)) for p, s2, sec in outcomes(self.mdp, s, a))
 
-    def act(self, view) -> int:
-        s = view.state
+    def act(self, view: Union[EpisodeView, State], budget: Optional[Budget] = None) -> int:
+        """The least-expected-time action in ``view``'s state (``budget`` is not needed: the
+        values are exact)."""
+        t0 = time.perf_counter()
+        s = as_state(view)
         best_a, best_q = -1, INF
         for a in self.mdp.legal_actions(s):
             q = self.q(s, int(a))
             if q < best_q - 1e-9:
                 best_a, best_q = int(a), q
+        self.plan_s += time.perf_counter() - t0
         if best_a < 0 or best_q == INF:
             raise TidyplanError(f"vi: no action finishes from state {s}")
         return best_a
 
     def notify(self, deviated: bool) -> None:
-        pass
+        """Nothing to do: the values cover every state."""
