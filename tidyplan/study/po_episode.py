@@ -24,7 +24,7 @@ from tidyplan.model.dynamics import sample_step
 from tidyplan.model.observe import Knowledge, KnownObject, Observe, SightTable, observable_cells
 from tidyplan.model.paths import SQRT2
 from tidyplan.model.scenario import Scenario
-from tidyplan.model.simulate import _REASONS
+from tidyplan.model.simulate import REASONS
 from tidyplan.model.world import World
 
 
@@ -149,7 +149,7 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
             j.free, j.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, j.status, w.width, w.height, w.reach,
             w.s_per_cell, w.t_toss, w.t_pick, dyn, j.cell, j.carried, a_true, u1, u2)
         if code > 0:
-            raise InvalidPlanError(k, action_name(a), _REASONS.get(int(code), "illegal action")
+            raise InvalidPlanError(k, action_name(a), REASONS.get(int(code), "illegal action")
                                    + f" (robot at {list(w.xy(j.cell))})", planner)
         if a < 8:
             dx = abs(new_cell % w.width - j.cell % w.width)
