@@ -48,6 +48,19 @@ MAX_HANDLING_S = 3_600.0        # robot.t_toss, robot.t_pick, seconds
 MAX_REACH = 100                 # robot.reach, Chebyshev cells
 
 
+def vi_statuses(n_objects: int, n_place: int) -> int:
+    """Object statuses of the full state space: every done mask with the gripper empty, plus every
+    (mask, carried place object not in the mask)."""
+    return (1 << n_objects) + (n_place << (n_objects - 1) if n_place else 0)
+
+
+def vi_states(world) -> int:
+    """States a full value iteration holds: cells x ``vi_statuses`` (``vi`` refuses past memory,
+    ``rtdp`` reports the share of them it touched)."""
+    n = int(world.n_objects)
+    return int(world.n_cells) * vi_statuses(n, n - int(world.obj_toss.sum()))
+
+
 def quote(value: Any, limit: int = QUOTE_CHARS) -> str:
     """``repr(value)`` cut to ``limit`` characters, so an error never echoes megabytes of input."""
     try:

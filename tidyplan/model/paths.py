@@ -27,21 +27,40 @@ INF = np.inf
 
 
 @nb.njit(cache=True, inline="always")
+def neighbour(free, w, h, c, x, y, d):
+    """Cell reached from cell ``c`` = (``x``, ``y``) by move ``d``, or -1 if the move is illegal under
+    mask ``free``: the one 8-neighbour rule of every grid kernel (the caller knows ``x`` and ``y``,
+    so the hot loops pay no division per neighbour)."""
+    dx = DX[d]
+    dy = DY[d]
+    nx = x + dx
+    ny = y + dy
+    if nx < 0 or ny < 0 or nx >= w or ny >= h:
+        return -1
+    t = c + dy * w + dx
+    if not free[t]:
+        return -1
+    if dx != 0 and dy != 0:
+        if not free[c + dx] or not free[c + dy * w]:
+            return -1
+    return t
+
+
+@nb.njit(cache=True, inline="always")
 def move_target(free, w, h, c, d):
     """Cell reached from ``c`` by move ``d``, or -1 if the move is illegal under mask ``free``."""
     x = c % w
-    y = c // w
-    nx = x + DX[d]
-    ny = y + DY[d]
-    if nx < 0 or ny < 0 or nx >= w or ny >= h:
-        return -1
-    t = ny * w + nx
-    if not free[t]:
-        return -1
-    if DX[d] != 0 and DY[d] != 0:
-        if not free[y * w + nx] or not free[ny * w + x]:
-            return -1
-    return t
+    return neighbour(free, w, h, c, x, (c - x) // w, d)
+
+
+@nb.njit(cache=True, inline="always")
+def octile(w, a, b):
+    """Octile distance (cells) between cells ``a`` and ``b``: the length of the shortest 8-connected
+    path on an open floor, a lower bound of every legal path."""
+    dx = abs(a % w - b % w)
+    dy = abs(a // w - b // w)
+    lo = min(dx, dy)
+    return (max(dx, dy) - lo) + lo * 1.4142135623730951
 
 
 @nb.njit(cache=True)
@@ -100,16 +119,133 @@ def heap_pop(hk, hv, n):
 
 
 @nb.njit(cache=True)
+def make_work(C):
+    """A Dijkstra workspace for a grid of ``C`` cells (dist = inf, flags cleared), reused across
+    legs: (dist, settled, is_port, parent, lastb, touched, buckets); ``reset`` clears a leg's marks."""
+    dist = np.full(C, np.inf)
+    settled = np.zeros(C, dtype=np.bool_)
+    is_port = np.zeros(C, dtype=np.bool_)
+    parent = np.full(C, -2, dtype=np.int64)
+    lastb = np.full(C, -1, dtype=np.int64)
+    touched = np.empty(C, dtype=np.int64)
+    buckets = np.empty((3, C), dtype=np.int32)
+    return dist, settled, is_port, parent, lastb, touched, buckets
+
+
+@nb.njit(cache=True)
+def reset(dist, settled, parent, lastb, touched, nt):
+    """Undo a leg's marks on the ``nt`` touched cells."""
+    for i in range(nt):
+        c = touched[i]
+        dist[c] = np.inf
+        settled[c] = False
+        parent[c] = -2
+        lastb[c] = -1
+
+
+@nb.njit(cache=True)
+def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets):
+    """The project's one Dijkstra kernel: multi-source, sources ``sc[:ns]`` with initial costs
+    ``sv`` in ascending order (finite), under mask ``free``, stopped once every port
+    ``ports[:n_ports]`` is settled (all reachable cells when ``n_ports`` is 0). Writes the port costs
+    (inf if unreached) to ``out_v[:n_ports]`` and returns the number of cells reached (all of them
+    settled when it ran to the end); ``dist``/``parent`` hold them (``parent`` -1 at a source, -2
+    where unreached), and ``touched[:k]`` lists them when ``touched`` is not empty.
+
+    The queue is Dial's bucket queue with buckets one cell wide: every move is at least one cell
+    long, so every cell in the lowest bucket is final (no heap order needed), and a relaxation
+    lands one or two buckets ahead, so three buckets in a ring suffice. Each cell sits at most
+    once in a bucket, so a bucket holds at most C cells. Cells of one bucket come out last-in
+    first-out, which fixes the parents where shortest paths tie.
+    """
+    track = len(touched) > 0
+    nt = 0
+    si = 0
+    bn0 = 0
+    bn1 = 0
+    bn2 = 0
+    cb = np.int64(sv[0]) if ns > 0 else np.int64(0)
+    remaining = 0
+    for i in range(n_ports):
+        if not is_port[ports[i]]:
+            is_port[ports[i]] = True
+            remaining += 1
+    all_cells = n_ports == 0
+    while True:
+        while si < ns and np.int64(sv[si]) <= cb:
+            s = sc[si]
+            v = sv[si]
+            si += 1
+            if v < dist[s]:
+                if dist[s] == np.inf:
+                    if track:
+                        touched[nt] = s
+                    nt += 1
+                dist[s] = v
+                parent[s] = -1
+                if lastb[s] != cb:
+                    lastb[s] = cb
+                    buckets[cb % 3, bn0] = s
+                    bn0 += 1
+        if bn0 == 0:
+            if bn1 == 0 and bn2 == 0:
+                if si >= ns:
+                    break
+                cb = np.int64(sv[si])
+                continue
+            cb += 1
+            bn0 = bn1
+            bn1 = bn2
+            bn2 = 0
+            continue
+        bn0 -= 1
+        c = buckets[cb % 3, bn0]
+        if settled[c]:
+            continue
+        settled[c] = True
+        if not all_cells and is_port[c]:
+            remaining -= 1
+            if remaining == 0:
+                break
+        k = dist[c]
+        x = c % w
+        y = (c - x) // w
+        for d in range(8):
+            t = neighbour(free, w, h, c, x, y, d)
+            if t < 0 or settled[t]:
+                continue
+            nd = k + MOVE_LEN[d]
+            if nd < dist[t]:
+                if dist[t] == np.inf:
+                    if track:
+                        touched[nt] = t
+                    nt += 1
+                dist[t] = nd
+                parent[t] = c
+                b = np.int64(nd)
+                if lastb[t] != b:
+                    lastb[t] = b
+                    if b == cb + 1:
+                        buckets[b % 3, bn1] = t
+                        bn1 += 1
+                    else:
+                        buckets[b % 3, bn2] = t
+                        bn2 += 1
+    for i in range(n_ports):
+        p = ports[i]
+        out_v[i] = dist[p] if settled[p] else np.inf
+        is_port[p] = False
+    return nt
+
+
+@nb.njit(cache=True)
 def dijkstra(free, w, h, sources, init, dist, parent):
     """Multi-source Dijkstra: ``dist[c]`` = min over sources s of ``init[s] + len(path s -> c)``.
 
     ``free`` is the enterable mask; sources need not be enterable themselves (a robot may stand
     anywhere it already is). ``parent[c]`` is the previous cell on a shortest path (-1 at sources,
     -2 where unreached). Fills ``dist``/``parent`` in place and returns the number of settled cells.
-
-    The queue is Dial's bucket queue with buckets one cell wide: every move is at least one cell
-    long, so no cell of the lowest bucket can improve another one in it (all are final, in any
-    order), and a relaxation lands one or two buckets ahead, so a ring of three buckets suffices.
+    A whole-grid run of ``dial`` (sources by ``np.argsort`` of their costs).
     """
     C = w * h
     for c in range(C):
@@ -122,68 +258,15 @@ def dijkstra(free, w, h, sources, init, dist, parent):
             ns += 1
     if ns == 0:
         return 0
-    settled = np.zeros(C, dtype=np.bool_)
-    lastb = np.full(C, -1, dtype=np.int64)
-    buckets = np.empty((3, C), dtype=np.int32)
-    count = np.zeros(3, dtype=np.int64)
-    si = 0
-    cb = np.int64(np.floor(init[order[0]]))
-    n_settled = 0
-    while True:
-        while si < ns and np.int64(np.floor(init[order[si]])) <= cb:
-            s = sources[order[si]]
-            v = init[order[si]]
-            si += 1
-            if v < dist[s]:
-                dist[s] = v
-                parent[s] = -1
-                if lastb[s] != cb:
-                    lastb[s] = cb
-                    slot = cb % 3
-                    buckets[slot, count[slot]] = s
-                    count[slot] += 1
-        slot = cb % 3
-        if count[slot] == 0:
-            if count[(cb + 1) % 3] == 0 and count[(cb + 2) % 3] == 0:
-                if si >= ns:
-                    break
-                cb = np.int64(np.floor(init[order[si]]))
-            else:
-                cb += 1
-            continue
-        count[slot] -= 1
-        c = buckets[slot, count[slot]]
-        if settled[c]:
-            continue
-        settled[c] = True
-        n_settled += 1
-        k = dist[c]
-        x = c % w
-        y = (c - x) // w
-        for d in range(8):
-            dx = DX[d]
-            dy = DY[d]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or ny < 0 or nx >= w or ny >= h:
-                continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0:
-                if not free[c + dx] or not free[c + dy * w]:
-                    continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                dist[t] = nd
-                parent[t] = c
-                b = np.int64(np.floor(nd))
-                if lastb[t] != b:
-                    lastb[t] = b
-                    bs = b % 3
-                    buckets[bs, count[bs]] = t
-                    count[bs] += 1
-    return n_settled
+    sc = np.empty(ns, dtype=np.int64)
+    sv = np.empty(ns, dtype=np.float64)
+    for i in range(ns):
+        sc[i] = sources[order[i]]
+        sv[i] = init[order[i]]
+    none = np.empty(0, dtype=np.int64)
+    return dial(free, w, h, sc, sv, ns, none, 0, np.empty(0), dist, np.zeros(C, dtype=np.bool_),
+                np.empty(0, dtype=np.bool_), parent, np.full(C, -1, dtype=np.int64), none,
+                np.empty((3, C), dtype=np.int32))
 
 
 @nb.njit(cache=True)
@@ -197,8 +280,9 @@ def _flood(free, w, h, start):
     while top > 0:
         top -= 1
         c = stack[top]
+        x = c % w
         for d in range(8):
-            t = move_target(free, w, h, c, d)
+            t = neighbour(free, w, h, c, x, (c - x) // w, d)
             if t >= 0 and not seen[t]:
                 seen[t] = True
                 stack[top] = t

@@ -3,7 +3,8 @@
 With the gripper empty, go to the object with the shortest collision-free travel time (ties: lowest
 index), at the reaching cell with the least travel time (ties: smallest x, then y); pick it; a place
 object is then carried to its receptacle's nearest reaching cell. Objects that cannot be reached
-now (or whose receptacle cannot be reached once lifted) are skipped until they can.
+now (or whose receptacle cannot be reached once lifted) are skipped until they can. The strategy
+itself is ``tidyplan.search.baseline`` (rtdp finishes looping policies with it too).
 """
 
 from __future__ import annotations
@@ -14,11 +15,8 @@ from typing import ClassVar, Optional
 
 import numpy as np
 
-from tidyplan.model.actions import PLACE, pick
-from tidyplan.errors import TidyplanError
-from tidyplan.model.legs import plan_leg
-from tidyplan.model.paths import nearest_reach_cells
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+from tidyplan.search.baseline import baseline_actions
 
 
 @register_planner("greedy")
@@ -30,43 +28,7 @@ class GreedyPlanner(Planner):
 
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
         t0 = time.perf_counter()
-        world = mdp.world
-        on_floor = np.ones(world.n_objects, dtype=np.bool_)
-        cell = world.start
-        actions: list[int] = []
-        order: list[int] = []
-        while on_floor.any():
-            dist, _ = mdp.fields.get(on_floor, [cell])
-            ent = world.enterable(on_floor)
-            floor = np.flatnonzero(on_floor)
-            ds, rcs = nearest_reach_cells(dist, ent, world.obj_cell[floor], world.width, world.height, world.reach,
-                                          world.s_per_cell)
-            keys = np.round(ds * world.s_per_cell, 9)
-            best = None
-            for j in np.argsort(keys, kind="stable"):  # ascending time, ties by lowest index
-                i, rc = int(floor[j]), int(rcs[j])
-                if rc < 0:
-                    break  # this and all later ones are unreachable now
-                if not world.obj_toss[i]:
-                    lifted = on_floor.copy()
-                    lifted[i] = False
-                    if plan_leg(mdp, lifted, rc, int(world.rec_cell[world.obj_rec[i]])) is None:
-                        continue  # its receptacle is out of reach even once it is lifted: skip for now
-                best = i
-                break
-            if best is None:
-                raise TidyplanError("greedy: no object can be reached; the scenario is infeasible")
-            leg = plan_leg(mdp, on_floor, cell, int(world.obj_cell[best]))
-            actions += leg.moves
-            actions.append(pick(best))
-            on_floor[best] = False
-            cell = leg.end
-            order.append(best)
-            if not world.obj_toss[best]:
-                leg = plan_leg(mdp, on_floor, cell, int(world.rec_cell[world.obj_rec[best]]))
-                actions += leg.moves
-                actions.append(PLACE)
-                cell = leg.end
+        actions, order = baseline_actions(mdp)
         return Plan(
             np.array(actions, dtype=np.int64),
             planner=self.name,

@@ -108,6 +108,8 @@ class OrderEvaluator:
             ends.append(pick(int(j)))
             if not w.obj_toss[j]:
                 ends.append(PLACE)
+        if not ends:  # nothing to do: no leg to backtrack
+            return 0.0, order, []
         cells, off = backtrack(w.n_cells, w.width, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, len(ends))
         st = w.start if start is None else int(start)
         if len(cells) == 0 or cells[0] != st:  # pragma: no cover - a kernel bug
@@ -136,16 +138,28 @@ def _moves(cells: np.ndarray, w: int) -> np.ndarray:
     return code
 
 
+#: The key of the MDP's evaluator in ``CleanupMDP.cache`` (its world never changes).
+CACHE_KEY = "order_evaluator"
+
+
 def evaluator_for(mdp) -> OrderEvaluator:
-    """The exact evaluator of an MDP's world, cached on the MDP (its world never changes)."""
-    ev = getattr(mdp, "_ordering_evaluator", None)
+    """The exact evaluator of an MDP's world, kept in ``mdp.cache`` (built once per instance)."""
+    ev = mdp.cache.get(CACHE_KEY)
     if ev is None or ev.world is not mdp.world:
-        ev = OrderEvaluator(mdp.world)
-        try:
-            mdp._ordering_evaluator = ev
-        except AttributeError:  # pragma: no cover - an MDP class with __slots__
-            pass
+        ev = mdp.cache[CACHE_KEY] = OrderEvaluator(mdp.world)
     return ev
+
+
+_last_world: list = [None]  # (world, evaluator) of the last ``evaluator_of_world`` call
+
+
+def evaluator_of_world(world: World) -> OrderEvaluator:
+    """The exact evaluator of ``world`` for callers holding a world and no MDP (the last one is
+    kept, so a loop over orders of one world builds it once)."""
+    last = _last_world[0]
+    if last is None or last[0] is not world:
+        last = _last_world[0] = (world, OrderEvaluator(world))
+    return last[1]
 
 
 def evaluate_order(mdp, order: Sequence[int], state=None) -> tuple[float, Optional[list[int]]]:

@@ -26,7 +26,8 @@ import numba as nb
 import numpy as np
 
 from tidyplan.search.evaluate import OrderEvaluator
-from tidyplan.search.order_kernels import leg, make_work, ports_of, reset
+from tidyplan.model.paths import make_work, reset
+from tidyplan.search.order_kernels import leg, ports_of
 
 MAX_DP_OBJECTS = 16  # 2^16 sets x cells of V, last and pred: about 130 MB
 SETTLE_S = 1.2e-7  # seconds per settled cell, measured on the dev machine (conservative)

@@ -5,9 +5,10 @@ arrival cost) to the *ports* of a target item: the enterable cells within ``reac
 result is the arrival cost at every port, so the next leg starts from all of them at once and the
 approach cells of an order are chosen jointly, not greedily.
 
-Why not ``tidyplan.model.paths.dijkstra`` for every leg: it settles the whole grid and allocates its heap
-per call. A leg only needs the costs at the target's ports, which are final as soon as they are
-settled, so these kernels stop there and reset only the cells they touched. On a 200x200 floor a
+Why not ``tidyplan.model.paths.dijkstra`` for every leg: it settles the whole grid and allocates its
+workspace per call. A leg only needs the costs at the target's ports, which are final as soon as
+they are settled, so ``leg`` runs the same kernel (``paths.dial``) stopped there, on a reused
+workspace of which it resets only the cells it touched. On a 200x200 floor a
 whole order of 150 jobs evaluates in a few tens of milliseconds instead of about a second. The
 exact evaluation (``chain``) drives its legs with ``leg_astar`` (A* towards the one target item,
 same results, far fewer cells on large floors); the static model and the DP keep ``leg``, whose
@@ -20,7 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import DX, DY, MOVE_LEN, heap_pop, heap_push
+from tidyplan.model.paths import MOVE_LEN, dial, heap_pop, heap_push, make_work, neighbour, octile, reset
 
 TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
 
@@ -77,34 +78,15 @@ def flood(free, w, h, start):
 
 
 @nb.njit(cache=True)
-def make_work(C):
-    """Allocate a leg workspace for a grid of ``C`` cells (dist = inf, flags cleared)."""
-    dist = np.full(C, np.inf)
-    settled = np.zeros(C, dtype=np.bool_)
-    is_port = np.zeros(C, dtype=np.bool_)
-    parent = np.full(C, -2, dtype=np.int64)
-    lastb = np.full(C, -1, dtype=np.int64)
-    touched = np.empty(C, dtype=np.int64)
-    buckets = np.empty((3, C), dtype=np.int32)
-    return dist, settled, is_port, parent, lastb, touched, buckets
-
-
-@nb.njit(cache=True)
 def leg(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched,
         buckets):
-    """Multi-source Dijkstra from ``src_c[:n_src]`` (initial costs ``src_v``) under mask ``free``,
-    stopped once every port is settled (all of them when ``n_ports`` is 0). Writes the port costs
-    (cells, inf if unreached) to ``out_v[:n_ports]`` and returns the number of touched cells;
-    ``touched[:k]`` lists them and ``parent`` holds their predecessors (-1 at a source) until
-    ``reset`` is called.
-
-    The queue is Dial's bucket queue with buckets one cell wide: every move is at least one cell
-    long, so every cell in the lowest bucket is final (no heap order needed), and a relaxation
-    lands at most two buckets ahead, so three buckets in a ring suffice. Each cell sits at most
-    once in a bucket, so a bucket holds at most C cells.
-    """
-    nt = 0
-    # sources in ascending cost; each is injected when its bucket comes up
+    """Multi-source Dijkstra from ``src_c[:n_src]`` (initial costs ``src_v``, any order) under mask
+    ``free``, stopped once every port is settled (all of them when ``n_ports`` is 0): the project's
+    one Dijkstra kernel (``tidyplan.model.paths.dial``) on a reused workspace (``make_work``).
+    Writes the port costs (cells, inf if unreached) to ``out_v[:n_ports]`` and returns the number of
+    touched cells; ``touched[:k]`` lists them and ``parent`` holds their predecessors (-1 at a
+    source) until ``reset`` is called."""
+    # sources in ascending cost (stable); each is injected when its bucket comes up
     sc = src_c[:n_src].copy()
     sv = src_v[:n_src].copy()
     for i in range(1, n_src):
@@ -116,99 +98,8 @@ def leg(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, i
     ns = n_src
     while ns > 0 and sv[ns - 1] == np.inf:
         ns -= 1
-    si = 0
-    bn0 = 0
-    bn1 = 0
-    bn2 = 0
-    cb = np.int64(sv[0]) if ns > 0 else np.int64(0)
-    remaining = 0
-    for i in range(n_ports):
-        if not is_port[ports[i]]:
-            is_port[ports[i]] = True
-            remaining += 1
-    all_cells = n_ports == 0
-    while True:
-        while si < ns and np.int64(sv[si]) <= cb:
-            s = sc[si]
-            v = sv[si]
-            si += 1
-            if v < dist[s]:
-                if dist[s] == np.inf:
-                    touched[nt] = s
-                    nt += 1
-                dist[s] = v
-                parent[s] = -1
-                if lastb[s] != cb:
-                    lastb[s] = cb
-                    buckets[cb % 3, bn0] = s
-                    bn0 += 1
-        if bn0 == 0:
-            if bn1 == 0 and bn2 == 0:
-                if si >= ns:
-                    break
-                cb = np.int64(sv[si])
-                continue
-            cb += 1
-            bn0 = bn1
-            bn1 = bn2
-            bn2 = 0
-            continue
-        bn0 -= 1
-        c = buckets[cb % 3, bn0]
-        if settled[c]:
-            continue
-        settled[c] = True
-        if is_port[c]:
-            remaining -= 1
-            if remaining == 0 and not all_cells:
-                break
-        k = dist[c]
-        x = c % w
-        y = c - x
-        y = y // w
-        for d in range(8):
-            # move_target without its two integer divisions per move (they dominated the leg)
-            dx = DX[d]
-            dy = DY[d]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or ny < 0 or nx >= w or ny >= h:
-                continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0:
-                if not free[c + dx] or not free[c + dy * w]:
-                    continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                if dist[t] == np.inf:
-                    touched[nt] = t
-                    nt += 1
-                dist[t] = nd
-                parent[t] = c
-                b = np.int64(nd)
-                if lastb[t] != b:
-                    lastb[t] = b
-                    if b == cb + 1:
-                        buckets[b % 3, bn1] = t
-                        bn1 += 1
-                    else:
-                        buckets[b % 3, bn2] = t
-                        bn2 += 1
-    for i in range(n_ports):
-        p = ports[i]
-        out_v[i] = dist[p] if settled[p] else np.inf
-        is_port[p] = False
-    return nt
-
-
-@nb.njit(cache=True, inline="always")
-def _octile_cells(w, a, b):
-    dx = abs(a % w - b % w)
-    dy = abs(a // w - b // w)
-    lo = min(dx, dy)
-    return (max(dx, dy) - lo) + lo * 1.4142135623730951
+    return dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched,
+                buckets)
 
 
 @nb.njit(cache=True)
@@ -243,7 +134,7 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
         if not is_port[p]:
             is_port[p] = True
             remaining += 1
-        o = _octile_cells(w, p, tcell)
+        o = octile(w, p, tcell)
         if o > r:
             r = o
     cap = 1024
@@ -259,7 +150,7 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
                 nt += 1
             dist[s] = v
             parent[s] = -1
-            hv = max(_octile_cells(w, s, tcell) - r, 0.0)
+            hv = max(octile(w, s, tcell) - r, 0.0)
             hk, hc, nh = heap_push(hk, hc, nh, v + hv * (1.0 + TIE), s)
     while nh > 0 and remaining > 0:
         _, c, nh = heap_pop(hk, hc, nh)
@@ -272,21 +163,11 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
                 break
         k = dist[c]
         x = c % w
-        y = c - x
-        y = y // w
+        y = (c - x) // w
         for d in range(8):
-            dx = DX[d]
-            dy = DY[d]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or ny < 0 or nx >= w or ny >= h:
+            t = neighbour(free, w, h, c, x, y, d)
+            if t < 0 or settled[t]:
                 continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0:
-                if not free[c + dx] or not free[c + dy * w]:
-                    continue
             nd = k + MOVE_LEN[d]
             if nd < dist[t]:
                 if dist[t] == np.inf:
@@ -294,24 +175,13 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
                     nt += 1
                 dist[t] = nd
                 parent[t] = c
-                hv = max(_octile_cells(w, t, tcell) - r, 0.0)
+                hv = max(octile(w, t, tcell) - r, 0.0)
                 hk, hc, nh = heap_push(hk, hc, nh, nd + hv * (1.0 + TIE), t)
     for i in range(n_ports):
         p = ports[i]
         out_v[i] = dist[p] if settled[p] else np.inf
         is_port[p] = False
     return nt
-
-
-@nb.njit(cache=True)
-def reset(dist, settled, parent, lastb, touched, nt):
-    """Undo a leg's marks on the ``nt`` touched cells."""
-    for i in range(nt):
-        c = touched[i]
-        dist[c] = np.inf
-        settled[c] = False
-        parent[c] = -2
-        lastb[c] = -1
 
 
 @nb.njit(cache=True)

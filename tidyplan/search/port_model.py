@@ -25,7 +25,8 @@ from typing import Optional
 import numba as nb
 import numpy as np
 
-from tidyplan.search.order_kernels import leg, make_work, reset
+from tidyplan.model.paths import make_work, octile, reset
+from tidyplan.search.order_kernels import leg
 
 SQRT2 = float(np.sqrt(2.0))
 
@@ -69,14 +70,6 @@ def _ports(world, comp: np.ndarray, cell: int) -> list[int]:
             if c != cell and world.static_free[c] and comp[c]:
                 out.append(c)
     return out
-
-
-@nb.njit(cache=True)
-def _octile(w, a, b):
-    dx = abs(a % w - b % w)
-    dy = abs(a // w - b // w)
-    lo = min(dx, dy)
-    return (max(dx, dy) - lo) + lo * 1.4142135623730951
 
 
 @nb.njit(cache=True)
@@ -125,7 +118,7 @@ def _object_fields(free, w, h, obj_cell, obj_ports, obj_np, k_near, OO, frontier
     tvals = np.empty(max(kk, 1) * P)
     for i in range(i0, i1):
         for j in range(n):
-            key[j] = np.inf if j == i else _octile(w, obj_cell[i], obj_cell[j])
+            key[j] = np.inf if j == i else octile(w, obj_cell[i], obj_cell[j])
         near = np.argsort(key)[:kk]
         nport = 0
         for j in near:
@@ -167,7 +160,7 @@ def _complete(w, obj_ports, obj_np, OO, frontier):
             for j in range(n):
                 for b in range(obj_np[j]):
                     if OO[i, j, a, b] == np.inf:
-                        OO[i, j, a, b] = max(_octile(w, obj_ports[i, a], obj_ports[j, b]),
+                        OO[i, j, a, b] = max(octile(w, obj_ports[i, a], obj_ports[j, b]),
                                              max(frontier[i, a], frontier[j, b]))
 
 

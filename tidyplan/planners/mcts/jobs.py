@@ -298,43 +298,16 @@ def job_row(slot_of, meta, filled, cost, end, gcost, gend, cand, cell2k, static_
 def refine_order(world, order, start: int | None = None, done: int = 0) -> tuple[float, list[int]]:
     """The fastest realisation of a fixed job order: (seconds, primitive actions).
 
-    A layered shortest path: one multi-source Dijkstra per handling event (pick, place), seeded with
-    the arrival costs at the previous event's reaching cells, then a backtrack. Exact for the order,
-    so it is never slower than the job-by-job realisation the search commits.
+    The project's one order evaluator (``tidyplan.search.evaluate.OrderEvaluator``, a layered
+    shortest path choosing the approach cells jointly) from robot cell ``start`` with the objects
+    of ``done`` gone. Exact for the order, so it is never slower than the job-by-job realisation
+    the search commits. Raises ``ValueError`` when the order cannot be done.
     """
-    from tidyplan.model.paths import distance_field, path_to
+    from tidyplan.search.evaluate import evaluator_of_world
 
-    cell0 = world.start if start is None else int(start)
-    stages = []  # (target cell, enterable mask, handling action, handling seconds)
+    ev = evaluator_of_world(world)
     on_floor = np.array([((done >> j) & 1) == 0 for j in range(world.n_objects)], dtype=np.bool_)
-    for i in order:
-        i = int(i)
-        ent = world.enterable(on_floor)
-        on_floor[i] = False
-        if world.obj_toss[i]:
-            stages.append((int(world.obj_cell[i]), ent, pick(i), world.t_toss))
-        else:
-            stages.append((int(world.obj_cell[i]), ent, pick(i), world.t_pick))
-            stages.append((int(world.rec_cell[world.obj_rec[i]]), world.enterable(on_floor), PLACE, world.t_pick))
-    srcs, init = np.array([cell0], dtype=np.int64), np.zeros(1)
-    parents = []
-    acc = None
-    for target, ent, _, _ in stages:
-        dist, parent = distance_field(ent, world.width, world.height, srcs, init)
-        rc = world.reach_cells(target, ent)
-        acc = dist[rc]
-        ok = np.isfinite(acc)
-        if not ok.any():
-            raise ValueError(f"order {list(order)} is not doable: target cell {target} cannot be reached")
-        srcs, init = rc[ok], acc[ok]
-        parents.append(parent)
-    keys = [(round(float(d) * world.s_per_cell, 9), *world.xy(c)) for c, d in zip(srcs, init)]
-    j = min(range(len(keys)), key=keys.__getitem__)
-    cell, travel = int(srcs[j]), float(init[j])
-    chunks = []
-    for (target, ent, act, _), parent in zip(reversed(stages), reversed(parents)):
-        chain = path_to(parent, cell)
-        chunks.append(moves_along(chain, world.width) + [act])
-        cell = chain[0]
-    actions = [a for chunk in reversed(chunks) for a in chunk]
-    return travel * world.s_per_cell + sum(s[3] for s in stages), actions
+    travel, actions = ev.plan(order, on_floor=on_floor, start=start)
+    if actions is None:
+        raise ValueError(f"order {list(order)} is not doable: a target cannot be reached in its turn")
+    return travel * world.s_per_cell + ev.handling(order), actions

@@ -69,7 +69,7 @@ class PortSearch:
         evaluation (with its backtrack) of an order like the fallback's, on this floor."""
         r, w, n = SAFETY * self.rate, self.world, self.n
         P = max_ports(w)
-        cached = getattr(self.mdp, "_ordering_evaluator", None) is not None
+        cached = "order_evaluator" in self.mdp.cache
         return {"evaluator": 0.0 if cached else r * free_cells(w), "port_model": r * port_model_cells(w, self.p.k_near),
                 "construction": r * n * n * P, "evaluation": 2.0 * r * (legs_cells(w, self.fb.legs) + box_cells(w, 0.0))}
 

@@ -26,39 +26,34 @@ Example::
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any, Callable, ClassVar, Optional
 
 import numpy as np
 
-from tidyplan.model.actions import PLACE, pick
+from tidyplan.model.actions import PLACE
 from tidyplan.model.dynamics import outcomes as noisy_outcomes
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 import tidyplan.search.heuristics as H
 from tidyplan.search.heuristics import HeuristicTables, heuristic_value, kind_name
 from tidyplan.model.legs import plan_leg
+from tidyplan.model.limits import available_memory, vi_states
 from tidyplan.model.mdp import CleanupMDP, State
-from tidyplan.model.world import World
 import tidyplan.planners.rtdp.kernels as K
 from tidyplan.planners.base import Budget, BudgetMeter, Plan, Planner, grace_seconds, register_planner
-from tidyplan.planners.greedy import GreedyPlanner
+from tidyplan.search.baseline import baseline_actions
 
 #: A plan is reported optimal when its cost is within this many seconds of the certified lower bound.
 OPTIMAL_TOL = 1e-6
 
 
-def vi_state_count(world: World) -> int:
-    """States a full value iteration holds: ``C * (2^n + n_place * 2^(n-1))`` (every cell, done mask,
-    and carried place object not yet done)."""
-    n = world.n_objects
-    n_place = n - int(world.obj_toss.sum())
-    return world.n_cells * ((1 << n) + (n_place << (n - 1) if n else 0))
+#: States a full value iteration holds (``tidyplan.model.limits.vi_states``, the one state count).
+vi_state_count = vi_states
 
 
 def greedy_from(mdp: CleanupMDP, state: State) -> list[int]:
     """The SPEC baseline's actions from ``state`` to the goal: place the carried object at its
-    receptacle's best cell, then run ``greedy`` on the objects left (same tie rules)."""
+    receptacle's best cell, then the baseline (``tidyplan.search.baseline``) on the objects left."""
     world = mdp.world
     on_floor = mdp.on_floor(state)
     cell = state.cell
@@ -69,13 +64,7 @@ def greedy_from(mdp: CleanupMDP, state: State) -> list[int]:
             raise TidyplanError(f"rtdp: the carried object's receptacle cannot be reached from {world.xy(cell)}")
         actions += leg.moves + [PLACE]
         cell = leg.end
-    left = [int(i) for i in np.flatnonzero(on_floor)]
-    if not left:
-        return actions
-    sc = world.scenario
-    sub = dataclasses.replace(sc, start=world.xy(cell), objects=tuple(sc.objects[i] for i in left))
-    sub_plan = GreedyPlanner().plan(CleanupMDP(World.from_scenario(sub)))
-    return actions + [pick(left[a - pick(0)]) if a >= pick(0) else int(a) for a in sub_plan.actions]
+    return actions + baseline_actions(mdp, on_floor, cell, who="rtdp")[0]
 
 
 #: Bytes a state of the numba value table takes, per slot of its power-of-two capacity: 55 in the
@@ -208,12 +197,10 @@ class RTDPPlanner(Planner):
         dead-end check's scratch and the value table; refuse (``PlannerRefusedError``) when even a
         minimal table does not fit ``max_memory`` (or the memory available now), else bound
         ``max_states`` to fit. Returns ``stats["memory"]``."""
-        from tidyplan.planners.vi.planner import _available_bytes
-
         world = mdp.world
         n, C = world.n_objects, world.n_cells
         limit, why = float(self.max_memory), f"max_memory={self.max_memory:.3g} bytes"
-        avail = _available_bytes()
+        avail = available_memory()
         if avail is not None and avail < limit:
             limit, why = float(avail), f"the {avail / 1e9:.2f} GB of memory available now"
         h_name, h_bytes, notes = None, 0, []
@@ -260,7 +247,7 @@ class RTDPPlanner(Planner):
     def _baseline(self, mdp: CleanupMDP, meter) -> tuple[list[int], float, float]:
         """The SPEC baseline from the start: (actions, seconds, wall seconds it took)."""
         t = meter.clock()
-        acts = [int(a) for a in GreedyPlanner().plan(mdp).actions]
+        acts = baseline_actions(mdp, who="rtdp")[0]
         return acts, _cost(mdp, acts), meter.clock() - t
 
     def _solve(self, mdp: CleanupMDP, meter, memory: dict):

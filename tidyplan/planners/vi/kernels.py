@@ -22,7 +22,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.mdp import step_kernel
-from tidyplan.model.paths import DX, DY, _heap_push, dijkstra, heap_pop, move_target
+from tidyplan.model.paths import _heap_push, dijkstra, heap_pop, move_target, neighbour
 
 INF = np.inf
 
@@ -103,15 +103,9 @@ def _layer_discounted(free, w, h, src, val, c_move, gamma, loop_value, out, hk, 
         settled[c] = True
         x = c % w
         y = (c - x) // w
-        for d in range(8):  # the move rules of paths.move_target, written out: no division per neighbour
-            dx = DX[d]
-            dy = DY[d]
-            if x + dx < 0 or y + dy < 0 or x + dx >= w or y + dy >= h:
-                continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0 and (not free[c + dx] or not free[c + dy * w]):
+        for d in range(8):
+            t = neighbour(free, w, h, c, x, y, d)
+            if t < 0 or settled[t]:
                 continue
             q = c_move[d] + gamma * k
             if q < out[t]:
@@ -140,16 +134,89 @@ def _solve_layer(free, w, h, src, val, c_move, gamma, unit, loop_value, out, par
 
 
 @nb.njit(cache=True)
-def solve_layered(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, place_rank,
-                  c_move, c_toss, c_lift, c_place, gamma, unit, V):
-    """Fill ``V[S, C]`` exactly, one status layer at a time in reverse topological order.
+def _slip_sweeps(free, w, h, exit_v, c_move, slip, out, tgt, nleg, cells, tol, max_sweeps):
+    """Expected seconds of one layer with slips, from its shortest-path solution in ``out``:
+    ``out[c] = min(exit_v[c], min_a Q(c, a))`` where a move reaches its cell with probability
+    1 - slip and each other legal move's cell with slip / (#others), by Gauss-Seidel sweeps
+    (forward, then backward) until no value moves by more than ``tol``. ``tgt``/``nleg``/``cells``
+    are scratch (C x 8, C, C). Returns the sweeps used (-1: no convergence)."""
+    C = w * h
+    nc = 0
+    for c in range(C):
+        nleg[c] = 0
+        for d in range(8):
+            tgt[c, d] = -1
+        if not free[c] or out[c] == INF:
+            continue
+        cells[nc] = c
+        nc += 1
+        x = c % w
+        y = (c - x) // w
+        for d in range(8):
+            t = neighbour(free, w, h, c, x, y, d)
+            if t >= 0:
+                tgt[c, d] = t
+                nleg[c] += 1
+    for sweep in range(max_sweeps):
+        delta = 0.0
+        for j in range(2 * nc):
+            c = cells[j] if j < nc else cells[2 * nc - 1 - j]  # forward, then backward
+            best = exit_v[c]
+            k = nleg[c]
+            if k > 0:
+                total = 0.0
+                for d in range(8):
+                    if tgt[c, d] >= 0:
+                        total += c_move[d] + out[tgt[c, d]]
+                for d in range(8):
+                    t = tgt[c, d]
+                    if t < 0:
+                        continue
+                    own = c_move[d] + out[t]
+                    q = own if k == 1 else (1.0 - slip) * own + slip * (total - own) / (k - 1)
+                    if q < best:
+                        best = q
+            if best < INF:
+                diff = abs(best - out[c])
+                if diff > delta:
+                    delta = diff
+            out[c] = best
+        if delta <= tol:
+            return sweep + 1
+    return -1
+
+
+@nb.njit(cache=True)
+def _backup_layer(free, w, h, src, val, c_move, gamma, unit, loop_value, slip, tol, max_sweeps, out, parent, hk, hv,
+                  settled, exit_v, tgt, nleg, cells):
+    """The backup of one status layer from its exits ``src``/``val``: the shortest-path solution
+    (``_solve_layer``) and, with ``slip > 0``, the expected-time sweeps from there (``_slip_sweeps``).
+    Returns the sweeps used (0 without slip, -1: no convergence)."""
+    _solve_layer(free, w, h, src, val, c_move, gamma, unit, loop_value, out, parent, hk, hv, settled)
+    if slip == 0.0:
+        return 0
+    for c in range(w * h):
+        exit_v[c] = INF
+    for i in range(len(src)):
+        if val[i] < exit_v[src[i]]:
+            exit_v[src[i]] = val[i]
+    return _slip_sweeps(free, w, h, exit_v, c_move, slip, out, tgt, nleg, cells, tol, max_sweeps)
+
+
+@nb.njit(cache=True)
+def walk_layers(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, place_rank,
+                c_move, c_toss, c_lift, c_place, gamma, unit, slip, tol, max_sweeps, V):
+    """Fill ``V[S, C]`` exactly, one status layer at a time in reverse topological order: the one
+    layer walk of deterministic VI (``slip = 0``) and of expected-time VI under slips.
 
     Status only progresses: ``(D,-1) -> (D|i,-1)`` (toss), ``(D,-1) -> (D,k)`` (lift),
     ``(D,k) -> (D|k,-1)`` (place). Every successor status has a larger done mask, or the same mask
     and a carried object, so walking ``D`` downwards from the full mask and solving the carrying
     layers ``(D,k)`` before ``(D,-1)`` meets every layer after all the layers it exits into. Inside a
-    layer only moves happen: a multi-source shortest-path problem from its exits (``_solve_layer``).
-    Returns the number of layers solved.
+    layer only moves happen: a multi-source problem from its exits, solved by ``_backup_layer``.
+    A handling action's cost (``c_toss``, ``c_lift``, ``c_place``) is paid once on exit (under
+    ``grasp_fail`` the caller passes the expected cost of trying until the grasp holds).
+    Returns (layers solved, most sweeps a layer needed; -1 if one did not converge).
     """
     n = len(obj_cell)
     C = w * h
@@ -163,10 +230,16 @@ def solve_layered(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
     hk = np.empty(heap_cap, dtype=np.float64)
     hv = np.empty(heap_cap, dtype=np.int64)
     settled = np.empty(C, dtype=np.bool_)
+    Cs = C if slip > 0.0 else 0  # the sweeps' scratch, only under slip
+    exit_v = np.empty(Cs, dtype=np.float64)
+    tgt = np.empty((Cs, 8), dtype=np.int64)
+    nleg = np.empty(Cs, dtype=np.int64)
+    cells = np.empty(Cs, dtype=np.int64)
     loop_value = c_move.min() / (1.0 - gamma) if gamma < 1.0 else INF
     for c in range(C):
         V[full, c] = 0.0 if static_free[c] else INF
     layers = 1
+    worst = 0
     for D in range(full - 1, -1, -1):
         for k in range(n):
             if obj_toss[k] or ((D >> k) & 1) == 1:
@@ -174,8 +247,9 @@ def solve_layered(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
             _layer_free(static_free, obj_cell, D, k, free)
             m = _add_exits(free, w, h, reach, rec_cell[obj_rec[k]], c_place, gamma, V[D | (np.int64(1) << k)],
                            src, val, 0)
-            _solve_layer(free, w, h, src[:m], val[:m], c_move, gamma, unit, loop_value,
-                         V[status_index(D, k, n, place_rank)], parent, hk, hv, settled)
+            s = _backup_layer(free, w, h, src[:m], val[:m], c_move, gamma, unit, loop_value, slip, tol, max_sweeps,
+                              V[status_index(D, k, n, place_rank)], parent, hk, hv, settled, exit_v, tgt, nleg, cells)
+            worst = -1 if s < 0 or worst < 0 else max(worst, s)
             layers += 1
         _layer_free(static_free, obj_cell, D, -1, free)
         m = 0
@@ -187,9 +261,11 @@ def solve_layered(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
             else:
                 m = _add_exits(free, w, h, reach, obj_cell[i], c_lift, gamma, V[status_index(D, i, n, place_rank)],
                                src, val, m)
-        _solve_layer(free, w, h, src[:m], val[:m], c_move, gamma, unit, loop_value, V[D], parent, hk, hv, settled)
+        s = _backup_layer(free, w, h, src[:m], val[:m], c_move, gamma, unit, loop_value, slip, tol, max_sweeps, V[D],
+                          parent, hk, hv, settled, exit_v, tgt, nleg, cells)
+        worst = -1 if s < 0 or worst < 0 else max(worst, s)
         layers += 1
-    return layers
+    return layers, worst
 
 
 @nb.njit(cache=True, inline="always")
@@ -231,13 +307,9 @@ def sweep(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, place
                     best = 0.0
                 else:
                     best = INF
-                    for d in range(8):  # the move rules of paths.move_target, written out
-                        dx = DX[d]
-                        dy = DY[d]
-                        if x + dx < 0 or y + dy < 0 or x + dx >= w or y + dy >= h:
-                            continue
-                        t = c + dy * w + dx
-                        if not free[t] or (dx != 0 and dy != 0 and (not free[c + dx] or not free[c + dy * w])):
+                    for d in range(8):
+                        t = neighbour(free, w, h, c, x, y, d)
+                        if t < 0:
                             continue
                         q = c_move[d] + gamma * old_row[t]
                         if q < best:

@@ -24,6 +24,7 @@ from typing import ClassVar, Optional
 import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, TidyplanError
+from tidyplan.model.limits import available_memory, vi_states, vi_statuses
 from tidyplan.model.mdp import MAX_MASK_OBJECTS, State
 from tidyplan.model.paths import MOVE_LEN
 import tidyplan.planners.vi.kernels as K
@@ -44,10 +45,8 @@ _SUGGEST = ("use a planner that does not enumerate the state space: 'rtdp' (exac
 
 
 # ----------------------------------------------------------------------------- sizes
-def n_statuses(n_objects: int, n_place: int) -> int:
-    """Statuses VI stores: every done mask with the gripper empty, plus every (mask, carried place
-    object not in the mask)."""
-    return (1 << n_objects) + (n_place << (n_objects - 1) if n_place else 0)
+#: Statuses VI stores (``tidyplan.model.limits.vi_statuses``, the one state count).
+n_statuses = vi_statuses
 
 
 def estimate_size(world, method: str = "layered") -> tuple[int, int]:
@@ -56,10 +55,8 @@ def estimate_size(world, method: str = "layered") -> tuple[int, int]:
     states = cells x statuses; bytes = the float64 value array (two for ``sweep``) plus the per-layer
     workspace and the plan buffer. Python integers, so it never overflows.
     """
-    n = world.n_objects
-    n_place = n - int(np.count_nonzero(world.obj_toss))
     C = world.n_cells
-    states = C * n_statuses(n, n_place)
+    states = vi_states(world)
     arrays = 2 if method == "sweep" else 1
     workspace = 9 * C * 16 + C * (8 + 2)  # heap keys + values, init, free/settled masks
     plan_buf = 8 * _rollout_cap(world)
@@ -71,22 +68,6 @@ def _rollout_cap(world) -> int:
     plan holds at most C cells. A greedy rollout that runs longer has looped."""
     n_place = world.n_objects - int(np.count_nonzero(world.obj_toss))
     return (world.n_objects + n_place + 1) * world.n_cells
-
-
-def _available_bytes() -> Optional[int]:
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        import os
-
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
 
 
 def check_size(world, method: str = "layered", max_memory: float = 2e9) -> tuple[int, int]:
@@ -103,7 +84,7 @@ def check_size(world, method: str = "layered", max_memory: float = 2e9) -> tuple
         )
     states, nbytes = estimate_size(world, method)
     limit, why = float(max_memory), f"max_memory={max_memory:.3g} bytes"
-    avail = _available_bytes()
+    avail = available_memory()
     if avail is not None and avail < limit:
         limit, why = float(avail), f"the {avail / 1e9:.2f} GB of memory available now"
     if nbytes > limit:
@@ -216,8 +197,9 @@ def solve_values(mdp, *, reward: str = "time", method: str = "layered", gamma: f
     if method == "layered":
         # time: moves cost MOVE_LEN * s_per_cell, undiscounted, so each layer is one paths.dijkstra call
         unit = float(w.s_per_cell) if reward == "time" else 0.0
-        layers = K.solve_layered(w.static_free, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, np.int64(w.width),
-                                 np.int64(w.height), np.int64(w.reach), place_rank, *costs, g, unit, V)
+        layers, _ = K.walk_layers(w.static_free, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, np.int64(w.width),
+                                  np.int64(w.height), np.int64(w.reach), place_rank, *costs, g, unit, 0.0, 0.0,
+                                  np.int64(0), V)
     else:
         # time: start from +inf (Bellman-Ford: exact after finitely many sweeps, dead ends stay inf);
         # paper: start from 0, as the seed does.
