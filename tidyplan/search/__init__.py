@@ -16,7 +16,7 @@ The planners live in ``tidyplan.planners.ordering`` (``ordering``),
 from tidyplan.search.bounds import lower_bound_cells
 from tidyplan.search.evaluate import OrderEvaluator, evaluate_order, evaluator_for, reference_cost
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
-from tidyplan.search.port_model import StaticModel, build_static
+from tidyplan.search.bounds.static import StaticModel, build_static
 
 __all__ = [
     "evaluate_order", "OrderEvaluator", "evaluator_for", "reference_cost",

@@ -23,7 +23,7 @@ import numpy as np
 from tidyplan.planners.base import grace_seconds
 from tidyplan.search.construct import farthest_first, insertion
 from tidyplan.search.evaluate import OrderEvaluator
-from tidyplan.search.port_model import StaticModel, build_static, max_ports, octile_model, static_bytes
+from tidyplan.search.bounds.static import StaticModel, build_static, max_ports, octile_model, static_bytes
 
 #: Bytes per floor cell the exact evaluation holds (workspace, recorded legs, the floor masks).
 CELL_BYTES = 80

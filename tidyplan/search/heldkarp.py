@@ -25,6 +25,7 @@ import math
 import numba as nb
 import numpy as np
 
+from tidyplan.search.bounds.ports import port_sets
 from tidyplan.search.evaluate import OrderEvaluator
 from tidyplan.model.paths import make_work, reset
 from tidyplan.search.order_kernels import leg, ports_of
@@ -152,15 +153,8 @@ def solve_exact(world, evaluator: OrderEvaluator | None = None) -> tuple[float, 
         raise ValueError(f"the exact DP takes at most {MAX_DP_OBJECTS} objects, this instance has {n}")
     ev = evaluator or OrderEvaluator(world)
     w, h, r = world.width, world.height, world.reach
-    cells: set[int] = set()
-    for t in list(world.obj_cell) + list(world.rec_cell):
-        tx, ty = world.xy(int(t))
-        for y in range(max(0, ty - r), min(h - 1, ty + r) + 1):
-            for x in range(max(0, tx - r), min(w - 1, tx + r) + 1):
-                c = y * w + x
-                if world.static_free[c] and ev.comp[c]:
-                    cells.add(c)
-    ucell = np.array(sorted(cells), dtype=np.int64)
+    op, rp = port_sets(world, ev.comp)  # a job ends on a port of the item it handled last
+    ucell = np.array(sorted({c for ports in op + rp for c in ports}), dtype=np.int64)
     uidx = np.full(world.n_cells, -1, dtype=np.int64)
     uidx[ucell] = np.arange(len(ucell))
     vfinal, last, pred = _dp(world.static_free, ev.comp, world.obj_cell, world.obj_toss, world.obj_rec,

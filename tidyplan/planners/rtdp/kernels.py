@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.search.heuristics import h_eval
+from tidyplan.search.bounds.cost_to_go import h_eval
 from tidyplan.model.mdp import step_kernel
 
 # The MDP's own transition, inlined at the numba-IR level into the Bellman backup (the hot loop):
@@ -250,33 +250,13 @@ def _touch(T, M, Hh, P, key, cell, done, carried, a):
     return _insert(T, key, v, sol)
 
 
-@nb.njit(cache=True)
-def greedy(T, M, Hh, P, sid):
-    """Bellman minimum at state ``sid``: (min over actions of the expected cost-to-go Q, argmin
-    action; -1 if none is legal; ties to the lowest code). Touches (inserts) every successor.
-
-    Moves first: each legal move's ``seconds + V(cell)`` is computed once, and a move's Q is
-    ``(1 - slip)`` of its own plus ``slip / k`` of each of the k other legal moves'."""
-    cell, done, carried = unpack(P[0], T[1][sid])
-    V = T[2]
-    slip = P[3][0]
-    hold = 1.0 - P[3][1]
-    mv = P[4]
+@nb.njit(cache=True, inline="always")
+def _best_move(mv, n_legal, slip):
+    """(least expected Q over the legal moves, its move; inf and -1 if none): ``mv[d]`` = seconds +
+    V(intended cell) of move d (< 0: illegal); a move's Q is ``(1 - slip)`` of its own plus
+    ``slip / (n_legal - 1)`` of each other legal move's. Ties go to the lowest code."""
     best_q = np.inf
     best_a = np.int64(-1)
-    n_legal = 0
-    for d in range(8):
-        c2, d2, k2, sec = _step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
-                                       cell, done, carried, d)
-        if sec < 0.0:
-            mv[d] = -1.0
-            continue
-        key = pack(P[0], c2, d2, k2)
-        s2 = find(T, key)
-        if s2 < 0:
-            s2 = _touch(T, M, Hh, P, key, c2, d2, k2, d)
-        mv[d] = sec + V[s2]
-        n_legal += 1
     for a in range(8):
         if mv[a] < 0.0:
             continue
@@ -290,7 +270,36 @@ def greedy(T, M, Hh, P, sid):
                     q += po * mv[d]
         if q < best_q or best_a < 0:
             best_q = q
-            best_a = a
+            best_a = np.int64(a)
+    return best_q, best_a
+
+
+@nb.njit(cache=True)
+def greedy(T, M, Hh, P, sid):
+    """Bellman minimum at state ``sid``: (min over actions of the expected cost-to-go Q, argmin
+    action; -1 if none is legal; ties to the lowest code). Touches (inserts) every successor.
+
+    Moves first: each legal move's ``seconds + V(cell)`` is computed once, and a move's Q is
+    ``(1 - slip)`` of its own plus ``slip / k`` of each of the k other legal moves'."""
+    cell, done, carried = unpack(P[0], T[1][sid])
+    V = T[2]
+    slip = P[3][0]
+    hold = 1.0 - P[3][1]
+    mv = P[4]
+    n_legal = 0
+    for d in range(8):
+        c2, d2, k2, sec = _step_inline(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
+                                       cell, done, carried, d)
+        if sec < 0.0:
+            mv[d] = -1.0
+            continue
+        key = pack(P[0], c2, d2, k2)
+        s2 = find(T, key)
+        if s2 < 0:
+            s2 = _touch(T, M, Hh, P, key, c2, d2, k2, d)
+        mv[d] = sec + V[s2]
+        n_legal += 1
+    best_q, best_a = _best_move(mv, n_legal, slip)
     for a in range(8, 9 + len(M[2])):
         if not _may_be_legal(P, cell, done, carried, a):
             continue
@@ -435,22 +444,7 @@ def _local_backup(T, P, G, i, sid):
         else:
             mv[d] = mv_sec[i, d] + V[s2]
             n_legal += 1
-    best_q = np.inf
-    best_a = np.int64(-1)
-    for a in range(8):
-        if mv[a] < 0.0:
-            continue
-        if slip == 0.0 or n_legal == 1:
-            q = mv[a]
-        else:
-            q = (1.0 - slip) * mv[a]
-            po = slip / (n_legal - 1)
-            for d in range(8):
-                if d != a and mv[d] >= 0.0:
-                    q += po * mv[d]
-        if q < best_q or best_a < 0:
-            best_q = q
-            best_a = a
+    best_q, best_a = _best_move(mv, n_legal, slip)
     for h in range(h_ptr[i], h_ptr[i + 1]):
         q = h_sec[h] + V[h_sid[h]]
         if q < best_q or best_a < 0:

@@ -34,8 +34,8 @@ import numpy as np
 from tidyplan.model.actions import PLACE
 from tidyplan.model.dynamics import outcomes as noisy_outcomes
 from tidyplan.errors import PlannerRefusedError, TidyplanError
-import tidyplan.search.heuristics as H
-from tidyplan.search.heuristics import HeuristicTables, heuristic_value, kind_name
+import tidyplan.search.bounds.cost_to_go as H
+from tidyplan.search.bounds.cost_to_go import HeuristicTables, heuristic_value, kind_name
 from tidyplan.model.legs import plan_leg
 from tidyplan.model.limits import available_memory, vi_states
 from tidyplan.model.mdp import CleanupMDP, State

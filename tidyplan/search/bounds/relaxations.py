@@ -1,4 +1,14 @@
-"""Certified lower bound on ``t_total`` from the static port model.
+"""The relaxations of the bound library: certified lower bounds on the travel still to drive.
+
+Two families, both on static distances (objects do not block; ``static`` and ``cost_to_go``):
+
+* over the *job matrix* of the static port model (ordering, ortools, lkh; below): assignment,
+  spanning arborescence and incoming arcs, for any number of jobs;
+* *Held-Karp over jobs* (``relaxed_table``, ``held_karp_step``): the exact optimum of the
+  no-blocking relaxation over (remaining set, robot cell after a job), for few jobs, from any
+  robot cell: rtdp's ``relaxed`` cost-to-go.
+
+The job-matrix bound:
 
 Every leg of every plan is at least the static-floor distance between the *sets* of ports it joins
 (objects only add blocking and remove ports; ``static.StaticModel`` entries are exact static
@@ -23,9 +33,10 @@ The bound is the largest of those computed, plus the handling time every plan ow
 from __future__ import annotations
 
 import networkx as nx
+import numba as nb
 import numpy as np
 
-from tidyplan.search.port_model import StaticModel
+from tidyplan.search.bounds.static import StaticModel
 
 
 def job_matrix(sm: StaticModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,3 +104,47 @@ def lower_bound_cells(sm: StaticModel) -> tuple[float, str]:
         except nx.NetworkXException:  # pragma: no cover - no arborescence (cannot happen when feasible)
             pass
     return float(carry.sum()) + best, how
+
+
+# ----------------------------------------------------------------------------- Held-Karp over jobs
+@nb.njit(cache=True, inline="always")
+def held_karp_step(n, n_post, toss_mask, F, ent_row, ent_n, rec_row, rec_n, obj_rec, Gp, pidx, H, S, c):
+    """The Held-Karp recurrence at (set ``S``, cell ``c``): the least over jobs b of S done first
+    from ``c`` of their static travel plus ``H[S - b, where b ends]``. A toss ends on the entry
+    cell it is picked from (``F[row, c]``), a place on a cell reaching its receptacle
+    (``Gp[b, i, c]``: pick on the best entry cell, carry to the i-th receptacle cell)."""
+    best = np.inf
+    for b in range(n):
+        if not (S >> b) & 1:
+            continue
+        rest = S & ~(np.int64(1) << b)
+        if (toss_mask >> b) & 1:
+            for i in range(ent_n[b]):
+                row = ent_row[b, i]
+                v = F[row, c] + H[rest * n_post + pidx[row]]
+                if v < best:
+                    best = v
+        else:
+            r = obj_rec[b]
+            for i in range(rec_n[r]):
+                v = Gp[b, i, c] + H[rest * n_post + pidx[rec_row[r, i]]]
+                if v < best:
+                    best = v
+    return best
+
+
+@nb.njit(cache=True)
+def relaxed_table(n, n_post, toss_mask, F, ent_row, ent_n, rec_row, rec_n, obj_rec, Gp, pidx, post_cell, post_need,
+                  H, s_lo, s_hi):
+    """Held-Karp over (remaining floor set S, post cell p): least static travel to do every job of S
+    starting on p. Job order is free; a toss ends on its entry cell, a place on a receptacle cell.
+    ``post_need[p]``: -1 for a receptacle cell (always needed), else the mask of toss objects whose
+    entry cell p is; H[S, p] is only ever read when one of them is done, so other entries stay 0.
+    Fills the sets ``s_lo <= S < s_hi`` of ``H`` (zeros on entry): an entry only reads smaller
+    sets, so a budgeted build fills the table in ascending chunks and may stop between them."""
+    for S in range(max(s_lo, 1), s_hi):
+        for p in range(n_post):
+            if post_need[p] >= 0 and (post_need[p] & ~S) == 0:
+                continue
+            H[S * n_post + p] = held_karp_step(n, n_post, toss_mask, F, ent_row, ent_n, rec_row, rec_n, obj_rec, Gp,
+                                               pidx, H, S, post_cell[p])

@@ -1,0 +1,19 @@
+"""The bound library: static port distances and the relaxations every method's bounds come from.
+
+* ``ports``: the one definition of an item's ports (cells a job can start or end on).
+* ``static``: static port distances (``StaticModel``: start/receptacle/object port to port, on the
+  floor without objects), the model ordering, mcts and the ortools/lkh peers search on.
+* ``relaxations``: certified lower bounds on the travel left: assignment, arborescence and
+  incoming arcs over the static job matrix (``lower_bound_cells``, ``job_matrix``), and Held-Karp
+  over jobs (``relaxed_table``, the exact no-blocking optimum for few jobs).
+* ``cost_to_go``: rtdp's admissible heuristics (``zero``, ``max_leg``, ``relaxed``) as numba
+  tables over static distance fields from the ports, evaluated per state by ``h_eval``.
+
+Every distance here is on the static floor (objects only add blocking and remove ports), so every
+value is a lower bound of the same quantity on the real floor.
+"""
+
+from tidyplan.search.bounds.relaxations import ARBORESCENCE_MAX_JOBS, job_matrix, lower_bound_cells
+from tidyplan.search.bounds.static import StaticModel, build_static, octile_model
+
+__all__ = ["lower_bound_cells", "job_matrix", "ARBORESCENCE_MAX_JOBS", "StaticModel", "build_static", "octile_model"]
