@@ -4,6 +4,7 @@ import math
 
 import networkx as nx
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -106,3 +107,15 @@ def test_field_cache_is_bounded_in_bytes():
     tiny = FieldCache(world, max_bytes=1)
     d, _ = tiny.get(on_floor, [3])
     assert len(tiny._fields) == 1 and np.array_equal(d, cache.get(on_floor, [3])[0])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_reachable_mask_is_the_8_move_component(seed):
+    # the 4-neighbour flood must find exactly the cells the 8-move Dijkstra (checked against networkx
+    # above) reaches: a legal diagonal always has both straight detours free
+    rng = np.random.default_rng(seed)
+    w, h = 23, 17
+    free = rng.random(w * h) > 0.35 + 0.05 * seed
+    start = int(np.flatnonzero(free)[0])
+    dist, _ = distance_field(free, w, h, [start])
+    assert np.array_equal(reachable_mask(free, w, h, start), np.isfinite(dist))

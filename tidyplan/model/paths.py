@@ -143,6 +143,41 @@ def reset(dist, settled, parent, lastb, touched, nt):
         lastb[c] = -1
 
 
+@nb.njit(cache=True, inline="always")
+def improve(dist, parent, touched, nt, t, v, p):
+    """Give cell ``t`` the better cost ``v`` and parent ``p`` (``parent`` may be empty: not kept);
+    a first reach is appended to ``touched`` (when not empty) and counted: returns the new count."""
+    if dist[t] == np.inf:
+        if len(touched) > 0:
+            touched[nt] = t
+        nt += 1
+    dist[t] = v
+    if len(parent) > 0:
+        parent[t] = p
+    return nt
+
+
+@nb.njit(cache=True, inline="always")
+def relax(free, w, h, c, k, c_move, gamma, dist, settled, parent, touched, nt, improved):
+    """The neighbour expansion of every grid search kernel: each legal move d out of the settled
+    cell ``c`` (value ``k``) to a cell t not yet settled whose ``c_move[d] + gamma * k`` beats
+    ``dist[t]`` gets it (``improve``). Writes the improved cells to ``improved`` (8 slots) for the
+    caller's queue; returns (touched count, how many improved)."""
+    x = c % w
+    y = (c - x) // w
+    m = 0
+    for d in range(8):
+        t = neighbour(free, w, h, c, x, y, d)
+        if t < 0 or settled[t]:
+            continue
+        nd = c_move[d] + gamma * k
+        if nd < dist[t]:
+            nt = improve(dist, parent, touched, nt, t, nd, c)
+            improved[m] = t
+            m += 1
+    return nt, m
+
+
 @nb.njit(cache=True)
 def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets):
     """The project's one Dijkstra kernel: multi-source, sources ``sc[:ns]`` with initial costs
@@ -158,8 +193,8 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
     once in a bucket, so a bucket holds at most C cells. Cells of one bucket come out last-in
     first-out, which fixes the parents where shortest paths tie.
     """
-    track = len(touched) > 0
     nt = 0
+    improved = np.empty(8, dtype=np.int64)
     si = 0
     bn0 = 0
     bn1 = 0
@@ -177,12 +212,7 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
             v = sv[si]
             si += 1
             if v < dist[s]:
-                if dist[s] == np.inf:
-                    if track:
-                        touched[nt] = s
-                    nt += 1
-                dist[s] = v
-                parent[s] = -1
+                nt = improve(dist, parent, touched, nt, s, v, -1)
                 if lastb[s] != cb:
                     lastb[s] = cb
                     buckets[cb % 3, bn0] = s
@@ -207,30 +237,18 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
             remaining -= 1
             if remaining == 0:
                 break
-        k = dist[c]
-        x = c % w
-        y = (c - x) // w
-        for d in range(8):
-            t = neighbour(free, w, h, c, x, y, d)
-            if t < 0 or settled[t]:
-                continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                if dist[t] == np.inf:
-                    if track:
-                        touched[nt] = t
-                    nt += 1
-                dist[t] = nd
-                parent[t] = c
-                b = np.int64(nd)
-                if lastb[t] != b:
-                    lastb[t] = b
-                    if b == cb + 1:
-                        buckets[b % 3, bn1] = t
-                        bn1 += 1
-                    else:
-                        buckets[b % 3, bn2] = t
-                        bn2 += 1
+        nt, m = relax(free, w, h, c, dist[c], MOVE_LEN, 1.0, dist, settled, parent, touched, nt, improved)
+        for i in range(m):
+            t = improved[i]
+            b = np.int64(dist[t])
+            if lastb[t] != b:
+                lastb[t] = b
+                if b == cb + 1:
+                    buckets[b % 3, bn1] = t
+                    bn1 += 1
+                else:
+                    buckets[b % 3, bn2] = t
+                    bn2 += 1
     for i in range(n_ports):
         p = ports[i]
         out_v[i] = dist[p] if settled[p] else np.inf
@@ -270,7 +288,11 @@ def dijkstra(free, w, h, sources, init, dist, parent):
 
 
 @nb.njit(cache=True)
-def _flood(free, w, h, start):
+def flood(free, w, h, start):
+    """bool[C]: the cells reachable from ``start`` by legal moves. A diagonal move is legal only
+    when both cells it cuts past are free, so it can always be replaced by two straight moves: the
+    component is the 4-connected one (four neighbours, no divisions per move; about ten times
+    faster on large floors than expanding all eight moves)."""
     C = w * h
     seen = np.zeros(C, dtype=np.bool_)
     stack = np.empty(C + 1, dtype=np.int64)
@@ -281,18 +303,28 @@ def _flood(free, w, h, start):
         top -= 1
         c = stack[top]
         x = c % w
-        for d in range(8):
-            t = neighbour(free, w, h, c, x, (c - x) // w, d)
-            if t >= 0 and not seen[t]:
-                seen[t] = True
-                stack[top] = t
-                top += 1
+        if x > 0 and free[c - 1] and not seen[c - 1]:
+            seen[c - 1] = True
+            stack[top] = c - 1
+            top += 1
+        if x < w - 1 and free[c + 1] and not seen[c + 1]:
+            seen[c + 1] = True
+            stack[top] = c + 1
+            top += 1
+        if c >= w and free[c - w] and not seen[c - w]:
+            seen[c - w] = True
+            stack[top] = c - w
+            top += 1
+        if c + w < C and free[c + w] and not seen[c + w]:
+            seen[c + w] = True
+            stack[top] = c + w
+            top += 1
     return seen
 
 
 def reachable_mask(free: np.ndarray, w: int, h: int, start: int) -> np.ndarray:
     """bool[C]: cells reachable from ``start`` by legal moves."""
-    return _flood(free, w, h, start)
+    return flood(free, np.int64(w), np.int64(h), np.int64(start))
 
 
 def distance_field(

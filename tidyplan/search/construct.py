@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.search.surrogate import backward, block_cost_at, forward, push
+from tidyplan.search.surrogate import backward, block_cost_at, forward, push, tour_work
 
 
 @nb.njit(cache=True)
@@ -49,13 +49,7 @@ def nearest(obj_np, rec_np, SO, RO, OO, toss, rec):
 def insertion(seq, obj_np, rec_np, SO, RO, OO, toss, rec):
     """Insert the jobs of ``seq`` in that sequence, each at its cheapest position."""
     n, P = SO.shape
-    tour = np.empty(n, dtype=np.int64)
-    F = np.empty((n + 1, P))
-    E = np.empty((n + 1, P))
-    B = np.empty((n + 1, P))
-    e = np.empty(P)
-    x = np.empty(P)
-    x2 = np.empty(P)
+    tour, F, E, B, e, x, x2 = tour_work(n, P)
     one = np.empty(1, dtype=np.int64)
     n_t = 0
     for j in seq:

@@ -20,9 +20,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from tidyplan.model.actions import PLACE, pick
-from tidyplan.model.paths import DX, DY, dijkstra
+from tidyplan.model.paths import DX, DY, dijkstra, flood
 from tidyplan.model.world import World
-from tidyplan.search.order_kernels import backtrack, chain, flood
+from tidyplan.search.order_kernels import backtrack, chain
 
 
 class OrderEvaluator:

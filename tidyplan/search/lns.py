@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from tidyplan.search.surrogate import backward, block_cost_at, forward, tour_cost
+from tidyplan.search.surrogate import backward, block_cost_at, forward, tour_cost, tour_work
 
 
 @nb.njit(cache=True, inline="always")
@@ -90,13 +90,7 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     """
     n = len(cur)
     P = SO.shape[1]
-    F = np.empty((n + 1, P))
-    E = np.empty((n + 1, P))
-    B = np.empty((n + 1, P))
-    e = np.empty(P)
-    x = np.empty(P)
-    x2 = np.empty(P)
-    tour = np.empty(n, dtype=np.int64)
+    tour, F, E, B, e, x, x2 = tour_work(n, P)
     removed = np.empty(n, dtype=np.int64)
     flag = np.zeros(n, dtype=np.bool_)
     pos = np.empty(n, dtype=np.int64)

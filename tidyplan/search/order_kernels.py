@@ -21,7 +21,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import MOVE_LEN, dial, heap_pop, heap_push, make_work, neighbour, octile, reset
+from tidyplan.model.paths import (MOVE_LEN, dial, flood, heap_pop, heap_push, improve, make_work,  # noqa: F401
+                                  octile, relax, reset)
 
 TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
 
@@ -40,41 +41,6 @@ def ports_of(free, comp, w, h, reach, t, out):
                 out[k] = c
                 k += 1
     return k
-
-
-@nb.njit(cache=True)
-def flood(free, w, h, start):
-    """bool[C]: the cells reachable from ``start`` by legal moves, like ``paths.reachable_mask``
-    but about ten times faster on large floors: a diagonal move is legal only when both cells it
-    cuts past are free, so it can always be replaced by two straight moves, and the component
-    is the 4-connected one (four neighbours, no divisions per move)."""
-    C = w * h
-    seen = np.zeros(C, dtype=np.bool_)
-    stack = np.empty(C + 1, dtype=np.int64)
-    seen[start] = True
-    stack[0] = start
-    top = 1
-    while top > 0:
-        top -= 1
-        c = stack[top]
-        x = c % w
-        if x > 0 and free[c - 1] and not seen[c - 1]:
-            seen[c - 1] = True
-            stack[top] = c - 1
-            top += 1
-        if x < w - 1 and free[c + 1] and not seen[c + 1]:
-            seen[c + 1] = True
-            stack[top] = c + 1
-            top += 1
-        if c >= w and free[c - w] and not seen[c - w]:
-            seen[c - w] = True
-            stack[top] = c - w
-            top += 1
-        if c + w < C and free[c + w] and not seen[c + w]:
-            seen[c + w] = True
-            stack[top] = c + w
-            top += 1
-    return seen
 
 
 @nb.njit(cache=True)
@@ -137,6 +103,7 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
         o = octile(w, p, tcell)
         if o > r:
             r = o
+    improved = np.empty(8, dtype=np.int64)
     cap = 1024
     hk = np.empty(cap, dtype=np.float64)
     hc = np.empty(cap, dtype=np.int64)
@@ -145,11 +112,7 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
         s = src_c[i]
         v = src_v[i]
         if v < dist[s]:
-            if dist[s] == np.inf:
-                touched[nt] = s
-                nt += 1
-            dist[s] = v
-            parent[s] = -1
+            nt = improve(dist, parent, touched, nt, s, v, -1)
             hv = max(octile(w, s, tcell) - r, 0.0)
             hk, hc, nh = heap_push(hk, hc, nh, v + hv * (1.0 + TIE), s)
     while nh > 0 and remaining > 0:
@@ -161,22 +124,11 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
             remaining -= 1
             if remaining == 0 or first:
                 break
-        k = dist[c]
-        x = c % w
-        y = (c - x) // w
-        for d in range(8):
-            t = neighbour(free, w, h, c, x, y, d)
-            if t < 0 or settled[t]:
-                continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                if dist[t] == np.inf:
-                    touched[nt] = t
-                    nt += 1
-                dist[t] = nd
-                parent[t] = c
-                hv = max(octile(w, t, tcell) - r, 0.0)
-                hk, hc, nh = heap_push(hk, hc, nh, nd + hv * (1.0 + TIE), t)
+        nt, m = relax(free, w, h, c, dist[c], MOVE_LEN, 1.0, dist, settled, parent, touched, nt, improved)
+        for i in range(m):
+            t = improved[i]
+            hv = max(octile(w, t, tcell) - r, 0.0)
+            hk, hc, nh = heap_push(hk, hc, nh, dist[t] + hv * (1.0 + TIE), t)
     for i in range(n_ports):
         p = ports[i]
         out_v[i] = dist[p] if settled[p] else np.inf

@@ -104,6 +104,14 @@ def backward(tour, n_t, B, obj_np, rec_np, SO, RO, OO, toss, rec):
 
 
 @nb.njit(cache=True)
+def tour_work(n, P):
+    """The arrays a tour edit needs for ``n`` jobs and ``P`` ports: (tour, F, E, B, e, x, x2), the
+    forward/entry/backward prefix tables and three port vectors."""
+    return (np.empty(n, dtype=np.int64), np.empty((n + 1, P)), np.empty((n + 1, P)), np.empty((n + 1, P)),
+            np.empty(P), np.empty(P), np.empty(P))
+
+
+@nb.njit(cache=True)
 def tour_cost(tour, obj_np, rec_np, SO, RO, OO, toss, rec):
     """Cost of a whole order on the static port model (cells)."""
     n_t = len(tour)

@@ -22,7 +22,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.mdp import step_kernel
-from tidyplan.model.paths import _heap_push, dijkstra, heap_pop, move_target, neighbour
+from tidyplan.model.paths import _heap_push, dijkstra, heap_pop, move_target, neighbour, relax
 
 INF = np.inf
 
@@ -96,21 +96,16 @@ def _layer_discounted(free, w, h, src, val, c_move, gamma, loop_value, out, hk, 
         if val[i] < out[src[i]]:
             out[src[i]] = val[i]
             n = _heap_push(hk, hv, n, val[i], src[i])
+    none = np.empty(0, dtype=np.int64)
+    improved = np.empty(8, dtype=np.int64)
     while n > 0:
         k, c, n = heap_pop(hk, hv, n)
         if settled[c]:
             continue
         settled[c] = True
-        x = c % w
-        y = (c - x) // w
-        for d in range(8):
-            t = neighbour(free, w, h, c, x, y, d)
-            if t < 0 or settled[t]:
-                continue
-            q = c_move[d] + gamma * k
-            if q < out[t]:
-                out[t] = q
-                n = _heap_push(hk, hv, n, q, t)
+        _, m = relax(free, w, h, c, k, c_move, gamma, out, settled, none, none, 0, improved)
+        for i in range(m):
+            n = _heap_push(hk, hv, n, out[improved[i]], improved[i])
     if loop_value < INF:
         for c in range(C):
             if free[c] and not settled[c]:
