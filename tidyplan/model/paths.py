@@ -27,30 +27,21 @@ INF = np.inf
 
 
 @nb.njit(cache=True, inline="always")
-def neighbour(free, w, h, c, x, y, d):
-    """Cell reached from cell ``c`` = (``x``, ``y``) by move ``d``, or -1 if the move is illegal under
-    mask ``free``: the one 8-neighbour rule of every grid kernel (the caller knows ``x`` and ``y``,
-    so the hot loops pay no division per neighbour)."""
-    dx = DX[d]
-    dy = DY[d]
-    nx = x + dx
-    ny = y + dy
-    if nx < 0 or ny < 0 or nx >= w or ny >= h:
-        return -1
-    t = c + dy * w + dx
-    if not free[t]:
-        return -1
-    if dx != 0 and dy != 0:
-        if not free[c + dx] or not free[c + dy * w]:
-            return -1
-    return t
-
-
-@nb.njit(cache=True, inline="always")
 def move_target(free, w, h, c, d):
     """Cell reached from ``c`` by move ``d``, or -1 if the move is illegal under mask ``free``."""
     x = c % w
-    return neighbour(free, w, h, c, x, (c - x) // w, d)
+    y = c // w
+    nx = x + DX[d]
+    ny = y + DY[d]
+    if nx < 0 or ny < 0 or nx >= w or ny >= h:
+        return -1
+    t = ny * w + nx
+    if not free[t]:
+        return -1
+    if DX[d] != 0 and DY[d] != 0:
+        if not free[y * w + nx] or not free[ny * w + x]:
+            return -1
+    return t
 
 
 @nb.njit(cache=True, inline="always")
@@ -143,41 +134,6 @@ def reset(dist, settled, parent, lastb, touched, nt):
         lastb[c] = -1
 
 
-@nb.njit(cache=True, inline="always")
-def improve(dist, parent, touched, nt, t, v, p):
-    """Give cell ``t`` the better cost ``v`` and parent ``p`` (``parent`` may be empty: not kept);
-    a first reach is appended to ``touched`` (when not empty) and counted: returns the new count."""
-    if dist[t] == np.inf:
-        if len(touched) > 0:
-            touched[nt] = t
-        nt += 1
-    dist[t] = v
-    if len(parent) > 0:
-        parent[t] = p
-    return nt
-
-
-@nb.njit(cache=True, inline="always")
-def relax(free, w, h, c, k, c_move, gamma, dist, settled, parent, touched, nt, improved):
-    """The neighbour expansion of every grid search kernel: each legal move d out of the settled
-    cell ``c`` (value ``k``) to a cell t not yet settled whose ``c_move[d] + gamma * k`` beats
-    ``dist[t]`` gets it (``improve``). Writes the improved cells to ``improved`` (8 slots) for the
-    caller's queue; returns (touched count, how many improved)."""
-    x = c % w
-    y = (c - x) // w
-    m = 0
-    for d in range(8):
-        t = neighbour(free, w, h, c, x, y, d)
-        if t < 0 or settled[t]:
-            continue
-        nd = c_move[d] + gamma * k
-        if nd < dist[t]:
-            nt = improve(dist, parent, touched, nt, t, nd, c)
-            improved[m] = t
-            m += 1
-    return nt, m
-
-
 @nb.njit(cache=True)
 def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets):
     """The project's one Dijkstra kernel: multi-source, sources ``sc[:ns]`` with initial costs
@@ -193,8 +149,8 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
     once in a bucket, so a bucket holds at most C cells. Cells of one bucket come out last-in
     first-out, which fixes the parents where shortest paths tie.
     """
+    track = len(touched) > 0
     nt = 0
-    improved = np.empty(8, dtype=np.int64)
     si = 0
     bn0 = 0
     bn1 = 0
@@ -212,7 +168,12 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
             v = sv[si]
             si += 1
             if v < dist[s]:
-                nt = improve(dist, parent, touched, nt, s, v, -1)
+                if dist[s] == np.inf:
+                    if track:
+                        touched[nt] = s
+                    nt += 1
+                dist[s] = v
+                parent[s] = -1
                 if lastb[s] != cb:
                     lastb[s] = cb
                     buckets[cb % 3, bn0] = s
@@ -237,18 +198,41 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
             remaining -= 1
             if remaining == 0:
                 break
-        nt, m = relax(free, w, h, c, dist[c], MOVE_LEN, 1.0, dist, settled, parent, touched, nt, improved)
-        for i in range(m):
-            t = improved[i]
-            b = np.int64(dist[t])
-            if lastb[t] != b:
-                lastb[t] = b
-                if b == cb + 1:
-                    buckets[b % 3, bn1] = t
-                    bn1 += 1
-                else:
-                    buckets[b % 3, bn2] = t
-                    bn2 += 1
+        k = dist[c]
+        x = c % w
+        y = (c - x) // w
+        for d in range(8):
+            # the move rule of move_target written out, without its two divisions per move: a
+            # helper function here costs 2.5-4x on this loop (numba; measured on 1000x1000)
+            dx = DX[d]
+            dy = DY[d]
+            nx = x + dx
+            ny = y + dy
+            if nx < 0 or ny < 0 or nx >= w or ny >= h:
+                continue
+            t = c + dy * w + dx
+            if settled[t] or not free[t]:
+                continue
+            if dx != 0 and dy != 0:
+                if not free[c + dx] or not free[c + dy * w]:
+                    continue
+            nd = k + MOVE_LEN[d]
+            if nd < dist[t]:
+                if dist[t] == np.inf:
+                    if track:
+                        touched[nt] = t
+                    nt += 1
+                dist[t] = nd
+                parent[t] = c
+                b = np.int64(nd)
+                if lastb[t] != b:
+                    lastb[t] = b
+                    if b == cb + 1:
+                        buckets[b % 3, bn1] = t
+                        bn1 += 1
+                    else:
+                        buckets[b % 3, bn2] = t
+                        bn2 += 1
     for i in range(n_ports):
         p = ports[i]
         out_v[i] = dist[p] if settled[p] else np.inf

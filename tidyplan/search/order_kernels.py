@@ -21,8 +21,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import (MOVE_LEN, dial, flood, heap_pop, heap_push, improve, make_work,  # noqa: F401
-                                  octile, relax, reset)
+from tidyplan.model.paths import (DX, DY, MOVE_LEN, dial, flood, heap_pop, heap_push, make_work,  # noqa: F401
+                                  octile, reset)
 
 TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
 
@@ -103,7 +103,6 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
         o = octile(w, p, tcell)
         if o > r:
             r = o
-    improved = np.empty(8, dtype=np.int64)
     cap = 1024
     hk = np.empty(cap, dtype=np.float64)
     hc = np.empty(cap, dtype=np.int64)
@@ -112,7 +111,11 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
         s = src_c[i]
         v = src_v[i]
         if v < dist[s]:
-            nt = improve(dist, parent, touched, nt, s, v, -1)
+            if dist[s] == np.inf:
+                touched[nt] = s
+                nt += 1
+            dist[s] = v
+            parent[s] = -1
             hv = max(octile(w, s, tcell) - r, 0.0)
             hk, hc, nh = heap_push(hk, hc, nh, v + hv * (1.0 + TIE), s)
     while nh > 0 and remaining > 0:
@@ -124,11 +127,32 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
             remaining -= 1
             if remaining == 0 or first:
                 break
-        nt, m = relax(free, w, h, c, dist[c], MOVE_LEN, 1.0, dist, settled, parent, touched, nt, improved)
-        for i in range(m):
-            t = improved[i]
-            hv = max(octile(w, t, tcell) - r, 0.0)
-            hk, hc, nh = heap_push(hk, hc, nh, dist[t] + hv * (1.0 + TIE), t)
+        k = dist[c]
+        x = c % w
+        y = c - x
+        y = y // w
+        for d in range(8):
+            dx = DX[d]
+            dy = DY[d]
+            nx = x + dx
+            ny = y + dy
+            if nx < 0 or ny < 0 or nx >= w or ny >= h:
+                continue
+            t = c + dy * w + dx
+            if settled[t] or not free[t]:
+                continue
+            if dx != 0 and dy != 0:
+                if not free[c + dx] or not free[c + dy * w]:
+                    continue
+            nd = k + MOVE_LEN[d]
+            if nd < dist[t]:
+                if dist[t] == np.inf:
+                    touched[nt] = t
+                    nt += 1
+                dist[t] = nd
+                parent[t] = c
+                hv = max(octile(w, t, tcell) - r, 0.0)
+                hk, hc, nh = heap_push(hk, hc, nh, nd + hv * (1.0 + TIE), t)
     for i in range(n_ports):
         p = ports[i]
         out_v[i] = dist[p] if settled[p] else np.inf

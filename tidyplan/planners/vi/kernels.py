@@ -22,7 +22,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.mdp import step_kernel
-from tidyplan.model.paths import _heap_push, dijkstra, heap_pop, move_target, neighbour, relax
+from tidyplan.model.paths import DX, DY, _heap_push, dijkstra, heap_pop, move_target
 
 INF = np.inf
 
@@ -96,16 +96,27 @@ def _layer_discounted(free, w, h, src, val, c_move, gamma, loop_value, out, hk, 
         if val[i] < out[src[i]]:
             out[src[i]] = val[i]
             n = _heap_push(hk, hv, n, val[i], src[i])
-    none = np.empty(0, dtype=np.int64)
-    improved = np.empty(8, dtype=np.int64)
     while n > 0:
         k, c, n = heap_pop(hk, hv, n)
         if settled[c]:
             continue
         settled[c] = True
-        _, m = relax(free, w, h, c, k, c_move, gamma, out, settled, none, none, 0, improved)
-        for i in range(m):
-            n = _heap_push(hk, hv, n, out[improved[i]], improved[i])
+        x = c % w
+        y = (c - x) // w
+        for d in range(8):  # the move rules of paths.move_target, written out: no division per neighbour
+            dx = DX[d]
+            dy = DY[d]
+            if x + dx < 0 or y + dy < 0 or x + dx >= w or y + dy >= h:
+                continue
+            t = c + dy * w + dx
+            if settled[t] or not free[t]:
+                continue
+            if dx != 0 and dy != 0 and (not free[c + dx] or not free[c + dy * w]):
+                continue
+            q = c_move[d] + gamma * k
+            if q < out[t]:
+                out[t] = q
+                n = _heap_push(hk, hv, n, q, t)
     if loop_value < INF:
         for c in range(C):
             if free[c] and not settled[c]:
@@ -145,10 +156,8 @@ def _slip_sweeps(free, w, h, exit_v, c_move, slip, out, tgt, nleg, cells, tol, m
             continue
         cells[nc] = c
         nc += 1
-        x = c % w
-        y = (c - x) // w
         for d in range(8):
-            t = neighbour(free, w, h, c, x, y, d)
+            t = move_target(free, w, h, c, d)
             if t >= 0:
                 tgt[c, d] = t
                 nleg[c] += 1
@@ -302,9 +311,13 @@ def sweep(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, place
                     best = 0.0
                 else:
                     best = INF
-                    for d in range(8):
-                        t = neighbour(free, w, h, c, x, y, d)
-                        if t < 0:
+                    for d in range(8):  # the move rules of paths.move_target, written out
+                        dx = DX[d]
+                        dy = DY[d]
+                        if x + dx < 0 or y + dy < 0 or x + dx >= w or y + dy >= h:
+                            continue
+                        t = c + dy * w + dx
+                        if not free[t] or (dx != 0 and dy != 0 and (not free[c + dx] or not free[c + dy * w])):
                             continue
                         q = c_move[d] + gamma * old_row[t]
                         if q < best:
