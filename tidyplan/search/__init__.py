@@ -6,7 +6,10 @@ Public helpers (see docs/ordering.md):
   jobs in that order (approach cells chosen jointly), e.g. as an MCTS rollout or value estimate.
 * ``OrderEvaluator``: the same, in travel cells, with a repair mode for orders that block themselves.
 * ``solve_exact(world)``: the (done set, robot cell) DP, proven optimal, for few objects.
-* ``build_static`` / ``lower_bound_cells``: the static port model and its certified lower bound.
+* ``build_static`` / ``lower_bound_cells``: the static port model and its certified lower bound,
+  from the bound library ``tidyplan.search.bounds`` (ports, static distances, relaxations, rtdp's
+  cost-to-go tables).
+* ``baseline.baseline_actions``: the SPEC baseline from any floor state (greedy, rtdp).
 
 The planners live in ``tidyplan.planners.ordering`` (``ordering``),
 ``tidyplan.planners.peers.ortools_planner`` (``ortools``) and ``tidyplan.planners.peers.lkh_planner`` (``lkh``);
