@@ -44,6 +44,16 @@ def move_target(free, w, h, c, d):
     return t
 
 
+@nb.njit(cache=True, inline="always")
+def octile(w, a, b):
+    """Octile distance (cells) between cells ``a`` and ``b``: the length of the shortest 8-connected
+    path on an open floor, a lower bound of every legal path."""
+    dx = abs(a % w - b % w)
+    dy = abs(a // w - b // w)
+    lo = min(dx, dy)
+    return (max(dx, dy) - lo) + lo * 1.4142135623730951
+
+
 @nb.njit(cache=True)
 def heap_push_fixed(hk, hv, n, k, v):
     """Push (k, v) on the binary min-heap ``hk/hv[:n]`` (room for one more); returns n + 1."""
@@ -100,67 +110,100 @@ def heap_pop(hk, hv, n):
 
 
 @nb.njit(cache=True)
-def dijkstra(free, w, h, sources, init, dist, parent):
-    """Multi-source Dijkstra: ``dist[c]`` = min over sources s of ``init[s] + len(path s -> c)``.
+def make_work(C):
+    """A Dijkstra workspace for a grid of ``C`` cells (dist = inf, flags cleared), reused across
+    legs: (dist, settled, is_port, parent, lastb, touched, buckets); ``reset`` clears a leg's marks."""
+    dist = np.full(C, np.inf)
+    settled = np.zeros(C, dtype=np.bool_)
+    is_port = np.zeros(C, dtype=np.bool_)
+    parent = np.full(C, -2, dtype=np.int64)
+    lastb = np.full(C, -1, dtype=np.int64)
+    touched = np.empty(C, dtype=np.int64)
+    buckets = np.empty((3, C), dtype=np.int32)
+    return dist, settled, is_port, parent, lastb, touched, buckets
 
-    ``free`` is the enterable mask; sources need not be enterable themselves (a robot may stand
-    anywhere it already is). ``parent[c]`` is the previous cell on a shortest path (-1 at sources,
-    -2 where unreached). Fills ``dist``/``parent`` in place and returns the number of settled cells.
+
+@nb.njit(cache=True)
+def reset(dist, settled, parent, lastb, touched, nt):
+    """Undo a leg's marks on the ``nt`` touched cells."""
+    for i in range(nt):
+        c = touched[i]
+        dist[c] = np.inf
+        settled[c] = False
+        parent[c] = -2
+        lastb[c] = -1
+
+
+@nb.njit(cache=True)
+def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets):
+    """The project's one Dijkstra kernel: multi-source, sources ``sc[:ns]`` with initial costs
+    ``sv`` in ascending order (finite), under mask ``free``, stopped once every port
+    ``ports[:n_ports]`` is settled (all reachable cells when ``n_ports`` is 0). Writes the port costs
+    (inf if unreached) to ``out_v[:n_ports]`` and returns the number of cells reached (all of them
+    settled when it ran to the end); ``dist``/``parent`` hold them (``parent`` -1 at a source, -2
+    where unreached), and ``touched[:k]`` lists them when ``touched`` is not empty.
 
     The queue is Dial's bucket queue with buckets one cell wide: every move is at least one cell
-    long, so no cell of the lowest bucket can improve another one in it (all are final, in any
-    order), and a relaxation lands one or two buckets ahead, so a ring of three buckets suffices.
+    long, so every cell in the lowest bucket is final (no heap order needed), and a relaxation
+    lands one or two buckets ahead, so three buckets in a ring suffice. Each cell sits at most
+    once in a bucket, so a bucket holds at most C cells. Cells of one bucket come out last-in
+    first-out, which fixes the parents where shortest paths tie.
     """
-    C = w * h
-    for c in range(C):
-        dist[c] = np.inf
-        parent[c] = -2
-    order = np.argsort(init)
-    ns = 0
-    for i in range(len(order)):
-        if np.isfinite(init[order[i]]):
-            ns += 1
-    if ns == 0:
-        return 0
-    settled = np.zeros(C, dtype=np.bool_)
-    lastb = np.full(C, -1, dtype=np.int64)
-    buckets = np.empty((3, C), dtype=np.int32)
-    count = np.zeros(3, dtype=np.int64)
+    track = len(touched) > 0
+    nt = 0
     si = 0
-    cb = np.int64(np.floor(init[order[0]]))
-    n_settled = 0
+    bn0 = 0
+    bn1 = 0
+    bn2 = 0
+    cb = np.int64(sv[0]) if ns > 0 else np.int64(0)
+    remaining = 0
+    for i in range(n_ports):
+        if not is_port[ports[i]]:
+            is_port[ports[i]] = True
+            remaining += 1
+    all_cells = n_ports == 0
     while True:
-        while si < ns and np.int64(np.floor(init[order[si]])) <= cb:
-            s = sources[order[si]]
-            v = init[order[si]]
+        while si < ns and np.int64(sv[si]) <= cb:
+            s = sc[si]
+            v = sv[si]
             si += 1
             if v < dist[s]:
+                if dist[s] == np.inf:
+                    if track:
+                        touched[nt] = s
+                    nt += 1
                 dist[s] = v
                 parent[s] = -1
                 if lastb[s] != cb:
                     lastb[s] = cb
-                    slot = cb % 3
-                    buckets[slot, count[slot]] = s
-                    count[slot] += 1
-        slot = cb % 3
-        if count[slot] == 0:
-            if count[(cb + 1) % 3] == 0 and count[(cb + 2) % 3] == 0:
+                    buckets[cb % 3, bn0] = s
+                    bn0 += 1
+        if bn0 == 0:
+            if bn1 == 0 and bn2 == 0:
                 if si >= ns:
                     break
-                cb = np.int64(np.floor(init[order[si]]))
-            else:
-                cb += 1
+                cb = np.int64(sv[si])
+                continue
+            cb += 1
+            bn0 = bn1
+            bn1 = bn2
+            bn2 = 0
             continue
-        count[slot] -= 1
-        c = buckets[slot, count[slot]]
+        bn0 -= 1
+        c = buckets[cb % 3, bn0]
         if settled[c]:
             continue
         settled[c] = True
-        n_settled += 1
+        if not all_cells and is_port[c]:
+            remaining -= 1
+            if remaining == 0:
+                break
         k = dist[c]
         x = c % w
         y = (c - x) // w
         for d in range(8):
+            # the move rule of move_target written out, without its two divisions per move: a
+            # helper function here costs 2.5-4x on this loop (numba; measured on 1000x1000)
             dx = DX[d]
             dy = DY[d]
             nx = x + dx
@@ -175,19 +218,65 @@ def dijkstra(free, w, h, sources, init, dist, parent):
                     continue
             nd = k + MOVE_LEN[d]
             if nd < dist[t]:
+                if dist[t] == np.inf:
+                    if track:
+                        touched[nt] = t
+                    nt += 1
                 dist[t] = nd
                 parent[t] = c
-                b = np.int64(np.floor(nd))
+                b = np.int64(nd)
                 if lastb[t] != b:
                     lastb[t] = b
-                    bs = b % 3
-                    buckets[bs, count[bs]] = t
-                    count[bs] += 1
-    return n_settled
+                    if b == cb + 1:
+                        buckets[b % 3, bn1] = t
+                        bn1 += 1
+                    else:
+                        buckets[b % 3, bn2] = t
+                        bn2 += 1
+    for i in range(n_ports):
+        p = ports[i]
+        out_v[i] = dist[p] if settled[p] else np.inf
+        is_port[p] = False
+    return nt
 
 
 @nb.njit(cache=True)
-def _flood(free, w, h, start):
+def dijkstra(free, w, h, sources, init, dist, parent):
+    """Multi-source Dijkstra: ``dist[c]`` = min over sources s of ``init[s] + len(path s -> c)``.
+
+    ``free`` is the enterable mask; sources need not be enterable themselves (a robot may stand
+    anywhere it already is). ``parent[c]`` is the previous cell on a shortest path (-1 at sources,
+    -2 where unreached). Fills ``dist``/``parent`` in place and returns the number of settled cells.
+    A whole-grid run of ``dial`` (sources by ``np.argsort`` of their costs).
+    """
+    C = w * h
+    for c in range(C):
+        dist[c] = np.inf
+        parent[c] = -2
+    order = np.argsort(init)
+    ns = 0
+    for i in range(len(order)):
+        if np.isfinite(init[order[i]]):
+            ns += 1
+    if ns == 0:
+        return 0
+    sc = np.empty(ns, dtype=np.int64)
+    sv = np.empty(ns, dtype=np.float64)
+    for i in range(ns):
+        sc[i] = sources[order[i]]
+        sv[i] = init[order[i]]
+    none = np.empty(0, dtype=np.int64)
+    return dial(free, w, h, sc, sv, ns, none, 0, np.empty(0), dist, np.zeros(C, dtype=np.bool_),
+                np.empty(0, dtype=np.bool_), parent, np.full(C, -1, dtype=np.int64), none,
+                np.empty((3, C), dtype=np.int32))
+
+
+@nb.njit(cache=True)
+def flood(free, w, h, start):
+    """bool[C]: the cells reachable from ``start`` by legal moves. A diagonal move is legal only
+    when both cells it cuts past are free, so it can always be replaced by two straight moves: the
+    component is the 4-connected one (four neighbours, no divisions per move; about ten times
+    faster on large floors than expanding all eight moves)."""
     C = w * h
     seen = np.zeros(C, dtype=np.bool_)
     stack = np.empty(C + 1, dtype=np.int64)
@@ -197,18 +286,29 @@ def _flood(free, w, h, start):
     while top > 0:
         top -= 1
         c = stack[top]
-        for d in range(8):
-            t = move_target(free, w, h, c, d)
-            if t >= 0 and not seen[t]:
-                seen[t] = True
-                stack[top] = t
-                top += 1
+        x = c % w
+        if x > 0 and free[c - 1] and not seen[c - 1]:
+            seen[c - 1] = True
+            stack[top] = c - 1
+            top += 1
+        if x < w - 1 and free[c + 1] and not seen[c + 1]:
+            seen[c + 1] = True
+            stack[top] = c + 1
+            top += 1
+        if c >= w and free[c - w] and not seen[c - w]:
+            seen[c - w] = True
+            stack[top] = c - w
+            top += 1
+        if c + w < C and free[c + w] and not seen[c + w]:
+            seen[c + w] = True
+            stack[top] = c + w
+            top += 1
     return seen
 
 
 def reachable_mask(free: np.ndarray, w: int, h: int, start: int) -> np.ndarray:
     """bool[C]: cells reachable from ``start`` by legal moves."""
-    return _flood(free, w, h, start)
+    return flood(free, np.int64(w), np.int64(h), np.int64(start))
 
 
 def distance_field(
