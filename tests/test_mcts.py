@@ -15,10 +15,10 @@ import tidyplan as tp
 from conftest import GOLDEN, GOLDEN_FIGURES
 from tidyplan.model.legs import plan_leg
 from tidyplan.planners.mcts.jobs import JobTables, job_row, refine_order
-from tidyplan.planners.mcts.porttree import PortTree
+from tidyplan.planners.mcts.porttree import port_tree
 from tidyplan.planners.mcts.ports import (PortModel, chain_cost, construct_complete, insertion_complete, nn_complete,
                                  quick_insertion_complete)
-from tidyplan.planners.mcts.tree import Tree
+from tidyplan.search.tree import Tree
 from tidyplan.search import evaluate_order, evaluator_for
 from tidyplan.planners.base import Budget
 from tidyplan.planners.mcts.planner import MCTSPlanner
@@ -181,19 +181,20 @@ def test_seconds_budget_with_an_injected_clock_is_deterministic():
 def test_act_closed_loop_with_changing_budgets():
     world, mdp = _mdp("golden-04.yaml")
     planner = MCTSPlanner()
+    ctl = planner.controller(mdp)
     s, acts, k = mdp.initial_state, [], 0
     while not mdp.is_terminal(s):
-        a = planner.act(s, Budget(iterations=200 if k % 2 else 2_000), mdp=mdp)
+        a = ctl.act(s, Budget(iterations=200 if k % 2 else 2_000))
         s, _ = mdp.step(s, a)
         acts.append(a)
         k += 1
     res = tp.simulate(world, acts)
     greedy = tp.simulate(world, tp.make_planner("greedy").plan(mdp).actions)
     assert res.valid and res.t_total < greedy.t_total
-    pol = planner.__dict__["_policy"]
+    pol = ctl.search
     assert pol.decisions < len(acts)  # searched once per job, not per primitive step
     with pytest.raises(ValueError):
-        MCTSPlanner().act(mdp.initial_state)
+        MCTSPlanner().controller(None)
 
 
 def test_act_resumes_a_carried_object():
@@ -203,9 +204,10 @@ def test_act_resumes_a_carried_object():
         s, _ = mdp.step(s, a)
     assert s.carried == 0
     planner = MCTSPlanner()
+    ctl = planner.controller(mdp)
     acts = []
     while not mdp.is_terminal(s):
-        a = planner.act(s, Budget(iterations=100), mdp=mdp)
+        a = ctl.act(s, Budget(iterations=100))
         s, _ = mdp.step(s, a)
         acts.append(a)
     assert (s.done >> 0) & 1
@@ -270,7 +272,7 @@ def test_bounded_tree_reuse():
 def test_compaction_keeps_a_consistent_subtree():
     _, mdp = _mdp("golden-08.yaml")
     planner = MCTSPlanner()
-    from tidyplan.planners.mcts.planner import _Search
+    from tidyplan.planners.mcts.exact import ExactSearch as _Search
 
     srch = _Search(planner, mdp)
     srch._set_root(mdp.initial_state)
@@ -302,8 +304,9 @@ def test_primitive_mode_act_is_deterministic():
     runs = []
     for _ in range(2):
         planner, s, acts = MCTSPlanner(mode="primitive", rollout="random", seed=3), mdp.initial_state, []
+        ctl = planner.controller(mdp, Budget(iterations=100))
         while not mdp.is_terminal(s) and len(acts) < 200:
-            a = planner.act(s, Budget(iterations=100), mdp=mdp)
+            a = ctl.act(s)
             s, _ = mdp.step(s, a)
             acts.append(a)
         runs.append(acts)
@@ -450,13 +453,13 @@ def test_port_tree_compaction_keeps_a_consistent_subtree(large):
 
     pm = PortModel.build(world, evaluator_for(mdp).comp)
     n = world.n_objects
-    t = PortTree(8, pm.P)
-    t.add_root(-1, pm.start_vector())
+    t = port_tree(8, pm.P)
+    t.add_root(-1, floats=pm.start_vector())
     done = np.zeros(n, dtype=np.bool_)
     inc = np.empty(n, dtype=np.int64)
     inc_cost = np.array([np.inf])
     t.ensure_free(600, 1 << 20)
-    run_chunk(t.T, 0, done, n, 500, 1.0, 1000.0, n, 0, 0.0, np.ones(1, np.uint64), pm.R, inc, inc_cost, *pm.args)
+    run_chunk(t, 0, done, n, 500, 1.0, 1000.0, n, 0, 0.0, np.ones(1, np.uint64), pm.R, inc, inc_cost, pm.args)
     assert not done.any() and t.N[0] == 500 and np.isfinite(inc_cost[0])
     assert chain_cost(-1, pm.start_vector(), inc, n, *pm.args) == pytest.approx(inc_cost[0])  # the incumbent's cost
     child = int(t.children[0, 0])

@@ -131,10 +131,11 @@ def test_none_is_the_only_default_sentinel():
 def test_act_keeps_a_seconds_budget_per_call():
     world, mdp = _golden("golden-04.yaml")
     planner = MCTSPlanner()
+    ctl = planner.controller(mdp)
     s, acts = mdp.initial_state, []
     while not mdp.is_terminal(s):
         clock = FakeClock(0.001)
-        a = planner.act(s, Budget(seconds=0.02, clock=clock), mdp=mdp)
+        a = ctl.act(s, Budget(seconds=0.02, clock=clock))
         assert clock.t <= 0.02 + grace_seconds(0.02)
         s, _ = mdp.step(s, a)
         acts.append(a)
@@ -172,7 +173,7 @@ def test_refuses_a_floor_that_would_not_fit_before_allocating(monkeypatch):
 
     monkeypatch.setattr(mod, "fallback_plan", boom)
     monkeypatch.setattr(mod, "PortSearch", boom)
-    monkeypatch.setattr(mod, "_Search", boom)
+    monkeypatch.setattr(mod, "ExactSearch", boom)
     with pytest.raises(tp.PlannerRefusedError, match=r"MiB.*max_memory=1e\+07") as exc:
         MCTSPlanner(max_memory=1e7).plan(mdp)
     assert "600x600" in str(exc.value) and "\n" not in str(exc.value)

@@ -32,37 +32,29 @@ from tidyplan.search.evaluate import evaluator_for
 from tidyplan.search.surrogate import push
 from tidyplan.planners.mcts.costs import SAFETY, box_cells, free_cells, legs_cells, max_ports, node_bytes, port_model_cells, static_bytes
 from tidyplan.planners.mcts.policies import CALLABLE, CONST, GREEDY, ORDERING, RANDOM
-from tidyplan.planners.mcts.porttree import PORT_CALLABLE, PORT_CONST, PortTree, backup, descend, run_chunk, unmark
+from tidyplan.planners.mcts.porttree import PORT_CALLABLE, PORT_CONST, leaves, port_tree, root_children, run_chunk
+from tidyplan.planners.mcts.search import SearchDriver
+from tidyplan.search.tree import Tree, descend, finish, start
 from tidyplan.planners.mcts.ports import NEAREST, ORDER, RAND, PortModel, chain_cost, construct_complete, nn_complete
 
 MAX_NODES = 1 << 20        # tree nodes kept at most (about 200 MiB); past it a decision stops searching
 KIND = {GREEDY: NEAREST, ORDERING: ORDER, RANDOM: RAND, CONST: PORT_CONST, CALLABLE: PORT_CALLABLE}
 
 
-class PortSearch:
-    """Runtime of one ``mcts`` planner on one MDP with the static port model."""
+class PortSearch(SearchDriver):
+    """The static path's runtime of one ``mcts`` planner on one MDP (the port model)."""
 
     def __init__(self, planner, mdp, rollout, rng: np.ndarray, meter, fallback, rate: float):
-        self.p = planner
-        self.mdp = mdp
-        self.world = mdp.world
-        self.n = self.world.n_objects
+        super().__init__(planner, mdp, meter)
         self.rollout = rollout
         self.kind = KIND[rollout.kind]
         self.rng = rng
-        self.meter = meter
         self.fb = fallback
         self.rate = rate
         self.sp = self.world.s_per_cell
         self.max_depth = planner.max_depth if planner.max_depth is not None else self.n
         room = planner.max_memory - static_bytes(self.world, planner.width)
         self.max_nodes = int(min(MAX_NODES, max(1024, room // node_bytes(planner.width, max_ports(self.world)))))
-        self.iterations = 0
-        self.nodes_created = 0
-        self.decisions = 0
-        self.reused_nodes = 0
-        self.rollout_calls = 0
-        self.capped = False
 
     def estimates(self) -> dict:
         """Estimated seconds of the evaluator's flood, the port model, the construction and the exact
@@ -108,8 +100,8 @@ class PortSearch:
         rate = self.model_s / max(port_model_cells(self.world, self.p.k_near), 1.0)
         est["evaluation"] = 2.0 * SAFETY * rate * (legs_cells(self.world, self.fb.legs) + box_cells(self.world, 0.0))
         reserve = est["evaluation"] if meter.deadline is not None else 0.0
-        tree = PortTree(self.p.width, self.pm.P, 1024)
-        root = tree.add_root(-1, x0)
+        tree = port_tree(self.p.width, self.pm.P)
+        root = tree.add_root(-1, floats=x0, fresh=True)
         self.nodes_created += 1
         order: list[int] = []
         root_stats = None
@@ -120,14 +112,14 @@ class PortSearch:
                 order += rest
                 meter.cut(f"search: the last {len(rest)} of {n} job decisions took the incumbent's order")
                 break
-            deadline = self._deadline(left, reserve)
+            deadline = self.deadline(left, reserve)
             self.decisions += 1
             self._search(tree, root, done, left, inc, inc_cost, meter.budget.iterations, deadline, clock)
             a = self._commit(tree, root, done, inc, left)
             if root_stats is None:
                 root_stats = [{"job": r["job"], "visits": r["visits"],
                                "mean_cost": self.seconds(r["mean"]), "best_cost": self.seconds(r["best"])}
-                              for r in tree.root_children(root)]
+                              for r in root_children(tree, root)]
             root = self._advance(tree, root, a)
             done[a] = True
             order.append(a)
@@ -151,7 +143,7 @@ class PortSearch:
         stats["t_refined"] = travel * self.sp + self.world.t_handling
         return actions, stats, stats["t_refined"]
 
-    def _rest(self, tree: PortTree, root: int, done, inc, left: int) -> list[int]:
+    def _rest(self, tree: Tree, root: int, done, inc, left: int) -> list[int]:
         """The jobs still to do, in the incumbent's order (order-building completions), else by the
         nearest-neighbour completion from the root."""
         if self.kind not in (PORT_CALLABLE, PORT_CONST):
@@ -160,17 +152,8 @@ class PortSearch:
         nn_complete(int(tree.action[root]), tree.X[root].copy(), done, left, self.pm.R, *self.A, out)
         return [int(j) for j in out]
 
-    def _deadline(self, left: int, reserve: float) -> Optional[float]:
-        """This decision gets 2/(left+1) of the seconds left after the final evaluation's reserve."""
-        meter = self.meter
-        if meter.deadline is None:
-            return None
-        now = meter.clock()
-        rest = meter.deadline - reserve - now
-        return now + max(0.0, rest) * 2.0 / (left + 1)
-
     # -- one decision ------------------------------------------------------------------------------
-    def _search(self, tree: PortTree, root: int, done, left: int, inc, inc_cost, iterations, deadline, clock) -> None:
+    def _search(self, tree: Tree, root: int, done, left: int, inc, inc_cost, iterations, deadline, clock) -> None:
         if left <= 1:
             return
         if self.kind in (PORT_CALLABLE, PORT_CONST):  # no incumbent: a nearest-neighbour completion
@@ -181,41 +164,38 @@ class PortSearch:
         scale = float(togo - np.min(tree.X[root]))
         scale = scale if 0.0 < scale < math.inf else 1.0
         const_cells = self.rollout.value / self.sp
-        ran = 0
-        chunk = 4 if deadline is not None else 256
-        while iterations is None or ran < iterations:
-            now = clock()
-            if deadline is not None and now >= deadline:
-                break
-            want = chunk if iterations is None else min(chunk, iterations - ran)
-            if tree.size + want + 2 > self.max_nodes:
-                want = self.max_nodes - tree.size - 2
-                if want <= 0:
-                    self.capped = True
-                    break
-            tree.ensure_free(want + 2, self.max_nodes)
-            before = tree.size
-            if self.kind == PORT_CALLABLE:
-                did = self._chunk_callable(tree, root, done, left, want, scale)
-            else:
-                did = int(run_chunk(tree.T, root, done, left, want, self.p.c, scale, self.max_depth, self.kind,
-                                    const_cells, self.rng, self.pm.R, inc, inc_cost, *self.A))
-                if self.kind != PORT_CONST:
-                    self.rollout_calls += did
-            self.nodes_created += tree.size - before
-            ran += did
-            if did == 0:
-                break
-            if deadline is not None:  # size the next chunk to about a quarter of the time left
-                per = max(clock() - now, 1e-9) / did
-                chunk = int(min(1024, max(1, 0.25 * (deadline - clock()) / per)))
-        self.iterations += ran
+        self.grow(iterations, deadline, clock,
+                  lambda k: self._chunk(tree, root, done, left, k, scale, const_cells, inc, inc_cost), 256, 1024)
 
-    def _chunk_callable(self, tree: PortTree, root: int, done, left: int, chunk: int, scale: float) -> int:
+    def _chunk(self, tree: Tree, root: int, done, left: int, want: int, scale: float, const_cells: float, inc,
+               inc_cost) -> int:
+        """Up to ``want`` iterations (0 once the tree has ``max_nodes`` nodes)."""
+        if tree.size + want + 2 > self.max_nodes:
+            want = self.max_nodes - tree.size - 2
+            if want <= 0:
+                self.capped = True
+                return 0
+        tree.ensure_free(want + 2, self.max_nodes)
+        before = tree.size
+        if self.kind == PORT_CALLABLE:
+            did = self._chunk_callable(tree, root, done, left, want, scale)
+        else:
+            did = run_chunk(tree, root, done, left, want, self.p.c, scale, self.max_depth, self.kind, const_cells,
+                            self.rng, self.pm.R, inc, inc_cost, self.A)
+            if self.kind != PORT_CONST:
+                self.rollout_calls += did
+        self.nodes_created += tree.size - before
+        return did
+
+    def _chunk_callable(self, tree: Tree, root: int, done, left: int, chunk: int, scale: float) -> int:
         fn = self.rollout.fn
         T = tree.T
+        M = leaves(root, done, left, PORT_CALLABLE, 0.0, self.rng, self.pm.R, self.A, np.empty(1, np.int64),
+                   np.zeros(1))
+        esamp = np.zeros(self.max_depth + 1)
         for _ in range(chunk):
-            leaf = descend(T, root, done, left, self.p.c, scale, self.max_depth, self.pm.cmin, *self.A)
+            start(T, M)
+            leaf, _, _ = descend(T, M, root, self.p.c, scale, self.max_depth, esamp)
             rest = left - int(tree.depth[leaf] - tree.depth[root])
             value = float(np.min(tree.X[leaf]))
             if rest > 0:
@@ -224,8 +204,7 @@ class PortSearch:
                 togo = float(fn(self.mdp, State(cell, mask, -1)))
                 value += (togo - float(self.pm.hand[~done].sum())) / self.sp
                 self.rollout_calls += 1
-            unmark(T, leaf, root, done)
-            backup(T, leaf, value, root)
+            finish(T, M, leaf, value, root, esamp)
         return chunk
 
     def _exit_cell(self, last: int, port: int) -> int:
@@ -236,40 +215,35 @@ class PortSearch:
             return int(sm.obj_ports[last, port])
         return int(sm.rec_ports[sm.rec[last], port])
 
-    def _commit(self, tree: PortTree, root: int, done, inc, left: int) -> int:
+    def _commit(self, tree: Tree, root: int, done, inc, left: int) -> int:
         """The incumbent's next job (order-building completions), else the root child with the least
         best return (ties: more visits, then expansion order)."""
         if self.kind not in (PORT_CALLABLE, PORT_CONST):
             return int(inc[0])
         best = None
-        for s in range(max(int(tree.nexp[root]), 0)):
-            u = int(tree.children[root, s])
+        for s, (job, u) in enumerate(tree.expanded(root)):
             if tree.N[u] > 0:
                 key = (round(float(tree.best[u]), 9), -int(tree.N[u]), s)
                 if best is None or key < best[0]:
-                    best = (key, int(tree.order[root, s]))
+                    best = (key, job)
         if best is not None:
             return best[1]
         out = np.empty(left, dtype=np.int64)  # nothing searched: the nearest-neighbour step
         nn_complete(int(tree.action[root]), tree.X[root].copy(), done, left, self.pm.R, *self.A, out)
         return int(out[0])
 
-    def _advance(self, tree: PortTree, root: int, a: int) -> int:
+    def _advance(self, tree: Tree, root: int, a: int) -> int:
         """Make the state after job ``a`` the root, keeping its subtree when it has one."""
         u = tree.child(root, a)
         if u >= 0 and self.p.reuse_tree:
-            new = tree.reuse(u, self.p.reuse_max_nodes)
+            new = tree.reuse(u, self.p.reuse_max_nodes, min_capacity=1024)
             self.reused_nodes += tree.size
             return new
         P = self.pm.P
         e, x = np.empty(P), np.empty(P)
         push(int(tree.action[root]), tree.X[root].copy(), a, e, x, *self.A)
         self.nodes_created += 1
-        return tree.add_root(a, x)
-
-    def counters(self) -> dict:
-        return {"iterations": self.iterations, "nodes": self.nodes_created, "decisions": self.decisions,
-                "reused_nodes": self.reused_nodes, "rollout_calls": self.rollout_calls}
+        return tree.add_root(a, floats=x, fresh=True)
 
 
 def _chain(pm: PortModel, order: list[int]) -> float:

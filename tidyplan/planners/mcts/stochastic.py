@@ -18,9 +18,8 @@ model's job (same end cells), so a sequence costs what ``JobTables`` says.
 
 from __future__ import annotations
 
-import math
 import time
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numba as nb
 import numpy as np
@@ -31,6 +30,7 @@ from tidyplan.errors import InvalidPlanError
 from tidyplan.model.paths import DX, DY, dijkstra
 from tidyplan.planners.mcts.jobs import _reach_cells, floor_fields
 from tidyplan.planners.mcts.policies import rng_next
+from tidyplan.search.tree import Tree, leaf_model, run
 
 PENALTY = 1e9           # sampled cost of a job that cannot be finished (an object walled in by a miss)
 STEP_CAP = 100_000      # primitive actions per sampled job before it counts as stuck
@@ -119,98 +119,104 @@ def nearest_job(W, free, obj_cell, status, cell):
     return best
 
 
-# ----------------------------------------------------------------------------- open-loop UCT
-@nb.njit(cache=True)
-def open_loop_search(W, dyn, free0, obj_cell0, status0, cell0, iterations, c_uct, rng, N, Wsum, Csum, children, job,
-                     size0=0):
-    """Run ``iterations`` open-loop UCT iterations from the root (node 0) of a tree over job prefixes.
+# ----------------------------------------------------------------------------- open-loop UCT (a leaf model)
+class SampledModel(NamedTuple):
+    """Open-loop job prefixes under noise, as a leaf model of ``tidyplan.search.tree``: the world
+    tuple ``W``, the dynamics, the decision's floor (``free0``, ``obj_cell0``, ``status0``,
+    ``cell0``), its per-iteration copy (``free``, ``obj_cell``, ``status``, ``cell[0]``, ``dead[0]``:
+    a job could not be finished) and the planner's RNG. Nodes carry no payload; every edge taken is
+    sampled (its seconds go to the tree's ``esum``) and a leaf is valued by the sampled
+    nearest-object completion."""
 
-    ``N``/``Wsum``/``Csum``/``job`` (per node) and ``children[node, object]`` are preallocated for
-    one node per iteration plus the root; ``Wsum`` sums sampled seconds to go from the node's parent,
-    ``Csum`` the sampled seconds of the node's own job. ``size0`` = 0 starts a fresh tree, else the
-    node count a previous call returned (the search goes on: chunks of one search give the same
-    tree as one call). Returns the number of nodes used."""
-    n = len(status0)
-    size = size0
-    if size0 == 0:
-        size = 1
-        N[0] = 0
-        Wsum[0] = 0.0
-        for j in range(n):
-            children[0, j] = -1
-    path = np.empty(n + 1, dtype=np.int64)
-    costs = np.empty(n + 1, dtype=np.float64)
-    for it in range(iterations):
-        free = free0.copy()
-        obj_cell = obj_cell0.copy()
-        status = status0.copy()
-        cell = cell0
-        v = 0
-        depth = 0
-        expanded = False
-        while True:
-            # first untried undone job (by index), else UCT among the children
-            nxt = -1
-            left = 0
-            for j in range(n):
-                if status[j] == 0:
-                    left += 1
-                    if nxt < 0 and children[v, j] < 0:
-                        nxt = j
-            if left == 0:
-                break
-            if nxt >= 0:
-                u = size
-                size += 1
-                children[v, nxt] = u
-                for j in range(n):
-                    children[u, j] = -1
-                N[u] = 0
-                Wsum[u] = 0.0
-                Csum[u] = 0.0
-                job[u] = nxt
-                expanded = True
-            else:
-                scale = Wsum[0] / N[0] if N[0] > 0 else 1.0
-                if not scale > 0.0:
-                    scale = 1.0
-                lnN = math.log(max(N[v], 1))
-                u = -1
-                bs = np.inf
-                for j in range(n):
-                    if status[j] != 0:
-                        continue
-                    x = children[v, j]
-                    s = (Wsum[x] / N[x]) / scale - c_uct * math.sqrt(lnN / N[x])
-                    if s < bs:
-                        bs = s
-                        u = x
-            cell, sec = sample_job(W, dyn, free, obj_cell, status, cell, job[u], rng)
-            path[depth] = u
-            costs[depth] = sec
-            depth += 1
-            v = u
-            if expanded or sec >= PENALTY:
-                break
-        # rollout: nearest object first, sampled
-        tail = 0.0
-        while tail < PENALTY:
-            j = nearest_job(W, free, obj_cell, status, cell)
-            if j < 0:
-                if np.any(status == 0):
-                    tail += PENALTY
-                break
-            cell, sec = sample_job(W, dyn, free, obj_cell, status, cell, j, rng)
-            tail += sec
-        togo = tail
-        for k in range(depth - 1, -1, -1):
-            togo += costs[k]
-            N[path[k]] += 1
-            Wsum[path[k]] += togo
-            Csum[path[k]] += costs[k]
-        N[0] += 1
-        Wsum[0] += togo
-    return size
+    W: tuple
+    dyn: np.ndarray
+    free0: np.ndarray
+    obj_cell0: np.ndarray
+    status0: np.ndarray
+    cell0: int
+    free: np.ndarray
+    obj_cell: np.ndarray
+    status: np.ndarray
+    cell: np.ndarray
+    dead: np.ndarray
+    rng: np.ndarray
+
+
+@nb.njit(cache=True)
+def _begin(M, T):
+    M.free[:] = M.free0
+    M.obj_cell[:] = M.obj_cell0
+    M.status[:] = M.status0
+    M.cell[0] = M.cell0
+    M.dead[0] = False
+    return True
+
+
+@nb.njit(cache=True)
+def _terminal(M, T, v, d):
+    return M.dead[0] or not np.any(M.status == 0)
+
+
+@nb.njit(cache=True)
+def _init_node(M, T, v):
+    """The undone jobs, by index (the state is random: no lookahead to sort by)."""
+    m = 0
+    for j in range(len(M.status)):
+        if M.status[j] == 0:
+            T.order[v, m] = j
+            m += 1
+    T.norder[v] = m
+    T.nexp[v] = 0
+
+
+@nb.njit(cache=True)
+def _expand(M, T, v, u):
+    pass
+
+
+@nb.njit(cache=True)
+def _step(M, T, u, d):
+    """Sample the edge's job on the iteration's floor; its seconds are the edge's cost."""
+    cell, sec = sample_job(M.W, M.dyn, M.free, M.obj_cell, M.status, M.cell[0], T.action[u], M.rng)
+    M.cell[0] = cell
+    if sec >= PENALTY:
+        M.dead[0] = True
+    return sec
+
+
+@nb.njit(cache=True)
+def _leaf(M, T, v, d):
+    """Rollout: nearest object first, sampled."""
+    tail = 0.0
+    cell = M.cell[0]
+    while tail < PENALTY:
+        j = nearest_job(M.W, M.free, M.obj_cell, M.status, cell)
+        if j < 0:
+            if np.any(M.status == 0):
+                tail += PENALTY
+            break
+        cell, sec = sample_job(M.W, M.dyn, M.free, M.obj_cell, M.status, cell, j, M.rng)
+        tail += sec
+    return tail
+
+
+leaf_model(SampledModel, begin=_begin, is_terminal=_terminal, init_node=_init_node, expand=_expand, step=_step,
+           leaf_value=_leaf)
+
+
+def sampled_model(W: tuple, dyn: np.ndarray, free, obj_cell, status, cell: int, rng: np.ndarray) -> SampledModel:
+    """The leaf model of one decision at the floor (``free``, ``obj_cell``, ``status``, ``cell``)."""
+    return SampledModel(W, dyn, free, obj_cell, status, int(cell), free.copy(), obj_cell.copy(), status.copy(),
+                        np.array([int(cell)], dtype=np.int64), np.zeros(1, dtype=np.bool_), rng)
+
+
+def open_loop_search(tree: Tree, M: SampledModel, iterations: int, c_uct: float) -> int:
+    """``iterations`` more open-loop UCT iterations at the tree's root (node 0), values normalised by
+    the root's running mean; chunks of one search grow the same tree as one call. Returns the nodes
+    in use."""
+    tree.ensure_free(int(iterations) + 2)
+    run(tree.T, M, 0, int(iterations), float(c_uct), 0.0, max(len(M.status0), 1))
+    return tree.size
 
 
 # ----------------------------------------------------------------------------- the controller
@@ -240,12 +246,7 @@ class OpenLoopController:
                   int(world.height), int(world.reach), float(world.s_per_cell), float(world.t_toss),
                   float(world.t_pick))
         self.rng = np.array([(int(seed) * 0x9E3779B97F4A7C15 + 7) % (1 << 64)], dtype=np.uint64)
-        n, cap = world.n_objects, self.iterations + 2
-        self._N = np.zeros(cap, dtype=np.int64)
-        self._Wsum = np.zeros(cap, dtype=np.float64)
-        self._Csum = np.zeros(cap, dtype=np.float64)
-        self._children = np.full((cap, max(n, 1)), -1, dtype=np.int64)
-        self._job = np.full(cap, -1, dtype=np.int64)
+        self.tree = Tree(max(world.n_objects, 1), keyed=True, capacity=self.iterations + 2)
         self.job = -1               # the committed job (object index); -1 = decide at the next act
         self.order: list[int] = []  # committed job + continuation
         self.queue: list[int] = []  # primitive actions of the realised order
@@ -307,16 +308,16 @@ class OpenLoopController:
 
     def _search(self, free, obj_cell, status, cell) -> int:
         """``iterations`` open-loop iterations, in chunks that stop at the seconds budget if any."""
-        args = (self.W, self.dyn, free, obj_cell, status, cell)
-        tail = (self.c, self.rng, self._N, self._Wsum, self._Csum, self._children, self._job)
+        M = sampled_model(self.W, self.dyn, free, obj_cell, status, cell, self.rng)
+        self.tree.add_root(fresh=True)
         if self.seconds is None:
-            return open_loop_search(*args, self.iterations, *tail, 0)
+            return open_loop_search(self.tree, M, self.iterations, self.c)
         t0 = self.clock()
         deadline = t0 + self.seconds
         size, ran, chunk = 0, 0, 4
         while ran < self.iterations:
             k = min(chunk, self.iterations - ran)
-            size = open_loop_search(*args, k, *tail, size)
+            size = open_loop_search(self.tree, M, k, self.c)
             ran += k
             now = self.clock()
             if now >= deadline:
@@ -331,22 +332,24 @@ class OpenLoopController:
         job's mean plus its best child's value (children with at least ``min_visits`` samples; without
         any, the mean of what followed the node). A plain mean would average in every exploratory
         continuation below ``u``."""
-        N = self._N
-        own = self._Csum[u] / N[u]
-        kids = [int(x) for x in self._children[u] if x >= 0 and N[x] >= self.min_visits]
+        t = self.tree
+        N = t.N
+        own = t.esum[u] / N[u]
+        kids = [int(x) for x in t.children[u] if x >= 0 and N[x] >= self.min_visits]
         if not kids:
-            return float(self._Wsum[u] / N[u])
+            return float(t.W[u] / N[u])
         return float(own + min(self._value(x) for x in kids))
 
     def _best_child(self, v: int, jobs: list[int]):
         """(node, job, value) of ``v``'s child with the least ``_value`` (ties: more visits, lower job);
         only children with ``min_visits`` samples compete unless none has them."""
-        kids = [(int(self._children[v, j]), j) for j in jobs if self._children[v, j] >= 0]
-        kids = [(u, j) for u, j in kids if self._N[u] > 0]
+        t = self.tree
+        kids = [(int(t.children[v, j]), j) for j in jobs if t.children[v, j] >= 0]
+        kids = [(u, j) for u, j in kids if t.N[u] > 0]
         if not kids:
             return None
-        enough = [(u, j) for u, j in kids if self._N[u] >= self.min_visits] or kids
-        val, _, j, u = min((round(self._value(u), 9), -int(self._N[u]), j, u) for u, j in enough)
+        enough = [(u, j) for u, j in kids if t.N[u] >= self.min_visits] or kids
+        val, _, j, u = min((round(self._value(u), 9), -int(t.N[u]), j, u) for u, j in enough)
         return u, j, val
 
     # -- realisation
@@ -393,4 +396,4 @@ class OpenLoopController:
         return free
 
 
-__all__ = ["OpenLoopController", "open_loop_search", "sample_job", "floor_fields", "nearest_job", "move_code"]
+__all__ = ["OpenLoopController", "SampledModel", "sampled_model", "open_loop_search", "sample_job", "floor_fields", "nearest_job", "move_code"]

@@ -1,0 +1,535 @@
+"""One UCT search tree in flat numpy arrays, and one select / expand / back-up kernel set (numba).
+
+In the spirit of mctx's batched ``Tree`` and ``search``: the tree is a few flat arrays indexed by
+integer node ids, the search is one jitted loop, and what the tree searches over is a pluggable
+*leaf model*. Costs are minimised (seconds or cells, never rewards).
+
+Arrays (``cap`` rows = node ids, ``K`` edge slots per node; ``Tree.arrays`` is the ``TreeArrays``
+named tuple the kernels take):
+
+=========== ================= ===========================================================================
+``meta``    int64[2]          [0] nodes in use, [1] 1 when ``children`` is keyed by action, 0 by position
+``parent``  int64[cap]        parent node id (-1 at the root)
+``action``  int64[cap]        label of the edge into the node (a job, a primitive action; the root's
+                              last job for models that need it)
+``depth``   int64[cap]        edges from the first root (kept by reuse, so depth differences count)
+``N``       int64[cap]        visits (returns backed up through the node)
+``W``       f8[cap]           sum of the returns from the node (cost to go below it, plus the sampled
+                              part of its own edge, see ``esum``)
+``best``    f8[cap]           least return seen
+``edge``    f8[cap]           fixed cost of the edge into the node (deterministic models)
+``esum``    f8[cap]           sum of the *sampled* costs of the edge into the node (sampling models)
+``nexp``    int64[cap]        children expanded so far (-1: candidates not listed yet)
+``norder``  int64[cap]        candidate edges listed by the model
+``order``   int32[cap, K]     ``order[v, j]``: label of the j-th candidate, in expansion order
+``children``int32[cap, K]     child ids by slot: slot = label (keyed) or j (by position); -1 none
+``ipay``    int64[cap, SI]    the leaf model's integer payload per node (e.g. cell, done mask, carried)
+``fpay``    f8[cap, SF]       its float payload (e.g. the port model's exit vector)
+=========== ================= ===========================================================================
+
+One iteration (``descend`` + ``leaf_value`` + ``backup``, or ``run`` for many):
+
+1. ``begin(M, T)``: the model starts an iteration (resample a state, a particle, clear scratch);
+   False stops the chunk before it (the model is out of room, e.g. its tables are full);
+2. from the root, until ``is_terminal``, a fresh node or ``max_depth``: list the node's candidates
+   once (``init_node``), expand the next untried one (``expand`` fills the child's payload and
+   ``edge``), else take the UCT child minimising ``(edge + W/N) / scale - c * sqrt(ln N_v / N_u)``
+   (ties: the earlier slot); ``step(M, T, u, d)`` is told every edge taken and returns its sampled
+   cost (0 for deterministic models);
+3. ``leaf_value(M, T, v, d)``: the leaf's cost to go (a rollout, a model estimate, 0 at the end);
+4. ``backup``: from the leaf up, each node adds ``g + e`` (``e`` its edge's sampled cost this
+   iteration) to ``W``, then ``g`` grows by the fixed ``edge`` and ``e``; ``end(M, T, leaf)`` lets
+   the model undo per-iteration marks.
+
+``scale > 0`` normalises costs by a fixed figure (the root's estimated cost to go); ``scale <= 0``
+uses the root's running mean return (1 before any), as the open-loop search does.
+
+Leaf models. A model is a ``typing.NamedTuple`` class (its fields: the model's arrays and constants,
+mutable scratch included) whose seven hooks are registered with ``leaf_model(cls, ...)``; the
+kernels dispatch on the class at compile time (numba ``overload``), so the engine is compiled once
+per model and cached, and a new model needs no edit here. Models today (``tidyplan.planners.mcts``):
+``tree.ExactModel`` (exact job tables per done mask: cell, done mask, carried in ``ipay``),
+``porttree.PortModelLeaves`` (job-order prefixes on the static port model: the exit vector in
+``fpay``, the done flags marked along the path in scratch) and ``stochastic.SampledModel``
+(open-loop job prefixes under noise: every edge is sampled on a per-iteration copy of the floor and
+its seconds go to ``esum``). A belief-particle model (POMCP) plugs in the same way: ``begin``
+samples a particle from the root belief into the model's scratch, ``step`` samples the edge's
+transition (and observation) on that particle and returns its cost, ``is_terminal`` /
+``leaf_value`` read the particle, ``end`` does nothing; node payloads stay what the model needs to
+list candidates (e.g. nothing for open-loop action sequences, an observation key for a history tree).
+``tests/test_search_tree.py`` runs a toy bandit model this way.
+
+After editing a hook, delete the numba cache (``find tidyplan -name '*.nb[ic]' -delete``): the
+engine's cache is keyed on its own source, not on the hooks compiled into it.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+from numba.extending import overload
+
+INF = np.inf
+
+
+class TreeArrays(NamedTuple):
+    """The tree's arrays as the jitted kernels take them (see the module docstring)."""
+
+    meta: np.ndarray
+    parent: np.ndarray
+    action: np.ndarray
+    depth: np.ndarray
+    N: np.ndarray
+    W: np.ndarray
+    best: np.ndarray
+    edge: np.ndarray
+    esum: np.ndarray
+    nexp: np.ndarray
+    norder: np.ndarray
+    order: np.ndarray
+    children: np.ndarray
+    ipay: np.ndarray
+    fpay: np.ndarray
+
+
+def _empty(cap: int, K: int, SI: int, SF: int) -> TreeArrays:
+    return TreeArrays(
+        meta=np.zeros(2, np.int64), parent=np.full(cap, -1, np.int64), action=np.full(cap, -1, np.int64),
+        depth=np.zeros(cap, np.int64), N=np.zeros(cap, np.int64), W=np.zeros(cap), best=np.full(cap, INF),
+        edge=np.zeros(cap), esum=np.zeros(cap), nexp=np.full(cap, -1, np.int64), norder=np.zeros(cap, np.int64),
+        order=np.full((cap, K), -1, np.int32), children=np.full((cap, K), -1, np.int32),
+        ipay=np.zeros((cap, SI), np.int64), fpay=np.full((cap, SF), INF))
+
+
+class Tree:
+    """A growable array tree (see the module docstring).
+
+    ``width``: edge slots per node; ``keyed``: children indexed by action label (labels < width)
+    rather than by expansion position; ``ints`` / ``floats``: names of the payload columns, readable
+    as attributes (``tree.cell`` is ``ipay[:, i]``; a float name with a width is a block of columns,
+    ``tree.X`` is ``fpay[:, a:b]``)."""
+
+    def __init__(self, width: int, keyed: bool = False, ints: tuple = (), floats: dict | None = None,
+                 capacity: int = 1024):
+        self.K = int(width)
+        self.keyed = bool(keyed)
+        self._ints = {name: i for i, name in enumerate(ints)}
+        self._floats: dict[str, slice] = {}
+        at = 0
+        for name, cols in (floats or {}).items():
+            self._floats[name] = slice(at, at + int(cols))
+            at += int(cols)
+        self.SI, self.SF = max(len(ints), 1), max(at, 1)
+        self.arrays = _empty(int(capacity), self.K, self.SI, self.SF)
+        self.arrays.meta[1] = int(self.keyed)
+
+    def __getattr__(self, name: str):
+        """Array fields (``tree.N``) and payload columns by name (``tree.done``, ``tree.X``)."""
+        d = self.__dict__
+        if "arrays" not in d or name.startswith("_"):
+            raise AttributeError(name)
+        if name in TreeArrays._fields:
+            return getattr(d["arrays"], name)
+        if name in d["_ints"]:
+            return d["arrays"].ipay[:, d["_ints"][name]]
+        if name in d["_floats"]:
+            return d["arrays"].fpay[:, d["_floats"][name]]
+        raise AttributeError(name)
+
+    @property
+    def T(self) -> TreeArrays:
+        return self.arrays
+
+    @property
+    def capacity(self) -> int:
+        return len(self.arrays.parent)
+
+    @property
+    def size(self) -> int:
+        return int(self.arrays.meta[0])
+
+    def _alloc(self, cap: int, keep: bool) -> None:
+        fresh = _empty(cap, self.K, self.SI, self.SF)
+        if keep:
+            used = self.size
+            fresh.meta[:] = self.arrays.meta
+            for new, old in zip(fresh[1:], self.arrays[1:]):
+                new[:used] = old[:used]
+        fresh.meta[1] = int(self.keyed)
+        self.arrays = fresh
+
+    def ensure_free(self, need: int, limit: int | None = None) -> None:
+        """Grow (doubling, at most ``limit`` rows when given) so that ``need`` more nodes fit."""
+        if self.size + need > self.capacity:
+            cap = max(self.size + need, 2 * self.capacity)
+            if limit is not None:
+                cap = min(cap, max(limit, self.size + need))
+            self._alloc(cap, keep=True)
+
+    def add_root(self, action: int = -1, ints=(), floats=None, fresh: bool = False) -> int:
+        """Add a root node (``fresh``: forget every other node first); returns its id."""
+        if fresh:
+            self._alloc(self.capacity, keep=False)
+        self.ensure_free(1)
+        v = int(new_root(self.arrays, action))
+        for i, x in enumerate(ints):
+            self.arrays.ipay[v, i] = x
+        if floats is not None:
+            self.arrays.fpay[v, : len(floats)] = floats
+        return v
+
+    def slot(self, v: int, j: int) -> int:
+        """The child slot of ``v``'s ``j``-th candidate."""
+        return int(self.arrays.order[v, j]) if self.keyed else j
+
+    def child(self, v: int, label: int) -> int:
+        """The child of ``v`` by the edge labelled ``label``, or -1."""
+        a = self.arrays
+        for j in range(max(int(a.nexp[v]), 0)):
+            if int(a.order[v, j]) == label:
+                return int(a.children[v, self.slot(v, j)])
+        return -1
+
+    def expanded(self, v: int) -> list[tuple[int, int]]:
+        """(label, child id) of ``v``'s expanded children, in expansion order."""
+        a = self.arrays
+        out = []
+        for j in range(max(int(a.nexp[v]), 0)):
+            u = int(a.children[v, self.slot(v, j)])
+            if u >= 0:
+                out.append((int(a.order[v, j]), u))
+        return out
+
+    def reuse(self, root: int, max_nodes: int, min_capacity: int = 0) -> int:
+        """Keep at most ``max_nodes`` nodes of ``root``'s subtree (breadth first); the new root is 0.
+        Dropped children go back to their parent's untried candidates. The arrays are reallocated to
+        the present capacity, or with ``min_capacity`` to twice what is kept (at least that)."""
+        old = self.arrays
+        max_nodes = max(1, int(max_nodes))
+        cap = self.capacity
+        if min_capacity:
+            cap = max(min_capacity, 2 * int(subtree_size(old, root, max_nodes)))
+        self.arrays = _empty(cap, self.K, self.SI, self.SF)
+        self.arrays.meta[1] = int(self.keyed)
+        compact(old, self.arrays, root, max_nodes)
+        return 0
+
+
+# ----------------------------------------------------------------------------- the leaf model protocol
+def begin(M, T):
+    """Start one iteration (resample, clear scratch); False: no room for one, stop the chunk."""
+    raise NotImplementedError
+
+
+def is_terminal(M, T, v, d):
+    """True when node ``v`` (``d`` edges below the root) ends the descent."""
+    raise NotImplementedError
+
+
+def init_node(M, T, v):
+    """List ``v``'s candidate edges in ``T.order[v, :T.norder[v]]``, in expansion order."""
+    raise NotImplementedError
+
+
+def expand(M, T, v, u):
+    """Fill the new child ``u`` of ``v`` (``T.action[u]`` is its label): payload and ``T.edge[u]``."""
+    raise NotImplementedError
+
+
+def step(M, T, u, d):
+    """The descent takes the edge into ``u`` (``d`` edges below the root before it); returns the
+    edge's sampled cost (0.0 for deterministic models)."""
+    raise NotImplementedError
+
+
+def leaf_value(M, T, v, d):
+    """Cost to go from the leaf ``v``, ``d`` edges below the root."""
+    raise NotImplementedError
+
+
+def end(M, T, leaf):
+    """Finish one iteration (undo the marks of the path)."""
+    raise NotImplementedError
+
+
+HOOKS = {"begin": begin, "is_terminal": is_terminal, "init_node": init_node, "expand": expand, "step": step,
+         "leaf_value": leaf_value, "end": end}
+
+
+def _nothing(*args):
+    return None
+
+
+def _true(*args):
+    return True
+
+
+def _zero(*args):
+    return 0.0
+
+
+def leaf_model(cls, **hooks) -> type:
+    """Register the jitted ``hooks`` (names as in ``HOOKS``) for the leaf model class ``cls`` (a
+    ``NamedTuple``); ``begin`` defaults to True, ``end`` to nothing and ``step`` to cost 0."""
+    unknown = set(hooks) - set(HOOKS)
+    if unknown:
+        raise ValueError(f"unknown leaf model hooks {sorted(unknown)}; expected {sorted(HOOKS)}")
+    defaults = {"begin": _true, "end": _nothing, "step": _zero}
+    missing = set(HOOKS) - set(hooks) - set(defaults)
+    if missing:
+        raise ValueError(f"leaf model {cls.__name__} lacks hooks {sorted(missing)}")
+    for name, stub in HOOKS.items():
+        fn = hooks.get(name, defaults.get(name))
+        impl = getattr(fn, "py_func", fn)
+
+        def typer(*args, _impl=impl):
+            if getattr(args[0], "instance_class", None) is cls:
+                return _impl
+
+        overload(stub, strict=False, jit_options={"cache": True})(typer)
+    return cls
+
+
+# ----------------------------------------------------------------------------- kernels
+@nb.njit(cache=True)
+def new_root(T, action):
+    """Append a parentless node; returns its id."""
+    v = T.meta[0]
+    T.meta[0] += 1
+    T.parent[v] = -1
+    T.action[v] = action
+    T.depth[v] = 0
+    _clear(T, v)
+    return v
+
+
+@nb.njit(cache=True)
+def _clear(T, v):
+    T.N[v] = 0
+    T.W[v] = 0.0
+    T.best[v] = INF
+    T.edge[v] = 0.0
+    T.esum[v] = 0.0
+    T.nexp[v] = -1
+    T.norder[v] = 0
+    for b in range(T.children.shape[1]):
+        T.children[v, b] = -1
+        T.order[v, b] = -1
+
+
+@nb.njit(cache=True)
+def slot_of(T, v, j):
+    """The child slot of ``v``'s ``j``-th candidate."""
+    return T.order[v, j] if T.meta[1] == 1 else j
+
+
+@nb.njit(cache=True)
+def add_child(T, v, j):
+    """Append the child of ``v`` for its ``j``-th candidate (payload left to the model)."""
+    u = T.meta[0]
+    T.meta[0] += 1
+    T.parent[u] = v
+    T.action[u] = T.order[v, j]
+    T.depth[u] = T.depth[v] + 1
+    _clear(T, u)
+    T.children[v, slot_of(T, v, j)] = u
+    return u
+
+
+@nb.njit(cache=True)
+def sort_candidates(acts, keys, m):
+    """Insertion sort of the first ``m`` candidates by key (stable: ties keep their order)."""
+    for i in range(1, m):
+        a = acts[i]
+        k = keys[i]
+        j = i - 1
+        while j >= 0 and keys[j] > k:
+            acts[j + 1] = acts[j]
+            keys[j + 1] = keys[j]
+            j -= 1
+        acts[j + 1] = a
+        keys[j + 1] = k
+
+
+@nb.njit(cache=True)
+def select(T, v, c_uct, scale):
+    """UCT child of ``v`` minimising normalised mean cost minus the exploration bonus (-1: none)."""
+    lnN = np.log(max(T.N[v], 1))
+    bu = -1
+    bs = INF
+    for j in range(T.nexp[v]):
+        u = T.children[v, slot_of(T, v, j)]
+        if u < 0:
+            continue
+        q = (T.edge[u] + T.W[u] / T.N[u]) / scale
+        sc = q - c_uct * np.sqrt(lnN / T.N[u])
+        if sc < bs:
+            bs = sc
+            bu = u
+    return bu
+
+
+@nb.njit(cache=True)
+def descend(T, M, root, c_uct, scale, max_depth, esamp):
+    """Selection and expansion of one iteration (after ``begin``): returns (leaf, edges below the
+    root, dead). ``esamp[d]`` receives the sampled cost of the ``d``-th edge; ``dead``: a node with
+    no candidate (cannot happen on a feasible instance)."""
+    if scale <= 0.0:
+        scale = T.W[root] / T.N[root] if T.N[root] > 0 else 1.0
+        if not scale > 0.0:
+            scale = 1.0
+    v = root
+    d = 0
+    fresh = False
+    while True:
+        if is_terminal(M, T, v, d) or fresh or d >= max_depth:
+            return v, d, False
+        if T.nexp[v] < 0:
+            init_node(M, T, v)
+        if T.nexp[v] < T.norder[v]:
+            j = T.nexp[v]
+            T.nexp[v] += 1
+            u = add_child(T, v, j)
+            expand(M, T, v, u)
+            fresh = True
+        else:
+            u = select(T, v, c_uct, scale)
+            if u < 0:
+                return v, d, True
+        esamp[d] = step(M, T, u, d)
+        d += 1
+        v = u
+
+
+@nb.njit(cache=True)
+def backup(T, leaf, value, root, esamp):
+    """Back the return up from ``leaf`` to ``root`` (see the module docstring); ``esamp`` as
+    ``descend`` left it (length 0: no sampled edge costs)."""
+    v = leaf
+    g = value
+    sampled = len(esamp) > 0
+    while True:
+        e = 0.0
+        if sampled and v != root:
+            e = esamp[T.depth[v] - T.depth[root] - 1]
+        r = g + e
+        T.N[v] += 1
+        T.W[v] += r
+        T.esum[v] += e
+        if r < T.best[v]:
+            T.best[v] = r
+        if v == root:
+            break
+        g = r + T.edge[v]
+        v = T.parent[v]
+
+
+@nb.njit(cache=True)
+def start(T, M):
+    """``begin`` for a driver that values leaves itself (a Python rollout): False = no room."""
+    return begin(M, T)
+
+
+@nb.njit(cache=True)
+def finish(T, M, leaf, value, root, esamp):
+    """``backup`` and ``end`` for a driver that values leaves itself."""
+    backup(T, leaf, value, root, esamp)
+    end(M, T, leaf)
+
+
+@nb.njit(cache=True)
+def run(T, M, root, n_iter, c_uct, scale, max_depth):
+    """Up to ``n_iter`` whole iterations; stops early (returns the iterations done) when fewer than
+    two free node rows are left."""
+    cap = len(T.parent)
+    esamp = np.zeros(max(max_depth, 0) + 1)
+    for it in range(n_iter):
+        if T.meta[0] + 2 > cap:
+            return it
+        if not begin(M, T):
+            return it
+        leaf, d, dead = descend(T, M, root, c_uct, scale, max_depth, esamp)
+        value = INF if dead else leaf_value(M, T, leaf, d)
+        backup(T, leaf, value, root, esamp)
+        end(M, T, leaf)
+    return n_iter
+
+
+@nb.njit(cache=True)
+def subtree_size(T, root, max_nodes):
+    """Nodes of ``root``'s subtree, breadth first, at most ``max_nodes`` (what ``compact`` keeps)."""
+    queue = np.empty(max_nodes, dtype=np.int64)
+    queue[0] = root
+    head = 0
+    tail = 1
+    while head < tail and tail < max_nodes:
+        v = queue[head]
+        head += 1
+        for j in range(max(T.nexp[v], 0)):
+            u = T.children[v, slot_of(T, v, j)]
+            if u >= 0 and tail < max_nodes:
+                queue[tail] = u
+                tail += 1
+    return tail
+
+
+@nb.njit(cache=True)
+def compact(old, new, root, max_nodes):
+    """Copy ``root``'s subtree, breadth first and at most ``max_nodes`` nodes, into ``new`` (root ->
+    0). Dropped children go back to their parent's untried candidates. Returns the nodes kept."""
+    queue = np.empty(max(1, min(max_nodes, old.meta[0])), dtype=np.int64)
+    queue[0] = root
+    newid = np.full(old.meta[0], -1, dtype=np.int64)
+    newid[root] = 0
+    head = 0
+    tail = 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for j in range(max(old.nexp[v], 0)):
+            u = old.children[v, slot_of(old, v, j)]
+            if u >= 0 and tail < len(queue):
+                newid[u] = tail
+                queue[tail] = u
+                tail += 1
+    for q in range(tail):
+        v = queue[q]
+        new.parent[q] = newid[old.parent[v]] if q > 0 else -1
+        new.action[q] = old.action[v]
+        new.depth[q] = old.depth[v]
+        new.N[q] = old.N[v]
+        new.W[q] = old.W[v]
+        new.best[q] = old.best[v]
+        new.edge[q] = old.edge[v] if q > 0 else 0.0
+        new.esum[q] = old.esum[v]
+        new.ipay[q] = old.ipay[v]
+        new.fpay[q] = old.fpay[v]
+        new.norder[q] = old.norder[v]
+        for b in range(old.order.shape[1]):
+            new.order[q, b] = -1
+            new.children[q, b] = -1
+        if old.nexp[v] < 0:
+            new.nexp[q] = -1
+            continue
+        m = 0
+        for j in range(old.nexp[v]):  # kept children first, in their order
+            u = old.children[v, slot_of(old, v, j)]
+            if u >= 0 and newid[u] >= 0:
+                new.order[q, m] = old.order[v, j]
+                new.children[q, slot_of(new, q, m)] = newid[u]
+                m += 1
+        new.nexp[q] = m
+        for j in range(old.norder[v]):  # then dropped and untried candidates
+            u = old.children[v, slot_of(old, v, j)] if j < old.nexp[v] else -1
+            if j >= old.nexp[v] or u < 0 or newid[u] < 0:
+                new.order[q, m] = old.order[v, j]
+                m += 1
+    new.meta[0] = tail
+    return tail
+
+
+__all__ = ["Tree", "TreeArrays", "leaf_model", "HOOKS", "begin", "is_terminal", "init_node", "expand", "step",
+           "leaf_value", "end", "new_root", "add_child", "select", "descend", "backup", "run", "start", "finish", "compact",
+           "subtree_size", "sort_candidates", "slot_of"]
