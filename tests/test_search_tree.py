@@ -1,58 +1,16 @@
-"""The one MCTS engine (``tidyplan.search.tree``): a toy leaf model (a multi-armed bandit with
-sampled arm costs) runs on it unchanged, UCT concentrates on the best arm, and growth, reuse and
+"""The one MCTS engine (``tidyplan.search.tree``): a toy leaf model (``tidyplan.search.bandit``, a
+multi-armed bandit with sampled arm costs) runs on it unchanged, UCT concentrates on the best arm, and growth, reuse and
 compaction keep the tree consistent."""
 
-from typing import NamedTuple
-
-import numba as nb
 import numpy as np
 import pytest
 
-from tidyplan.planners.mcts.policies import rng_next
-from tidyplan.search.tree import Tree, leaf_model, run
-
-
-class Bandit(NamedTuple):
-    """Arm ``a`` costs ``mean[a]`` plus uniform noise in [-spread, spread] (sampled per pull)."""
-
-    mean: np.ndarray
-    spread: float
-    rng: np.ndarray
-
-
-@nb.njit(cache=True)
-def _terminal(M, T, v, d):
-    return d >= 1  # one pull per iteration
-
-
-@nb.njit(cache=True)
-def _init(M, T, v):
-    for a in range(len(M.mean)):
-        T.order[v, a] = a
-    T.norder[v] = len(M.mean)
-    T.nexp[v] = 0
-
-
-@nb.njit(cache=True)
-def _expand(M, T, v, u):
-    pass
-
-
-@nb.njit(cache=True)
-def _step(M, T, u, d):
-    return M.mean[T.action[u]] + M.spread * (2.0 * rng_next(M.rng) - 1.0)
-
-
-@nb.njit(cache=True)
-def _leaf(M, T, v, d):
-    return 0.0
-
-
-leaf_model(Bandit, is_terminal=_terminal, init_node=_init, expand=_expand, step=_step, leaf_value=_leaf)
+from tidyplan.search.bandit import bandit
+from tidyplan.search.tree import Tree, run
 
 
 def _bandit(seed=0):
-    return Bandit(np.array([5.0, 3.0, 4.0, 3.5]), 1.0, np.array([seed + 1], dtype=np.uint64))
+    return bandit([5.0, 3.0, 4.0, 3.5], 1.0, seed)
 
 
 def test_a_toy_bandit_leaf_model_runs_on_the_engine():

@@ -57,7 +57,9 @@ samples a particle from the root belief into the model's scratch, ``step`` sampl
 transition (and observation) on that particle and returns its cost, ``is_terminal`` /
 ``leaf_value`` read the particle, ``end`` does nothing; node payloads stay what the model needs to
 list candidates (e.g. nothing for open-loop action sequences, an observation key for a history tree).
-``tests/test_search_tree.py`` runs a toy bandit model this way.
+``tidyplan.search.bandit`` is the smallest model (``tests/test_search_tree.py`` runs it). Define
+models in importable modules: the engine's numba cache records the model classes it was compiled
+for and imports them when it loads.
 
 After editing a hook, delete the numba cache (``find tidyplan -name '*.nb[ic]' -delete``): the
 engine's cache is keyed on its own source, not on the hooks compiled into it.
