@@ -15,7 +15,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.planners.mcts.policies import rng_next
-from tidyplan.search.tree import leaf_model
+from tidyplan.search.tree import leaf_model, set_candidates
 
 
 class Bandit(NamedTuple):
@@ -33,15 +33,7 @@ def _terminal(M, T, v, d):
 
 @nb.njit(cache=True)
 def _init(M, T, v):
-    for a in range(len(M.mean)):
-        T.order[v, a] = a
-    T.norder[v] = len(M.mean)
-    T.nexp[v] = 0
-
-
-@nb.njit(cache=True)
-def _expand(M, T, v, u):
-    pass
+    set_candidates(T, v, np.arange(len(M.mean)), len(M.mean))
 
 
 @nb.njit(cache=True)
@@ -54,7 +46,7 @@ def _leaf(M, T, v, d):
     return 0.0
 
 
-leaf_model(Bandit, is_terminal=_terminal, init_node=_init, expand=_expand, step=_pull, leaf_value=_leaf)
+leaf_model(Bandit, is_terminal=_terminal, init_node=_init, step=_pull, leaf_value=_leaf)
 
 
 def bandit(mean, spread: float = 1.0, seed: int = 0) -> Bandit:

@@ -274,11 +274,11 @@ def _zero(*args):
 
 def leaf_model(cls, **hooks) -> type:
     """Register the jitted ``hooks`` (names as in ``HOOKS``) for the leaf model class ``cls`` (a
-    ``NamedTuple``); ``begin`` defaults to True, ``end`` to nothing and ``step`` to cost 0."""
+    ``NamedTuple``); ``begin`` defaults to True, ``expand`` and ``end`` to nothing, ``step`` to cost 0."""
     unknown = set(hooks) - set(HOOKS)
     if unknown:
         raise ValueError(f"unknown leaf model hooks {sorted(unknown)}; expected {sorted(HOOKS)}")
-    defaults = {"begin": _true, "end": _nothing, "step": _zero}
+    defaults = {"begin": _true, "expand": _nothing, "end": _nothing, "step": _zero}
     missing = set(HOOKS) - set(hooks) - set(defaults)
     if missing:
         raise ValueError(f"leaf model {cls.__name__} lacks hooks {sorted(missing)}")
@@ -353,6 +353,15 @@ def sort_candidates(acts, keys, m):
             j -= 1
         acts[j + 1] = a
         keys[j + 1] = k
+
+
+@nb.njit(cache=True)
+def set_candidates(T, v, labels, m):
+    """``init_node``'s last step: ``labels[:m]`` become ``v``'s candidates, none expanded yet."""
+    for j in range(m):
+        T.order[v, j] = labels[j]
+    T.norder[v] = m
+    T.nexp[v] = 0
 
 
 @nb.njit(cache=True)
@@ -534,4 +543,4 @@ def compact(old, new, root, max_nodes):
 
 __all__ = ["Tree", "TreeArrays", "leaf_model", "HOOKS", "begin", "is_terminal", "init_node", "expand", "step",
            "leaf_value", "end", "new_root", "add_child", "select", "descend", "backup", "run", "start", "finish", "compact",
-           "subtree_size", "sort_candidates", "slot_of"]
+           "subtree_size", "sort_candidates", "set_candidates", "slot_of"]

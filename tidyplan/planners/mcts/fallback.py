@@ -108,6 +108,16 @@ def _append_path(parent, goal, w, acts, na):
 
 
 @nb.njit(cache=True)
+def _room(acts, na, more):
+    """``acts`` (``na`` used) with room for ``more`` entries: itself, or a copy twice as large."""
+    if na + more <= len(acts):
+        return acts
+    a2 = np.empty(max(2 * len(acts), na + more), dtype=np.int64)
+    a2[:na] = acts[:na]
+    return a2
+
+
+@nb.njit(cache=True)
 def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, on_floor, cell, carried,
                   g, parent, mark):
     """The fallback plan from (cell, objects ``on_floor``, ``carried`` or -1).
@@ -123,8 +133,7 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
         if on_floor[j]:
             free[obj_cell[j]] = False
     heap = (np.empty(1024), np.empty(1024, dtype=np.int64))
-    cap = 1024
-    acts = np.empty(cap, dtype=np.int64)
+    acts = np.empty(1024, dtype=np.int64)
     na = 0
     order = np.empty(n + 1, dtype=np.int64)
     no = 0
@@ -146,12 +155,7 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
         settled += s
         if goal < 0:
             return acts[:0], order[:0], legs[:0], np.inf, settled, False
-        need = na + int(d) + 2
-        if need > cap:
-            cap = max(2 * cap, need)
-            a2 = np.empty(cap, dtype=np.int64)
-            a2[:na] = acts[:na]
-            acts = a2
+        acts = _room(acts, na, int(d) + 2)
         na = _append_path(parent, goal, w, acts, na)
         acts[na] = PLACE
         na += 1
@@ -171,12 +175,7 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
             settled += s
             if goal < 0:
                 continue
-            need = na + int(d) + 2
-            if need > cap:
-                cap = max(2 * cap, need)
-                a2 = np.empty(cap, dtype=np.int64)
-                a2[:na] = acts[:na]
-                acts = a2
+            acts = _room(acts, na, int(d) + 2)
             undo = na
             na = _append_path(parent, goal, w, acts, na)
             acts[na] = PICK0 + j
@@ -196,12 +195,7 @@ def nearest_first(static_free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reac
                     free[obj_cell[j]] = False
                     na = undo
                     continue
-                need = na + int(d2) + 2
-                if need > cap:
-                    cap = max(2 * cap, need)
-                    a2 = np.empty(cap, dtype=np.int64)
-                    a2[:na] = acts[:na]
-                    acts = a2
+                acts = _room(acts, na, int(d2) + 2)
                 na = _append_path(parent, goal2, w, acts, na)
                 acts[na] = PLACE
                 na += 1

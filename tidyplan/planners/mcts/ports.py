@@ -126,6 +126,7 @@ def nn_complete(last, vin, done, n_left, R, obj_np, rec_np, SO, RO, OO, toss, re
     ``done`` is restored on return."""
     near, cmin = R[0], R[1]
     n, P = SO.shape
+    K = near.shape[1]
     v = vin.copy()
     e = np.empty(P)
     x = np.empty(P)
@@ -133,27 +134,23 @@ def nn_complete(last, vin, done, n_left, R, obj_np, rec_np, SO, RO, OO, toss, re
     for s in range(n_left):
         best = -1
         bkey = INF
-        if last >= 0:
-            for q in range(near.shape[1]):
+        for q in range(K + n):  # the undone jobs near ``last``; all undone jobs when none is left there
+            if q < K:
+                if last < 0:
+                    continue
                 j = near[last, q]
-                if j < 0 or done[j]:
-                    continue
-                push(last, v, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
-                key = np.min(x) - cmin[j]
-                if key < bkey or best < 0:
-                    bkey = key
-                    best = j
-                    bx[:] = x
-        if best < 0:
-            for j in range(n):
-                if done[j]:
-                    continue
-                push(last, v, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
-                key = np.min(x) - cmin[j]
-                if key < bkey or best < 0:
-                    bkey = key
-                    best = j
-                    bx[:] = x
+            elif q == K and best >= 0:
+                break
+            else:
+                j = q - K
+            if j < 0 or done[j]:
+                continue
+            push(last, v, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
+            key = np.min(x) - cmin[j]
+            if key < bkey or best < 0:
+                bkey = key
+                best = j
+                bx[:] = x
         out[s] = best
         done[best] = True
         v[:] = bx
@@ -197,6 +194,27 @@ def _insert_cost(p, j, last, vin, tour, n_t, F, B, e, x, obj_np, rec_np, SO, RO,
 
 
 @nb.njit(cache=True)
+def _first_min(vals, m):
+    """Index of the first least of ``vals[:m]`` (0 when none is below inf; NaN never wins)."""
+    bp = 0
+    bv = INF
+    for p in range(m):
+        if vals[p] < bv:
+            bv = vals[p]
+            bp = p
+    return bp
+
+
+@nb.njit(cache=True)
+def _insert(out, n_t, p, j):
+    """Insert job ``j`` at position ``p`` of ``out[:n_t]``; returns the new length."""
+    for i in range(n_t - 1, p - 1, -1):
+        out[i + 1] = out[i]
+    out[p] = j
+    return n_t + 1
+
+
+@nb.njit(cache=True)
 def insertion_complete(last, vin, done, n_left, obj_np, rec_np, SO, RO, OO, toss, rec, out):
     """Cheapest-insertion completion after (last, vin): the remaining jobs, farthest from the node
     first, each inserted at its cheapest position. Returns the model cost (cells, global)."""
@@ -207,6 +225,7 @@ def insertion_complete(last, vin, done, n_left, obj_np, rec_np, SO, RO, OO, toss
     x = np.empty(P)
     seq = np.empty(n_left, dtype=np.int64)
     key = np.empty(n_left)
+    vals = np.empty(n_left + 1)
     m = 0
     for j in range(n):
         if not done[j]:
@@ -222,17 +241,9 @@ def insertion_complete(last, vin, done, n_left, obj_np, rec_np, SO, RO, OO, toss
     for j in seq:
         _forward_from(last, vin, out, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
         backward(out, n_t, B, obj_np, rec_np, SO, RO, OO, toss, rec)
-        bp = 0
-        bv = INF
         for p in range(n_t + 1):
-            val = _insert_cost(p, j, last, vin, out, n_t, F, B, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
-            if val < bv:
-                bv = val
-                bp = p
-        for i in range(n_t - 1, bp - 1, -1):
-            out[i + 1] = out[i]
-        out[bp] = j
-        n_t += 1
+            vals[p] = _insert_cost(p, j, last, vin, out, n_t, F, B, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
+        n_t = _insert(out, n_t, _first_min(vals, n_t + 1), j)
     return chain_cost(last, vin, out, n_t, obj_np, rec_np, SO, RO, OO, toss, rec)
 
 
@@ -250,6 +261,7 @@ def quick_insertion_complete(last, vin, done, n_left, R, obj_np, rec_np, SO, RO,
     d0 = np.empty(n)
     seq = np.empty(n_left, dtype=np.int64)
     key = np.empty(n_left)
+    vals = np.empty(n_left + 1)
     base = np.min(vin)
     m = 0
     for j in range(n):
@@ -262,22 +274,10 @@ def quick_insertion_complete(last, vin, done, n_left, R, obj_np, rec_np, SO, RO,
     seq = seq[np.argsort(key, kind="mergesort")]
     n_t = 0
     for j in seq:
-        bp = 0
-        bv = INF
         for p in range(n_t + 1):
             into = d0[j] if p == 0 else D[out[p - 1], j]
-            if p < n_t:
-                k = out[p]
-                val = into + D[j, k] - (d0[k] if p == 0 else D[out[p - 1], k])
-            else:
-                val = into
-            if val < bv:
-                bv = val
-                bp = p
-        for i in range(n_t - 1, bp - 1, -1):
-            out[i + 1] = out[i]
-        out[bp] = j
-        n_t += 1
+            vals[p] = into + D[j, out[p]] - (d0[out[p]] if p == 0 else D[out[p - 1], out[p]]) if p < n_t else into
+        n_t = _insert(out, n_t, _first_min(vals, n_t + 1), j)
     return chain_cost(last, vin, out, n_t, obj_np, rec_np, SO, RO, OO, toss, rec)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from tidyplan.planners.mcts.ports import port_complete
 from tidyplan.search.surrogate import push
-from tidyplan.search.tree import Tree, leaf_model, run
+from tidyplan.search.tree import Tree, leaf_model, run, set_candidates
 
 INF = np.inf
 PORT_CALLABLE = -1  # completion kind: value from a Python callable (the driver does the leaf)
@@ -89,10 +89,7 @@ def _init_node(M, T, v):
             q -= 1
         keys[q] = key
         jobs[q] = j
-    for s in range(m):
-        T.order[v, s] = jobs[s]
-    T.norder[v] = m
-    T.nexp[v] = 0
+    set_candidates(T, v, jobs, m)
 
 
 @nb.njit(cache=True)

@@ -30,7 +30,7 @@ from tidyplan.errors import InvalidPlanError
 from tidyplan.model.paths import DX, DY, dijkstra
 from tidyplan.planners.mcts.jobs import _reach_cells, floor_fields
 from tidyplan.planners.mcts.policies import rng_next
-from tidyplan.search.tree import Tree, leaf_model, run
+from tidyplan.search.tree import Tree, leaf_model, run, set_candidates
 
 PENALTY = 1e9           # sampled cost of a job that cannot be finished (an object walled in by a miss)
 STEP_CAP = 100_000      # primitive actions per sampled job before it counts as stuck
@@ -160,18 +160,8 @@ def _terminal(M, T, v, d):
 @nb.njit(cache=True)
 def _init_node(M, T, v):
     """The undone jobs, by index (the state is random: no lookahead to sort by)."""
-    m = 0
-    for j in range(len(M.status)):
-        if M.status[j] == 0:
-            T.order[v, m] = j
-            m += 1
-    T.norder[v] = m
-    T.nexp[v] = 0
-
-
-@nb.njit(cache=True)
-def _expand(M, T, v, u):
-    pass
+    undone = np.flatnonzero(M.status == 0)
+    set_candidates(T, v, undone, len(undone))
 
 
 @nb.njit(cache=True)
@@ -200,8 +190,7 @@ def _leaf(M, T, v, d):
     return tail
 
 
-leaf_model(SampledModel, begin=_begin, is_terminal=_terminal, init_node=_init_node, expand=_expand, step=_step,
-           leaf_value=_leaf)
+leaf_model(SampledModel, begin=_begin, is_terminal=_terminal, init_node=_init_node, step=_step, leaf_value=_leaf)
 
 
 def sampled_model(W: tuple, dyn: np.ndarray, free, obj_cell, status, cell: int, rng: np.ndarray) -> SampledModel:

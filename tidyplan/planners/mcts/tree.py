@@ -22,7 +22,7 @@ from tidyplan.model.mdp import step_kernel
 from tidyplan.planners.mcts.jobs import job_row
 from tidyplan.planners.mcts.policies import CONST, GREEDY, complete
 from tidyplan.planners.mcts.ports import port_value
-from tidyplan.search.tree import Tree, leaf_model, sort_candidates
+from tidyplan.search.tree import Tree, leaf_model, set_candidates, sort_candidates
 
 JOBS, PRIMITIVE = 0, 1
 CELL, DONE, CARRIED = 0, 1, 2
@@ -49,19 +49,9 @@ class ExactModel(NamedTuple):
     rng: np.ndarray
 
 
-class ExactOrderingModel(NamedTuple):
-    """``ExactModel`` whose leaves take the ordering construction on the port model (``S`` =
-    ``ports.leaf_args``), greedily where the leaf carries an object or stands on no exit port."""
-
-    J: tuple
-    KA: tuple
-    mode: int
-    kind: int
-    const: float
-    full: int
-    need_slots: int
-    rng: np.ndarray
-    S: tuple
+ExactOrderingModel = NamedTuple("ExactOrderingModel", [*ExactModel.__annotations__.items(), ("S", tuple)])
+ExactOrderingModel.__doc__ = """``ExactModel`` whose leaves take the ordering construction on the port model (``S`` =
+``ports.leaf_args``), greedily where the leaf carries an object or stands on no exit port."""
 
 
 @nb.njit(cache=True)
@@ -114,10 +104,7 @@ def _init_node(M, T, v):
             keys[m] = key
             m += 1
     sort_candidates(acts, keys, m)
-    for j in range(m):
-        T.order[v, j] = acts[j]
-    T.norder[v] = m
-    T.nexp[v] = 0
+    set_candidates(T, v, acts, m)
 
 
 @nb.njit(cache=True)
