@@ -49,7 +49,7 @@ mutable scratch included) whose seven hooks are registered with ``leaf_model(cls
 kernels dispatch on the class at compile time (numba ``overload``), so the engine is compiled once
 per model and cached, and a new model needs no edit here. Models today (``tidyplan.planners.mcts``):
 ``tree.ExactModel`` (exact job tables per done mask: cell, done mask, carried in ``ipay``),
-``porttree.PortModelLeaves`` (job-order prefixes on the static port model: the exit vector in
+``porttree.PortLeaves`` (job-order prefixes on the static port model: the exit vector in
 ``fpay``, the done flags marked along the path in scratch) and ``stochastic.SampledModel``
 (open-loop job prefixes under noise: every edge is sampled on a per-iteration copy of the floor and
 its seconds go to ``esum``). A belief-particle model (POMCP) plugs in the same way: ``begin``

@@ -1,4 +1,6 @@
-"""Internals of the ``mcts`` planner: job tables (``jobs``), the flat-array UCT tree (``tree``),
-rollout policies (``policies``), the static port model and its order-prefix tree for large floors
-(``ports``, ``porttree``, ``scale``), and open-loop sampling under noise (``stochastic``). The
-planner itself is ``tidyplan.planners.mcts.planner.MCTSPlanner``."""
+"""Internals of the ``mcts`` planner, on the one search engine ``tidyplan.search.tree``: job tables
+(``jobs``), the leaf models (``tree``: exact job tables, ``porttree``: port prefixes at scale,
+``stochastic``: sampled jobs under noise), the search driver both paths share (``search``) with the
+exact path (``exact``) and the static one (``scale``), rollouts (``policies``), the static port model
+(``ports``), the fallback plan and the cost estimates. The planner itself (parameters and wiring)
+is ``tidyplan.planners.mcts.planner.MCTSPlanner``."""

@@ -123,7 +123,7 @@ def evaluator_bytes(world) -> int:
 
 
 def node_bytes(width: int, P: int) -> int:
-    """Bytes per node of the static model's tree (``porttree.PortTree``)."""
+    """Bytes per node of the static model's tree (``porttree.port_tree``)."""
     return 8 * 8 + 8 * width + 8 * P
 
 

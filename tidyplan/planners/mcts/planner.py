@@ -6,10 +6,10 @@ each decision it searches, commits a root job, advances and keeps the chosen sub
 Two cost models (``model``):
 
 * ``"exact"`` (small instances): job costs from reverse distance fields cached per done mask
-  (``tidyplan.planners.mcts.jobs``), a flat-array tree over (cell, done mask) states (``tidyplan.planners.mcts.tree``), and
+  (``tidyplan.planners.mcts.jobs``), the search tree over (cell, done mask) states (leaf model ``tidyplan.planners.mcts.tree``), and
   the committed order realised by a layered shortest path (``refine_order``);
 * ``"static"`` (large floors, many objects): jobs priced on the ordering module's static port model,
-  a tree over order prefixes (``tidyplan.planners.mcts.porttree``, driven by ``tidyplan.planners.mcts.scale``), and the
+  a tree over order prefixes (leaf model ``tidyplan.planners.mcts.porttree``, driven by ``tidyplan.planners.mcts.scale``), and the
   committed order evaluated exactly at the end.
 
 Primitive mode runs UCT over the 8 moves + pick/place of ``CleanupMDP.step`` (small grids only), to show
@@ -220,7 +220,7 @@ class MCTSPlanner(Planner):
                 f"port distances for {n} objects with up to {max_ports(world)} ports each")
         else:
             if n > EXACT_MAX_OBJECTS:
-                return  # refused with its own message by _Search
+                return  # refused with its own message by ExactSearch
             need, per_slot = exact_bytes(world, self.mode == "primitive")
             if self.mode == "primitive":
                 need = max(need, per_slot * (1 << n))

@@ -3,7 +3,7 @@
 A rollout is given as in MCTS.jl's ``estimate_value``: a name (``"greedy"``: complete the plan with the
 cheapest next job, ties lowest index; ``"random"``: complete it with uniformly random doable jobs;
 ``"ordering"``: the ordering construction on the static port model, see ``ports`` and
-``tree.run_chunk_ports``), a number (a constant cost-to-go in seconds), a function
+``tree.ExactOrderingModel``), a number (a constant cost-to-go in seconds), a function
 ``f(mdp, state) -> seconds`` or an object with ``estimate_value(mdp, state)``. Names run inside the
 jitted search; callables are evaluated per leaf from Python. ``state`` is a ``tidyplan.model.mdp.State``
 (in job mode ``carried`` is -1). This module holds the completions on the exact job tables; the
