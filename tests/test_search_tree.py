@@ -49,3 +49,25 @@ def test_run_stops_when_the_rows_run_out_and_reuse_compacts():
     n_u = int(t.N[u])
     assert t.reuse(u, 10) == 0 and t.size == 1 and t.N[0] == n_u and t.parent[0] == -1
 
+
+
+def test_mcts_controllers_follow_the_controller_protocol():
+    import tidyplan as tp
+    from conftest import GOLDEN
+    from tidyplan.planners.base import Budget
+    from tidyplan.planners.mcts.planner import MCTSPlanner
+    from tidyplan.planners.policy import Controller
+
+    (sc,) = tp.load_instances(GOLDEN / "golden-03.yaml")
+    mdp = tp.CleanupMDP(tp.World.from_scenario(sc))
+    planner = MCTSPlanner()
+    ctl = planner.controller(mdp, Budget(iterations=200))
+    assert isinstance(ctl, Controller)
+    s, n = mdp.initial_state, 0
+    while not mdp.is_terminal(s) and n < 500:
+        s, _ = mdp.step(s, ctl.act(s))
+        n += 1
+    assert mdp.is_terminal(s) and ctl.replans == ctl.search.decisions > 0
+    assert "_policy" not in planner.__dict__ and not hasattr(planner, "act")  # the planner holds parameters only
+    (noisy,) = tp.load_instances(GOLDEN.parent / "stochastic-small.yaml")
+    assert isinstance(planner.controller(tp.CleanupMDP(tp.World.from_scenario(noisy))), Controller)

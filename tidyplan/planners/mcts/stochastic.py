@@ -252,11 +252,18 @@ class OpenLoopController:
             if self._last >= PICK0:   # failed grasp or missed toss: re-decide the job
                 self.job = -1
 
-    def act(self, view) -> int:
+    def act(self, view, budget=None) -> int:
+        """The next primitive action; ``budget`` (iterations and/or seconds per job decision) overrides
+        the controller's for this call."""
         t0 = time.perf_counter()
+        keep = (self.iterations, self.seconds, self.clock)
+        if budget is not None:
+            self.iterations = keep[0] if budget.iterations is None else max(1, int(budget.iterations))
+            self.seconds, self.clock = budget.seconds, budget.clock
         try:
             a = self._act(view)
         finally:
+            self.iterations, self.seconds, self.clock = keep
             self.plan_s += time.perf_counter() - t0
         self._last = a
         return a
