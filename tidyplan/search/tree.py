@@ -307,7 +307,7 @@ def new_root(T, action):
     return v
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _clear(T, v):
     T.N[v] = 0
     T.W[v] = 0.0
@@ -321,13 +321,13 @@ def _clear(T, v):
         T.order[v, b] = -1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def slot_of(T, v, j):
     """The child slot of ``v``'s ``j``-th candidate."""
     return T.order[v, j] if T.meta[1] == 1 else j
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def add_child(T, v, j):
     """Append the child of ``v`` for its ``j``-th candidate (payload left to the model)."""
     u = T.meta[0]
@@ -364,7 +364,7 @@ def set_candidates(T, v, labels, m):
     T.nexp[v] = 0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def select(T, v, c_uct, scale):
     """UCT child of ``v`` minimising normalised mean cost minus the exploration bonus (-1: none)."""
     lnN = np.log(max(T.N[v], 1))
