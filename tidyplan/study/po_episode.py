@@ -71,6 +71,16 @@ class POEpisodeResult:
     seen_fraction: float
     decide_s_max: float
     path: list = field(repr=False, default_factory=list)
+    #: the replay (for ``tidyplan animate``): the true action codes (picks by true index), and
+    #: per cell the step after which it was first seen (0: at the start, k: after action k, -1:
+    #: never), per true object the step after which it was known
+    actions: list = field(repr=False, default_factory=list)
+    seen_at: Optional[np.ndarray] = field(repr=False, default=None)
+    known_at: Optional[np.ndarray] = field(repr=False, default=None)
+
+    def seen_after(self, k: int) -> np.ndarray:
+        """bool[C]: the seen mask after action ``k`` (k = 0: before the first action)."""
+        return (self.seen_at >= 0) & (self.seen_at <= k)
 
 
 class Judge:
@@ -91,12 +101,52 @@ class Judge:
         self.obj_cell = world.obj_cell.copy()
         self.status = np.zeros(world.n_objects, dtype=np.int8)
         self.free = world.enterable()
+        self.dyn = sc.dynamics.as_array()
         self.cell, self.carried = int(world.start), -1
+        self.steps = 0
+        self.seen_at = np.full(world.n_cells, -1, dtype=np.int32)
+        self.known_at = np.full(world.n_objects, -1, dtype=np.int32)
         self.see()
 
     def see(self) -> int:
         w = self.world
-        return self.know.see(self.table.cells(self.cell), self.obj_at, w.obj_toss, w.obj_rec)
+        before = self.know.n_known
+        cells = self.table.cells(self.cell)
+        self.seen_at[cells[self.seen_at[cells] < 0]] = self.steps
+        found = self.know.see(cells, self.obj_at, w.obj_toss, w.obj_rec)
+        for i in self.know.truth_of[before:]:
+            self.known_at[i] = self.steps
+        return found
+
+    def true_action(self, a: int) -> int:
+        """The action on the truth: ``pick(k)`` of known object ``k`` becomes pick(its true index);
+        -1 for a pick of an id not yet known."""
+        if a < PICK0:
+            return a
+        kid = a - PICK0
+        return PICK0 + self.know.truth_of[kid] if kid < self.know.n_known else -1
+
+    def step(self, a_true: int, u1: float, u2: float):
+        """Apply ``a_true`` (true indices) with uniforms ``u1, u2``, then look around; returns
+        ``(new_cell, seconds, deviated, code)`` with ``code > 0`` an illegal action (nothing changed)."""
+        w = self.world
+        i = a_true - PICK0
+        before = int(self.obj_cell[i]) if i >= 0 else -1
+        new_cell, new_carried, sec, deviated, code = sample_step(
+            self.free, self.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, self.status, w.width, w.height, w.reach,
+            w.s_per_cell, w.t_toss, w.t_pick, self.dyn, self.cell, self.carried, a_true, u1, u2)
+        if code > 0:
+            return int(new_cell), float(sec), bool(deviated), int(code)
+        if i >= 0:
+            if self.status[i] != 0 or self.obj_cell[i] != before:
+                self.obj_at[before] = -1
+            if self.status[i] == 0 and self.obj_cell[i] != before:  # a missed toss: it landed elsewhere
+                self.obj_at[int(self.obj_cell[i])] = i
+                self.know.moved(i, int(self.obj_cell[i]))
+        self.cell, self.carried = int(new_cell), int(new_carried)
+        self.steps += 1
+        self.see()
+        return int(new_cell), float(sec), bool(deviated), 0
 
     def done(self) -> bool:
         if np.any(self.status != 2):
@@ -117,13 +167,13 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
                    observe: Optional[Observe] = None, max_actions: Optional[int] = None) -> POEpisodeResult:
     """Run ``controller`` on ``world`` (the truth) under its ``observe:`` and ``dynamics:``."""
     w = world
-    dyn = w.scenario.dynamics.as_array()
     j = Judge(w, observe)
     n = w.n_objects
     cap = max_actions or 20 * w.n_cells * (n + 1) + 1000
     orth = diag = deviations = 0
     handling = 0.0
     path = [j.cell]
+    actions: list[int] = []
     k = 0
     t_plan0 = getattr(controller, "plan_s", 0.0)
     wall = worst = 0.0
@@ -135,25 +185,20 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
         dt = time.perf_counter() - t0
         wall += dt
         worst = max(worst, dt)
-        a_true = a
-        if a >= PICK0:
-            kid = a - PICK0
-            if kid >= j.know.n_known:
-                raise InvalidPlanError(k, action_name(a), f"pick of an object not yet seen (known ids: 0..{j.know.n_known - 1}; "
-                                                          f"robot at {list(w.xy(j.cell))})", planner)
-            a_true = PICK0 + j.know.truth_of[kid]
+        a_true = j.true_action(a)
+        if a >= PICK0 and a_true < 0:
+            raise InvalidPlanError(k, action_name(a), f"pick of an object not yet seen (known ids: 0..{j.know.n_known - 1}; "
+                                                      f"robot at {list(w.xy(j.cell))})", planner)
         u1, u2 = rng.random(2)
-        i = a_true - PICK0
-        before = int(j.obj_cell[i]) if i >= 0 else -1
-        new_cell, new_carried, sec, deviated, code = sample_step(
-            j.free, j.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, j.status, w.width, w.height, w.reach,
-            w.s_per_cell, w.t_toss, w.t_pick, dyn, j.cell, j.carried, a_true, u1, u2)
+        cell0 = j.cell
+        new_cell, sec, deviated, code = j.step(a_true, u1, u2)
         if code > 0:
             raise InvalidPlanError(k, action_name(a), _REASONS.get(int(code), "illegal action")
                                    + f" (robot at {list(w.xy(j.cell))})", planner)
+        actions.append(a_true)
         if a < 8:
-            dx = abs(new_cell % w.width - j.cell % w.width)
-            dy = abs(new_cell // w.width - j.cell // w.width)
+            dx = abs(new_cell % w.width - cell0 % w.width)
+            dy = abs(new_cell // w.width - cell0 // w.width)
             if dx and dy:
                 diag += 1
             else:
@@ -161,14 +206,6 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
             path.append(int(new_cell))
         else:
             handling += sec
-        if i >= 0:
-            if j.status[i] != 0 or j.obj_cell[i] != before:
-                j.obj_at[before] = -1
-            if j.status[i] == 0 and j.obj_cell[i] != before:  # a missed toss: it landed elsewhere
-                j.obj_at[int(j.obj_cell[i])] = i
-                j.know.moved(i, int(j.obj_cell[i]))
-        j.cell, j.carried = int(new_cell), int(new_carried)
-        j.see()
         deviations += bool(deviated)
         notify = getattr(controller, "notify", None)
         if notify:
@@ -179,7 +216,7 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
     plan_s = (plan_s - t_plan0) if plan_s is not None else wall
     seen_frac = float(j.know.seen[j.observable].mean()) if j.observable.any() else 1.0
     return POEpisodeResult(t_travel + handling, t_travel, handling, k, deviations, getattr(controller, "replans", 0),
-                           plan_s, seen_frac, worst, path)
+                           plan_s, seen_frac, worst, path, actions, j.seen_at.copy(), j.known_at.copy())
 
 
 __all__ = ["POView", "POEpisodeResult", "Judge", "run_po_episode", "map_world", "KnownObject"]
