@@ -253,5 +253,7 @@ class CleanupEnv(gym.Env):
 
 if ENV_ID not in gym.registry:
     gym.register(id=ENV_ID, entry_point="tidyplan.gym:CleanupEnv")
+if "tidyplan/CleanupPO-v0" not in gym.registry:  # partial observability: tidyplan/gym_po.py
+    gym.register(id="tidyplan/CleanupPO-v0", entry_point="tidyplan.gym_po:CleanupPOEnv")
 
 __all__ = ["CleanupEnv", "ENV_ID"]
