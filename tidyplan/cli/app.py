@@ -317,6 +317,10 @@ def _cmd_animate(args, console: Console) -> int:
     world = World.from_scenario(_pick_instance(args))
     names = [args.planner] + ([args.vs] if args.vs else [])
     planners = [(n, make_planner(n)) for n in names]  # fail on a bad name before any planning
+    if world.scenario.observe is not None:  # draw what the robot has seen: tidyplan/viz/fog.py
+        from tidyplan.viz.fog import animate_fog_cli
+
+        return animate_fog_cli(world, names, args, console)
     _cold_note(Console(stderr=True, emoji=False))
     plans = []
     for name, planner in planners:

@@ -155,7 +155,7 @@ def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, ma
             floor = tl.on_floor(k)
             fv.update(seen, known=known, on_floor=floor, carried=int(tl.carried[k]), robot_cell=int(tl.cell[k]),
                       trail=tl.cell[: k + 1])
-            frame.append((k, fv.drawn_fog))
+            frame.append((k, fv.fog.get_array()[..., 3].reshape(-1) > 0))  # what the fog image draws
             done = n - int(floor.sum()) - (1 if tl.carried[k] >= 0 else 0)
             clock = f"done at {tl.t_total:.1f} s" if k >= len(tl.end) else f"t = {t:.1f} s"
             ax.set_title(f"{tl.name}\n{clock}  ({done}/{n} done, {int(known.sum())} seen)", fontsize=10, y=1.0, pad=6)
@@ -172,4 +172,16 @@ def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, ma
     return path, results
 
 
-__all__ = ["FogView", "draw_po_state", "po_episode", "animate_po", "FOG", "FOG_ALPHA"]
+def animate_fog_cli(world: World, names: Sequence[str], args, console) -> int:
+    """``tidyplan animate`` on an ``observe:`` scenario: the episodes with their fog, and a line each."""
+    if not world.scenario.dynamics.deterministic:
+        console.print("note: the animation replays the noise-free episode (dynamics: off)")
+    path, results = animate_po(world, names, args.out, fps=args.fps, max_frames=args.max_frames)
+    for name, res in zip(names, results):
+        console.print(f"{name}: t_total {res.t_total:.2f} s, {res.n_actions} actions, "
+                      f"{100 * res.seen_fraction:.1f}% of the floor seen")
+    console.print(f"wrote {path}")
+    return 0
+
+
+__all__ = ["animate_fog_cli", "FogView", "draw_po_state", "po_episode", "animate_po", "FOG", "FOG_ALPHA"]
