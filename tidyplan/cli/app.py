@@ -12,6 +12,7 @@ import json
 import os
 import sys
 import textwrap
+from dataclasses import replace
 from typing import Optional, Sequence
 
 from rich.console import Console
@@ -445,6 +446,8 @@ def _fmt(x: Optional[float], spec: str = ".2f") -> str:
 _SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=2),
                  Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5), Col("plan s", drop=1),
                  Col("optimal", drop=3), Col("regret")]
+#: under observe:, which columns go first on a narrow terminal (the others as in ``_SUMMARY_COLS``)
+_PO_DROP = {"gap": 7, "optimal": 6, "cert. gap": 5, "plan s": 4, "±95%": 3, "CRN Δ s": 2}
 _MEANINGS = {
     "t_total s": "mean t_total in seconds over the instances",
     "±95%": "its 95% CI",
@@ -455,7 +458,7 @@ _MEANINGS = {
     "plan s": "mean planning seconds",
     "optimal": "plans proven optimal / plans",
     "regret": "observe: mean t_total / clairvoyant - 1, the clairvoyant figure being the best known with every "
-              "object known from the start (docs/observability.md)",
+              "object known from the start (docs/observability.md), with its 95% CI over episodes",
 }
 
 
@@ -467,7 +470,10 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
     rows = summarise(records)
     stochastic = any(r["mc_episodes"] for r in rows)
     observing = any(r.get("regret") is not None for r in rows)
-    cols = [c for c in _SUMMARY_COLS if (stochastic or c.header != "CRN Δ s") and (observing or c.header != "regret")]
+    paired = stochastic or observing  # observe: the episodes pair over the same true layouts (and outcome streams)
+    cols = [c for c in _SUMMARY_COLS if (paired or c.header != "CRN Δ s") and (observing or c.header != "regret")]
+    if observing:  # regret and the paired difference say more than the gap to the best run: they stay longest
+        cols = [replace(c, drop=_PO_DROP[c.header]) if c.header in _PO_DROP else c for c in cols]
     groups: dict[str, list] = {}
     for row in rows:
         imp, gap, ok = row["improvement_pct"], row["gap_pct"], row["runs"] - row["refused"]
@@ -481,7 +487,8 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
             "gap": "-" if gap is None else f"{gap:.2f}%" + ("" if row["reference"] == "optimum" else "*"),
             "cert. gap": "-" if row["lb_gap_pct"] is None else f"<={max(0.0, row['lb_gap_pct']):.2f}%",
             "plan s": _fmt(row["plan_s"], ".3f"), "optimal": f"{row['optimal']}/{ok}",
-            "regret": "-" if row.get("regret") is None else f"{100 * row['regret']:.1f}%",
+            "regret": "-" if row.get("regret") is None else f"{100 * row['regret']:.1f}"  # one word: never wraps
+                      + ("" if row.get("regret_ci95") is None else f"±{100 * row['regret_ci95']:.1f}") + "%",
         }
         groups.setdefault(row["scenario"], []).append([cells[c.header] for c in cols])
     n_inst = {}
@@ -492,6 +499,8 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
     tables, hidden = fitted_tables(console, cols, titled)
     shown = [c.header for c in cols if c.header not in hidden]
     note = "; ".join(f"{h}: {_MEANINGS[h]}" for h in shown if h in _MEANINGS) + "."
+    if observing and "CRN Δ s" in shown:
+        note += " Under observe: greedy's place is taken by frontier, paired over the same true layouts."
     if stochastic:
         note += " Stochastic dynamics: t_total is the mean over Monte Carlo episodes."
     if hidden:

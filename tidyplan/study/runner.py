@@ -261,16 +261,18 @@ def enrich(records: Sequence[Record]) -> list[dict]:
         best[h] = min(best.get(h, math.inf), r.t_total)
         if r.optimal:
             proven[h] = min(proven.get(h, math.inf), r.t_total)
-    greedy_mc = {r.scenario_hash: r.stats["mc"]["t_totals"] for r in records
-                 if r.planner == (PO_REFERENCE if r.clairvoyant is not None else REFERENCE) and r.t_total is not None and "mc" in r.stats}
+    greedy_mc = {r.scenario_hash: _episode_totals(r) for r in records
+                 if r.planner == (PO_REFERENCE if r.clairvoyant is not None else REFERENCE) and r.t_total is not None
+                 and _episode_totals(r) is not None}
     out = []
     for r in records:
         d = r.as_dict()
         h = r.scenario_hash
         ref = proven.get(h, best.get(h))
         d["crn_diffs"] = None
-        if "mc" in r.stats and r.t_total is not None and h in greedy_mc:
-            d["crn_diffs"] = list(np.array(r.stats["mc"]["t_totals"]) - np.array(greedy_mc[h]))
+        eps = _episode_totals(r) if r.t_total is not None else None
+        if eps is not None and h in greedy_mc and len(eps) == len(greedy_mc[h]):
+            d["crn_diffs"] = list(np.array(eps) - np.array(greedy_mc[h]))
         d["improvement_pct"] = (100.0 * (greedy[h] - r.t_total) / greedy[h]) if r.t_total is not None and h in greedy else None
         d["gap_pct"] = (100.0 * (r.t_total - ref) / ref) if r.t_total is not None and ref else None
         d["reference"] = "optimum" if h in proven else "best known"
@@ -278,8 +280,20 @@ def enrich(records: Sequence[Record]) -> list[dict]:
         d["lb_gap_pct"] = (100.0 * (r.t_total - lb) / lb) if r.t_total is not None and lb else None
         c = clair.get(h)
         d["regret"] = (r.t_total / c - 1.0) if r.t_total is not None and c else None
+        d["regrets"] = [t / c - 1.0 for t in eps] if eps is not None and c else None  # per episode
         out.append(d)
     return out
+
+
+def _episode_totals(r: Record) -> Optional[list]:
+    """The per-episode t_totals of a record (Monte Carlo under noise, the PO episodes under
+    observe:), in episode order, so two planners' lists pair up (common random numbers); None
+    for a single deterministic run."""
+    st = r.stats if isinstance(r.stats, dict) else {}
+    for key in ("mc", "po"):
+        if key in st and st[key].get("t_totals") is not None:
+            return list(st[key]["t_totals"])
+    return None
 
 
 def _ci95(x: np.ndarray) -> Optional[float]:
@@ -289,7 +303,8 @@ def _ci95(x: np.ndarray) -> Optional[float]:
 def summarise(records: Sequence[Record]) -> list[dict]:
     """Per (scenario, planner, budget): runs, refusals, mean t_total with its 95% CI, min/max, mean
     improvement over greedy (%), mean gap to the optimum / best known (%), mean planning seconds,
-    and how many plans were proven optimal."""
+    and how many plans were proven optimal; the paired (CRN) difference to greedy (under observe:
+    frontier) per episode with its CI, and under observe: the mean regret with its CI over episodes."""
     rows = []
     enriched = enrich(records)
     groups: dict[tuple, list[dict]] = {}
@@ -303,6 +318,7 @@ def summarise(records: Sequence[Record]) -> list[dict]:
         lbg = np.array([d["lb_gap_pct"] for d in ok if d["lb_gap_pct"] is not None])
         diffs = np.array([x for d in ok if d.get("crn_diffs") for x in d["crn_diffs"]])
         reg = np.array([d["regret"] for d in ok if d["regret"] is not None])
+        reg_eps = np.array([x for d in ok if d.get("regrets") for x in d["regrets"]])
         mc_t = np.array([x for d in ok if "mc" in d["stats"] for x in d["stats"]["mc"]["t_totals"]])
         rows.append(dict(
             scenario=scen, planner=name, budget_label=blabel, runs=len(ds), refused=len(ds) - len(ok),
@@ -318,5 +334,6 @@ def summarise(records: Sequence[Record]) -> list[dict]:
             plan_s=float(np.mean([d["plan_s"] for d in ds])),
             optimal=sum(bool(d["optimal"]) for d in ok),
             regret=float(reg.mean()) if len(reg) else None,
+            regret_ci95=_ci95(reg_eps) if len(reg_eps) else None,
         ))
     return rows
