@@ -26,6 +26,7 @@ import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.search.bounds import lower_bound_cells
+from tidyplan.search.port_bound import certify
 from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
@@ -34,6 +35,10 @@ from tidyplan.search.budgeted import fallback, memory_estimate, try_plan
 from tidyplan.search.budgeted import model as build_model
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.planners.base import Budget, Plan, Planner, grace_seconds, register_planner
+
+#: A plan is proven optimal when its t_total is within this relative gap of the certified bound.
+PROVEN_GAP = 1e-6
+
 
 @register_planner("ordering")
 @dataclass
@@ -49,8 +54,13 @@ class OrderingPlanner(Planner):
         ruin_max: most jobs removed by one ruin step.
         checkpoint: iterations between exact evaluations of the best order (0: 20 per job, at least
             200; exact evaluations are the costly part on large floors).
-        lower_bound: compute ``stats["lower_bound"]`` (the assignment relaxation; after the search,
-            and under a seconds budget only if time is left).
+        lower_bound: compute ``stats["lower_bound"]`` after the search: the assignment relaxation,
+            then (``bound="port"``) the port-level LP with subtour cuts (``search.port_bound``)
+            for ``bound_share`` of a seconds budget (``bound_max_s`` without one).
+        bound: "port" (the tight port-level LP) or "assignment" (the cheap job-level bound only).
+        prove: exact mode: the search gets ``1 - prove_share`` of the budget, then the port LP and
+            branch-and-bound close the gap; an order optimal on the static model is evaluated
+            exactly, and the plan is ``optimal`` when its t_total meets the bound (1e-6 relative).
         polish_evals: at each checkpoint, at most this many exact evaluations of relocate moves
             (window ``polish_window`` positions) around the evaluated order; only where an exact
             evaluation is cheap (n x cells <= ``polish_max_work``). 0 = off.
@@ -72,6 +82,11 @@ class OrderingPlanner(Planner):
     polish_window: int = 6
     polish_max_work: float = 1e5
     max_memory: float = 2e9
+    bound: str = "port"
+    bound_share: float = 0.3
+    bound_max_s: float = 10.0
+    prove: bool = False
+    prove_share: float = 0.7
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
     spends_budget: ClassVar[bool] = True
@@ -114,9 +129,11 @@ class OrderingPlanner(Planner):
         t_total = travel * sp + world.t_handling
         if lb is not None:
             stats["lower_bound"] = lb * sp + world.t_handling
-            stats["gap_to_lower_bound"] = (t_total - stats["lower_bound"]) / t_total if t_total > 0 else 0.0
-            if not optimal and travel <= lb + 1e-9:
+            gap = (t_total - stats["lower_bound"]) / t_total if t_total > 0 else 0.0
+            if not optimal and (travel <= lb + 1e-9 or gap <= PROVEN_GAP):
                 optimal = True  # met the certified bound
+                stats["lower_bound_method"] = "proven optimal (" + stats.get("lower_bound_method", "") + ")"
+            stats["gap_to_lower_bound"] = 0.0 if optimal else gap
         report = meter.report()  # the last clock read
         stats.update(order=[int(j) for j in order], t_total=t_total, optimal=optimal,
                      exact_evals=ev.n_evals, wall_s=report["used_s"], budget=report)
@@ -193,6 +210,11 @@ class OrderingPlanner(Planner):
         lb_s = 2e-9 * n ** 3 + 0.01  # job matrix and assignment (SciPy): about 10 ms at n = 150
         if self.lower_bound and sm is not None and timed and lb_s <= 0.05 * meter.budget.seconds:
             reserve += lb_s  # cheap enough to keep time for
+        share = self._bound_share(sm)
+        final_s = reserve  # one exact evaluation with records
+        if timed and share > 0:
+            # the port bound's time (and in exact mode one more exact evaluation after it)
+            reserve += share * max(0.0, meter.remaining() - reserve) + (reserve if self.prove else 0.0)
         stats["exact_eval_s"] = t_eval
         search(reserve)
         stats["search_s"] = clock() - t_search
@@ -215,10 +237,46 @@ class OrderingPlanner(Planner):
                 stats.update(lower_bound_method=how, lower_bound_s=clock() - t)
             else:
                 meter.cut("lower bound")
+            if share > 0:
+                inc, lb = self._port_bound(sm, ev, inc, lb, meter, final_s, rate, exact_ok, stats)
         elif self.lower_bound:
             meter.cut("lower bound (no static port model)")
         stats["_travel"] = inc[0]
         return [int(j) for j in inc[1]], inc[2], lb
+
+    def _bound_share(self, sm) -> float:
+        """Share of the time left after the construction that the port bound keeps."""
+        if not self.lower_bound or sm is None or self.bound != "port":
+            return 0.0
+        return self.prove_share if self.prove else self.bound_share
+
+    def _port_bound(self, sm, ev: OrderEvaluator, inc, lb, meter, reserve: float, rate: float, exact_ok: bool,
+                    stats: dict):
+        """(plan in hand, bound in cells): the port LP (and in exact mode branch-and-bound) on the time
+        left; an order optimal on the static model replaces the plan if it is better exactly."""
+        timed = meter.deadline is not None
+        keep = reserve if (self.prove and exact_ok) else 0.0
+        secs = (meter.remaining() - keep) if timed else self.bound_max_s
+        if timed and secs <= 0.01:
+            meter.cut("port bound (no time left)")
+            return inc, lb
+        t = meter.clock()
+        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=self.prove)
+        stats["port_bound"] = {"lower_bound_cells": res.lower_bound, "method": res.method, "rounds": res.rounds,
+                               "cuts": res.cuts, "columns": res.columns, "converged": res.converged,
+                               "seconds": meter.clock() - t, "static_optimum": res.static_optimum,
+                               "history": [[float(a), float(b)] for a, b in res.history]}
+        if not res.converged:
+            meter.cut("port bound (LP not converged in the time left)")
+        if lb is None or res.lower_bound > lb:
+            lb = res.lower_bound
+            stats["lower_bound_method"] = res.method
+        if res.order is not None and [int(j) for j in res.order] != [int(j) for j in inc[1]]:
+            if exact_ok or not timed:
+                slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
+                inc, aborted = try_plan(ev, res.order, inc, meter, 0.0, rate, slack=slack)
+                stats["port_bound"]["order_tried"] = not aborted
+        return inc, lb
 
     def _better(self, ev: OrderEvaluator, order, inc, meter, reserve: float, polish: bool, rate: float,
                 quick: bool = False, slack: float = 0.0):

@@ -27,7 +27,7 @@ _VARIANTS: dict[str, tuple[dict, ...]] = {
     "greedy": ({},),
     "vi": ({},),
     "rtdp": ({},),
-    "ordering": ({}, {"exact_max_s": 0.0}),
+    "ordering": ({}, {"exact_max_s": 0.0}, {"exact_max_s": 0.0, "prove": True}),
     "mcts": ({}, {"model": "static"}),
 }
 #: Planners whose warm-up is skipped unless named (they load an optional library and compile nothing).

@@ -1,0 +1,171 @@
+"""Exact stage of the port bound: branch-and-bound on the reduced-cost-filtered port GTSP.
+
+After the LP cut loop (``port_bound.lp_bound``) every arc has a reduced cost rc >= 0 at the final
+duals (pricing is exact over the full arc set) and every integer plan x satisfying the cuts costs
+at least ``L + rc(a)`` for each arc a it uses (``L`` the Lagrangian bound). So no plan cheaper
+than an upper bound ``ub`` (the static-model cost of the incumbent order) uses an arc with
+``rc > ub - L``: a MIP over the other arcs, with the LP's subtour cuts and more added whenever
+the integer solution has a subtour, finds the static model's optimum ``Z*`` (or proves that
+nothing beats ``ub``). Its dual bound is valid at any time: ``min(dual bound, ub)`` is a lower
+bound on every plan's travel, and it rises while branch-and-bound runs. SciPy's ``milp`` (HiGHS)
+solves it; each subtour round restarts it on the time left.
+
+``Z*`` is the optimum of a relaxation (objects do not block on the static floor): the real plan
+meets it when its exact travel equals it, which is how ``ordering`` with ``prove: true`` proves
+plans optimal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from tidyplan.search.port_bound import BoundResult, PortLP
+from tidyplan.search.surrogate import tour_cost
+
+#: Relative gap at which the MIP stops (well inside the 1e-6 a proof needs).
+MIP_REL_GAP = 1e-8
+
+
+def _order_from(kind, ci, cj, x, n) -> tuple[list[int], list[np.ndarray]]:
+    """The path from the start and the cycles (as job sets) of an integer solution."""
+    succ = np.full(n + 1, -1, dtype=np.int64)
+    for k in np.nonzero(x > 0.5)[0]:
+        if kind[k] == 3:
+            succ[ci[k]] = cj[k]
+        elif kind[k] == 0:
+            succ[n] = cj[k]
+    order, seen = [], np.zeros(n, dtype=bool)
+    u = succ[n]
+    while u >= 0 and not seen[u]:
+        order.append(int(u))
+        seen[u] = True
+        u = succ[u]
+    cycles = []
+    for s in range(n):
+        if seen[s]:
+            continue
+        S = np.zeros(n, dtype=bool)
+        u = s
+        while u >= 0 and not S[u] and not seen[u]:
+            S[u] = True
+            u = succ[u]
+        seen |= S
+        cycles.append(S)
+    return order, cycles
+
+
+def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, seconds: Optional[float] = None,
+                clock: Callable[[], float] = time.perf_counter, max_cols: int = 400_000) -> BoundResult:
+    """Raise ``res`` (a converged LP bound) towards the static model's optimum by branch-and-bound.
+
+    ``ub_order``: the incumbent order (its static-model cost is the upper bound the arcs are
+    filtered with). Returns ``res`` updated: ``lower_bound``, ``method``, and when the MIP
+    finished, ``static_optimum``, ``order`` (an optimal order of the static model) and ``proven``."""
+    from scipy.optimize import LinearConstraint, milp
+    from scipy.sparse import csr_matrix
+
+    t0 = clock()
+    g = lp.g
+    n, P = g.n, g.P
+    ub = float(tour_cost(np.asarray(ub_order, dtype=np.int64), *sm.arrays))
+    if not res.converged or not math.isfinite(ub):
+        return res
+    sol = lp.lp.solve(math.inf if seconds is None else max(1e-3, seconds))
+    if sol is None:
+        return res
+    parts = lp.reduced_costs(sol[1])
+    L = lp.lagrangian(parts)
+    thr = ub - L + 1e-6 * max(1.0, abs(ub))
+    rc, rs, rk, re, _ = parts
+    ii, jj, aa, bb = np.nonzero(rc <= thr)
+    if len(ii) > max_cols:
+        res.method += f"; exact stage skipped ({len(ii)} arcs within the gap)"
+        return res
+    js, bs = np.nonzero(rs <= thr)
+    kj, kb, kq = np.nonzero(rk <= thr)
+    ei, ea = np.nonzero(re <= thr)
+    # columns: start, carry, end, inter; rows as in PortLP (base rows, then subtour cuts)
+    kind = np.concatenate([np.zeros(len(js)), np.ones(len(kj)), np.full(len(ei), 2), np.full(len(ii), 3)]).astype(int)
+    ci = np.concatenate([np.full(len(js), -1), kj, ei, ii])
+    cj = np.concatenate([js, kj, np.full(len(ei), -1), jj])
+    cost = np.concatenate([g.S[js, bs], g.K[kj, kb, kq], np.zeros(len(ei)), g.C[ii, jj, aa, bb]])
+    r_list, c_list, v_list = [], [], []
+
+    def put(rows, cols, vals):
+        r_list.append(np.asarray(rows)), c_list.append(np.asarray(cols)), v_list.append(np.asarray(vals, dtype=float))
+
+    o = 0
+    c = np.arange(len(js)) + o
+    put(np.zeros(len(js), int), c, np.ones(len(js)))
+    put(1 + js, c, np.ones(len(js)))
+    put(lp.er[js, bs], c, np.ones(len(js)))
+    o += len(js)
+    c = np.arange(len(kj)) + o
+    put(lp.er[kj, kb], c, -np.ones(len(kj)))
+    put(lp.xr[kj, kq], c, np.ones(len(kj)))
+    o += len(kj)
+    c = np.arange(len(ei)) + o
+    put(lp.xr[ei, ea], c, -np.ones(len(ei)))
+    o += len(ei)
+    c = np.arange(len(ii)) + o
+    put(1 + jj, c, np.ones(len(ii)))
+    put(lp.er[jj, bb], c, np.ones(len(ii)))
+    put(lp.xr[ii, aa], c, -np.ones(len(ii)))
+    nb = lp.n_base
+    A0 = csr_matrix((np.concatenate(v_list), (np.concatenate(r_list), np.concatenate(c_list))), shape=(nb, len(cost)))
+    b0 = np.zeros(nb)
+    b0[: 1 + n] = 1.0
+    cuts = list(lp.cut_sets)
+    best = res.lower_bound
+    method = res.method
+    while True:
+        left = math.inf if seconds is None else seconds - (clock() - t0)
+        if left <= 0.01:
+            method += "; exact stage: out of time"
+            break
+        if cuts:
+            Ac = np.array(cuts)
+            cross = ((kind == 0)[None, :] & Ac[:, np.maximum(cj, 0)]) | \
+                    ((kind == 3)[None, :] & Ac[:, np.maximum(cj, 0)] & ~Ac[:, np.maximum(ci, 0)])
+            cons = [LinearConstraint(A0, b0, b0), LinearConstraint(csr_matrix(cross.astype(float)), 1.0, np.inf)]
+        else:
+            cons = [LinearConstraint(A0, b0, b0)]
+        opts = {"mip_rel_gap": MIP_REL_GAP, "disp": False}
+        if math.isfinite(left):
+            opts["time_limit"] = left
+        m = milp(cost, constraints=cons, integrality=np.ones(len(cost)), bounds=(0, 1), options=opts)
+        dual = getattr(m, "mip_dual_bound", None)
+        if dual is not None and math.isfinite(dual):
+            cand = min(float(dual), ub)
+            cand -= 1e-9 * abs(cand)
+            if cand > best:
+                best = cand
+                res.history.append((res.seconds + clock() - t0, best))
+        if m.status != 0 or m.x is None:
+            if m.status == 2:  # infeasible within the filter: nothing beats ub
+                best = max(best, ub * (1 - 1e-12))
+                res.static_optimum, res.order, res.proven = ub, list(map(int, ub_order)), True
+                method += "; branch-and-bound: nothing below the incumbent"
+            else:
+                method += "; branch-and-bound: out of time"
+            break
+        order, cycles = _order_from(kind, ci, cj, m.x, n)
+        if not cycles:
+            z = float(m.fun)
+            best = max(best, min(z, ub) * (1 - 1e-12))
+            if z <= ub:
+                res.static_optimum, res.order = z, order
+            else:
+                res.static_optimum, res.order = ub, list(map(int, ub_order))
+            res.proven = True
+            method += "; branch-and-bound: static optimum"
+            break
+        cuts += cycles
+    res.lower_bound = best
+    res.method = method
+    res.seconds += clock() - t0
+    return res
