@@ -439,7 +439,8 @@ def _fmt(x: Optional[float], spec: str = ".2f") -> str:
 
 #: the run summary's columns; ``drop`` says which go first on a narrow terminal
 _SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=2),
-                 Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5), Col("plan s", drop=1),
+                 Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5), Col("bound", "left", drop=6),
+                 Col("plan s", drop=1),
                  Col("optimal", drop=3)]
 _MEANINGS = {
     "t_total s": "mean t_total in seconds over the instances",
@@ -448,6 +449,7 @@ _MEANINGS = {
     "CRN Δ s": "mean paired difference to greedy on the same outcome streams, negative = faster, with its 95% CI",
     "gap": "mean excess over the proven optimum, or (*) over the best plan any run found",
     "cert. gap": "the worst excess over the planner's own lower bound, so the plan is at most that far from optimal",
+    "bound": "how the certified bound was obtained (proven, port LP, port B&B, assignment, ...)",
     "plan s": "mean planning seconds",
     "optimal": "plans proven optimal / plans",
 }
@@ -474,6 +476,7 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
             "gap": "-" if gap is None else f"{gap:.2f}%" + ("" if row["reference"] == "optimum" else "*"),
             "cert. gap": "-" if row["lb_gap_pct"] is None else f"<={max(0.0, row['lb_gap_pct']):.2f}%",
             "plan s": _fmt(row["plan_s"], ".3f"), "optimal": f"{row['optimal']}/{ok}",
+            "bound": row.get("bound_method") or "-",
         }
         groups.setdefault(row["scenario"], []).append([cells[c.header] for c in cols])
     n_inst = {}

@@ -78,6 +78,9 @@ class Record:
     file: str = ""
     tidyplan_version: str = ""
     stats: dict = field(default_factory=dict)
+    lower_bound: Optional[float] = None     # certified lower bound on t_total (s), if the planner has one
+    certified_gap: Optional[float] = None   # (t_total - lower_bound) / t_total on the replayed t_total
+    bound_method: Optional[str] = None      # how the bound was obtained ("proven optimal", "port LP ...")
 
     @property
     def key(self) -> tuple:
@@ -178,7 +181,23 @@ def execute(task: RunTask) -> Record:
     stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
     return Record(**base, t_total=res.t_total, t_travel=res.t_travel, t_handling=res.t_handling, plan_s=plan_s,
                   optimal=bool(plan.optimal), valid=res.valid, path_length_m=res.path_length_m,
-                  n_actions=res.n_actions, stats=_jsonable(stats))
+                  n_actions=res.n_actions, stats=_jsonable(stats), **certificate(plan, res.t_total))
+
+
+def certificate(plan, t_total: float) -> dict:
+    """The record's ``lower_bound``, ``certified_gap`` and ``bound_method`` from a plan's stats: a
+    proven plan's bound is its replayed t_total (gap 0, "proven optimal"); otherwise the planner's
+    ``stats["lower_bound"]`` against the replayed t_total; none without a bound."""
+    st = plan.stats if isinstance(plan.stats, dict) else {}
+    lb = st.get("lower_bound")
+    how = st.get("lower_bound_method")
+    if plan.optimal:
+        how = how if isinstance(how, str) and how.startswith("proven optimal") else "proven optimal"
+        return {"lower_bound": float(t_total), "certified_gap": 0.0, "bound_method": how}
+    if lb is None or not math.isfinite(float(lb)) or t_total is None:
+        return {}
+    gap = max(0.0, (t_total - float(lb)) / t_total) if t_total > 0 else 0.0
+    return {"lower_bound": float(lb), "certified_gap": gap, "bound_method": str(how or "lower bound")}
 
 
 def budget_report(planner, budget: Optional[Budget], plan_s: float, reported: Optional[dict] = None) -> dict:
@@ -259,10 +278,24 @@ def enrich(records: Sequence[Record]) -> list[dict]:
         d["improvement_pct"] = (100.0 * (greedy[h] - r.t_total) / greedy[h]) if r.t_total is not None and h in greedy else None
         d["gap_pct"] = (100.0 * (r.t_total - ref) / ref) if r.t_total is not None and ref else None
         d["reference"] = "optimum" if h in proven else "best known"
-        lb = r.stats.get("lower_bound") if isinstance(r.stats, dict) else None
+        lb = r.lower_bound if r.lower_bound is not None else (
+            r.stats.get("lower_bound") if isinstance(r.stats, dict) else None)
         d["lb_gap_pct"] = (100.0 * (r.t_total - lb) / lb) if r.t_total is not None and lb else None
         out.append(d)
     return out
+
+
+def short_method(how: Optional[str]) -> str:
+    """A bound method in a word or two, for tables (the record keeps the full text)."""
+    if not how:
+        return "-"
+    if how.startswith("proven optimal"):
+        return "proven"
+    if "branch-and-bound" in how:
+        return "port B&B"
+    if how.startswith("port LP"):
+        return "port LP" if "not converged" not in how else "port LP (partial)"
+    return how.split(" (")[0]
 
 
 def _ci95(x: np.ndarray) -> Optional[float]:
@@ -296,6 +329,8 @@ def summarise(records: Sequence[Record]) -> list[dict]:
             improvement_pct=float(imp.mean()) if len(imp) else None,
             gap_pct=float(gap.mean()) if len(gap) else None,
             lb_gap_pct=float(lbg.max()) if len(lbg) else None,
+            bound_method=", ".join(sorted({short_method(d.get("bound_method")) for d in ok
+                                           if d.get("bound_method")})) or None,
             reference="optimum" if ds and all(d["reference"] == "optimum" for d in ds) else "best known",
             plan_s=float(np.mean([d["plan_s"] for d in ds])),
             optimal=sum(bool(d["optimal"]) for d in ok),

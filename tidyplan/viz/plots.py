@@ -76,7 +76,9 @@ def plot_budget_curves(records: list[dict], path_stem, *, metric: str = "t_total
     """Quality vs compute: x = mean planning seconds at each budget (log), y = mean ``t_total`` (s)
     or mean gap to the optimum / best known (%, ``metric="gap"``), one line per planner with a 95%
     CI band (clipped at 0: neither a time nor a gap is negative), one point per budget label
-    (labels placed so they do not overlap), one panel per scenario."""
+    (labels placed so they do not overlap), one panel per scenario. With ``t_total``, a planner's
+    certified lower bound (records' ``lower_bound``, unless every run was proven optimal) is drawn
+    dashed below its line: the bound closing as the plan improves."""
     return save_png_svg(budget_curves_figure(records, metric=metric), path_stem)
 
 
@@ -117,6 +119,17 @@ def budget_curves_figure(records: list[dict], *, metric: str = "t_total"):
                 ax.fill_between(xs, lo, ys + cis, color=c, alpha=0.18, lw=0, zorder=2)
             else:
                 ax.errorbar(xs, ys, yerr=[ys - lo, cis], color=c, capsize=3, lw=1.2, zorder=3)
+            if metric == "t_total":  # the certified bound at each budget: the gap closing from below
+                bpts = []
+                for x, _, _, _, label in pts:
+                    lbs = [_value(r, "lower_bound") for r in rs if r["planner"] == planner
+                           and r["budget_label"] == label and _value(r, "lower_bound") is not None]
+                    if lbs and not all(r.get("optimal") for r in rs if r["planner"] == planner
+                                       and r["budget_label"] == label):
+                        bpts.append((x, float(np.mean(lbs))))
+                if bpts:
+                    ax.plot([p[0] for p in bpts], [p[1] for p in bpts], marker="v", ms=4, color=c, lw=1.1, ls="--",
+                            label=f"{planner} lower bound", zorder=3)
             if len(pts) > 1:  # name each budget next to its point
                 for x, y, _, _, label in pts:
                     labels.append(ax.annotate(label, (x, y), textcoords="offset points", xytext=(4, 4),

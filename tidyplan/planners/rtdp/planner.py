@@ -162,6 +162,11 @@ class RTDPPlanner(Planner):
             "fallback_actions": fallback,
             "wall_s": meter.elapsed,
         })
+        if not noisy:  # the admissible value of the start certifies the plan (0 when labelled solved)
+            stats["gap_to_lower_bound"] = 0.0 if optimal else (
+                (plan_cost - stats["lower_bound"]) / plan_cost if plan_cost > 0 else 0.0)
+            stats["lower_bound_method"] = "proven optimal (RTDP, start labelled)" if optimal else \
+                "RTDP value of the start (admissible)"
         stats["budget"] = meter.report()
         return Plan(np.array(actions, dtype=np.int64), planner=self.name, optimal=optimal, stats=stats)
 

@@ -317,6 +317,8 @@ class ValueIterationPlanner(Planner):
         }
         if not time_obj:
             stats["gamma"] = table.gamma
+        else:  # the converged values are the optimum: the certified bound is the plan's own time
+            stats.update(lower_bound=v0, gap_to_lower_bound=0.0, lower_bound_method="proven optimal (value iteration)")
         return Plan(actions, planner=self.name, optimal=time_obj, stats=stats)
 
     def controller(self, mdp, budget: Optional[Budget] = None):
