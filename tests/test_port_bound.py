@@ -1,0 +1,137 @@
+"""The port-level bound (search.port_bound, port_bound_exact) never exceeds the exact optimum, and
+the exact mode's ``optimal`` means the bound meets the replayed plan."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+import tidyplan as tp
+from conftest import GOLDEN, golden_ids
+from strategies import feasible, tiny_scenarios
+from tidyplan.search.evaluate import OrderEvaluator
+from tidyplan.search.heldkarp import solve_exact
+from tidyplan.search.port_bound import PortLP, certify, lp_bound, port_graph
+from tidyplan.search.port_model import build_static
+
+TOL = 1e-7
+
+
+def _setup(world):
+    ev = OrderEvaluator(world)
+    sm = build_static(world, ev.comp)
+    opt, order = solve_exact(world, ev)
+    return ev, sm, opt, order
+
+
+def _check(world, exact: bool):
+    ev, sm, opt, order = _setup(world)
+    res = certify(sm, order, exact=exact)
+    assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt, res.method)
+    if exact and res.proven and res.order is not None:
+        # the static model's optimum is below every plan; where its order's exact cost meets it,
+        # the bound equals the exact optimum
+        assert res.static_optimum <= opt * (1 + TOL) + TOL
+        if abs(ev.cost(res.order) - res.static_optimum) <= 1e-9 * max(1.0, opt):
+            assert res.lower_bound == pytest.approx(opt, rel=1e-6, abs=1e-9)
+    return res, opt
+
+
+@pytest.mark.parametrize("name", golden_ids())
+def test_golden_bound_below_optimum_and_exact_meets_it(name):
+    (sc,) = tp.load_instances(GOLDEN / name)
+    world = tp.World.from_scenario(sc)
+    lp_res, opt = _check(world, exact=False)
+    assert lp_res.converged
+    ex_res, _ = _check(world, exact=True)
+    assert ex_res.proven and ex_res.lower_bound >= lp_res.lower_bound - 1e-9
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(tiny_scenarios(max_objects=4, max_obstacles=8, reach=(1, 2)))
+def test_random_bound_below_optimum(sc):
+    if not feasible(sc):
+        return
+    world = tp.World.from_scenario(sc)
+    _check(world, exact=True)
+
+
+def test_any_duals_give_a_valid_bound():
+    """The Lagrangian value is a bound for *any* duals (that is what makes an unfinished loop safe)."""
+    (sc,) = tp.load_instances(GOLDEN / golden_ids()[3])
+    world = tp.World.from_scenario(sc)
+    ev, sm, opt, order = _setup(world)
+    lp = PortLP(port_graph(sm))
+    lp.seed_arcs(4, order)
+    lp.add_cuts([np.arange(world.n_objects) % 2 == 0])
+    rng = np.random.default_rng(0)
+    n_rows = lp.n_base + len(lp.cut_sets)
+    for _ in range(200):
+        duals = rng.normal(0, 20, n_rows)
+        assert lp.lagrangian(lp.reduced_costs(duals)) <= opt + 1e-9
+
+
+def _blocking_world():
+    """A corridor whose objects block each other: the static model (objects do not block) is below."""
+    objs = (tp.ObjectSpec((3, 1), "toss", "bin"), tp.ObjectSpec((5, 1), "place", "box"),
+            tp.ObjectSpec((7, 1), "toss", "bin"), tp.ObjectSpec((2, 3), "place", "box"))
+    walls = tuple((x, 0) for x in range(1, 10)) + tuple((x, 2) for x in range(1, 10) if x != 8)
+    sc = tp.Scenario(width=11, height=5, start=(0, 1), receptacles=(("bin", (10, 1)), ("box", (0, 4))),
+                     objects=objs, obstacles=walls, name="corridor")
+    return tp.World.from_scenario(sc)
+
+
+def test_bound_below_replayed_optimum_where_objects_block():
+    world = _blocking_world()
+    ev, sm, opt, order = _setup(world)
+    res = certify(sm, order, exact=True)
+    plan = tp.make_planner("vi").plan(tp.CleanupMDP(world))
+    t_opt = tp.simulate(world, plan.actions).t_total
+    assert res.lower_bound * world.s_per_cell + world.t_handling <= t_opt + 1e-6
+    # blocking makes the real optimum dearer than the static one here: the bound is strictly below
+    assert res.static_optimum < opt - 1e-6
+
+
+def test_scipy_backend_agrees_with_highspy():
+    pytest.importorskip("highspy")
+    (sc,) = tp.load_instances(GOLDEN / golden_ids()[5])
+    world = tp.World.from_scenario(sc)
+    ev, sm, opt, order = _setup(world)
+    a, _ = lp_bound(sm, order=order, backend="highspy")
+    b, _ = lp_bound(sm, order=order, backend="scipy")
+    assert a.converged and b.converged
+    assert a.lower_bound == pytest.approx(b.lower_bound, rel=1e-7, abs=1e-7)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_prove_mode_optimal_means_bound_meets_replay(seed):
+    sc = tp.scenario_instances(tp.parse_scenario({
+        "name": "prove", "grid": {"size": 24}, "receptacles": ["bin", "box"],
+        "random": {"objects": 12, "toss": 6, "seed": seed, "episodes": 1}}), path="<test>")[0]
+    world = tp.World.from_scenario(sc)
+    mdp = tp.CleanupMDP(world)
+    plan = tp.make_planner("ordering", exact_max_s=0.0, prove=True).plan(mdp, tp.Budget(iterations=600))
+    t = tp.simulate(world, plan.actions).t_total
+    assert t == pytest.approx(plan.stats["t_total"], abs=1e-6)
+    lb = plan.stats["lower_bound"]
+    assert lb <= t * (1 + 1e-9)
+    opt, _ = solve_exact(world)
+    assert lb <= opt * world.s_per_cell + world.t_handling + 1e-6
+    if plan.optimal:
+        assert (t - lb) / t <= 1e-6
+        assert t == pytest.approx(opt * world.s_per_cell + world.t_handling, rel=1e-6)
+    assert plan.stats["lower_bound_method"]
+
+
+def test_record_certificate_fields():
+    from tidyplan.study.runner import RunTask, execute
+
+    (sc,) = tp.load_instances(GOLDEN / golden_ids()[2])
+    for name in ("vi", "ordering"):
+        rec = execute(RunTask(sc, name, name, {}, None, "default"))
+        assert rec.lower_bound is not None and rec.certified_gap is not None and rec.bound_method
+        if rec.optimal:
+            assert rec.certified_gap == 0.0 and rec.bound_method.startswith("proven optimal")
+            assert rec.lower_bound == pytest.approx(rec.t_total)
+        assert rec.lower_bound <= rec.t_total + 1e-9 and math.isfinite(rec.lower_bound)
