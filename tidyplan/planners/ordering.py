@@ -56,7 +56,8 @@ class OrderingPlanner(Planner):
             200; exact evaluations are the costly part on large floors).
         lower_bound: compute ``stats["lower_bound"]`` after the search: the assignment relaxation,
             then (``bound="port"``) the port-level LP with subtour cuts (``search.port_bound``)
-            for ``bound_share`` of a seconds budget (``bound_max_s`` without one).
+            and, once it converges, branch-and-bound, for ``bound_share`` of a seconds budget
+            (``bound_max_s`` without one).
         bound: "port" (the tight port-level LP) or "assignment" (the cheap job-level bound only).
         prove: exact mode: the search gets ``1 - prove_share`` of the budget, then the port LP and
             branch-and-bound close the gap; an order optimal on the static model is evaluated
@@ -255,13 +256,15 @@ class OrderingPlanner(Planner):
         """(plan in hand, bound in cells): the port LP (and in exact mode branch-and-bound) on the time
         left; an order optimal on the static model replaces the plan if it is better exactly."""
         timed = meter.deadline is not None
-        keep = reserve if (self.prove and exact_ok) else 0.0
-        secs = (meter.remaining() - keep) if timed else self.bound_max_s
+        keep = reserve if exact_ok else 0.0  # an order from branch-and-bound gets one exact evaluation
+        # 10% margin: a HiGHS call stops at its time limit only at its next check
+        secs = 0.9 * (meter.remaining() - keep) if timed else self.bound_max_s
         if timed and secs <= 0.01:
             meter.cut("port bound (no time left)")
             return inc, lb
         t = meter.clock()
-        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=self.prove)
+        # branch-and-bound follows a converged LP on whatever time is left (prove: most of the budget)
+        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=True)
         stats["port_bound"] = {"lower_bound_cells": res.lower_bound, "method": res.method, "rounds": res.rounds,
                                "cuts": res.cuts, "columns": res.columns, "converged": res.converged,
                                "seconds": meter.clock() - t, "static_optimum": res.static_optimum,
