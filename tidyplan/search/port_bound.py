@@ -284,17 +284,19 @@ class PortLP:
             rows = [1 + j, self.er[j, b], self.xr[i, a]]
             vals = [np.ones(k), np.ones(k), -np.ones(k)]
             self.in_lp[i, j, a, b] = True
-        per = [list(zip(*(r.tolist() for r in rows)))]
-        entries = [list(t) for t in per[0]]
-        valsl = [list(t) for t in zip(*(v.tolist() for v in vals))]
+        R = np.concatenate(rows)                                      # (entries,) row per entry
+        V = np.concatenate(vals)
+        Cl = np.tile(np.arange(k), len(rows))                        # its column (local)
         if kind in (0, 3) and self.cut_sets:
             A = np.array(self.cut_sets)                               # (ncut, n)
             cross = A[:, j] & (True if kind == 0 else ~A[:, np.maximum(i, 0)])
-            for c, col in zip(*np.nonzero(cross)):
-                entries[col].append(self.n_base + c)
-                valsl[col].append(1.0)
-        starts = np.cumsum([0] + [len(e) for e in entries[:-1]])
-        self.lp.add_cols(cost, starts, [x for e in entries for x in e], [x for v in valsl for x in v])
+            cc, col = np.nonzero(cross)
+            R = np.concatenate([R, self.n_base + cc])
+            V = np.concatenate([V, np.ones(len(cc))])
+            Cl = np.concatenate([Cl, col])
+        srt = np.argsort(Cl, kind="stable")
+        starts = np.concatenate([[0], np.cumsum(np.bincount(Cl, minlength=k))[:-1]])
+        self.lp.add_cols(cost, starts, R[srt], V[srt])
         for lst, v in ((self.col_kind, np.full(k, kind)), (self.col_i, i), (self.col_j, j), (self.col_a, a),
                        (self.col_b, b)):
             lst.append(v)
@@ -323,10 +325,10 @@ class PortLP:
             self.add_inter(ii[m], sel[m] // P, aa[m], sel[m] % P)
         if order is None:
             order = _nearest_order(g)
-        for p in range(len(order) - 1):
-            i, j = int(order[p]), int(order[p + 1])
-            aa, bb = np.meshgrid(np.arange(P), np.arange(P), indexing="ij")
-            self.add_inter(np.full(P * P, i), np.full(P * P, j), aa.ravel(), bb.ravel())
+        if len(order) > 1:
+            o = np.asarray(order, dtype=np.int64)
+            pi, aa, bb = np.meshgrid(np.arange(len(o) - 1), np.arange(P), np.arange(P), indexing="ij")
+            self.add_inter(o[:-1][pi.ravel()], o[1:][pi.ravel()], aa.ravel(), bb.ravel())
 
     def add_cuts(self, sets: list[np.ndarray]) -> None:
         """Subtour cuts: each job set is entered at least once (start arcs and arcs from outside)."""
@@ -378,6 +380,37 @@ class PortLP:
         into = np.minimum(rc.min(axis=(0, 2, 3)), rs.min(axis=1)) + pin    # per job j
         neg = sum(float(np.minimum(x[np.isfinite(x)], 0.0).sum()) for x in (rk, re))
         return const[0] + float(into.sum()) + neg
+
+    def lagrangian_assignment(self, parts) -> float:
+        """A lower bound for any duals, at least ``lagrangian``'s: the same dualized rows, but the
+        subproblem keeps more rows that every plan satisfies (each job entered once and left once,
+        the start left once, the end entered once, each place job carried once): a job-level
+        assignment (SciPy's ``linear_sum_assignment``) on the cheapest reduced cost of each job pair,
+        plus each place job's cheapest carry. Falls back to ``lagrangian`` if the assignment has no
+        finite solution."""
+        from scipy.optimize import linear_sum_assignment
+
+        rc, rs, rk, re, const = parts
+        g = self.g
+        n = g.n
+        pin = const[1]
+        W = np.empty((n + 1, n + 1))              # rows: start, jobs; columns: jobs, end
+        W[0, :n] = rs.min(axis=1) + pin
+        W[0, n] = np.inf                          # n >= 1: the start does not go to the end
+        W[1:, :n] = rc.min(axis=(2, 3)) + pin[None, :]
+        W[1:, n] = re.min(axis=1)
+        fin = np.isfinite(W)
+        big = 1.0 + 4.0 * (np.abs(W[fin]).sum() if fin.any() else 0.0)
+        r, c = linear_sum_assignment(np.where(fin, W, big))
+        if not fin[r, c].all():
+            return self.lagrangian(parts)
+        carry = 0.0
+        if (~g.toss).any():
+            kmin = rk[~g.toss].min(axis=(1, 2))
+            if not np.isfinite(kmin).all():
+                return self.lagrangian(parts)
+            carry = float(kmin.sum())
+        return float(const[0]) + float(W[r, c].sum()) + carry
 
     def job_flows(self, x: np.ndarray) -> np.ndarray:
         """y[i, j]: flow from job i (n: the start) into job j, summed over ports."""
@@ -492,7 +525,7 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
             break
         x, duals, obj = sol
         parts = lp.reduced_costs(duals)
-        lb = lp.lagrangian(parts)
+        lb = lp.lagrangian_assignment(parts)
         lb -= SAFETY * abs(lb)
         if lb > best:
             best = lb
