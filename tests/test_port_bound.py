@@ -72,6 +72,27 @@ def test_any_duals_give_a_valid_bound():
         assert lp.lagrangian(lp.reduced_costs(duals)) <= opt + 1e-9
 
 
+@pytest.mark.parametrize("name", golden_ids()[:6])
+def test_assignment_lagrangian_valid_for_any_duals(name):
+    """The assignment Lagrangian (more rows kept) is a bound for any duals, and never below the
+    plain Lagrangian of the same duals."""
+    (sc,) = tp.load_instances(GOLDEN / name)
+    world = tp.World.from_scenario(sc)
+    ev, sm, opt, order = _setup(world)
+    lp = PortLP(port_graph(sm))
+    lp.seed_arcs(4, order)
+    if world.n_objects > 1:
+        lp.add_cuts([np.arange(world.n_objects) % 2 == 0])
+    rng = np.random.default_rng(1)
+    n_rows = lp.n_base + len(lp.cut_sets)
+    for scale in (0.0, 5.0, 20.0):
+        for _ in range(30):
+            parts = lp.reduced_costs(rng.normal(0, scale, n_rows))
+            la = lp.lagrangian_assignment(parts)
+            assert la <= opt + 1e-9
+            assert la >= lp.lagrangian(parts) - 1e-9
+
+
 def _blocking_world():
     """A corridor whose objects block each other: the static model (objects do not block) is below."""
     objs = (tp.ObjectSpec((3, 1), "toss", "bin"), tp.ObjectSpec((5, 1), "place", "box"),

@@ -45,8 +45,8 @@ PRICE_TOL = 1e-7
 CUT_TOL = 1e-6
 #: Relative safety margin subtracted from the float sums of a bound.
 SAFETY = 1e-10
-#: Most arcs priced in per round, per job.
-ADD_PER_JOB = 8
+#: Most arcs priced in per round, per job (spread over the jobs: ``_spread``).
+ADD_PER_JOB = 24
 DEBUG = False
 
 
@@ -442,12 +442,26 @@ def _nearest_order(g: PortGraph) -> list[int]:
     return order
 
 
-def violated_sets(y: np.ndarray, tol: float = CUT_TOL) -> list[np.ndarray]:
+def _spread(neg: tuple, vals: np.ndarray, add_max: int, n: int) -> tuple:
+    """About ``add_max`` of the negative arcs ``neg`` (index arrays i, j, a, b; reduced costs ``vals``):
+    the most negative ones into each job j and out of each job i in turn, so every job gets some."""
+    per = max(1, add_max // (2 * n))
+    keep = np.zeros(len(vals), dtype=bool)
+    for key in (neg[1], neg[0]):
+        o = np.lexsort((vals, key))                   # by job, then by reduced cost
+        k = key[o]
+        first = np.searchsorted(k, k, side="left")    # index of each job's first arc in o
+        keep[o[np.arange(len(o)) - first < per]] = True
+    return tuple(v[keep] for v in neg)
+
+
+def violated_sets(y: np.ndarray, tol: float = CUT_TOL, exact: bool = True) -> list[np.ndarray]:
     """Job sets S with inflow (from the start and jobs outside S) below 1 - tol.
 
-    First the strongly connected components of the support; then, for each job not yet covered,
-    the minimum cut of a max flow from the start (capacities scaled to integers, rounded down, so
-    a cut found may be violated by slightly less than tol: adding it is harmless)."""
+    First the strongly connected components of the support, then the connected components of the
+    arcs carrying at least 0.8 / 0.5 / 0.3 (cheap); if none is violated and ``exact``, for each job
+    not yet covered the minimum cut of a max flow from the start (capacities scaled to integers,
+    rounded down, so a cut found may be violated by slightly less than tol: adding it is harmless)."""
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components, maximum_flow
 
@@ -472,6 +486,18 @@ def violated_sets(y: np.ndarray, tol: float = CUT_TOL) -> list[np.ndarray]:
             if y[~np.append(S, False)][:, np.append(S, False)].sum() < 1 - tol:
                 push(S)
     if out:
+        return out
+    for thr in (0.8, 0.5, 0.3):
+        ncomp, lab = connected_components(csr_matrix(y[:n, :n] >= thr), directed=False)
+        if ncomp <= 1:
+            continue
+        for c in np.nonzero(np.bincount(lab) >= 2)[0]:
+            S = lab == c
+            if y[~np.append(S, False)][:, np.append(S, False)].sum() < 1 - tol:
+                push(S)
+        if out:
+            return out
+    if not exact:
         return out
     scale = 1e6
     cap = np.floor(y * scale).astype(np.int32)
@@ -512,7 +538,7 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
         return BoundResult(0.0, "none", 0.0, True), None
     g = port_graph(sm)
     lp = PortLP(g, backend)
-    lp.seed_arcs(per_exit or 3 * g.P, order)
+    lp.seed_arcs(per_exit or g.P, order)
     best = -math.inf
     res = BoundResult(-math.inf, f"port LP ({lp.backend})")
     add_max = max(100, ADD_PER_JOB * n)
@@ -538,10 +564,10 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
         if len(neg[0]):
             vals = rc[neg]
             if len(vals) > add_max:
-                keep = np.argpartition(vals, add_max)[:add_max]
-                neg = tuple(v[keep] for v in neg)
+                neg = _spread(neg, vals, add_max, n)
             added = lp.add_inter(*neg)
-        sets = violated_sets(y)
+        # exact separation (a max flow per job) only once pricing is done: it decides convergence
+        sets = violated_sets(y, exact=not added)
         lp.add_cuts(sets)
         if DEBUG:
             print(f"round {rnd} obj {obj:.2f} lb {lb:.2f} added {added} cuts {len(sets)} t {clock() - t0:.2f}")
