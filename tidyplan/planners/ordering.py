@@ -257,14 +257,16 @@ class OrderingPlanner(Planner):
         left; an order optimal on the static model replaces the plan if it is better exactly."""
         timed = meter.deadline is not None
         keep = reserve if exact_ok else 0.0  # an order from branch-and-bound gets one exact evaluation
-        # 10% margin: a HiGHS call stops at its time limit only at its next check
-        secs = 0.9 * (meter.remaining() - keep) if timed else self.bound_max_s
+        # 10% margin: a HiGHS call stops at its time limit only at its next check; the LP may use the
+        # time kept for that evaluation (it yields no order), branch-and-bound may not
+        secs = 0.9 * meter.remaining() if timed else self.bound_max_s
         if timed and secs <= 0.01:
             meter.cut("port bound (no time left)")
             return inc, lb
         t = meter.clock()
         # branch-and-bound follows a converged LP on whatever time is left (prove: most of the budget)
-        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=True)
+        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=True,
+                      exact_reserve=0.9 * keep if timed else 0.0)
         stats["port_bound"] = {"lower_bound_cells": res.lower_bound, "method": res.method, "rounds": res.rounds,
                                "cuts": res.cuts, "columns": res.columns, "converged": res.converged,
                                "seconds": meter.clock() - t, "static_optimum": res.static_optimum,

@@ -129,6 +129,14 @@ class _HighsLP:
         sol = self.h.getSolution()
         return (np.asarray(sol.col_value), np.asarray(sol.row_dual), self.h.getInfo().objective_function_value)
 
+    def last_duals(self) -> Optional[np.ndarray]:
+        """The row duals where the last solve stopped early (any duals give a valid Lagrangian bound)."""
+        sol = self.h.getSolution()
+        if not sol.dual_valid:
+            return None
+        d = np.asarray(sol.row_dual, dtype=float)
+        return d if len(d) == self.h.getNumRow() and np.isfinite(d).all() else None
+
 
 class _ScipyLP:
     """The same LP rebuilt for ``scipy.optimize.linprog(method="highs")`` at every solve."""
@@ -178,6 +186,10 @@ class _ScipyLP:
         if (~eq).any():
             duals[~eq] = -res.ineqlin.marginals
         return np.asarray(res.x), duals, float(res.fun)
+
+    def last_duals(self) -> Optional[np.ndarray]:
+        """SciPy keeps no duals of a stopped solve."""
+        return None
 
 
 def lp_backend(prefer: str = "auto"):
@@ -548,6 +560,14 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
             break
         sol = lp.lp.solve(left)
         if sol is None:
+            # stopped early (time): the duals where the simplex stopped still give a valid bound
+            duals = lp.lp.last_duals()
+            if duals is not None:
+                lb = lp.lagrangian_assignment(lp.reduced_costs(duals))
+                lb -= SAFETY * abs(lb)
+                if lb > best:
+                    best = lb
+                    res.history.append((clock() - t0, best))
             break
         x, duals, obj = sol
         parts = lp.reduced_costs(duals)
@@ -586,15 +606,16 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
 
 def certify(sm: StaticModel, order: Sequence[int], *, seconds: Optional[float] = None,
             clock: Callable[[], float] = time.perf_counter, exact: bool = False,
-            backend: str = "auto") -> BoundResult:
+            backend: str = "auto", exact_reserve: float = 0.0) -> BoundResult:
     """The port bound of every plan on ``sm`` within ``seconds``: the LP cut loop, then (``exact``)
-    branch-and-bound on the reduced-cost-filtered arcs against ``order``'s static-model cost."""
+    branch-and-bound on the reduced-cost-filtered arcs against ``order``'s static-model cost, on
+    the time left less ``exact_reserve`` (what the caller needs after an order from it)."""
     t0 = clock()
     res, lp = lp_bound(sm, order=order, seconds=seconds, clock=clock, backend=backend)
     if exact and lp is not None and res.converged:
         from tidyplan.search.port_bound_exact import exact_bound
 
-        left = None if seconds is None else seconds - (clock() - t0)
+        left = None if seconds is None else seconds - (clock() - t0) - exact_reserve
         if left is None or left > 0.02:
             res = exact_bound(lp, res, sm, order, seconds=left, clock=clock)
     return res
