@@ -12,14 +12,16 @@ Its LP relaxation, solved here with a cut loop:
   job, per entry -> exit port inside a place job (the carry), and per exit port -> the end;
 * flow conservation at every port node, one unit out of the start, each job entered once;
 * subtour elimination cuts on the job level: every set S of jobs is entered at least once from
-  the start or a job outside S (separated exactly by max flow from the start to each job);
+  the start or a job outside S (cheap component cuts each round; exact separation by max flow
+  from the start to each job once pricing adds nothing);
 * the inter-job arcs form a sparse working set (the cheapest arcs of each exit port and the
-  incumbent order's arcs); every other arc is priced exactly by numpy each round and added
-  while its reduced cost is negative.
+  incumbent order's arcs); every other arc is priced exactly by numpy each round and the negative
+  ones join, spread over the jobs (``_spread``), while any prices negative.
 
-The bound reported after every round is the Lagrangian value of the round's duals over the *full*
-arc set, pi.b + mu.1 + sum of min(0, reduced cost) (every arc is at most 1): valid for any duals,
-whatever the LP solver's tolerances, and equal to the LP optimum once no arc prices negative. So
+The bound reported after every round is a Lagrangian value of the round's duals over the *full*
+arc set (``PortLP.lagrangian_assignment``: start, conservation and cut rows dualized; each job
+entered and left once and carried once kept, a job-level assignment): valid for any duals,
+whatever the LP solver's tolerances, and at least the LP optimum once no arc prices negative. So
 the bound is anytime (it can only be kept or raised) and never overstates. ``port_bound_exact``
 closes the remaining gap by branch-and-bound on the reduced-cost-filtered arcs.
 
