@@ -444,10 +444,10 @@ def _fmt(x: Optional[float], spec: str = ".2f") -> str:
 
 #: the run summary's columns; ``drop`` says which go first on a narrow terminal
 _SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=2),
-                 Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5), Col("plan s", drop=1),
-                 Col("optimal", drop=3), Col("regret")]
+                 Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5),
+                 Col("bound", "left", drop=6), Col("plan s", drop=1), Col("optimal", drop=3), Col("regret")]
 #: under observe:, which columns go first on a narrow terminal (the others as in ``_SUMMARY_COLS``)
-_PO_DROP = {"gap": 7, "optimal": 6, "cert. gap": 5, "plan s": 4, "±95%": 3, "CRN Δ s": 2}
+_PO_DROP = {"bound": 8, "gap": 7, "optimal": 6, "cert. gap": 5, "plan s": 4, "±95%": 3, "CRN Δ s": 2}
 _MEANINGS = {
     "t_total s": "mean t_total in seconds over the instances",
     "±95%": "its 95% CI",
@@ -455,6 +455,7 @@ _MEANINGS = {
     "CRN Δ s": "mean paired difference to greedy on the same outcome streams, negative = faster, with its 95% CI",
     "gap": "mean excess over the proven optimum, or (*) over the best plan any run found",
     "cert. gap": "the worst excess over the planner's own lower bound, so the plan is at most that far from optimal",
+    "bound": "how the certified bound was obtained (proven, port LP, port B&B, assignment, ...)",
     "plan s": "mean planning seconds",
     "optimal": "plans proven optimal / plans",
     "regret": "observe: mean t_total / clairvoyant - 1, the clairvoyant figure being the best known with every "
@@ -489,6 +490,7 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
             "plan s": _fmt(row["plan_s"], ".3f"), "optimal": f"{row['optimal']}/{ok}",
             "regret": "-" if row.get("regret") is None else f"{100 * row['regret']:.1f}"  # one word: never wraps
                       + ("" if row.get("regret_ci95") is None else f"±{100 * row['regret_ci95']:.1f}") + "%",
+            "bound": row.get("bound_method") or "-",
         }
         groups.setdefault(row["scenario"], []).append([cells[c.header] for c in cols])
     n_inst = {}

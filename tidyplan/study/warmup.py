@@ -27,7 +27,7 @@ _VARIANTS: dict[str, tuple[dict, ...]] = {
     "greedy": ({},),
     "vi": ({},),
     "rtdp": ({},),
-    "ordering": ({}, {"exact_max_s": 0.0}),
+    "ordering": ({}, {"exact_max_s": 0.0}, {"exact_max_s": 0.0, "prove": True}),
     "mcts": ({}, {"model": "static"}),
     "frontier": ({},),
     "frontier_ordering": ({}, {"exact_max_s": 0.0}),
