@@ -8,3 +8,4 @@ import tidyplan.planners.peers.ortools_planner as ortools_planner  # noqa: F401 
 import tidyplan.planners.peers.lkh_planner as lkh_planner  # noqa: F401  (elkai is imported only when it plans)
 import tidyplan.planners.rtdp.planner as rtdp  # noqa: F401
 from tidyplan.planners.explore import planners as explore_planners  # noqa: F401
+import tidyplan.planners.pomcp.planner as pomcp  # noqa: F401

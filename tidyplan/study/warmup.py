@@ -32,9 +32,10 @@ _VARIANTS: dict[str, tuple[dict, ...]] = {
     "frontier": ({},),
     "frontier_ordering": ({}, {"exact_max_s": 0.0}),
     "coverage": ({}, {"exact_max_s": 0.0}),
+    "pomcp": ({},),
 }
 #: Planners that act under observe: also warm up on a tiny partially observed floor.
-_OBSERVING = ("frontier", "frontier_ordering", "coverage")
+_OBSERVING = ("frontier", "frontier_ordering", "coverage", "pomcp")
 #: Planners whose warm-up is skipped unless named (they load an optional library and compile nothing).
 _OPTIONAL = ("ortools", "lkh")
 

@@ -1,0 +1,258 @@
+"""pomcp's controller: decide a macro at each macro boundary by MCTS on belief particles.
+
+A decision (``_search``) builds the root of ``tidyplan.planners.pomcp.model.BeliefMacros`` from
+the view (known jobs, the belief, region cells), runs the engine's ``run`` kernel in chunks until
+the per-decision budget is spent, and takes the root child with the most visits (ties: least mean
+cost). The macro is then followed move by move; it is dropped and a new decision made when a new
+object becomes known, after a deviation (noise), or when a look's cell no longer sees a wanted
+cell. While carrying, the controller drives to the receptacle and places (nothing to decide).
+Once every object is known (``count_known``) the rest is the fully observed problem and is handed
+to ``ordering`` on the known floor, re-planned after a deviation; with ``count_known: false``, when
+the search has nothing left to do, the frontier rule looks at what is left.
+
+Tree reuse: when a macro ends with nothing new seen (the observation the tree's edge assumed),
+the subtree of the taken child is kept (at most ``reuse_nodes`` nodes, breadth first) as the next
+root; otherwise the tree is rebuilt. The tree never holds more than ``max_nodes`` nodes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Optional
+
+import numpy as np
+
+from tidyplan.model.actions import PICK0
+from tidyplan.model.belief import ParticleBelief, reachable_support
+from tidyplan.model.observe import Observe
+from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
+from tidyplan.model.world import World
+from tidyplan.planners.base import Budget
+from tidyplan.planners.explore.controller import ExploreController
+from tidyplan.planners.ordering import OrderingPlanner
+from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, root_estimate
+from tidyplan.search.tree import Tree, run
+
+#: Most bytes the static all-pairs distance table may take (beyond: octile distances in the model).
+DIST_BYTES = 64 * 2**20
+#: Iterations per engine call between budget checks.
+CHUNK = 32
+
+
+class PomcpController:
+    """One episode of ``pomcp`` (see the module docstring); ``params`` is the planner."""
+
+    def __init__(self, map_world: World, observe: Observe, budget: Budget, params):
+        self.p = params
+        self.budget = budget
+        self.map = m = map_world
+        self.base = ExploreController(map_world, observe, OrderingPlanner(seed=params.seed, exact_max_s=params.exact_max_s),
+                                      budget, name="pomcp")
+        b = self.base
+        self.want0 = b.observable & b.could_hold
+        self.support = reachable_support(m.static_free, m.width, m.height, m.start, m.reach) & b.could_hold
+        stand = b.stand
+        self.row = np.full(m.n_cells, -1, dtype=np.int64)
+        self.row[stand] = np.arange(len(stand))
+        if len(stand) ** 2 * 4 <= DIST_BYTES:
+            self.D = all_pairs(m.static_free, m.width, m.height, stand)
+        else:
+            self.D = np.zeros((1, 1), dtype=np.float32)
+        t = b.table
+        if t.precomputed:
+            self.soff, self.sdata, self.srow = t.off, t.data, t.row_of
+        else:
+            self.soff, self.sdata, self.srow = np.zeros(1, np.int64), np.zeros(1, np.int32), np.full(m.n_cells, -1, np.int64)
+        tile = max(2 * observe.radius + 1, math.ceil(max(m.width, m.height) / params.tiles))
+        xs, ys = np.arange(m.n_cells) % m.width, np.arange(m.n_cells) // m.width
+        bx = math.ceil(m.width / tile)
+        self.block = (ys // tile) * bx + xs // tile
+        self.B = int(bx * math.ceil(m.height / tile))
+        self.rng = np.array([params.seed * 7919 + 12345], dtype=np.uint64)
+        self.tree: Optional[Tree] = None
+        self.n_slots = -1
+        self.queue: list[int] = []
+        self.kind = ""
+        self.label = -1
+        self.target = -1
+        self.n_known = -1
+        self.fresh_obs = True  # something was seen (or went astray) since the last decision
+        self.replans = 0
+        self.searches = 0
+        self.iterations = 0
+        self.reused = 0
+        self.plan_s = 0.0
+
+    # -- the protocol ------------------------------------------------------------------------
+    def notify(self, deviated: bool) -> None:
+        if deviated:
+            self.queue.clear()
+            self.fresh_obs = True
+
+    def act(self, view, budget: Optional[Budget] = None) -> int:
+        t0 = time.perf_counter()
+        meter = (budget if budget is not None else self.budget).start()
+        if view.n_known != self.n_known:
+            if self.n_known >= 0:
+                self.fresh_obs = True
+            self.n_known = view.n_known
+            self.queue.clear()  # a new object may block the way (a carry is re-planned too)
+        if self.queue and self.kind == "look":
+            if self.base.table.gain(np.array([self.target]), self.base._wanted(view))[0] == 0:
+                self.queue.clear()
+                self.fresh_obs = True
+        if not self.queue:
+            self._decide(view, meter)
+        self.plan_s += time.perf_counter() - t0
+        return self.queue.pop(0)
+
+    # -- decisions ---------------------------------------------------------------------------
+    def _decide(self, view, meter) -> None:
+        b = self.base
+        if view.carried >= 0:
+            b._carry(view)
+            self.kind, self.queue = "carry", b.queue
+            return
+        self.replans += 1
+        wanted = b._wanted(view)
+        floor = [k for k in range(view.n_known) if view.status[k] == 0]
+        all_known = view.n_objects is not None and view.n_known >= view.n_objects
+        if all_known or not wanted.any():
+            self.tree = None
+            if floor and b._tidy(view, floor, self._rest(meter)):
+                self.kind, self.queue = "tidy", b.queue
+                return
+            if wanted.any() and b._explore(view, wanted, sweep=False):
+                self.kind, self.queue, self.target = "look", b.queue, b.target
+                return
+            b._decide(view, self._rest(meter))
+            self.kind, self.queue = b.kind, b.queue
+            return
+        if not self._search(view, wanted, meter):
+            b._decide(view, self._rest(meter))
+            self.kind, self.queue, self.target = ("look" if b.kind == "explore" else b.kind), b.queue, b.target
+
+    def _rest(self, meter) -> Budget:
+        """What is left of this decision's budget, for ordering."""
+        bud = meter.budget
+        if bud.seconds is not None:
+            return Budget(seconds=max(1e-3, meter.remaining()), clock=bud.clock)
+        return Budget(iterations=bud.iterations or 1000)
+
+    def _regions(self, view, ent, dist, wanted) -> np.ndarray:
+        """int64[B]: per block, the enterable reachable cell seeing most wanted cells (ties: nearest,
+        then smallest cell index); -1 where none sees any."""
+        stand = self.base.stand
+        cands = stand[ent[stand] & np.isfinite(dist[stand])]
+        rep = np.full(self.B, -1, dtype=np.int64)
+        if not len(cands):
+            return rep
+        g = self.base.table.gain(cands, wanted)
+        ok = g > 0
+        cands, g = cands[ok], g[ok]
+        if not len(cands):
+            return rep
+        blk = self.block[cands]
+        order = np.lexsort((cands, dist[cands], -g, blk))
+        _, first = np.unique(blk[order], return_index=True)
+        picked = cands[order[first]]
+        rep[self.block[picked]] = picked
+        return rep
+
+    def _model(self, view, wanted, rep) -> BeliefMacros:
+        m, p = self.map, self.p
+        n_est = view.n_objects
+        belief = ParticleBelief.from_view(self.support, view.seen, view.objects, n_est, len(m.rec_cell))
+        n = view.n_known + belief.n_unseen
+        st0 = np.zeros(n, np.int8)
+        scell, stoss, srec = np.zeros(n, np.int64), np.zeros(n, np.bool_), np.zeros(n, np.int64)
+        for k, o in enumerate(view.objects):
+            st0[k] = 1 if view.status[k] == 0 else 2
+            scell[k], stoss[k], srec[k] = o.cell, o.toss, o.receptacle
+        u = belief.n_unseen
+        K = n + self.B
+        return BeliefMacros(
+            w=m.width, h=m.height, reach=m.reach, s=float(m.s_per_cell), row=self.row, D=self.D,
+            hasD=self.D.shape[0] > 1, soff=self.soff, sdata=self.sdata, srow=self.srow,
+            has_sight=bool(self.base.table.precomputed), radius=int(self.base.table.radius), want0=self.want0,
+            root_seen=np.array(view.seen, dtype=np.bool_), seen=np.zeros(m.n_cells, np.bool_), pool=belief.pool,
+            p_toss=float(belief.p_toss), n_rec=len(m.rec_cell), n=n, nk=view.n_known, u=u, root_cell=int(view.cell),
+            rec_cell=m.rec_cell, st0=st0, st=st0.copy(), scell=scell, stoss=stoss, srec=srec,
+            hcell=np.zeros(u, np.int64), htoss=np.zeros(u, np.bool_), hrec=np.zeros(u, np.int64),
+            hfound=np.zeros(u, np.bool_), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
+            c_explore=float(p.c_explore), acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng)
+
+    def _root(self, n: int) -> None:
+        """The tree for this decision: the reused subtree of the last macro, or a fresh root."""
+        K = n + self.B
+        if self.tree is not None and self.n_slots == n and not self.fresh_obs and self.label >= 0:
+            child = self.tree.child(0, self.label)
+            if child >= 0 and self.tree.N[child] > 0:
+                self.tree.reuse(child, self.p.reuse_nodes)
+                self.reused += 1
+                return
+        if self.tree is None or self.n_slots != n:
+            self.tree = Tree(width=K, keyed=True, capacity=4096)
+            self.n_slots = n
+        self.tree.add_root(fresh=True)
+
+    def _search(self, view, wanted, meter) -> bool:
+        """One pomcp decision; False when the search found no macro it can follow now."""
+        m, p = self.map, self.p
+        ent = self.base._enterable(view)
+        dist, parent = distance_field(ent, m.width, m.height, [view.cell])
+        rep = self._regions(view, ent, dist, wanted)
+        M = self._model(view, wanted, rep)
+        self._root(M.n)
+        tree = self.tree
+        scale = float(root_estimate(M, 8))
+        scale = scale if scale > 0 else 1.0
+        self.searches += 1
+        first = True
+        while first or not meter.exhausted():
+            n_it = CHUNK
+            if meter.budget.iterations is not None:
+                n_it = max(1, min(n_it, meter.budget.iterations - meter.iterations))
+            tree.ensure_free(n_it + 2, limit=p.max_nodes)
+            done = int(run(tree.T, M, 0, n_it, p.c_uct, scale, p.max_depth))
+            meter.tick(max(done, 1 if first else 0))
+            self.iterations += done
+            first = False
+            if done < n_it:
+                break
+        self.fresh_obs = False
+        # the most visited root child this view can follow (ties: least mean cost)
+        best, key = -1, None
+        for label, u in tree.expanded(0):
+            if tree.N[u] <= 0:
+                continue
+            if label < M.n:
+                if label >= view.n_known or view.status[label] != 0:
+                    continue
+            elif rep[label - M.n] < 0:
+                continue
+            k = (-int(tree.N[u]), float(tree.W[u] / tree.N[u]))
+            if key is None or k < key:
+                best, key = label, k
+        if best < 0:
+            self.tree = None
+            return False
+        if best < M.n:
+            _, end = nearest_reach_cell(m, dist, int(view.objects[best].cell), ent)
+            if end is None:
+                self.tree = None
+                return False
+            self.kind, self.queue = "job", moves_along(path_to(parent, end), m.width) + [PICK0 + best]
+        else:
+            cell = int(rep[best - M.n])
+            self.kind, self.target = "look", cell
+            self.queue = moves_along(path_to(parent, cell), m.width)
+            if not self.queue:
+                self.tree = None
+                return False
+        self.label = best
+        return True
+
+
+__all__ = ["PomcpController"]

@@ -1,0 +1,379 @@
+"""pomcp's leaf model on the one MCTS engine (``tidyplan.search.tree``): macros on belief particles.
+
+Edges are *macro actions* with labels that keep their meaning between decisions: ``k < n`` is
+"do job k" (known object id ``k``, or the ``k - n_known``-th object a particle reveals, which is
+the id it would get when really found), ``n + b`` is "go look at region b" (drive to block
+``b``'s representative cell). The tree is open loop over macro sequences (node payloads are
+empty); the state lives in the model's scratch, one particle per iteration:
+
+* ``begin``: draw a particle exactly from the belief (``tidyplan.model.belief.sample_layout``),
+  reset the scratch (seen mask, job states, robot cell);
+* ``step``: apply the macro to the particle and return its travel seconds: a job drives to the
+  object's nearest reach cell (static distances), and for a place object on to its receptacle's;
+  a look drives to the region's cell. Cells seen at each end point are marked, and particle objects
+  on them become known jobs (sight along the way is not simulated). A job that is not available on
+  this particle (not revealed, or done) falls back to the nearest available job, else the nearest
+  look (the open-loop reading of "do the next object found");
+* ``leaf_value``: a clairvoyant estimate on the particle: nearest-neighbour order (SPEC 6's rule
+  on static distances) over every object left, the unseen ones at their particle cells, plus
+  ``c_explore`` seconds per object still unseen (what finding it costs beyond driving to it).
+
+Handling seconds are the same for every plan (SPEC 4), so only travel is counted.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from tidyplan.model.belief import sample_layout
+from tidyplan.model.paths import dijkstra
+from tidyplan.search.tree import leaf_model
+
+SQRT2 = np.sqrt(2.0)
+
+
+class BeliefMacros(NamedTuple):
+    """Arrays and constants of one decision's search (see the module docstring)."""
+
+    w: int
+    h: int
+    reach: int
+    s: float  # seconds per cell
+    row: np.ndarray  # int64[C]: row of a cell in D, -1 where nobody stands
+    D: np.ndarray  # float32[S, S]: static cells between stand cells; (1, 1) = use octile
+    hasD: bool
+    soff: np.ndarray  # sight CSR (tidyplan.model.observe.SightTable)
+    sdata: np.ndarray
+    srow: np.ndarray
+    has_sight: bool
+    radius: int
+    want0: np.ndarray  # bool[C]: cells worth seeing a priori (observable, could hold an object)
+    root_seen: np.ndarray
+    seen: np.ndarray  # scratch
+    pool: np.ndarray  # int64[P]: support of the unseen objects
+    p_toss: float
+    n_rec: int
+    n: int
+    nk: int
+    u: int
+    root_cell: int
+    rec_cell: np.ndarray
+    st0: np.ndarray  # int8[n]: 0 unseen, 1 on the floor, 2 done
+    st: np.ndarray  # scratch
+    scell: np.ndarray
+    stoss: np.ndarray
+    srec: np.ndarray
+    hcell: np.ndarray  # int64[u]: this iteration's particle
+    htoss: np.ndarray
+    hrec: np.ndarray
+    hfound: np.ndarray
+    cur: np.ndarray  # int64[2]: robot cell, objects revealed
+    rep: np.ndarray  # int64[B]: region cells (-1: none)
+    rmax: int
+    c_explore: float
+    acts: np.ndarray  # scratch int64[K]
+    keys: np.ndarray  # scratch f8[K]
+    rng: np.ndarray
+
+
+# ----------------------------------------------------------------------------- distances
+@nb.njit(cache=True, inline="always")
+def _dist(M, a, b):
+    if M.hasD:
+        ra = M.row[a]
+        rb = M.row[b]
+        if ra >= 0 and rb >= 0:
+            return M.D[ra, rb] * M.s
+    dx = abs(a % M.w - b % M.w)
+    dy = abs(a // M.w - b // M.w)
+    lo = min(dx, dy)
+    return ((max(dx, dy) - lo) + SQRT2 * lo) * M.s
+
+
+@nb.njit(cache=True)
+def _go(M, p, target):
+    """(seconds, end cell) from ``p`` to the nearest stand cell reaching ``target``."""
+    tx = target % M.w
+    ty = target // M.w
+    best = np.inf
+    end = -1
+    for y in range(max(0, ty - M.reach), min(M.h - 1, ty + M.reach) + 1):
+        for x in range(max(0, tx - M.reach), min(M.w - 1, tx + M.reach) + 1):
+            q = y * M.w + x
+            if q == target or M.row[q] < 0:
+                continue
+            d = _dist(M, p, q)
+            if d < best:
+                best = d
+                end = q
+    if end < 0:
+        return _dist(M, p, target), p
+    return best, end
+
+
+# ----------------------------------------------------------------------------- sight on the particle
+@nb.njit(cache=True)
+def _reveal(M, p):
+    if M.has_sight and M.srow[p] >= 0:
+        r = M.srow[p]
+        for j in range(M.soff[r], M.soff[r + 1]):
+            M.seen[M.sdata[j]] = True
+    else:  # no table row: the square of the radius, occlusion ignored
+        px = p % M.w
+        py = p // M.w
+        for y in range(max(0, py - M.radius), min(M.h - 1, py + M.radius) + 1):
+            for x in range(max(0, px - M.radius), min(M.w - 1, px + M.radius) + 1):
+                M.seen[y * M.w + x] = True
+    for i in range(M.u):
+        if not M.hfound[i] and M.seen[M.hcell[i]]:
+            k = M.nk + M.cur[1]
+            M.cur[1] += 1
+            M.hfound[i] = True
+            M.scell[k] = M.hcell[i]
+            M.stoss[k] = M.htoss[i]
+            M.srec[k] = M.hrec[i]
+            M.st[k] = 1
+
+
+@nb.njit(cache=True)
+def _gain(M, p):
+    """Wanted unseen cells (this iteration) in the sight of ``p``."""
+    g = 0
+    if M.has_sight and M.srow[p] >= 0:
+        r = M.srow[p]
+        for j in range(M.soff[r], M.soff[r + 1]):
+            c = M.sdata[j]
+            if M.want0[c] and not M.seen[c]:
+                g += 1
+    else:
+        px = p % M.w
+        py = p // M.w
+        for y in range(max(0, py - M.radius), min(M.h - 1, py + M.radius) + 1):
+            for x in range(max(0, px - M.radius), min(M.w - 1, px + M.radius) + 1):
+                c = y * M.w + x
+                if M.want0[c] and not M.seen[c]:
+                    g += 1
+    return g
+
+
+# ----------------------------------------------------------------------------- macros
+@nb.njit(cache=True)
+def _job(M, k):
+    c, e = _go(M, M.cur[0], M.scell[k])
+    M.st[k] = 2
+    M.cur[0] = e
+    _reveal(M, e)
+    if not M.stoss[k]:
+        c2, e2 = _go(M, e, M.rec_cell[M.srec[k]])
+        c += c2
+        M.cur[0] = e2
+        _reveal(M, e2)
+    return c
+
+
+@nb.njit(cache=True)
+def _look(M, b):
+    p = M.rep[b]
+    c = _dist(M, M.cur[0], p)
+    M.cur[0] = p
+    _reveal(M, p)
+    return c
+
+
+@nb.njit(cache=True)
+def _nearest_job(M):
+    best = np.inf
+    bk = -1
+    for k in range(M.n):
+        if M.st[k] == 1:
+            d, _ = _go(M, M.cur[0], M.scell[k])
+            if d < best:
+                best = d
+                bk = k
+    return bk
+
+
+@nb.njit(cache=True)
+def _step(M, T, u, d):
+    a = T.action[u]
+    if a < M.n:
+        if M.st[a] == 1:
+            return _job(M, a)
+        k = _nearest_job(M)
+        if k >= 0:
+            return _job(M, k)
+        best = np.inf
+        bb = -1
+        for b in range(len(M.rep)):
+            if M.rep[b] >= 0 and _gain(M, M.rep[b]) > 0:
+                dd = _dist(M, M.cur[0], M.rep[b])
+                if dd < best:
+                    best = dd
+                    bb = b
+        return _look(M, bb) if bb >= 0 else 0.0
+    b = a - M.n
+    if M.rep[b] >= 0:
+        return _look(M, b)
+    return 0.0
+
+
+# ----------------------------------------------------------------------------- engine hooks
+@nb.njit(cache=True)
+def _begin(M, T):
+    M.seen[:] = M.root_seen
+    M.st[:] = M.st0
+    sample_layout(M.pool, M.u, M.p_toss, M.n_rec, M.rng, M.hcell, M.htoss, M.hrec)
+    M.hfound[:] = False
+    M.cur[0] = M.root_cell
+    M.cur[1] = 0
+    return True
+
+
+@nb.njit(cache=True)
+def _terminal(M, T, v, d):
+    left = False
+    for k in range(M.n):
+        if M.st[k] == 1:
+            return False
+        if M.st[k] == 0:
+            left = True
+    if not left or M.cur[1] >= M.u:
+        return True
+    for b in range(len(M.rep)):  # only unseen objects left: a look must still see something
+        if M.rep[b] >= 0 and _gain(M, M.rep[b]) > 0:
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def _init(M, T, v):
+    m = 0
+    for k in range(M.n):
+        if M.st[k] == 1:
+            dd, _ = _go(M, M.cur[0], M.scell[k])
+            M.acts[m] = k
+            M.keys[m] = dd
+            m += 1
+    nj = m
+    if M.cur[1] < M.u:
+        for b in range(len(M.rep)):
+            if M.rep[b] >= 0:
+                g = _gain(M, M.rep[b])
+                if g > 0:
+                    M.acts[m] = M.n + b
+                    M.keys[m] = (_dist(M, M.cur[0], M.rep[b]) + M.s) / g
+                    m += 1
+    # jobs by distance, then the rmax best looks by seconds per wanted cell
+    _sort(M.acts, M.keys, 0, nj)
+    _sort(M.acts, M.keys, nj, m)
+    m = min(m, nj + M.rmax)
+    for j in range(m):
+        T.order[v, j] = M.acts[j]
+    T.norder[v] = m
+    T.nexp[v] = 0
+
+
+@nb.njit(cache=True)
+def _sort(acts, keys, lo, hi):
+    for i in range(lo + 1, hi):
+        a = acts[i]
+        k = keys[i]
+        j = i - 1
+        while j >= lo and keys[j] > k:
+            acts[j + 1] = acts[j]
+            keys[j + 1] = keys[j]
+            j -= 1
+        acts[j + 1] = a
+        keys[j + 1] = k
+
+
+@nb.njit(cache=True)
+def _expand(M, T, v, u):
+    T.edge[u] = 0.0  # every second is sampled on the particle (esum)
+
+
+@nb.njit(cache=True)
+def leaf_estimate(M):
+    """Nearest-neighbour completion on the particle plus ``c_explore`` per unseen object."""
+    p = M.cur[0]
+    total = 0.0
+    hidden = 0
+    for i in range(M.u):
+        if not M.hfound[i]:
+            hidden += 1
+    # mark every object left as "to do" in acts (known slots k, hidden i as n + i)
+    m = 0
+    for k in range(M.n):
+        if M.st[k] == 1:
+            M.acts[m] = k
+            m += 1
+    for i in range(M.u):
+        if not M.hfound[i]:
+            M.acts[m] = M.n + i
+            m += 1
+    while m > 0:
+        best = np.inf
+        bj = 0
+        be = p
+        for j in range(m):
+            a = M.acts[j]
+            cell = M.scell[a] if a < M.n else M.hcell[a - M.n]
+            dd, e = _go(M, p, cell)
+            if dd < best:
+                best = dd
+                bj = j
+                be = e
+        a = M.acts[bj]
+        total += best
+        p = be
+        toss = M.stoss[a] if a < M.n else M.htoss[a - M.n]
+        if not toss:
+            rec = M.srec[a] if a < M.n else M.hrec[a - M.n]
+            c2, e2 = _go(M, p, M.rec_cell[rec])
+            total += c2
+            p = e2
+        M.acts[bj] = M.acts[m - 1]
+        m -= 1
+    return total + M.c_explore * hidden
+
+
+@nb.njit(cache=True)
+def _leaf(M, T, v, d):
+    return leaf_estimate(M)
+
+
+leaf_model(BeliefMacros, begin=_begin, is_terminal=_terminal, init_node=_init, expand=_expand, step=_step,
+           leaf_value=_leaf)
+
+
+@nb.njit(cache=True)
+def root_estimate(M, n_particles):
+    """Mean leaf estimate at the root over ``n_particles`` particles (the search's cost scale)."""
+    s = 0.0
+    for _ in range(n_particles):
+        _begin(M, None)
+        s += leaf_estimate(M)
+    return s / max(n_particles, 1)
+
+
+@nb.njit(cache=True)
+def all_pairs(free, w, h, cells):
+    """float32[S, S]: static path cells between every pair of ``cells`` (inf: unreachable)."""
+    S = len(cells)
+    out = np.empty((S, S), dtype=np.float32)
+    dist = np.empty(w * h)
+    parent = np.empty(w * h, dtype=np.int64)
+    src = np.empty(1, dtype=np.int64)
+    ini = np.zeros(1)
+    for i in range(S):
+        src[0] = cells[i]
+        dijkstra(free, w, h, src, ini, dist, parent)
+        for j in range(S):
+            out[i, j] = dist[cells[j]]
+    return out
+
+
+__all__ = ["BeliefMacros", "leaf_estimate", "root_estimate", "all_pairs"]

@@ -1,0 +1,60 @@
+"""The ``pomcp`` planner: parameters, and the controller it makes for each episode."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Optional
+
+from tidyplan.model.observe import Observe
+from tidyplan.model.world import World
+from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+from tidyplan.planners.ordering import OrderingPlanner
+
+
+@register_planner("pomcp")
+@dataclass
+class PomcpPlanner(Planner):
+    """MCTS over macro actions (do a known job, go look at a region) on particles drawn exactly
+    from the belief over the unseen objects; anytime per decision, with bounded tree reuse.
+
+    ``c_uct``: exploration constant (costs scaled by the root's estimated cost to go);
+    ``c_explore``: seconds per still-unseen object added to the leaf estimate; ``regions``: looks
+    listed per node (the best by seconds per wanted cell); ``tiles``: the floor is cut into about
+    ``tiles`` x ``tiles`` look regions (tiles at least ``2 radius + 1`` wide); ``max_depth``:
+    macros per simulation in the tree; ``max_nodes`` / ``reuse_nodes``: tree memory caps;
+    ``seed``: particle stream and the endgame ordering's seed."""
+
+    c_uct: float = 0.1
+    c_explore: float = 30.0
+    regions: int = 6
+    tiles: int = 5
+    max_depth: int = 6
+    max_nodes: int = 50_000
+    reuse_nodes: int = 10_000
+    seed: int = 0
+    exact_max_s: float = 0.02
+
+    default_budget: ClassVar[Budget] = Budget(seconds=0.05)
+    spends_budget: ClassVar[bool] = True
+    iteration_means: ClassVar[str] = "per decision: one simulation (a particle down the macro tree and its leaf estimate)"
+
+    def __post_init__(self) -> None:
+        for name in ("regions", "tiles", "max_depth", "max_nodes", "reuse_nodes"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"pomcp.{name}: expected a positive integer, got {v!r}")
+        for name in ("c_uct", "c_explore"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
+                raise ValueError(f"pomcp.{name}: expected a number >= 0, got {v!r}")
+
+    def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
+        """Fully observed: nothing to look for, so the plan is ``ordering``'s."""
+        p = OrderingPlanner(seed=self.seed).plan(mdp, budget)
+        return Plan(p.actions, planner=self.name, optimal=p.optimal, stats=dict(p.stats, fully_observed=True))
+
+    def observing_controller(self, map_world: World, observe: Observe, budget: Optional[Budget] = None):
+        """The controller of one episode under partial observability (``budget``: per decision)."""
+        from tidyplan.planners.pomcp.controller import PomcpController
+
+        return PomcpController(map_world, observe, self.resolve_budget(budget), self)
