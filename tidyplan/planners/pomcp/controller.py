@@ -181,7 +181,7 @@ class PomcpController:
             rec_cell=m.rec_cell, st0=st0, st=st0.copy(), scell=scell, stoss=stoss, srec=srec,
             hcell=np.zeros(u, np.int64), htoss=np.zeros(u, np.bool_), hrec=np.zeros(u, np.int64),
             hfound=np.zeros(u, np.bool_), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
-            c_explore=float(p.c_explore), acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng)
+            c_explore=float(p.c_explore), rollout=p.leaf == "rollout", acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng)
 
     def _root(self, n: int) -> None:
         """The tree for this decision: the reused subtree of the last macro, or a fresh root."""

@@ -74,6 +74,7 @@ class BeliefMacros(NamedTuple):
     rep: np.ndarray  # int64[B]: region cells (-1: none)
     rmax: int
     c_explore: float
+    rollout: bool  # leaf value: the base policy's rollout (True) or leaf_estimate alone
     acts: np.ndarray  # scratch int64[K]
     keys: np.ndarray  # scratch f8[K]
     rng: np.ndarray
@@ -341,7 +342,44 @@ def leaf_estimate(M):
 
 
 @nb.njit(cache=True)
+def _best_look(M):
+    """The look with least seconds per wanted unseen cell (-1: none sees any)."""
+    best = np.inf
+    bb = -1
+    for b in range(len(M.rep)):
+        if M.rep[b] >= 0:
+            g = _gain(M, M.rep[b])
+            if g > 0:
+                key = (_dist(M, M.cur[0], M.rep[b]) + M.s) / g
+                if key < best:
+                    best = key
+                    bb = b
+    return bb
+
+
+@nb.njit(cache=True)
+def leaf_rollout(M):
+    """The base policy on the particle: the nearest known job, else the look with least seconds
+    per wanted cell, until nothing is left; what no look reveals is costed by ``leaf_estimate``."""
+    total = 0.0
+    while True:
+        k = _nearest_job(M)
+        if k >= 0:
+            total += _job(M, k)
+            continue
+        if M.cur[1] >= M.u:
+            break
+        b = _best_look(M)
+        if b < 0:
+            break
+        total += _look(M, b)
+    return total + leaf_estimate(M)
+
+
+@nb.njit(cache=True)
 def _leaf(M, T, v, d):
+    if M.rollout:
+        return leaf_rollout(M)
     return leaf_estimate(M)
 
 
@@ -355,7 +393,7 @@ def root_estimate(M, n_particles):
     s = 0.0
     for _ in range(n_particles):
         _begin(M, None)
-        s += leaf_estimate(M)
+        s += leaf_rollout(M) if M.rollout else leaf_estimate(M)
     return s / max(n_particles, 1)
 
 

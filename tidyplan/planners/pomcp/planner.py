@@ -22,23 +22,28 @@ class PomcpPlanner(Planner):
     listed per node (the best by seconds per wanted cell); ``tiles``: the floor is cut into about
     ``tiles`` x ``tiles`` look regions (tiles at least ``2 radius + 1`` wide); ``max_depth``:
     macros per simulation in the tree; ``max_nodes`` / ``reuse_nodes``: tree memory caps;
-    ``seed``: particle stream and the endgame ordering's seed."""
+    ``seed``: particle stream and the endgame ordering's seed; ``leaf``: ``estimate`` (the
+    nearest-neighbour completion plus ``c_explore``) or ``rollout`` (the base policy on the
+    particle, then the estimate; slower and measured worse, kept for study)."""
 
     c_uct: float = 0.1
-    c_explore: float = 30.0
-    regions: int = 6
+    c_explore: float = 80.0
+    regions: int = 3
     tiles: int = 5
     max_depth: int = 6
     max_nodes: int = 50_000
     reuse_nodes: int = 10_000
     seed: int = 0
     exact_max_s: float = 0.02
+    leaf: str = "estimate"
 
     default_budget: ClassVar[Budget] = Budget(seconds=0.05)
     spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "per decision: one simulation (a particle down the macro tree and its leaf estimate)"
 
     def __post_init__(self) -> None:
+        if self.leaf not in ("rollout", "estimate"):
+            raise ValueError(f"pomcp.leaf: expected 'rollout' or 'estimate', got {self.leaf!r}")
         for name in ("regions", "tiles", "max_depth", "max_nodes", "reuse_nodes"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
