@@ -1,0 +1,148 @@
+"""pomcp and its particle belief (docs/observability.md, SPEC section 8)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import tidyplan as tp
+from tidyplan.model.belief import ParticleBelief, reachable_support
+from tidyplan.model.mdp import CleanupMDP
+from tidyplan.model.observe import Observe
+from tidyplan.model.simulate import simulate
+from tidyplan.model.world import World
+from tidyplan.planners.base import Budget, grace_seconds, make_planner
+from tidyplan.planners.ordering import OrderingPlanner
+from tidyplan.study.po_episode import Judge, clairvoyant, map_world, run_po_episode
+
+IT = Budget(iterations=200)
+
+
+def room(observe=Observe(radius=2), **kw) -> tp.Scenario:
+    """A 12x8 room with a wall (door at y = 6..7), four objects, two behind it."""
+    objs = (tp.ObjectSpec((9, 1), "toss", "bin"), tp.ObjectSpec((10, 5), "place", "box"),
+            tp.ObjectSpec((2, 6), "place", "bin"), tp.ObjectSpec((7, 3), "toss", "box"))
+    return tp.Scenario(width=12, height=8, start=(1, 1), receptacles=(("bin", (0, 7)), ("box", (11, 0))),
+                       objects=objs, obstacles=tuple((5, y) for y in range(6)), observe=observe, **kw)
+
+
+def controller(sc, budget=IT, **kw):
+    return make_planner("pomcp", **kw).observing_controller(map_world(sc), sc.observe, budget)
+
+
+def check_particles(judge: Judge, n_particles: int = 200) -> None:
+    """Every particle is a layout the observations allow, and the truth has prior mass."""
+    w = judge.world
+    view = judge.view(0)
+    prior = reachable_support(w.static_free, w.width, w.height, w.start, w.reach)
+    belief = ParticleBelief.from_view(prior, view.seen, view.objects, view.n_objects, len(w.rec_cell))
+    assert belief.n_unseen == w.n_objects - view.n_known
+    rng = np.random.default_rng(0)
+    pool = belief.pool
+    for _ in range(n_particles):
+        cells, toss, rec = belief.sample(rng, pool)
+        assert len(cells) == belief.n_unseen and len(set(cells.tolist())) == len(cells)
+        assert not view.seen[cells].any()                       # never on a seen cell
+        assert w.static_free[cells].all() and (cells != w.start).all()  # never blocked, never the start
+        assert not np.isin(cells, [o.cell for o in view.objects]).any()
+        assert ((rec >= 0) & (rec < len(w.rec_cell))).all()
+    unseen_truth = [int(c) for i, c in enumerate(w.obj_cell) if judge.know.id_of(i) is None]
+    assert all(belief.support[c] for c in unseen_truth)        # the truth is a possible particle
+    assert 0.0 < belief.p_toss < 1.0
+
+
+def test_particles_consistent_at_the_start_and_mid_episode():
+    sc = room()
+    w = World.from_scenario(sc)
+    j = Judge(w)
+    check_particles(j)
+    for cell in (w.cell(3, 6), w.cell(8, 6), w.cell(9, 3)):  # walk around the wall: more becomes seen
+        j.cell = cell
+        j.see()
+        check_particles(j)
+    assert j.know.n_known >= 2
+
+
+def test_particles_without_count_known_use_the_seen_density():
+    sc = room(Observe(radius=2, count_known=False))
+    w = World.from_scenario(sc)
+    j = Judge(w)
+    view = j.view(0)
+    prior = reachable_support(w.static_free, w.width, w.height, w.start, w.reach)
+    b = ParticleBelief.from_view(prior, view.seen, view.objects, None, 2)
+    seen_support = int((prior & view.seen).sum())
+    assert b.n_unseen == (round(view.n_known * int(b.support.sum()) / seen_support) if seen_support else 0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_episode_valid_and_not_below_a_proven_clairvoyant_optimum(seed):
+    sc = room()
+    r = run_po_episode(World.from_scenario(sc), controller(sc, seed=seed), np.random.default_rng(seed), planner="pomcp")
+    c_t, proven, _ = clairvoyant(sc)
+    assert proven  # four objects: ordering's exact DP
+    assert r.t_total >= c_t - 1e-9
+    assert r.seen_fraction > 0 and r.replans >= 1
+
+
+def test_full_sight_equals_ordering():
+    """With the whole floor in sight every object is known at the start: pomcp is ordering."""
+    sc = room(Observe(radius=20, occlusion=False))
+    w = World.from_scenario(sc)
+    r = run_po_episode(w, controller(sc), np.random.default_rng(0), planner="pomcp")
+    det = replace(sc, observe=None)
+    plan = OrderingPlanner(seed=0, exact_max_s=0.02).plan(CleanupMDP(World.from_scenario(det)), IT)
+    assert r.t_total == pytest.approx(simulate(World.from_scenario(det), plan.actions).t_total, abs=1e-9)
+
+
+def test_noise_combines():
+    sc = room(dynamics=tp.Dynamics(slip=0.1, grasp_fail=0.1, toss_miss=0.0))
+    r = run_po_episode(World.from_scenario(sc), controller(sc), np.random.default_rng(3), planner="pomcp")
+    assert r.t_total > 0 and r.deviations >= 0
+
+
+class FakeClock:
+    """A clock that advances 1 ms at every reading."""
+
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        self.t += 1e-3
+        return self.t
+
+
+def test_budget_respected_under_an_injected_clock():
+    sc = room()
+    clock = FakeClock()
+    budget = Budget(seconds=0.02, clock=clock)
+    ctl = controller(sc, budget=budget)
+    j = Judge(World.from_scenario(sc))
+    t0 = clock.t
+    ctl.act(j.view(0))
+    assert clock.t - t0 <= 0.02 + grace_seconds(0.02)
+    assert ctl.searches == 1 and ctl.iterations > 0
+
+
+def test_iterations_budget_is_per_decision():
+    sc = room()
+    ctl = controller(sc, budget=Budget(iterations=40))
+    j = Judge(World.from_scenario(sc))
+    ctl.act(j.view(0))
+    assert ctl.searches == 1 and ctl.iterations <= 40
+
+
+def test_bad_parameters_are_refused():
+    with pytest.raises(ValueError, match="pomcp.regions"):
+        make_planner("pomcp", regions=0)
+    with pytest.raises(ValueError, match="pomcp.leaf"):
+        make_planner("pomcp", leaf="magic")
+    with pytest.raises(ValueError, match="pomcp.c_uct"):
+        make_planner("pomcp", c_uct=-1.0)
+
+
+def test_fully_observed_plan_is_ordering():
+    sc = replace(room(), observe=None)
+    mdp = CleanupMDP(World.from_scenario(sc))
+    p = make_planner("pomcp").plan(mdp, IT)
+    q = OrderingPlanner(seed=0).plan(mdp, IT)
+    assert p.actions.tolist() == q.actions.tolist()
