@@ -146,3 +146,37 @@ def test_fully_observed_plan_is_ordering():
     p = make_planner("pomcp").plan(mdp, IT)
     q = OrderingPlanner(seed=0).plan(mdp, IT)
     assert p.actions.tolist() == q.actions.tolist()
+
+
+@pytest.mark.parametrize("path_k", [0, 2])
+def test_sight_along_a_macro_path_reveals_particle_objects(path_k):
+    """Driving (1, 0) -> (1, 7) sees (1, 4) only when sight is simulated along the path; a
+    particle object there then becomes a known job of the simulation."""
+    from tidyplan.planners.pomcp.model import _walk
+
+    sc = room()
+    ctl = controller(sc, path_k=path_k)
+    w = World.from_scenario(sc)
+    view = Judge(w).view(0)
+    wanted = ctl.base._wanted(view)
+    M = ctl._model(view, wanted, np.full(ctl.B, -1, dtype=np.int64))
+    mid = w.cell(1, 4)
+    assert not view.seen[mid] and M.u >= 1
+    M.seen[:] = M.root_seen
+    M.st[:] = M.st0
+    M.hfound[:] = False
+    M.hat[:] = -1
+    M.hcell[0], M.hat[mid], M.cur[1] = mid, 0, 0
+    _walk(M, w.cell(1, 0), w.cell(1, 7))
+    assert M.seen[w.cell(1, 6)]  # the end point's sight, always
+    assert bool(M.seen[mid]) == (path_k > 0)
+    assert M.cur[1] == (1 if path_k > 0 else 0) and bool(M.hfound[0]) == (path_k > 0)
+    if path_k:
+        assert M.st[M.nk] == 1 and M.scell[M.nk] == mid
+
+
+def test_bad_path_and_tour_parameters_are_refused():
+    with pytest.raises(ValueError, match="pomcp.path_k"):
+        make_planner("pomcp", path_k=-1)
+    with pytest.raises(ValueError, match="pomcp.c_tour"):
+        make_planner("pomcp", c_tour=-0.5)

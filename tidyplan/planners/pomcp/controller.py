@@ -180,7 +180,8 @@ class PomcpController:
             p_toss=float(belief.p_toss), n_rec=len(m.rec_cell), n=n, nk=view.n_known, u=u, root_cell=int(view.cell),
             rec_cell=m.rec_cell, st0=st0, st=st0.copy(), scell=scell, stoss=stoss, srec=srec,
             hcell=np.zeros(u, np.int64), htoss=np.zeros(u, np.bool_), hrec=np.zeros(u, np.int64),
-            hfound=np.zeros(u, np.bool_), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
+            hfound=np.zeros(u, np.bool_), hat=np.full(m.n_cells, -1, np.int64), path_k=int(p.path_k),
+            c_tour=float(p.c_tour), tacts=np.zeros(self.B, np.int64), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
             c_explore=float(p.c_explore), rollout=p.leaf == "rollout", acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng)
 
     def _root(self, n: int) -> None:

@@ -11,12 +11,14 @@ empty); the state lives in the model's scratch, one particle per iteration:
 * ``step``: apply the macro to the particle and return its travel seconds: a job drives to the
   object's nearest reach cell (static distances), and for a place object on to its receptacle's;
   a look drives to the region's cell. Cells seen at each end point are marked, and particle objects
-  on them become known jobs (sight along the way is not simulated). A job that is not available on
+  on them become known jobs; with ``path_k > 0`` also the sight of every ``path_k``-th cell of a
+  static shortest path (``_walk``: descending the all-pairs table). A job that is not available on
   this particle (not revealed, or done) falls back to the nearest available job, else the nearest
   look (the open-loop reading of "do the next object found");
 * ``leaf_value``: a clairvoyant estimate on the particle: nearest-neighbour order (SPEC 6's rule
   on static distances) over every object left, the unseen ones at their particle cells, plus
-  ``c_explore`` seconds per object still unseen (what finding it costs beyond driving to it).
+  ``c_explore`` seconds per object still unseen (what finding it costs beyond driving to it), plus
+  ``c_tour`` times a nearest-neighbour tour over the region cells still seeing wanted unseen cells.
 
 Handling seconds are the same for every plan (SPEC 4), so only travel is counted.
 """
@@ -70,6 +72,10 @@ class BeliefMacros(NamedTuple):
     htoss: np.ndarray
     hrec: np.ndarray
     hfound: np.ndarray
+    hat: np.ndarray  # int64[C]: this particle's object index on a cell (-1: none)
+    path_k: int  # sight marked every path_k cells along a macro's path (0: end points only)
+    c_tour: float
+    tacts: np.ndarray  # scratch int64[B]
     cur: np.ndarray  # int64[2]: robot cell, objects revealed
     rep: np.ndarray  # int64[B]: region cells (-1: none)
     rmax: int
@@ -116,20 +122,13 @@ def _go(M, p, target):
 
 
 # ----------------------------------------------------------------------------- sight on the particle
-@nb.njit(cache=True)
-def _reveal(M, p):
-    if M.has_sight and M.srow[p] >= 0:
-        r = M.srow[p]
-        for j in range(M.soff[r], M.soff[r + 1]):
-            M.seen[M.sdata[j]] = True
-    else:  # no table row: the square of the radius, occlusion ignored
-        px = p % M.w
-        py = p // M.w
-        for y in range(max(0, py - M.radius), min(M.h - 1, py + M.radius) + 1):
-            for x in range(max(0, px - M.radius), min(M.w - 1, px + M.radius) + 1):
-                M.seen[y * M.w + x] = True
-    for i in range(M.u):
-        if not M.hfound[i] and M.seen[M.hcell[i]]:
+@nb.njit(cache=True, inline="always")
+def _see(M, c):
+    """Mark cell ``c`` seen; a particle object on it becomes the next known job."""
+    if not M.seen[c]:
+        M.seen[c] = True
+        i = M.hat[c]
+        if i >= 0 and not M.hfound[i]:
             k = M.nk + M.cur[1]
             M.cur[1] += 1
             M.hfound[i] = True
@@ -137,6 +136,72 @@ def _reveal(M, p):
             M.stoss[k] = M.htoss[i]
             M.srec[k] = M.hrec[i]
             M.st[k] = 1
+
+
+@nb.njit(cache=True)
+def _reveal(M, p):
+    if M.has_sight and M.srow[p] >= 0:
+        r = M.srow[p]
+        for j in range(M.soff[r], M.soff[r + 1]):
+            _see(M, M.sdata[j])
+    else:  # no table row: the square of the radius, occlusion ignored
+        px = p % M.w
+        py = p // M.w
+        for y in range(max(0, py - M.radius), min(M.h - 1, py + M.radius) + 1):
+            for x in range(max(0, px - M.radius), min(M.w - 1, px + M.radius) + 1):
+                _see(M, y * M.w + x)
+
+
+@nb.njit(cache=True)
+def _walk(M, a, b):
+    """Drive ``a -> b`` on the particle's sight: mark the sight of every ``path_k``-th cell of a
+    static shortest path (descending the all-pairs table; a straight line when there is none),
+    and of ``b``. ``path_k = 0``: ``b`` only (end-point sight)."""
+    if M.path_k > 0 and a != b:
+        if M.hasD and M.row[a] >= 0 and M.row[b] >= 0:
+            rb = M.row[b]
+            p = a
+            n = 0
+            lim = 4 * (M.w + M.h)
+            while p != b and n < lim:
+                px = p % M.w
+                py = p // M.w
+                here = M.D[M.row[p], rb]
+                best = np.inf
+                nq = -1
+                for dy in range(-1, 2):
+                    for dx in range(-1, 2):
+                        x = px + dx
+                        y = py + dy
+                        if (dx == 0 and dy == 0) or x < 0 or y < 0 or x >= M.w or y >= M.h:
+                            continue
+                        q = y * M.w + x
+                        rq = M.row[q]
+                        if rq < 0:
+                            continue
+                        dq = M.D[rq, rb]
+                        if dq < here:
+                            key = dq + (SQRT2 if dx != 0 and dy != 0 else 1.0)
+                            if key < best:
+                                best = key
+                                nq = q
+                if nq < 0:
+                    break
+                p = nq
+                n += 1
+                if n % M.path_k == 0 and p != b:
+                    _reveal(M, p)
+        else:
+            ax = a % M.w
+            ay = a // M.w
+            dx = b % M.w - ax
+            dy = b // M.w - ay
+            steps = max(abs(dx), abs(dy))
+            for t in range(M.path_k, steps, M.path_k):
+                q = int(ay + round(dy * t / steps)) * M.w + int(ax + round(dx * t / steps))
+                if M.row[q] >= 0:
+                    _reveal(M, q)
+    _reveal(M, b)
 
 
 @nb.njit(cache=True)
@@ -165,13 +230,13 @@ def _gain(M, p):
 def _job(M, k):
     c, e = _go(M, M.cur[0], M.scell[k])
     M.st[k] = 2
+    _walk(M, M.cur[0], e)
     M.cur[0] = e
-    _reveal(M, e)
     if not M.stoss[k]:
         c2, e2 = _go(M, e, M.rec_cell[M.srec[k]])
         c += c2
+        _walk(M, e, e2)
         M.cur[0] = e2
-        _reveal(M, e2)
     return c
 
 
@@ -179,8 +244,8 @@ def _job(M, k):
 def _look(M, b):
     p = M.rep[b]
     c = _dist(M, M.cur[0], p)
+    _walk(M, M.cur[0], p)
     M.cur[0] = p
-    _reveal(M, p)
     return c
 
 
@@ -226,7 +291,11 @@ def _step(M, T, u, d):
 def _begin(M, T):
     M.seen[:] = M.root_seen
     M.st[:] = M.st0
+    for i in range(M.u):  # the last particle's marks
+        M.hat[M.hcell[i]] = -1
     sample_layout(M.pool, M.u, M.p_toss, M.n_rec, M.rng, M.hcell, M.htoss, M.hrec)
+    for i in range(M.u):
+        M.hat[M.hcell[i]] = i
     M.hfound[:] = False
     M.cur[0] = M.root_cell
     M.cur[1] = 0
@@ -297,14 +366,42 @@ def _expand(M, T, v, u):
 
 
 @nb.njit(cache=True)
+def _tour(M, p):
+    """Seconds of a nearest-neighbour tour from ``p`` over the region cells that still see a
+    wanted unseen cell on this particle (where the unseen area lies, not how much of it)."""
+    m = 0
+    for b in range(len(M.rep)):
+        if M.rep[b] >= 0 and _gain(M, M.rep[b]) > 0:
+            M.tacts[m] = M.rep[b]
+            m += 1
+    total = 0.0
+    while m > 0:
+        best = np.inf
+        bj = 0
+        for j in range(m):
+            dd = _dist(M, p, M.tacts[j])
+            if dd < best:
+                best = dd
+                bj = j
+        total += best
+        p = M.tacts[bj]
+        M.tacts[bj] = M.tacts[m - 1]
+        m -= 1
+    return total
+
+
+@nb.njit(cache=True)
 def leaf_estimate(M):
-    """Nearest-neighbour completion on the particle plus ``c_explore`` per unseen object."""
+    """Nearest-neighbour completion on the particle plus ``c_explore`` per unseen object, plus
+    ``c_tour`` times the look tour (``_tour``) while some object is unseen."""
     p = M.cur[0]
     total = 0.0
     hidden = 0
     for i in range(M.u):
         if not M.hfound[i]:
             hidden += 1
+    if hidden > 0 and M.c_tour > 0:
+        total += M.c_tour * _tour(M, p)
     # mark every object left as "to do" in acts (known slots k, hidden i as n + i)
     m = 0
     for k in range(M.n):

@@ -24,7 +24,11 @@ class PomcpPlanner(Planner):
     macros per simulation in the tree; ``max_nodes`` / ``reuse_nodes``: tree memory caps;
     ``seed``: particle stream and the endgame ordering's seed; ``leaf``: ``estimate`` (the
     nearest-neighbour completion plus ``c_explore``) or ``rollout`` (the base policy on the
-    particle, then the estimate; slower and measured worse, kept for study)."""
+    particle, then the estimate; slower and measured worse, kept for study); ``path_k``: sight
+    simulated every ``path_k`` cells along a macro's path (0: at its end points only; measured no
+    better at the default budget, ~5x slower per simulation, kept for study); ``c_tour``: weight
+    of the leaf's nearest-neighbour tour over the regions still holding wanted unseen cells (0:
+    off; measured no better, kept for study)."""
 
     c_uct: float = 0.1
     c_explore: float = 80.0
@@ -36,6 +40,8 @@ class PomcpPlanner(Planner):
     seed: int = 0
     exact_max_s: float = 0.02
     leaf: str = "estimate"
+    path_k: int = 0
+    c_tour: float = 0.0
 
     default_budget: ClassVar[Budget] = Budget(seconds=0.05)
     spends_budget: ClassVar[bool] = True
@@ -48,7 +54,9 @@ class PomcpPlanner(Planner):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"pomcp.{name}: expected a positive integer, got {v!r}")
-        for name in ("c_uct", "c_explore"):
+        if isinstance(self.path_k, bool) or not isinstance(self.path_k, int) or self.path_k < 0:
+            raise ValueError(f"pomcp.path_k: expected an integer >= 0, got {self.path_k!r}")
+        for name in ("c_uct", "c_explore", "c_tour"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
                 raise ValueError(f"pomcp.{name}: expected a number >= 0, got {v!r}")
