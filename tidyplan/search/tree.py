@@ -260,25 +260,33 @@ HOOKS = {"begin": begin, "is_terminal": is_terminal, "init_node": init_node, "ex
          "leaf_value": leaf_value, "end": end}
 
 
-def _nothing(*args):
-    return None
-
-
-def _true(*args):
+def _begin_true(M, T):
     return True
 
 
-def _zero(*args):
+def _expand_nothing(M, T, v, u):
+    return None
+
+
+def _step_zero(M, T, u, d):
     return 0.0
+
+
+def _end_nothing(M, T, leaf):
+    return None
 
 
 def leaf_model(cls, **hooks) -> type:
     """Register the jitted ``hooks`` (names as in ``HOOKS``) for the leaf model class ``cls`` (a
-    ``NamedTuple``); ``begin`` defaults to True, ``expand`` and ``end`` to nothing, ``step`` to cost 0."""
+    ``NamedTuple``); ``begin`` defaults to True, ``expand`` and ``end`` to nothing, ``step`` to cost 0.
+
+    The hooks are inlined at numba IR level into the kernels: a jitted call takes a new reference to
+    every array of its arguments (an atomic incref and decref each), and the model and the tree hold
+    30-50 arrays, which made the calls cost more than the search itself."""
     unknown = set(hooks) - set(HOOKS)
     if unknown:
         raise ValueError(f"unknown leaf model hooks {sorted(unknown)}; expected {sorted(HOOKS)}")
-    defaults = {"begin": _true, "expand": _nothing, "end": _nothing, "step": _zero}
+    defaults = {"begin": _begin_true, "expand": _expand_nothing, "end": _end_nothing, "step": _step_zero}
     missing = set(HOOKS) - set(hooks) - set(defaults)
     if missing:
         raise ValueError(f"leaf model {cls.__name__} lacks hooks {sorted(missing)}")
@@ -290,7 +298,7 @@ def leaf_model(cls, **hooks) -> type:
             if getattr(args[0], "instance_class", None) is cls:
                 return _impl
 
-        overload(stub, strict=False, jit_options={"cache": True})(typer)
+        overload(stub, strict=False, jit_options={"cache": True}, inline="always")(typer)
     return cls
 
 
@@ -307,6 +315,10 @@ def new_root(T, action):
     return v
 
 
+# Speed note: every ``T.field`` (and ``M.field``) read of a named tuple of arrays is a new reference
+# to the array (an atomic NRT incref and decref) that numba's refcount pruning does not remove inside
+# loops; the kernels below read each field once per call into a local (the per-level loops of
+# ``select`` and ``backup`` would otherwise cost ~14 refcount calls per child visited).
 @nb.njit(cache=True, inline="always")
 def _clear(T, v):
     T.N[v] = 0
@@ -316,9 +328,11 @@ def _clear(T, v):
     T.esum[v] = 0.0
     T.nexp[v] = -1
     T.norder[v] = 0
-    for b in range(T.children.shape[1]):
-        T.children[v, b] = -1
-        T.order[v, b] = -1
+    children = T.children
+    order = T.order
+    for b in range(children.shape[1]):
+        children[v, b] = -1
+        order[v, b] = -1
 
 
 @nb.njit(cache=True, inline="always")
@@ -358,24 +372,25 @@ def sort_candidates(acts, keys, m):
 @nb.njit(cache=True)
 def set_candidates(T, v, labels, m):
     """``init_node``'s last step: ``labels[:m]`` become ``v``'s candidates, none expanded yet."""
+    order = T.order
     for j in range(m):
-        T.order[v, j] = labels[j]
+        order[v, j] = labels[j]
     T.norder[v] = m
     T.nexp[v] = 0
 
 
 @nb.njit(cache=True, inline="always")
-def select(T, v, c_uct, scale):
-    """UCT child of ``v`` minimising normalised mean cost minus the exploration bonus (-1: none)."""
-    lnN = np.log(max(T.N[v], 1))
+def _select(N, W, edge, children, order, keyed, nexp_v, v, c_uct, scale):
+    """``select`` on the tree's arrays (read once by the caller)."""
+    lnN = np.log(max(N[v], 1))
     bu = -1
     bs = INF
-    for j in range(T.nexp[v]):
-        u = T.children[v, slot_of(T, v, j)]
+    for j in range(nexp_v):
+        u = children[v, order[v, j] if keyed else j]
         if u < 0:
             continue
-        q = (T.edge[u] + T.W[u] / T.N[u]) / scale
-        sc = q - c_uct * np.sqrt(lnN / T.N[u])
+        q = (edge[u] + W[u] / N[u]) / scale
+        sc = q - c_uct * np.sqrt(lnN / N[u])
         if sc < bs:
             bs = sc
             bu = u
@@ -383,12 +398,20 @@ def select(T, v, c_uct, scale):
 
 
 @nb.njit(cache=True)
+def select(T, v, c_uct, scale):
+    """UCT child of ``v`` minimising normalised mean cost minus the exploration bonus (-1: none)."""
+    return _select(T.N, T.W, T.edge, T.children, T.order, T.meta[1] == 1, T.nexp[v], v, c_uct, scale)
+
+
+@nb.njit(cache=True, inline="always")
 def descend(T, M, root, c_uct, scale, max_depth, esamp):
     """Selection and expansion of one iteration (after ``begin``): returns (leaf, edges below the
     root, dead). ``esamp[d]`` receives the sampled cost of the ``d``-th edge; ``dead``: a node with
     no candidate (cannot happen on a feasible instance)."""
+    N, W, edge, children, order, nexp, norder = T.N, T.W, T.edge, T.children, T.order, T.nexp, T.norder
+    keyed = T.meta[1] == 1
     if scale <= 0.0:
-        scale = T.W[root] / T.N[root] if T.N[root] > 0 else 1.0
+        scale = W[root] / N[root] if N[root] > 0 else 1.0
         if not scale > 0.0:
             scale = 1.0
     v = root
@@ -397,16 +420,16 @@ def descend(T, M, root, c_uct, scale, max_depth, esamp):
     while True:
         if is_terminal(M, T, v, d) or fresh or d >= max_depth:
             return v, d, False
-        if T.nexp[v] < 0:
+        if nexp[v] < 0:
             init_node(M, T, v)
-        if T.nexp[v] < T.norder[v]:
-            j = T.nexp[v]
-            T.nexp[v] += 1
+        if nexp[v] < norder[v]:
+            j = nexp[v]
+            nexp[v] += 1
             u = add_child(T, v, j)
             expand(M, T, v, u)
             fresh = True
         else:
-            u = select(T, v, c_uct, scale)
+            u = _select(N, W, edge, children, order, keyed, nexp[v], v, c_uct, scale)
             if u < 0:
                 return v, d, True
         esamp[d] = step(M, T, u, d)
@@ -414,27 +437,28 @@ def descend(T, M, root, c_uct, scale, max_depth, esamp):
         v = u
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def backup(T, leaf, value, root, esamp):
     """Back the return up from ``leaf`` to ``root`` (see the module docstring); ``esamp`` as
     ``descend`` left it (length 0: no sampled edge costs)."""
+    N, W, esum, best, edge, parent, depth = T.N, T.W, T.esum, T.best, T.edge, T.parent, T.depth
     v = leaf
     g = value
     sampled = len(esamp) > 0
     while True:
         e = 0.0
         if sampled and v != root:
-            e = esamp[T.depth[v] - T.depth[root] - 1]
+            e = esamp[depth[v] - depth[root] - 1]
         r = g + e
-        T.N[v] += 1
-        T.W[v] += r
-        T.esum[v] += e
-        if r < T.best[v]:
-            T.best[v] = r
+        N[v] += 1
+        W[v] += r
+        esum[v] += e
+        if r < best[v]:
+            best[v] = r
         if v == root:
             break
-        g = r + T.edge[v]
-        v = T.parent[v]
+        g = r + edge[v]
+        v = parent[v]
 
 
 @nb.njit(cache=True)
@@ -455,9 +479,10 @@ def run(T, M, root, n_iter, c_uct, scale, max_depth):
     """Up to ``n_iter`` whole iterations; stops early (returns the iterations done) when fewer than
     two free node rows are left."""
     cap = len(T.parent)
+    meta = T.meta
     esamp = np.zeros(max(max_depth, 0) + 1)
     for it in range(n_iter):
-        if T.meta[0] + 2 > cap:
+        if meta[0] + 2 > cap:
             return it
         if not begin(M, T):
             return it

@@ -25,7 +25,7 @@ from tidyplan.planners.mcts.jobs import JobTables, refine_order
 from tidyplan.planners.mcts.policies import CALLABLE, GREEDY, ORDERING, complete, complete_into, parse_rollout
 from tidyplan.planners.mcts.ports import PortModel, leaf_args
 from tidyplan.planners.mcts.search import SearchDriver
-from tidyplan.planners.mcts.tree import JOBS, PRIMITIVE, ExactModel, ExactOrderingModel, exact_tree, root_children
+from tidyplan.planners.mcts.tree import JOBS, PRIMITIVE, exact_model, exact_tree, root_children
 from tidyplan.search.evaluate import evaluator_for
 from tidyplan.search.tree import Tree, descend, finish, run, start
 from tidyplan.study.closed_loop import ReplanController
@@ -136,8 +136,8 @@ class ExactSearch(SearchDriver):
     def _model(self):
         """The exact leaf model on the job tables as they stand (they grow between chunks)."""
         kind, const = self.rollout.kind, self.rollout.value
-        args = (self.tables.args, self.KA, self.mode_code, kind, const, self.full, self.need_slots, self.rng)
-        return ExactOrderingModel(*args, self.S) if kind == ORDERING else ExactModel(*args)
+        return exact_model(self.tables.args, self.KA, self.mode_code, kind, const, self.full, self.need_slots,
+                           self.rng, self.S if kind == ORDERING else None)
 
     def _room(self) -> bool:
         """Make room in the job tables for one more iteration; False once the memory cap is hit."""

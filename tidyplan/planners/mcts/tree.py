@@ -37,7 +37,9 @@ def exact_tree(n_actions: int, capacity: int = 1024) -> Tree:
 class ExactModel(NamedTuple):
     """Exact job tables ``J`` (``JobTables.args``), the MDP's kernel arguments ``KA``, the mode
     (JOBS / PRIMITIVE), the rollout kind and constant, the full done mask, the table slots one
-    iteration may need, and the planner's RNG."""
+    iteration may need, the planner's RNG, and the tables' slot index, fill counter, filled flags,
+    costs and end cells again (``J[0:5]``: a hook reading one array of ``J`` would take a
+    reference to all twenty, see ``exact_model``)."""
 
     J: tuple
     KA: tuple
@@ -47,6 +49,11 @@ class ExactModel(NamedTuple):
     full: int
     need_slots: int
     rng: np.ndarray
+    slot_of: np.ndarray
+    jmeta: np.ndarray
+    filled: np.ndarray
+    cost: np.ndarray
+    end: np.ndarray
 
 
 ExactOrderingModel = NamedTuple("ExactOrderingModel", [*ExactModel.__annotations__.items(), ("S", tuple)])
@@ -54,11 +61,18 @@ ExactOrderingModel.__doc__ = """``ExactModel`` whose leaves take the ordering co
 ``ports.leaf_args``), greedily where the leaf carries an object or stands on no exit port."""
 
 
+def exact_model(J: tuple, KA: tuple, mode: int, kind: int, const: float, full: int, need_slots: int,
+                rng: np.ndarray, S: tuple | None = None):
+    """The exact leaf model (``ExactOrderingModel`` when the port model's leaf arguments ``S`` are given)."""
+    args = (J, KA, mode, kind, const, full, need_slots, rng, J[0], J[1], J[2], J[3], J[4])
+    return ExactModel(*args) if S is None else ExactOrderingModel(*args, S)
+
+
 @nb.njit(cache=True)
 def _begin(M, T):
     """False when the job tables might overflow (fewer than ``need_slots`` free slots)."""
-    filled = M.J[2]
-    return not (filled.shape[0] - M.J[1][0] < M.need_slots and filled.shape[0] < M.full + 1)
+    filled = M.filled
+    return not (filled.shape[0] - M.jmeta[0] < M.need_slots and filled.shape[0] < M.full + 1)
 
 
 @nb.njit(cache=True)
@@ -80,7 +94,7 @@ def _init_node(M, T, v):
     k = T.ipay[v, CELL]
     done = T.ipay[v, DONE]
     if M.mode == JOBS:
-        cost, end = J[3], J[4]
+        cost, end = M.cost, M.end
         for i in range(A):
             if (done >> i) & 1:
                 continue
@@ -114,11 +128,12 @@ def _expand(M, T, v, u):
     k = T.ipay[v, CELL]
     done = T.ipay[v, DONE]
     if M.mode == JOBS:
-        s = M.J[0][done]
-        T.ipay[u, CELL] = M.J[4][s, a, k]
-        T.ipay[u, DONE] = done | (np.int64(1) << a)
-        T.ipay[u, CARRIED] = -1
-        T.edge[u] = M.J[3][s, a, k]
+        s = M.slot_of[done]
+        ipay = T.ipay
+        ipay[u, CELL] = M.end[s, a, k]
+        ipay[u, DONE] = done | (np.int64(1) << a)
+        ipay[u, CARRIED] = -1
+        T.edge[u] = M.cost[s, a, k]
         return
     KA = M.KA
     c2, d2, k2, sec = step_kernel(KA[0], KA[1], KA[2], KA[3], KA[4], KA[5], KA[6], KA[7], KA[8], KA[9], KA[10],
