@@ -28,7 +28,7 @@ from tidyplan.planners.mcts.search import SearchDriver
 from tidyplan.planners.mcts.tree import JOBS, PRIMITIVE, exact_model, exact_tree, root_children
 from tidyplan.search.evaluate import evaluator_for
 from tidyplan.search.tree import Tree, descend, finish, run, start
-from tidyplan.study.closed_loop import ReplanController
+from tidyplan.planners.policy import ReplanController
 
 MAX_TABLE_BYTES = 1 << 29       # job tables past 512 MiB: primitive mode refuses, jobs mode stops searching
 EXACT_MAX_OBJECTS = 20          # the exact model's done masks index a dense slot array of 2**n

@@ -41,7 +41,7 @@ def _enterable(static_free, obj_cell, done, lifted):
 
 
 @nb.njit(cache=True)
-def _reach_cells(target, ent, w, h, reach):
+def reach_cells(target, ent, w, h, reach):
     """Enterable cells within Chebyshev ``reach`` of ``target``, ascending."""
     tx = target % w
     ty = target // w
@@ -93,12 +93,12 @@ def floor_fields(free, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach, i):
     C = w * h
     distG = np.empty(0, dtype=np.float64)
     parentG = np.empty(0, dtype=np.int64)
-    srcs = _reach_cells(obj_cell[i], free, w, h, reach)
+    srcs = reach_cells(obj_cell[i], free, w, h, reach)
     init = np.zeros(len(srcs), dtype=np.float64)
     if not obj_toss[i]:
         ent2 = free.copy()
         ent2[obj_cell[i]] = True
-        rsrc = _reach_cells(rec_cell[obj_rec[i]], ent2, w, h, reach)
+        rsrc = reach_cells(rec_cell[obj_rec[i]], ent2, w, h, reach)
         distG = np.empty(C, dtype=np.float64)
         parentG = np.empty(C, dtype=np.int64)
         dijkstra(ent2, w, h, rsrc, np.zeros(len(rsrc), dtype=np.float64), distG, parentG)

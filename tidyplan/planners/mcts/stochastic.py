@@ -28,7 +28,7 @@ from tidyplan.model.actions import PLACE, PICK0
 from tidyplan.model.dynamics import sample_step
 from tidyplan.errors import InvalidPlanError
 from tidyplan.model.paths import DX, DY, dijkstra
-from tidyplan.planners.mcts.jobs import _reach_cells, floor_fields
+from tidyplan.planners.mcts.jobs import reach_cells, floor_fields
 from tidyplan.planners.mcts.policies import rng_next
 from tidyplan.search.tree import Tree, leaf_model, run, set_candidates
 
@@ -109,7 +109,7 @@ def nearest_job(W, free, obj_cell, status, cell):
     for j in range(len(status)):
         if status[j] != 0:
             continue
-        srcs = _reach_cells(obj_cell[j], free, w, h, reach)
+        srcs = reach_cells(obj_cell[j], free, w, h, reach)
         d = np.inf
         for k in range(len(srcs)):
             d = min(d, dist[srcs[k]])
@@ -352,7 +352,7 @@ class OpenLoopController:
     def _realise(self, view, order: list[int]) -> list[int]:
         """Primitive actions of ``order`` from the robot's cell: the exact layered shortest path on the
         actual floor (objects moved by missed tosses included)."""
-        from tidyplan.study.closed_loop import residual_scenario
+        from tidyplan.model.observation import residual_scenario
         from tidyplan.model.world import World
         from tidyplan.planners.mcts.jobs import refine_order
 
