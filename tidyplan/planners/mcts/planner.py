@@ -73,6 +73,11 @@ class MCTSPlanner(Planner):
        the budget is the default one (an explicit ``Budget.iterations`` is used as given).
     stochastic_max_objects: past this many objects ``controller`` re-plans the deterministic plan
        after each deviation (``ReplanController``) instead of sampling.
+    bound_share: static model: share of a seconds budget (after the construction) kept for a certified
+       lower bound, computed after the exact evaluation as ``ordering`` does (the assignment
+       relaxation, then the port LP, ``tidyplan.search.port_bound``): ``stats["lower_bound"]`` and
+       ``lower_bound_method``, so the record's ``lower_bound`` / ``certified_gap`` / ``bound_method``
+       appear; 0 = no bound. ``bound_max_s``: the port LP's seconds without a seconds budget.
     max_memory: bytes; an instance whose model (job tables, port distances, search fields) would
        take more is refused up front with ``PlannerRefusedError``.
 
@@ -102,6 +107,8 @@ class MCTSPlanner(Planner):
     stochastic_iterations: int = 300
     stochastic_max_objects: int = 10
     max_memory: float = 2e9
+    bound_share: float = 0.3
+    bound_max_s: float = 2.0
 
     iteration_means: ClassVar[str] = ("one UCT iteration (select, expand, leaf value, back-up); "
                                       "Budget.iterations is per decision")

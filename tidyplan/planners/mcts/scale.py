@@ -28,7 +28,9 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.model.mdp import State
+from tidyplan.search.bounds import lower_bound_cells
 from tidyplan.search.evaluate import evaluator_for
+from tidyplan.search.port_bound import certify
 from tidyplan.search.surrogate import push
 from tidyplan.planners.mcts.costs import SAFETY, box_cells, free_cells, legs_cells, max_ports, node_bytes, port_model_cells, static_bytes
 from tidyplan.planners.mcts.policies import CALLABLE, CONST, GREEDY, ORDERING, RANDOM
@@ -100,6 +102,9 @@ class PortSearch(SearchDriver):
         rate = self.model_s / max(port_model_cells(self.world, self.p.k_near), 1.0)
         est["evaluation"] = 2.0 * SAFETY * rate * (legs_cells(self.world, self.fb.legs) + box_cells(self.world, 0.0))
         reserve = est["evaluation"] if meter.deadline is not None else 0.0
+        share = max(0.0, float(self.p.bound_share))
+        if meter.deadline is not None and share > 0:  # the certified bound's time, after the evaluation
+            reserve += share * max(0.0, meter.remaining() - reserve)
         tree = port_tree(self.p.width, self.pm.P)
         root = tree.add_root(-1, floats=x0, fresh=True)
         self.nodes_created += 1
@@ -141,7 +146,36 @@ class PortSearch(SearchDriver):
             travel, actions = ev.plan(fixed)
             stats["order"] = [int(j) for j in fixed]
         stats["t_refined"] = travel * self.sp + self.world.t_handling
+        if share > 0:
+            self._bound(stats)
         return actions, stats, stats["t_refined"]
+
+    def _bound(self, stats: dict) -> None:
+        """The certified lower bound (seconds) of every plan, as ``ordering`` computes it: the
+        assignment relaxation, then the port LP (``certify``, LP only: mcts does not search its
+        order) on what is left of the budget (10% margin: a HiGHS call stops only at its next check)."""
+        meter = self.meter
+        clock = meter.clock
+        sm = self.pm.sm
+        timed = meter.deadline is not None
+        t = clock()
+        lb, how = lower_bound_cells(sm)
+        stats.update(lower_bound_method=how, lower_bound_s=clock() - t)
+        secs = 0.9 * meter.remaining() if timed else float(self.p.bound_max_s)
+        if secs <= 0.01:
+            meter.cut("port bound (no time left)")
+        else:
+            t = clock()
+            res = certify(sm, [int(j) for j in stats["order"]], seconds=secs, clock=clock, exact=False)
+            stats["port_bound"] = {"lower_bound_cells": res.lower_bound, "method": res.method, "rounds": res.rounds,
+                                   "converged": res.converged, "seconds": clock() - t}
+            if not res.converged:
+                meter.cut("port bound (LP not converged in the time left)")
+            if res.lower_bound > lb:
+                lb, stats["lower_bound_method"] = res.lower_bound, res.method
+        stats["lower_bound"] = lb * self.sp + self.world.t_handling
+        t_total = stats["t_refined"]
+        stats["gap_to_lower_bound"] = (t_total - stats["lower_bound"]) / t_total if t_total > 0 else 0.0
 
     def _rest(self, tree: Tree, root: int, done, inc, left: int) -> list[int]:
         """The jobs still to do, in the incumbent's order (order-building completions), else by the
