@@ -37,6 +37,11 @@ from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, Planner, grace_seconds, register_planner
 
+#: Seconds per job to build the port LP (graph, seed arcs, first model) before its first round:
+#: measured 0.03-0.11 s for 150 jobs on the dev machine; the LP is skipped when it does not fit.
+PORT_LP_SETUP_S_PER_JOB = 0.0007
+#: Outside ``prove`` mode, branch-and-bound follows the LP only up to this many jobs.
+EXACT_BB_MAX_JOBS = 40
 #: A plan is proven optimal when its t_total is within this relative gap of the certified bound.
 PROVEN_GAP = 1e-6
 
@@ -57,7 +62,8 @@ class OrderingPlanner(Planner):
             200; exact evaluations are the costly part on large floors).
         lower_bound: compute ``stats["lower_bound"]`` after the search: the assignment relaxation,
             then (``bound="port"``) the port-level LP with subtour cuts (``search.port_bound``)
-            and, once it converges, branch-and-bound, for ``bound_share`` of a seconds budget
+            and, once it converges, branch-and-bound (up to 40 jobs outside ``prove``), for
+            ``bound_share`` of a seconds budget
             (``bound_max_s`` without one).
         bound: "port" (the tight port-level LP) or "assignment" (the cheap job-level bound only).
         prove: exact mode: the search gets ``1 - prove_share`` of the budget, then the port LP and
@@ -261,12 +267,16 @@ class OrderingPlanner(Planner):
         # 10% margin: a HiGHS call stops at its time limit only at its next check; the LP may use the
         # time kept for that evaluation (it yields no order), branch-and-bound may not
         secs = 0.9 * meter.remaining() if timed else self.bound_max_s
-        if timed and secs <= 0.01:
-            meter.cut("port bound (no time left)")
+        if timed and secs <= max(0.01, 1.5 * PORT_LP_SETUP_S_PER_JOB * len(inc[1])):
+            meter.cut("port bound (no time left for its setup)")
             return inc, lb
         t = meter.clock()
         # branch-and-bound follows a converged LP on whatever time is left (prove: most of the budget)
-        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=True,
+        # branch-and-bound (a HiGHS MIP) checks its time limit only now and then: on short budgets
+        # and many jobs it overran by 0.3-0.6 s (bench_budgets, 100x100/60 at 2 s) and rarely closes
+        # the gap there anyway, so outside exact mode it runs only on small job counts
+        exact = self.prove or len(inc[1]) <= EXACT_BB_MAX_JOBS
+        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=exact,
                       exact_reserve=0.9 * keep if timed else 0.0)
         stats["port_bound"] = {"lower_bound_cells": res.lower_bound, "method": res.method, "rounds": res.rounds,
                                "cuts": res.cuts, "columns": res.columns, "converged": res.converged,

@@ -556,11 +556,16 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
     best = -math.inf
     res = BoundResult(-math.inf, f"port LP ({lp.backend})")
     add_max = max(100, ADD_PER_JOB * n)
+    post_s = 0.0  # the last round's work after its solve (pricing, the assignment, the cut search)
     for rnd in range(max_rounds):
         left = math.inf if seconds is None else seconds - (clock() - t0)
-        if left <= 0:
+        # a round is not interrupted: its solve gets what is left after the round's other work
+        # (as long as the last round's took, with a margin), and HiGHS overshoots its limit a bit
+        left -= 1.5 * post_s + 0.005
+        if left <= 0.005:
             break
-        sol = lp.lp.solve(left)
+        sol = lp.lp.solve(left if math.isinf(left) else 0.85 * left)
+        t_solved = clock()
         if sol is None:
             # stopped early (time): the duals where the simplex stopped still give a valid bound
             duals = lp.lp.last_duals()
@@ -593,6 +598,7 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
         lp.add_cuts(sets)
         if DEBUG:
             print(f"round {rnd} obj {obj:.2f} lb {lb:.2f} added {added} cuts {len(sets)} t {clock() - t0:.2f}")
+        post_s = clock() - t_solved
         if not added and not sets:
             res.converged = True
             res.lp_value = obj

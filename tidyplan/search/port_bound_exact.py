@@ -136,7 +136,11 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
             cons = [LinearConstraint(A0, b0, b0)]
         opts = {"mip_rel_gap": MIP_REL_GAP, "disp": False}
         if math.isfinite(left):
-            opts["time_limit"] = max(0.01, 0.9 * left - 0.02)  # building the model and cuts costs too
+            # HiGHS checks its limit only between phases: keep a margin of a quarter (and 50 ms)
+            if left < 0.1:
+                method += "; exact stage: out of time"
+                break
+            opts["time_limit"] = max(0.01, 0.75 * left - 0.05)
         m = milp(cost, constraints=cons, integrality=np.ones(len(cost)), bounds=(0, 1), options=opts)
         dual = getattr(m, "mip_dual_bound", None)
         if dual is not None and math.isfinite(dual):
