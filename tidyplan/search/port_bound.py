@@ -26,7 +26,7 @@ the bound is anytime (it can only be kept or raised) and never overstates. ``por
 closes the remaining gap by branch-and-bound on the reduced-cost-filtered arcs.
 
 The LP is solved by HiGHS: through ``highspy`` (warm-started after each added cut or column;
-``pip install tidyplan[bound]``) when installed, else ``scipy.optimize.linprog(method="highs")``
+a dependency) when importable, else ``scipy.optimize.linprog(method="highs")``
 rebuilt each round (same values, slower).
 """
 
