@@ -63,6 +63,7 @@ class MCTSPlanner(Planner):
     model: "exact" (job tables per done mask), "static" (the ordering module's port model, then an
        exact evaluation of the committed order) or "auto" (exact while ``2**n * n * cells`` is at
        most ``exact_max_work`` and n <= 20, and always in primitive mode).
+    exact_max_work: the largest ``2**n * n * cells`` for which ``model: auto`` takes the exact model.
     refine: realise the committed job order by the exact layered shortest path (exact model).
     rerank: with ``refine``, root jobs whose model cost is within this fraction of the best are
        compared by refined seconds before committing (0 = commit by model cost alone; exact model).
@@ -73,11 +74,11 @@ class MCTSPlanner(Planner):
        the budget is the default one (an explicit ``Budget.iterations`` is used as given).
     stochastic_max_objects: past this many objects ``controller`` re-plans the deterministic plan
        after each deviation (``ReplanController``) instead of sampling.
-    bound_share: static model: share of a seconds budget (after the construction) kept for a certified
-       lower bound, computed after the exact evaluation as ``ordering`` does (the assignment
-       relaxation, then the port LP, ``tidyplan.search.port_bound``): ``stats["lower_bound"]`` and
-       ``lower_bound_method``, so the record's ``lower_bound`` / ``certified_gap`` / ``bound_method``
-       appear; 0 = no bound. ``bound_max_s``: the port LP's seconds without a seconds budget.
+    bound_share: static model: share of a seconds budget (after the construction) kept for a
+       certified lower bound, computed after the exact evaluation as in ``ordering`` (the
+       assignment relaxation, then the port LP); it fills the record's lower bound, certified
+       gap and bound method; 0 = no bound.
+    bound_max_s: the port LP's seconds when there is no seconds budget.
     max_memory: bytes; an instance whose model (job tables, port distances, search fields) would
        take more is refused up front with ``PlannerRefusedError``.
 
