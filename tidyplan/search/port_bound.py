@@ -124,7 +124,9 @@ class _HighsLP:
     def solve(self, seconds: float) -> Optional[tuple[np.ndarray, np.ndarray, float]]:
         import highspy
 
-        self.h.setOptionValue("time_limit", max(1e-3, float(seconds)))
+        # HiGHS checks time_limit against its run clock, which adds up over the runs of one Highs
+        # object: the limit of this run is what it has used so far plus ``seconds``
+        self.h.setOptionValue("time_limit", max(1e-3, float(seconds)) + self.h.getRunTime())
         self.h.run()
         if self.h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
             return None
@@ -556,15 +558,16 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
     best = -math.inf
     res = BoundResult(-math.inf, f"port LP ({lp.backend})")
     add_max = max(100, ADD_PER_JOB * n)
-    post_s = 0.0  # the last round's work after its solve (pricing, the assignment, the cut search)
+    post_s = 0.0  # the last round's work after its solve, bar exact separation (pricing, assignment, cheap cuts)
+    sep_s = 0.0   # the last exact separation's seconds (a max flow per job)
     for rnd in range(max_rounds):
         left = math.inf if seconds is None else seconds - (clock() - t0)
         # a round is not interrupted: its solve gets what is left after the round's other work
-        # (as long as the last round's took, with a margin), and HiGHS overshoots its limit a bit
-        left -= 1.5 * post_s + 0.005
+        # (as long as the last round's took), and HiGHS overshoots its limit a bit
+        left -= post_s + 0.005
         if left <= 0.005:
             break
-        sol = lp.lp.solve(left if math.isinf(left) else 0.85 * left)
+        sol = lp.lp.solve(left if math.isinf(left) else 0.9 * left)
         t_solved = clock()
         if sol is None:
             # stopped early (time): the duals where the simplex stopped still give a valid bound
@@ -593,12 +596,20 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
             if len(vals) > add_max:
                 neg = _spread(neg, vals, add_max, n)
             added = lp.add_inter(*neg)
-        # exact separation (a max flow per job) only once pricing is done: it decides convergence
-        sets = violated_sets(y, exact=not added)
+        # exact separation (a max flow per job) only once pricing is done: it decides convergence;
+        # skipped (the loop goes on with cheap cuts, or stops unconverged) when it would not fit
+        t_sep = clock()
+        fits = seconds is None or seconds - (t_sep - t0) > 1.5 * sep_s + 0.01
+        exact = not added and fits
+        sets = violated_sets(y, exact=exact)
+        if exact:
+            sep_s = clock() - t_sep
         lp.add_cuts(sets)
         if DEBUG:
             print(f"round {rnd} obj {obj:.2f} lb {lb:.2f} added {added} cuts {len(sets)} t {clock() - t0:.2f}")
-        post_s = clock() - t_solved
+        post_s = (t_sep - t_solved) + (0.0 if exact else clock() - t_sep)
+        if not added and not sets and not fits:
+            break  # nothing more this loop could prove in the time left
         if not added and not sets:
             res.converged = True
             res.lp_value = obj
