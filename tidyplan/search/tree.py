@@ -477,18 +477,82 @@ def finish(T, M, leaf, value, root, esamp):
 @nb.njit(cache=True)
 def run(T, M, root, n_iter, c_uct, scale, max_depth):
     """Up to ``n_iter`` whole iterations; stops early (returns the iterations done) when fewer than
-    two free node rows are left."""
-    cap = len(T.parent)
-    meta = T.meta
+    two free node rows are left.
+
+    ``descend`` and ``backup`` written out on the tree's arrays, read once before the loop: a
+    ``T.field`` read inside the loop is an NRT incref and decref that numba does not prune there."""
+    meta, parent, action, depth = T.meta, T.parent, T.action, T.depth
+    N, W, best, edge, esum = T.N, T.W, T.best, T.edge, T.esum
+    nexp, norder, order, children = T.nexp, T.norder, T.order, T.children
+    cap = len(parent)
+    K = children.shape[1]
+    keyed = meta[1] == 1
     esamp = np.zeros(max(max_depth, 0) + 1)
+    sampled = len(esamp) > 0
     for it in range(n_iter):
         if meta[0] + 2 > cap:
             return it
         if not begin(M, T):
             return it
-        leaf, d, dead = descend(T, M, root, c_uct, scale, max_depth, esamp)
-        value = INF if dead else leaf_value(M, T, leaf, d)
-        backup(T, leaf, value, root, esamp)
+        sc = scale
+        if sc <= 0.0:
+            sc = W[root] / N[root] if N[root] > 0 else 1.0
+            if not sc > 0.0:
+                sc = 1.0
+        v = root
+        d = 0
+        fresh = False
+        dead = False
+        while True:
+            if is_terminal(M, T, v, d) or fresh or d >= max_depth:
+                break
+            if nexp[v] < 0:
+                init_node(M, T, v)
+            if nexp[v] < norder[v]:
+                j = nexp[v]
+                nexp[v] += 1
+                u = meta[0]
+                meta[0] += 1
+                parent[u] = v
+                action[u] = order[v, j]
+                depth[u] = depth[v] + 1
+                N[u] = 0
+                W[u] = 0.0
+                best[u] = INF
+                edge[u] = 0.0
+                esum[u] = 0.0
+                nexp[u] = -1
+                norder[u] = 0
+                for b in range(K):
+                    children[u, b] = -1
+                    order[u, b] = -1
+                children[v, order[v, j] if keyed else j] = u
+                expand(M, T, v, u)
+                fresh = True
+            else:
+                u = _select(N, W, edge, children, order, keyed, nexp[v], v, c_uct, sc)
+                if u < 0:
+                    dead = True
+                    break
+            esamp[d] = step(M, T, u, d)
+            d += 1
+            v = u
+        leaf = v
+        g = INF if dead else leaf_value(M, T, leaf, d)
+        while True:
+            e = 0.0
+            if sampled and v != root:
+                e = esamp[depth[v] - depth[root] - 1]
+            r = g + e
+            N[v] += 1
+            W[v] += r
+            esum[v] += e
+            if r < best[v]:
+                best[v] = r
+            if v == root:
+                break
+            g = r + edge[v]
+            v = parent[v]
         end(M, T, leaf)
     return n_iter
 

@@ -62,19 +62,23 @@ def _terminal(M, T, v, d):
 @nb.njit(cache=True)
 def _init_node(M, T, v):
     """List the ``width`` undone jobs with the least detour from ``v``, cheapest first (ties: index)."""
-    K = T.order.shape[1]
+    A = M.A  # fields read before any branch (see ``tree.py``'s speed note)
+    done = M.done
     cmin = M.R[1]
-    SO = M.A[2]
+    K = T.order.shape[1]
+    av = T.action[v]
+    xv = T.fpay[v]
+    SO = A[2]
     P = SO.shape[1]
     e = np.empty(P)
     x = np.empty(P)
     keys = np.full(K, INF)
     jobs = np.full(K, -1, dtype=np.int64)
     m = 0
-    for j in range(len(M.done)):
-        if M.done[j]:
+    for j in range(len(done)):
+        if done[j]:
             continue
-        push(T.action[v], T.fpay[v, :P], j, e, x, *M.A)
+        push(av, xv[:P], j, e, x, *A)
         key = np.min(x) - cmin[j]
         if key == INF:
             continue
@@ -108,30 +112,45 @@ def _step(M, T, u, d):
 @nb.njit(cache=True)
 def _leaf(M, T, v, d):
     """A whole plan's model cost: the prefix, then the completion (or the constant)."""
-    P = M.A[2].shape[1]
+    A = M.A  # fields read before any branch (see ``tree.py``'s speed note)
+    R = M.R
+    done = M.done
+    rng = M.rng
+    buf = M.buf
+    inc = M.inc
+    inc_cost = M.inc_cost
+    kind = M.kind
+    const_cells = M.const_cells
+    action = T.action
+    parent = T.parent
+    P = A[2].shape[1]
     x = T.fpay[v, :P]
     rest = M.n_left - d
-    if M.kind == PORT_CONST:
-        return np.min(x) + (M.const_cells if rest > 0 else 0.0)
-    value = port_complete(M.kind, T.action[v], x, M.done, rest, M.rng, M.R, *M.A, M.buf)
-    if value < M.inc_cost[0] - 1e-9:  # a better plan: the incumbent is the path, then the completion
-        M.inc_cost[0] = value
+    if kind == PORT_CONST:
+        return np.min(x) + (const_cells if rest > 0 else 0.0)
+    value = port_complete(kind, action[v], x, done, rest, rng, R, *A, buf)
+    if value < inc_cost[0] - 1e-9:  # a better plan: the incumbent is the path, then the completion
+        inc_cost[0] = value
         u = v
         for q in range(d - 1, -1, -1):
-            M.inc[q] = T.action[u]
-            u = T.parent[u]
+            inc[q] = action[u]
+            u = parent[u]
         for q in range(rest):
-            M.inc[d + q] = M.buf[q]
+            inc[d + q] = buf[q]
     return value
 
 
 @nb.njit(cache=True)
 def _end(M, T, leaf):
     """Clear the path's jobs from ``done``."""
+    done = M.done
+    root = M.root
+    action = T.action
+    parent = T.parent
     v = leaf
-    while v != M.root:
-        M.done[T.action[v]] = False
-        v = T.parent[v]
+    while v != root:
+        done[action[v]] = False
+        v = parent[v]
 
 
 leaf_model(PortLeaves, is_terminal=_terminal, init_node=_init_node, expand=_expand, step=_step, leaf_value=_leaf,

@@ -167,25 +167,40 @@ def _init_node(M, T, v):
 @nb.njit(cache=True)
 def _step(M, T, u, d):
     """Sample the edge's job on the iteration's floor; its seconds are the edge's cost."""
-    cell, sec = sample_job(M.W, M.dyn, M.free, M.obj_cell, M.status, M.cell[0], T.action[u], M.rng)
-    M.cell[0] = cell
+    W = M.W  # fields read before any branch (see ``tree.py``'s speed note)
+    dyn = M.dyn
+    free = M.free
+    obj_cell = M.obj_cell
+    status = M.status
+    cells = M.cell
+    dead = M.dead
+    rng = M.rng
+    a = T.action[u]
+    cell, sec = sample_job(W, dyn, free, obj_cell, status, cells[0], a, rng)
+    cells[0] = cell
     if sec >= PENALTY:
-        M.dead[0] = True
+        dead[0] = True
     return sec
 
 
 @nb.njit(cache=True)
 def _leaf(M, T, v, d):
     """Rollout: nearest object first, sampled."""
+    W = M.W  # fields read before any branch (see ``tree.py``'s speed note)
+    dyn = M.dyn
+    free = M.free
+    obj_cell = M.obj_cell
+    status = M.status
+    rng = M.rng
     tail = 0.0
     cell = M.cell[0]
     while tail < PENALTY:
-        j = nearest_job(M.W, M.free, M.obj_cell, M.status, cell)
+        j = nearest_job(W, free, obj_cell, status, cell)
         if j < 0:
-            if np.any(M.status == 0):
+            if np.any(status == 0):
                 tail += PENALTY
             break
-        cell, sec = sample_job(M.W, M.dyn, M.free, M.obj_cell, M.status, cell, j, M.rng)
+        cell, sec = sample_job(W, dyn, free, obj_cell, status, cell, j, rng)
         tail += sec
     return tail
 

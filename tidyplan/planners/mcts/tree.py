@@ -22,7 +22,7 @@ from tidyplan.model.mdp import step_kernel
 from tidyplan.planners.mcts.jobs import job_row
 from tidyplan.planners.mcts.policies import CONST, GREEDY, complete
 from tidyplan.planners.mcts.ports import port_value
-from tidyplan.search.tree import Tree, leaf_model, set_candidates, sort_candidates
+from tidyplan.search.tree import Tree, leaf_model, sort_candidates
 
 JOBS, PRIMITIVE = 0, 1
 CELL, DONE, CARRIED = 0, 1, 2
@@ -68,6 +68,10 @@ def exact_model(J: tuple, KA: tuple, mode: int, kind: int, const: float, full: i
     return ExactModel(*args) if S is None else ExactOrderingModel(*args, S)
 
 
+# Speed note: each hook reads the fields it needs into locals before its first branch. The hooks are
+# inlined into the engine's loop, where the inlined copy of ``M`` and ``T`` (an NRT incref and decref
+# of every array in them) is pruned only when it dies in the block it is made in; a field read inside
+# a branch that calls a jitted function kept the copy alive across the call (~50 refcount pairs).
 @nb.njit(cache=True)
 def _begin(M, T):
     """False when the job tables might overflow (fewer than ``need_slots`` free slots)."""
@@ -86,15 +90,23 @@ def _init_node(M, T, v):
 
     In primitive mode an action whose greedy completion is infinite is left out: that is exactly a
     pick of a place object whose receptacle is walled in, after which nothing is doable."""
-    J, KA = M.J, M.KA
-    A = T.order.shape[1]
+    J = M.J
+    KA = M.KA
+    mode = M.mode
+    rng = M.rng
+    cost = M.cost
+    end = M.end
+    ipay = T.ipay
+    order = T.order
+    norder = T.norder
+    nexp = T.nexp
+    A = order.shape[1]
     acts = np.empty(A, dtype=np.int64)
     keys = np.empty(A, dtype=np.float64)
     m = 0
-    k = T.ipay[v, CELL]
-    done = T.ipay[v, DONE]
-    if M.mode == JOBS:
-        cost, end = M.cost, M.end
+    k = ipay[v, CELL]
+    done = ipay[v, DONE]
+    if mode == JOBS:
         for i in range(A):
             if (done >> i) & 1:
                 continue
@@ -103,66 +115,86 @@ def _init_node(M, T, v):
             if c == INF:
                 continue
             acts[m] = i
-            keys[m] = c + complete(J, end[s, i, k], done | (np.int64(1) << i), -1, GREEDY, M.rng)
+            keys[m] = c + complete(J, end[s, i, k], done | (np.int64(1) << i), -1, GREEDY, rng)
             m += 1
     else:
         for a in range(A):
             c2, d2, k2, sec = step_kernel(KA[0], KA[1], KA[2], KA[3], KA[4], KA[5], KA[6], KA[7], KA[8], KA[9],
-                                          KA[10], KA[11], k, done, T.ipay[v, CARRIED], a)
+                                          KA[10], KA[11], k, done, ipay[v, CARRIED], a)
             if sec < 0.0:
                 continue
-            key = sec + complete(J, c2, d2, k2, GREEDY, M.rng)
+            key = sec + complete(J, c2, d2, k2, GREEDY, rng)
             if key == INF:  # a pick whose receptacle cannot be reached: the gripper would be stuck
                 continue
             acts[m] = a
             keys[m] = key
             m += 1
     sort_candidates(acts, keys, m)
-    set_candidates(T, v, acts, m)
+    for j in range(m):  # set_candidates on the arrays read above
+        order[v, j] = acts[j]
+    norder[v] = m
+    nexp[v] = 0
 
 
 @nb.njit(cache=True)
 def _expand(M, T, v, u):
     """The child's state and the exact cost of the edge into it."""
+    KA = M.KA
+    mode = M.mode
+    slot_of = M.slot_of
+    end = M.end
+    cost = M.cost
+    ipay = T.ipay
+    edge = T.edge
     a = T.action[u]
-    k = T.ipay[v, CELL]
-    done = T.ipay[v, DONE]
-    if M.mode == JOBS:
-        s = M.slot_of[done]
-        ipay = T.ipay
-        ipay[u, CELL] = M.end[s, a, k]
+    k = ipay[v, CELL]
+    done = ipay[v, DONE]
+    if mode == JOBS:
+        s = slot_of[done]
+        ipay[u, CELL] = end[s, a, k]
         ipay[u, DONE] = done | (np.int64(1) << a)
         ipay[u, CARRIED] = -1
-        T.edge[u] = M.cost[s, a, k]
+        edge[u] = cost[s, a, k]
         return
-    KA = M.KA
     c2, d2, k2, sec = step_kernel(KA[0], KA[1], KA[2], KA[3], KA[4], KA[5], KA[6], KA[7], KA[8], KA[9], KA[10],
-                                  KA[11], k, done, T.ipay[v, CARRIED], a)
-    T.ipay[u, CELL] = c2
-    T.ipay[u, DONE] = d2
-    T.ipay[u, CARRIED] = k2
-    T.edge[u] = sec
+                                  KA[11], k, done, ipay[v, CARRIED], a)
+    ipay[u, CELL] = c2
+    ipay[u, DONE] = d2
+    ipay[u, CARRIED] = k2
+    edge[u] = sec
 
 
 @nb.njit(cache=True)
 def _leaf(M, T, v, d):
     """0 at the end, the constant, or the built-in completion (kind GREEDY / RANDOM)."""
-    if T.ipay[v, DONE] == M.full:
+    J = M.J
+    full = M.full
+    kind = M.kind
+    const = M.const
+    rng = M.rng
+    ipay = T.ipay
+    if ipay[v, DONE] == full:
         return 0.0
-    if M.kind == CONST:
-        return M.const
-    return complete(M.J, T.ipay[v, CELL], T.ipay[v, DONE], T.ipay[v, CARRIED], M.kind, M.rng)
+    if kind == CONST:
+        return const
+    return complete(J, ipay[v, CELL], ipay[v, DONE], ipay[v, CARRIED], kind, rng)
 
 
 @nb.njit(cache=True)
 def _leaf_ordering(M, T, v, d):
-    if T.ipay[v, DONE] == M.full:
+    J = M.J
+    S = M.S
+    full = M.full
+    rng = M.rng
+    ipay = T.ipay
+    cell, done, carried = ipay[v, CELL], ipay[v, DONE], ipay[v, CARRIED]
+    if done == full:
         return 0.0
     value = -1.0
-    if T.ipay[v, CARRIED] < 0:
-        value = port_value(M.S, T.ipay[v, CELL], T.ipay[v, DONE])
+    if carried < 0:
+        value = port_value(S, cell, done)
     if value < 0.0:
-        value = complete(M.J, T.ipay[v, CELL], T.ipay[v, DONE], T.ipay[v, CARRIED], GREEDY, M.rng)
+        value = complete(J, cell, done, carried, GREEDY, rng)
     return value
 
 
