@@ -24,7 +24,7 @@ import numpy as np
 
 from tidyplan.planners.mcts.ports import port_complete
 from tidyplan.search.surrogate import push
-from tidyplan.search.tree import Tree, leaf_model, run, set_candidates
+from tidyplan.search.tree import Tree, leaf_model, run
 
 INF = np.inf
 PORT_CALLABLE = -1  # completion kind: value from a Python callable (the driver does the leaf)
@@ -66,19 +66,23 @@ def _init_node(M, T, v):
     done = M.done
     cmin = M.R[1]
     K = T.order.shape[1]
+    order = T.order
+    norder = T.norder
+    nexp = T.nexp
     av = T.action[v]
     xv = T.fpay[v]
     SO = A[2]
     P = SO.shape[1]
     e = np.empty(P)
     x = np.empty(P)
+    xp = xv[:P]
     keys = np.full(K, INF)
     jobs = np.full(K, -1, dtype=np.int64)
     m = 0
     for j in range(len(done)):
         if done[j]:
             continue
-        push(av, xv[:P], j, e, x, *A)
+        push(av, xp, j, e, x, *A)
         key = np.min(x) - cmin[j]
         if key == INF:
             continue
@@ -93,7 +97,10 @@ def _init_node(M, T, v):
             q -= 1
         keys[q] = key
         jobs[q] = j
-    set_candidates(T, v, jobs, m)
+    for q in range(m):  # set_candidates on the arrays read above
+        order[v, q] = jobs[q]
+    norder[v] = m
+    nexp[v] = 0
 
 
 @nb.njit(cache=True)
