@@ -26,17 +26,9 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.paths import reachable_mask
+from tidyplan.model.rng import rng_next
 
 
-@nb.njit(cache=True)
-def rng_next(rng):
-    """splitmix64 step on ``rng[0]``; a uniform float in [0, 1) (the engine's generator)."""
-    z = rng[0] + np.uint64(0x9E3779B97F4A7C15)
-    rng[0] = z
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @nb.njit(cache=True)

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from tidyplan.planners.mcts.policies import rng_next
+from tidyplan.model.rng import rng_next
 from tidyplan.search.tree import leaf_model, set_candidates
 
 

@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.planners.mcts.jobs import job_row
+from tidyplan.model.rng import rng_next
 
 GREEDY, RANDOM, CONST, CALLABLE, ORDERING = 0, 1, 2, 3, 4
 INF = np.inf
@@ -64,15 +65,6 @@ def parse_rollout(spec: Any) -> Rollout:
 
 
 # ----------------------------------------------------------------------------- rng (own state: deterministic)
-@nb.njit(cache=True)
-def rng_next(rng):
-    """splitmix64 step on ``rng[0]``; returns a uniform float in [0, 1)."""
-    z = rng[0] + np.uint64(0x9E3779B97F4A7C15)
-    rng[0] = z
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 # ----------------------------------------------------------------------------- job-level completions

@@ -33,7 +33,7 @@ import numpy as np
 from tidyplan.search.lns import neighbours
 from tidyplan.search.port_model import StaticModel, build_static
 from tidyplan.search.surrogate import backward, push
-from tidyplan.planners.mcts.policies import rng_next
+from tidyplan.model.rng import rng_next
 
 INF = np.inf
 

@@ -29,7 +29,7 @@ from tidyplan.model.dynamics import sample_step
 from tidyplan.errors import InvalidPlanError
 from tidyplan.model.paths import DX, DY, dijkstra
 from tidyplan.planners.mcts.jobs import reach_cells, floor_fields
-from tidyplan.planners.mcts.policies import rng_next
+from tidyplan.model.rng import rng_next
 from tidyplan.search.tree import Tree, leaf_model, run, set_candidates
 
 PENALTY = 1e9           # sampled cost of a job that cannot be finished (an object walled in by a miss)
