@@ -52,6 +52,37 @@ def controller_for(planner: Planner, mdp: CleanupMDP, budget: Optional[Budget] =
     return planner.controller(mdp, budget)
 
 
+@dataclass
+class StepTally:
+    """An episode's time as its judge counts it, one action at a time: moves by kind (orthogonal,
+    diagonal: travel is ``s_per_cell * (orth + sqrt2 * diag)``, summed once as the simulator does),
+    handling seconds, deviations and the cell path. Shared by ``run_episode`` and the
+    partial-observability judge."""
+
+    world: World
+    path: list
+    orth: int = 0
+    diag: int = 0
+    handling: float = 0.0
+    deviations: int = 0
+
+    def add(self, a: int, cell: int, new_cell: int, sec: float, deviated: bool) -> None:
+        if a < 8:
+            w = self.world.width
+            if abs(new_cell % w - cell % w) and abs(new_cell // w - cell // w):
+                self.diag += 1
+            else:
+                self.orth += 1
+            self.path.append(int(new_cell))
+        else:
+            self.handling += sec
+        self.deviations += bool(deviated)
+
+    @property
+    def t_travel(self) -> float:
+        return self.world.s_per_cell * (self.orth + self.diag * SQRT2)
+
+
 def run_episode(world: World, controller: Controller, rng: np.random.Generator, *, planner: str = "",
                 max_actions: Optional[int] = None) -> EpisodeResult:
     """Run one closed-loop episode of ``controller`` on ``world`` under its scenario's dynamics."""
@@ -64,10 +95,7 @@ def run_episode(world: World, controller: Controller, rng: np.random.Generator, 
     cell, carried = world.start, -1
     view = EpisodeView(world, cell, carried, status, obj_cell)
     cap = max_actions or 20 * world.n_cells * (n + 1) + 1000
-    orth = diag = 0
-    handling = 0.0
-    deviations = 0
-    path = [cell]
+    tally = StepTally(world, [cell])
     k = 0
     t_plan0 = controller.plan_s
     while np.any(status != 2):
@@ -82,24 +110,14 @@ def run_episode(world: World, controller: Controller, rng: np.random.Generator, 
         if code > 0:
             raise InvalidPlanError(k, action_name(a), REASONS.get(int(code), "illegal action")
                                    + f" (robot at {list(world.xy(cell))})", planner)
-        if a < 8:
-            dx = abs(new_cell % world.width - cell % world.width)
-            dy = abs(new_cell // world.width - cell // world.width)
-            if dx and dy:
-                diag += 1
-            else:
-                orth += 1
-            path.append(int(new_cell))
-        else:
-            handling += sec
+        tally.add(a, cell, int(new_cell), sec, bool(deviated))
         cell, carried = int(new_cell), int(new_carried)
-        deviations += bool(deviated)
         controller.notify(bool(deviated))
         k += 1
-    t_travel = world.s_per_cell * (orth + diag * SQRT2)
-    return EpisodeResult(t_travel + handling, t_travel, handling, k, deviations, controller.replans,
-                         controller.plan_s - t_plan0, path)
+    t = tally
+    return EpisodeResult(t.t_travel + t.handling, t.t_travel, t.handling, k, t.deviations, controller.replans,
+                         controller.plan_s - t_plan0, t.path)
 
 
-__all__ = ["Controller", "EpisodeView", "EpisodeResult", "ReplanController", "controller_for", "run_episode",
+__all__ = ["Controller", "EpisodeView", "EpisodeResult", "ReplanController", "StepTally", "controller_for", "run_episode",
            "residual_scenario"]

@@ -22,10 +22,10 @@ from tidyplan.errors import InvalidPlanError
 from tidyplan.model.actions import PICK0, action_name
 from tidyplan.model.dynamics import sample_step
 from tidyplan.model.observe import Knowledge, KnownObject, Observe, SightTable, observable_cells
-from tidyplan.model.paths import SQRT2
 from tidyplan.model.scenario import Scenario
 from tidyplan.model.simulate import REASONS
 from tidyplan.model.world import World
+from tidyplan.study.closed_loop import StepTally
 
 
 def map_world(sc: Scenario) -> World:
@@ -170,9 +170,7 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
     j = Judge(w, observe)
     n = w.n_objects
     cap = max_actions or 20 * w.n_cells * (n + 1) + 1000
-    orth = diag = deviations = 0
-    handling = 0.0
-    path = [j.cell]
+    tally = StepTally(w, [j.cell])
     actions: list[int] = []
     k = 0
     t_plan0 = getattr(controller, "plan_s", 0.0)
@@ -196,27 +194,17 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
             raise InvalidPlanError(k, action_name(a), REASONS.get(int(code), "illegal action")
                                    + f" (robot at {list(w.xy(j.cell))})", planner)
         actions.append(a_true)
-        if a < 8:
-            dx = abs(new_cell % w.width - cell0 % w.width)
-            dy = abs(new_cell // w.width - cell0 // w.width)
-            if dx and dy:
-                diag += 1
-            else:
-                orth += 1
-            path.append(int(new_cell))
-        else:
-            handling += sec
-        deviations += bool(deviated)
+        tally.add(a, cell0, int(new_cell), sec, bool(deviated))
         notify = getattr(controller, "notify", None)
         if notify:
             notify(bool(deviated))
         k += 1
-    t_travel = w.s_per_cell * (orth + diag * SQRT2)
+    t_travel, handling = tally.t_travel, tally.handling
     plan_s = getattr(controller, "plan_s", None)
     plan_s = (plan_s - t_plan0) if plan_s is not None else wall
     seen_frac = float(j.know.seen[j.observable].mean()) if j.observable.any() else 1.0
-    return POEpisodeResult(t_travel + handling, t_travel, handling, k, deviations, getattr(controller, "replans", 0),
-                           plan_s, seen_frac, worst, path, actions, j.seen_at.copy(), j.known_at.copy())
+    return POEpisodeResult(t_travel + handling, t_travel, handling, k, tally.deviations, getattr(controller, "replans", 0),
+                           plan_s, seen_frac, worst, tally.path, actions, j.seen_at.copy(), j.known_at.copy())
 
 
 __all__ = ["POView", "POEpisodeResult", "Judge", "run_po_episode", "map_world", "KnownObject"]
