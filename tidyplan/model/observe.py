@@ -46,30 +46,24 @@ def line_clear(blocked, w, x0, y0, x1, y1):
     dy = abs(y1 - y0)
     sx = 1 if x1 >= x0 else -1
     sy = 1 if y1 >= y0 else -1
+    # one loop for both octant families: (mx, my) steps the longer axis, (nx, ny) the shorter
     if dx >= dy:
-        e = 2 * dy - dx
-        y = y0
-        x = x0
-        for _ in range(dx - 1):
-            if e > 0:
-                y += sy
-                e -= 2 * dx
-            e += 2 * dy
-            x += sx
-            if blocked[y * w + x]:
-                return False
+        major, minor, mx, my, nx, ny = dx, dy, sx, 0, 0, sy
     else:
-        e = 2 * dx - dy
-        x = x0
-        y = y0
-        for _ in range(dy - 1):
-            if e > 0:
-                x += sx
-                e -= 2 * dy
-            e += 2 * dx
-            y += sy
-            if blocked[y * w + x]:
-                return False
+        major, minor, mx, my, nx, ny = dy, dx, 0, sy, sx, 0
+    e = 2 * minor - major
+    x = x0
+    y = y0
+    for _ in range(major - 1):
+        if e > 0:
+            x += nx
+            y += ny
+            e -= 2 * major
+        e += 2 * minor
+        x += mx
+        y += my
+        if blocked[y * w + x]:
+            return False
     return True
 
 
