@@ -44,7 +44,8 @@ from tidyplan.search import gtsp
 from tidyplan.search.bounds import job_matrix
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
-from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+from tidyplan.planners.base import Budget, Plan, register_planner
+from tidyplan.planners.peers.common import PeerPlanner
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
 BIG = 10**7  # an arc no order may use (unreachable on the static floor)
@@ -201,7 +202,7 @@ def _format(M, out):
 
 @register_planner("lkh")
 @dataclass
-class LkhPlanner(Planner):
+class LkhPlanner(PeerPlanner):
     """LKH-3 (elkai) on the port-level GTSP of the static port model (Noon-Bean ATSP), or on the
     job-level ATSP (``model="jobs"``); the order is evaluated exactly.
 
@@ -229,27 +230,19 @@ class LkhPlanner(Planner):
     max_memory: float = 2e9
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
-    spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one LKH-3 run (RUNS) on the port-level GTSP (or the job-level ATSP)"
 
     def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
-        if self.model not in ("ports", "jobs"):
-            raise TidyplanError(f"lkh: model must be 'ports' or 'jobs', not {self.model!r}")
-        budget = self.resolve_budget(budget)
-        _import_elkai()  # fail early and clearly without elkai
-        meter = budget.start()
+        meter = self._start(budget, _import_elkai)
         runs = [0]
 
         def solve(sm, base, reserve, stats):
-            if self.model == "ports" and sm.k_near > 0:
-                if 3 * gtsp.dense_bytes(sm) > self.max_memory - budgeted.memory_estimate(mdp.world)[0]:
-                    meter.cut("port-level GTSP (over max_memory): LKH-3 on the job-level ATSP")
-                else:
-                    got = self._lkh_ports(sm, base, meter, reserve, stats)
-                    if got is not None:
-                        stats["solver_model"] = "ports"
-                        order, runs[0] = got
-                        return order
+            if self._ports_fit(sm, mdp.world, meter, "LKH-3 on the job-level ATSP"):
+                got = self._lkh_ports(sm, base, meter, reserve, stats)
+                if got is not None:
+                    stats["solver_model"] = "ports"
+                    order, runs[0] = got
+                    return order
             stats["solver_model"] = "jobs"
             order, runs[0] = self._lkh(sm, base, meter, reserve, stats)
             return order

@@ -37,7 +37,8 @@ from tidyplan.search.bounds import job_matrix
 from tidyplan.search.construct import farthest_first, insertion
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
-from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+from tidyplan.planners.base import Budget, Plan, register_planner
+from tidyplan.planners.peers.common import PeerPlanner
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
 BIG = 10**9
@@ -49,6 +50,31 @@ def _import_ortools():
     except ImportError:
         raise TidyplanError("the ortools planner needs OR-Tools: pip install ortools (or tidyplan[ortools])") from None
     return pywrapcp, routing_enums_pb2
+
+
+def _routing_model(pywrapcp, M: np.ndarray):
+    """(index manager, routing model, transit callback) of one vehicle from node 0 to node 1 over
+    the arc costs ``M``."""
+    manager = pywrapcp.RoutingIndexManager(len(M), 1, [0], [1])
+    routing = pywrapcp.RoutingModel(manager)
+    cb = routing.RegisterTransitMatrix(M.tolist())
+    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    return manager, routing, cb
+
+
+def _search_params(pywrapcp, enums, seconds: Optional[float], solution_limit: Optional[int]):
+    """Parallel cheapest insertion, then guided local search, for ``seconds`` and/or
+    ``solution_limit`` solutions (10 s when neither is given)."""
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = enums.FirstSolutionStrategy.PARALLEL_CHEAPEST_INSERTION
+    params.local_search_metaheuristic = enums.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    if seconds is not None:
+        params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
+    if solution_limit is not None:
+        params.solution_limit = int(solution_limit)
+    if seconds is None and solution_limit is None:
+        params.time_limit.FromSeconds(10)
+    return params
 
 
 def build_matrix(sm) -> tuple[np.ndarray, list[tuple[str, int]]]:
@@ -94,11 +120,7 @@ def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int]) -> 
     """The job order of OR-Tools' best route."""
     pywrapcp, enums = _import_ortools()
     M, kinds = build_matrix(sm)
-    N = len(kinds)
-    manager = pywrapcp.RoutingIndexManager(N, 1, [0], [1])
-    routing = pywrapcp.RoutingModel(manager)
-    cb = routing.RegisterTransitMatrix(M.tolist())
-    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    manager, routing, cb = _routing_model(pywrapcp, M)
     routing.AddDimension(cb, 0, BIG, True, "dist")
     dist = routing.GetDimensionOrDie("dist")
     demand = [1 if k == "pickup" else -1 if k == "delivery" else 0 for k, _ in kinds]
@@ -116,15 +138,7 @@ def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int]) -> 
             routing.AddPickupAndDelivery(p, idx)
             solver.Add(routing.VehicleVar(p) == routing.VehicleVar(idx))
             solver.Add(dist.CumulVar(p) <= dist.CumulVar(idx))
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = enums.FirstSolutionStrategy.PARALLEL_CHEAPEST_INSERTION
-    params.local_search_metaheuristic = enums.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
-    if seconds is not None:
-        params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
-    if solution_limit is not None:
-        params.solution_limit = int(solution_limit)
-    if seconds is None and solution_limit is None:
-        params.time_limit.FromSeconds(10)
+    params = _search_params(pywrapcp, enums, seconds, solution_limit)
     sol = routing.SolveWithParameters(params)
     if sol is None:
         raise TidyplanError("ortools: OR-Tools found no route")
@@ -165,10 +179,7 @@ def solve_gtsp(g, sm, seconds: Optional[float], solution_limit: Optional[int],
     pywrapcp, enums = _import_ortools()
     M = build_gtsp_matrix(g, sm)
     N = len(M)
-    manager = pywrapcp.RoutingIndexManager(N, 1, [0], [1])
-    routing = pywrapcp.RoutingModel(manager)
-    cb = routing.RegisterTransitMatrix(M.tolist())
-    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    manager, routing, _ = _routing_model(pywrapcp, M)
     demand = [0, 0] + [0 if sm.toss[j] else (1 if k == 0 else -1) for j, k in zip(g.job, g.kind)]
     dem = routing.RegisterUnaryTransitVector(demand)
     routing.AddDimensionWithVehicleCapacity(dem, 0, [1], True, "load")
@@ -184,15 +195,7 @@ def solve_gtsp(g, sm, seconds: Optional[float], solution_limit: Optional[int],
     for j in range(len(sm.toss)):
         if g.rec_cluster[j] >= 0:
             routing.AddPickupAndDeliverySets(disj[j], disj[int(g.rec_cluster[j])])
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = enums.FirstSolutionStrategy.PARALLEL_CHEAPEST_INSERTION
-    params.local_search_metaheuristic = enums.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
-    if seconds is not None:
-        params.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
-    if solution_limit is not None:
-        params.solution_limit = int(solution_limit)
-    if seconds is None and solution_limit is None:
-        params.time_limit.FromSeconds(10)
+    params = _search_params(pywrapcp, enums, seconds, solution_limit)
     if initial is not None:
         routing.CloseModelWithParameters(params)
         hint = routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(int(v) + 2) for v in initial]], True)
@@ -224,7 +227,7 @@ def _overhead_s(n_nodes: int) -> float:
 
 @register_planner("ortools")
 @dataclass
-class OrToolsPlanner(Planner):
+class OrToolsPlanner(PeerPlanner):
     """OR-Tools routing on the port-level GTSP of the static port model (or, ``model="jobs"``, the
     job-level pickup-and-delivery model); the order is evaluated exactly.
 
@@ -240,21 +243,14 @@ class OrToolsPlanner(Planner):
     max_memory: float = 2e9
 
     default_budget: ClassVar[Budget] = Budget(seconds=10.0)
-    spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one OR-Tools solution (its solution_limit)"
 
     def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:
-        if self.model not in ("ports", "jobs"):
-            raise TidyplanError(f"ortools: model must be 'ports' or 'jobs', not {self.model!r}")
-        budget = self.resolve_budget(budget)
-        _import_ortools()  # fail early and clearly without OR-Tools
-        meter = budget.start()
+        meter = self._start(budget, _import_ortools)
+        budget = meter.budget
 
         def solve(sm, base, reserve, stats):
-            ports = self.model == "ports" and sm.k_near > 0  # the octile model has no ports to choose
-            if ports and 3 * gtsp.dense_bytes(sm) > self.max_memory - budgeted.memory_estimate(mdp.world)[0]:
-                meter.cut("port-level GTSP (over max_memory): the job-level model")
-                ports = False
+            ports = self._ports_fit(sm, mdp.world, meter, "the job-level model")
             stats["solver_model"] = "ports" if ports else "jobs"
             g = gtsp.build(sm) if ports else None
             n_nodes = g.n_nodes + 2 if ports else 2 + len(base) + int((~sm.toss).sum())

@@ -1,0 +1,42 @@
+"""What the external order solvers (``ortools``, ``lkh``) share around ``search.budgeted.peer_plan``:
+the checks that fail a plan before any work, and whether the port-level model fits."""
+
+from __future__ import annotations
+
+from typing import Callable, ClassVar, Optional
+
+from tidyplan.errors import TidyplanError
+import tidyplan.search.budgeted as budgeted
+from tidyplan.search import gtsp
+from tidyplan.model.world import World
+from tidyplan.planners.base import Budget, Planner
+
+#: The solver models a peer planner offers: the port-level GTSP and the job-level relaxation.
+MODELS = ("ports", "jobs")
+
+
+class PeerPlanner(Planner):
+    """Base of the external-solver planners; a subclass is a dataclass with the fields ``model``
+    (one of ``MODELS``), ``k_near`` and ``max_memory``."""
+
+    spends_budget: ClassVar[bool] = True
+
+    def _start(self, budget: Optional[Budget], import_solver: Callable[[], object]):
+        """The started meter of one plan, after the checks that need no work: a known ``model``,
+        the solver installed (a clear error now rather than after the model is built)."""
+        if self.model not in MODELS:
+            raise TidyplanError(f"{self.name}: model must be 'ports' or 'jobs', not {self.model!r}")
+        budget = self.resolve_budget(budget)
+        import_solver()
+        return budget.start()
+
+    def _ports_fit(self, sm, world: World, meter, instead: str) -> bool:
+        """Whether to solve the port-level GTSP: ``model="ports"`` on a port model (the octile
+        model has no ports to choose) whose dense matrices (three of ``gtsp.dense_bytes``) fit
+        ``max_memory`` beside the floor's arrays; over it the meter records the cut and ``instead``."""
+        if self.model != "ports" or sm.k_near <= 0:
+            return False
+        if 3 * gtsp.dense_bytes(sm) > self.max_memory - budgeted.memory_estimate(world)[0]:
+            meter.cut(f"port-level GTSP (over max_memory): {instead}")
+            return False
+        return True
