@@ -25,7 +25,7 @@ which ``env.spec.max_episode_steps`` reports for ``gym.make``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Optional, Union
 
 import gymnasium as gym
 import numpy as np
@@ -86,16 +86,18 @@ class CleanupEnv(gym.Env):
             "carried": spaces.Discrete(n + 1),
             "objects": spaces.MultiDiscrete(np.full(n, C, dtype=np.int64)),
         }
-        if flat:
-            high = np.concatenate([[C - 1], np.full(n, 2), [n], np.full(n, C - 1)]).astype(np.int64)
-            self.observation_space = spaces.Box(low=0, high=high, dtype=np.int64)
-        else:
-            self.observation_space = spaces.Dict(parts)
+        self.observation_space = self._space(parts, [[C - 1], np.full(n, 2), [n], np.full(n, C - 1)])
         self._dyn = w.scenario.dynamics.as_array()
         self._fig = None
         self._reset_state()
 
-    # -- state -------------------------------------------------------------------------------
+    def _space(self, parts: dict, highs: list) -> spaces.Space:
+        """The observation space: ``Dict(parts)``, or with ``flat`` one int64 ``Box`` from 0 to the
+        concatenated ``highs`` (the parts' largest values in the flat order)."""
+        if self.flat:
+            return spaces.Box(low=0, high=np.concatenate(highs).astype(np.int64), dtype=np.int64)
+        return spaces.Dict(parts)
+
     # -- floors ------------------------------------------------------------------------------
     def _instance(self, *, episode: Optional[int] = None, seed: Optional[int] = None) -> Scenario:
         """Instance ``episode`` of the random file (its seed + episode, as ``tidyplan run``), or
@@ -168,9 +170,7 @@ class CleanupEnv(gym.Env):
         return self._obs(), self._info()
 
     def step(self, action):
-        a = int(action)
-        if not self.action_space.contains(a):
-            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        a = self._action(action)
         w = self.world
         u1, u2 = self.np_random.random(2)
         cell, carried, sec, deviated, code = sample_step(
@@ -183,12 +183,23 @@ class CleanupEnv(gym.Env):
             if cell != self.cell:
                 self.trail.append(int(cell))
             self.cell, self.carried = int(cell), int(carried)
+        return self._stepped(sec, illegal, bool(deviated), bool(np.all(self.status == 2)))
+
+    def _action(self, action) -> int:
+        """``action`` as an int, refused with ``ValueError`` outside the action space."""
+        a = int(action)
+        if not self.action_space.contains(a):
+            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        return a
+
+    def _stepped(self, sec: float, illegal: bool, deviated: bool, terminated: bool) -> tuple:
+        """The step's return after an action of ``sec`` seconds: the clock and the step count
+        advanced, truncation at ``max_steps``, the info with the action's outcome."""
         self.steps += 1
         self.elapsed += sec
-        terminated = bool(np.all(self.status == 2))
         truncated = (not terminated) and self.steps >= self.max_steps
         info = self._info()
-        info.update(illegal=illegal, deviated=bool(deviated), seconds=float(sec))
+        info.update(illegal=illegal, deviated=deviated, seconds=float(sec))
         if self.render_mode == "human":
             self.render()
         return self._obs(), -float(sec), terminated, truncated, info
@@ -198,16 +209,20 @@ class CleanupEnv(gym.Env):
             return None
         if self.render_mode == "ansi":
             return self._ansi()
-        from tidyplan.viz import draw_instance
-
-        fig = draw_instance(self.world, on_floor=self.status == 0, carried=self.carried if self.carried >= 0 else None,
-                            robot_cell=self.cell, trail=self.trail,
-                            title=f"t = {self.elapsed:.1f} s, {int(np.count_nonzero(self.status == 2))} done")
+        fig = self._figure()
         fig.canvas.draw()
         rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
         if self.render_mode == "rgb_array":
             return rgb
         return self._show(rgb)
+
+    def _figure(self):
+        """The current state as a matplotlib Figure (``render``'s picture)."""
+        from tidyplan.viz import draw_instance
+
+        return draw_instance(self.world, on_floor=self.status == 0, carried=self.carried if self.carried >= 0 else None,
+                             robot_cell=self.cell, trail=self.trail,
+                             title=f"t = {self.elapsed:.1f} s, {int(np.count_nonzero(self.status == 2))} done")
 
     def _show(self, rgb: np.ndarray) -> None:  # pragma: no cover - needs a display
         import matplotlib.pyplot as plt
@@ -222,19 +237,28 @@ class CleanupEnv(gym.Env):
 
     def _ansi(self) -> str:
         w = self.world
-        grid = [["." for _ in range(w.width)] for _ in range(w.height)]
+        floor = [(self.obj_cell[i], w.obj_toss[i]) for i in np.flatnonzero(self.status == 0)]
+        return self._ansi_floor(floor, self.cell, self.carried >= 0) + f"\nt = {self.elapsed:.1f} s\n"
+
+    def _ansi_floor(self, objects, cell: int, carrying: bool, seen: Optional[np.ndarray] = None) -> str:
+        """The floor as text rows, top row first: '#' obstacle, 'R' receptacle, 't'/'p' the
+        ``objects`` (cell, is toss) on the floor, '@' the robot ('&' carrying), '.' a free cell
+        ('?' where ``seen`` is False)."""
+        w = self.world
+        grid = [["." if seen is None or seen[y * w.width + x] else "?" for x in range(w.width)]
+                for y in range(w.height)]
         for c in np.flatnonzero(~w.static_free):
             x, y = w.xy(int(c))
             grid[y][x] = "#"
-        for r, c in enumerate(w.rec_cell):
+        for c in w.rec_cell:
             x, y = w.xy(int(c))
             grid[y][x] = "R"
-        for i in np.flatnonzero(self.status == 0):
-            x, y = w.xy(int(self.obj_cell[i]))
-            grid[y][x] = "t" if w.obj_toss[i] else "p"
-        x, y = w.xy(self.cell)
-        grid[y][x] = "@" if self.carried < 0 else "&"
-        return "\n".join("".join(row) for row in reversed(grid)) + f"\nt = {self.elapsed:.1f} s\n"
+        for c, toss in objects:
+            x, y = w.xy(int(c))
+            grid[y][x] = "t" if toss else "p"
+        x, y = w.xy(cell)
+        grid[y][x] = "@" if not carrying else "&"
+        return "\n".join("".join(row) for row in reversed(grid))
 
     def close(self) -> None:
         if self._fig is not None:  # pragma: no cover - needs a display

@@ -74,12 +74,8 @@ class CleanupPOEnv(CleanupEnv):
             "kinds": spaces.MultiDiscrete(np.full(N, 3, dtype=np.int64)),
             "receptacles": spaces.MultiDiscrete(np.full(N, R + 1, dtype=np.int64)),
         }
-        if flat:
-            high = np.concatenate([[C - 1, N], np.ones(C), np.full(N, 3), np.full(N, C - 1), np.full(N, 2),
-                                   np.full(N, R)]).astype(np.int64)
-            self.observation_space = spaces.Box(low=0, high=high, dtype=np.int64)
-        else:
-            self.observation_space = spaces.Dict(parts)
+        self.observation_space = self._space(parts, [[C - 1, N], np.ones(C), np.full(N, 3), np.full(N, C - 1),
+                                                     np.full(N, 2), np.full(N, R)])
 
     # -- state -------------------------------------------------------------------------------
     @property
@@ -121,7 +117,7 @@ class CleanupPOEnv(CleanupEnv):
         return free
 
     def _obs(self):
-        j, w, N = self._judge, self.world, self.slots
+        j, N = self._judge, self.slots
         status = np.zeros(N, dtype=np.int64)
         cells = np.zeros(N, dtype=np.int64)
         kinds = np.zeros(N, dtype=np.int64)
@@ -167,9 +163,7 @@ class CleanupPOEnv(CleanupEnv):
 
     # -- gym API -----------------------------------------------------------------------------
     def step(self, action):
-        a = int(action)
-        if not self.action_space.contains(a):
-            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        a = self._action(action)
         j = self._judge
         u1, u2 = self.np_random.random(2)
         a_true = j.true_action(a)
@@ -183,46 +177,22 @@ class CleanupPOEnv(CleanupEnv):
             else:
                 deviated = False
         self.cell, self.carried = j.cell, j.carried
-        self.steps += 1
-        self.elapsed += sec
-        terminated = bool(j.done())
-        truncated = (not terminated) and self.steps >= self.max_steps
-        info = self._info()
-        info.update(illegal=illegal, deviated=bool(deviated), seconds=float(sec))
-        return self._obs(), -float(sec), terminated, truncated, info
+        return self._stepped(sec, illegal, bool(deviated), bool(j.done()))
 
-    def render(self):
-        if self.render_mode is None:
-            return None
-        if self.render_mode == "ansi":
-            return self._ansi()
+    def _figure(self):
         from tidyplan.viz.fog import draw_po_state
 
         j = self._judge
-        fig = draw_po_state(self.world, j.know.seen, known=j.known_at >= 0, on_floor=j.status == 0,
-                            carried=j.carried, robot_cell=j.cell, trail=self.trail, radius=self.observe.radius,
-                            title=f"t = {self.elapsed:.1f} s, {int(np.count_nonzero(j.status == 2))} done, "
-                                  f"{j.know.n_known} known")
-        fig.canvas.draw()
-        return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        return draw_po_state(self.world, j.know.seen, known=j.known_at >= 0, on_floor=j.status == 0,
+                             carried=j.carried, robot_cell=j.cell, trail=self.trail, radius=self.observe.radius,
+                             title=f"t = {self.elapsed:.1f} s, {int(np.count_nonzero(j.status == 2))} done, "
+                                   f"{j.know.n_known} known")
 
     def _ansi(self) -> str:
         """The floor as text: '?' unseen, '#' obstacle, 'R' receptacle, 't'/'p' known objects, '@' robot."""
-        j, w = self._judge, self.world
-        grid = [["?" if not j.know.seen[y * w.width + x] else "." for x in range(w.width)] for y in range(w.height)]
-        for c in np.flatnonzero(~w.static_free):  # the map is known a priori
-            x, y = w.xy(int(c))
-            grid[y][x] = "#"
-        for c in w.rec_cell:
-            x, y = w.xy(int(c))
-            grid[y][x] = "R"
-        for o, i in zip(j.know.objects, j.know.truth_of):
-            if j.status[i] == 0:
-                x, y = w.xy(int(o.cell))
-                grid[y][x] = "t" if o.toss else "p"
-        x, y = w.xy(j.cell)
-        grid[y][x] = "@" if j.carried < 0 else "&"
-        return "\n".join("".join(row) for row in reversed(grid)) + \
+        j = self._judge
+        floor = [(o.cell, o.toss) for o, i in zip(j.know.objects, j.know.truth_of) if j.status[i] == 0]
+        return self._ansi_floor(floor, j.cell, j.carried >= 0, j.know.seen) + \
             f"\nt = {self.elapsed:.1f} s, {j.know.n_known} known\n"
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from matplotlib import animation
@@ -24,6 +24,8 @@ from tidyplan.model.world import World
 from tidyplan.viz.draw import InstanceView, add_legend, instance_figure
 
 _EPS = 1e-9
+#: dots per inch of the frames
+DPI = 90
 
 
 @dataclass(frozen=True)
@@ -200,47 +202,65 @@ def animate_plans(world: World, plans: list[tuple[str, np.ndarray]], path, *, fp
     path = Path(path)
     if not plans:
         raise TidyplanError("animate_plans: no plans given")
-    if fps <= 0:
-        raise TidyplanError(f"animate_plans: fps must be positive (got {fps})")
-    writer = _writer(path, fps)  # fail on a bad suffix / missing ffmpeg before any work
+    writer = open_writer("animate_plans", path, fps)
     timelines = [replay(world, name, actions) for name, actions in plans]
     times, hold = frame_schedule(timelines, max_frames, fps)
-
-    sc = world.scenario
-    fig, axes = instance_figure(world, len(plans), panel_in=4.2 if len(plans) > 1 else 5.0, title_lines=2,
-                                suptitle=True)
-    # index labels are text, the costliest thing in a frame: only on floors with few objects
-    views = [InstanceView(world, ax, labels=world.n_objects <= 30) for ax in axes]
-    legend = add_legend(fig, ncol=4)
-    heading = fig.suptitle(f"{sc.name} (episode {sc.episode}): {world.width}x{world.height}, "
-                           f"{world.n_objects} objects", fontsize=11, y=1.0 - 0.12 / fig.get_figheight(), va="top")
-    n = world.n_objects
-    dpi = 90
-    # h264 needs even frame sizes; round the figure to an even number of pixels
-    wpx, hpx = (2 * round(v * dpi / 2) for v in fig.get_size_inches())
-    fig.set_size_inches(wpx / dpi, hpx / dpi)
-    fig.set_dpi(dpi)
-    _bake_background(fig, views, [legend, heading])
+    fig, axes, views = stage(world, len(plans), "objects")
 
     def draw(t: float) -> None:
         for view, tl, ax in zip(views, timelines, axes):
             k = tl.index(t)
-            floor = tl.on_floor(k)
-            view.update(on_floor=floor, carried=int(tl.carried[k]), robot_cell=int(tl.cell[k]),
+            view.update(on_floor=tl.on_floor(k), carried=int(tl.carried[k]), robot_cell=int(tl.cell[k]),
                         trail=tl.cell[: k + 1])
-            done = n - int(floor.sum()) - (1 if tl.carried[k] >= 0 else 0)
-            if k >= len(tl.end):
-                clock = f"done at {tl.t_total:.1f} s"
-            else:
-                clock = f"t = {t:.1f} s"
-            # a fixed y: automatic title placement measures every tick label on each frame
-            ax.set_title(f"{tl.name}\n{clock}   ({done}/{n} done)", fontsize=10, y=1.0, pad=6)
+            set_panel_title(ax, tl, k, t)
 
+    write_frames(writer, fig, path, times, hold, draw)
+    return path
+
+
+def open_writer(caller: str, path: Path, fps: int):
+    """The writer of an animation to ``path``, checked before any work (a positive ``fps``, a known
+    suffix, ffmpeg for .mp4), so that a bad call fails first."""
+    if fps <= 0:
+        raise TidyplanError(f"{caller}: fps must be positive (got {fps})")
+    return _writer(path, fps)
+
+
+def stage(world: World, n_panels: int, heading: str) -> tuple:
+    """(figure, axes, views) of an animation of ``world``: ``n_panels`` side by side under a heading
+    that names the instance and ends with ``heading``, sized to even pixels (h264 needs them), the
+    static parts baked into the background (``_bake_background``)."""
+    sc = world.scenario
+    fig, axes = instance_figure(world, n_panels, panel_in=4.2 if n_panels > 1 else 5.0, title_lines=2,
+                                suptitle=True)
+    # index labels are text, the costliest thing in a frame: only on floors with few objects
+    views = [InstanceView(world, ax, labels=world.n_objects <= 30) for ax in axes]
+    legend = add_legend(fig, ncol=4)
+    title = fig.suptitle(f"{sc.name} (episode {sc.episode}): {world.width}x{world.height}, {world.n_objects} "
+                         f"{heading}", fontsize=11, y=1.0 - 0.12 / fig.get_figheight(), va="top")
+    wpx, hpx = (2 * round(v * DPI / 2) for v in fig.get_size_inches())
+    fig.set_size_inches(wpx / DPI, hpx / DPI)
+    fig.set_dpi(DPI)
+    _bake_background(fig, views, [legend, title])
+    return fig, axes, views
+
+
+def set_panel_title(ax, tl: Timeline, k: int, t: float, note: str = "") -> None:
+    """A panel's title after ``k`` actions at clock ``t``: the planner, the clock (or when it was
+    done) and the objects done so far, then ``note``."""
+    n = len(tl.off_floor_at)
+    done = n - int(tl.on_floor(k).sum()) - (1 if tl.carried[k] >= 0 else 0)
+    clock = f"done at {tl.t_total:.1f} s" if k >= len(tl.end) else f"t = {t:.1f} s"
+    # a fixed y: automatic title placement measures every tick label on each frame
+    ax.set_title(f"{tl.name}\n{clock}   ({done}/{n} done{note})", fontsize=10, y=1.0, pad=6)
+
+
+def write_frames(writer, fig, path: Path, times: np.ndarray, hold: int, draw: Callable[[float], None]) -> None:
+    """Write the frame ``draw(t)`` makes at each clock value of ``times``, then ``hold`` copies of the last."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with writer.saving(fig, str(path), dpi=dpi):
+    with writer.saving(fig, str(path), dpi=DPI):
         for t in times:
             draw(float(t))
             writer.grab_frame()
         for _ in range(hold):
             writer.grab_frame()
-    return path

@@ -114,14 +114,12 @@ def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, ma
 
     Returns (path, episode results). ``record``: if a list, each frame appends
     ``[(k, fogged bool[C]) per panel]``, ``k`` being the actions finished (for tests)."""
-    from tidyplan.viz.animate import _bake_background, _writer, frame_schedule, replay
+    from tidyplan.viz.animate import frame_schedule, open_writer, replay, set_panel_title, stage, write_frames
 
     path = Path(path)
     if not planners:
         raise TidyplanError("animate_po: no planners given")
-    if fps <= 0:
-        raise TidyplanError(f"animate_po: fps must be positive (got {fps})")
-    writer = _writer(path, fps)
+    writer = open_writer("animate_po", path, fps)
     runs = [po_episode(world, name) for name in planners]
     world = runs[0][0]
     results = [res for _, res in runs]
@@ -129,46 +127,23 @@ def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, ma
     truth = World.from_scenario(replace(world.scenario, observe=None))
     timelines = [replay(truth, name, res.actions) for name, res in zip(planners, results)]
     times, hold = frame_schedule(timelines, max_frames, fps)
-
-    sc = world.scenario
-    fig, axes = instance_figure(world, len(planners), panel_in=4.2 if len(planners) > 1 else 5.0, title_lines=2,
-                                suptitle=True)
-    views = [InstanceView(world, ax, labels=world.n_objects <= 30) for ax in axes]
-    legend = add_legend(fig, ncol=4)
-    heading = fig.suptitle(f"{sc.name} (episode {sc.episode}): {world.width}x{world.height}, {world.n_objects} "
-                           f"objects, sight radius {sc.observe.radius}", fontsize=11,
-                           y=1.0 - 0.12 / fig.get_figheight(), va="top")
-    dpi = 90
-    wpx, hpx = (2 * round(v * dpi / 2) for v in fig.get_size_inches())
-    fig.set_size_inches(wpx / dpi, hpx / dpi)
-    fig.set_dpi(dpi)
-    _bake_background(fig, views, [legend, heading])
-    fogs = [FogView(world, ax, sc.observe.radius, unseen=unseen, view=v) for ax, v in zip(axes, views)]
-    n = world.n_objects
+    radius = world.scenario.observe.radius
+    fig, axes, views = stage(world, len(planners), f"objects, sight radius {radius}")
+    fogs = [FogView(world, ax, radius, unseen=unseen, view=v) for ax, v in zip(axes, views)]
 
     def draw(t: float) -> None:
         frame = []
         for fv, tl, res, ax in zip(fogs, timelines, results, axes):
             k = tl.index(t)
-            seen = res.seen_after(k)
             known = (res.known_at >= 0) & (res.known_at <= k)
-            floor = tl.on_floor(k)
-            fv.update(seen, known=known, on_floor=floor, carried=int(tl.carried[k]), robot_cell=int(tl.cell[k]),
-                      trail=tl.cell[: k + 1])
+            fv.update(res.seen_after(k), known=known, on_floor=tl.on_floor(k), carried=int(tl.carried[k]),
+                      robot_cell=int(tl.cell[k]), trail=tl.cell[: k + 1])
             frame.append((k, fv.fog.get_array()[..., 3].reshape(-1) > 0))  # what the fog image draws
-            done = n - int(floor.sum()) - (1 if tl.carried[k] >= 0 else 0)
-            clock = f"done at {tl.t_total:.1f} s" if k >= len(tl.end) else f"t = {t:.1f} s"
-            ax.set_title(f"{tl.name}\n{clock}  ({done}/{n} done, {int(known.sum())} seen)", fontsize=10, y=1.0, pad=6)
+            set_panel_title(ax, tl, k, t, f", {int(known.sum())} seen")
         if record is not None:
             record.append(frame)
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with writer.saving(fig, str(path), dpi=dpi):
-        for t in times:
-            draw(float(t))
-            writer.grab_frame()
-        for _ in range(hold):
-            writer.grab_frame()
+    write_frames(writer, fig, path, times, hold, draw)
     return path, results
 
 
