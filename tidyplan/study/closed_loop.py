@@ -42,6 +42,12 @@ class EpisodeResult:
     plan_s: float
     path: list = field(repr=False, default_factory=list)
 
+    @classmethod
+    def tallied(cls, tally: "StepTally", n_actions: int, replans: int, plan_s: float, **more):
+        """The result of an episode whose judge counted ``tally`` (``more``: a subclass's fields)."""
+        return cls(tally.t_travel + tally.handling, tally.t_travel, tally.handling, n_actions, tally.deviations,
+                   replans, plan_s, tally.path, **more)
+
 
 def controller_for(planner: Planner, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Controller:
     """The controller of one episode: ``planner.controller(mdp, budget)``. (A plug-in class with
@@ -114,9 +120,7 @@ def run_episode(world: World, controller: Controller, rng: np.random.Generator, 
         cell, carried = int(new_cell), int(new_carried)
         controller.notify(bool(deviated))
         k += 1
-    t = tally
-    return EpisodeResult(t.t_travel + t.handling, t.t_travel, t.handling, k, t.deviations, controller.replans,
-                         controller.plan_s - t_plan0, t.path)
+    return EpisodeResult.tallied(tally, k, controller.replans, controller.plan_s - t_plan0)
 
 
 __all__ = ["Controller", "EpisodeView", "EpisodeResult", "ReplanController", "StepTally", "controller_for", "run_episode",

@@ -25,7 +25,7 @@ from tidyplan.model.observe import Knowledge, KnownObject, Observe, SightTable, 
 from tidyplan.model.scenario import Scenario
 from tidyplan.model.simulate import REASONS
 from tidyplan.model.world import World
-from tidyplan.study.closed_loop import StepTally
+from tidyplan.study.closed_loop import EpisodeResult, StepTally
 
 
 def map_world(sc: Scenario) -> World:
@@ -58,19 +58,12 @@ class POView:
 
 
 @dataclass
-class POEpisodeResult:
-    """One episode under partial observability (times replayed here, in seconds)."""
+class POEpisodeResult(EpisodeResult):
+    """One episode under partial observability (times replayed here, in seconds): the closed-loop
+    result, the share of the observable floor seen, the longest decision and the replay."""
 
-    t_total: float
-    t_travel: float
-    t_handling: float
-    n_actions: int
-    deviations: int
-    replans: int
-    plan_s: float
-    seen_fraction: float
-    decide_s_max: float
-    path: list = field(repr=False, default_factory=list)
+    seen_fraction: float = 1.0
+    decide_s_max: float = 0.0
     #: the replay (for ``tidyplan animate``): the true action codes (picks by true index), and
     #: per cell the step after which it was first seen (0: at the start, k: after action k, -1:
     #: never), per true object the step after which it was known
@@ -199,12 +192,12 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
         if notify:
             notify(bool(deviated))
         k += 1
-    t_travel, handling = tally.t_travel, tally.handling
     plan_s = getattr(controller, "plan_s", None)
     plan_s = (plan_s - t_plan0) if plan_s is not None else wall
     seen_frac = float(j.know.seen[j.observable].mean()) if j.observable.any() else 1.0
-    return POEpisodeResult(t_travel + handling, t_travel, handling, k, tally.deviations, getattr(controller, "replans", 0),
-                           plan_s, seen_frac, worst, tally.path, actions, j.seen_at.copy(), j.known_at.copy())
+    return POEpisodeResult.tallied(tally, k, getattr(controller, "replans", 0), plan_s, seen_fraction=seen_frac,
+                                   decide_s_max=worst, actions=actions, seen_at=j.seen_at.copy(),
+                                   known_at=j.known_at.copy())
 
 
 __all__ = ["POView", "POEpisodeResult", "Judge", "run_po_episode", "map_world", "KnownObject"]
