@@ -151,32 +151,17 @@ _ROW2 = SeedScene(
     receptacles=((15, 5), (5, 15), (8, 12), (12, 8)),
 )
 
-#: The two reference rows of the seed paper, with their published numbers and diagnostics.
-PAPER_SCENES: tuple[PaperScene, PaperScene] = (
-    PaperScene(
-        scene=_ROW1,
-        paper_baseline=250.69,
-        paper_mdp=232.47,
-        seed_baseline=250.69264054540312,
-        seed_mdp=232.46817359701052,
-        n_status=64,
-        vi_sweeps=52,
-        rollout_steps=37,
-        offgrid_loop_states=0,
-        mdp_order=((8, 9), (17, 13), (11, 2), (7, 2), (3, 5)),
-        baseline_order=((8, 9), (3, 5), (7, 2), (11, 2), (17, 13)),
-    ),
-    PaperScene(
-        scene=_ROW2,
-        paper_baseline=423.87,
-        paper_mdp=405.65,
-        seed_baseline=423.8731758056962,
-        seed_mdp=405.64870885730363,
-        n_status=160,
-        vi_sweeps=111,
-        rollout_steps=62,
-        offgrid_loop_states=256,
-        mdp_order=((10, 1), (15, 12), (24, 17), (18, 24), (9, 21), (1, 22)),
-        baseline_order=((10, 1), (15, 12), (9, 21), (1, 22), (24, 17), (18, 24)),
-    ),
+#: The two reference rows of the seed paper, one ``PaperScene`` each, its fields in order: the scene;
+#: the paper's baseline and MDP times; the seed's exact ones; the diagnostics (status count, VI
+#: sweeps, rollout steps, off-grid loop states); the MDP's visit order; the baseline's.
+_PAPER_ROWS = (
+    (_ROW1, 250.69, 232.47, 250.69264054540312, 232.46817359701052, 64, 52, 37, 0,
+     ((8, 9), (17, 13), (11, 2), (7, 2), (3, 5)),
+     ((8, 9), (3, 5), (7, 2), (11, 2), (17, 13))),
+    (_ROW2, 423.87, 405.65, 423.8731758056962, 405.64870885730363, 160, 111, 62, 256,
+     ((10, 1), (15, 12), (24, 17), (18, 24), (9, 21), (1, 22)),
+     ((10, 1), (15, 12), (9, 21), (1, 22), (24, 17), (18, 24))),
 )
+
+#: The two reference rows of the seed paper, with their published numbers and diagnostics.
+PAPER_SCENES: tuple[PaperScene, ...] = tuple(PaperScene(*row) for row in _PAPER_ROWS)
