@@ -57,6 +57,24 @@ def greedy_cover(table: SightTable, universe: np.ndarray, cands: np.ndarray, w: 
     return out
 
 
+def drop_stale(ctl, view, look_kind: str, explorer: "ExploreController") -> bool:
+    """Clear the action queue of ``ctl`` (a controller with ``queue``, ``kind``, ``target`` and
+    ``n_known``) where it went stale: ``view`` knows another number of objects (a new one may block
+    the way; a carry is re-planned too), or the queue drives (kind ``look_kind``) to a target that
+    no longer sees a cell ``explorer`` wants seen. True when something was seen since the last
+    call (never on the first)."""
+    news = False
+    if view.n_known != ctl.n_known:
+        news = ctl.n_known >= 0
+        ctl.n_known = view.n_known
+        ctl.queue.clear()
+    if ctl.queue and ctl.kind == look_kind:
+        if explorer.table.gain(np.array([ctl.target]), explorer._wanted(view))[0] == 0:
+            ctl.queue.clear()
+            news = True
+    return news
+
+
 class ExploreController:
     """Tidy the known objects with ``tidy`` and explore by the frontier rule or a coverage sweep.
 
@@ -94,12 +112,7 @@ class ExploreController:
 
     def act(self, view, budget=None) -> int:
         t0 = time.perf_counter()
-        if view.n_known != self.n_known:
-            self.n_known = view.n_known
-            self.queue.clear()
-        if self.queue and self.kind == "explore":
-            if self.table.gain(np.array([self.target]), self._wanted(view))[0] == 0:
-                self.queue.clear()
+        drop_stale(self, view, "explore", self)
         if not self.queue:
             self._decide(view, budget if budget is not None else self.budget)
         self.plan_s += time.perf_counter() - t0
@@ -195,4 +208,4 @@ class ExploreController:
         return bool(self.queue)
 
 
-__all__ = ["ExploreController", "greedy_cover"]
+__all__ = ["ExploreController", "drop_stale", "greedy_cover"]
