@@ -205,7 +205,7 @@ def animate_plans(world: World, plans: list[tuple[str, np.ndarray]], path, *, fp
     writer = open_writer("animate_plans", path, fps)
     timelines = [replay(world, name, actions) for name, actions in plans]
     times, hold = frame_schedule(timelines, max_frames, fps)
-    fig, axes, views = stage(world, len(plans), "objects")
+    fig, axes, views = stage(world, len(plans))
 
     def draw(t: float) -> None:
         for view, tl, ax in zip(views, timelines, axes):
@@ -226,10 +226,10 @@ def open_writer(caller: str, path: Path, fps: int):
     return _writer(path, fps)
 
 
-def stage(world: World, n_panels: int, heading: str) -> tuple:
+def stage(world: World, n_panels: int, note: str = "") -> tuple:
     """(figure, axes, views) of an animation of ``world``: ``n_panels`` side by side under a heading
-    that names the instance and ends with ``heading``, sized to even pixels (h264 needs them), the
-    static parts baked into the background (``_bake_background``)."""
+    that names the instance (then ``note``), sized to even pixels (h264 needs them), the static
+    parts baked into the background (``_bake_background``)."""
     sc = world.scenario
     fig, axes = instance_figure(world, n_panels, panel_in=4.2 if n_panels > 1 else 5.0, title_lines=2,
                                 suptitle=True)
@@ -237,7 +237,7 @@ def stage(world: World, n_panels: int, heading: str) -> tuple:
     views = [InstanceView(world, ax, labels=world.n_objects <= 30) for ax in axes]
     legend = add_legend(fig, ncol=4)
     title = fig.suptitle(f"{sc.name} (episode {sc.episode}): {world.width}x{world.height}, {world.n_objects} "
-                         f"{heading}", fontsize=11, y=1.0 - 0.12 / fig.get_figheight(), va="top")
+                         f"objects{note}", fontsize=11, y=1.0 - 0.12 / fig.get_figheight(), va="top")
     wpx, hpx = (2 * round(v * DPI / 2) for v in fig.get_size_inches())
     fig.set_size_inches(wpx / DPI, hpx / DPI)
     fig.set_dpi(DPI)

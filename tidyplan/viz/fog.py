@@ -128,7 +128,7 @@ def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, ma
     timelines = [replay(truth, name, res.actions) for name, res in zip(planners, results)]
     times, hold = frame_schedule(timelines, max_frames, fps)
     radius = world.scenario.observe.radius
-    fig, axes, views = stage(world, len(planners), f"objects, sight radius {radius}")
+    fig, axes, views = stage(world, len(planners), f", sight radius {radius}")
     fogs = [FogView(world, ax, radius, unseen=unseen, view=v) for ax, v in zip(axes, views)]
 
     def draw(t: float) -> None:
