@@ -134,6 +134,91 @@ def reset(dist, settled, parent, lastb, touched, nt):
         lastb[c] = -1
 
 
+@nb.njit(cache=True, inline="always")
+def lower(dist, parent, touched, track, nt, t, nd, p):
+    """Lower ``dist[t]`` to ``nd`` (with parent ``p``) if that is less: the one relaxation step of the
+    project's Dijkstra and A* kernels, sources (``p`` = -1) included. A cell reached for the first
+    time is counted in ``nt`` and, when ``track``, listed at ``touched[nt]``. Returns (nt, lowered)."""
+    if nd < dist[t]:
+        if dist[t] == np.inf:
+            if track:
+                touched[nt] = t
+            nt += 1
+        dist[t] = nd
+        parent[t] = p
+        return nt, True
+    return nt, False
+
+
+#: ``expand``'s m when the cell it was given was settled before (the queue held a stale entry)
+STALE = -1
+#: ``expand``'s m when the cell it settled ends the search (see ``expand``)
+DONE = -2
+
+
+@nb.njit(cache=True, inline="always")
+def expand(free, w, h, c, dist, settled, is_port, parent, touched, track, nt, remaining, first, low):
+    """Settle cell ``c``, just taken off a search queue, and relax its legal moves under mask
+    ``free``: the body of the project's Dijkstra (``dial``) and A* (``order_kernels.leg_astar``)
+    loops, each with its own queue around it. The cells whose distance went down are written to
+    ``low[:m]`` for the caller to queue. Returns (m, nt, remaining), ``remaining`` counting the
+    unsettled ports (``is_port``); m is ``STALE`` if ``c`` was settled already and ``DONE`` if
+    ``c`` was the last port (or, with ``first``, any port).
+
+    The move rule is ``move_target``'s written out without its two divisions per move (inlined,
+    this costs nothing; a plain call per move cost 2.5-4x on the loop, numba on 1000x1000)."""
+    if settled[c]:
+        return STALE, nt, remaining
+    settled[c] = True
+    if is_port[c]:
+        remaining -= 1
+        if remaining == 0 or first:
+            return DONE, nt, remaining
+    k = dist[c]
+    x = c % w
+    y = (c - x) // w
+    m = 0
+    for d in range(8):
+        dx = DX[d]
+        dy = DY[d]
+        nx = x + dx
+        ny = y + dy
+        if nx < 0 or ny < 0 or nx >= w or ny >= h:
+            continue
+        t = c + dy * w + dx
+        if settled[t] or not free[t]:
+            continue
+        if dx != 0 and dy != 0:
+            if not free[c + dx] or not free[c + dy * w]:
+                continue
+        nt, lowered = lower(dist, parent, touched, track, nt, t, k + MOVE_LEN[d], c)
+        if lowered:
+            low[m] = t
+            m += 1
+    return m, nt, remaining
+
+
+@nb.njit(cache=True, inline="always")
+def mark_ports(ports, n_ports, is_port):
+    """Flag ``ports[:n_ports]`` in ``is_port``; returns how many distinct cells they are."""
+    remaining = 0
+    for i in range(n_ports):
+        if not is_port[ports[i]]:
+            is_port[ports[i]] = True
+            remaining += 1
+    return remaining
+
+
+@nb.njit(cache=True, inline="always")
+def port_costs(ports, n_ports, out_v, dist, settled, is_port):
+    """Write the settled ports' distances (inf where unsettled) to ``out_v[:n_ports]`` and clear
+    their ``is_port`` flags."""
+    for i in range(n_ports):
+        p = ports[i]
+        out_v[i] = dist[p] if settled[p] else np.inf
+        is_port[p] = False
+
+
 @nb.njit(cache=True)
 def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets):
     """The project's one Dijkstra kernel: multi-source, sources ``sc[:ns]`` with initial costs
@@ -150,34 +235,23 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
     first-out, which fixes the parents where shortest paths tie.
     """
     track = len(touched) > 0
+    low = np.empty(8, dtype=np.int64)
     nt = 0
     si = 0
     bn0 = 0
     bn1 = 0
     bn2 = 0
     cb = np.int64(sv[0]) if ns > 0 else np.int64(0)
-    remaining = 0
-    for i in range(n_ports):
-        if not is_port[ports[i]]:
-            is_port[ports[i]] = True
-            remaining += 1
-    all_cells = n_ports == 0
+    remaining = mark_ports(ports, n_ports, is_port)
     while True:
         while si < ns and np.int64(sv[si]) <= cb:
             s = sc[si]
-            v = sv[si]
+            nt, lowered = lower(dist, parent, touched, track, nt, s, sv[si], -1)
             si += 1
-            if v < dist[s]:
-                if dist[s] == np.inf:
-                    if track:
-                        touched[nt] = s
-                    nt += 1
-                dist[s] = v
-                parent[s] = -1
-                if lastb[s] != cb:
-                    lastb[s] = cb
-                    buckets[cb % 3, bn0] = s
-                    bn0 += 1
+            if lowered and lastb[s] != cb:
+                lastb[s] = cb
+                buckets[cb % 3, bn0] = s
+                bn0 += 1
         if bn0 == 0:
             if bn1 == 0 and bn2 == 0:
                 if si >= ns:
@@ -190,53 +264,22 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
             bn2 = 0
             continue
         bn0 -= 1
-        c = buckets[cb % 3, bn0]
-        if settled[c]:
-            continue
-        settled[c] = True
-        if not all_cells and is_port[c]:
-            remaining -= 1
-            if remaining == 0:
-                break
-        k = dist[c]
-        x = c % w
-        y = (c - x) // w
-        for d in range(8):
-            # the move rule of move_target written out, without its two divisions per move: a
-            # helper function here costs 2.5-4x on this loop (numba; measured on 1000x1000)
-            dx = DX[d]
-            dy = DY[d]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or ny < 0 or nx >= w or ny >= h:
-                continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0:
-                if not free[c + dx] or not free[c + dy * w]:
-                    continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                if dist[t] == np.inf:
-                    if track:
-                        touched[nt] = t
-                    nt += 1
-                dist[t] = nd
-                parent[t] = c
-                b = np.int64(nd)
-                if lastb[t] != b:
-                    lastb[t] = b
-                    if b == cb + 1:
-                        buckets[b % 3, bn1] = t
-                        bn1 += 1
-                    else:
-                        buckets[b % 3, bn2] = t
-                        bn2 += 1
-    for i in range(n_ports):
-        p = ports[i]
-        out_v[i] = dist[p] if settled[p] else np.inf
-        is_port[p] = False
+        m, nt, remaining = expand(free, w, h, buckets[cb % 3, bn0], dist, settled, is_port, parent, touched, track,
+                                  nt, remaining, False, low)
+        if m == DONE:
+            break
+        for i in range(m):
+            t = low[i]
+            b = np.int64(dist[t])
+            if lastb[t] != b:
+                lastb[t] = b
+                if b == cb + 1:
+                    buckets[b % 3, bn1] = t
+                    bn1 += 1
+                else:
+                    buckets[b % 3, bn2] = t
+                    bn2 += 1
+    port_costs(ports, n_ports, out_v, dist, settled, is_port)
     return nt
 
 
@@ -267,7 +310,7 @@ def dijkstra(free, w, h, sources, init, dist, parent):
         sv[i] = init[order[i]]
     none = np.empty(0, dtype=np.int64)
     return dial(free, w, h, sc, sv, ns, none, 0, np.empty(0), dist, np.zeros(C, dtype=np.bool_),
-                np.empty(0, dtype=np.bool_), parent, np.full(C, -1, dtype=np.int64), none,
+                np.zeros(C, dtype=np.bool_), parent, np.full(C, -1, dtype=np.int64), none,
                 np.empty((3, C), dtype=np.int32))
 
 

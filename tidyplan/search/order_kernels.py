@@ -11,9 +11,10 @@ they are settled, so ``leg`` runs the same kernel (``paths.dial``) stopped there
 workspace of which it resets only the cells it touched. On a 200x200 floor a
 whole order of 150 jobs evaluates in a few tens of milliseconds instead of about a second. The
 exact evaluation (``chain``) drives its legs with ``leg_astar`` (A* towards the one target item,
-same results, far fewer cells on large floors); the static model and the DP keep ``leg``, whose
-fields serve many targets at once. Tests check these kernels against a chain of
-``tidyplan.model.paths.dijkstra`` legs (``evaluate.reference_cost``).
+same results, far fewer cells on large floors; its loop body is ``dial``'s, ``paths.expand``, under
+a heap keyed by f); the static model and the DP keep ``leg``, whose fields serve many targets at
+once. Tests check these kernels against a chain of ``tidyplan.model.paths.dijkstra`` legs
+(``evaluate.reference_cost``).
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import (DX, DY, MOVE_LEN, dial, flood, heap_pop, heap_push, make_work,  # noqa: F401
-                                  octile, reset)
+from tidyplan.model.paths import (DONE, dial, expand, flood, heap_pop, heap_push, lower,  # noqa: F401
+                                  make_work, mark_ports, octile, port_costs, reset)
 
 TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
 
@@ -68,6 +69,12 @@ def leg(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, i
                 buckets)
 
 
+@nb.njit(cache=True, inline="always")
+def _f_key(w, c, tcell, r, g):
+    """``leg_astar``'s heap key of cell ``c`` at distance ``g``: g + h (1 + TIE), h its heuristic."""
+    return g + max(octile(w, c, tcell) - r, 0.0) * (1.0 + TIE)
+
+
 @nb.njit(cache=True)
 def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dist, settled, is_port, parent,
               touched, first=False):
@@ -92,71 +99,30 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
     costs on open floors: the far ports lie behind the item, and every cell of the octile
     parallelogram towards it is cheaper.
     """
-    nt = 0
+    remaining = mark_ports(ports, n_ports, is_port)
     r = 0.0
-    remaining = 0
     for i in range(n_ports):
-        p = ports[i]
-        if not is_port[p]:
-            is_port[p] = True
-            remaining += 1
-        o = octile(w, p, tcell)
-        if o > r:
-            r = o
-    cap = 1024
-    hk = np.empty(cap, dtype=np.float64)
-    hc = np.empty(cap, dtype=np.int64)
+        r = max(r, octile(w, ports[i], tcell))
+    low = np.empty(8, dtype=np.int64)
+    hk = np.empty(1024, dtype=np.float64)
+    hc = np.empty(1024, dtype=np.int64)
     nh = 0
+    nt = 0
     for i in range(n_src):
         s = src_c[i]
-        v = src_v[i]
-        if v < dist[s]:
-            if dist[s] == np.inf:
-                touched[nt] = s
-                nt += 1
-            dist[s] = v
-            parent[s] = -1
-            hv = max(octile(w, s, tcell) - r, 0.0)
-            hk, hc, nh = heap_push(hk, hc, nh, v + hv * (1.0 + TIE), s)
-    while nh > 0 and remaining > 0:
+        nt, lowered = lower(dist, parent, touched, True, nt, s, src_v[i], -1)
+        if lowered:
+            hk, hc, nh = heap_push(hk, hc, nh, _f_key(w, s, tcell, r, dist[s]), s)
+    while nh > 0:
         _, c, nh = heap_pop(hk, hc, nh)
-        if settled[c]:
-            continue
-        settled[c] = True
-        if is_port[c]:
-            remaining -= 1
-            if remaining == 0 or first:
-                break
-        k = dist[c]
-        x = c % w
-        y = c - x
-        y = y // w
-        for d in range(8):
-            dx = DX[d]
-            dy = DY[d]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or ny < 0 or nx >= w or ny >= h:
-                continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0:
-                if not free[c + dx] or not free[c + dy * w]:
-                    continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                if dist[t] == np.inf:
-                    touched[nt] = t
-                    nt += 1
-                dist[t] = nd
-                parent[t] = c
-                hv = max(octile(w, t, tcell) - r, 0.0)
-                hk, hc, nh = heap_push(hk, hc, nh, nd + hv * (1.0 + TIE), t)
-    for i in range(n_ports):
-        p = ports[i]
-        out_v[i] = dist[p] if settled[p] else np.inf
-        is_port[p] = False
+        m, nt, remaining = expand(free, w, h, c, dist, settled, is_port, parent, touched, True, nt, remaining, first,
+                                  low)
+        if m == DONE:
+            break
+        for i in range(m):
+            t = low[i]
+            hk, hc, nh = heap_push(hk, hc, nh, _f_key(w, t, tcell, r, dist[t]), t)
+    port_costs(ports, n_ports, out_v, dist, settled, is_port)
     return nt
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from tidyplan.search.bounds.cost_to_go import h_eval
 from tidyplan.model.mdp import may_be_legal, near_masks, step_inline, step_kernel
+from tidyplan.model.paths import flood
 
 # The MDP's own transition and legality filter: ``step_inline`` (inlined at the numba-IR level) in
 # the Bellman backup, the hot loop, where a plain call costs more than the transition itself;
@@ -193,28 +194,23 @@ def _buffers():
 
 @nb.njit(cache=True)
 def place_reachable(M, cell, done, carried):
-    """Can the robot, carrying ``carried`` on ``cell``, reach a cell where ``place`` is legal?
-    (Flood fill with the MDP's own moves; only a pick can create a dead end, see docs/rtdp.md.)"""
-    C = M[6] * M[7]
-    seen = np.zeros(C, dtype=np.bool_)
-    stack = np.empty(C, dtype=np.int64)
-    seen[cell] = True
-    stack[0] = cell
-    top = 1
-    while top > 0:
-        top -= 1
-        c = stack[top]
-        _, _, _, s = step_kernel(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
-                                 c, done, carried, 8)
-        if s >= 0.0:
-            return True
-        for d in range(8):
-            t, _, _, s = step_kernel(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11],
-                                     c, done, carried, d)
-            if s >= 0.0 and not seen[t]:
-                seen[t] = True
-                stack[top] = t
-                top += 1
+    """Can the robot, carrying ``carried`` on ``cell``, reach a cell where ``place`` is legal (within
+    ``reach`` of its receptacle)? Only a pick can create a dead end, see docs/rtdp.md. The MDP's
+    moves are the grid's legal moves with the objects still on the floor blocking (their cells per
+    ``obj_at``, as ``step_kernel`` reads them), so the reachable cells are ``paths.flood``'s."""
+    static_free, obj_at, obj_cell, obj_rec, rec_cell, w, h, reach = M[0], M[1], M[2], M[4], M[5], M[6], M[7], M[8]
+    free = static_free.copy()
+    for i in range(len(obj_cell)):
+        if obj_at[obj_cell[i]] == i and (done >> i) & 1 == 0 and i != carried:
+            free[obj_cell[i]] = False
+    seen = flood(free, w, h, cell)
+    r = rec_cell[obj_rec[carried]]
+    rx = r % w
+    ry = r // w
+    for y in range(max(0, ry - reach), min(h - 1, ry + reach) + 1):
+        for x in range(max(0, rx - reach), min(w - 1, rx + reach) + 1):
+            if seen[y * w + x]:
+                return True
     return False
 
 
@@ -476,6 +472,26 @@ def job_idle(W):
     return W[0][R_PHASE] == PH_IDLE
 
 
+@nb.njit(cache=True, inline="always")
+def _end_trial(reg):
+    """The trial under way is complete: the job goes idle and counts it (``reg[R_TRIALS]``)."""
+    reg[R_PHASE] = PH_IDLE
+    reg[R_TRIALS] += 1
+
+
+@nb.njit(cache=True, inline="always")
+def _count_down(reg, r):
+    """Pop the stack whose depth register ``r`` holds: the new depth, the index of the entry to
+    work on; when the stack is empty the trial is complete instead (``_end_trial``) and -1 comes
+    back."""
+    k = reg[r]
+    if k == 0:
+        _end_trial(reg)
+        return np.int64(-1)
+    reg[r] = k - 1
+    return k - 1
+
+
 @nb.njit(cache=True)
 def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
     """LRTDP from ``s0``, resumed where ``W`` stands: trials (greedy descent with backups, outcomes
@@ -498,7 +514,7 @@ def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
     B = _buffers()
     oc, od, ok, op, osec = B
     work = 0
-    trials = 0
+    trials0 = reg[R_TRIALS]
     status = ST_WORK
     while True:
         ph = reg[R_PHASE]
@@ -506,7 +522,7 @@ def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
             if T[3][s0] != 0:
                 status = ST_SOLVED
                 break
-            if trials >= max_trials:
+            if reg[R_TRIALS] - trials0 >= max_trials:
                 status = ST_TRIALS
                 break
             reg[R_S] = s0
@@ -535,13 +551,9 @@ def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
                 break
             reg[R_S] = _sample(T, M, Hh, P, s, T[4][s], B)
         elif ph == PH_POP:  # CheckSolved of the next visited state, deepest first
-            nv = reg[R_NV]
-            if nv == 0:
-                reg[R_PHASE] = PH_IDLE
-                trials += 1
+            nv = _count_down(reg, R_NV)
+            if nv < 0:
                 continue
-            nv -= 1
-            reg[R_NV] = nv
             s = visited[nv]
             T[6][M_STAMP] += 1
             reg[R_STAMP] = T[6][M_STAMP]
@@ -615,13 +627,9 @@ def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
                         open_, n_open = _push(open_, n_open, s2)
             reg[R_NOPEN] = n_open
         elif ph == PH_BACKUPS:  # a failed check with slip 0: one reverse pass, then the trial ends
-            k = reg[R_K]
-            if k == 0:
-                reg[R_PHASE] = PH_IDLE
-                trials += 1
+            k = _count_down(reg, R_K)
+            if k < 0:
                 continue
-            k -= 1
-            reg[R_K] = k
             T = ensure(T, room)
             backup(T, M, Hh, P, closed[k])
             work += 1
@@ -640,8 +648,7 @@ def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
             n = reg[R_NCLOSED]
             i = reg[R_LI]
             if i >= n:
-                reg[R_PHASE] = PH_IDLE
-                trials += 1
+                _end_trial(reg)
                 continue
             j = reg[R_LJ]
             if j < 0:
@@ -669,8 +676,8 @@ def advance(T, W, M, Hh, P, eps, s0, max_trials, max_states, max_work):
                 reg[R_SWEEP] += 1
                 reg[R_T] = 0
                 freg[0] = 0.0
-    reg[R_TRIALS] += trials
-    return T, (reg, freg, visited, open_, closed, ids, lrank, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec), trials, status
+    return (T, (reg, freg, visited, open_, closed, ids, lrank, mv_sid, mv_sec, h_ptr, h_a, h_sid, h_sec),
+            reg[R_TRIALS] - trials0, status)
 
 
 @nb.njit(cache=True)
