@@ -24,6 +24,7 @@ DX = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 DY = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 MOVE_LEN = np.array([1.0 if (dx == 0 or dy == 0) else SQRT2 for dx, dy in zip(DX, DY)], dtype=np.float64)
 INF = np.inf
+TIE = 1e-10  # A* tie-break towards the target (see ``dial`` and ``order_kernels.leg_astar``)
 
 
 @nb.njit(cache=True, inline="always")
@@ -134,152 +135,145 @@ def reset(dist, settled, parent, lastb, touched, nt):
         lastb[c] = -1
 
 
-@nb.njit(cache=True, inline="always")
-def lower(dist, parent, touched, track, nt, t, nd, p):
-    """Lower ``dist[t]`` to ``nd`` (with parent ``p``) if that is less: the one relaxation step of the
-    project's Dijkstra and A* kernels, sources (``p`` = -1) included. A cell reached for the first
-    time is counted in ``nt`` and, when ``track``, listed at ``touched[nt]``. Returns (nt, lowered)."""
-    if nd < dist[t]:
-        if dist[t] == np.inf:
-            if track:
-                touched[nt] = t
-            nt += 1
-        dist[t] = nd
-        parent[t] = p
-        return nt, True
-    return nt, False
-
-
-#: ``expand``'s m when the cell it was given was settled before (the queue held a stale entry)
-STALE = -1
-#: ``expand``'s m when the cell it settled ends the search (see ``expand``)
-DONE = -2
-
-
-@nb.njit(cache=True, inline="always")
-def expand(free, w, h, c, dist, settled, is_port, parent, touched, track, nt, remaining, first, low):
-    """Settle cell ``c``, just taken off a search queue, and relax its legal moves under mask
-    ``free``: the body of the project's Dijkstra (``dial``) and A* (``order_kernels.leg_astar``)
-    loops, each with its own queue around it. The cells whose distance went down are written to
-    ``low[:m]`` for the caller to queue. Returns (m, nt, remaining), ``remaining`` counting the
-    unsettled ports (``is_port``); m is ``STALE`` if ``c`` was settled already and ``DONE`` if
-    ``c`` was the last port (or, with ``first``, any port).
-
-    The move rule is ``move_target``'s written out without its two divisions per move (inlined,
-    this costs nothing; a plain call per move cost 2.5-4x on the loop, numba on 1000x1000)."""
-    if settled[c]:
-        return STALE, nt, remaining
-    settled[c] = True
-    if is_port[c]:
-        remaining -= 1
-        if remaining == 0 or first:
-            return DONE, nt, remaining
-    k = dist[c]
-    x = c % w
-    y = (c - x) // w
-    m = 0
-    for d in range(8):
-        dx = DX[d]
-        dy = DY[d]
-        nx = x + dx
-        ny = y + dy
-        if nx < 0 or ny < 0 or nx >= w or ny >= h:
-            continue
-        t = c + dy * w + dx
-        if settled[t] or not free[t]:
-            continue
-        if dx != 0 and dy != 0:
-            if not free[c + dx] or not free[c + dy * w]:
-                continue
-        nt, lowered = lower(dist, parent, touched, track, nt, t, k + MOVE_LEN[d], c)
-        if lowered:
-            low[m] = t
-            m += 1
-    return m, nt, remaining
-
-
-@nb.njit(cache=True, inline="always")
-def mark_ports(ports, n_ports, is_port):
-    """Flag ``ports[:n_ports]`` in ``is_port``; returns how many distinct cells they are."""
-    remaining = 0
-    for i in range(n_ports):
-        if not is_port[ports[i]]:
-            is_port[ports[i]] = True
-            remaining += 1
-    return remaining
-
-
-@nb.njit(cache=True, inline="always")
-def port_costs(ports, n_ports, out_v, dist, settled, is_port):
-    """Write the settled ports' distances (inf where unsettled) to ``out_v[:n_ports]`` and clear
-    their ``is_port`` flags."""
-    for i in range(n_ports):
-        p = ports[i]
-        out_v[i] = dist[p] if settled[p] else np.inf
-        is_port[p] = False
-
-
 @nb.njit(cache=True)
-def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets):
+def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets,
+         tcell=None, first=False):
     """The project's one Dijkstra kernel: multi-source, sources ``sc[:ns]`` with initial costs
     ``sv`` in ascending order (finite), under mask ``free``, stopped once every port
     ``ports[:n_ports]`` is settled (all reachable cells when ``n_ports`` is 0). Writes the port costs
     (inf if unreached) to ``out_v[:n_ports]`` and returns the number of cells reached (all of them
     settled when it ran to the end); ``dist``/``parent`` hold them (``parent`` -1 at a source, -2
-    where unreached), and ``touched[:k]`` lists them when ``touched`` is not empty.
+    where unreached), and ``touched[:k]`` lists them when ``touched`` is not empty. ``is_port``
+    (all False, C long) flags the ports while it runs.
 
     The queue is Dial's bucket queue with buckets one cell wide: every move is at least one cell
     long, so every cell in the lowest bucket is final (no heap order needed), and a relaxation
     lands one or two buckets ahead, so three buckets in a ring suffice. Each cell sits at most
     once in a bucket, so a bucket holds at most C cells. Cells of one bucket come out last-in
     first-out, which fixes the parents where shortest paths tie.
+
+    Given ``tcell``, it is A* towards the item on cell ``tcell`` instead
+    (``order_kernels.leg_astar`` says why it is exact): the sources in any order, the queue a
+    binary heap keyed by ``g + h (1 + TIE)``, h = max(0, octile(cell, tcell) - r), r the largest
+    octile distance from the item to a port; with ``first`` it stops at the first port settled.
+    Both searches are one loop because its settle-and-relax body is the hot part: a helper
+    function taking the arrays, even inlined, pays reference counting per call (2.5-4x here). The
+    ``tcell is None`` tests are decided when numba compiles (dead-branch pruning on the argument's
+    type), so each search runs without the other's branches.
+    The move rule is ``move_target``'s without its two divisions per move. The sources enter
+    through the same relaxation as the moves (as the candidates of "cell" -1), each when its
+    bucket comes up (all at once for A*).
     """
     track = len(touched) > 0
-    low = np.empty(8, dtype=np.int64)
+    remaining = 0
+    r = 0.0
+    for i in range(n_ports):
+        p = ports[i]
+        if not is_port[p]:
+            is_port[p] = True
+            remaining += 1
+        if tcell is not None:
+            r = max(r, octile(w, p, tcell))
+    hk = np.empty(0 if tcell is None else 1024, dtype=np.float64)
+    hc = np.empty(0 if tcell is None else 1024, dtype=np.int64)
+    nh = 0
     nt = 0
     si = 0
     bn0 = 0
     bn1 = 0
     bn2 = 0
-    cb = np.int64(sv[0]) if ns > 0 else np.int64(0)
-    remaining = mark_ports(ports, n_ports, is_port)
+    cb = np.int64(sv[0]) if ns > 0 and tcell is None else np.int64(0)
+    k = 0.0
+    x = 0
+    y = 0
+    c = np.int64(-1)  # the cell to expand; -1: the sources due
     while True:
-        while si < ns and np.int64(sv[si]) <= cb:
-            s = sc[si]
-            nt, lowered = lower(dist, parent, touched, track, nt, s, sv[si], -1)
-            si += 1
-            if lowered and lastb[s] != cb:
-                lastb[s] = cb
-                buckets[cb % 3, bn0] = s
-                bn0 += 1
-        if bn0 == 0:
-            if bn1 == 0 and bn2 == 0:
-                if si >= ns:
-                    break
-                cb = np.int64(sv[si])
-                continue
+        if c < 0:
+            ne = ns
+            if tcell is None:
+                ne = si
+                while ne < ns and np.int64(sv[ne]) <= cb:
+                    ne += 1
+            n_cand = ne - si
+        else:
+            k = dist[c]
+            x = c % w
+            y = (c - x) // w
+            n_cand = 8
+        for d in range(n_cand):
+            if c < 0:
+                t = sc[si]
+                nd = sv[si]
+                si += 1
+            else:
+                dx = DX[d]
+                dy = DY[d]
+                nx = x + dx
+                ny = y + dy
+                if nx < 0 or ny < 0 or nx >= w or ny >= h:
+                    continue
+                t = c + dy * w + dx
+                if settled[t] or not free[t]:
+                    continue
+                if dx != 0 and dy != 0:
+                    if not free[c + dx] or not free[c + dy * w]:
+                        continue
+                nd = k + MOVE_LEN[d]
+            if nd < dist[t]:
+                if dist[t] == np.inf:
+                    if track:
+                        touched[nt] = t
+                    nt += 1
+                dist[t] = nd
+                parent[t] = c
+                if tcell is not None:
+                    hk, hc, nh = heap_push(hk, hc, nh, nd + max(octile(w, t, tcell) - r, 0.0) * (1.0 + TIE), t)
+                else:
+                    b = np.int64(nd)  # cb for a source, cb + 1 or cb + 2 after a move
+                    if lastb[t] != b:
+                        lastb[t] = b
+                        if b == cb:
+                            buckets[b % 3, bn0] = t
+                            bn0 += 1
+                        elif b == cb + 1:
+                            buckets[b % 3, bn1] = t
+                            bn1 += 1
+                        else:
+                            buckets[b % 3, bn2] = t
+                            bn2 += 1
+        # the next cell to settle (after a new bucket's due sources)
+        if tcell is not None:
+            if nh == 0:
+                break
+            _, c, nh = heap_pop(hk, hc, nh)
+        elif bn0 > 0:
+            bn0 -= 1
+            c = np.int64(buckets[cb % 3, bn0])
+        elif bn1 > 0 or bn2 > 0:
             cb += 1
             bn0 = bn1
             bn1 = bn2
             bn2 = 0
+            c = np.int64(-1)
             continue
-        bn0 -= 1
-        m, nt, remaining = expand(free, w, h, buckets[cb % 3, bn0], dist, settled, is_port, parent, touched, track,
-                                  nt, remaining, False, low)
-        if m == DONE:
+        elif si < ns:
+            cb = np.int64(sv[si])
+            c = np.int64(-1)
+            continue
+        else:
             break
-        for i in range(m):
-            t = low[i]
-            b = np.int64(dist[t])
-            if lastb[t] != b:
-                lastb[t] = b
-                if b == cb + 1:
-                    buckets[b % 3, bn1] = t
-                    bn1 += 1
-                else:
-                    buckets[b % 3, bn2] = t
-                    bn2 += 1
-    port_costs(ports, n_ports, out_v, dist, settled, is_port)
+        if settled[c]:
+            c = np.int64(-1)
+            continue
+        settled[c] = True
+        if is_port[c]:
+            remaining -= 1
+            if remaining == 0 or first:
+                break
+    for i in range(n_ports):
+        p = ports[i]
+        out_v[i] = dist[p] if settled[p] else np.inf
+        is_port[p] = False
     return nt
 
 

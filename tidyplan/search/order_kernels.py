@@ -11,10 +11,9 @@ they are settled, so ``leg`` runs the same kernel (``paths.dial``) stopped there
 workspace of which it resets only the cells it touched. On a 200x200 floor a
 whole order of 150 jobs evaluates in a few tens of milliseconds instead of about a second. The
 exact evaluation (``chain``) drives its legs with ``leg_astar`` (A* towards the one target item,
-same results, far fewer cells on large floors; its loop body is ``dial``'s, ``paths.expand``, under
-a heap keyed by f); the static model and the DP keep ``leg``, whose fields serve many targets at
-once. Tests check these kernels against a chain of ``tidyplan.model.paths.dijkstra`` legs
-(``evaluate.reference_cost``).
+same results, far fewer cells on large floors: ``paths.dial`` in its A* mode); the static model
+and the DP keep ``leg``, whose fields serve many targets at once. Tests check these kernels
+against a chain of ``tidyplan.model.paths.dijkstra`` legs (``evaluate.reference_cost``).
 """
 
 from __future__ import annotations
@@ -22,10 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import (DONE, dial, expand, flood, heap_pop, heap_push, lower,  # noqa: F401
-                                  make_work, mark_ports, octile, port_costs, reset)
-
-TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
+from tidyplan.model.paths import dial, flood, make_work, reset  # noqa: F401 (flood: re-exported)
 
 
 @nb.njit(cache=True)
@@ -69,12 +65,6 @@ def leg(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, i
                 buckets)
 
 
-@nb.njit(cache=True, inline="always")
-def _f_key(w, c, tcell, r, g):
-    """``leg_astar``'s heap key of cell ``c`` at distance ``g``: g + h (1 + TIE), h its heuristic."""
-    return g + max(octile(w, c, tcell) - r, 0.0) * (1.0 + TIE)
-
-
 @nb.njit(cache=True)
 def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dist, settled, is_port, parent,
               touched, first=False):
@@ -85,9 +75,10 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
     changes by at most one move's length per move), so every settled cell has its exact distance
     and the port costs equal ``leg``'s; only far fewer cells are touched on open floors (a leg
     across a 1000x1000 floor settles a band along its path, not a disc). Same outputs and
-    workspace protocol as ``leg`` (``reset`` afterwards; ``lastb`` and buckets are not used).
+    workspace protocol as ``leg`` (``reset`` afterwards; ``lastb`` and buckets are not used): the
+    A* mode of the same kernel, ``paths.dial``.
 
-    Ties of f = g + h are broken towards the target (key ``g + h (1 + TIE)``): on an open grid
+    Ties of f = g + h are broken towards the target (key ``g + h (1 + paths.TIE)``): on an open grid
     every cell of a whole parallelogram lies on some octile-shortest path, and without the
     tie-break A* would settle all of them. The tilt is below any true difference of f (sums of 1
     and sqrt 2 along paths of up to 10^4 cells differ by more than 2e-5), so the order by f, and
@@ -99,31 +90,8 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
     costs on open floors: the far ports lie behind the item, and every cell of the octile
     parallelogram towards it is cheaper.
     """
-    remaining = mark_ports(ports, n_ports, is_port)
-    r = 0.0
-    for i in range(n_ports):
-        r = max(r, octile(w, ports[i], tcell))
-    low = np.empty(8, dtype=np.int64)
-    hk = np.empty(1024, dtype=np.float64)
-    hc = np.empty(1024, dtype=np.int64)
-    nh = 0
-    nt = 0
-    for i in range(n_src):
-        s = src_c[i]
-        nt, lowered = lower(dist, parent, touched, True, nt, s, src_v[i], -1)
-        if lowered:
-            hk, hc, nh = heap_push(hk, hc, nh, _f_key(w, s, tcell, r, dist[s]), s)
-    while nh > 0:
-        _, c, nh = heap_pop(hk, hc, nh)
-        m, nt, remaining = expand(free, w, h, c, dist, settled, is_port, parent, touched, True, nt, remaining, first,
-                                  low)
-        if m == DONE:
-            break
-        for i in range(m):
-            t = low[i]
-            hk, hc, nh = heap_push(hk, hc, nh, _f_key(w, t, tcell, r, dist[t]), t)
-    port_costs(ports, n_ports, out_v, dist, settled, is_port)
-    return nt
+    return dial(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, is_port, parent,
+                np.empty(0, dtype=np.int64), touched, np.empty((0, 0), dtype=np.int32), tcell, first)
 
 
 @nb.njit(cache=True)
