@@ -11,9 +11,9 @@ they are settled, so ``leg`` runs the same kernel (``paths.dial``) stopped there
 workspace of which it resets only the cells it touched. On a 200x200 floor a
 whole order of 150 jobs evaluates in a few tens of milliseconds instead of about a second. The
 exact evaluation (``chain``) drives its legs with ``leg_astar`` (A* towards the one target item,
-same results, far fewer cells on large floors); the static model and the DP keep ``leg``, whose
-fields serve many targets at once. Tests check these kernels against a chain of
-``tidyplan.model.paths.dijkstra`` legs (``evaluate.reference_cost``).
+same results, far fewer cells on large floors: ``paths.dial`` in its A* mode); the static model
+and the DP keep ``leg``, whose fields serve many targets at once. Tests check these kernels
+against a chain of ``tidyplan.model.paths.dijkstra`` legs (``evaluate.reference_cost``).
 """
 
 from __future__ import annotations
@@ -21,10 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import (DX, DY, MOVE_LEN, dial, flood, heap_pop, heap_push, make_work,  # noqa: F401
-                                  octile, reset)
-
-TIE = 1e-10  # A* tie-break towards the target (see ``leg_astar``)
+from tidyplan.model.paths import dial, flood, make_work, reset  # noqa: F401 (flood: re-exported)
 
 
 @nb.njit(cache=True)
@@ -78,9 +75,10 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
     changes by at most one move's length per move), so every settled cell has its exact distance
     and the port costs equal ``leg``'s; only far fewer cells are touched on open floors (a leg
     across a 1000x1000 floor settles a band along its path, not a disc). Same outputs and
-    workspace protocol as ``leg`` (``reset`` afterwards; ``lastb`` and buckets are not used).
+    workspace protocol as ``leg`` (``reset`` afterwards; ``lastb`` and buckets are not used): the
+    A* mode of the same kernel, ``paths.dial``.
 
-    Ties of f = g + h are broken towards the target (key ``g + h (1 + TIE)``): on an open grid
+    Ties of f = g + h are broken towards the target (key ``g + h (1 + paths.TIE)``): on an open grid
     every cell of a whole parallelogram lies on some octile-shortest path, and without the
     tie-break A* would settle all of them. The tilt is below any true difference of f (sums of 1
     and sqrt 2 along paths of up to 10^4 cells differ by more than 2e-5), so the order by f, and
@@ -92,72 +90,8 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
     costs on open floors: the far ports lie behind the item, and every cell of the octile
     parallelogram towards it is cheaper.
     """
-    nt = 0
-    r = 0.0
-    remaining = 0
-    for i in range(n_ports):
-        p = ports[i]
-        if not is_port[p]:
-            is_port[p] = True
-            remaining += 1
-        o = octile(w, p, tcell)
-        if o > r:
-            r = o
-    cap = 1024
-    hk = np.empty(cap, dtype=np.float64)
-    hc = np.empty(cap, dtype=np.int64)
-    nh = 0
-    for i in range(n_src):
-        s = src_c[i]
-        v = src_v[i]
-        if v < dist[s]:
-            if dist[s] == np.inf:
-                touched[nt] = s
-                nt += 1
-            dist[s] = v
-            parent[s] = -1
-            hv = max(octile(w, s, tcell) - r, 0.0)
-            hk, hc, nh = heap_push(hk, hc, nh, v + hv * (1.0 + TIE), s)
-    while nh > 0 and remaining > 0:
-        _, c, nh = heap_pop(hk, hc, nh)
-        if settled[c]:
-            continue
-        settled[c] = True
-        if is_port[c]:
-            remaining -= 1
-            if remaining == 0 or first:
-                break
-        k = dist[c]
-        x = c % w
-        y = c - x
-        y = y // w
-        for d in range(8):
-            dx = DX[d]
-            dy = DY[d]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or ny < 0 or nx >= w or ny >= h:
-                continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0:
-                if not free[c + dx] or not free[c + dy * w]:
-                    continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                if dist[t] == np.inf:
-                    touched[nt] = t
-                    nt += 1
-                dist[t] = nd
-                parent[t] = c
-                hv = max(octile(w, t, tcell) - r, 0.0)
-                hk, hc, nh = heap_push(hk, hc, nh, nd + hv * (1.0 + TIE), t)
-    for i in range(n_ports):
-        p = ports[i]
-        out_v[i] = dist[p] if settled[p] else np.inf
-        is_port[p] = False
-    return nt
+    return dial(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, is_port, parent,
+                np.empty(0, dtype=np.int64), touched, np.empty((0, 0), dtype=np.int32), tcell, first)
 
 
 @nb.njit(cache=True)
