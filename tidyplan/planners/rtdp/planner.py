@@ -226,7 +226,7 @@ class RTDPPlanner(Planner):
                 notes.append("relaxed table does not fit: max_leg")
             h_name = {v: k for k, v in H.KINDS.items()}[kind]
         baseline = (2 * n + 2) * C * 16  # greedy's distance fields (distances and parents), per leg
-        scratch = 9 * C  # place_reachable's flood fill
+        scratch = 10 * C  # place_reachable's flood fill and its free mask
         if backend == "python":
             per_state = PY_BYTES_PER_STATE
         else:
