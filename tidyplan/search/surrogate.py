@@ -3,13 +3,27 @@
 An order's cost is a layered shortest path over ports: a vector of arrival costs over the ports
 where the last job ended, pushed through each job with the port-to-port matrices. ``forward`` and
 ``backward`` keep those vectors for every position, so inserting a job (or a block of jobs)
-anywhere is priced exactly on this model in O(P^2) per position.
+anywhere is priced exactly on this model in O(P^2) per position. The ``*_from`` kernels start
+after a given job and exit vector (a search node) instead of at the start.
 """
 
 from __future__ import annotations
 
 import numba as nb
 import numpy as np
+
+
+@nb.njit(cache=True)
+def _relax(vin, n_in, M, n_out, out):
+    """One min-plus layer: out[c] = min over a < n_in of vin[a] + M[a, c], for c < n_out (every
+    push and pull of a cost vector through a port-to-port block is one)."""
+    for c in range(n_out):
+        best = np.inf
+        for a in range(n_in):
+            v = vin[a] + M[a, c]
+            if v < best:
+                best = v
+        out[c] = best
 
 
 @nb.njit(cache=True)
@@ -24,14 +38,7 @@ def push(i, vin, j, out_e, out_x, obj_np, rec_np, SO, RO, OO, toss, rec):
         # the P x P block of the pair (indexing it directly, not through a helper function,
         # keeps numba from passing the 4-d arrays on every lookup: a hundredfold difference)
         M = OO[i, j] if toss[i] else RO[rec[i], j]
-        na = obj_np[i] if toss[i] else rec_np[rec[i]]
-        for b in range(obj_np[j]):
-            best = np.inf
-            for a in range(na):
-                v = vin[a] + M[a, b]
-                if v < best:
-                    best = v
-            out_e[b] = best
+        _relax(vin, obj_np[i] if toss[i] else rec_np[rec[i]], M, obj_np[j], out_e)
     for b in range(obj_np[j], P):
         out_e[b] = np.inf
     if toss[j]:
@@ -39,27 +46,26 @@ def push(i, vin, j, out_e, out_x, obj_np, rec_np, SO, RO, OO, toss, rec):
             out_x[b] = out_e[b]
     else:
         r = rec[j]
-        R = RO[r, j]
-        for q in range(rec_np[r]):
-            best = np.inf
-            for b in range(obj_np[j]):
-                v = out_e[b] + R[q, b]
-                if v < best:
-                    best = v
-            out_x[q] = best
+        _relax(out_e, obj_np[j], RO[r, j].T, rec_np[r], out_x)
         for q in range(rec_np[r], P):
             out_x[q] = np.inf
 
 
 @nb.njit(cache=True)
-def forward(tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec):
-    """Fill F[p] (exit costs) and E[p] (entry costs) for positions 0..n_t-1; return the total."""
-    start = np.zeros(1)
+def forward_from(last, vin, tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec):
+    """Fill F[p] (exit costs) and E[p] (entry costs) of ``tour[:n_t]`` done after job ``last`` with
+    exit costs ``vin``."""
     for p in range(n_t):
         if p == 0:
-            push(-1, start, tour[0], E[0], F[0], obj_np, rec_np, SO, RO, OO, toss, rec)
+            push(last, vin, tour[0], E[0], F[0], obj_np, rec_np, SO, RO, OO, toss, rec)
         else:
             push(tour[p - 1], F[p - 1], tour[p], E[p], F[p], obj_np, rec_np, SO, RO, OO, toss, rec)
+
+
+@nb.njit(cache=True)
+def forward(tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec):
+    """Fill F[p] (exit costs) and E[p] (entry costs) for positions 0..n_t-1; return the total."""
+    forward_from(-1, np.zeros(1), tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
     if n_t == 0:
         return 0.0
     return np.min(F[n_t - 1])
@@ -73,34 +79,20 @@ def backward(tour, n_t, B, obj_np, rec_np, SO, RO, OO, toss, rec):
     for p in range(n_t - 1, -1, -1):
         j = tour[p]
         nx = obj_np[j] if toss[j] else rec_np[rec[j]]
-        # X[q]: cost to go from exit port q of j
-        for q in range(nx):
-            if p == n_t - 1:
-                x[q] = 0.0
-            else:
-                k = tour[p + 1]
-                M = OO[j, k] if toss[j] else RO[rec[j], k]
-                best = np.inf
-                for b2 in range(obj_np[k]):
-                    v = M[q, b2] + B[p + 1, b2]
-                    if v < best:
-                        best = v
-                x[q] = best
+        # x[q]: cost to go from exit port q of j
+        if p == n_t - 1:
+            x[:nx] = 0.0
+        else:
+            k = tour[p + 1]
+            M = OO[j, k] if toss[j] else RO[rec[j], k]
+            _relax(B[p + 1], obj_np[k], M.T, nx, x)
         for b in range(P):
             B[p, b] = np.inf
         if toss[j]:
             for b in range(obj_np[j]):
                 B[p, b] = x[b]
         else:
-            r = rec[j]
-            R = RO[r, j]
-            for b in range(obj_np[j]):
-                best = np.inf
-                for q in range(rec_np[r]):
-                    v = R[q, b] + x[q]
-                    if v < best:
-                        best = v
-                B[p, b] = best
+            _relax(x, nx, RO[rec[j], j], obj_np[j], B[p])
 
 
 @nb.njit(cache=True)
@@ -122,14 +114,14 @@ def tour_cost(tour, obj_np, rec_np, SO, RO, OO, toss, rec):
 
 
 @nb.njit(cache=True)
-def block_cost_at(p, block, nb_, tour, n_t, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec):
-    """Total cost when ``block[:nb_]`` is inserted before position ``p`` of ``tour[:n_t]``."""
-    start = np.zeros(1)
+def block_cost_from(last, vin, p, block, nb_, tour, n_t, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec):
+    """Total cost when ``block[:nb_]`` is inserted before position ``p`` of ``tour[:n_t]``, the tour
+    done after job ``last`` with exit costs ``vin`` (F, B: its ``forward_from`` and ``backward``)."""
     for k in range(nb_):
         j = block[k]
         if k == 0:
             if p == 0:
-                push(-1, start, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
+                push(last, vin, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
             else:
                 push(tour[p - 1], F[p - 1], j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
         else:
@@ -155,3 +147,10 @@ def block_cost_at(p, block, nb_, tour, n_t, F, B, e, x, x2, obj_np, rec_np, SO, 
             if v < best:
                 best = v
     return best
+
+
+@nb.njit(cache=True)
+def block_cost_at(p, block, nb_, tour, n_t, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec):
+    """Total cost when ``block[:nb_]`` is inserted before position ``p`` of ``tour[:n_t]`` (done from the start)."""
+    return block_cost_from(-1, np.zeros(1), p, block, nb_, tour, n_t, F, B, e, x, x2,
+                           obj_np, rec_np, SO, RO, OO, toss, rec)
