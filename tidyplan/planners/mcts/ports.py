@@ -32,7 +32,8 @@ import numpy as np
 
 from tidyplan.search.lns import neighbours
 from tidyplan.search.port_model import StaticModel, build_static
-from tidyplan.search.surrogate import backward, push
+from tidyplan.search.construct import insertion_from, nearest_from
+from tidyplan.search.surrogate import push
 from tidyplan.model.rng import rng_next
 
 INF = np.inf
@@ -122,75 +123,10 @@ def chain_cost(last, vin, order, n_o, obj_np, rec_np, SO, RO, OO, toss, rec):
 
 @nb.njit(cache=True)
 def nn_complete(last, vin, done, n_left, R, obj_np, rec_np, SO, RO, OO, toss, rec, out):
-    """Nearest-neighbour completion (see the module docstring); returns the model cost (cells, global).
+    """Nearest-neighbour completion (see the module docstring): ``construct.nearest_from`` with the
+    ``near`` lists and carry credits ``cmin`` of ``R``; returns the model cost (cells, global).
     ``done`` is restored on return."""
-    near, cmin = R[0], R[1]
-    n, P = SO.shape
-    K = near.shape[1]
-    v = vin.copy()
-    e = np.empty(P)
-    x = np.empty(P)
-    bx = np.empty(P)
-    for s in range(n_left):
-        best = -1
-        bkey = INF
-        for q in range(K + n):  # the undone jobs near ``last``; all undone jobs when none is left there
-            if q < K:
-                if last < 0:
-                    continue
-                j = near[last, q]
-            elif q == K and best >= 0:
-                break
-            else:
-                j = q - K
-            if j < 0 or done[j]:
-                continue
-            push(last, v, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
-            key = np.min(x) - cmin[j]
-            if key < bkey or best < 0:
-                bkey = key
-                best = j
-                bx[:] = x
-        out[s] = best
-        done[best] = True
-        v[:] = bx
-        last = best
-    for s in range(n_left):
-        done[out[s]] = False
-    return np.min(v)
-
-
-@nb.njit(cache=True)
-def _forward_from(last, vin, tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec):
-    """Exit (F) and entry (E) vectors of ``tour[:n_t]`` done after (last, vin)."""
-    for p in range(n_t):
-        if p == 0:
-            push(last, vin, tour[0], E[0], F[0], obj_np, rec_np, SO, RO, OO, toss, rec)
-        else:
-            push(tour[p - 1], F[p - 1], tour[p], E[p], F[p], obj_np, rec_np, SO, RO, OO, toss, rec)
-
-
-@nb.njit(cache=True)
-def _insert_cost(p, j, last, vin, tour, n_t, F, B, e, x, obj_np, rec_np, SO, RO, OO, toss, rec):
-    """Total model cost with job ``j`` inserted before position ``p`` of ``tour[:n_t]``."""
-    if p == 0:
-        push(last, vin, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
-    else:
-        push(tour[p - 1], F[p - 1], j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
-    if p == n_t:
-        return np.min(x)
-    k = tour[p]
-    M = OO[j, k] if toss[j] else RO[rec[j], k]
-    nx = obj_np[j] if toss[j] else rec_np[rec[j]]
-    best = INF
-    for q in range(nx):
-        if x[q] == INF:
-            continue
-        for b in range(obj_np[k]):
-            val = x[q] + M[q, b] + B[p, b]
-            if val < best:
-                best = val
-    return best
+    return nearest_from(last, vin, done, n_left, R[0], R[1], obj_np, rec_np, SO, RO, OO, toss, rec, out)
 
 
 @nb.njit(cache=True)
@@ -225,7 +161,6 @@ def insertion_complete(last, vin, done, n_left, obj_np, rec_np, SO, RO, OO, toss
     x = np.empty(P)
     seq = np.empty(n_left, dtype=np.int64)
     key = np.empty(n_left)
-    vals = np.empty(n_left + 1)
     m = 0
     for j in range(n):
         if not done[j]:
@@ -233,18 +168,8 @@ def insertion_complete(last, vin, done, n_left, obj_np, rec_np, SO, RO, OO, toss
             seq[m] = j
             key[m] = -np.min(e)  # farthest approach first
             m += 1
-    seq = seq[np.argsort(key, kind="mergesort")]
-    F = np.empty((n_left + 1, P))
-    E = np.empty((n_left + 1, P))
-    B = np.empty((n_left + 1, P))
-    n_t = 0
-    for j in seq:
-        _forward_from(last, vin, out, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
-        backward(out, n_t, B, obj_np, rec_np, SO, RO, OO, toss, rec)
-        for p in range(n_t + 1):
-            vals[p] = _insert_cost(p, j, last, vin, out, n_t, F, B, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
-        n_t = _insert(out, n_t, _first_min(vals, n_t + 1), j)
-    return chain_cost(last, vin, out, n_t, obj_np, rec_np, SO, RO, OO, toss, rec)
+    out[:n_left] = insertion_from(last, vin, seq[np.argsort(key, kind="mergesort")], obj_np, rec_np, SO, RO, OO, toss, rec)
+    return chain_cost(last, vin, out, n_left, obj_np, rec_np, SO, RO, OO, toss, rec)
 
 
 @nb.njit(cache=True)
