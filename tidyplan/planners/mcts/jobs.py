@@ -235,12 +235,9 @@ class JobTables:
     def job_actions(self, cell: int, done: int, i: int) -> tuple[list[int], int, float]:
         """Primitive actions of job ``i`` from ``cell`` (done mask ``done``): (actions, end cell, seconds)."""
         world = self.world
-        distP, parentP, distG, parentG = job_fields(*self.world_args[:8], np.int64(done), np.int64(i))
-        if not np.isfinite(distP[cell]):
-            raise ValueError(f"job {i} is not doable from cell {cell} with done mask {done}")
-        chain = _chain(parentP, cell)
-        acts = moves_along(chain, world.width) + [pick(i)]
-        end = chain[-1]
+        distP, parentP, _, parentG = job_fields(*self.world_args[:8], np.int64(done), np.int64(i))
+        acts, end = _drive(distP, parentP, cell, world.width, f"job {i} is not doable from cell {cell} with done mask {done}")
+        acts.append(pick(i))
         if world.obj_toss[i]:
             return acts, end, float(distP[cell] * world.s_per_cell + world.t_toss)
         chain2 = _chain(parentG, end)
@@ -251,10 +248,17 @@ class JobTables:
         """Primitive actions that finish a carried place object ``i``: drive to its receptacle, place."""
         world = self.world
         _, _, distG, parentG = job_fields(*self.world_args[:8], np.int64(done), np.int64(i))
-        if not np.isfinite(distG[cell]):
-            raise ValueError(f"receptacle of object {i} is not reachable from cell {cell}")
-        chain = _chain(parentG, cell)
-        return moves_along(chain, world.width) + [PLACE], chain[-1], float(distG[cell] * world.s_per_cell + world.t_pick)
+        acts, end = _drive(distG, parentG, cell, world.width, f"receptacle of object {i} is not reachable from cell {cell}")
+        return acts + [PLACE], end, float(distG[cell] * world.s_per_cell + world.t_pick)
+
+
+def _drive(dist: np.ndarray, parent: np.ndarray, cell: int, w: int, why: str) -> tuple[list[int], int]:
+    """Moves from ``cell`` to the source of the field (``dist``, ``parent``) and the cell reached;
+    ``ValueError(why)`` when ``cell`` cannot reach it."""
+    if not np.isfinite(dist[cell]):
+        raise ValueError(why)
+    chain = _chain(parent, cell)
+    return moves_along(chain, w), chain[-1]
 
 
 def _chain(parent: np.ndarray, c: int) -> list[int]:
