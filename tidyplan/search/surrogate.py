@@ -113,7 +113,7 @@ def tour_cost(tour, obj_np, rec_np, SO, RO, OO, toss, rec):
     return forward(tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def block_cost_from(last, vin, p, block, nb_, tour, n_t, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec):
     """Total cost when ``block[:nb_]`` is inserted before position ``p`` of ``tour[:n_t]``, the tour
     done after job ``last`` with exit costs ``vin`` (F, B: its ``forward_from`` and ``backward``)."""
