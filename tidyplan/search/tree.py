@@ -303,6 +303,24 @@ def leaf_model(cls, **hooks) -> type:
 
 
 # ----------------------------------------------------------------------------- kernels
+# Speed note: every ``T.field`` (and ``M.field``) read of a named tuple of arrays is a new reference
+# to the array (an atomic NRT incref and decref) that numba's refcount pruning does not remove inside
+# loops. So the select / expand / back-up logic is written once on the tree's arrays (``_*_arrays``,
+# inlined), which ``run`` reads once per call and the public wrappers once per call of theirs.
+@nb.njit(cache=True, inline="always")
+def _clear_arrays(N, W, best, edge, esum, nexp, norder, order, children, v):
+    N[v] = 0
+    W[v] = 0.0
+    best[v] = INF
+    edge[v] = 0.0
+    esum[v] = 0.0
+    nexp[v] = -1
+    norder[v] = 0
+    for b in range(children.shape[1]):
+        children[v, b] = -1
+        order[v, b] = -1
+
+
 @nb.njit(cache=True)
 def new_root(T, action):
     """Append a parentless node; returns its id."""
@@ -311,28 +329,8 @@ def new_root(T, action):
     T.parent[v] = -1
     T.action[v] = action
     T.depth[v] = 0
-    _clear(T, v)
+    _clear_arrays(T.N, T.W, T.best, T.edge, T.esum, T.nexp, T.norder, T.order, T.children, v)
     return v
-
-
-# Speed note: every ``T.field`` (and ``M.field``) read of a named tuple of arrays is a new reference
-# to the array (an atomic NRT incref and decref) that numba's refcount pruning does not remove inside
-# loops; the kernels below read each field once per call into a local (the per-level loops of
-# ``select`` and ``backup`` would otherwise cost ~14 refcount calls per child visited).
-@nb.njit(cache=True, inline="always")
-def _clear(T, v):
-    T.N[v] = 0
-    T.W[v] = 0.0
-    T.best[v] = INF
-    T.edge[v] = 0.0
-    T.esum[v] = 0.0
-    T.nexp[v] = -1
-    T.norder[v] = 0
-    children = T.children
-    order = T.order
-    for b in range(children.shape[1]):
-        children[v, b] = -1
-        order[v, b] = -1
 
 
 @nb.njit(cache=True, inline="always")
@@ -342,16 +340,22 @@ def slot_of(T, v, j):
 
 
 @nb.njit(cache=True, inline="always")
+def _add_child_arrays(meta, parent, action, depth, N, W, best, edge, esum, nexp, norder, order, children, v, j):
+    u = meta[0]
+    meta[0] += 1
+    parent[u] = v
+    action[u] = order[v, j]
+    depth[u] = depth[v] + 1
+    _clear_arrays(N, W, best, edge, esum, nexp, norder, order, children, u)
+    children[v, order[v, j] if meta[1] == 1 else j] = u
+    return u
+
+
+@nb.njit(cache=True, inline="always")
 def add_child(T, v, j):
     """Append the child of ``v`` for its ``j``-th candidate (payload left to the model)."""
-    u = T.meta[0]
-    T.meta[0] += 1
-    T.parent[u] = v
-    T.action[u] = T.order[v, j]
-    T.depth[u] = T.depth[v] + 1
-    _clear(T, u)
-    T.children[v, slot_of(T, v, j)] = u
-    return u
+    return _add_child_arrays(T.meta, T.parent, T.action, T.depth, T.N, T.W, T.best, T.edge, T.esum, T.nexp,
+                             T.norder, T.order, T.children, v, j)
 
 
 @nb.njit(cache=True)
@@ -404,44 +408,7 @@ def select(T, v, c_uct, scale):
 
 
 @nb.njit(cache=True, inline="always")
-def descend(T, M, root, c_uct, scale, max_depth, esamp):
-    """Selection and expansion of one iteration (after ``begin``): returns (leaf, edges below the
-    root, dead). ``esamp[d]`` receives the sampled cost of the ``d``-th edge; ``dead``: a node with
-    no candidate (cannot happen on a feasible instance)."""
-    N, W, edge, children, order, nexp, norder = T.N, T.W, T.edge, T.children, T.order, T.nexp, T.norder
-    keyed = T.meta[1] == 1
-    if scale <= 0.0:
-        scale = W[root] / N[root] if N[root] > 0 else 1.0
-        if not scale > 0.0:
-            scale = 1.0
-    v = root
-    d = 0
-    fresh = False
-    while True:
-        if is_terminal(M, T, v, d) or fresh or d >= max_depth:
-            return v, d, False
-        if nexp[v] < 0:
-            init_node(M, T, v)
-        if nexp[v] < norder[v]:
-            j = nexp[v]
-            nexp[v] += 1
-            u = add_child(T, v, j)
-            expand(M, T, v, u)
-            fresh = True
-        else:
-            u = _select(N, W, edge, children, order, keyed, nexp[v], v, c_uct, scale)
-            if u < 0:
-                return v, d, True
-        esamp[d] = step(M, T, u, d)
-        d += 1
-        v = u
-
-
-@nb.njit(cache=True, inline="always")
-def backup(T, leaf, value, root, esamp):
-    """Back the return up from ``leaf`` to ``root`` (see the module docstring); ``esamp`` as
-    ``descend`` left it (length 0: no sampled edge costs)."""
-    N, W, esum, best, edge, parent, depth = T.N, T.W, T.esum, T.best, T.edge, T.parent, T.depth
+def _backup_arrays(N, W, esum, best, edge, parent, depth, leaf, value, root, esamp):
     v = leaf
     g = value
     sampled = len(esamp) > 0
@@ -461,39 +428,30 @@ def backup(T, leaf, value, root, esamp):
         v = parent[v]
 
 
-@nb.njit(cache=True)
-def start(T, M):
-    """``begin`` for a driver that values leaves itself (a Python rollout): False = no room."""
-    return begin(M, T)
+@nb.njit(cache=True, inline="always")
+def backup(T, leaf, value, root, esamp):
+    """Back the return up from ``leaf`` to ``root`` (see the module docstring); ``esamp`` as
+    ``descend`` left it (length 0: no sampled edge costs)."""
+    _backup_arrays(T.N, T.W, T.esum, T.best, T.edge, T.parent, T.depth, leaf, value, root, esamp)
 
 
-@nb.njit(cache=True)
-def finish(T, M, leaf, value, root, esamp):
-    """``backup`` and ``end`` for a driver that values leaves itself."""
-    backup(T, leaf, value, root, esamp)
-    end(M, T, leaf)
+@nb.njit(cache=True, inline="always")
+def _iterate(T, M, root, n_iter, c_uct, scale, max_depth, esamp, whole):
+    """The engine's one loop. ``whole``: up to ``n_iter`` iterations (``run``), returns (iterations done,
+    root, 0, False); else the descent of one iteration the driver began (``descend``), returns (0, leaf,
+    edges below the root, dead).
 
-
-@nb.njit(cache=True)
-def run(T, M, root, n_iter, c_uct, scale, max_depth):
-    """Up to ``n_iter`` whole iterations; stops early (returns the iterations done) when fewer than
-    two free node rows are left.
-
-    ``descend`` and ``backup`` written out on the tree's arrays, read once before the loop: a
-    ``T.field`` read inside the loop is an NRT incref and decref that numba does not prune there."""
+    One loop serves both because the tree's arrays are read into locals once per call, outside it,
+    and the models' hooks see the caller's ``T`` and ``M``: a helper called per iteration with them
+    would copy both (an NRT incref and decref of each of their 30-50 arrays) every iteration."""
     meta, parent, action, depth = T.meta, T.parent, T.action, T.depth
     N, W, best, edge, esum = T.N, T.W, T.best, T.edge, T.esum
     nexp, norder, order, children = T.nexp, T.norder, T.order, T.children
     cap = len(parent)
-    K = children.shape[1]
     keyed = meta[1] == 1
-    esamp = np.zeros(max(max_depth, 0) + 1)
-    sampled = len(esamp) > 0
     for it in range(n_iter):
-        if meta[0] + 2 > cap:
-            return it
-        if not begin(M, T):
-            return it
+        if whole and (meta[0] + 2 > cap or not begin(M, T)):
+            return it, root, 0, False
         sc = scale
         if sc <= 0.0:
             sc = W[root] / N[root] if N[root] > 0 else 1.0
@@ -511,22 +469,8 @@ def run(T, M, root, n_iter, c_uct, scale, max_depth):
             if nexp[v] < norder[v]:
                 j = nexp[v]
                 nexp[v] += 1
-                u = meta[0]
-                meta[0] += 1
-                parent[u] = v
-                action[u] = order[v, j]
-                depth[u] = depth[v] + 1
-                N[u] = 0
-                W[u] = 0.0
-                best[u] = INF
-                edge[u] = 0.0
-                esum[u] = 0.0
-                nexp[u] = -1
-                norder[u] = 0
-                for b in range(K):
-                    children[u, b] = -1
-                    order[u, b] = -1
-                children[v, order[v, j] if keyed else j] = u
+                u = _add_child_arrays(meta, parent, action, depth, N, W, best, edge, esum, nexp, norder, order,
+                                      children, v, j)
                 expand(M, T, v, u)
                 fresh = True
             else:
@@ -537,24 +481,41 @@ def run(T, M, root, n_iter, c_uct, scale, max_depth):
             esamp[d] = step(M, T, u, d)
             d += 1
             v = u
-        leaf = v
-        g = INF if dead else leaf_value(M, T, leaf, d)
-        while True:
-            e = 0.0
-            if sampled and v != root:
-                e = esamp[depth[v] - depth[root] - 1]
-            r = g + e
-            N[v] += 1
-            W[v] += r
-            esum[v] += e
-            if r < best[v]:
-                best[v] = r
-            if v == root:
-                break
-            g = r + edge[v]
-            v = parent[v]
-        end(M, T, leaf)
-    return n_iter
+        if not whole:
+            return 0, v, d, dead
+        g = INF if dead else leaf_value(M, T, v, d)
+        _backup_arrays(N, W, esum, best, edge, parent, depth, v, g, root, esamp)
+        end(M, T, v)
+    return n_iter, root, 0, False
+
+
+@nb.njit(cache=True, inline="always")
+def descend(T, M, root, c_uct, scale, max_depth, esamp):
+    """Selection and expansion of one iteration (after ``begin``): returns (leaf, edges below the
+    root, dead). ``esamp[d]`` receives the sampled cost of the ``d``-th edge; ``dead``: a node with
+    no candidate (cannot happen on a feasible instance)."""
+    _, leaf, d, dead = _iterate(T, M, root, 1, c_uct, scale, max_depth, esamp, False)
+    return leaf, d, dead
+
+
+@nb.njit(cache=True)
+def start(T, M):
+    """``begin`` for a driver that values leaves itself (a Python rollout): False = no room."""
+    return begin(M, T)
+
+
+@nb.njit(cache=True)
+def finish(T, M, leaf, value, root, esamp):
+    """``backup`` and ``end`` for a driver that values leaves itself."""
+    backup(T, leaf, value, root, esamp)
+    end(M, T, leaf)
+
+
+@nb.njit(cache=True)
+def run(T, M, root, n_iter, c_uct, scale, max_depth):
+    """Up to ``n_iter`` whole iterations; stops early (returns the iterations done) when fewer than
+    two free node rows are left or ``begin`` says no."""
+    return _iterate(T, M, root, n_iter, c_uct, scale, max_depth, np.zeros(max(max_depth, 0) + 1), True)[0]
 
 
 @nb.njit(cache=True)
