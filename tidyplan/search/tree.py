@@ -373,14 +373,19 @@ def sort_candidates(acts, keys, m):
         keys[j + 1] = k
 
 
+@nb.njit(cache=True, inline="always")
+def write_candidates(order, norder, nexp, v, labels, m):
+    """``set_candidates`` on the tree's arrays, for a model kernel that takes them."""
+    for j in range(m):
+        order[v, j] = labels[j]
+    norder[v] = m
+    nexp[v] = 0
+
+
 @nb.njit(cache=True)
 def set_candidates(T, v, labels, m):
     """``init_node``'s last step: ``labels[:m]`` become ``v``'s candidates, none expanded yet."""
-    order = T.order
-    for j in range(m):
-        order[v, j] = labels[j]
-    T.norder[v] = m
-    T.nexp[v] = 0
+    write_candidates(T.order, T.norder, T.nexp, v, labels, m)
 
 
 @nb.njit(cache=True, inline="always")
@@ -593,4 +598,4 @@ def compact(old, new, root, max_nodes):
 
 __all__ = ["Tree", "TreeArrays", "leaf_model", "HOOKS", "begin", "is_terminal", "init_node", "expand", "step",
            "leaf_value", "end", "new_root", "add_child", "select", "descend", "backup", "run", "start", "finish", "compact",
-           "subtree_size", "sort_candidates", "set_candidates", "slot_of"]
+           "subtree_size", "sort_candidates", "set_candidates", "write_candidates", "slot_of"]

@@ -24,7 +24,7 @@ import numpy as np
 
 from tidyplan.planners.mcts.ports import port_complete
 from tidyplan.search.surrogate import push
-from tidyplan.search.tree import Tree, leaf_model, run
+from tidyplan.search.tree import Tree, leaf_model, run, write_candidates
 
 INF = np.inf
 PORT_CALLABLE = -1  # completion kind: value from a Python callable (the driver does the leaf)
@@ -59,20 +59,12 @@ def _terminal(M, T, v, d):
     return d >= M.n_left
 
 
-@nb.njit(cache=True)
-def _init_node(M, T, v):
-    """List the ``width`` undone jobs with the least detour from ``v``, cheapest first (ties: index)."""
-    A = M.A  # fields read before any branch (see ``tree.py``'s speed note)
-    done = M.done
-    cmin = M.R[1]
-    K = T.order.shape[1]
-    order = T.order
-    norder = T.norder
-    nexp = T.nexp
-    av = T.action[v]
-    xv = T.fpay[v]
-    SO = A[2]
-    P = SO.shape[1]
+@nb.njit(cache=True, inline="always")
+def _nearest_jobs(A, done, cmin, order, norder, nexp, v, av, xv):
+    """``init_node``: the ``width`` undone jobs with the least detour from ``v`` (last job ``av``, exit
+    vector ``xv``), cheapest first (ties: index)."""
+    K = order.shape[1]
+    P = A[2].shape[1]
     e = np.empty(P)
     x = np.empty(P)
     xp = xv[:P]
@@ -97,10 +89,13 @@ def _init_node(M, T, v):
             q -= 1
         keys[q] = key
         jobs[q] = j
-    for q in range(m):  # set_candidates on the arrays read above
-        order[v, q] = jobs[q]
-    norder[v] = m
-    nexp[v] = 0
+    write_candidates(order, norder, nexp, v, jobs, m)
+
+
+# The hooks are one-line adapters passing fields straight to a kernel (see ``tree.py``'s speed note).
+@nb.njit(cache=True)
+def _init_node(M, T, v):
+    _nearest_jobs(M.A, M.done, M.R[1], T.order, T.norder, T.nexp, v, T.action[v], T.fpay[v])
 
 
 @nb.njit(cache=True)
@@ -116,23 +111,11 @@ def _step(M, T, u, d):
     return 0.0
 
 
-@nb.njit(cache=True)
-def _leaf(M, T, v, d):
-    """A whole plan's model cost: the prefix, then the completion (or the constant)."""
-    A = M.A  # fields read before any branch (see ``tree.py``'s speed note)
-    R = M.R
-    done = M.done
-    rng = M.rng
-    buf = M.buf
-    inc = M.inc
-    inc_cost = M.inc_cost
-    kind = M.kind
-    const_cells = M.const_cells
-    action = T.action
-    parent = T.parent
-    P = A[2].shape[1]
-    x = T.fpay[v, :P]
-    rest = M.n_left - d
+@nb.njit(cache=True, inline="always")
+def _plan_cost(A, R, done, rng, buf, inc, inc_cost, kind, const_cells, action, parent, xv, v, d, rest):
+    """``leaf_value``: a whole plan's model cost, the prefix (exit vector ``xv``) then the completion
+    of the ``rest`` jobs (or the constant); a better plan becomes the incumbent."""
+    x = xv[:A[2].shape[1]]
     if kind == PORT_CONST:
         return np.min(x) + (const_cells if rest > 0 else 0.0)
     value = port_complete(kind, action[v], x, done, rest, rng, R, *A, buf)
@@ -148,16 +131,23 @@ def _leaf(M, T, v, d):
 
 
 @nb.njit(cache=True)
-def _end(M, T, leaf):
-    """Clear the path's jobs from ``done``."""
-    done = M.done
-    root = M.root
-    action = T.action
-    parent = T.parent
+def _leaf(M, T, v, d):
+    return _plan_cost(M.A, M.R, M.done, M.rng, M.buf, M.inc, M.inc_cost, M.kind, M.const_cells, T.action, T.parent,
+                      T.fpay[v], v, d, M.n_left - d)
+
+
+@nb.njit(cache=True, inline="always")
+def _unmark(done, action, parent, root, leaf):
+    """``end``: clear the path's jobs from ``done``."""
     v = leaf
     while v != root:
         done[action[v]] = False
         v = parent[v]
+
+
+@nb.njit(cache=True)
+def _end(M, T, leaf):
+    _unmark(M.done, T.action, T.parent, M.root, leaf)
 
 
 leaf_model(PortLeaves, is_terminal=_terminal, init_node=_init_node, expand=_expand, step=_step, leaf_value=_leaf,

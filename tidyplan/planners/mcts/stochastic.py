@@ -164,18 +164,9 @@ def _init_node(M, T, v):
     set_candidates(T, v, undone, len(undone))
 
 
-@nb.njit(cache=True)
-def _step(M, T, u, d):
-    """Sample the edge's job on the iteration's floor; its seconds are the edge's cost."""
-    W = M.W  # fields read before any branch (see ``tree.py``'s speed note)
-    dyn = M.dyn
-    free = M.free
-    obj_cell = M.obj_cell
-    status = M.status
-    cells = M.cell
-    dead = M.dead
-    rng = M.rng
-    a = T.action[u]
+@nb.njit(cache=True, inline="always")
+def _sample_edge(W, dyn, free, obj_cell, status, cells, dead, rng, a):
+    """``step``: sample job ``a`` on the iteration's floor; its seconds are the edge's cost."""
     cell, sec = sample_job(W, dyn, free, obj_cell, status, cells[0], a, rng)
     cells[0] = cell
     if sec >= PENALTY:
@@ -183,17 +174,16 @@ def _step(M, T, u, d):
     return sec
 
 
+# The hooks are one-line adapters passing fields straight to a kernel (see ``tree.py``'s speed note).
 @nb.njit(cache=True)
-def _leaf(M, T, v, d):
-    """Rollout: nearest object first, sampled."""
-    W = M.W  # fields read before any branch (see ``tree.py``'s speed note)
-    dyn = M.dyn
-    free = M.free
-    obj_cell = M.obj_cell
-    status = M.status
-    rng = M.rng
+def _step(M, T, u, d):
+    return _sample_edge(M.W, M.dyn, M.free, M.obj_cell, M.status, M.cell, M.dead, M.rng, T.action[u])
+
+
+@nb.njit(cache=True, inline="always")
+def _nearest_rollout(W, dyn, free, obj_cell, status, cell, rng):
+    """``leaf_value``: nearest object first, sampled."""
     tail = 0.0
-    cell = M.cell[0]
     while tail < PENALTY:
         j = nearest_job(W, free, obj_cell, status, cell)
         if j < 0:
@@ -203,6 +193,11 @@ def _leaf(M, T, v, d):
         cell, sec = sample_job(W, dyn, free, obj_cell, status, cell, j, rng)
         tail += sec
     return tail
+
+
+@nb.njit(cache=True)
+def _leaf(M, T, v, d):
+    return _nearest_rollout(M.W, M.dyn, M.free, M.obj_cell, M.status, M.cell[0], M.rng)
 
 
 leaf_model(SampledModel, begin=_begin, is_terminal=_terminal, init_node=_init_node, step=_step, leaf_value=_leaf)

@@ -22,7 +22,7 @@ from tidyplan.model.mdp import step_kernel
 from tidyplan.planners.mcts.jobs import job_row
 from tidyplan.planners.mcts.policies import CONST, GREEDY, complete
 from tidyplan.planners.mcts.ports import port_value
-from tidyplan.search.tree import Tree, leaf_model, sort_candidates
+from tidyplan.search.tree import Tree, leaf_model, sort_candidates, write_candidates
 
 JOBS, PRIMITIVE = 0, 1
 CELL, DONE, CARRIED = 0, 1, 2
@@ -68,10 +68,10 @@ def exact_model(J: tuple, KA: tuple, mode: int, kind: int, const: float, full: i
     return ExactModel(*args) if S is None else ExactOrderingModel(*args, S)
 
 
-# Speed note: each hook reads the fields it needs into locals before its first branch. The hooks are
-# inlined into the engine's loop, where the inlined copy of ``M`` and ``T`` (an NRT incref and decref
-# of every array in them) is pruned only when it dies in the block it is made in; a field read inside
-# a branch that calls a jitted function kept the copy alive across the call (~50 refcount pairs).
+# The hooks are one-line adapters: they pass the fields a kernel needs straight to it, in the block
+# the hook starts in. The hooks are inlined into the engine's loop, where the inlined copy of ``M``
+# and ``T`` (an NRT incref and decref of every array in them) is pruned only when it dies in the
+# block it is made in; a field read after a branch kept the copy alive across it (~50 refcount pairs).
 @nb.njit(cache=True)
 def _begin(M, T):
     """False when the job tables might overflow (fewer than ``need_slots`` free slots)."""
@@ -84,22 +84,12 @@ def _terminal(M, T, v, d):
     return T.ipay[v, DONE] == M.full
 
 
-@nb.njit(cache=True)
-def _init_node(M, T, v):
-    """List the node's doable actions in expansion order (cheapest one-step lookahead first).
+@nb.njit(cache=True, inline="always")
+def _list_actions(J, KA, mode, rng, cost, end, ipay, order, norder, nexp, v):
+    """``init_node``: the node's doable actions in expansion order (cheapest one-step lookahead first).
 
     In primitive mode an action whose greedy completion is infinite is left out: that is exactly a
     pick of a place object whose receptacle is walled in, after which nothing is doable."""
-    J = M.J
-    KA = M.KA
-    mode = M.mode
-    rng = M.rng
-    cost = M.cost
-    end = M.end
-    ipay = T.ipay
-    order = T.order
-    norder = T.norder
-    nexp = T.nexp
     A = order.shape[1]
     acts = np.empty(A, dtype=np.int64)
     keys = np.empty(A, dtype=np.float64)
@@ -119,8 +109,7 @@ def _init_node(M, T, v):
             m += 1
     else:
         for a in range(A):
-            c2, d2, k2, sec = step_kernel(KA[0], KA[1], KA[2], KA[3], KA[4], KA[5], KA[6], KA[7], KA[8], KA[9],
-                                          KA[10], KA[11], k, done, ipay[v, CARRIED], a)
+            c2, d2, k2, sec = step_kernel(*KA, k, done, ipay[v, CARRIED], a)
             if sec < 0.0:
                 continue
             key = sec + complete(J, c2, d2, k2, GREEDY, rng)
@@ -130,23 +119,17 @@ def _init_node(M, T, v):
             keys[m] = key
             m += 1
     sort_candidates(acts, keys, m)
-    for j in range(m):  # set_candidates on the arrays read above
-        order[v, j] = acts[j]
-    norder[v] = m
-    nexp[v] = 0
+    write_candidates(order, norder, nexp, v, acts, m)
 
 
 @nb.njit(cache=True)
-def _expand(M, T, v, u):
-    """The child's state and the exact cost of the edge into it."""
-    KA = M.KA
-    mode = M.mode
-    slot_of = M.slot_of
-    end = M.end
-    cost = M.cost
-    ipay = T.ipay
-    edge = T.edge
-    a = T.action[u]
+def _init_node(M, T, v):
+    _list_actions(M.J, M.KA, M.mode, M.rng, M.cost, M.end, T.ipay, T.order, T.norder, T.nexp, v)
+
+
+@nb.njit(cache=True, inline="always")
+def _price_edge(KA, mode, slot_of, end, cost, ipay, edge, v, u, a):
+    """``expand``: the child's state and the exact cost of the edge into it."""
     k = ipay[v, CELL]
     done = ipay[v, DONE]
     if mode == JOBS:
@@ -156,8 +139,7 @@ def _expand(M, T, v, u):
         ipay[u, CARRIED] = -1
         edge[u] = cost[s, a, k]
         return
-    c2, d2, k2, sec = step_kernel(KA[0], KA[1], KA[2], KA[3], KA[4], KA[5], KA[6], KA[7], KA[8], KA[9], KA[10],
-                                  KA[11], k, done, ipay[v, CARRIED], a)
+    c2, d2, k2, sec = step_kernel(*KA, k, done, ipay[v, CARRIED], a)
     ipay[u, CELL] = c2
     ipay[u, DONE] = d2
     ipay[u, CARRIED] = k2
@@ -165,14 +147,13 @@ def _expand(M, T, v, u):
 
 
 @nb.njit(cache=True)
-def _leaf(M, T, v, d):
-    """0 at the end, the constant, or the built-in completion (kind GREEDY / RANDOM)."""
-    J = M.J
-    full = M.full
-    kind = M.kind
-    const = M.const
-    rng = M.rng
-    ipay = T.ipay
+def _expand(M, T, v, u):
+    _price_edge(M.KA, M.mode, M.slot_of, M.end, M.cost, T.ipay, T.edge, v, u, T.action[u])
+
+
+@nb.njit(cache=True, inline="always")
+def _rollout(J, full, kind, const, rng, ipay, v):
+    """``leaf_value``: 0 at the end, the constant, or the built-in completion (kind GREEDY / RANDOM)."""
     if ipay[v, DONE] == full:
         return 0.0
     if kind == CONST:
@@ -181,13 +162,14 @@ def _leaf(M, T, v, d):
 
 
 @nb.njit(cache=True)
-def _leaf_ordering(M, T, v, d):
-    J = M.J
-    S = M.S
-    full = M.full
-    rng = M.rng
-    ipay = T.ipay
-    cell, done, carried = ipay[v, CELL], ipay[v, DONE], ipay[v, CARRIED]
+def _leaf(M, T, v, d):
+    return _rollout(M.J, M.full, M.kind, M.const, M.rng, T.ipay, v)
+
+
+@nb.njit(cache=True, inline="always")
+def _ordering_rollout(J, S, full, rng, cell, done, carried):
+    """``leaf_value`` of ``ExactOrderingModel``: the port model's ordering construction, greedy where
+    the leaf carries an object or stands on no exit port."""
     if done == full:
         return 0.0
     value = -1.0
@@ -196,6 +178,11 @@ def _leaf_ordering(M, T, v, d):
     if value < 0.0:
         value = complete(J, cell, done, carried, GREEDY, rng)
     return value
+
+
+@nb.njit(cache=True)
+def _leaf_ordering(M, T, v, d):
+    return _ordering_rollout(M.J, M.S, M.full, M.rng, T.ipay[v, CELL], T.ipay[v, DONE], T.ipay[v, CARRIED])
 
 
 leaf_model(ExactModel, begin=_begin, is_terminal=_terminal, init_node=_init_node, expand=_expand, leaf_value=_leaf)
