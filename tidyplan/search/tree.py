@@ -27,7 +27,7 @@ named tuple the kernels take):
 ``fpay``    f8[cap, SF]       its float payload (e.g. the port model's exit vector)
 =========== ================= ===========================================================================
 
-One iteration (``descend`` + ``leaf_value`` + ``backup``, or ``run`` for many):
+One iteration (``start`` + ``descend`` + the leaf's value + ``finish``, or ``run`` for many):
 
 1. ``begin(M, T)``: the model starts an iteration (resample a state, a particle, clear scratch);
    False stops the chunk before it (the model is out of room, e.g. its tables are full);
@@ -37,7 +37,7 @@ One iteration (``descend`` + ``leaf_value`` + ``backup``, or ``run`` for many):
    (ties: the earlier slot); ``step(M, T, u, d)`` is told every edge taken and returns its sampled
    cost (0 for deterministic models);
 3. ``leaf_value(M, T, v, d)``: the leaf's cost to go (a rollout, a model estimate, 0 at the end);
-4. ``backup``: from the leaf up, each node adds ``g + e`` (``e`` its edge's sampled cost this
+4. the back-up: from the leaf up, each node adds ``g + e`` (``e`` its edge's sampled cost this
    iteration) to ``W``, then ``g`` grows by the fixed ``edge`` and ``e``; ``end(M, T, leaf)`` lets
    the model undo per-iteration marks.
 
@@ -305,10 +305,11 @@ def leaf_model(cls, **hooks) -> type:
 # ----------------------------------------------------------------------------- kernels
 # Speed note: every ``T.field`` (and ``M.field``) read of a named tuple of arrays is a new reference
 # to the array (an atomic NRT incref and decref) that numba's refcount pruning does not remove inside
-# loops. So the select / expand / back-up logic is written once on the tree's arrays (``_*_arrays``,
-# inlined), which ``run`` reads once per call and the public wrappers once per call of theirs.
+# loops. So the public kernels read the fields once per call and hand the arrays to one array-level
+# implementation (``_clear_arrays``, ``_add_child_arrays``, ``_select``, ``_iterate``).
 @nb.njit(cache=True, inline="always")
 def _clear_arrays(N, W, best, edge, esum, nexp, norder, order, children, v):
+    """Reset row ``v``: no visits, no candidates listed, no children."""
     N[v] = 0
     W[v] = 0.0
     best[v] = INF
@@ -341,6 +342,7 @@ def slot_of(T, v, j):
 
 @nb.njit(cache=True, inline="always")
 def _add_child_arrays(meta, parent, action, depth, N, W, best, edge, esum, nexp, norder, order, children, v, j):
+    """``add_child`` on the tree's arrays."""
     u = meta[0]
     meta[0] += 1
     parent[u] = v
@@ -412,85 +414,79 @@ def select(T, v, c_uct, scale):
     return _select(T.N, T.W, T.edge, T.children, T.order, T.meta[1] == 1, T.nexp[v], v, c_uct, scale)
 
 
-@nb.njit(cache=True, inline="always")
-def _backup_arrays(N, W, esum, best, edge, parent, depth, leaf, value, root, esamp):
-    v = leaf
-    g = value
-    sampled = len(esamp) > 0
-    while True:
-        e = 0.0
-        if sampled and v != root:
-            e = esamp[depth[v] - depth[root] - 1]
-        r = g + e
-        N[v] += 1
-        W[v] += r
-        esum[v] += e
-        if r < best[v]:
-            best[v] = r
-        if v == root:
-            break
-        g = r + edge[v]
-        v = parent[v]
+WHOLE, DESCENT, BACKUP = 0, 1, 2  # what one call of ``_iterate`` does
 
 
 @nb.njit(cache=True, inline="always")
-def backup(T, leaf, value, root, esamp):
-    """Back the return up from ``leaf`` to ``root`` (see the module docstring); ``esamp`` as
-    ``descend`` left it (length 0: no sampled edge costs)."""
-    _backup_arrays(T.N, T.W, T.esum, T.best, T.edge, T.parent, T.depth, leaf, value, root, esamp)
+def _iterate(T, M, root, n_iter, c_uct, scale, max_depth, esamp, part, leaf, value):
+    """The engine's one loop. ``part`` WHOLE: up to ``n_iter`` iterations (``run``), returns (iterations
+    done, root, 0, False). DESCENT: the descent of one iteration the driver began (``descend``),
+    returns (0, leaf, edges below the root, dead). BACKUP: ``value`` backed up from ``leaf`` and the
+    iteration ended (``finish``). ``esamp`` of length 0: no sampled edge costs.
 
-
-@nb.njit(cache=True, inline="always")
-def _iterate(T, M, root, n_iter, c_uct, scale, max_depth, esamp, whole):
-    """The engine's one loop. ``whole``: up to ``n_iter`` iterations (``run``), returns (iterations done,
-    root, 0, False); else the descent of one iteration the driver began (``descend``), returns (0, leaf,
-    edges below the root, dead).
-
-    One loop serves both because the tree's arrays are read into locals once per call, outside it,
-    and the models' hooks see the caller's ``T`` and ``M``: a helper called per iteration with them
-    would copy both (an NRT incref and decref of each of their 30-50 arrays) every iteration."""
+    One loop serves all three because the tree's arrays are read into locals once per call, outside
+    it, and the models' hooks see the caller's ``T`` and ``M``: a helper inlined per iteration copies
+    what it is given (an NRT incref and decref of each array, ~5% of the exact model's search)."""
     meta, parent, action, depth = T.meta, T.parent, T.action, T.depth
     N, W, best, edge, esum = T.N, T.W, T.best, T.edge, T.esum
     nexp, norder, order, children = T.nexp, T.norder, T.order, T.children
     cap = len(parent)
     keyed = meta[1] == 1
+    sampled = len(esamp) > 0
     for it in range(n_iter):
-        if whole and (meta[0] + 2 > cap or not begin(M, T)):
+        if part == WHOLE and (meta[0] + 2 > cap or not begin(M, T)):
             return it, root, 0, False
-        sc = scale
-        if sc <= 0.0:
-            sc = W[root] / N[root] if N[root] > 0 else 1.0
-            if not sc > 0.0:
-                sc = 1.0
-        v = root
-        d = 0
-        fresh = False
-        dead = False
-        while True:
-            if is_terminal(M, T, v, d) or fresh or d >= max_depth:
-                break
-            if nexp[v] < 0:
-                init_node(M, T, v)
-            if nexp[v] < norder[v]:
-                j = nexp[v]
-                nexp[v] += 1
-                u = _add_child_arrays(meta, parent, action, depth, N, W, best, edge, esum, nexp, norder, order,
-                                      children, v, j)
-                expand(M, T, v, u)
-                fresh = True
-            else:
-                u = _select(N, W, edge, children, order, keyed, nexp[v], v, c_uct, sc)
-                if u < 0:
-                    dead = True
+        v = leaf
+        g = value
+        if part != BACKUP:
+            sc = scale
+            if sc <= 0.0:
+                sc = W[root] / N[root] if N[root] > 0 else 1.0
+                if not sc > 0.0:
+                    sc = 1.0
+            v = root
+            d = 0
+            fresh = False
+            dead = False
+            while True:
+                if is_terminal(M, T, v, d) or fresh or d >= max_depth:
                     break
-            esamp[d] = step(M, T, u, d)
-            d += 1
-            v = u
-        if not whole:
-            return 0, v, d, dead
-        g = INF if dead else leaf_value(M, T, v, d)
-        _backup_arrays(N, W, esum, best, edge, parent, depth, v, g, root, esamp)
-        end(M, T, v)
+                if nexp[v] < 0:
+                    init_node(M, T, v)
+                if nexp[v] < norder[v]:
+                    j = nexp[v]
+                    nexp[v] += 1
+                    u = _add_child_arrays(meta, parent, action, depth, N, W, best, edge, esum, nexp, norder,
+                                          order, children, v, j)
+                    expand(M, T, v, u)
+                    fresh = True
+                else:
+                    u = _select(N, W, edge, children, order, keyed, nexp[v], v, c_uct, sc)
+                    if u < 0:
+                        dead = True
+                        break
+                esamp[d] = step(M, T, u, d)
+                d += 1
+                v = u
+            if part == DESCENT:
+                return 0, v, d, dead
+            leaf = v
+            g = INF if dead else leaf_value(M, T, v, d)
+        while True:  # back up (see the module docstring)
+            e = 0.0
+            if sampled and v != root:
+                e = esamp[depth[v] - depth[root] - 1]
+            r = g + e
+            N[v] += 1
+            W[v] += r
+            esum[v] += e
+            if r < best[v]:
+                best[v] = r
+            if v == root:
+                break
+            g = r + edge[v]
+            v = parent[v]
+        end(M, T, leaf)
     return n_iter, root, 0, False
 
 
@@ -499,7 +495,7 @@ def descend(T, M, root, c_uct, scale, max_depth, esamp):
     """Selection and expansion of one iteration (after ``begin``): returns (leaf, edges below the
     root, dead). ``esamp[d]`` receives the sampled cost of the ``d``-th edge; ``dead``: a node with
     no candidate (cannot happen on a feasible instance)."""
-    _, leaf, d, dead = _iterate(T, M, root, 1, c_uct, scale, max_depth, esamp, False)
+    _, leaf, d, dead = _iterate(T, M, root, 1, c_uct, scale, max_depth, esamp, DESCENT, root, 0.0)
     return leaf, d, dead
 
 
@@ -511,16 +507,17 @@ def start(T, M):
 
 @nb.njit(cache=True)
 def finish(T, M, leaf, value, root, esamp):
-    """``backup`` and ``end`` for a driver that values leaves itself."""
-    backup(T, leaf, value, root, esamp)
-    end(M, T, leaf)
+    """Back ``value`` up from ``leaf`` to ``root`` and ``end`` the iteration, for a driver that values
+    leaves itself; ``esamp`` as ``descend`` left it (length 0: no sampled edge costs)."""
+    _iterate(T, M, root, 1, 0.0, 0.0, 0, esamp, BACKUP, leaf, value)
 
 
 @nb.njit(cache=True)
 def run(T, M, root, n_iter, c_uct, scale, max_depth):
     """Up to ``n_iter`` whole iterations; stops early (returns the iterations done) when fewer than
     two free node rows are left or ``begin`` says no."""
-    return _iterate(T, M, root, n_iter, c_uct, scale, max_depth, np.zeros(max(max_depth, 0) + 1), True)[0]
+    esamp = np.zeros(max(max_depth, 0) + 1)
+    return _iterate(T, M, root, n_iter, c_uct, scale, max_depth, esamp, WHOLE, root, 0.0)[0]
 
 
 @nb.njit(cache=True)
@@ -597,5 +594,5 @@ def compact(old, new, root, max_nodes):
 
 
 __all__ = ["Tree", "TreeArrays", "leaf_model", "HOOKS", "begin", "is_terminal", "init_node", "expand", "step",
-           "leaf_value", "end", "new_root", "add_child", "select", "descend", "backup", "run", "start", "finish", "compact",
+           "leaf_value", "end", "new_root", "add_child", "select", "descend", "run", "start", "finish", "compact",
            "subtree_size", "sort_candidates", "set_candidates", "write_candidates", "slot_of"]
