@@ -92,7 +92,7 @@ def _nearest_jobs(A, done, cmin, order, norder, nexp, v, av, xv):
     write_candidates(order, norder, nexp, v, jobs, m)
 
 
-# The hooks are one-line adapters passing fields straight to a kernel (see ``tree.py``'s speed note).
+# The hooks are one-line adapters passing fields straight to a kernel (why: see ``mcts/tree.py``).
 @nb.njit(cache=True)
 def _init_node(M, T, v):
     _nearest_jobs(M.A, M.done, M.R[1], T.order, T.norder, T.nexp, v, T.action[v], T.fpay[v])

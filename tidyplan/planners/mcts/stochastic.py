@@ -174,7 +174,7 @@ def _sample_edge(W, dyn, free, obj_cell, status, cells, dead, rng, a):
     return sec
 
 
-# The hooks are one-line adapters passing fields straight to a kernel (see ``tree.py``'s speed note).
+# The hooks are one-line adapters passing fields straight to a kernel (why: see ``mcts/tree.py``).
 @nb.njit(cache=True)
 def _step(M, T, u, d):
     return _sample_edge(M.W, M.dyn, M.free, M.obj_cell, M.status, M.cell, M.dead, M.rng, T.action[u])
