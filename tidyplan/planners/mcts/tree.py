@@ -8,7 +8,7 @@ lookahead: edge cost plus the greedy completion from the child, cheapest first),
 the edge exactly, and a leaf is valued by the rollout: a greedy or random job completion, a
 constant, or (``ExactOrderingModel``) the ordering construction on the static port model
 (``ports.port_value``), a model of its own so that the other rollouts do not compile the port
-kernels. Python callables are evaluated by the search driver between ``descend`` and ``backup``.
+kernels. Python callables are evaluated by the search driver between ``descend`` and ``finish``.
 """
 
 from __future__ import annotations
