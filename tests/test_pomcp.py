@@ -180,3 +180,29 @@ def test_bad_path_and_tour_parameters_are_refused():
         make_planner("pomcp", path_k=-1)
     with pytest.raises(ValueError, match="pomcp.c_tour"):
         make_planner("pomcp", c_tour=-0.5)
+    with pytest.raises(ValueError, match="pomcp.looks"):
+        make_planner("pomcp", looks="grid")
+
+
+def test_step_sight_marks_the_whole_path_sight():
+    """``path_k = 1`` marks, step by step, exactly the sight of every cell of the static path
+    (what each step adds, ``pomcp.sight.step_gains``), from a cell whose sight is seen."""
+    from tidyplan.planners.pomcp.model import _descend, _walk
+
+    sc = room(observe=Observe(radius=2, occlusion=True))
+    ctl = controller(sc, path_k=1)
+    w = World.from_scenario(sc)
+    view = Judge(w).view(0)
+    M = ctl._model(view, ctl.base._wanted(view), np.full(ctl.B, -1, dtype=np.int64))
+    assert M.has_steps
+    a, b = w.cell(1, 1), w.cell(10, 6)
+    M.seen[:] = M.root_seen
+    M.hat[:] = -1
+    _walk(M, a, b)
+    expect = np.array(view.seen, dtype=bool)
+    p = a
+    while p != b:
+        p = int(_descend(M, p, M.row[b]))
+        assert p >= 0
+        expect[ctl.base.table.cells(p)] = True
+    assert (M.seen == expect).all() and M.seen[b] and not view.seen[b]

@@ -29,9 +29,10 @@ from tidyplan.model.observe import Observe
 from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
-from tidyplan.planners.explore.controller import ExploreController
+from tidyplan.planners.explore.controller import ExploreController, greedy_cover
 from tidyplan.planners.ordering import OrderingPlanner
 from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, root_estimate
+from tidyplan.planners.pomcp.sight import step_gains
 from tidyplan.search.tree import Tree, run
 
 #: Most bytes the static all-pairs distance table may take (beyond: octile distances in the model).
@@ -64,11 +65,19 @@ class PomcpController:
             self.soff, self.sdata, self.srow = t.off, t.data, t.row_of
         else:
             self.soff, self.sdata, self.srow = np.zeros(1, np.int64), np.zeros(1, np.int32), np.full(m.n_cells, -1, np.int64)
+        if t.precomputed and params.path_k == 1:
+            self.doff, self.ddata = step_gains(self.soff, self.sdata, self.srow, m.width, m.height)
+        else:
+            self.doff, self.ddata = np.zeros(1, np.int64), np.zeros(1, np.int32)
         tile = max(2 * observe.radius + 1, math.ceil(max(m.width, m.height) / params.tiles))
         xs, ys = np.arange(m.n_cells) % m.width, np.arange(m.n_cells) // m.width
         bx = math.ceil(m.width / tile)
         self.block = (ys // tile) * bx + xs // tile
         self.B = int(bx * math.ceil(m.height / tile))
+        self.views = np.zeros(0, np.int64)
+        if params.looks == "cover":  # the viewpoints of a greedy cover of the wanted cells, fixed for the episode
+            self.views = np.array(greedy_cover(b.table, self.want0, stand, m.width), dtype=np.int64)
+            self.B = len(self.views)
         self.rng = np.array([params.seed * 7919 + 12345], dtype=np.uint64)
         self.tree: Optional[Tree] = None
         self.n_slots = -1
@@ -142,7 +151,13 @@ class PomcpController:
 
     def _regions(self, view, ent, dist, wanted) -> np.ndarray:
         """int64[B]: per block, the enterable reachable cell seeing most wanted cells (ties: nearest,
-        then smallest cell index); -1 where none sees any."""
+        then smallest cell index); -1 where none sees any. With ``looks: cover`` the regions are the
+        episode's cover viewpoints, each kept while it is enterable, reachable and sees a wanted cell."""
+        if self.p.looks == "cover":
+            v = self.views
+            ok = ent[v] & np.isfinite(dist[v])
+            ok[ok] = self.base.table.gain(v[ok], wanted) > 0
+            return np.where(ok, v, -1)
         stand = self.base.stand
         cands = stand[ent[stand] & np.isfinite(dist[stand])]
         rep = np.full(self.B, -1, dtype=np.int64)
@@ -175,7 +190,8 @@ class PomcpController:
         return BeliefMacros(
             w=m.width, h=m.height, reach=m.reach, s=float(m.s_per_cell), row=self.row, D=self.D,
             hasD=self.D.shape[0] > 1, soff=self.soff, sdata=self.sdata, srow=self.srow,
-            has_sight=bool(self.base.table.precomputed), radius=int(self.base.table.radius), want0=self.want0,
+            has_sight=bool(self.base.table.precomputed), doff=self.doff, ddata=self.ddata,
+            has_steps=len(self.doff) > 1, radius=int(self.base.table.radius), want0=self.want0,
             root_seen=np.array(view.seen, dtype=np.bool_), seen=np.zeros(m.n_cells, np.bool_), pool=belief.pool,
             p_toss=float(belief.p_toss), n_rec=len(m.rec_cell), n=n, nk=view.n_known, u=u, root_cell=int(view.cell),
             rec_cell=m.rec_cell, st0=st0, st=st0.copy(), scell=scell, stoss=stoss, srec=srec,

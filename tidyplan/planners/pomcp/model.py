@@ -12,7 +12,8 @@ empty); the state lives in the model's scratch, one particle per iteration:
   object's nearest reach cell (static distances), and for a place object on to its receptacle's;
   a look drives to the region's cell. Cells seen at each end point are marked, and particle objects
   on them become known jobs; with ``path_k > 0`` also the sight of every ``path_k``-th cell of a
-  static shortest path (``_walk``: descending the all-pairs table). A job that is not available on
+  static shortest path (``_walk``: descending the all-pairs table; for ``path_k = 1`` it marks
+  only what each step adds, ``tidyplan.planners.pomcp.sight``). A job that is not available on
   this particle (not revealed, or done) falls back to the nearest available job, else the nearest
   look (the open-loop reading of "do the next object found");
 * ``leaf_value``: a clairvoyant estimate on the particle: nearest-neighbour order (SPEC 6's rule
@@ -32,6 +33,7 @@ import numpy as np
 
 from tidyplan.model.belief import sample_layout
 from tidyplan.model.paths import dijkstra
+from tidyplan.planners.pomcp.sight import step_dir
 from tidyplan.search.tree import leaf_model
 
 SQRT2 = np.sqrt(2.0)
@@ -51,6 +53,9 @@ class BeliefMacros(NamedTuple):
     sdata: np.ndarray
     srow: np.ndarray
     has_sight: bool
+    doff: np.ndarray  # what a step adds to the sight (tidyplan.planners.pomcp.sight.step_gains)
+    ddata: np.ndarray
+    has_steps: bool
     radius: int
     want0: np.ndarray  # bool[C]: cells worth seeing a priori (observable, could hold an object)
     root_seen: np.ndarray
@@ -153,44 +158,73 @@ def _reveal(M, p):
 
 
 @nb.njit(cache=True)
+def _descend(M, p, rb):
+    """The next cell from ``p`` on a static shortest path to the stand cell of row ``rb`` (the
+    neighbour that lowers the all-pairs distance most; -1 where none does)."""
+    px = p % M.w
+    py = p // M.w
+    here = M.D[rb, M.row[p]]
+    best = np.inf
+    nq = -1
+    for dy in range(-1, 2):
+        for dx in range(-1, 2):
+            x = px + dx
+            y = py + dy
+            if (dx == 0 and dy == 0) or x < 0 or y < 0 or x >= M.w or y >= M.h:
+                continue
+            q = y * M.w + x
+            rq = M.row[q]
+            if rq < 0:
+                continue
+            dq = M.D[rb, rq]
+            if dq < here:
+                key = dq + (SQRT2 if dx != 0 and dy != 0 else 1.0)
+                if key < best:
+                    best = key
+                    nq = q
+    return nq
+
+
+@nb.njit(cache=True)
+def _step_sight(M, p, q):
+    """Mark what the step ``p -> q`` adds to the sight (``step_gains``; all of ``q``'s sight
+    where either cell has no table row)."""
+    r = M.srow[p]
+    if r >= 0 and M.srow[q] >= 0:
+        d = step_dir(M.w, p, q)
+        for j in range(M.doff[r * 8 + d], M.doff[r * 8 + d + 1]):
+            _see(M, M.ddata[j])
+    else:
+        _reveal(M, q)
+
+
+@nb.njit(cache=True)
 def _walk(M, a, b):
     """Drive ``a -> b`` on the particle's sight: mark the sight of every ``path_k``-th cell of a
     static shortest path (descending the all-pairs table; a straight line when there is none),
-    and of ``b``. ``path_k = 0``: ``b`` only (end-point sight)."""
+    and of ``b``. ``path_k = 0``: ``b`` only (end-point sight). ``path_k = 1`` with the step
+    table marks the same cells step by step, only what each step adds (``_step_sight``): that
+    needs ``a``'s own sight seen already, which holds in the simulation (every macro ends by
+    marking its end cell's sight, and the root cell's is seen in truth)."""
     if M.path_k > 0 and a != b:
         if M.hasD and M.row[a] >= 0 and M.row[b] >= 0:
+            by_step = M.path_k == 1 and M.has_steps
             rb = M.row[b]
             p = a
             n = 0
             lim = 4 * (M.w + M.h)
             while p != b and n < lim:
-                px = p % M.w
-                py = p // M.w
-                here = M.D[M.row[p], rb]
-                best = np.inf
-                nq = -1
-                for dy in range(-1, 2):
-                    for dx in range(-1, 2):
-                        x = px + dx
-                        y = py + dy
-                        if (dx == 0 and dy == 0) or x < 0 or y < 0 or x >= M.w or y >= M.h:
-                            continue
-                        q = y * M.w + x
-                        rq = M.row[q]
-                        if rq < 0:
-                            continue
-                        dq = M.D[rq, rb]
-                        if dq < here:
-                            key = dq + (SQRT2 if dx != 0 and dy != 0 else 1.0)
-                            if key < best:
-                                best = key
-                                nq = q
-                if nq < 0:
+                q = _descend(M, p, rb)
+                if q < 0:
                     break
-                p = nq
                 n += 1
-                if n % M.path_k == 0 and p != b:
-                    _reveal(M, p)
+                if by_step:
+                    _step_sight(M, p, q)
+                elif n % M.path_k == 0 and q != b:
+                    _reveal(M, q)
+                p = q
+            if by_step and p == b:
+                return
         else:
             ax = a % M.w
             ay = a // M.w

@@ -25,10 +25,12 @@ class PomcpPlanner(Planner):
     ``seed``: particle stream and the endgame ordering's seed; ``leaf``: ``estimate`` (the
     nearest-neighbour completion plus ``c_explore``) or ``rollout`` (the base policy on the
     particle, then the estimate; slower and measured worse, kept for study); ``path_k``: sight
-    simulated every ``path_k`` cells along a macro's path (0: at its end points only; measured no
-    better at the default budget, ~5x slower per simulation, kept for study); ``c_tour``: weight
-    of the leaf's nearest-neighbour tour over the regions still holding wanted unseen cells (0:
-    off; measured no better, kept for study)."""
+    simulated every ``path_k`` cells along a macro's path (0: at its end points only; 1: the whole
+    path, marked step by step from the step table of ``pomcp.sight``; measured no better at the
+    default budget, kept for study); ``c_tour``: weight of the leaf's nearest-neighbour tour over
+    the regions still holding wanted unseen cells (0: off; measured no better, kept for study);
+    ``looks``: the look targets, ``tiles`` (per tile the cell seeing most wanted cells) or
+    ``cover`` (the episode's greedy-cover viewpoints of the wanted cells; measured no better)."""
 
     c_uct: float = 0.1
     c_explore: float = 80.0
@@ -42,6 +44,7 @@ class PomcpPlanner(Planner):
     leaf: str = "estimate"
     path_k: int = 0
     c_tour: float = 0.0
+    looks: str = "tiles"
 
     default_budget: ClassVar[Budget] = Budget(seconds=0.05)
     spends_budget: ClassVar[bool] = True
@@ -50,6 +53,8 @@ class PomcpPlanner(Planner):
     def __post_init__(self) -> None:
         if self.leaf not in ("rollout", "estimate"):
             raise ValueError(f"pomcp.leaf: expected 'rollout' or 'estimate', got {self.leaf!r}")
+        if self.looks not in ("tiles", "cover"):
+            raise ValueError(f"pomcp.looks: expected 'tiles' or 'cover', got {self.looks!r}")
         for name in ("regions", "tiles", "max_depth", "max_nodes", "reuse_nodes"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

@@ -1,0 +1,130 @@
+"""pomcp variants against ``frontier`` on explore.yaml's random layouts, paired per layout.
+
+Each variant runs one partial-observability episode per layout through the judge
+(``tidyplan.study.po_episode.run_po_episode``) at a per-decision budget; ``frontier`` (which has
+no budget) and the clairvoyant figure of each layout are computed once and cached in a JSON file,
+so a sweep of variants pays for them once. Prints per variant: mean t_total, the paired
+difference to frontier with its 95% CI, mean regret (frontier's beside it) and decisions / s
+(layout 0 left out: it may hold compile time). An iterations budget makes the figures the same
+on every machine (the machine's load only changes decisions / s).
+
+    python benchmarks/bench_explore.py --episodes 20 --budget 300it
+    python benchmarks/bench_explore.py --episodes 20 --budget 300it --set path_k=1,c_explore=0 --set c_uct=0.3
+    python benchmarks/bench_explore.py --episodes 50 --budget 0.05s
+    python benchmarks/bench_explore.py --speed      # simulations / s of the path-sight modes
+
+``--speed``: simulations per second of one first decision (2000 iterations, best of 3, layouts
+0..2) with end-point sight (``path_k`` 0), path sight from the step table (``path_k`` 1), and the
+same path sight marking a full sight per path cell (the walk without the step table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tidyplan.model.instances import load_instances
+from tidyplan.model.world import World
+from tidyplan.planners.base import Budget, make_planner
+from tidyplan.study.po_episode import clairvoyant, map_world, run_po_episode
+
+SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "explore.yaml"
+
+
+def parse_set(text: str) -> dict:
+    """``"a=1,b=0.5,c=name"`` -> ``{"a": 1, "b": 0.5, "c": "name"}``."""
+    out: dict = {}
+    for item in filter(None, text.split(",")):
+        k, v = item.split("=", 1)
+        try:
+            out[k] = float(v) if "." in v else int(v)
+        except ValueError:
+            out[k] = v
+    return out
+
+
+def parse_budget(text: str) -> Budget:
+    """``300it`` (iterations) or ``0.05s`` (seconds), per decision."""
+    if text.endswith("it"):
+        return Budget(iterations=int(text[:-2]))
+    return Budget(seconds=float(text.rstrip("s")))
+
+
+def episode(name: str, params: dict, budget, sc) -> tuple[float, float, int]:
+    """(t_total, controller wall s, decisions) of one episode of planner ``name`` on layout ``sc``."""
+    ctl = make_planner(name, **params).observing_controller(map_world(sc), sc.observe, budget)
+    t0 = time.perf_counter()
+    r = run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(sc.mc_seed), planner=name)
+    return r.t_total, time.perf_counter() - t0, r.replans
+
+
+def reference(scs: list, cache_path: Path) -> list[tuple[float, float]]:
+    """(frontier t_total, clairvoyant t_total) per layout, from the cache where it has them."""
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    out = []
+    for i, sc in enumerate(scs):
+        key = f"{sc.seed}/{sc.episode}/{i}"
+        if key not in cache:
+            cache[key] = [episode("frontier", {}, None, sc)[0], clairvoyant(sc)[0]]
+            cache_path.write_text(json.dumps(cache))
+        out.append(tuple(cache[key]))
+    return out
+
+
+def speed(iterations: int = 2000, layouts: int = 3) -> None:
+    """Print simulations / s of the first decision in each sight mode (see the module docstring)."""
+    from tidyplan.study.po_episode import Judge
+
+    scs = load_instances(SCENARIO, episodes=layouts)
+    for label, path_k, table in (("path_k 0 (end points)", 0, True), ("path_k 1, step table", 1, True),
+                                 ("path_k 1, full sight per cell", 1, False)):
+        spent = 0.0
+        for sc in scs:
+            world = World.from_scenario(sc)
+            ctl = make_planner("pomcp", path_k=path_k).observing_controller(map_world(sc), sc.observe,
+                                                                            Budget(iterations=iterations))
+            if not table:
+                ctl.doff, ctl.ddata = np.zeros(1, np.int64), np.zeros(1, np.int32)
+            times = []
+            for _ in range(3):
+                ctl.tree, ctl.fresh_obs = None, True
+                ctl.queue.clear()
+                t0 = time.perf_counter()
+                ctl.act(Judge(world, sc.observe).view(0))
+                times.append(time.perf_counter() - t0)
+            spent += min(times)
+        print(f"{label}: {iterations * len(scs) / spent:.0f} simulations/s", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--budget", default="300it", help="per decision: 300it or 0.05s")
+    ap.add_argument("--set", action="append", default=None, help="pomcp parameters, k=v,k=v (repeatable: one variant each)")
+    ap.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "tidyplan-bench-explore.json"))
+    ap.add_argument("--speed", action="store_true", help="simulations / s of the path-sight modes, then exit")
+    args = ap.parse_args()
+    if args.speed:
+        speed()
+        return
+    scs = load_instances(SCENARIO, episodes=args.episodes)
+    ref = np.array(reference(scs, Path(args.cache)))
+    budget = parse_budget(args.budget)
+    for text in args.set or [""]:
+        rows = np.array([episode("pomcp", parse_set(text), budget, sc) for sc in scs])
+        d = rows[:, 0] - ref[:, 0]
+        ci = 1.96 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+        rate = rows[1:, 2].sum() / rows[1:, 1].sum() if len(rows) > 1 else rows[:, 2].sum() / rows[:, 1].sum()
+        print(f"{text or 'default'} @ {args.budget}: mean {rows[:, 0].mean():.1f} s, frontier {ref[:, 0].mean():.1f} s, "
+              f"paired {d.mean():+.1f} ±{ci:.1f} s ({d.mean() / ref[:, 0].mean():+.1%}), "
+              f"regret {np.mean(rows[:, 0] / ref[:, 1] - 1):.1%} (frontier {np.mean(ref[:, 0] / ref[:, 1] - 1):.1%}), "
+              f"{rate:.1f} decisions/s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
