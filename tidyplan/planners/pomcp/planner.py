@@ -15,7 +15,9 @@ from tidyplan.planners.ordering import OrderingPlanner
 @dataclass
 class PomcpPlanner(Planner):
     """MCTS over macro actions (do a known job, go look at a region) on particles drawn exactly
-    from the belief over the unseen objects; anytime per decision, with bounded tree reuse.
+    from the belief over the unseen objects; anytime per decision, with bounded tree reuse. The
+    default budget is 300 simulations per decision, the same search on every machine (0.05 s on
+    a loaded machine measured like 100 simulations: no better than frontier).
 
     ``c_uct``: exploration constant (costs scaled by the root's estimated cost to go);
     ``c_explore``: seconds per still-unseen object added to the leaf estimate; ``regions``: looks
@@ -46,7 +48,7 @@ class PomcpPlanner(Planner):
     c_tour: float = 0.0
     looks: str = "tiles"
 
-    default_budget: ClassVar[Budget] = Budget(seconds=0.05)
+    default_budget: ClassVar[Budget] = Budget(iterations=300)
     spends_budget: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "per decision: one simulation (a particle down the macro tree and its leaf estimate)"
 

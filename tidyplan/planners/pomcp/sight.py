@@ -1,5 +1,5 @@
 """What one step adds to the sight: per stand cell and move direction, the cells seen from the
-neighbour but not from the cell (CSR over ``row * 8 + direction``).
+neighbour but not from the cell (CSR over ``row * 8 + move code``).
 
 The union of the sights along a path is the first cell's sight plus, per step, what the step
 adds, so pomcp's simulation marks a macro's whole path sight (``path_k = 1``) at the cost of the
@@ -11,20 +11,18 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-#: The eight move directions (dx, dy), in one fixed order.
-STEP_DX = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
-STEP_DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
+from tidyplan.model.paths import DX, DY
+
+#: Move code (``tidyplan.model.paths.DX/DY``) of the step (dx, dy), at ``(dy + 1) * 3 + dx + 1`` (-1: none).
+DIR_OF = np.full(9, -1, dtype=np.int64)
+for _d in range(8):
+    DIR_OF[(DY[_d] + 1) * 3 + DX[_d] + 1] = _d
 
 
 @nb.njit(cache=True, inline="always")
 def step_dir(w, p, q):
-    """Direction index of the move ``p -> q`` between adjacent cells."""
-    dx = q % w - p % w
-    dy = q // w - p // w
-    for d in range(8):
-        if STEP_DX[d] == dx and STEP_DY[d] == dy:
-            return d
-    return -1
+    """Move code of the step ``p -> q`` between adjacent cells."""
+    return DIR_OF[(q // w - p // w + 1) * 3 + q % w - p % w + 1]
 
 
 @nb.njit(cache=True)
@@ -45,8 +43,8 @@ def step_gains(off, data, row_of, w, h):
         px = p % w
         py = p // w
         for d in range(8):
-            x = px + STEP_DX[d]
-            y = py + STEP_DY[d]
+            x = px + DX[d]
+            y = py + DY[d]
             if 0 <= x < w and 0 <= y < h and row_of[y * w + x] >= 0:
                 rq = row_of[y * w + x]
                 i = off[r]
@@ -66,4 +64,4 @@ def step_gains(off, data, row_of, w, h):
     return doff, out[:k]
 
 
-__all__ = ["STEP_DX", "STEP_DY", "step_dir", "step_gains"]
+__all__ = ["DIR_OF", "step_dir", "step_gains"]
