@@ -206,3 +206,16 @@ def test_step_sight_marks_the_whole_path_sight():
         assert p >= 0
         expect[ctl.base.table.cells(p)] = True
     assert (M.seen == expect).all() and M.seen[b] and not view.seen[b]
+
+
+def test_all_pairs_table_is_shared_by_the_layouts_of_one_map():
+    """Episodes on one static map reuse its all-pairs table; another map gets its own."""
+    from tidyplan.planners.pomcp.model import all_pairs
+
+    sc = room()
+    a, b = controller(sc), controller(replace(sc, objects=sc.objects[:2]))
+    assert a.D is b.D
+    m = map_world(sc)
+    assert np.array_equal(a.D, all_pairs(m.static_free, m.width, m.height, a.base.stand))
+    c = controller(replace(sc, obstacles=sc.obstacles[:-1]))
+    assert c.D is not a.D

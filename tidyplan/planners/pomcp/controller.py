@@ -41,6 +41,20 @@ DIST_BYTES = 64 * 2**20
 CHUNK = 32
 
 
+_PAIRS: dict = {}
+
+
+def static_pairs(free: np.ndarray, w: int, h: int, stand: np.ndarray) -> np.ndarray:
+    """``all_pairs`` of one static map, kept for the last map asked (every random layout of a
+    scenario shares its map, so the episodes after the first skip the ~0.7 s table)."""
+    key = (int(w), int(h), np.asarray(free, dtype=np.bool_).tobytes(), np.asarray(stand, dtype=np.int64).tobytes())
+    hit = _PAIRS.get(key)
+    if hit is None:
+        _PAIRS.clear()
+        hit = _PAIRS[key] = all_pairs(free, w, h, stand)
+    return hit
+
+
 class PomcpController:
     """One episode of ``pomcp`` (see the module docstring); ``params`` is the planner."""
 
@@ -57,7 +71,7 @@ class PomcpController:
         self.row = np.full(m.n_cells, -1, dtype=np.int64)
         self.row[stand] = np.arange(len(stand))
         if len(stand) ** 2 * 4 <= DIST_BYTES:
-            self.D = all_pairs(m.static_free, m.width, m.height, stand)
+            self.D = static_pairs(m.static_free, m.width, m.height, stand)
         else:
             self.D = np.zeros((1, 1), dtype=np.float32)
         t = b.table
