@@ -29,7 +29,7 @@ from tidyplan.model.observe import Observe
 from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
-from tidyplan.planners.explore.controller import ExploreController, greedy_cover
+from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover
 from tidyplan.planners.ordering import OrderingPlanner
 from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, root_estimate
 from tidyplan.planners.pomcp.sight import step_gains
@@ -116,15 +116,8 @@ class PomcpController:
     def act(self, view, budget: Optional[Budget] = None) -> int:
         t0 = time.perf_counter()
         meter = (budget if budget is not None else self.budget).start()
-        if view.n_known != self.n_known:
-            if self.n_known >= 0:
-                self.fresh_obs = True
-            self.n_known = view.n_known
-            self.queue.clear()  # a new object may block the way (a carry is re-planned too)
-        if self.queue and self.kind == "look":
-            if self.base.table.gain(np.array([self.target]), self.base._wanted(view))[0] == 0:
-                self.queue.clear()
-                self.fresh_obs = True
+        if drop_stale(self, view, "look", self.base):
+            self.fresh_obs = True
         if not self.queue:
             self._decide(view, meter)
         self.plan_s += time.perf_counter() - t0

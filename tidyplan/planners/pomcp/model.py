@@ -34,7 +34,7 @@ import numpy as np
 from tidyplan.model.belief import sample_layout
 from tidyplan.model.paths import dijkstra
 from tidyplan.planners.pomcp.sight import step_dir
-from tidyplan.search.tree import leaf_model
+from tidyplan.search.tree import leaf_model, set_candidates, sort_candidates
 
 SQRT2 = np.sqrt(2.0)
 
@@ -284,16 +284,36 @@ def _look(M, b):
 
 
 @nb.njit(cache=True)
+def _first_min(keys):
+    """Index of the least finite key (the first on ties; -1: none is finite)."""
+    if len(keys) == 0:
+        return -1
+    i = np.argmin(keys)
+    return i if keys[i] < np.inf else -1
+
+
+@nb.njit(cache=True)
 def _nearest_job(M):
-    best = np.inf
-    bk = -1
+    """The nearest available job (the first on ties; -1: none)."""
+    keys = np.full(M.n, np.inf)
     for k in range(M.n):
         if M.st[k] == 1:
-            d, _ = _go(M, M.cur[0], M.scell[k])
-            if d < best:
-                best = d
-                bk = k
-    return bk
+            keys[k], _ = _go(M, M.cur[0], M.scell[k])
+    return _first_min(keys)
+
+
+@nb.njit(cache=True)
+def _look_keys(M, per_cell):
+    """Per region: the drive to its cell, or with ``per_cell`` the drive and the look's seconds per
+    wanted unseen cell it sees; inf where it sees none."""
+    keys = np.full(len(M.rep), np.inf)
+    for b in range(len(M.rep)):
+        if M.rep[b] >= 0:
+            g = _gain(M, M.rep[b])
+            if g > 0:
+                dd = _dist(M, M.cur[0], M.rep[b])
+                keys[b] = (dd + M.s) / g if per_cell else dd
+    return keys
 
 
 @nb.njit(cache=True)
@@ -305,14 +325,7 @@ def _step(M, T, u, d):
         k = _nearest_job(M)
         if k >= 0:
             return _job(M, k)
-        best = np.inf
-        bb = -1
-        for b in range(len(M.rep)):
-            if M.rep[b] >= 0 and _gain(M, M.rep[b]) > 0:
-                dd = _dist(M, M.cur[0], M.rep[b])
-                if dd < best:
-                    best = dd
-                    bb = b
+        bb = _first_min(_look_keys(M, False))
         return _look(M, bb) if bb >= 0 else 0.0
     b = a - M.n
     if M.rep[b] >= 0:
@@ -371,27 +384,9 @@ def _init(M, T, v):
                     M.keys[m] = (_dist(M, M.cur[0], M.rep[b]) + M.s) / g
                     m += 1
     # jobs by distance, then the rmax best looks by seconds per wanted cell
-    _sort(M.acts, M.keys, 0, nj)
-    _sort(M.acts, M.keys, nj, m)
-    m = min(m, nj + M.rmax)
-    for j in range(m):
-        T.order[v, j] = M.acts[j]
-    T.norder[v] = m
-    T.nexp[v] = 0
-
-
-@nb.njit(cache=True)
-def _sort(acts, keys, lo, hi):
-    for i in range(lo + 1, hi):
-        a = acts[i]
-        k = keys[i]
-        j = i - 1
-        while j >= lo and keys[j] > k:
-            acts[j + 1] = acts[j]
-            keys[j + 1] = keys[j]
-            j -= 1
-        acts[j + 1] = a
-        keys[j + 1] = k
+    sort_candidates(M.acts[:nj], M.keys[:nj], nj)
+    sort_candidates(M.acts[nj:], M.keys[nj:], m - nj)
+    set_candidates(T, v, M.acts, min(m, nj + M.rmax))
 
 
 @nb.njit(cache=True)
@@ -473,22 +468,6 @@ def leaf_estimate(M):
 
 
 @nb.njit(cache=True)
-def _best_look(M):
-    """The look with least seconds per wanted unseen cell (-1: none sees any)."""
-    best = np.inf
-    bb = -1
-    for b in range(len(M.rep)):
-        if M.rep[b] >= 0:
-            g = _gain(M, M.rep[b])
-            if g > 0:
-                key = (_dist(M, M.cur[0], M.rep[b]) + M.s) / g
-                if key < best:
-                    best = key
-                    bb = b
-    return bb
-
-
-@nb.njit(cache=True)
 def leaf_rollout(M):
     """The base policy on the particle: the nearest known job, else the look with least seconds
     per wanted cell, until nothing is left; what no look reveals is costed by ``leaf_estimate``."""
@@ -500,7 +479,7 @@ def leaf_rollout(M):
             continue
         if M.cur[1] >= M.u:
             break
-        b = _best_look(M)
+        b = _first_min(_look_keys(M, True))
         if b < 0:
             break
         total += _look(M, b)
