@@ -51,8 +51,12 @@ class FrontierPlanner(_ExplorePlanner):
 class FrontierOrderingPlanner(_ExplorePlanner):
     """Re-planning ``ordering`` over the known objects, with frontier's exploration rule.
 
-    The budget applies to each re-plan (a new object known, or a deviation); ``seed`` and the
-    ordering's ``seed`` and ``exact_max_s`` are passed on."""
+    The budget applies to each re-plan (a new object known, or a deviation).
+
+    Parameters:
+        seed: the ordering's random seed.
+        exact_max_s: the ordering's exact-DP threshold (seconds; 0 = never).
+    """
 
     seed: int = 0
     exact_max_s: float = 0.2
@@ -69,7 +73,12 @@ class FrontierOrderingPlanner(_ExplorePlanner):
 @dataclass
 class CoveragePlanner(FrontierOrderingPlanner):
     """Look, then plan: sweep viewpoints that cover the floor (greedy set cover, nearest-neighbour
-    order), then tidy with ``ordering`` (re-planned like frontier_ordering if more turns up)."""
+    order), then tidy with ``ordering`` (re-planned like frontier_ordering if more turns up).
+
+    Parameters:
+        seed: the ordering's random seed.
+        exact_max_s: the ordering's exact-DP threshold (seconds; 0 = never).
+    """
 
     coverage: ClassVar[bool] = True
     default_budget: ClassVar[Budget] = Budget(seconds=1.0)

@@ -19,20 +19,26 @@ class PomcpPlanner(Planner):
     default budget is 300 simulations per decision, the same search on every machine (0.05 s on
     a loaded machine measured like 100 simulations: no better than frontier).
 
-    ``c_uct``: exploration constant (costs scaled by the root's estimated cost to go);
-    ``c_explore``: seconds per still-unseen object added to the leaf estimate; ``regions``: looks
-    listed per node (the best by seconds per wanted cell); ``tiles``: the floor is cut into about
-    ``tiles`` x ``tiles`` look regions (tiles at least ``2 radius + 1`` wide); ``max_depth``:
-    macros per simulation in the tree; ``max_nodes`` / ``reuse_nodes``: tree memory caps;
-    ``seed``: particle stream and the endgame ordering's seed; ``leaf``: ``estimate`` (the
-    nearest-neighbour completion plus ``c_explore``) or ``rollout`` (the base policy on the
-    particle, then the estimate; slower and measured worse, kept for study); ``path_k``: sight
-    simulated every ``path_k`` cells along a macro's path (0: at its end points only; 1: the whole
-    path, marked step by step from the step table of ``pomcp.sight``; measured no better at the
-    default budget, kept for study); ``c_tour``: weight of the leaf's nearest-neighbour tour over
-    the regions still holding wanted unseen cells (0: off; measured no better, kept for study);
-    ``looks``: the look targets, ``tiles`` (per tile the cell seeing most wanted cells) or
-    ``cover`` (the episode's greedy-cover viewpoints of the wanted cells; measured no better)."""
+    Parameters:
+        c_uct: UCT exploration constant (costs scaled by the root's estimated cost to go).
+        c_explore: seconds per still-unseen object added to the leaf estimate.
+        regions: looks listed per node (the best by seconds per wanted cell).
+        tiles: the floor is cut into about tiles x tiles look regions (each at least 2 radius + 1
+            wide).
+        max_depth: macros per simulation in the tree.
+        max_nodes: tree memory cap (nodes).
+        reuse_nodes: most nodes kept when the taken child's subtree is reused.
+        seed: particle stream, and the endgame ordering's seed.
+        exact_max_s: the endgame ordering's exact-DP threshold (seconds).
+        leaf: estimate (nearest-neighbour completion plus c_explore) or rollout (the base policy on
+            the particle, then the estimate; slower and measured worse).
+        path_k: sight simulated every path_k cells along a macro's path (0: end points only; 1: the
+            whole path, step by step; measured no better at the default budget).
+        c_tour: weight of the leaf's nearest-neighbour tour over the regions that still hold wanted
+            unseen cells (0: off; measured no better).
+        looks: look targets: tiles (per tile the cell seeing most wanted cells) or cover (greedy
+            cover viewpoints of the wanted cells; measured no better).
+    """
 
     c_uct: float = 0.1
     c_explore: float = 80.0
