@@ -27,32 +27,33 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+import tidyplan
+from tidyplan.cli.budget import parse_budget as cli_budget
 from tidyplan.model.instances import load_instances
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, make_planner
 from tidyplan.study.po_episode import clairvoyant, map_world, run_po_episode
+from tidyplan.study.runner import scenario_hash
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "explore.yaml"
 
 
 def parse_set(text: str) -> dict:
-    """``"a=1,b=0.5,c=name"`` -> ``{"a": 1, "b": 0.5, "c": "name"}``."""
+    """``"a=1,b=0.5,c=name"`` -> ``{"a": 1, "b": 0.5, "c": "name"}`` (each value read as YAML, as in
+    a scenario file's ``planners:`` entry)."""
     out: dict = {}
     for item in filter(None, text.split(",")):
         k, v = item.split("=", 1)
-        try:
-            out[k] = float(v) if "." in v else int(v)
-        except ValueError:
-            out[k] = v
+        out[k] = yaml.safe_load(v)
     return out
 
 
 def parse_budget(text: str) -> Budget:
-    """``300it`` (iterations) or ``0.05s`` (seconds), per decision."""
-    if text.endswith("it"):
-        return Budget(iterations=int(text[:-2]))
-    return Budget(seconds=float(text.rstrip("s")))
+    """``300it``, ``0.05s`` or ``0.05s,300it`` per decision (the syntax of ``tidyplan run --budget``)."""
+    b = cli_budget(text)
+    return Budget(iterations=b.iterations, seconds=b.seconds)
 
 
 def episode(name: str, params: dict, budget, sc) -> tuple[float, float, int]:
@@ -64,11 +65,13 @@ def episode(name: str, params: dict, budget, sc) -> tuple[float, float, int]:
 
 
 def reference(scs: list, cache_path: Path) -> list[tuple[float, float]]:
-    """(frontier t_total, clairvoyant t_total) per layout, from the cache where it has them."""
+    """(frontier t_total, clairvoyant t_total) per layout, from the cache where it has them (keyed
+    by the layout's scenario hash and the tidyplan version: a changed scenario misses it; after
+    changing frontier or the clairvoyant code, pass a fresh ``--cache``)."""
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     out = []
     for i, sc in enumerate(scs):
-        key = f"{sc.seed}/{sc.episode}/{i}"
+        key = f"{scenario_hash(sc)}/{tidyplan.__version__}/{i}"
         if key not in cache:
             cache[key] = [episode("frontier", {}, None, sc)[0], clairvoyant(sc)[0]]
             cache_path.write_text(json.dumps(cache))

@@ -26,7 +26,6 @@ Example::
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, ClassVar, Optional, Union
@@ -42,7 +41,6 @@ from tidyplan.model.legs import plan_leg
 from tidyplan.model.limits import available_memory, vi_states
 from tidyplan.model.mdp import CleanupMDP, State
 from tidyplan.model.observation import EpisodeView, as_state
-from tidyplan.model.world import World
 import tidyplan.planners.rtdp.kernels as K
 from tidyplan.planners.base import Budget, BudgetMeter, Plan, Planner, grace_seconds, register_planner
 from tidyplan.search.baseline import baseline_actions
