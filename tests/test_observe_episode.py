@@ -19,7 +19,7 @@ from tidyplan.study.po_episode import POView, clairvoyant, map_world, run_po_epi
 from tidyplan.study.runner import RunTask, execute, summarise
 from tests.strategies import feasible, tiny_scenarios
 
-BASELINES = ("frontier", "frontier_ordering", "coverage")
+BASELINES = ("frontier", "frontier_ordering", "coverage", "tour")
 IT = Budget(iterations=300)
 
 
@@ -125,7 +125,7 @@ def test_noise_and_observation_combine(name):
     assert episode(sc, name, seed=1).t_total == episode(sc, name, seed=1).t_total
 
 
-FULL_PAIRS = (("frontier", "greedy"), ("frontier_ordering", "ordering"), ("coverage", "ordering"))
+FULL_PAIRS = (("frontier", "greedy"), ("frontier_ordering", "ordering"), ("coverage", "ordering"), ("tour", "ordering"))
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -164,11 +164,11 @@ def test_no_episode_beats_a_proven_clairvoyant_optimum(sc):
 def test_records_carry_clairvoyant_and_regret():
     sc = room()
     recs = [execute(RunTask(sc, n, n, {}, IT.as_dict(), "it=300")) for n in BASELINES + ("greedy",)]
-    for r in recs[:3]:
+    for r in recs[:-1]:
         assert r.valid and r.clairvoyant is not None and r.clairvoyant_optimal
         assert r.regret == pytest.approx(r.t_total / r.clairvoyant - 1) and r.regret >= 0
         assert r.stats["po"]["episodes"] == 1 and 0 < r.stats["po"]["seen_fraction"] <= 1
-    assert recs[3].refused and "frontier" in recs[3].refused and recs[3].t_total is None
+    assert recs[-1].refused and "frontier" in recs[-1].refused and recs[-1].t_total is None
     rows = {row["planner"]: row for row in summarise(recs)}
     assert rows["coverage"]["regret"] == pytest.approx(recs[2].regret)
     assert rows["frontier"]["improvement_pct"] == 0.0  # frontier is the reference under observe:

@@ -1,5 +1,5 @@
 """Baselines under partial observability (docs/observability.md): ``frontier``,
-``frontier_ordering`` and ``coverage``; and ``observing_planners``, the planners that can act
+``frontier_ordering``, ``coverage`` and ``tour``; and ``observing_planners``, the planners that can act
 when objects must be found first (those with an ``observing_controller``)."""
 
 from __future__ import annotations

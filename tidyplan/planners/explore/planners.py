@@ -1,4 +1,4 @@
-"""``frontier``, ``frontier_ordering`` and ``coverage``: the baselines of partial observability.
+"""``frontier``, ``frontier_ordering``, ``coverage`` and ``tour``: the heuristic planners of partial observability.
 
 Each is a planner (parameters only) whose ``observing_controller(map_world, observe, budget)``
 makes the episode's controller (``ExploreController``). On a fully observed instance ``plan`` is
@@ -82,3 +82,34 @@ class CoveragePlanner(FrontierOrderingPlanner):
 
     coverage: ClassVar[bool] = True
     default_budget: ClassVar[Budget] = Budget(seconds=1.0)
+
+
+@register_planner("tour")
+@dataclass
+class TourPlanner(_ExplorePlanner):
+    """Tidy and look along one tour of the known jobs and the live viewpoints, re-planned on news.
+
+    The tour from the robot over the known jobs and the cover viewpoints still seeing a wanted
+    cell is ordered by local search (or-opt, 2-opt) at each decision; the robot does its first
+    node. Once nothing is left to see, ``ordering`` tidies the rest.
+
+    Parameters:
+        seed: the endgame ordering's random seed.
+        exact_max_s: the endgame ordering's exact-DP threshold (seconds; 0 = never).
+    """
+
+    seed: int = 0
+    exact_max_s: float = 0.2
+
+    default_budget: ClassVar[Budget] = Budget(iterations=2000)
+    iteration_means: ClassVar[str] = ("per decision: one improving move of the tour's local search (it "
+                                      "stops at a local optimum); in the endgame, one ordering LNS move")
+
+    def tidy_planner(self) -> Planner:
+        return OrderingPlanner(seed=self.seed, exact_max_s=self.exact_max_s)
+
+    def observing_controller(self, map_world: World, observe: Observe, budget: Optional[Budget] = None):
+        """The controller of one episode under partial observability (``budget``: per decision)."""
+        from tidyplan.planners.explore.tour import TourController
+
+        return TourController(map_world, observe, self.tidy_planner(), self.resolve_budget(budget), name=self.name)
