@@ -219,3 +219,42 @@ def test_all_pairs_table_is_shared_by_the_layouts_of_one_map():
     assert np.array_equal(a.D, all_pairs(m.static_free, m.width, m.height, a.base.stand))
     c = controller(replace(sc, obstacles=sc.obstacles[:-1]))
     assert c.D is not a.D
+
+
+def test_paired_particles_are_consistent_and_shared_by_the_root_children():
+    """With ``paired`` the k-th simulation of every root child runs on particle k of one set,
+    each an exact draw from the belief (the checks of ``check_particles``)."""
+    from tidyplan.planners.pomcp.model import _load
+    from tidyplan.search.tree import run
+
+    sc = room()
+    w = World.from_scenario(sc)
+    view = Judge(w).view(0)
+    ctl = controller(sc, paired=8)
+    b = ctl.base
+    wanted = b._wanted(view)
+    ent = b._enterable(view)
+    from tidyplan.model.paths import distance_field
+
+    dist, _ = distance_field(ent, w.width, w.height, [view.cell])
+    M = ctl._model(view, wanted, ctl._regions(view, ent, dist, wanted))
+    assert M.paired and M.pcell.shape == (8, M.u) and M.u == w.n_objects - view.n_known
+    for k in range(8):
+        cells = M.pcell[k]
+        assert len(set(cells.tolist())) == M.u and not view.seen[cells].any()
+        assert w.static_free[cells].all() and (cells != w.start).all()
+        _load(M, k)
+        assert (M.hcell == cells).all() and (M.hat[cells] == np.arange(M.u)).all()
+        assert (M.hat >= 0).sum() == M.u  # the last particle's marks are cleared
+    ctl._root(M.n)
+    new_children = 0
+    for _ in range(12):  # one simulation at a time: each ran on a particle of the set
+        before = len(ctl.tree.expanded(0))
+        run(ctl.tree.T, M, 0, 1, 0.1, 1000.0, 6)
+        assert any((M.hcell == M.pcell[k]).all() for k in range(8))
+        if len(ctl.tree.expanded(0)) > before:  # a root child's first simulation: particle 0
+            new_children += 1
+            assert (M.hcell == M.pcell[0]).all()
+    assert new_children >= 2
+    with pytest.raises(ValueError, match="pomcp.paired"):
+        make_planner("pomcp", paired=-1)

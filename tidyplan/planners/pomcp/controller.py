@@ -31,7 +31,7 @@ from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
 from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover
 from tidyplan.planners.ordering import OrderingPlanner
-from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, root_estimate
+from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, root_estimate, sample_set
 from tidyplan.planners.pomcp.sight import step_gains
 from tidyplan.search.tree import Tree, run
 
@@ -194,6 +194,10 @@ class PomcpController:
             scell[k], stoss[k], srec[k] = o.cell, o.toss, o.receptacle
         u = belief.n_unseen
         K = n + self.B
+        if p.paired > 0:
+            pcell, ptoss, prec = sample_set(belief.pool, u, float(belief.p_toss), len(m.rec_cell), self.rng, p.paired)
+        else:
+            pcell, ptoss, prec = np.zeros((1, u), np.int64), np.zeros((1, u), np.bool_), np.zeros((1, u), np.int64)
         return BeliefMacros(
             w=m.width, h=m.height, reach=m.reach, s=float(m.s_per_cell), row=self.row, D=self.D,
             hasD=self.D.shape[0] > 1, soff=self.soff, sdata=self.sdata, srow=self.srow,
@@ -205,7 +209,8 @@ class PomcpController:
             hcell=np.zeros(u, np.int64), htoss=np.zeros(u, np.bool_), hrec=np.zeros(u, np.int64),
             hfound=np.zeros(u, np.bool_), hat=np.full(m.n_cells, -1, np.int64), path_k=int(p.path_k),
             c_tour=float(p.c_tour), tacts=np.zeros(self.B, np.int64), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
-            c_explore=float(p.c_explore), rollout=p.leaf == "rollout", acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng)
+            c_explore=float(p.c_explore), rollout=p.leaf == "rollout", acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng,
+            paired=p.paired > 0, pcell=pcell, ptoss=ptoss, prec=prec)
 
     def _root(self, n: int) -> None:
         """The tree for this decision: the reused subtree of the last macro, or a fresh root."""

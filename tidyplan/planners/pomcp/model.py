@@ -89,6 +89,10 @@ class BeliefMacros(NamedTuple):
     acts: np.ndarray  # scratch int64[K]
     keys: np.ndarray  # scratch f8[K]
     rng: np.ndarray
+    paired: bool  # the k-th simulation of every root child runs on particle k of the set below
+    pcell: np.ndarray  # int64[P, u]: the decision's particle set (P >= 1 rows; unused unless paired)
+    ptoss: np.ndarray  # bool[P, u]
+    prec: np.ndarray  # int64[P, u]
 
 
 # ----------------------------------------------------------------------------- distances
@@ -318,6 +322,8 @@ def _look_keys(M, per_cell):
 
 @nb.njit(cache=True)
 def _step(M, T, u, d):
+    if M.paired and d == 0:
+        _load(M, T.N[u] % M.pcell.shape[0])
     a = T.action[u]
     if a < M.n:
         if M.st[a] == 1:
@@ -331,6 +337,30 @@ def _step(M, T, u, d):
     if M.rep[b] >= 0:
         return _look(M, b)
     return 0.0
+
+
+@nb.njit(cache=True)
+def _load(M, k):
+    """Make particle ``k`` of the decision's set this iteration's particle (before its first macro:
+    nothing of it is revealed yet)."""
+    for i in range(M.u):
+        M.hat[M.hcell[i]] = -1
+    M.hcell[:] = M.pcell[k]
+    M.htoss[:] = M.ptoss[k]
+    M.hrec[:] = M.prec[k]
+    for i in range(M.u):
+        M.hat[M.hcell[i]] = i
+
+
+@nb.njit(cache=True)
+def sample_set(pool, u, p_toss, n_rec, rng, P):
+    """``P`` particles drawn exactly from the belief (``sample_layout``), as (cells, toss, rec) rows."""
+    cells = np.zeros((P, u), np.int64)
+    toss = np.zeros((P, u), np.bool_)
+    rec = np.zeros((P, u), np.int64)
+    for k in range(P):
+        sample_layout(pool, u, p_toss, n_rec, rng, cells[k], toss[k], rec[k])
+    return cells, toss, rec
 
 
 # ----------------------------------------------------------------------------- engine hooks
@@ -524,4 +554,4 @@ def all_pairs(free, w, h, cells):
     return out
 
 
-__all__ = ["BeliefMacros", "leaf_estimate", "root_estimate", "all_pairs"]
+__all__ = ["BeliefMacros", "leaf_estimate", "root_estimate", "all_pairs", "sample_set"]

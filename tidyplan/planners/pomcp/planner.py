@@ -38,6 +38,8 @@ class PomcpPlanner(Planner):
             unseen cells (0: off; measured no better).
         looks: look targets: tiles (per tile the cell seeing most wanted cells) or cover (greedy
             cover viewpoints of the wanted cells; measured no better).
+        paired: common random numbers at the root: the k-th simulation of every root child runs
+            on particle k mod paired of one set drawn per decision (0: a fresh particle each).
     """
 
     c_uct: float = 0.1
@@ -53,6 +55,7 @@ class PomcpPlanner(Planner):
     path_k: int = 0
     c_tour: float = 0.0
     looks: str = "tiles"
+    paired: int = 0
 
     default_budget: ClassVar[Budget] = Budget(iterations=300)
     spends_budget: ClassVar[bool] = True
@@ -63,6 +66,8 @@ class PomcpPlanner(Planner):
             raise ValueError(f"pomcp.leaf: expected 'rollout' or 'estimate', got {self.leaf!r}")
         if self.looks not in ("tiles", "cover"):
             raise ValueError(f"pomcp.looks: expected 'tiles' or 'cover', got {self.looks!r}")
+        if isinstance(self.paired, bool) or not isinstance(self.paired, int) or self.paired < 0:
+            raise ValueError(f"pomcp.paired: expected an integer >= 0, got {self.paired!r}")
         for name in ("regions", "tiles", "max_depth", "max_nodes", "reuse_nodes"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
