@@ -11,6 +11,7 @@ on every machine (the machine's load only changes decisions / s).
     python benchmarks/bench_explore.py --episodes 20 --budget 300it
     python benchmarks/bench_explore.py --episodes 20 --budget 300it --set path_k=1,c_explore=0 --set c_uct=0.3
     python benchmarks/bench_explore.py --episodes 50 --budget 0.05s
+    python benchmarks/bench_explore.py --episodes 50 --first 50 --budget 300it   # held-out layouts 50..99
     python benchmarks/bench_explore.py --speed      # simulations / s of the path-sight modes
 
 ``--speed``: simulations per second of one first decision (2000 iterations, best of 3, layouts
@@ -70,8 +71,8 @@ def reference(scs: list, cache_path: Path) -> list[tuple[float, float]]:
     changing frontier or the clairvoyant code, pass a fresh ``--cache``)."""
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     out = []
-    for i, sc in enumerate(scs):
-        key = f"{scenario_hash(sc)}/{tidyplan.__version__}/{i}"
+    for sc in scs:
+        key = f"{scenario_hash(sc)}/{tidyplan.__version__}/{sc.episode}"
         if key not in cache:
             cache[key] = [episode("frontier", {}, None, sc)[0], clairvoyant(sc)[0]]
             cache_path.write_text(json.dumps(cache))
@@ -107,6 +108,7 @@ def speed(iterations: int = 2000, layouts: int = 3) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--first", type=int, default=0, help="the first layout (episode index): a held-out set")
     ap.add_argument("--budget", default="300it", help="per decision: 300it or 0.05s")
     ap.add_argument("--set", action="append", default=None, help="pomcp parameters, k=v,k=v (repeatable: one variant each)")
     ap.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "tidyplan-bench-explore.json"))
@@ -115,7 +117,7 @@ def main() -> None:
     if args.speed:
         speed()
         return
-    scs = load_instances(SCENARIO, episodes=args.episodes)
+    scs = load_instances(SCENARIO, episodes=args.first + args.episodes)[args.first:]
     ref = np.array(reference(scs, Path(args.cache)))
     budget = parse_budget(args.budget)
     for text in args.set or [""]:

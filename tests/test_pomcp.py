@@ -223,7 +223,8 @@ def test_all_pairs_table_is_shared_by_the_layouts_of_one_map():
 
 def test_paired_particles_are_consistent_and_shared_by_the_root_children():
     """With ``paired`` the k-th simulation of every root child runs on particle k of one set,
-    each an exact draw from the belief (the checks of ``check_particles``)."""
+    each an exact draw from the belief (the checks of ``check_particles``); with ``control`` each
+    particle's root estimate is its baseline."""
     from tidyplan.planners.pomcp.model import _load
     from tidyplan.search.tree import run
 
@@ -256,5 +257,44 @@ def test_paired_particles_are_consistent_and_shared_by_the_root_children():
             new_children += 1
             assert (M.hcell == M.pcell[0]).all()
     assert new_children >= 2
+    # the control variate: each particle's root estimate, centred on the set's mean
+    from tidyplan.planners.pomcp.model import _begin, leaf_estimate
+
+    ctl._paired_set(M, Budget(iterations=5).start())  # an iterations budget caps the set in use
+    assert M.control and M.pn[0] == 5 and abs(M.pbase[:5].mean()) < 1e-6
+    est = []
+    for k in range(5):
+        _begin(M, None)
+        _load(M, k)
+        est.append(leaf_estimate(M))
+    assert M.pbase[:5] == pytest.approx(np.array(est) - np.mean(est))
     with pytest.raises(ValueError, match="pomcp.paired"):
         make_planner("pomcp", paired=-1)
+
+
+def test_reused_trees_stay_finite_with_paired_particles_and_the_control_variate():
+    """A reused subtree's root children go on from particle ``N mod paired``: every value the
+    search backs up stays finite (the control variate's reference is primed per decision)."""
+
+    class Check:
+        def __init__(self, inner):
+            self.inner, self.plan_s, self.replans = inner, 0.0, 0
+
+        def act(self, view, budget=None):
+            a = self.inner.act(view, budget)
+            tree = self.inner.tree
+            if tree is not None:
+                assert np.isfinite(tree.W[:tree.size]).all()
+            return a
+
+        def notify(self, deviated):
+            self.inner.notify(deviated)
+
+    from pathlib import Path
+
+    from tidyplan.model.instances import load_instances
+
+    sc = load_instances(Path(__file__).resolve().parent.parent / "scenarios" / "explore.yaml", episodes=1)[0]
+    ctl = controller(sc, budget=Budget(iterations=40))
+    res = run_po_episode(World.from_scenario(sc), Check(ctl), np.random.default_rng(0), planner="pomcp")
+    assert res.t_total > 0 and ctl.reused > 0

@@ -31,7 +31,7 @@ from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
 from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover
 from tidyplan.planners.ordering import OrderingPlanner
-from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, root_estimate, sample_set
+from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, baselines, root_estimate, sample_set
 from tidyplan.planners.pomcp.sight import step_gains
 from tidyplan.search.tree import Tree, run
 
@@ -210,7 +210,26 @@ class PomcpController:
             hfound=np.zeros(u, np.bool_), hat=np.full(m.n_cells, -1, np.int64), path_k=int(p.path_k),
             c_tour=float(p.c_tour), tacts=np.zeros(self.B, np.int64), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
             c_explore=float(p.c_explore), rollout=p.leaf == "rollout", acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng,
-            paired=p.paired > 0, pcell=pcell, ptoss=ptoss, prec=prec)
+            paired=p.paired > 0, pcell=pcell, ptoss=ptoss, prec=prec, control=p.paired > 0 and p.control,
+            pbase=np.zeros(len(pcell)), pn=np.full(1, len(pcell), np.int64), pidx=np.full(1, -1, np.int64))
+
+    def _paired_set(self, M: BeliefMacros, meter) -> None:
+        """The particles in use this decision: at most the iterations budget; with ``control`` their
+        root estimates, centred, in chunks of ``CHUNK`` (under a seconds budget, while less than a
+        quarter of it is spent: the rest is the search's)."""
+        bud = meter.budget
+        n = min(len(M.pcell), bud.iterations) if bud.iterations is not None else len(M.pcell)
+        if M.control:
+            done = 0
+            while done < n:
+                hi = min(n, done + CHUNK)
+                baselines(M, done, hi)
+                done = hi
+                if bud.seconds is not None and meter.elapsed > 0.25 * bud.seconds:
+                    break
+            n = done
+            M.pbase[:n] -= M.pbase[:n].mean()
+        M.pn[0] = n
 
     def _root(self, n: int) -> None:
         """The tree for this decision: the reused subtree of the last macro, or a fresh root."""
@@ -233,6 +252,8 @@ class PomcpController:
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
         rep = self._regions(view, ent, dist, wanted)
         M = self._model(view, wanted, rep)
+        if M.paired:
+            self._paired_set(M, meter)
         self._root(M.n)
         tree = self.tree
         scale = float(root_estimate(M, 8))

@@ -93,6 +93,10 @@ class BeliefMacros(NamedTuple):
     pcell: np.ndarray  # int64[P, u]: the decision's particle set (P >= 1 rows; unused unless paired)
     ptoss: np.ndarray  # bool[P, u]
     prec: np.ndarray  # int64[P, u]
+    control: bool  # with paired: the control variate (each return less its particle's root estimate)
+    pbase: np.ndarray  # f8[P]: each particle's root estimate less the mean over the set in use
+    pn: np.ndarray  # int64[1]: particles of the set in use (those with a baseline, with control)
+    pidx: np.ndarray  # int64[1] scratch: this iteration's particle in the set (-1: a fresh draw)
 
 
 # ----------------------------------------------------------------------------- distances
@@ -322,8 +326,10 @@ def _look_keys(M, per_cell):
 
 @nb.njit(cache=True)
 def _step(M, T, u, d):
-    if M.paired and d == 0:
-        _load(M, T.N[u] % M.pcell.shape[0])
+    if M.paired and d == 0:  # still the root's state: load this child's next particle
+        k = T.N[u] % M.pn[0]
+        M.pidx[0] = k
+        _load(M, k)
     a = T.action[u]
     if a < M.n:
         if M.st[a] == 1:
@@ -376,6 +382,7 @@ def _begin(M, T):
     M.hfound[:] = False
     M.cur[0] = M.root_cell
     M.cur[1] = 0
+    M.pidx[0] = -1
     return True
 
 
@@ -518,13 +525,24 @@ def leaf_rollout(M):
 
 @nb.njit(cache=True)
 def _leaf(M, T, v, d):
-    if M.rollout:
-        return leaf_rollout(M)
-    return leaf_estimate(M)
+    g = leaf_rollout(M) if M.rollout else leaf_estimate(M)
+    if M.control and M.pidx[0] >= 0:  # the control variate: how much harder than the set's mean
+        g -= M.pbase[M.pidx[0]]
+    return g
 
 
 leaf_model(BeliefMacros, begin=_begin, is_terminal=_terminal, init_node=_init, expand=_expand, step=_step,
            leaf_value=_leaf)
+
+
+@nb.njit(cache=True)
+def baselines(M, lo, hi):
+    """Root estimates of particles ``lo..hi-1`` of the paired set into ``pbase`` (uncentred)."""
+    for k in range(lo, hi):
+        _begin(M, None)
+        _load(M, k)
+        M.pbase[k] = leaf_estimate(M)
+    _begin(M, None)
 
 
 @nb.njit(cache=True)
@@ -554,4 +572,4 @@ def all_pairs(free, w, h, cells):
     return out
 
 
-__all__ = ["BeliefMacros", "leaf_estimate", "root_estimate", "all_pairs", "sample_set"]
+__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "all_pairs", "sample_set"]

@@ -40,6 +40,8 @@ class PomcpPlanner(Planner):
             cover viewpoints of the wanted cells; measured no better).
         paired: common random numbers at the root: the k-th simulation of every root child runs
             on particle k mod paired of one set drawn per decision (0: a fresh particle each).
+        control: with paired, a control variate: each simulation's return is lowered by its
+            particle's root estimate, less particle 0's (how much harder that layout is).
     """
 
     c_uct: float = 0.1
@@ -55,7 +57,8 @@ class PomcpPlanner(Planner):
     path_k: int = 0
     c_tour: float = 0.0
     looks: str = "tiles"
-    paired: int = 0
+    paired: int = 300
+    control: bool = True
 
     default_budget: ClassVar[Budget] = Budget(iterations=300)
     spends_budget: ClassVar[bool] = True
@@ -66,6 +69,8 @@ class PomcpPlanner(Planner):
             raise ValueError(f"pomcp.leaf: expected 'rollout' or 'estimate', got {self.leaf!r}")
         if self.looks not in ("tiles", "cover"):
             raise ValueError(f"pomcp.looks: expected 'tiles' or 'cover', got {self.looks!r}")
+        if not isinstance(self.control, bool):
+            raise ValueError(f"pomcp.control: expected true or false, got {self.control!r}")
         if isinstance(self.paired, bool) or not isinstance(self.paired, int) or self.paired < 0:
             raise ValueError(f"pomcp.paired: expected an integer >= 0, got {self.paired!r}")
         for name in ("regions", "tiles", "max_depth", "max_nodes", "reuse_nodes"):
