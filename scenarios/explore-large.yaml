@@ -22,4 +22,4 @@ obstacles:
   - {rect: [32, 6, 39, 13]}     # armchair
 random: {objects: 40, toss: 19, seed: 0, episodes: 3}
 observe: {radius: 5, occlusion: true, count_known: true}
-planners: [frontier, frontier_ordering, coverage]
+planners: [frontier, frontier_ordering, coverage, tour]

@@ -22,4 +22,4 @@ obstacles:
   - {rect: [16, 3, 19, 6]}      # armchair
 random: {objects: 15, toss: 7, seed: 0, episodes: 5}
 observe: {radius: 5, occlusion: true, count_known: true}
-planners: [frontier, frontier_ordering, coverage, pomcp]
+planners: [frontier, frontier_ordering, coverage, tour, pomcp]
