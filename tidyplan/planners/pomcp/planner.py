@@ -14,10 +14,12 @@ from tidyplan.planners.ordering import OrderingPlanner
 @register_planner("pomcp")
 @dataclass
 class PomcpPlanner(Planner):
-    """MCTS over macro actions (do a known job, go look at a region) on particles drawn exactly
-    from the belief over the unseen objects; anytime per decision, with bounded tree reuse. The
-    default budget is 300 simulations per decision, the same search on every machine (0.05 s on
-    a loaded machine measured like 100 simulations: no better than frontier).
+    """MCTS over macro actions (do a known job, go look at a region) on exact belief particles.
+
+    Particles are drawn exactly from the belief over the unseen objects; root children are
+    compared on paired particles with a control variate for the layout's difficulty; anytime per
+    decision, with bounded tree reuse. The default budget is 300 simulations per decision, the
+    same search on every machine.
 
     Parameters:
         c_uct: UCT exploration constant (costs scaled by the root's estimated cost to go).
