@@ -24,6 +24,7 @@ from tidyplan.model.observe import Observe, SightTable, observable_cells
 from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to, reachable_mask
 from tidyplan.model.scenario import ObjectSpec, Scenario
 from tidyplan.model.world import World
+from tidyplan.planners.base import Budget
 
 
 def _nearest(cands: np.ndarray, dist: np.ndarray, w: int, s_per_cell: float) -> int:
@@ -73,6 +74,15 @@ def drop_stale(ctl, view, look_kind: str, explorer: "ExploreController") -> bool
             ctl.queue.clear()
             news = True
     return news
+
+
+def rest_budget(meter) -> Budget:
+    """What is left of a decision's budget ``meter``, for the endgame ``ordering``: the seconds
+    left (at least 1 ms, on the same clock), or the decision's iterations (1000 without any)."""
+    bud = meter.budget
+    if bud.seconds is not None:
+        return Budget(seconds=max(1e-3, meter.remaining()), clock=bud.clock)
+    return Budget(iterations=bud.iterations or 1000)
 
 
 class ExploreController:
@@ -208,4 +218,4 @@ class ExploreController:
         return bool(self.queue)
 
 
-__all__ = ["ExploreController", "drop_stale", "greedy_cover"]
+__all__ = ["ExploreController", "drop_stale", "greedy_cover", "rest_budget"]

@@ -25,7 +25,7 @@ from tidyplan.model.actions import PICK0
 from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
-from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover
+from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover, rest_budget
 from tidyplan.planners.explore.tour_kernels import FAR, improve_pass, nearest_order, tour_cost
 
 #: Most static fields kept when the all-pairs table does not fit (float32, one per source cell).
@@ -120,11 +120,10 @@ class TourController:
             return
         wanted = b._wanted(view)
         floor = [k for k in range(view.n_known) if view.status[k] == 0]
-        rest = Budget(seconds=max(1e-3, meter.remaining())) if meter.budget.seconds is not None \
-            else Budget(iterations=meter.budget.iterations or 1000)
         if wanted.any() and self._tour(view, wanted, floor, meter):
             return
         self.last = []
+        rest = rest_budget(meter)
         if floor and b._tidy(view, floor, rest):
             self.kind, self.queue = "tidy", b.queue
             return
@@ -132,9 +131,9 @@ class TourController:
         self.kind = "look" if b.kind == "explore" else b.kind
         self.queue, self.target = b.queue, b.target
 
-    def _nodes(self, view, wanted, floor):
-        """(keys, entry cells, exit cells) of the jobs on the floor and the live viewpoints."""
-        ent = self.base._enterable(view)
+    def _nodes(self, view, wanted, floor, ent):
+        """(keys, entry cells, exit cells) of the jobs on the floor and the live viewpoints
+        (``ent``: the known floor's enterable cells)."""
         views = self.views[ent[self.views]]
         views = views[self.base.table.gain(views, wanted) > 0] if len(views) else views
         keys, entry, exit_ = [], [], []
@@ -163,7 +162,8 @@ class TourController:
     def _tour(self, view, wanted, floor, meter) -> bool:
         """Plan the tour and queue its first node; False when it has no node it can follow."""
         m = self.map
-        keys, entry, exit_ = self._nodes(view, wanted, floor)
+        ent = self.base._enterable(view)
+        keys, entry, exit_ = self._nodes(view, wanted, floor, ent)
         n = len(keys)
         if n == 0:
             return False
@@ -172,7 +172,8 @@ class TourController:
         cost[n] = self.legs.matrix(np.array([view.cell], dtype=np.int64), entry)[0]
         where = {key: i for i, key in enumerate(keys)}
         kept = [where[key] for key in self.last if key in where]
-        warm = np.array(kept + [i for i in range(n) if i not in set(kept)], dtype=np.int64)
+        old = set(kept)
+        warm = np.array(kept + [i for i in range(n) if i not in old], dtype=np.int64)
         best, best_c = None, np.inf
         for order in (warm, nearest_order(cost, n)):
             while True:
@@ -188,7 +189,6 @@ class TourController:
                 break
         self.tours += 1
         self.last = [keys[i] for i in best]
-        ent = self.base._enterable(view)
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
         for i in best:  # the first node the known floor lets the robot do now
             key = keys[i]

@@ -29,7 +29,7 @@ from tidyplan.model.observe import Observe
 from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
-from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover
+from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover, rest_budget
 from tidyplan.planners.ordering import OrderingPlanner
 from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, baselines, root_estimate, sample_set
 from tidyplan.planners.pomcp.sight import step_gains
@@ -136,25 +136,18 @@ class PomcpController:
         all_known = view.n_objects is not None and view.n_known >= view.n_objects
         if all_known or not wanted.any():
             self.tree = None
-            if floor and b._tidy(view, floor, self._rest(meter)):
+            if floor and b._tidy(view, floor, rest_budget(meter)):
                 self.kind, self.queue = "tidy", b.queue
                 return
             if wanted.any() and b._explore(view, wanted, sweep=False):
                 self.kind, self.queue, self.target = "look", b.queue, b.target
                 return
-            b._decide(view, self._rest(meter))
+            b._decide(view, rest_budget(meter))
             self.kind, self.queue = b.kind, b.queue
             return
         if not self._search(view, wanted, meter):
-            b._decide(view, self._rest(meter))
+            b._decide(view, rest_budget(meter))
             self.kind, self.queue, self.target = ("look" if b.kind == "explore" else b.kind), b.queue, b.target
-
-    def _rest(self, meter) -> Budget:
-        """What is left of this decision's budget, for ordering."""
-        bud = meter.budget
-        if bud.seconds is not None:
-            return Budget(seconds=max(1e-3, meter.remaining()), clock=bud.clock)
-        return Budget(iterations=bud.iterations or 1000)
 
     def _regions(self, view, ent, dist, wanted) -> np.ndarray:
         """int64[B]: per block, the enterable reachable cell seeing most wanted cells (ties: nearest,
