@@ -42,3 +42,22 @@ class PlannerRefusedError(TidyplanError):
 
 class UnknownPlannerError(TidyplanError):
     """A planner name that neither the registry, the entry points nor ``module:Class`` resolve."""
+
+
+class StepLimitError(InvalidPlanError):
+    """A closed-loop episode did not finish within its step limit (``max_actions``).
+
+    Not necessarily the planner's fault: under heavy noise (``dynamics:``) no controller may finish."""
+
+    def __init__(self, step: int, limit: int, planner: str = ""):
+        self.step, self.action, self.limit, self.planner = step, "-", limit, planner
+        self.reason = f"episode not finished after {limit} actions"
+        who = f"planner {planner!r}: " if planner else ""
+        TidyplanError.__init__(self, f"{who}episode not finished within its step limit of {limit} actions "
+                                     f"(20 x cells x (objects + 1) + 1000); heavy noise (dynamics:) can keep any "
+                                     f"planner from finishing: lower the noise, or check that the planner does not loop")
+
+
+class StrandedError(TidyplanError):
+    """Noise (``dynamics:``) left the true floor in a state from which some object can never be
+    done (e.g. a missed toss landed where nothing reaches it); the episode cannot be finished."""

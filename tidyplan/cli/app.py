@@ -203,7 +203,7 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
         cols = [Col("planner", "left"), Col("size"), Col("objects"), Col("runs"), Col("plan s"), Col("t_total s")]
         cells = []
         for r in rows:
-            refused = f"refused ({r['n_refused']}/{r['runs']})" if r["n_refused"] else None
+            refused = ", ".join(f"{k} ({r['n_' + k]}/{r['runs']})" for k in ("refused", "failed") if r["n_" + k]) or None
             cells.append([r["planner"], str(r["size"]), str(r["objects"]), str(r["runs"]),
                           refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
                           refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else "")])
@@ -219,12 +219,24 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
         from tidyplan.viz import plot_scaling
 
         files = [store.jsonl, store.csv]
+        _print_failures(err, records)
         for x in ("size", "objects"):
             if len({r[x] for r in rows}) > 1:
-                files += plot_scaling(rows, str(store.dir / f"scaling_{x}"), x=x,
-                                      fits={p: f[x] for p, f in fits_t.items() if x in f})
+                fits = {p: f[x] for p, f in fits_t.items() if x in f}
+                files += store.write_figures(lambda stem: plot_scaling(rows, stem, x=x, fits=fits), f"scaling_{x}")
         err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
         return 0
+
+
+def _print_failures(err: Console, records) -> None:
+    """One stderr line per failed run (kind, planner, scenario, episode, message); an invalid plan
+    is a planner bug and says so."""
+    for r in records:
+        if r.failure is None:
+            continue
+        bug = " (a planner bug: please report it)" if r.failure_kind == "invalid plan" else ""
+        err.print(f"failed ({r.failure_kind}{bug}): {r.planner} [{r.budget_label}] on {r.scenario} episode "
+                  f"{r.episode}: {r.failure}", markup=False, highlight=False, soft_wrap=True)
 
 
 class _Resumed:
@@ -466,6 +478,7 @@ _MEANINGS = {
 def _summary_tables(console: Console, records) -> tuple[list, str]:
     """The run summary, one table per scenario (its name as the title), fitted to the console; and
     the note that explains the columns shown and names those left out for lack of width."""
+    from tidyplan.study.failures import failure_note
     from tidyplan.study.runner import summarise
 
     rows = summarise(records)
@@ -477,11 +490,12 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
         cols = [replace(c, drop=_PO_DROP[c.header]) if c.header in _PO_DROP else c for c in cols]
     groups: dict[str, list] = {}
     for row in rows:
-        imp, gap, ok = row["improvement_pct"], row["gap_pct"], row["runs"] - row["refused"]
+        imp, gap, ok = row["improvement_pct"], row["gap_pct"], row["valid"]
         d, ci = row["crn_diff"], row["crn_ci95"]
+        not_ok = ", ".join(f"{row[k]} {k}" for k in ("refused", "failed") if row[k])
         cells = {
             "planner": row["planner"], "budget": row["budget_label"],
-            "runs": f"{row['runs']}" + (f" ({row['refused']} refused)" if row["refused"] else ""),
+            "runs": f"{row['runs']}" + (f" ({not_ok})" if not_ok else ""),
             "t_total s": _fmt(row["mean"]), "±95%": "-" if row["ci95"] is None else f"±{row['ci95']:.2f}",
             "vs greedy": "-" if imp is None else f"{imp:+.2f}%",
             "CRN Δ s": "-" if d is None else f"{d:+.2f}" + ("" if ci is None else f" ±{ci:.2f}"),
@@ -507,6 +521,9 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
         note += " Stochastic dynamics: t_total is the mean over Monte Carlo episodes."
     if hidden:
         note += f" Not shown at this width: {', '.join(hidden)} (a wider terminal or --json shows them)."
+    failed = failure_note(records)
+    if failed:
+        note += " " + failed
     return tables, note
 
 
@@ -579,16 +596,17 @@ def _cmd_run(args, console: Console, err: Console) -> int:
             for r in records:
                 if r.refused:
                     console.print(f"[yellow]refused[/yellow] {r.planner} on {r.scenario} episode {r.episode}: {r.refused}")
+        _print_failures(err, records)
         if store is not None:
             from tidyplan.study.runner import enrich
             from tidyplan.viz import plot_budget_curves, plot_improvement
 
             rows = enrich(records)
             files = [store.jsonl, store.csv]
-            files += plot_budget_curves(rows, str(store.dir / "budget_curves"), metric="t_total")
+            files += store.write_figures(lambda stem: plot_budget_curves(rows, stem, metric="t_total"), "budget_curves")
             if any(d["gap_pct"] is not None for d in rows):
-                files += plot_budget_curves(rows, str(store.dir / "budget_gap"), metric="gap")
-            files += plot_improvement(rows, str(store.dir / "improvement"))
+                files += store.write_figures(lambda stem: plot_budget_curves(rows, stem, metric="gap"), "budget_gap")
+            files += store.write_figures(lambda stem: plot_improvement(rows, stem), "improvement")
             err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
         return 0
 

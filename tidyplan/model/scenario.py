@@ -261,11 +261,45 @@ PLANNER_KEYS = ("name", "budget", "budgets", "label")
 
 
 def budget_label(b: Optional[BudgetModel]) -> str:
-    """Short label of a budget: ``default``, ``it=1000``, ``s=2``, ``it=1000,s=2``."""
+    """Short, exact label of a budget: ``default``, ``it=1000``, ``s=2``, ``it=1000,s=0.05``.
+
+    Two different budgets never share a label (it is part of a record's key): seconds are
+    written as short as ``:g`` where that is exact, else in full (``s=0.05000001``)."""
     if b is None:
         return "default"
-    parts = ([f"it={b.iterations}"] if b.iterations is not None else []) + ([f"s={b.seconds:g}"] if b.seconds is not None else [])
+    parts = ([f"it={b.iterations}"] if b.iterations is not None else []) + ([f"s={_exact(b.seconds)}"] if b.seconds is not None else [])
     return ",".join(parts) or "default"
+
+
+def _exact(x: float) -> str:
+    short = f"{x:g}"
+    return short if float(short) == x else repr(float(x))
+
+
+def check_planner_labels(specs, path: str, fld_of=lambda i: f"planners[{i}]") -> None:
+    """Refuse planner entries whose results would be mixed up or misnamed: two entries that share
+    a label (their name when they have none) and a budget, and a label that is another planner's
+    name (a built-in, an entry point, or another entry of the list), e.g. the reference's."""
+    from tidyplan.planners.base import available_planners
+
+    names = set(available_planners()) | {s.name for s in specs}
+    seen: dict[tuple, int] = {}
+    for i, s in enumerate(specs):
+        if s.label != s.name and s.label in names:
+            raise ScenarioError(path, f"{fld_of(i)}.label", f"{L.quote(s.label)} is the name of another planner; a "
+                                                            f"label must not pass {L.quote(s.name)} off as it: choose "
+                                                            f"another label (e.g. {L.quote(s.name + '-' + s.label)})")
+        for b in s.budget_ladder():
+            key = (s.label, budget_label(b))
+            if key in seen and seen[key] == i:
+                raise ScenarioError(path, f"{fld_of(i)}.budgets", f"budget {key[1]} is listed twice; drop one")
+            if key in seen:
+                j = seen[key]
+                what = f"{L.quote(s.label)}" + ("" if key[1] == "default" else f" at budget {key[1]}")
+                raise ScenarioError(path, fld_of(i), f"{what} is already the label of {fld_of(j)}, so their records "
+                                                     f"would be mixed up; give each entry its own label (e.g. label: "
+                                                     f"{s.name.rpartition(':')[2]}-{i + 1})")
+            seen[key] = i
 
 
 def did_you_mean(word: str, choices) -> str:
@@ -736,6 +770,7 @@ def parse_scenario(data: Any, path: str = "<scenario>", *, allow_import: bool = 
         if not isinstance(planners, list) or len(planners) > L.MAX_PLANNERS:
             raise ScenarioError(path, "planners", f"expected a list of at most {L.MAX_PLANNERS} planners, got {L.quote(planners)}")
         specs = [parse_planner(p, path, f"planners[{i}]", allow_import=allow_import) for i, p in enumerate(planners)]
+        check_planner_labels(specs, path)
         sf = sf.model_copy(update={"planners": specs})
     check_semantics(sf, path)
     return sf

@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from tidyplan.errors import InvalidPlanError
+from tidyplan.errors import InvalidPlanError, StepLimitError
 from tidyplan.model.actions import action_name
 from tidyplan.model.dynamics import sample_step
 from tidyplan.model.mdp import CleanupMDP
@@ -27,6 +27,7 @@ from tidyplan.model.simulate import REASONS
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, Planner
 from tidyplan.planners.policy import Controller, ReplanController
+from tidyplan.study.failures import raise_if_stranded
 
 
 @dataclass
@@ -91,7 +92,11 @@ class StepTally:
 
 def run_episode(world: World, controller: Controller, rng: np.random.Generator, *, planner: str = "",
                 max_actions: Optional[int] = None) -> EpisodeResult:
-    """Run one closed-loop episode of ``controller`` on ``world`` under its scenario's dynamics."""
+    """Run one closed-loop episode of ``controller`` on ``world`` under its scenario's dynamics.
+
+    Raises ``InvalidPlanError`` on an illegal action, ``StepLimitError`` after ``max_actions``
+    (default 20 x cells x (objects + 1) + 1000), and ``StrandedError`` when the controller fails
+    (or runs out of steps) after noise left some object where it can never be done."""
     sc = world.scenario
     dyn = sc.dynamics.as_array()
     n = world.n_objects
@@ -105,10 +110,14 @@ def run_episode(world: World, controller: Controller, rng: np.random.Generator, 
     k = 0
     t_plan0 = controller.plan_s
     while np.any(status != 2):
-        if k >= cap:
-            raise InvalidPlanError(k, "-", f"episode not finished after {cap} actions", planner)
         view.cell, view.carried = cell, carried
-        a = int(controller.act(view))
+        try:
+            if k >= cap:
+                raise StepLimitError(k, cap, planner)
+            a = int(controller.act(view))
+        except Exception as exc:
+            raise_if_stranded(exc, world, cell, carried, status, obj_cell, tally.deviations)
+            raise
         u1, u2 = rng.random(2)
         new_cell, new_carried, sec, deviated, code = sample_step(
             free, obj_cell, world.obj_toss, world.obj_rec, world.rec_cell, status, world.width, world.height,

@@ -18,7 +18,7 @@ from typing import Optional
 
 import numpy as np
 
-from tidyplan.errors import InvalidPlanError
+from tidyplan.errors import InvalidPlanError, StepLimitError
 from tidyplan.model.actions import PICK0, action_name
 from tidyplan.model.dynamics import sample_step
 from tidyplan.model.observe import Knowledge, KnownObject, Observe, SightTable, observable_cells
@@ -26,6 +26,8 @@ from tidyplan.model.scenario import Scenario
 from tidyplan.model.simulate import REASONS
 from tidyplan.model.world import World
 from tidyplan.study.closed_loop import EpisodeResult, StepTally
+from tidyplan.study.failures import failed_record, raise_if_stranded
+from tidyplan.study.records import Record, ci95, scenario_hash
 
 
 def map_world(sc: Scenario) -> World:
@@ -158,7 +160,8 @@ class Judge:
 
 def run_po_episode(world: World, controller, rng: np.random.Generator, *, planner: str = "",
                    observe: Optional[Observe] = None, max_actions: Optional[int] = None) -> POEpisodeResult:
-    """Run ``controller`` on ``world`` (the truth) under its ``observe:`` and ``dynamics:``."""
+    """Run ``controller`` on ``world`` (the truth) under its ``observe:`` and ``dynamics:``; raises
+    as ``run_episode`` does (``InvalidPlanError``, ``StepLimitError``, ``StrandedError``)."""
     w = world
     j = Judge(w, observe)
     n = w.n_objects
@@ -169,10 +172,14 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
     t_plan0 = getattr(controller, "plan_s", 0.0)
     wall = worst = 0.0
     while not j.done():
-        if k >= cap:
-            raise InvalidPlanError(k, "-", f"episode not finished after {cap} actions", planner)
         t0 = time.perf_counter()
-        a = int(controller.act(j.view(k)))
+        try:
+            if k >= cap:
+                raise StepLimitError(k, cap, planner)
+            a = int(controller.act(j.view(k)))
+        except Exception as exc:
+            raise_if_stranded(exc, w, j.cell, j.carried, j.status, j.obj_cell, tally.deviations)
+            raise
         dt = time.perf_counter() - t0
         wall += dt
         worst = max(worst, dt)
@@ -222,7 +229,6 @@ def clairvoyant(sc: Scenario) -> tuple[float, bool, str]:
     from tidyplan.model.mdp import CleanupMDP
     from tidyplan.model.simulate import simulate
     from tidyplan.planners.base import make_planner
-    from tidyplan.study.runner import scenario_hash
 
     det = replace(sc, observe=None, dynamics=DETERMINISTIC, mc_episodes=1, mc_seed=0)
     key = scenario_hash(det)
@@ -244,13 +250,13 @@ def clairvoyant(sc: Scenario) -> tuple[float, bool, str]:
     return best
 
 
-def execute_observe(task, planner, budget, world: World, base: dict):
+def execute_observe(task, planner, budget, world: World, base: dict) -> Record:
     """The record of one planner on one ``observe:`` instance: ``mc_episodes`` PO episodes (one
     without noise; episode m draws from ``default_rng(mc_seed + m)``), with the clairvoyant
-    figure and the regret."""
+    figure and the regret. The first episode that fails (any ``Exception`` but a refusal) makes
+    the record a failed one naming it; a refusal propagates to the runner."""
     from tidyplan.errors import PlannerRefusedError
     from tidyplan.planners.explore import observing_planners
-    from tidyplan.study.runner import Record, _ci95
 
     sc = world.scenario
     t0 = time.perf_counter()
@@ -260,15 +266,16 @@ def execute_observe(task, planner, budget, world: World, base: dict):
                       refused=f"{task.label} cannot act under partial observability (observe:); use one of: "
                               f"{', '.join(observing_planners())}")
     eps, setup = [], []
-    try:
-        for m in range(sc.mc_episodes):
+    for m in range(sc.mc_episodes):
+        try:
             t1 = time.perf_counter()
             ctl = make(map_world(sc), sc.observe, budget)  # the controller's setup (sight table) is planning
             setup.append(time.perf_counter() - t1)
             eps.append(run_po_episode(world, ctl, np.random.default_rng(sc.mc_seed + m), planner=task.label))
-    except PlannerRefusedError as exc:
-        return Record(**base, t_total=None, t_travel=None, t_handling=None, plan_s=time.perf_counter() - t0,
-                      optimal=False, valid=False, refused=str(exc))
+        except PlannerRefusedError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a failed episode is a record, never the end of a study
+            return failed_record(base, exc, time.perf_counter() - t0, episode=m, episodes=sc.mc_episodes)
     c_t, c_opt, c_method = clairvoyant(sc)
     totals = [e.t_total for e in eps]
     mean = float(np.mean(totals))
@@ -281,7 +288,7 @@ def execute_observe(task, planner, budget, world: World, base: dict):
     if not sc.dynamics.deterministic:
         import dataclasses
 
-        stats["mc"] = {"episodes": len(eps), "seed": sc.mc_seed, "t_totals": totals, "ci95": _ci95(np.array(totals)),
+        stats["mc"] = {"episodes": len(eps), "seed": sc.mc_seed, "t_totals": totals, "ci95": ci95(np.array(totals)),
                        "mean_deviations": float(np.mean([e.deviations for e in eps])),
                        "dynamics": dataclasses.asdict(sc.dynamics)}
     return Record(**base, t_total=mean, t_travel=float(np.mean([e.t_travel for e in eps])),

@@ -33,7 +33,7 @@ def prepare_study(path, planner_names: Sequence[str] = (), *, seed: Optional[int
     for sf in sfs:
         insts = scenario_instances(sf, seed=seed, episodes=episodes, path=str(path))
         specs = planner_specs(planner_names, sf.planners, reference="frontier" if sf.observe is not None else "greedy")
-        check_planners(specs)
+        check_planners(specs, str(path))
         if sf.observe is not None:
             from tidyplan.model.scenario import check_observing_planners
 
@@ -88,5 +88,5 @@ def _run(study: Study, executor, out: Optional[ResultStore],
             on_record(rec, False)
     records = [have[t.key] for t in study.tasks]
     if out is not None:
-        out.write_csv(records)
+        out.write_csv()
     return records

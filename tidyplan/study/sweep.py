@@ -52,16 +52,18 @@ def load_sweep(path, *, allow_import: bool = False) -> list[ScenarioFile]:
 
 
 def sweep_rows(records: Sequence[Record]) -> list[dict]:
-    """Per (planner, size, objects): means over the seeds; refusals counted, not dropped."""
+    """Per (planner, size, objects): means over the seeds' valid runs; refusals and failures
+    counted (``n_refused``, ``n_failed``), not dropped."""
     groups: dict[tuple, list[Record]] = {}
     for r in records:
         groups.setdefault((r.planner, r.budget_label, r.grid[0], r.n_objects), []).append(r)
     rows = []
     for (planner, blabel, size, n), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], kv[0][3])):
-        ok = [r for r in rs if r.t_total is not None]
+        ok = [r for r in rs if r.usable]
+        refused = [r for r in rs if r.refused is not None]
         rows.append(dict(planner=planner if blabel == "default" else f"{planner} [{blabel}]", size=size, objects=n,
-                         runs=len(rs), refused=(rs[0].refused if not ok else None) if len(ok) < len(rs) else None,
-                         n_refused=len(rs) - len(ok),
+                         runs=len(rs), refused=refused[0].refused if refused and not ok else None,
+                         n_refused=len(refused), n_failed=len(rs) - len(ok) - len(refused),
                          plan_s=float(np.mean([r.plan_s for r in ok])) if ok else None,
                          t_total=float(np.mean([r.t_total for r in ok])) if ok else None))
     return rows
