@@ -187,3 +187,123 @@ def test_blank_lines_lose_nothing(filled):
     lines = _lines(filled)
     filled.jsonl.write_text(lines[0] + "\n" + "".join(lines[1:]))
     assert len(filled.load()) == 3
+
+
+# ----------------------------------------------------------------------------- issue 25: bad values
+@pytest.mark.parametrize("field, value, why", [
+    ("t_total", '"12.5"', "field 't_total' is \"12.5\", expected a number or null"),
+    ("t_total", "NaN", "field 't_total' is not a finite number"),
+    ("t_travel", "Infinity", "field 't_travel' is not a finite number"),
+    ("plan_s", "-1e999", "field 'plan_s' is not a finite number"),
+    ("valid", '"yes"', "field 'valid' is \"yes\", expected true or false"),
+    ("episode", "1.5", "field 'episode' is 1.5, expected an integer"),
+    ("stats", '{"mc": {"t_totals": [1.0, NaN]}}', "field 'stats.mc.t_totals[1]' is not a finite number"),
+])
+def test_a_line_with_a_bad_value_is_reported_with_line_and_field(filled, field, value, why):
+    lines = _lines(filled)
+    d = json.loads(lines[1])
+    d[field] = "@@"
+    lines[1] = json.dumps(d).replace('"@@"', value) + "\n"
+    filled.jsonl.write_text("".join(lines))
+    with pytest.raises(CorruptStoreError) as ei:
+        filled.load()
+    msg = str(ei.value)
+    assert msg.startswith(f"{filled.jsonl}: line 2: not a valid record ({why}): ") and "\n" not in msg
+
+
+def test_a_string_t_total_makes_the_cli_exit_2_without_a_traceback(write_yaml, tmp_path, capsys):
+    path, out = write_yaml(STUDY), tmp_path / "o"
+    assert main(["run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    jsonl = out / "records.jsonl"
+    lines = jsonl.read_text().splitlines(keepends=True)
+    d = json.loads(lines[2])
+    d["t_total"] = "fast"
+    jsonl.write_text(lines[0] + lines[1] + json.dumps(d) + "\n")
+    capsys.readouterr()
+    assert main(["run", str(path), "--out", str(out), "--workers", "1"]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert f"{jsonl}: line 3: not a valid record (field 't_total' is \"fast\", expected a number or null)" in err
+    assert "Traceback" not in err
+
+
+def test_records_csv_holds_every_json_line_not_only_the_last_study(write_yaml, tmp_path):
+    import csv
+
+    store = ResultStore(tmp_path / "out")
+    run_study(prepare_study(write_yaml(STUDY, "a.yaml")), LocalExecutor(1), out=store)
+    other = STUDY.replace("name: st", "name: other").replace("seed: 3", "seed: 9")
+    recs = run_study(prepare_study(write_yaml(other, "b.yaml")), LocalExecutor(1), out=store)
+    assert len(recs) == 3
+    rows = list(csv.DictReader(store.csv.open()))
+    assert [r["scenario"] for r in rows] == ["st"] * 3 + ["other"] * 3
+    assert [r["scenario_hash"] for r in rows] == [r.scenario_hash for r in store.load()]
+
+
+def test_a_records_csv_that_cannot_be_replaced_is_one_line(write_yaml, tmp_path, capsys):
+    out = tmp_path / "o"
+    (out / "records.csv").mkdir(parents=True)  # os.replace cannot put a file there
+    assert main(["run", str(write_yaml(STUDY)), "--out", str(out), "--workers", "1"]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert f"tidyplan: error: --out {out}: cannot write records.csv: " in err
+    assert "the records are safe in records.jsonl" in err and "Traceback" not in err
+    assert (out / "records.jsonl").read_text().count("\n") == 3
+    assert [p.name for p in out.iterdir() if p.name.endswith(".tmp")] == []
+
+
+# ----------------------------------------------------------------------------- issue 25: links
+@pytest.mark.parametrize("name", [".lock", "records.jsonl", "records.csv", "improvement.png", "budget_curves.svg"])
+def test_a_link_in_out_is_refused_and_its_target_kept(write_yaml, tmp_path, capsys, name):
+    out = tmp_path / "o"
+    out.mkdir()
+    target = tmp_path / "precious.txt"
+    target.write_text("precious\n")
+    (out / name).symlink_to(target)
+    assert main(["run", str(write_yaml(STUDY)), "--out", str(out), "--workers", "1"]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert f"--out {out}: {name} is a symbolic link; tidyplan writes no file through a link: remove it" in err
+    assert target.read_text() == "precious\n" and "Traceback" not in err
+
+
+def test_a_planted_temporary_name_is_never_written_through(write_yaml, tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    target = tmp_path / "precious.txt"
+    target.write_text("precious\n")
+    (out / "records.csv.tmp").symlink_to(target)  # the name the csv was once written under
+    assert main(["run", str(write_yaml(STUDY)), "--out", str(out), "--workers", "1"]) == 0
+    assert target.read_text() == "precious\n" and (out / "records.csv").read_text().startswith("scenario,")
+    assert (out / "records.csv.tmp").is_symlink()  # left as it was
+
+
+@pytest.mark.parametrize("name", [".lock", "records.jsonl"])
+def test_a_hard_link_opened_in_place_is_refused(tmp_path, name):
+    out = tmp_path / "o"
+    out.mkdir()
+    target = tmp_path / "precious.txt"
+    target.write_text("precious\n")
+    os.link(target, out / name)
+    store = ResultStore(out)
+    with pytest.raises(TidyplanError, match=rf"{name} is a hard link \(2 names\); tidyplan writes no file through a link"):
+        store.acquire()  # refused before any work
+    assert target.read_text() == "precious\n" and not store.lock.held
+
+
+def test_out_directory_itself_may_be_a_link(write_yaml, tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "via").symlink_to(real, target_is_directory=True)
+    assert main(["run", str(write_yaml(STUDY)), "--out", str(tmp_path / "via"), "--workers", "1"]) == 0
+    assert (real / "records.jsonl").read_text().count("\n") == 3
+
+
+def test_a_link_planted_mid_study_is_not_appended_through(filled, tmp_path):
+    target = tmp_path / "precious.txt"
+    target.write_text("precious\n")
+    rec = filled.load()[0]
+    filled.jsonl.unlink()
+    filled.jsonl.symlink_to(target)
+    with pytest.raises(TidyplanError, match="records.jsonl is a symbolic link"):
+        filled.append(rec)
+    with pytest.raises(TidyplanError, match="records.jsonl is a symbolic link"):
+        filled.repair()
+    assert target.read_text() == "precious\n"

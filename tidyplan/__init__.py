@@ -29,7 +29,7 @@ from tidyplan._version import __version__
 _LAZY: dict[str, str] = {
     **dict.fromkeys(("PLACE", "action_name", "pick"), "tidyplan.model.actions"),
     **dict.fromkeys(("InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
-                     "TidyplanError", "UnknownPlannerError"), "tidyplan.errors"),
+                     "StepLimitError", "StrandedError", "TidyplanError", "UnknownPlannerError"), "tidyplan.errors"),
     **dict.fromkeys(("load_instances", "scenario_instances"), "tidyplan.model.instances"),
     **dict.fromkeys(("CleanupMDP", "State"), "tidyplan.model.mdp"),
     **dict.fromkeys(("FieldCache", "distance_field"), "tidyplan.model.paths"),
@@ -43,7 +43,8 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("Dynamics", "outcomes"), "tidyplan.model.dynamics"),
     **dict.fromkeys(("Controller", "ReplanController"), "tidyplan.planners.policy"),
     **dict.fromkeys(("controller_for", "run_episode"), "tidyplan.study.closed_loop"),
-    **dict.fromkeys(("Record", "RunTask", "execute"), "tidyplan.study.runner"),
+    "Record": "tidyplan.study.records",
+    **dict.fromkeys(("RunTask", "execute"), "tidyplan.study.runner"),
     **dict.fromkeys(("prepare_study", "run_study"), "tidyplan.study.suite"),
     **dict.fromkeys(("DaskExecutor", "LocalExecutor"), "tidyplan.study.executors"),
     **dict.fromkeys(("ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile", "load_scenario", "parse_scenario"),
@@ -54,8 +55,8 @@ _LAZY: dict[str, str] = {
 
 __all__ = [
     "PLACE", "action_name", "pick",
-    "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError", "TidyplanError",
-    "UnknownPlannerError",
+    "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError", "StepLimitError",
+    "StrandedError", "TidyplanError", "UnknownPlannerError",
     "load_instances", "scenario_instances",
     "CleanupMDP", "State",
     "FieldCache", "distance_field",
@@ -107,7 +108,7 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.study.closed_loop import controller_for, run_episode  # noqa: F401
     from tidyplan.model.dynamics import Dynamics, outcomes  # noqa: F401
     from tidyplan.errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
-                         TidyplanError, UnknownPlannerError)
+                         StepLimitError, StrandedError, TidyplanError, UnknownPlannerError)
     from tidyplan.study.executors import DaskExecutor, LocalExecutor  # noqa: F401
     from tidyplan.model.instances import load_instances, scenario_instances  # noqa: F401
     from tidyplan.model.mdp import CleanupMDP, State  # noqa: F401
@@ -119,7 +120,8 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.planners.ordering import OrderingPlanner  # noqa: F401
     from tidyplan.planners.rtdp.planner import RTDPPlanner  # noqa: F401
     from tidyplan.planners.vi.planner import ValueIterationPlanner, ValueTable, solve_values  # noqa: F401
-    from tidyplan.study.runner import Record, RunTask, execute  # noqa: F401
+    from tidyplan.study.records import Record  # noqa: F401
+    from tidyplan.study.runner import RunTask, execute  # noqa: F401
     from tidyplan.model.scenario import ObjectSpec, PlannerSpec, Scenario, ScenarioFile, load_scenario, parse_scenario  # noqa: F401
     from tidyplan.model.simulate import Result, simulate  # noqa: F401
     from tidyplan.study.suite import prepare_study, run_study  # noqa: F401

@@ -35,7 +35,8 @@ The planners run are --planner names if given, else the file's planners: list,
 else greedy. greedy (TidyBot's nearest-object baseline) always runs as the
 reference for improvements. With --json, stdout holds one JSON array of records
 (scenario, episode, planner, t_total, t_travel, t_handling, plan_s, optimal,
-valid, ...); progress goes to stderr.
+valid, ...); progress goes to stderr. A run that fails is a record too (valid
+false, failure, failure_kind; the table counts it), never the end of a study.
 
 examples:
   tidyplan run scenarios/large.yaml
@@ -228,15 +229,21 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
         return 0
 
 
+#: at most this many failed runs are named one per line (the records hold them all)
+_MAX_FAILURE_LINES = 10
+
+
 def _print_failures(err: Console, records) -> None:
-    """One stderr line per failed run (kind, planner, scenario, episode, message); an invalid plan
-    is a planner bug and says so."""
-    for r in records:
-        if r.failure is None:
-            continue
+    """One stderr line per failed run (kind, planner, scenario, episode, message), the first
+    ``_MAX_FAILURE_LINES`` of them; an invalid plan is a planner bug and says so."""
+    failed = [r for r in records if r.failure is not None]
+    for r in failed[:_MAX_FAILURE_LINES]:
         bug = " (a planner bug: please report it)" if r.failure_kind == "invalid plan" else ""
         err.print(f"failed ({r.failure_kind}{bug}): {r.planner} [{r.budget_label}] on {r.scenario} episode "
                   f"{r.episode}: {r.failure}", markup=False, highlight=False, soft_wrap=True)
+    if len(failed) > _MAX_FAILURE_LINES:
+        err.print(f"... and {len(failed) - _MAX_FAILURE_LINES} more failed runs (their records say why: --json, "
+                  f"or records.jsonl with --out)", markup=False, highlight=False, soft_wrap=True)
 
 
 class _Resumed:

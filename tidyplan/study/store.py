@@ -191,13 +191,29 @@ def open_in_place(directory: Path, name: str, flags: int) -> int:
         if os.path.islink(path):  # planted between the check and the open
             raise _link_refusal(directory, name, "a symbolic link") from None
         raise TidyplanError(f"--out {directory}: cannot open {name}: {exc.strerror or exc}") from None
-    st = os.fstat(fd)
-    problem = ("not a regular file" if not stat.S_ISREG(st.st_mode)
-               else f"a hard link ({st.st_nlink} names)" if st.st_nlink > 1 else None)
+    problem = _not_plain(os.fstat(fd))
     if problem:
         os.close(fd)
         raise _link_refusal(directory, name, problem)
     return fd
+
+
+def _not_plain(st: os.stat_result) -> Optional[str]:
+    if not stat.S_ISREG(st.st_mode):
+        return "not a regular file"
+    return f"a hard link ({st.st_nlink} names)" if st.st_nlink > 1 else None
+
+
+def refuse_unless_plain(directory: Path, name: str) -> None:
+    """Raise a one-line ``TidyplanError`` when ``directory/name`` exists and is a link (symbolic or
+    hard) or not a regular file: what ``open_in_place`` would refuse, checked before any work."""
+    try:
+        st = os.lstat(directory / name)
+    except FileNotFoundError:
+        return
+    problem = "a symbolic link" if stat.S_ISLNK(st.st_mode) else _not_plain(st)
+    if problem:
+        raise _link_refusal(directory, name, problem)
 
 
 class ResultStore:
@@ -222,8 +238,9 @@ class ResultStore:
         file the study would write that is a link is refused here, before any work."""
         self.lock.acquire()
         try:
-            for name in (JSONL_NAME, CSV_NAME) + tuple(f"{s}{ext}" for s in FIGURE_STEMS for ext in (".png", ".svg")):
-                refuse_link(self.dir, name)
+            refuse_unless_plain(self.dir, JSONL_NAME)  # appended in place
+            for name in (CSV_NAME,) + tuple(f"{s}{ext}" for s in FIGURE_STEMS for ext in (".png", ".svg")):
+                refuse_link(self.dir, name)  # replaced: a link there would be silently dropped
         except TidyplanError:
             self.lock.release()
             raise
