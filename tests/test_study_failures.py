@@ -220,7 +220,8 @@ NOISY = TINY + "dynamics: {grasp_fail: 0.01, episodes: 2, seed: 0}\n"
 def test_step_limit_is_a_record_that_does_not_blame_the_planner(write_yaml):
     (r,) = [r for r in _records(write_yaml, NOISY, "[greedy, t_pacer]") if r.planner == "t_pacer"]
     assert (r.valid, r.failure_kind, r.stats["failed_episode"]) == (False, "step limit", 0)
-    assert "not finished within its step limit of 1640 actions" in r.failure and "heavy noise" in r.failure
+    assert r.failure.startswith("Monte Carlo episode 0 of 2: planner 't_pacer': episode not finished within its "
+                                "step limit of 1640 actions") and "heavy noise" in r.failure
     assert "invalid plan" not in r.failure
 
 

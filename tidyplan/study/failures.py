@@ -109,12 +109,12 @@ def failure_note(records: Sequence[Record]) -> Optional[str]:
 def failed_record(base: dict, exc: Exception, plan_s: float, *, episode: Optional[int] = None,
                   episodes: int = 1, stats: Optional[dict] = None) -> Record:
     """The record of a run that raised ``exc``: ``valid: false``, no times, ``failure`` and
-    ``failure_kind``; ``episode`` (of ``episodes``) names the Monte Carlo / observe: episode that
-    failed, also kept as ``stats["failed_episode"]``."""
+    ``failure_kind``; ``episode`` (of ``episodes``) names the Monte Carlo episode that failed
+    (its generator is ``default_rng(mc_seed + episode)``), also kept as ``stats["failed_episode"]``."""
     kind, text = classify(exc)
     st = dict(stats or {})
     if episode is not None and episodes > 1:
-        text = f"episode {episode} of {episodes} (mc_seed + {episode}): {text}"
+        text = f"Monte Carlo episode {episode} of {episodes}: {text}"
         st["failed_episode"] = episode
     return Record(**base, t_total=None, t_travel=None, t_handling=None, plan_s=float(plan_s), optimal=False,
                   valid=False, failure=text, failure_kind=kind, stats=st)
