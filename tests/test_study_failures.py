@@ -306,11 +306,11 @@ planners: [greedy, ordering]
 """
 
 
-def test_zero_second_instance_has_defined_figures(write_yaml, tmp_path, capsys):
+def test_zero_second_instance_has_defined_figures(write_yaml, capsys):
     recs = run_study(prepare_study(write_yaml(ZERO)), LocalExecutor(1))
     assert [r.t_total for r in recs] == [0.0, 0.0]
     rows = {r["planner"]: r for r in summarise(recs)}
     assert rows["ordering"]["improvement_pct"] == 0.0 and rows["ordering"]["gap_pct"] == 0.0
-    assert main(["run", str(write_yaml(ZERO)), "--workers", "1", "--out", str(tmp_path / "o")]) == 0
+    assert main(["run", str(write_yaml(ZERO)), "--workers", "1"]) == 0
     cap = capsys.readouterr()
     assert "+0.00%" in cap.out and "Traceback" not in cap.err
