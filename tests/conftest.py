@@ -24,3 +24,28 @@ def write_yaml(tmp_path):
         return p
 
     return _write
+
+
+def table_lines(text: str) -> list[str]:
+    """The lines of the tables in a command's output: rich pads every line of a table (its title
+    included) to the table's width, so a table is the run of equally long lines around its header
+    rule (a line of ``─`` only). Plain text is not hard-wrapped off a terminal, so only these
+    lines must fit the width."""
+    lines = text.splitlines()
+    keep: set[int] = set()
+    for i, ln in enumerate(lines):
+        if ln and set(ln) == {"─"}:
+            lo = hi = i
+            while lo > 0 and len(lines[lo - 1]) == len(ln):
+                lo -= 1
+            while hi + 1 < len(lines) and len(lines[hi + 1]) == len(ln):
+                hi += 1
+            keep.update(range(lo, hi + 1))
+    return [lines[i] for i in sorted(keep)]
+
+
+def assert_reads_whole(text: str, width: int = 80) -> None:
+    """No table line wider than ``width``, nothing cut with an ellipsis, no traceback."""
+    assert "…" not in text and "Traceback" not in text, text
+    long = [ln for ln in table_lines(text) if len(ln) > width]
+    assert not long, f"table lines over {width} columns: {long}"

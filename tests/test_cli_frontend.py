@@ -21,7 +21,7 @@ from tidyplan.errors import TidyplanError
 from tidyplan.cli.planner_info import UNDOCUMENTED, docstring_params, planner_params
 from tidyplan.model.scenario import BudgetModel, PlannerSpec
 
-from conftest import GOLDEN
+from conftest import GOLDEN, assert_reads_whole, table_lines
 
 ROOT = Path(__file__).parents[1]
 SMALL = ROOT / "scenarios" / "small.yaml"
@@ -34,10 +34,9 @@ random: {objects: 3, toss: 1, seed: 2, episodes: 2}
 
 
 def _reads_whole(text: str, width: int = 80) -> None:
-    """No line wider than the terminal, nothing cut with an ellipsis, no traceback."""
-    assert "…" not in text and "Traceback" not in text
-    long = [ln for ln in text.splitlines() if len(ln) > width]
-    assert not long, f"lines over {width} columns: {long}"
+    """Tables no wider than the terminal, nothing cut with an ellipsis, no traceback."""
+    assert_reads_whole(text, width)
+    assert table_lines(text), "no table in the output"
 
 
 @pytest.fixture

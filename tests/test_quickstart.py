@@ -1,7 +1,7 @@
 """The README's quick start and the docs' example commands, run as a new user runs them: the
 console script, in a fresh directory holding the shipped scenarios, on an 80-column terminal.
 Each must exit 0 and print output that reads whole: no traceback, nothing cut with an ellipsis,
-no line over 80 columns.
+no table line over 80 columns (plain text is never hard-wrapped when piped).
 
 Where a documented command takes minutes, the test adds a flag that keeps its shape but not its
 cost (``--episodes 1``, a small ``--budget``, ``--planner greedy``); the comment says which. Every
@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from conftest import assert_reads_whole
 
 ROOT = Path(__file__).parents[1]
 WIDTH = 80
@@ -64,10 +66,7 @@ def user_dir(tmp_path_factory):
 
 
 def _reads_whole(text: str) -> None:
-    assert "Traceback" not in text, text
-    assert "…" not in text, text
-    long = [ln for ln in text.splitlines() if len(ln) > WIDTH]
-    assert not long, f"lines over {WIDTH} columns: {long}"
+    assert_reads_whole(text, WIDTH)  # tables fit; plain text is one line per message when piped
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))

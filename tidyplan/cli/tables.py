@@ -1,11 +1,12 @@
 """Tables of the command line that fit the terminal: optional columns are dropped, never truncated.
 
 Every column says how soon it may go (``drop``: 0 = always shown, higher = dropped first). A
-table is measured with rich at the console's width and the most droppable columns are removed
-until its narrowest layout fits; cells are never cut with an ellipsis (headers wrap at spaces,
-cells fold only if even the required columns cannot fit). An 80-column terminal, or a pipe
-(rich's default width is 80 there, ``COLUMNS`` overrides), gets the essential columns; a wide
-terminal sees them all.
+table is measured at the console's width and the most droppable columns are removed until its
+narrowest layout fits (a column with no figure in it goes first); cells are never cut with an
+ellipsis (headers wrap at spaces, cells fold only if even the required columns cannot fit). An
+80-column terminal, or a pipe (rich's width is 80 there, ``COLUMNS`` overrides), gets the
+essential columns; a wide terminal sees them all. Print them with
+``tidyplan.cli.console.print_table``: plain text is soft-wrapped off a terminal, tables are not.
 """
 
 from __future__ import annotations
@@ -63,6 +64,10 @@ def _column_widths(cols, rows, shown, width: Optional[int]) -> list[Optional[int
     return out
 
 
+def _blank(cell) -> bool:
+    return str(cell).strip() in ("", "-")
+
+
 def _longest_word(text: str) -> int:
     return max((cell_len(w) for w in str(text).split()), default=0)
 
@@ -76,11 +81,12 @@ def min_width(cols: Sequence[Col], rows: Sequence[Sequence[str]], shown: Sequenc
 
 
 def fit_columns(console: Console, cols: Sequence[Col], row_groups: Sequence[Sequence[Sequence[str]]]) -> list[bool]:
-    """Which columns to show so that every group's table fits ``console.width``: drop the columns
-    with the highest ``drop`` first (ties: the rightmost first) until all fit or only required
-    ones are left."""
+    """Which columns to show so that every group's table fits ``console.width``: drop first the
+    droppable columns that hold no figure at all (every cell ``-`` or empty), then those with the
+    highest ``drop`` (ties: the rightmost first), until all fit or only required ones are left."""
     shown = [True] * len(cols)
-    order = sorted((i for i, c in enumerate(cols) if c.drop > 0), key=lambda i: (-cols[i].drop, -i))
+    blank = [all(_blank(r[i]) for rows in row_groups for r in rows) for i in range(len(cols))]
+    order = sorted((i for i, c in enumerate(cols) if c.drop > 0), key=lambda i: (not blank[i], -cols[i].drop, -i))
     while True:
         widest = max((min_width(cols, rows, shown) for rows in row_groups), default=0)
         if widest <= console.width or not order:
