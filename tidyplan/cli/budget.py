@@ -7,37 +7,46 @@ import dataclasses
 import re
 from typing import Optional, Sequence
 
+from tidyplan.cli.flags import shown
 from tidyplan.errors import TidyplanError
+from tidyplan.model import limits as L
 from tidyplan.model.scenario import BudgetModel, PlannerSpec
 
-_PART = re.compile(r"^\s*(?P<num>\d+(?:\.\d*)?|\.\d+)\s*(?P<unit>s|it)\s*$")
-_HELP = "expected seconds like 2s, iterations like 5000it, or both: 2s,5000it"
+_PART = re.compile(r"^\s*(?P<num>[0-9]+(?:\.[0-9]*)?|\.[0-9]+)\s*(?P<unit>s|it)\s*$", re.ASCII)
+_HELP = "expected seconds like 2s, iterations like 5000it, or both: 2s,5000it (digits 0-9)"
+_SECONDS = f"seconds must be more than 0 and at most {L.MAX_SECONDS:g} (a day)"
+_ITERATIONS = f"iterations must be a whole number 1..{L.MAX_ITERATIONS}"
 REFERENCE = "greedy"
 
 
 def parse_budget(text: str) -> BudgetModel:
-    """``"2s"`` -> seconds=2, ``"5000it"`` -> iterations=5000, ``"2s,5000it"`` -> both."""
+    """``"2s"`` -> seconds=2, ``"5000it"`` -> iterations=5000, ``"2s,5000it"`` -> both.
+
+    Digits are ASCII (0-9) and every value is checked against the file format's ranges
+    (``tidyplan.model.limits``), so a bad value is one ``TidyplanError`` naming ``--budget``."""
     seconds: Optional[float] = None
     iterations: Optional[int] = None
+    where = f"--budget {shown(text)}"
     for part in str(text).split(","):
         m = _PART.match(part)
         if m is None:
-            raise TidyplanError(f"--budget {text!r}: {_HELP}")
+            raise TidyplanError(f"{where}: {_HELP}")
         num, unit = m["num"], m["unit"]
         if unit == "s":
             if seconds is not None:
-                raise TidyplanError(f"--budget {text!r}: seconds given twice; {_HELP}")
-            seconds = float(num)
-            if seconds <= 0:
-                raise TidyplanError(f"--budget {text!r}: seconds must be positive; {_HELP}")
+                raise TidyplanError(f"{where}: seconds given twice; {_HELP}")
+            seconds = float(num)  # a huge number of digits reads as inf: out of range below
+            if not 0 < seconds <= L.MAX_SECONDS:
+                raise TidyplanError(f"{where}: {_SECONDS}; {_HELP}")
         else:
             if iterations is not None:
-                raise TidyplanError(f"--budget {text!r}: iterations given twice; {_HELP}")
+                raise TidyplanError(f"{where}: iterations given twice; {_HELP}")
             if "." in num:
-                raise TidyplanError(f"--budget {text!r}: iterations must be a whole number; {_HELP}")
-            iterations = int(num)
-            if iterations < 1:
-                raise TidyplanError(f"--budget {text!r}: iterations must be at least 1; {_HELP}")
+                raise TidyplanError(f"{where}: {_ITERATIONS}; {_HELP}")
+            digits = num.lstrip("0") or "0"
+            if len(digits) > len(str(L.MAX_ITERATIONS)) or not 1 <= int(digits) <= L.MAX_ITERATIONS:
+                raise TidyplanError(f"{where}: {_ITERATIONS}; {_HELP}")
+            iterations = int(digits)
     return BudgetModel(iterations=iterations, seconds=seconds)
 
 
