@@ -18,12 +18,16 @@ import numpy as np
 from matplotlib import animation
 from matplotlib.artist import Artist
 
-from tidyplan.errors import TidyplanError
-from tidyplan.model.simulate import K_TOSS, simulate
+from tidyplan.errors import InvalidPlanError, TidyplanError
+from tidyplan.model.actions import N_MOVES, action_name
+from tidyplan.model.paths import MOVE_LEN, move_target
+from tidyplan.model.simulate import K_TOSS, REASONS, Result, simulate
 from tidyplan.model.world import World
 from tidyplan.viz.draw import InstanceView, add_legend, instance_figure
 
 _EPS = 1e-9
+#: the simulator's reason code for an action after every object is done
+DONE_BEFORE = 9
 #: dots per inch of the frames
 DPI = 90
 
@@ -48,15 +52,44 @@ class Timeline:
         return self.off_floor_at > k
 
 
-def replay(world: World, name: str, actions: Sequence[int] | np.ndarray) -> Timeline:
+def replay(world: World, name: str, actions: Sequence[int] | np.ndarray, *, moves_after_done: bool = False) -> Timeline:
     """Judge ``actions`` with the simulator and take its trajectory as the ``Timeline``: the
-    animation draws exactly what the simulator replayed (an illegal plan raises ``InvalidPlanError``)."""
+    animation draws exactly what the simulator replayed (an illegal plan raises ``InvalidPlanError``).
+
+    ``moves_after_done``: moves may follow the last object done (``count_known: false``: the
+    robot looks on until it has seen the whole floor, SPEC 8). The plan up to the last object is
+    replayed by the simulator, the looking after it by the model's move rule on the cleared floor."""
     acts = np.asarray(actions, dtype=np.int64).ravel()
-    res = simulate(world, acts, planner=name)
+    res = simulate(world, acts, strict=not moves_after_done, planner=name)
     tr = res.trajectory
+    if not res.valid:
+        if res.reason == REASONS[DONE_BEFORE]:
+            return _looking_on(world, name, res, acts[len(tr.kind):])
+        simulate(world, acts, planner=name)  # raises the simulator's own InvalidPlanError
     end = tr.end
     events = end[tr.kind >= K_TOSS]  # every pick (toss or lift) and place
     return Timeline(name, end, tr.cell, tr.carried, tr.off_floor_at, events, float(res.t_total))
+
+
+def _looking_on(world: World, name: str, done: Result, moves: np.ndarray) -> Timeline:
+    """The timeline of ``done`` (a replay that ended with every object done) followed by
+    ``moves`` on the floor with no object left on it; anything but a legal move raises."""
+    tr = done.trajectory
+    free = world.static_free
+    cells, seconds = [int(tr.cell[-1])], []
+    for j, a in enumerate(moves):
+        nxt = move_target(free, world.width, world.height, cells[-1], int(a)) if 0 <= a < N_MOVES else -1
+        if nxt < 0:
+            raise InvalidPlanError(len(tr.kind) + j, action_name(int(a)),
+                                   "only moves may follow the last object done, and only legal ones "
+                                   f"(robot at {list(world.xy(cells[-1]))})", name)
+        cells.append(int(nxt))
+        seconds.append(world.s_per_cell * MOVE_LEN[int(a)])
+    end = np.concatenate([tr.end, tr.end[-1:] + np.cumsum(seconds)]) if len(tr.end) else np.cumsum(seconds)
+    events = tr.end[tr.kind >= K_TOSS]
+    cell = np.concatenate([tr.cell, cells[1:]]).astype(np.int64)
+    carried = np.concatenate([tr.carried, np.full(len(moves), -1, dtype=np.int64)])
+    return Timeline(name, end, cell, carried, tr.off_floor_at, events, float(end[-1]) if len(end) else 0.0)
 
 
 def _evenly(values: np.ndarray, k: int) -> np.ndarray:

@@ -97,21 +97,23 @@ def po_episode(world: World, planner: str, budget=None):
         sc = replace(sc, dynamics=DETERMINISTIC)
         world = World.from_scenario(sc)
     p = make_planner(planner) if isinstance(planner, str) else planner
+    name = planner if isinstance(planner, str) else getattr(p, "name", type(p).__name__)
     make = getattr(p, "observing_controller", None)
     if not callable(make):
         from tidyplan.planners.explore import observing_planners
 
-        raise TidyplanError(f"{planner} cannot act under partial observability; use one of: "
-                            f"{', '.join(observing_planners())}")
+        raise TidyplanError(f"planner {name!r} cannot act under partial observability (observe:): it needs every "
+                            f"object known up front; use one of: {', '.join(observing_planners())}")
     ctl = make(map_world(sc), sc.observe, p.resolve_budget(budget))
-    res = run_po_episode(world, ctl, np.random.default_rng(sc.mc_seed), planner=str(planner))
+    res = run_po_episode(world, ctl, np.random.default_rng(sc.mc_seed), planner=str(name))
     return world, res
 
 
-def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, max_frames: int = 400,
+def animate_po(world: World, planners: Sequence, path, *, fps: int = 10, max_frames: int = 400,
                unseen: str = "hidden", record: Optional[list] = None) -> tuple[Path, list]:
     """Animate ``planners`` exploring and tidying ``world`` (an ``observe:`` instance) side by side.
 
+    Each of ``planners`` is a planner name (its defaults) or ``(label, planner, budget)``.
     Returns (path, episode results). ``record``: if a list, each frame appends
     ``[(k, fogged bool[C]) per panel]``, ``k`` being the actions finished (for tests)."""
     from tidyplan.viz.animate import frame_schedule, open_writer, replay, set_panel_title, stage, write_frames
@@ -120,12 +122,16 @@ def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, ma
     if not planners:
         raise TidyplanError("animate_po: no planners given")
     writer = open_writer("animate_po", path, fps)
-    runs = [po_episode(world, name) for name in planners]
+    entries = [(p, p, None) if isinstance(p, str) else tuple(p) for p in planners]
+    names = [label for label, _, _ in entries]
+    runs = [po_episode(world, planner, budget) for _, planner, budget in entries]
     world = runs[0][0]
     results = [res for _, res in runs]
-    # the true actions are a plan of the noise-free truth: the one simulator validates the replay
+    # the true actions are a plan of the noise-free truth: the one simulator validates the replay;
+    # with count_known: false the robot goes on looking after the last object is done (SPEC 8)
     truth = World.from_scenario(replace(world.scenario, observe=None))
-    timelines = [replay(truth, name, res.actions) for name, res in zip(planners, results)]
+    looks_on = not world.scenario.observe.count_known
+    timelines = [replay(truth, name, res.actions, moves_after_done=looks_on) for name, res in zip(names, results)]
     times, hold = frame_schedule(timelines, max_frames, fps)
     radius = world.scenario.observe.radius
     fig, axes, views = stage(world, len(planners), f", sight radius {radius}")
@@ -147,15 +153,17 @@ def animate_po(world: World, planners: Sequence[str], path, *, fps: int = 10, ma
     return path, results
 
 
-def animate_fog_cli(world: World, names: Sequence[str], args, console) -> int:
-    """``tidyplan animate`` on an ``observe:`` scenario: the episodes with their fog, and a line each."""
+def animate_fog_cli(world: World, planners: Sequence, args, console) -> int:
+    """``tidyplan animate`` on an ``observe:`` scenario: the episodes with their fog, and a line each
+    (``planners`` as for ``animate_po``)."""
     if not world.scenario.dynamics.deterministic:
-        console.print("note: the animation replays the noise-free episode (dynamics: off)")
-    path, results = animate_po(world, names, args.out, fps=args.fps, max_frames=args.max_frames)
+        console.print("note: the animation replays the noise-free episode (dynamics: off)", markup=False)
+    path, results = animate_po(world, planners, args.out, fps=args.fps, max_frames=args.max_frames)
+    names = [p if isinstance(p, str) else p[0] for p in planners]
     for name, res in zip(names, results):
         console.print(f"{name}: t_total {res.t_total:.2f} s, {res.n_actions} actions, "
-                      f"{100 * res.seen_fraction:.1f}% of the floor seen")
-    console.print(f"wrote {path}")
+                      f"{100 * res.seen_fraction:.1f}% of the floor seen", markup=False)
+    console.print(f"wrote {path}", markup=False)
     return 0
 
 
