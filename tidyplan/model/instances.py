@@ -93,9 +93,15 @@ def scenario_instances(
     """
     _check_overrides(path, seed, episodes)
     if sf.sweep is not None:
-        from tidyplan.study.sweep import expand_sweep
+        from tidyplan.study.sweep import as_sweep_error, expand_sweep
 
-        return [sc for sub in expand_sweep(sf, path) for sc in scenario_instances(sub, seed=seed, episodes=episodes, path=path)]
+        out = []
+        for sub in expand_sweep(sf, path):
+            try:
+                out += scenario_instances(sub, seed=seed, episodes=episodes, path=path)
+            except ScenarioError as exc:
+                raise as_sweep_error(exc, sub) from None
+        return out
     random = sf.random is not None or sf.robot.start is None or not isinstance(sf.receptacles, dict)
     if not random:
         sc = explicit_instance(sf, sf.robot.start, path=path)

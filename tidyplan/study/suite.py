@@ -37,7 +37,7 @@ def prepare_study(path, planner_names: Sequence[str] = (), *, seed: Optional[int
         if sf.observe is not None:
             from tidyplan.model.scenario import check_observing_planners
 
-            check_observing_planners(specs, str(path), lambda i: f"planner {specs[i].name!r}")
+            check_observing_planners(specs, str(path), lambda i: "--planner")  # the file's own were checked at load
         tasks += expand_tasks(insts, specs, str(path))
     return Study(str(path), sfs, tasks)
 

@@ -9,6 +9,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from tidyplan.errors import ScenarioError
+from tidyplan.model import limits as L
 from tidyplan.study.runner import Record
 from tidyplan.model.scenario import ScenarioFile, check_semantics, load_scenarios
 
@@ -20,6 +21,8 @@ def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
     sw = sf.sweep
     if sw is None:
         raise ScenarioError(path, "sweep", "required field is missing; expected a sweep: section")
+    if sw.seed + sw.seeds - 1 > L.MAX_SEED:  # checked here, in the sweep's words, not as the random.seed it becomes
+        raise ScenarioError(path, "sweep.seed", f"seed + seeds - 1 must be at most {L.MAX_SEED}; use a smaller seed")
     n_obstacles = len(sf.obstacle_cells)
     out = []
     for i, size in enumerate(sw.size):
@@ -35,9 +38,27 @@ def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
                               "episodes": sw.seeds}
             sub = ScenarioFile.model_validate(data)
             sub = sub.model_copy(update={"name": f"{sf.name}-{size}x{size}-{n}", "planners": sf.planners})
-            check_semantics(sub, path)
+            try:
+                check_semantics(sub, path)
+            except ScenarioError as exc:
+                raise as_sweep_error(exc, sub) from None
             out.append(sub)
     return out
+
+
+#: the fields of a sweep setting (a random: file) as the sweep file names them
+_SWEEP_FIELDS = {"random": "sweep", "random.seed": "sweep.seed", "random.episodes": "sweep.seeds",
+                 "random.objects": "sweep.objects", "random.toss": "sweep.toss_fraction", "grid.size": "sweep.size"}
+
+
+def as_sweep_error(exc: ScenarioError, setting: ScenarioFile) -> ScenarioError:
+    """An error of one sweep setting in the sweep file's words: the field the user wrote
+    (``sweep.seed``, not the ``random.seed`` the setting is drawn with) and which setting it is."""
+    field = _SWEEP_FIELDS.get(exc.field)
+    if field is None:
+        return exc
+    what = f"size {setting.size[0]}, {setting.random.objects} objects" if setting.random is not None else setting.name
+    return type(exc)(exc.file, field, f"{what}: {exc.detail}")
 
 
 def load_sweep(path, *, allow_import: bool = False) -> list[ScenarioFile]:
