@@ -10,19 +10,36 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import sys
 import textwrap
 from dataclasses import replace
 from typing import Optional, Sequence
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from tidyplan import __version__
+from tidyplan.cli.console import make_console, print_table
+from tidyplan.cli.flags import (ECHO_CHARS, SCHEDULER_FORMS, check_out_dir, check_out_file, scheduler_address, shown,
+                                whole_number)
 from tidyplan.cli.tables import Col, fitted_table, fitted_tables
 from tidyplan.errors import TidyplanError
+from tidyplan.model import limits as L
 
 EXIT_USAGE = 2
+#: the longest FILE argument taken (Linux's PATH_MAX)
+MAX_PATH = 4096
+#: --workers: at most this many local processes
+MAX_WORKERS = 1024
+#: animate: the frame rate and frame cap it takes (every frame is held in memory until written)
+MAX_FPS, MAX_FRAMES = 100, 2000
+
+SEED = whole_number("--seed", 0, L.MAX_SEED)
+EPISODES = whole_number("--episodes", 1, L.MAX_EPISODES)
+EPISODE = whole_number("--episode", 0, L.MAX_EPISODES - 1)
+WORKERS = whole_number("--workers", 1, MAX_WORKERS)
 
 DESCRIPTION = """\
 tidyplan: plan how a mobile manipulator tidies a cluttered floor.
@@ -51,6 +68,8 @@ A planner entry in the file may give a budget ladder, one run per budget:
                                             {iterations: 1000}]}]
 --budget replaces the file's budgets (ladders included) for the --planner
 planners, or for all the file's planners but greedy when no --planner is given.
+Under observe: only the planners that act on what the robot has seen run
+(`tidyplan planners` names them), and frontier is the reference, not greedy.
 
 The first run after an install compiles numba kernels (about 2 min, once; it
 says so on stderr); `tidyplan warmup` does it ahead of time."""
@@ -69,16 +88,32 @@ BUDGET_HELP = ("compute budget replacing the file's budgets: seconds (2s), itera
                "(2s,5000it); for the --planner planners, else all the file's planners but greedy")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line: ``error`` raises ``TidyplanError`` (``main`` prints it
+    and exits 2) instead of printing the usage block, and values it echoes are cut short."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise TidyplanError(f"{_cut_echoes(message)} (see {self.prog} --help)")
+
+
+def _cut_echoes(message: str, limit: int = 300) -> str:
+    """``message`` with every quoted value and every word longer than ``ECHO_CHARS`` cut short,
+    then at most ``limit`` long."""
+    message = re.sub(r"'([^']{%d,})'" % (ECHO_CHARS + 1), lambda m: repr(m[1][: ECHO_CHARS - 5] + "..."), message)
+    message = re.sub(r"\S{%d,}" % (ECHO_CHARS + 1), lambda m: m[0][: ECHO_CHARS - 3] + "...", message)
+    return message if len(message) <= limit else message[: limit - 3] + "..."
+
+
 def _wrap(text: str) -> str:
     """A description wrapped to 78 columns (raw-description parsers keep line breaks as given)."""
     return textwrap.fill(" ".join(text.split()), 78)
 
 
 def _executor_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local worker processes (default: one per core; 1 = in this process)")
+    p.add_argument("--workers", type=WORKERS, default=None, metavar="N",
+                   help=f"local worker processes, 1..{MAX_WORKERS} (default: one per core; 1 = in this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (pip install 'tidyplan[dask]')")
+                   help=f"run on a Dask distributed scheduler: {SCHEDULER_FORMS} (pip install 'tidyplan[dask]')")
 
 
 def _allow_import_arg(p: argparse.ArgumentParser) -> None:
@@ -88,7 +123,7 @@ def _allow_import_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="tidyplan", description=DESCRIPTION,
+    p = _Parser(prog="tidyplan", description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"tidyplan {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -100,8 +135,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--planner", "-p", action="append", default=[], metavar="NAME",
                      help="planner to run (repeatable): a name from `tidyplan planners` or module:Class")
     run.add_argument("--json", action="store_true", help="print the records as one JSON array on stdout")
-    run.add_argument("--seed", type=int, default=None, help="base seed for random instances (episode k uses seed+k)")
-    run.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
+    run.add_argument("--seed", type=SEED, default=None,
+                     help=f"base seed for random instances, 0..{L.MAX_SEED} (episode k uses seed+k)")
+    run.add_argument("--episodes", type=EPISODES, default=None, metavar="K",
+                     help=f"number of random instances, 1..{L.MAX_EPISODES}")
     run.add_argument("--out", metavar="DIR", default=None,
                      help="write records.jsonl (as runs finish), records.csv and plots here; re-running with the "
                           "same DIR skips the runs already there")
@@ -112,8 +149,9 @@ def _parser() -> argparse.ArgumentParser:
     val = sub.add_parser("validate", help="check a scenario file and report its instances",
                          description="Validate a scenario file: schema, cells, names and feasibility.")
     val.add_argument("file", help="scenario YAML file")
-    val.add_argument("--seed", type=int, default=None, help="base seed for random instances")
-    val.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
+    val.add_argument("--seed", type=SEED, default=None, help=f"base seed for random instances, 0..{L.MAX_SEED}")
+    val.add_argument("--episodes", type=EPISODES, default=None, metavar="K",
+                     help=f"number of random instances, 1..{L.MAX_EPISODES}")
     val.add_argument("--allow-import", action="store_true",
                      help="let the file's planners: name module:Class planners (their modules are imported to "
                           "check them); without it such a file is refused and nothing is imported")
@@ -135,21 +173,27 @@ def _parser() -> argparse.ArgumentParser:
                                     "carried object rides on the robot, the trail and a clock in seconds are drawn. "
                                     "--vs puts a second planner beside it on the same instance.")
     an.add_argument("file", help="scenario YAML file")
-    an.add_argument("--planner", "-p", required=True, metavar="NAME", help="planner to animate")
-    an.add_argument("--vs", metavar="NAME", default=None, help="a second planner, drawn side by side")
+    an.add_argument("--planner", "-p", required=True, metavar="NAME",
+                    help="planner to animate: the file's planners: entry with this label, else the first of "
+                         "this name (its parameters and budget; a ladder's last budget); a planner the file "
+                         "does not list runs with its defaults, and the command says so")
+    an.add_argument("--vs", metavar="NAME", default=None, help="a second planner (chosen the same way), drawn "
+                                                               "side by side")
     an.add_argument("--out", required=True, metavar="FILE", help="output .gif (or .mp4 where ffmpeg exists)")
-    an.add_argument("--episode", type=int, default=0, metavar="K", help="which instance of the file (default 0)")
-    an.add_argument("--seed", type=int, default=None, help="base seed for random instances")
-    an.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
-    an.add_argument("--max-frames", type=int, default=400, help="frame cap; long plans are subsampled (default 400)")
+    an.add_argument("--episode", type=EPISODE, default=0, metavar="K", help="which instance of the file (default 0)")
+    an.add_argument("--seed", type=SEED, default=None, help=f"base seed for random instances, 0..{L.MAX_SEED}")
+    an.add_argument("--fps", type=whole_number("--fps", 1, MAX_FPS), default=10,
+                    help=f"frames per second, 1..{MAX_FPS} (default 10)")
+    an.add_argument("--max-frames", type=whole_number("--max-frames", 2, MAX_FRAMES), default=400,
+                    help=f"frame cap, 2..{MAX_FRAMES}; long plans are subsampled (default 400)")
     _allow_import_arg(an)
 
     sh = sub.add_parser("show", help="draw one instance as a PNG",
                         description="Draw one instance of a scenario file (obstacles, receptacles, objects, start).")
     sh.add_argument("file", help="scenario YAML file")
     sh.add_argument("--out", required=True, metavar="FILE", help="output PNG")
-    sh.add_argument("--episode", type=int, default=0, metavar="K", help="which instance of the file (default 0)")
-    sh.add_argument("--seed", type=int, default=None, help="base seed for random instances")
+    sh.add_argument("--episode", type=EPISODE, default=0, metavar="K", help="which instance of the file (default 0)")
+    sh.add_argument("--seed", type=SEED, default=None, help=f"base seed for random instances, 0..{L.MAX_SEED}")
     _allow_import_arg(sh)
 
     rep = sub.add_parser("reproduce", help="reproduce the seed paper's two published rows",
@@ -209,13 +253,13 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
                           refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else "")])
         table, _ = fitted_table(console, cols, cells, title=f"{args.file}: scalability ({len(records)} runs; "
                                                             "means over the seeds)")
-        console.print(table)
+        print_table(console, table)
         fits_t, fits_q = fit_growth(rows, "plan_s"), fit_growth(rows, "t_total")
         fit_cells = [[p, format_fit(fits_t.get(p, {})), format_fit(fits_q.get(p, {}))]
                      for p in dict.fromkeys(r["planner"] for r in rows)]
         fits, _ = fitted_table(console, [Col("planner", "left"), Col("planning time ~", "left"), Col("t_total ~", "left")],
                                fit_cells, title="fitted growth (log-log least squares over the settings)")
-        console.print(fits)
+        print_table(console, fits)
         from tidyplan.viz import plot_scaling
 
         files = [store.jsonl, store.csv]
@@ -249,15 +293,14 @@ class _Resumed:
                            markup=False, highlight=False, soft_wrap=True)
 
 
-def _with_budget(sfs, planners: Sequence[str], budget: Optional[str]):
-    """(scenario files, planner names) for prepare_study, with ``--budget`` written into each
-    file's planner list (then the names are already in it)."""
+def _with_budget(sfs, planners: Sequence[str], budget):
+    """(scenario files, planner names) for prepare_study, with ``--budget`` (a ``BudgetModel``,
+    parsed by ``_check_flags``) written into each file's planner list (then the names are already in it)."""
     if budget is None:
         return sfs, list(planners)
-    from tidyplan.cli.budget import override_budgets, parse_budget
+    from tidyplan.cli.budget import override_budgets
 
-    b = parse_budget(budget)
-    return [sf.model_copy(update={"planners": override_budgets(sf.planners, planners, b)}) for sf in sfs], []
+    return [sf.model_copy(update={"planners": override_budgets(sf.planners, planners, budget)}) for sf in sfs], []
 
 
 def _cold_note(err: Console) -> None:
@@ -282,55 +325,77 @@ def _explicit_note(sfs, args) -> Optional[str]:
 
 
 def _pick_instance(args):
-    from tidyplan.model.instances import load_instances
-    from tidyplan.model.limits import MAX_EPISODES
+    """(instance ``--episode`` of the file, the planners: list of the document it comes from)."""
+    from tidyplan.model.instances import scenario_instances
+    from tidyplan.model.scenario import load_scenarios
 
-    if not 0 <= args.episode < MAX_EPISODES:
-        raise TidyplanError(f"{args.file}: --episode: expected 0..{MAX_EPISODES - 1}, got {args.episode}")
-    insts = load_instances(args.file, seed=args.seed, episodes=None if args.seed is None else args.episode + 1,
-                           allow_import=getattr(args, "allow_import", False))
-    if not 0 <= args.episode < len(insts):
-        raise TidyplanError(f"{args.file}: --episode: expected 0..{len(insts) - 1}, got {args.episode}")
-    return insts[args.episode]
+    episodes = None if args.seed is None else args.episode + 1
+    found = [(sc, sf.planners) for sf in load_scenarios(args.file, allow_import=args.allow_import)
+             for sc in scenario_instances(sf, seed=args.seed, episodes=episodes, path=str(args.file))]
+    if not 0 <= args.episode < len(found):
+        raise TidyplanError(f"{args.file}: --episode: expected 0..{len(found) - 1}, got {args.episode}")
+    return found[args.episode]
+
+
+@contextlib.contextmanager
+def _writing(out: str):
+    """An OS error while writing ``--out`` (a full disk, a place the checks up front could not
+    foresee) as one line naming the flag."""
+    try:
+        yield
+    except OSError as exc:
+        raise TidyplanError(f"--out {shown(out)}: cannot write it ({exc.strerror or exc}); choose another place") from None
 
 
 def _cmd_show(args, console: Console) -> int:
     from tidyplan.viz import save_instance_png
     from tidyplan.model.world import World
 
-    if not args.out.lower().endswith(".png"):
-        raise TidyplanError(f"--out {args.out}: expected a .png file name")
-    path = save_instance_png(World.from_scenario(_pick_instance(args)), args.out)
-    console.print(f"wrote {path}")
+    sc, _ = _pick_instance(args)
+    with _writing(args.out):
+        path = save_instance_png(World.from_scenario(sc), args.out)
+    console.print(f"wrote {path}", markup=False)
     return 0
 
 
-def _cmd_animate(args, console: Console) -> int:
+def _cmd_animate(args, console: Console, err: Console) -> int:
+    from tidyplan.cli.file_planners import choose
     from tidyplan.model.mdp import CleanupMDP
-    from tidyplan.planners.base import make_planner
+    from tidyplan.model.scenario import check_observing_planners
     from tidyplan.model.simulate import simulate
-    from tidyplan.viz import animate_plans, check_animation_path
     from tidyplan.model.world import World
+    from tidyplan.planners.base import make_planner
+    from tidyplan.study.runner import budget_from_spec
+    from tidyplan.viz import animate_plans, check_animation_path
 
-    if not args.out.lower().endswith((".gif", ".mp4")):
-        raise TidyplanError(f"--out {args.out}: expected a .gif or .mp4 file name")
     check_animation_path(args.out)  # a missing ffmpeg fails now, not after the planning
-    world = World.from_scenario(_pick_instance(args))
-    names = [args.planner] + ([args.vs] if args.vs else [])
-    planners = [(n, make_planner(n)) for n in names]  # fail on a bad name before any planning
-    if world.scenario.observe is not None:  # draw what the robot has seen: tidyplan/viz/fog.py
+    sc, specs = _pick_instance(args)
+    world = World.from_scenario(sc)
+    chosen = [choose(args.planner, specs)] + ([choose(args.vs, specs, "--vs")] if args.vs else [])
+    if sc.observe is not None:
+        check_observing_planners([c.spec for c in chosen], str(args.file),
+                                 lambda i: "--planner" if i == 0 else "--vs")
+    # fail on a bad name or parameter before any planning
+    entries = [(c.label, make_planner(c.spec.name, **c.spec.params),
+                budget_from_spec(None if c.budget is None else c.budget.model_dump())) for c in chosen]
+    for c in chosen:
+        if c.note:
+            err.print(c.note, markup=False, highlight=False)
+    if sc.observe is not None:  # draw what the robot has seen: tidyplan/viz/fog.py
         from tidyplan.viz.fog import animate_fog_cli
 
-        return animate_fog_cli(world, names, args, console)
-    _cold_note(Console(stderr=True, emoji=False))
+        with _writing(args.out):
+            return animate_fog_cli(world, entries, args, console)
+    _cold_note(err)
     plans = []
-    for name, planner in planners:
-        plan = planner.plan(CleanupMDP(world), None)
-        res = simulate(world, plan.actions, planner=name)
-        plans.append((name, plan.actions))
-        console.print(f"{name}: t_total {res.t_total:.2f} s")
-    path = animate_plans(world, plans, args.out, fps=args.fps, max_frames=args.max_frames)
-    console.print(f"wrote {path}")
+    for label, planner, budget in entries:
+        plan = planner.plan(CleanupMDP(world), budget)
+        res = simulate(world, plan.actions, planner=label)
+        plans.append((label, plan.actions))
+        console.print(f"{label}: t_total {res.t_total:.2f} s", markup=False)
+    with _writing(args.out):
+        path = animate_plans(world, plans, args.out, fps=args.fps, max_frames=args.max_frames)
+    console.print(f"wrote {path}", markup=False)
     return 0
 
 
@@ -361,7 +426,7 @@ def _cmd_reproduce(args, console: Console) -> int:
               f"{100 * (r['canonical_greedy'] - r['canonical_vi']) / r['canonical_greedy']:+.2f}%"] for r in rows]
     table, _ = fitted_table(console, cols, cells, title="The seed paper reproduced, and the same scenes in the "
                                                         "canonical model (seconds)")
-    console.print(table)
+    print_table(console, table)
     console.print("scene: (N, n_obj, n_t). paper: the published figures; seed: tidyplan.seed, the paper's own "
                   "model; greedy and vi (proven optimal): the canonical model on the same scenes.",
                   highlight=False)
@@ -381,7 +446,11 @@ def _cmd_planners(args, console: Console) -> int:
              for name in available_planners()]
     table, _ = fitted_table(console, [Col("name", "left"), Col("description", "left"), Col("default budget", "left", 1)],
                             cells, title="planners")
-    console.print(table)
+    print_table(console, table)
+    from tidyplan.planners.explore import observing_planners
+
+    console.print(f"under observe: (partial observability) these act on what the robot has seen: "
+                  f"{', '.join(observing_planners())}.", markup=False, highlight=False)
     console.print("`tidyplan planners NAME` lists a planner's parameters.", markup=False, highlight=False)
     return 0
 
@@ -407,7 +476,7 @@ def _cmd_planner_detail(name: str, console: Console) -> int:
     table, _ = fitted_table(console, [Col("parameter", "left"), Col("default", "left"), Col("type", "left", 1),
                                       Col("what", "left")],
                             [[p.name, p.default, p.type, p.help] for p in params], title="parameters")
-    console.print(table)
+    print_table(console, table)
     console.print(f"set them in a scenario file: planners: [{{name: {name}, {params[0].name}: {params[0].default}}}]",
                   markup=False, highlight=False)
     return 0
@@ -420,15 +489,16 @@ def _cmd_validate(args, console: Console) -> int:
     for sf in load_scenarios(args.file, allow_import=args.allow_import):
         insts = scenario_instances(sf, seed=args.seed, episodes=args.episodes, path=args.file)
         sc = insts[0]
+        ok = f"[green]ok[/green] {escape(str(args.file))}: {escape(sf.name)}:"  # names are not markup
         if sf.sweep is not None:
             sw = sf.sweep
-            console.print(f"[green]ok[/green] {args.file}: {sf.name}: sweep of {len(sw.size) * len(sw.objects)} "
+            console.print(f"{ok} sweep of {len(sw.size) * len(sw.objects)} "
                           f"setting(s), sizes {sw.size} x objects {sw.objects}, toss fraction {sw.toss_fraction:g}, "
                           f"{args.episodes or sw.seeds} seed(s) each from seed {sw.seed if args.seed is None else args.seed}: "
                           f"{len(insts)} instance(s), {len(sc.receptacles)} receptacles; all feasible",
                           markup=True, highlight=False)
         else:
-            console.print(f"[green]ok[/green] {args.file}: {sf.name}: {len(insts)} instance(s), {sc.width}x{sc.height} "
+            console.print(f"{ok} {len(insts)} instance(s), {sc.width}x{sc.height} "
                           f"grid, {sc.n_objects} objects ({sc.n_toss} toss), {len(sc.receptacles)} receptacles, "
                           f"{len(sc.obstacles)} obstacle cells; all feasible", highlight=False)
         imports = sorted({s.imports for s in sf.planners or () if s.imports})
@@ -443,9 +513,11 @@ def _fmt(x: Optional[float], spec: str = ".2f") -> str:
 
 
 #: the run summary's columns; ``drop`` says which go first on a narrow terminal
-_SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=2),
-                 Col("vs greedy"), Col("CRN Δ s", drop=4), Col("gap"), Col("cert. gap", drop=5),
-                 Col("bound", "left", drop=6), Col("plan s", drop=1), Col("optimal", drop=3), Col("regret")]
+#: (columns holding no figure at all go before any of these: tidyplan.cli.tables.fit_columns); outside
+#: observe:, cert. gap, the figure that bounds how far a plan is from optimal, stays longest
+_SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=4),
+                 Col("vs greedy"), Col("CRN Δ s", drop=3), Col("gap"), Col("cert. gap", drop=1),
+                 Col("bound", "left", drop=6), Col("plan s", drop=2), Col("optimal", drop=5), Col("regret")]
 #: under observe:, which columns go first on a narrow terminal (the others as in ``_SUMMARY_COLS``)
 _PO_DROP = {"bound": 8, "gap": 7, "optimal": 6, "cert. gap": 5, "plan s": 4, "±95%": 3, "CRN Δ s": 2}
 _MEANINGS = {
@@ -538,8 +610,6 @@ def _cmd_run(args, console: Console, err: Console) -> int:
     from tidyplan.study.store import ResultStore
     from tidyplan.study.suite import prepare_study, run_study
 
-    if args.episodes is not None and args.episodes < 1:
-        raise TidyplanError(f"{args.file}: --episodes: expected a positive integer, got {args.episodes}")
     sfs, names = _with_budget(load_scenarios(args.file, allow_import=args.allow_import), args.planner, args.budget)
     study = prepare_study(args.file, names, seed=args.seed, episodes=args.episodes, scenarios=sfs,
                           allow_import=args.allow_import)  # validates all
@@ -574,11 +644,11 @@ def _cmd_run(args, console: Console, err: Console) -> int:
                           markup=False, highlight=False)
             tables, explain = _summary_tables(console, records)
             for t in tables:
-                console.print(t)
+                print_table(console, t)
             console.print(explain, markup=False, highlight=False)
             for r in records:
                 if r.refused:
-                    console.print(f"[yellow]refused[/yellow] {r.planner} on {r.scenario} episode {r.episode}: {r.refused}")
+                    console.print(f"[yellow]refused[/yellow] {escape(f'{r.planner} on {r.scenario} episode {r.episode}: {r.refused}')}")
         if store is not None:
             from tidyplan.study.runner import enrich
             from tidyplan.viz import plot_budget_curves, plot_improvement
@@ -633,17 +703,46 @@ def _import_from_cwd(args) -> None:
             sys.path.insert(0, cwd)
 
 
+def _check_flags(args) -> None:
+    """Check the flags that name files, budgets and schedulers, before any file is read or planned;
+    ``--budget`` becomes a ``BudgetModel`` and ``--scheduler`` the address to connect to."""
+    file = getattr(args, "file", None)
+    if file is not None and len(file) > MAX_PATH:
+        raise TidyplanError(f"FILE {shown(file)}: a path of {len(file)} characters; expected the path of a scenario "
+                            f"file (at most {MAX_PATH} characters)")
+    for flag, given in (("--planner", getattr(args, "planner", None)), ("--vs", getattr(args, "vs", None)),
+                        ("NAME", getattr(args, "name", None))):
+        for name in [given] if isinstance(given, str) else given or ():
+            if not name.strip() or len(name) > L.MAX_STRING:
+                raise TidyplanError(f"{flag} {shown(name)}: expected a planner name of 1..{L.MAX_STRING} characters "
+                                    f"(tidyplan planners lists them) or module:Class")
+    if getattr(args, "budget", None) is not None:
+        from tidyplan.cli.budget import parse_budget
+
+        args.budget = parse_budget(args.budget)
+    if getattr(args, "scheduler", None) is not None:
+        args.scheduler = scheduler_address(args.scheduler)
+    out = getattr(args, "out", None)
+    if args.command in ("run", "sweep") and out is not None:
+        check_out_dir(out)
+    elif args.command == "show":
+        check_out_file(out, (".png",))
+    elif args.command == "animate":
+        check_out_file(out, (".gif", ".mp4"))
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``tidyplan`` command; returns the exit status."""
+    console = make_console()  # the terminal's width; piped: COLUMNS, else 80 (for tables)
+    err = make_console(stderr=True)
     parser = _parser()
-    args = parser.parse_args(argv)
-    console = Console(highlight=False, emoji=False)  # the terminal's width; piped: COLUMNS, else 80
-    err = Console(stderr=True, emoji=False)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_USAGE
-    _import_from_cwd(args)
     try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return EXIT_USAGE
+        _check_flags(args)
+        _import_from_cwd(args)
         if args.command == "run":
             return _cmd_run(args, console, err)
         if args.command == "validate":
@@ -653,7 +752,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if args.command == "show":
             return _cmd_show(args, console)
         if args.command == "animate":
-            return _cmd_animate(args, console)
+            return _cmd_animate(args, console, err)
         if args.command == "reproduce":
             return _cmd_reproduce(args, console)
         if args.command == "planners":
@@ -666,7 +765,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         err.print("tidyplan: interrupted", markup=False)
         return 130
-    parser.error(f"unknown command {args.command!r}")
+    err.print(f"tidyplan: error: unknown command {args.command!r}", markup=False, highlight=False)
     return EXIT_USAGE
 
 

@@ -92,6 +92,8 @@ def budget_text(budget) -> str:
 
 
 def summary_line(cls: type) -> str:
-    """The first line of the class docstring."""
-    doc = inspect.cleandoc(cls.__doc__ or "").splitlines()
-    return doc[0] if doc else ""
+    """The class docstring's first paragraph on one line (a summary that runs on past its first
+    line is kept whole, never cut mid-sentence), ````code```` marks dropped."""
+    doc = inspect.cleandoc(cls.__doc__ or "")
+    first = re.split(r"\n\s*\n", doc, maxsplit=1)[0]
+    return re.sub(r"``([^`]*)``", r"\1", " ".join(first.split()))
