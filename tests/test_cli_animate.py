@@ -115,7 +115,7 @@ def test_animate_draws_a_count_known_false_episode(write_yaml, tmp_path, capsys)
 
     p = write_yaml(UNCOUNTED)
     out = tmp_path / "u.gif"
-    assert main(["animate", str(p), "-p", "frontier", "--out", str(out), "--max-frames", "40"]) == 0
+    assert main(["animate", str(p), "-p", "frontier", "--out", str(out), "--max-frames", "20"]) == 0
     assert Image.open(out).n_frames > 2 and "frontier: t_total" in capsys.readouterr().out
     (sc,) = tp.load_instances(p)
     world, res = po_episode(World.from_scenario(sc), "frontier")
@@ -126,5 +126,5 @@ def test_animate_draws_a_count_known_false_episode(write_yaml, tmp_path, capsys)
     assert len(tl.end) == len(res.actions) > last_object
     assert tl.t_total == pytest.approx(res.t_total, abs=1e-9) and int(tl.cell[-1]) == res.path[-1]
     frames: list = []
-    animate_po(world, ["frontier"], tmp_path / "v.gif", max_frames=40, record=frames)
+    animate_po(world, ["frontier"], tmp_path / "v.gif", max_frames=20, record=frames)
     assert frames[-1][0][0] == len(res.actions)  # the last frame shows every action, the looking included
