@@ -4,6 +4,12 @@ import json
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Every property test is deterministic (the same examples on every run and machine) and keeps no
+# example database between runs; a test's own @settings override only the fields it names.
+settings.register_profile("tidyplan", derandomize=True, database=None)
+settings.load_profile("tidyplan")
 
 DATA = Path(__file__).parent / "data"
 GOLDEN = DATA / "golden"

@@ -155,6 +155,7 @@ FUZZ = settings(derandomize=True, max_examples=2500, deadline=None, database=Non
                 suppress_health_check=list(HealthCheck))
 
 
+@pytest.mark.slow
 @FUZZ
 @given(text=mutated_text())
 def test_loader_survives_mutated_files(tmp_path_factory, text):

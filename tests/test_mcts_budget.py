@@ -103,6 +103,7 @@ def test_setup_counts_against_the_budget(model, mode, floor, medium):
     assert clock.reads <= 12  # it stopped at once instead of working through its steps
 
 
+@pytest.mark.slow
 def test_more_fake_time_buys_search_and_a_better_plan(medium):
     world, mdp = medium
     short, _ = _check_run(world, mdp, MCTSPlanner(), 0.05, 0.001)

@@ -168,6 +168,7 @@ def test_deterministic_for_a_seed():
     assert runs[0].stats["iterations"] == 800
 
 
+@pytest.mark.slow
 def test_larger_budget_is_never_worse():
     for seed in (4, 6):
         world = _cluttered(seed, n_obj=16)

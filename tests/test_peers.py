@@ -176,7 +176,7 @@ def _model_best(world, sm):
     return min(itertools.permutations(range(world.n_objects)), key=lambda o: tour_cost(np.asarray(o), *sm.arrays))
 
 
-@pytest.mark.parametrize("name", ["lkh", "ortools"])
+@pytest.mark.parametrize("name", ["lkh", pytest.param("ortools", marks=pytest.mark.slow)])
 def test_port_level_peers_solve_the_model_on_the_golden_set(name):
     """Solved on the port model, the peers reach the model's optimum (brute force over all orders;
     their own GTSP cost) and replay, never below the exact optimum."""
@@ -192,7 +192,8 @@ def test_port_level_peers_solve_the_model_on_the_golden_set(name):
         assert plan.stats["gtsp_cost"] == pytest.approx(best, abs=0.01), fig["file"]
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow),
+                                  pytest.param(3, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", ["lkh", "ortools"])
 def test_port_level_peers_on_random_small_floors(name, seed):
     """Replayed; never below the exact optimum (the DP); the port model's optimum reached (brute

@@ -70,7 +70,11 @@ def _reads_whole(text: str) -> None:
     assert not long, f"lines over {WIDTH} columns: {long}"
 
 
-@pytest.mark.parametrize("name", list(COMMANDS))
+#: Commands that run whole studies for tens of seconds: the slow tier.
+SLOW_COMMANDS = {"readme-quickstart"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_COMMANDS else n for n in COMMANDS])
 def test_documented_command_reads_whole(name, user_dir):
     argv, expect = COMMANDS[name]
     env = dict(os.environ, COLUMNS=str(WIDTH), PYTHONPATH=str(ROOT))  # this checkout's tidyplan

@@ -87,6 +87,7 @@ def test_toss_miss_is_refused_with_a_suggestion():
         solve_expected_values(mdp)
 
 
+@pytest.mark.slow
 def test_done_when_vi_lowest_and_expected_matches_monte_carlo():
     """slip 0.1, grasp_fail 0.1 on a small scenario: vi has the lowest mean t_total (within CI) and
     its expected time lies within the Monte Carlo CI of its own mean."""
