@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 import tidyplan as tp
 from tidyplan.errors import ScenarioError
 from tidyplan.model.observe import Knowledge, Observe, SightTable, observable_cells, sight_cells
-from tidyplan.model.scenario import parse_scenario
+from tidyplan.study.files import parse_scenario
 from tidyplan.model.world import World
 from tests.strategies import tiny_scenarios
 

@@ -30,10 +30,12 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("PLACE", "action_name", "pick"), "tidyplan.model.actions"),
     **dict.fromkeys(("InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
                      "TidyplanError", "UnknownPlannerError"), "tidyplan.errors"),
-    **dict.fromkeys(("load_instances", "scenario_instances"), "tidyplan.model.instances"),
+    "scenario_instances": "tidyplan.model.instances",
+    **dict.fromkeys(("load_instances", "load_scenario", "parse_scenario"), "tidyplan.study.files"),
     **dict.fromkeys(("CleanupMDP", "State"), "tidyplan.model.mdp"),
     **dict.fromkeys(("FieldCache", "distance_field"), "tidyplan.model.paths"),
-    **dict.fromkeys(("Budget", "GreedyPlanner", "Plan", "Planner", "available_planners", "make_planner",
+    "Budget": "tidyplan.budget",
+    **dict.fromkeys(("GreedyPlanner", "Plan", "Planner", "available_planners", "make_planner",
                      "register_planner", "resolve_planner"), "tidyplan.planners"),
     "MCTSPlanner": "tidyplan.planners.mcts.planner",
     "OrderingPlanner": "tidyplan.planners.ordering",
@@ -46,8 +48,7 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("Record", "RunTask", "execute"), "tidyplan.study.runner"),
     **dict.fromkeys(("prepare_study", "run_study"), "tidyplan.study.suite"),
     **dict.fromkeys(("DaskExecutor", "LocalExecutor"), "tidyplan.study.executors"),
-    **dict.fromkeys(("ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile", "load_scenario", "parse_scenario"),
-                    "tidyplan.model.scenario"),
+    **dict.fromkeys(("ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile"), "tidyplan.model.scenario"),
     **dict.fromkeys(("Result", "simulate"), "tidyplan.model.simulate"),
     **dict.fromkeys(("World", "check_feasible", "feasibility_report"), "tidyplan.model.world"),
 }
@@ -109,18 +110,20 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
                          TidyplanError, UnknownPlannerError)
     from tidyplan.study.executors import DaskExecutor, LocalExecutor  # noqa: F401
-    from tidyplan.model.instances import load_instances, scenario_instances  # noqa: F401
+    from tidyplan.model.instances import scenario_instances  # noqa: F401
+    from tidyplan.study.files import load_instances, load_scenario, parse_scenario  # noqa: F401
     from tidyplan.model.mdp import CleanupMDP, State  # noqa: F401
     from tidyplan.search import evaluate_order  # noqa: F401
     from tidyplan.model.paths import FieldCache, distance_field  # noqa: F401
-    from tidyplan.planners import (Budget, GreedyPlanner, Plan, Planner, available_planners, make_planner,  # noqa: F401
+    from tidyplan.budget import Budget  # noqa: F401
+    from tidyplan.planners import (GreedyPlanner, Plan, Planner, available_planners, make_planner,  # noqa: F401
                            register_planner, resolve_planner)
     from tidyplan.planners.mcts.planner import MCTSPlanner  # noqa: F401
     from tidyplan.planners.ordering import OrderingPlanner  # noqa: F401
     from tidyplan.planners.rtdp.planner import RTDPPlanner  # noqa: F401
     from tidyplan.planners.vi.planner import ValueIterationPlanner, ValueTable, solve_values  # noqa: F401
     from tidyplan.study.runner import Record, RunTask, execute  # noqa: F401
-    from tidyplan.model.scenario import ObjectSpec, PlannerSpec, Scenario, ScenarioFile, load_scenario, parse_scenario  # noqa: F401
+    from tidyplan.model.scenario import ObjectSpec, PlannerSpec, Scenario, ScenarioFile  # noqa: F401
     from tidyplan.model.simulate import Result, simulate  # noqa: F401
     from tidyplan.study.suite import prepare_study, run_study  # noqa: F401
     from tidyplan.model.world import World, check_feasible, feasibility_report  # noqa: F401

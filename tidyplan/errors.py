@@ -42,3 +42,12 @@ class PlannerRefusedError(TidyplanError):
 
 class UnknownPlannerError(TidyplanError):
     """A planner name that neither the registry, the entry points nor ``module:Class`` resolve."""
+
+
+class PlannerParameterError(UnknownPlannerError, ValueError):
+    """A planner parameter outside its declared range (``tidyplan.planners.params``).
+
+    A ``ValueError`` for the Python API and an ``UnknownPlannerError`` (what ``make_planner``
+    raises for bad parameters), so the command line reports it in one line with exit code 2.
+    The message names the planner and the parameter, the allowed range and the value given.
+    """

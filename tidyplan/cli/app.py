@@ -282,8 +282,8 @@ def _explicit_note(sfs, args) -> Optional[str]:
 
 
 def _pick_instance(args):
-    from tidyplan.model.instances import load_instances
     from tidyplan.model.limits import MAX_EPISODES
+    from tidyplan.study.files import load_instances
 
     if not 0 <= args.episode < MAX_EPISODES:
         raise TidyplanError(f"{args.file}: --episode: expected 0..{MAX_EPISODES - 1}, got {args.episode}")
@@ -415,7 +415,7 @@ def _cmd_planner_detail(name: str, console: Console) -> int:
 
 def _cmd_validate(args, console: Console) -> int:
     from tidyplan.model.instances import scenario_instances
-    from tidyplan.model.scenario import load_scenarios
+    from tidyplan.study.files import load_scenarios
 
     for sf in load_scenarios(args.file, allow_import=args.allow_import):
         insts = scenario_instances(sf, seed=args.seed, episodes=args.episodes, path=args.file)
@@ -534,7 +534,7 @@ def _estimate_note(study, workers: int) -> Optional[str]:
 
 def _cmd_run(args, console: Console, err: Console) -> int:
     from tidyplan.study.executors import make_executor
-    from tidyplan.model.scenario import load_scenarios
+    from tidyplan.study.files import load_scenarios
     from tidyplan.study.store import ResultStore
     from tidyplan.study.suite import prepare_study, run_study
 

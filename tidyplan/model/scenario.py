@@ -5,6 +5,13 @@ instances. A ``Scenario`` is one concrete instance: every cell fixed, ready to c
 Every validation failure becomes a ``ScenarioError`` naming the file, the field and the fix. A
 ``Scenario`` built in code is checked by the same rules (the same field models and the same
 ``Layout`` of cells) as one loaded from a file. Limits live in ``tidyplan.model.limits``.
+
+The ``planners:`` entries are checked here for their shape (names, budgets, labels) and for the
+import gate (a ``module:Class`` name is refused unless ``allow_import``, decided from the name
+alone); their names and parameters are checked against the planner registry one layer up, by
+``tidyplan.planners.specs`` (which ``tidyplan.study.files``, the loader of ``tidyplan.load_scenario``,
+``tidyplan.parse_scenario``, ``tidyplan.load_instances`` and the command line, runs on every file),
+so that nothing in ``tidyplan.model`` imports a planner.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from pydantic import (
     Field,
     ValidationError,
     field_validator,
+    model_validator,
 )
 from typing_extensions import Annotated
 
@@ -221,8 +229,22 @@ class ObserveModel(_Model):
 
 
 class BudgetModel(_Model):
+    """One budget of a file: iterations and/or seconds; at least one (an empty budget would be
+    unlimited, and an anytime planner would never return)."""
+
     iterations: Optional[Annotated[int, Int(1, L.MAX_ITERATIONS)]] = None
     seconds: Optional[Annotated[float, Float(0, L.MAX_SECONDS, open_low=True)]] = None
+
+    @model_validator(mode="after")
+    def _not_empty(self) -> "BudgetModel":
+        if self.iterations is None and self.seconds is None:
+            raise ValueError(EMPTY_BUDGET)
+        return self
+
+
+#: Why a budget with neither field is refused, and what to write instead.
+EMPTY_BUDGET = ("an empty budget sets no limit; give seconds and/or iterations (e.g. {seconds: 2}), or leave "
+                "the budget out for the planner's default")
 
 
 MODELS: dict[str, type] = {
@@ -253,8 +275,9 @@ class PlannerSpec:
 
     @property
     def imports(self) -> Optional[str]:
-        """The module a ``module:Class`` name would import (None for registry and entry points)."""
-        return _import_of(self.name)
+        """The module a ``module:Class`` name would import (None for other names: registered
+        names never hold a ``:``)."""
+        return import_of(self.name)
 
 
 PLANNER_KEYS = ("name", "budget", "budgets", "label")
@@ -273,16 +296,25 @@ def did_you_mean(word: str, choices) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def _suggest(word: Any, choices) -> str:
+def suggest(word: Any, choices) -> str:
     """``; did you mean 'x'? expected one of: a, b`` (the first part only when one is close)."""
     hint = did_you_mean(str(word), choices)
     return (hint + " expected" if hint else "; expected") + f" one of: {', '.join(map(str, choices))}"
 
 
-def _import_of(name: str) -> Optional[str]:
-    from tidyplan.planners.base import module_to_import
+def import_of(name: str) -> Optional[str]:
+    """The module a planner name would import: the ``module`` of ``module:Class``, else None
+    (registry names never hold a ``:``; ``tidyplan.planners.base.register_planner`` refuses one)."""
+    return name.partition(":")[0] if ":" in name else None
 
-    return module_to_import(name)
+
+def import_problem(name: str, allow_import: bool) -> Optional[str]:
+    """Why a file may not name planner ``name`` without ``allow_import``: it would import a module."""
+    mod = import_of(name)
+    if mod is None or allow_import:
+        return None
+    return (f"planner {L.quote(name)} would import module {L.quote(mod)}; a scenario file imports no code unless "
+            f"you opt in: pass --allow-import (allow_import=True in Python) if you trust this file")
 
 
 def _budget(value: Any, path: str, fld: str) -> BudgetModel:
@@ -294,71 +326,11 @@ def _budget(value: Any, path: str, fld: str) -> BudgetModel:
         raise _from_validation_error(path, err, prefix=fld, model=BudgetModel) from None
 
 
-def _param_value_ok(v: Any, depth: int = 0) -> bool:
-    if v is None or isinstance(v, (bool, int)):
-        return True
-    if isinstance(v, float):
-        return np.isfinite(v)
-    if isinstance(v, str):
-        return len(v) <= L.MAX_STRING
-    if isinstance(v, list) and depth == 0:
-        return len(v) <= 1000 and all(_param_value_ok(x, 1) for x in v)
-    return False
-
-
-def _planner_parameters(cls: type) -> Optional[list[str]]:
-    """The keyword parameters a planner class takes (None when it takes any keyword)."""
-    import dataclasses
-    import inspect
-
-    if dataclasses.is_dataclass(cls):
-        return [f.name for f in dataclasses.fields(cls) if f.init]
-    try:
-        sig = inspect.signature(cls)
-    except (TypeError, ValueError):
-        return None
-    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-        return None
-    return [n for n, p in sig.parameters.items() if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
-
-
-def check_planner(name: str, params: dict, path: str, fld: str, *, allow_import: bool = False) -> type:
-    """Resolve planner ``name`` and check ``params`` against its parameters; ``module:Class``
-    names import nothing unless ``allow_import``. Raises ``ScenarioError`` at ``fld``."""
-    from tidyplan.errors import UnknownPlannerError
-    from tidyplan.planners.base import available_planners, resolve_planner
-
-    mod = _import_of(name)
-    if mod is not None and not allow_import:
-        raise ScenarioError(path, fld, f"planner {L.quote(name)} would import module {L.quote(mod)}; a scenario file "
-                                       f"imports no code unless you opt in: pass --allow-import (allow_import=True "
-                                       f"in Python) if you trust this file")
-    try:
-        cls = resolve_planner(name, allow_import=allow_import)
-    except UnknownPlannerError as exc:
-        if mod is None:
-            names = available_planners()
-            raise ScenarioError(path, fld, f"unknown planner {L.quote(name)}{_suggest(name, names)}, or module:Class") from None
-        raise ScenarioError(path, fld, L.clip(exc, 200)) from None
-    known = _planner_parameters(cls)
-    short = name if mod is None else name.rpartition(":")[2]
-    for k in params:
-        if known is not None and k not in known:
-            raise ScenarioError(path, f"{fld}.{L.quote(k, 40).strip(chr(39))}",
-                                f"unknown parameter of {short}{_suggest(k, list(PLANNER_KEYS) + known)}")
-        if not _param_value_ok(params[k]):
-            raise ScenarioError(path, f"{fld}.{k}", f"expected a number, string, true/false or a short list, "
-                                                  f"got {L.quote(params[k])}")
-    try:
-        cls(**params)
-    except Exception as exc:  # a planner's own parameter checks: refuse now, not at run time
-        raise ScenarioError(path, fld, f"bad parameters for planner {L.quote(name)}: {L.clip(exc, 200)}") from None
-    return cls
-
-
 def parse_planner(value: Any, path: str, fld: str, *, allow_import: bool = False,
                   check: bool = True) -> PlannerSpec:
-    """One entry of ``planners:`` as a PlannerSpec, with every problem at its exact field."""
+    """One entry of ``planners:`` as a PlannerSpec, with every problem of its shape at its exact
+    field; ``check``: also refuse a ``module:Class`` name unless ``allow_import`` (the name and
+    parameters are checked against the registry by ``tidyplan.planners.specs.check_planner``)."""
     if isinstance(value, str):
         name, rest = value, {}
     elif isinstance(value, dict):
@@ -387,7 +359,9 @@ def parse_planner(value: Any, path: str, fld: str, *, allow_import: bool = False
     if label is not None and not (isinstance(label, str) and 0 < len(label) <= L.MAX_STRING):
         raise ScenarioError(path, f"{fld}.label", f"expected a string of 1..{L.MAX_STRING} characters, got {L.quote(label)}")
     if check:
-        check_planner(name, params, path, fld, allow_import=allow_import)
+        problem = import_problem(name, allow_import)
+        if problem:
+            raise ScenarioError(path, fld, problem)
     return PlannerSpec(name, params, budget, budgets, label)
 
 
@@ -597,19 +571,25 @@ def validate_scenario(sc: Scenario) -> None:
 
 
 def _validate_observe(sc: Scenario, where: str) -> None:
-    ob = sc.observe
+    found = observe_problem(sc.observe, sc.reach if _is_int(sc.reach) else 1)
+    if found:
+        raise ScenarioError(where, *found)
+
+
+def observe_problem(ob: Any, reach: int) -> Optional[tuple[str, str]]:
+    """(field, why) when ``ob`` is not a valid ``Observe`` for a robot of ``reach`` (the file's
+    rules: ``ObserveModel`` and ``observe_radius_problem``), else None; None is valid (fully observed)."""
     if ob is None:
-        return
+        return None
     if not isinstance(ob, Observe):
-        raise ScenarioError(where, "observe", f"expected a tidyplan Observe or None, got {L.quote(ob)}")
+        return "observe", f"expected a tidyplan Observe or None, got {L.quote(ob)}"
     try:
         ObserveModel.model_validate({"radius": ob.radius, "occlusion": ob.occlusion, "count_known": ob.count_known})
     except ValidationError as err:
         e = err.errors(include_url=False)[0]
-        raise ScenarioError(where, f"observe.{e['loc'][0]}", _error_text(e)) from None
-    problem = observe_radius_problem(ob.radius, sc.reach if _is_int(sc.reach) else 1)
-    if problem:
-        raise ScenarioError(where, "observe.radius", problem)
+        return f"observe.{e['loc'][0]}", _error_text(e)
+    problem = observe_radius_problem(ob.radius, reach)
+    return ("observe.radius", problem) if problem else None
 
 
 def observe_radius_problem(radius: int, reach: int) -> Optional[str]:
@@ -618,22 +598,6 @@ def observe_radius_problem(radius: int, reach: int) -> Optional[str]:
         return (f"radius {radius} is less than the robot's reach {reach}; the robot must see every cell it can "
                 f"touch: use radius >= max(1, robot.reach) = {max(1, reach)}")
     return None
-
-
-def check_observing_planners(specs, path: str, fld_of=lambda i: f"planners[{i}]") -> None:
-    """Refuse planners that cannot act under partial observability, naming those that can."""
-    from tidyplan.planners.base import resolve_planner
-    from tidyplan.planners.explore import observing_planners
-
-    for i, s in enumerate(specs):
-        try:
-            cls = resolve_planner(s.name, allow_import=False)
-        except Exception:
-            continue  # a module:Class planner without --allow-import is refused elsewhere
-        if not callable(getattr(cls, "observing_controller", None)):
-            raise ScenarioError(path, fld_of(i), f"planner {L.quote(s.name)} cannot act under partial observability "
-                                                 f"(observe:): it needs every object known up front; use one of: "
-                                                 f"{', '.join(observing_planners())}")
 
 
 def _scenario_cell(c: Any, where: str, fld: str) -> Cell:
@@ -709,7 +673,7 @@ def _from_validation_error(path: str, err: ValidationError, prefix: str = "", mo
         pmodel = _model_at(ploc, root)
         allowed = list(getattr(pmodel, "model_fields", {})) if pmodel else []
         key = e["loc"][-1]
-        msg = f"unknown key {L.quote(key, 60)} {parent}" + (_suggest(key, allowed) if allowed else "")
+        msg = f"unknown key {L.quote(key, 60)} {parent}" + (suggest(key, allowed) if allowed else "")
     else:
         msg = _error_text(e)
     more = len(errors) - 1 - (1 if extra and missing else 0)  # a misspelt key is also a missing one
@@ -720,8 +684,9 @@ def _from_validation_error(path: str, err: ValidationError, prefix: str = "", mo
 def parse_scenario(data: Any, path: str = "<scenario>", *, allow_import: bool = False) -> ScenarioFile:
     """Validate already-parsed YAML data; raise ``ScenarioError`` naming ``path`` and the field.
 
-    Planner names are resolved and their parameters checked; a ``module:Class`` name imports its
-    module only with ``allow_import=True``."""
+    The ``planners:`` entries are checked for their shape and a ``module:Class`` name is refused
+    unless ``allow_import=True`` (nothing is imported here); ``tidyplan.study.files.parse_scenario``
+    (``tidyplan.parse_scenario``) also checks their names and parameters against the registry."""
     if data is None:
         raise ScenarioError(path, "", "file is empty; expected a mapping with grid, receptacles and objects (or random)")
     if not isinstance(data, dict):
@@ -751,8 +716,9 @@ def _read_documents(path: Union[str, Path]) -> list:
 def load_scenarios(path: Union[str, Path], *, allow_import: bool = False) -> list[ScenarioFile]:
     """Read and validate a scenario YAML file (SPEC section 7); a file may hold several scenarios
     as YAML documents separated by ``---`` (e.g. the paper's settings). Unnamed ones are named after
-    the file (``stem``, or ``stem-K`` for document K of several). ``module:Class`` planners import
-    nothing unless ``allow_import``."""
+    the file (``stem``, or ``stem-K`` for document K of several). ``module:Class`` planners are
+    refused unless ``allow_import``; names and parameters are checked against the registry by
+    ``tidyplan.study.files.load_scenarios``, which the command line and ``tidyplan.load_*`` use."""
     docs = _read_documents(path)
     stem = Path(path).stem
     out = []
@@ -808,8 +774,6 @@ def check_semantics(sf: ScenarioFile, path: str) -> None:
         problem = observe_radius_problem(sf.observe.radius, sf.robot.reach)
         if problem:
             raise ScenarioError(path, "observe.radius", problem)
-        if sf.planners:
-            check_observing_planners(sf.planners, path)
     if not isinstance(sf.receptacles, dict) and sf.random is None:
         raise ScenarioError(path, "receptacles", "a list of names is only allowed with random: instances; give {name: [x, y]}")
     if sf.objects is None and sf.random is None:

@@ -1,4 +1,5 @@
-"""Imports the built-in planners so that their ``register_planner`` decorators run."""
+"""Imports the built-in planners so that their ``register_planner`` decorators run (the package
+``tidyplan.planners`` imports this module, so every import of a planner module completes the registry)."""
 
 from tidyplan.planners import greedy  # noqa: F401
 import tidyplan.planners.vi.planner as value_iteration  # noqa: F401

@@ -1,125 +1,39 @@
-"""The planner plug-in interface: ``Planner``, ``Plan``, ``Budget`` and the registry.
+"""The planner plug-in interface: ``Planner``, ``Plan`` and the registry (``Budget``,
+``BudgetMeter`` and ``grace_seconds`` live in ``tidyplan.budget`` and are re-exported here).
 
-A planner holds parameters only (keyword-constructed dataclass fields with defaults);
-``plan(mdp, budget)`` returns a ``Plan`` of primitive actions with its statistics. The simulator,
-not the planner, says what the plan costs.
+A planner holds parameters only (keyword-constructed dataclass fields with defaults, each with
+its range declared beside it: ``tidyplan.planners.params``); ``plan(mdp, budget)`` returns a
+``Plan`` of primitive actions with its statistics. The simulator, not the planner, says what the
+plan costs.
 
-Names resolve, in order: the built-in registry (``register_planner``), the ``tidyplan.planners``
-entry-point group, then ``package.module:ClassName``.
+Names resolve, in order: the built-in registry (``register_planner``; the package
+``tidyplan.planners`` imports every built-in planner when it is first imported, so the registry is
+complete before any name is looked up), the ``tidyplan.planners`` entry-point group, then
+``package.module:ClassName``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
-import math
-import time
+import inspect
 from dataclasses import dataclass, field
 from importlib import metadata
 from typing import TYPE_CHECKING, Any, Callable, ClassVar, Optional
 
 import numpy as np
 
+from tidyplan.budget import Budget, BudgetMeter, check_budget, grace_seconds  # noqa: F401  (re-exported)
 from tidyplan.errors import InvalidPlanError, UnknownPlannerError
+from tidyplan.model.actions import plan_codes
+from tidyplan.planners.params import check_params
 
-if TYPE_CHECKING:  # pragma: no cover - the model is imported only when a planner runs
+if TYPE_CHECKING:  # pragma: no cover - names for type hints only
     from tidyplan.model.mdp import CleanupMDP
     from tidyplan.planners.policy import Controller
 
 ENTRY_POINT_GROUP = "tidyplan.planners"
-
-
-def grace_seconds(seconds: float) -> float:
-    """How far past a seconds budget a planner may return: ``max(0.05 s, 5% of seconds)``."""
-    return max(0.05, 0.05 * seconds)
-
-
-@dataclass(frozen=True)
-class Budget:
-    """Compute budget: iterations and/or wall seconds (either may be None = unlimited).
-
-    Immutable: a planner's default is ``None`` passed to ``plan`` (the only "use the default"
-    sentinel), never a shared instance. ``seconds`` covers everything ``plan`` does after it is
-    called, setup included; compiling kernels is never planning (``tidyplan.study.warmup``). A planner
-    returns by ``seconds + grace_seconds(seconds)``. What one *iteration* is differs per planner
-    (docs/plugins.md has the table). ``clock`` is injectable so tests can drive a seconds budget
-    deterministically.
-    """
-
-    iterations: Optional[int] = None
-    seconds: Optional[float] = None
-    clock: Callable[[], float] = field(default=time.perf_counter, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        it, sec = self.iterations, self.seconds
-        if it is not None and (isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < 1):
-            raise ValueError(f"Budget.iterations: expected a positive integer or None, got {it!r}")
-        if sec is not None and (isinstance(sec, bool) or not isinstance(sec, (int, float, np.floating))
-                                or not math.isfinite(sec) or sec <= 0):
-            raise ValueError(f"Budget.seconds: expected a positive finite number or None, got {sec!r}")
-
-    @property
-    def unlimited(self) -> bool:
-        return self.iterations is None and self.seconds is None
-
-    def start(self) -> "BudgetMeter":
-        """A meter whose clock starts now."""
-        return BudgetMeter(self)
-
-    def replace(self, **changes: Any) -> "Budget":
-        """A copy with some fields changed (the budget itself is frozen)."""
-        return dataclasses.replace(self, **changes)
-
-    def as_dict(self) -> dict:
-        return {"iterations": self.iterations, "seconds": self.seconds}
-
-
-class BudgetMeter:
-    """Counts iterations and elapsed time against a Budget, from the moment it is made.
-
-    ``deadline`` is the clock reading by which the seconds budget ends (None without one);
-    ``remaining()`` the seconds left; ``cut(what)`` notes a piece of work skipped or shortened to
-    meet the deadline, and ``report()`` is the record's ``stats.budget``.
-    """
-
-    def __init__(self, budget: Budget):
-        self.budget = budget
-        self.clock = budget.clock
-        self.t0 = budget.clock()
-        self.iterations = 0
-        self.deadline: Optional[float] = None if budget.seconds is None else self.t0 + budget.seconds
-        self.cuts: list[str] = []
-
-    def tick(self, n: int = 1) -> None:
-        self.iterations += n
-
-    @property
-    def elapsed(self) -> float:
-        return self.clock() - self.t0
-
-    def remaining(self) -> float:
-        """Seconds left of the seconds budget (inf without one; may be negative)."""
-        return math.inf if self.deadline is None else self.deadline - self.clock()
-
-    def time_up(self) -> bool:
-        return self.deadline is not None and self.clock() >= self.deadline
-
-    def exhausted(self) -> bool:
-        b = self.budget
-        if b.iterations is not None and self.iterations >= b.iterations:
-            return True
-        return self.time_up()
-
-    def cut(self, what: str) -> None:
-        """Record that ``what`` was skipped or shortened to keep the budget."""
-        if what not in self.cuts:
-            self.cuts.append(what)
-
-    def report(self) -> dict:
-        """``stats.budget``: what was asked, what was used, and what was cut to fit."""
-        b = self.budget
-        return {"requested_s": b.seconds, "requested_iterations": b.iterations,
-                "used_s": self.elapsed, "iterations": self.iterations, "cut": list(self.cuts)}
 
 
 @dataclass
@@ -136,12 +50,43 @@ class Plan:
     stats: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        arr = np.asarray(self.actions).ravel()
-        if arr.size and arr.dtype.kind not in "iu":
-            # a float code would be truncated into another action (9.7 -> pick(0)): a planner bug
-            raise InvalidPlanError(0, repr(arr[0].item()) if arr.dtype.kind != "O" else repr(arr[0]),
-                                   f"action codes must be integers, got an array of {arr.dtype}", self.planner)
-        self.actions = arr.astype(np.int64)
+        # the judge's rule (``model.actions.plan_codes``): a 1-D sequence of integer codes in range;
+        # nothing truncated (9.7 -> pick(0)), wrapped (a uint64 code -> a negative one) or flattened
+        codes, bad, reason, shown = plan_codes(self.actions)
+        if bad >= 0:
+            raise InvalidPlanError(bad, shown, reason, self.planner)
+        self.actions = codes
+
+
+def _checking_budget(fn: Callable) -> Callable:
+    """``fn`` (a planner's ``plan``, ``controller`` or ``observing_controller``) with its ``budget``
+    argument checked first by ``Planner.checked_budget``; ``fn`` itself when it takes none."""
+    params = list(inspect.signature(fn).parameters.values())
+    pos = next((i for i, p in enumerate(params) if p.name == "budget"), None)
+    if pos is None:
+        return fn
+    default = params[pos].default if params[pos].default is not inspect.Parameter.empty else None
+
+    @functools.wraps(fn)
+    def checked(self, *args, **kwargs):
+        budget = kwargs["budget"] if "budget" in kwargs else args[pos - 1] if len(args) >= pos else default
+        self.checked_budget(budget)
+        return fn(self, *args, **kwargs)
+
+    checked._checks_budget = True  # type: ignore[attr-defined]
+    return checked
+
+
+def _checking_params(post_init: Callable) -> Callable:
+    """A subclass's own ``__post_init__`` with the declared parameter ranges checked before it."""
+
+    @functools.wraps(post_init)
+    def checked(self) -> None:
+        check_params(self)
+        post_init(self)
+
+    checked._checks_params = True  # type: ignore[attr-defined]
+    return checked
 
 
 class Planner:
@@ -153,10 +98,17 @@ class Planner:
         @register_planner("my_planner")
         @dataclass
         class MyPlanner(Planner):
-            depth: int = 3
+            depth: int = P.integer(3, 1, 100)      # import tidyplan.planners.params as P
             def plan(self, mdp, budget=None):
                 ...
                 return Plan(actions, planner=self.name)
+
+    Two contracts hold for every subclass without its code doing anything: the fields declared with
+    a range (``tidyplan.planners.params``) are checked when the planner is constructed, before
+    the subclass's own ``__post_init__`` (``PlannerParameterError`` naming the parameter); and the
+    ``budget`` argument of ``plan``, ``controller`` and ``observing_controller`` is checked before
+    the method runs (``checked_budget``: None or a ``Budget``; an unlimited ``Budget()`` is
+    refused where ``needs_limit``).
     """
 
     name: ClassVar[str] = "planner"
@@ -166,6 +118,23 @@ class Planner:
     #: counts that budget when it warns up front about a long run); False for planners that stop
     #: as soon as they are done and treat the budget as a cap.
     spends_budget: ClassVar[bool] = False
+    #: True when an unlimited ``Budget()`` would never end the planner's work (an anytime search,
+    #: or one handed the budget): such a planner refuses ``Budget()`` with ValueError up front
+    #: instead of running forever (``None`` still means its ``default_budget``).
+    needs_limit: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        for meth in ("plan", "controller", "observing_controller"):
+            fn = cls.__dict__.get(meth)
+            if callable(fn) and not getattr(fn, "_checks_budget", False):
+                setattr(cls, meth, _checking_budget(fn))
+        post = cls.__dict__.get("__post_init__")
+        if callable(post) and not getattr(post, "_checks_params", False):
+            cls.__post_init__ = _checking_params(post)  # type: ignore[attr-defined]
+
+    def __post_init__(self) -> None:
+        check_params(self)
 
     def plan(self, mdp: "CleanupMDP", budget: Optional[Budget] = None) -> Plan:  # pragma: no cover - interface
         raise NotImplementedError
@@ -177,10 +146,25 @@ class Planner:
         noise or keep a search between decisions override it."""
         from tidyplan.planners.policy import ReplanController
 
+        self.checked_budget(budget)
         return ReplanController(self, budget, mdp)
 
+    def checked_budget(self, budget: Any) -> Optional[Budget]:
+        """``budget`` when this planner can work under it: None (its default) or a ``Budget``
+        (anything else: TypeError naming what was given); an unlimited ``Budget()`` is refused
+        with ValueError when ``needs_limit`` (the search would never end)."""
+        budget = check_budget(budget, self.name)
+        if budget is not None and budget.unlimited and type(self).needs_limit:
+            d = type(self).default_budget
+            default = ", ".join(f"{k}={v:g}" for k, v in d.as_dict().items() if v is not None) or "unlimited"
+            raise ValueError(f"{self.name}: an unlimited Budget() would never end its search; give seconds and/or "
+                             f"iterations (e.g. Budget(seconds=2)), or pass None for its default budget ({default})")
+        return budget
+
     def resolve_budget(self, budget: Optional[Budget]) -> Budget:
-        """The budget to plan with: ``budget``, or the planner's default when it is None."""
+        """The budget to plan with: ``budget`` (checked by ``checked_budget``), or the planner's
+        default when it is None."""
+        budget = self.checked_budget(budget)
         return type(self).default_budget if budget is None else budget
 
     def params(self) -> dict:
@@ -194,7 +178,10 @@ _REGISTRY: dict[str, type] = {}
 
 
 def register_planner(name: str) -> Callable[[type], type]:
-    """Class decorator: make a planner available under ``name``."""
+    """Class decorator: make a planner available under ``name`` (no ``:``, which would read as
+    ``module:Class``)."""
+    if not isinstance(name, str) or not name or ":" in name:
+        raise ValueError(f"register_planner: expected a name without ':' (that reads as module:Class), got {name!r}")
 
     def deco(cls: type) -> type:
         cls.name = name
@@ -214,15 +201,12 @@ def _entry_points() -> dict[str, Any]:
 
 def available_planners() -> list[str]:
     """Names of built-in and entry-point planners."""
-    from tidyplan.planners import _builtin  # noqa: F401  (registers the built-ins)
-
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
 def module_to_import(name: str) -> Optional[str]:
     """The module that resolving planner ``name`` would import: None for registry and entry-point
     names (and names without ``module:``), else the ``module`` of ``module:Class``."""
-    available_planners()  # registers the built-ins
     if name in _REGISTRY or ":" not in name or name in _entry_points():
         return None
     return name.partition(":")[0]
@@ -236,8 +220,6 @@ def resolve_planner(name: str, *, allow_import: bool = True) -> type:
     and ``--planner`` on the command line are the user's own choice, so they default to allowing
     it; names read from scenario files are gated earlier, by the loader (``allow_import=False``
     there unless the user passes ``--allow-import``)."""
-    from tidyplan.planners import _builtin  # noqa: F401
-
     if name in _REGISTRY:
         return _REGISTRY[name]
     eps = _entry_points()
@@ -261,11 +243,16 @@ def resolve_planner(name: str, *, allow_import: bool = True) -> type:
 
 
 def make_planner(name: str, *, allow_import: bool = True, **params: Any) -> Planner:
-    """Instantiate a planner by name with keyword parameters; bad parameters raise UnknownPlannerError.
-
-    ``allow_import`` as in ``resolve_planner``."""
+    """Instantiate a planner by name with keyword parameters. An unknown parameter raises
+    ``UnknownPlannerError``; a value outside its declared range ``PlannerParameterError`` (an
+    ``UnknownPlannerError`` and a ``ValueError``) naming the parameter. ``allow_import`` as in
+    ``resolve_planner``."""
     cls = resolve_planner(name, allow_import=allow_import)
     try:
         return cls(**params)
     except TypeError as exc:
         raise UnknownPlannerError(f"bad parameters for planner {name!r}: {exc}") from None
+
+
+__all__ = ["Budget", "BudgetMeter", "ENTRY_POINT_GROUP", "Plan", "Planner", "available_planners", "grace_seconds",
+           "make_planner", "module_to_import", "register_planner", "resolve_planner"]

@@ -20,7 +20,7 @@ from typing import Optional
 
 import numpy as np
 
-from tidyplan.planners.base import grace_seconds
+from tidyplan.budget import grace_seconds
 from tidyplan.search.construct import farthest_first, insertion
 from tidyplan.search.evaluate import OrderEvaluator
 from tidyplan.search.bounds.static import StaticModel, build_static, max_ports, octile_model, static_bytes

@@ -8,7 +8,8 @@ from typing import Callable, Optional, Sequence
 
 from tidyplan.model.instances import scenario_instances
 from tidyplan.study.runner import Record, RunTask, check_planners, expand_tasks, planner_specs
-from tidyplan.model.scenario import ScenarioFile, load_scenarios
+from tidyplan.model.scenario import ScenarioFile
+from tidyplan.study.files import load_scenarios
 from tidyplan.study.store import ResultStore
 
 
@@ -35,7 +36,7 @@ def prepare_study(path, planner_names: Sequence[str] = (), *, seed: Optional[int
         specs = planner_specs(planner_names, sf.planners, reference="frontier" if sf.observe is not None else "greedy")
         check_planners(specs)
         if sf.observe is not None:
-            from tidyplan.model.scenario import check_observing_planners
+            from tidyplan.planners.specs import check_observing_planners
 
             check_observing_planners(specs, str(path), lambda i: f"planner {specs[i].name!r}")
         tasks += expand_tasks(insts, specs, str(path))

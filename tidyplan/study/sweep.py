@@ -11,6 +11,7 @@ import numpy as np
 from tidyplan.errors import ScenarioError
 from tidyplan.study.runner import Record
 from tidyplan.model.scenario import ScenarioFile, check_semantics, load_scenarios
+from tidyplan.planners.specs import check_planner_specs
 
 
 def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
@@ -44,6 +45,8 @@ def load_sweep(path, *, allow_import: bool = False) -> list[ScenarioFile]:
     """The scenarios of a sweep file (every document must have a ``sweep:`` section)."""
     out = []
     for k, sf in enumerate(load_scenarios(path, allow_import=allow_import)):
+        # planners checked here rather than through study.files, which imports model.instances (which imports us)
+        check_planner_specs(sf, str(path), allow_import=allow_import)
         if sf.sweep is None:
             raise ScenarioError(str(path), "sweep", "required field is missing; tidyplan sweep needs a sweep: section "
                                                     "(e.g. sweep: {size: [25, 50], objects: [5, 10]}); use tidyplan run for plain files")

@@ -24,11 +24,13 @@ from typing import TYPE_CHECKING, ClassVar, Optional
 import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, TidyplanError
-from tidyplan.model.limits import available_memory, vi_states, vi_statuses
-from tidyplan.model.mdp import MAX_MASK_OBJECTS, CleanupMDP, State
+from tidyplan.model.mdp import CleanupMDP
 from tidyplan.model.paths import MOVE_LEN
+import tidyplan.planners.params as P
 import tidyplan.planners.vi.kernels as K
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+from tidyplan.planners.vi.values import (SUGGEST, ValueTable, check_size, estimate_size, n_statuses, place_arrays,
+                                         rollout_cap)
 
 if TYPE_CHECKING:  # pragma: no cover
     from tidyplan.planners.vi.stochastic import ExpectedTimeController
@@ -43,115 +45,6 @@ TIE_TOL = 1e-9
 #: Sweeps of ``method="sweep"`` with ``reward="time"`` stop once no value changes by more than this.
 TIME_SWEEP_TOL = 1e-9
 MAX_PAPER_SWEEPS = 100_000
-_SUGGEST = ("use a planner that does not enumerate the state space: 'rtdp' (exact on the states it "
-            "visits), 'mcts' or 'ordering'")
-
-
-# ----------------------------------------------------------------------------- sizes
-#: Statuses VI stores (``tidyplan.model.limits.vi_statuses``, the one state count).
-n_statuses = vi_statuses
-
-
-def estimate_size(world, method: str = "layered") -> tuple[int, int]:
-    """(states, bytes) that ``solve_values`` would allocate on ``world``, computed before allocating.
-
-    states = cells x statuses; bytes = the float64 value array (two for ``sweep``) plus the per-layer
-    workspace and the plan buffer. Python integers, so it never overflows.
-    """
-    C = world.n_cells
-    states = vi_states(world)
-    arrays = 2 if method == "sweep" else 1
-    workspace = 9 * C * 16 + C * (8 + 2)  # heap keys + values, init, free/settled masks
-    plan_buf = 8 * _rollout_cap(world)
-    return states, arrays * 8 * states + workspace + plan_buf
-
-
-def _rollout_cap(world) -> int:
-    """Longest plan without a repeated state: each of the n_toss + 2*n_place + 1 statuses along a
-    plan holds at most C cells. A greedy rollout that runs longer has looped."""
-    n_place = world.n_objects - int(np.count_nonzero(world.obj_toss))
-    return (world.n_objects + n_place + 1) * world.n_cells
-
-
-def check_size(world, method: str = "layered", max_memory: float = 2e9) -> tuple[int, int]:
-    """Refuse (``PlannerRefusedError``) an instance VI cannot hold; else return (states, bytes).
-
-    Refused: more than 62 objects (done masks are int64), an estimate over ``max_memory``, or one
-    over the memory the machine has available now (so the OOM killer never gets the process).
-    """
-    n = world.n_objects
-    if n > MAX_MASK_OBJECTS:
-        raise PlannerRefusedError(
-            f"vi: {n} objects; value iteration stores done masks as int64 and takes at most "
-            f"{MAX_MASK_OBJECTS} objects (and far fewer fit in memory); {_SUGGEST}"
-        )
-    states, nbytes = estimate_size(world, method)
-    limit, why = float(max_memory), f"max_memory={max_memory:.3g} bytes"
-    avail = available_memory()
-    if avail is not None and avail < limit:
-        limit, why = float(avail), f"the {avail / 1e9:.2f} GB of memory available now"
-    if nbytes > limit:
-        n_place = n - int(np.count_nonzero(world.obj_toss))
-        raise PlannerRefusedError(
-            f"vi: the state space has {states:,} states ({world.n_cells:,} cells x "
-            f"{n_statuses(n, n_place):,} object statuses) and needs about {nbytes / 1e9:.2f} GB "
-            f"({nbytes:,} bytes), over {why}; {_SUGGEST}, or raise max_memory"
-        )
-    return states, nbytes
-
-
-# ----------------------------------------------------------------------------- values
-@dataclass(frozen=True, eq=False)
-class ValueTable:
-    """Converged values of one instance, in min form (cost-to-go).
-
-    Attributes:
-        values: float64[S, C]: row = object status (``status_row``), column = robot cell. For
-            ``reward="time"`` the optimal seconds to finish; for ``reward="paper"`` the negated
-            discounted return. ``inf``: unreachable (cell not enterable) or no plan finishes.
-        reward, method, gamma: what was solved (``gamma`` is 1.0 for ``reward="time"``).
-        place_rank: int64[n], index of each place object among the place objects (-1 for toss).
-        costs: (c_move float64[8], c_toss, c_lift, c_place), the per-action costs used.
-        sweeps: Bellman sweeps run (0 for ``layered``); layers: status layers solved (``layered``).
-        solve_s: wall seconds of the solve; bytes: the size estimate checked before allocating.
-    """
-
-    values: np.ndarray
-    n_objects: int
-    reward: str
-    method: str
-    gamma: float
-    place_rank: np.ndarray
-    costs: tuple
-    sweeps: int
-    layers: int
-    solve_s: float
-    bytes: int
-
-    @property
-    def states(self) -> int:
-        return int(self.values.size)
-
-    def status_row(self, done: int, carried: int) -> int:
-        """Row of status (done mask, carried object or -1)."""
-        return int(K.status_index(np.int64(done), np.int64(carried), self.n_objects, self.place_rank))
-
-    def index(self, s: State) -> int:
-        """Flat slot of state ``s`` in ``values.ravel()``."""
-        return self.status_row(s.done, s.carried) * self.values.shape[1] + int(s.cell)
-
-    def value(self, s: State) -> float:
-        """Value of state ``s`` (seconds to finish for ``reward="time"``)."""
-        return float(self.values[self.status_row(s.done, s.carried), int(s.cell)])
-
-
-def place_arrays(world) -> tuple[np.ndarray, np.ndarray]:
-    place_obj = np.flatnonzero(~world.obj_toss).astype(np.int64)
-    place_rank = np.full(world.n_objects, -1, dtype=np.int64)
-    place_rank[place_obj] = np.arange(len(place_obj))
-    return place_rank, place_obj
-
-
 def _costs(world, reward: str) -> tuple:
     if reward == "time":
         return (MOVE_LEN * world.s_per_cell, float(world.t_toss), float(world.t_pick), float(world.t_pick))
@@ -194,7 +87,7 @@ def solve_values(mdp, *, reward: str = "time", method: str = "layered", gamma: f
         V = np.empty((S, C), dtype=np.float64)
         V_old = np.empty((S, C), dtype=np.float64) if method == "sweep" else None
     except MemoryError:
-        raise PlannerRefusedError(f"vi: could not allocate {nbytes:,} bytes for {S * C:,} states; {_SUGGEST}") from None
+        raise PlannerRefusedError(f"vi: could not allocate {nbytes:,} bytes for {S * C:,} states; {SUGGEST}") from None
     w = world
     sweeps = layers = 0
     if method == "layered":
@@ -208,7 +101,7 @@ def solve_values(mdp, *, reward: str = "time", method: str = "layered", gamma: f
         # paper: start from 0, as the seed does.
         V_old.fill(np.inf if reward == "time" else 0.0)
         stop = TIME_SWEEP_TOL if reward == "time" else tol
-        max_sweeps = _rollout_cap(world) + 2 if reward == "time" else MAX_PAPER_SWEEPS
+        max_sweeps = rollout_cap(world) + 2 if reward == "time" else MAX_PAPER_SWEEPS
         while True:
             err = K.sweep(w.static_free, w.obj_cell, w.obj_toss, w.obj_rec, w.rec_cell, np.int64(w.width),
                           np.int64(w.height), np.int64(w.reach), place_rank, place_obj, *costs, g, V_old, V)
@@ -232,7 +125,7 @@ def greedy_actions(mdp, table: ValueTable) -> np.ndarray:
     ``sweep``, or where the discount makes far rewards differ by less than ``TIE_TOL``).
     """
     world = mdp.world
-    out = np.empty(_rollout_cap(world), dtype=np.int64)
+    out = np.empty(rollout_cap(world), dtype=np.int64)
     k = K.greedy_rollout(*mdp.kernel_args, np.int64(world.start), table.place_rank, *table.costs, table.gamma,
                          table.values, TIE_TOL, out)
     if k == -2:
@@ -269,16 +162,16 @@ class ValueIterationPlanner(Planner):
         assert abs(tp.simulate(mdp.world, plan.actions).t_total - plan.stats["value"]) < 1e-6
     """
 
-    reward: str = "time"
-    method: str = "layered"
-    gamma: float = 0.9
-    tol: float = 1e-3
-    max_memory: float = 2e9
+    reward: str = P.choice("time", *REWARDS)
+    method: str = P.choice("layered", *METHODS)
+    gamma: float = P.number(0.9, 0, 1, open_lo=True)
+    tol: float = P.number(1e-3, 0, open_lo=True)
+    max_memory: float = P.number(2e9, 0, open_lo=True)
 
     iteration_means: ClassVar[str] = ("nothing: vi ignores the budget (its exact solve has a size known up front, "
                                       "refused beyond max_memory)")
 
-    def __post_init__(self) -> None:
+    def __post_init__(self) -> None:  # the ranges are checked first (Planner); then the one cross-field rule
         _check_params(self.reward, self.method, self.gamma, self.tol)
 
     def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:

@@ -25,7 +25,7 @@ from tidyplan.planners.base import Budget
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.model.paths import MOVE_LEN
 import tidyplan.planners.vi.kernels as K
-from tidyplan.planners.vi.planner import ValueTable, place_arrays, check_size, n_statuses
+from tidyplan.planners.vi.values import ValueTable, place_arrays, check_size, n_statuses
 
 INF = np.inf
 
