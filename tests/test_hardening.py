@@ -183,7 +183,7 @@ def test_misspelt_planner_and_parameter(write_yaml, capsys):
 
 def test_bad_planner_values_refused_at_load(write_yaml):
     e = refusal(write_yaml, BASE + "planners: [{name: vi, method: blah}]\n")
-    assert e.field == "planners[0]" and "blah" in e.detail
+    assert e.field == "planners[0].method" and "blah" in e.detail and "one of 'layered', 'sweep'" in e.detail
     e = refusal(write_yaml, BASE + "planners: [{name: mcts, budgets: [{iterations: 0}]}]\n")
     assert e.field == "planners[0].budgets[0].iterations"
 

@@ -214,5 +214,5 @@ def test_port_level_peers_on_random_small_floors(name, seed):
 def test_a_bad_model_name_is_a_clear_error():
     pytest.importorskip("elkai")
     world = _world(14, 3, 0)
-    with pytest.raises(tp.TidyplanError, match="model must be"):
-        tp.make_planner("lkh", model="cells").plan(tp.CleanupMDP(world))
+    with pytest.raises(tp.TidyplanError, match=r"lkh\.model: expected one of 'ports', 'jobs', got 'cells'"):
+        tp.make_planner("lkh", model="cells").plan(tp.CleanupMDP(world))  # refused when it is constructed

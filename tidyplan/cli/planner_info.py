@@ -1,6 +1,6 @@
 """What ``tidyplan planners NAME`` says about one planner, generated from the class itself.
 
-Parameters are the dataclass fields (name, default, type); each one's line of help comes from the
+Parameters are the dataclass fields (name, default, type or declared range); each one's line of help comes from the
 class docstring's ``Parameters:`` section, where lines read ``name: text`` (``a, b: text`` and
 ``a / b: text`` document several; deeper-indented lines continue the text). The listing cannot
 drift from the code: a field is listed whether or not it is documented ("(undocumented)"), and
@@ -74,11 +74,15 @@ def _type_name(t) -> str:
 
 
 def planner_params(cls: type) -> list[ParamDoc]:
-    """Every dataclass field of a planner class, in order, with its docstring help."""
+    """Every dataclass field of a planner class, in order, with its docstring help; the type is
+    the declared range where the field has one (``tidyplan.planners.params``: ``float >= 0``)."""
+    from tidyplan.planners.params import param_of
+
     if not dataclasses.is_dataclass(cls):
         return []
     docs = docstring_params(cls.__doc__)
-    return [ParamDoc(f.name, _default(f), _type_name(f.type), docs.get(f.name) or UNDOCUMENTED)
+    return [ParamDoc(f.name, _default(f), p.short() if (p := param_of(f)) is not None else _type_name(f.type),
+                     docs.get(f.name) or UNDOCUMENTED)
             for f in dataclasses.fields(cls) if f.init]
 
 

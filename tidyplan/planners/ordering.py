@@ -24,6 +24,8 @@ from typing import ClassVar, Optional
 
 import numpy as np
 
+import tidyplan.model.limits as L
+import tidyplan.planners.params as P
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.search.bounds import lower_bound_cells
 from tidyplan.search.port_bound import certify
@@ -77,27 +79,28 @@ class OrderingPlanner(Planner):
             refuses; over it with the model, it searches on octile distances instead.
     """
 
-    seed: int = 0
-    exact_max_s: float = 1.0
-    k_near: int = 12
-    epoch: int = 2000
-    t0: float = 0.05
-    t1: float = 0.001
-    ruin_max: int = 15
-    checkpoint: int = 0
-    lower_bound: bool = True
-    polish_evals: int = 300
-    polish_window: int = 6
-    polish_max_work: float = 1e5
-    max_memory: float = 2e9
-    bound: str = "port"
-    bound_share: float = 0.3
-    bound_max_s: float = 10.0
-    prove: bool = False
-    prove_share: float = 0.7
+    seed: int = P.seed()
+    exact_max_s: float = P.number(1.0, 0)
+    k_near: int = P.integer(12, 0, L.MAX_OBJECTS)
+    epoch: int = P.integer(2000, 1)
+    t0: float = P.number(0.05, 0, open_lo=True)
+    t1: float = P.number(0.001, 0, open_lo=True)
+    ruin_max: int = P.integer(15, 1, L.MAX_OBJECTS)
+    checkpoint: int = P.integer(0, 0)
+    lower_bound: bool = P.flag(True)
+    polish_evals: int = P.integer(300, 0)
+    polish_window: int = P.integer(6, 1, L.MAX_OBJECTS)
+    polish_max_work: float = P.number(1e5, 0)
+    max_memory: float = P.number(2e9, 0, open_lo=True)
+    bound: str = P.choice("port", "port", "assignment")
+    bound_share: float = P.number(0.3, 0, 1)
+    bound_max_s: float = P.number(10.0, 0)
+    prove: bool = P.flag(False)
+    prove_share: float = P.number(0.7, 0, 1)
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
     spends_budget: ClassVar[bool] = True
+    needs_limit: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "one LNS move (ruin-and-recreate, relocate or swap) priced on the port model"
 
     def plan(self, mdp: CleanupMDP, budget: Optional[Budget] = None) -> Plan:

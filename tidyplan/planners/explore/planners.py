@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Optional
 
+import tidyplan.planners.params as P
 from tidyplan.model.observe import Observe
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
@@ -58,11 +59,12 @@ class FrontierOrderingPlanner(_ExplorePlanner):
         exact_max_s: the ordering's exact-DP threshold (seconds; 0 = never).
     """
 
-    seed: int = 0
-    exact_max_s: float = 0.2
+    seed: int = P.seed()
+    exact_max_s: float = P.number(0.2, 0)
 
     default_budget: ClassVar[Budget] = Budget(seconds=0.3)
     spends_budget: ClassVar[bool] = True
+    needs_limit: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "per re-plan: one ordering LNS move"
 
     def tidy_planner(self) -> Planner:
@@ -98,10 +100,11 @@ class TourPlanner(_ExplorePlanner):
         exact_max_s: the endgame ordering's exact-DP threshold (seconds; 0 = never).
     """
 
-    seed: int = 0
-    exact_max_s: float = 0.2
+    seed: int = P.seed()
+    exact_max_s: float = P.number(0.2, 0)
 
     default_budget: ClassVar[Budget] = Budget(iterations=2000)
+    needs_limit: ClassVar[bool] = True  # the endgame ordering gets the budget
     iteration_means: ClassVar[str] = ("per decision: one improving move of the tour's local search (it "
                                       "stops at a local optimum); in the endgame, one ordering LNS move")
 

@@ -34,14 +34,18 @@ from typing import Any, ClassVar, Optional
 
 import numpy as np
 
+import tidyplan.model.limits as L
+import tidyplan.planners.params as P
+from tidyplan.budget import MAX_ITERATIONS
 from tidyplan.errors import PlannerRefusedError
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 from tidyplan.planners.mcts.costs import calibrate, exact_bytes, fallback_bytes, max_ports, static_bytes
 from tidyplan.planners.mcts.exact import EXACT_MAX_OBJECTS, ExactSearch, TreeController
 from tidyplan.planners.mcts.fallback import fallback_plan
-from tidyplan.planners.mcts.policies import parse_rollout
+from tidyplan.planners.mcts.policies import ROLLOUT_FORMS, parse_rollout, rollout_ok
 from tidyplan.planners.mcts.scale import PortSearch
 from tidyplan.planners.mcts.search import planner_rng
+
 
 @register_planner("mcts")
 @dataclass
@@ -91,30 +95,31 @@ class MCTSPlanner(Planner):
     ``stats["budget"]["cut"]`` says what was skipped.
     """
 
-    c: float = 1.0
-    max_depth: Optional[int] = None
-    rollout: Any = "auto"
-    seed: int = 0
-    reuse_tree: bool = True
-    reuse_max_nodes: int = 200_000
-    mode: str = "jobs"
-    model: str = "auto"
-    exact_max_work: float = 2e6
-    refine: bool = True
-    rerank: float = 0.02
-    width: int = 8
-    k_near: int = 12
-    max_objects: Optional[int] = None
-    stochastic_iterations: int = 300
-    stochastic_max_objects: int = 10
-    max_memory: float = 2e9
-    bound_share: float = 0.3
-    bound_max_s: float = 2.0
+    c: float = P.number(1.0, 0)
+    max_depth: Optional[int] = P.integer(None, 1, P.MAX_DEPTH, none=True)
+    rollout: Any = P.custom("auto", rollout_ok, ROLLOUT_FORMS)
+    seed: int = P.seed()
+    reuse_tree: bool = P.flag(True)
+    reuse_max_nodes: int = P.integer(200_000, 0)
+    mode: str = P.choice("jobs", "jobs", "primitive")
+    model: str = P.choice("auto", "auto", "exact", "static")
+    exact_max_work: float = P.number(2e6, 0)
+    refine: bool = P.flag(True)
+    rerank: float = P.number(0.02, 0)
+    width: int = P.integer(8, 1, L.MAX_OBJECTS)
+    k_near: int = P.integer(12, 0, L.MAX_OBJECTS)
+    max_objects: Optional[int] = P.integer(None, 0, none=True)
+    stochastic_iterations: int = P.integer(300, 1, MAX_ITERATIONS)
+    stochastic_max_objects: int = P.integer(10, 0)
+    max_memory: float = P.number(2e9, 0, open_lo=True)
+    bound_share: float = P.number(0.3, 0, 1)
+    bound_max_s: float = P.number(2.0, 0)
 
     iteration_means: ClassVar[str] = ("one UCT iteration (select, expand, leaf value, back-up); "
                                       "Budget.iterations is per decision")
     default_budget: ClassVar[Budget] = Budget(iterations=20_000)
     spends_budget: ClassVar[bool] = True
+    needs_limit: ClassVar[bool] = True
     static_budget: ClassVar[Budget] = Budget(seconds=2.0)
 
     # -- public API ------------------------------------------------------------------------------
@@ -215,8 +220,9 @@ class MCTSPlanner(Planner):
     def _budget(self, budget: Optional[Budget], model: str = "exact") -> Budget:
         """The budget to plan with: ``budget`` itself, or for None (the only "use the default" sentinel)
         ``static_budget`` on the static model and ``default_budget`` on the exact one. An unlimited
-        ``Budget()`` cannot bound an anytime search, so it gets the default too."""
-        if budget is None or budget.unlimited:
+        ``Budget()`` cannot bound an anytime search: it is refused (``Planner.checked_budget``)."""
+        budget = self.checked_budget(budget)
+        if budget is None:
             return self.static_budget if model == "static" else self.resolve_budget(None)
         return budget
 

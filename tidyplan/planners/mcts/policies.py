@@ -41,6 +41,20 @@ class Rollout:
         )
 
 
+#: What the planner's ``rollout`` parameter accepts (``rollout_ok``), in words.
+ROLLOUT_FORMS = ("'auto', 'greedy', 'ordering', 'random', a finite number of seconds >= 0, a function "
+                 "f(mdp, state) or an object with estimate_value(mdp, state)")
+
+
+def rollout_ok(spec: Any) -> bool:
+    """Whether ``spec`` is one of ``ROLLOUT_FORMS`` (the declared range of ``rollout``)."""
+    if isinstance(spec, str):
+        return spec.lower() in ("auto", "greedy", "ordering", "random")
+    if isinstance(spec, Real) and not isinstance(spec, (bool, np.bool_)):
+        return bool(np.isfinite(float(spec)) and float(spec) >= 0)
+    return callable(getattr(spec, "estimate_value", None)) or callable(spec)
+
+
 def parse_rollout(spec: Any) -> Rollout:
     """Turn the planner's ``rollout`` parameter into a ``Rollout``; raise ValueError if it is none of the forms."""
     if isinstance(spec, str):

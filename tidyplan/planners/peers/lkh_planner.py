@@ -45,7 +45,9 @@ from tidyplan.search.bounds import job_matrix
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, register_planner
-from tidyplan.planners.peers.common import PeerPlanner
+import tidyplan.model.limits as L
+import tidyplan.planners.params as P
+from tidyplan.planners.peers.common import MODELS, PeerPlanner
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
 BIG = 10**7  # an arc no order may use (unreachable on the static floor)
@@ -220,14 +222,14 @@ class LkhPlanner(PeerPlanner):
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
 
-    model: str = "ports"
-    k_near: int = 12
-    first_trials: int = 10
-    max_runs: int = 100
-    max_trials: int = 0
-    seed: int = 1
-    subgradient: bool = False
-    max_memory: float = 2e9
+    model: str = P.choice("ports", *MODELS)
+    k_near: int = P.integer(12, 0, L.MAX_OBJECTS)
+    first_trials: int = P.integer(10, 0)
+    max_runs: int = P.integer(100, 1)
+    max_trials: int = P.integer(0, 0)
+    seed: int = P.seed(1)
+    subgradient: bool = P.flag(False)
+    max_memory: float = P.number(2e9, 0, open_lo=True)
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
     iteration_means: ClassVar[str] = "one LKH-3 run (RUNS) on the port-level GTSP (or the job-level ATSP)"

@@ -38,7 +38,9 @@ from tidyplan.search.construct import farthest_first, insertion
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, register_planner
-from tidyplan.planners.peers.common import PeerPlanner
+import tidyplan.model.limits as L
+import tidyplan.planners.params as P
+from tidyplan.planners.peers.common import MODELS, PeerPlanner
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
 BIG = 10**9
@@ -238,9 +240,9 @@ class OrToolsPlanner(PeerPlanner):
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
 
-    model: str = "ports"
-    k_near: int = 12
-    max_memory: float = 2e9
+    model: str = P.choice("ports", *MODELS)
+    k_near: int = P.integer(12, 0, L.MAX_OBJECTS)
+    max_memory: float = P.number(2e9, 0, open_lo=True)
 
     default_budget: ClassVar[Budget] = Budget(seconds=10.0)
     iteration_means: ClassVar[str] = "one OR-Tools solution (its solution_limit)"

@@ -92,7 +92,7 @@ class PomcpController:
         if params.looks == "cover":  # the viewpoints of a greedy cover of the wanted cells, fixed for the episode
             self.views = np.array(greedy_cover(b.table, self.want0, stand, m.width), dtype=np.int64)
             self.B = len(self.views)
-        self.rng = np.array([params.seed * 7919 + 12345], dtype=np.uint64)
+        self.rng = np.array([(params.seed * 7919 + 12345) % (1 << 64)], dtype=np.uint64)
         self.tree: Optional[Tree] = None
         self.n_slots = -1
         self.queue: list[int] = []

@@ -5,10 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Optional
 
+import tidyplan.model.limits as L
+import tidyplan.planners.params as P
 from tidyplan.model.observe import Observe
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
 from tidyplan.planners.ordering import OrderingPlanner
+
+#: Most particles of the paired set drawn per decision (each holds a layout of the unseen objects).
+MAX_PAIRED = 100_000
 
 
 @register_planner("pomcp")
@@ -46,45 +51,26 @@ class PomcpPlanner(Planner):
             particle's root estimate, less particle 0's (how much harder that layout is).
     """
 
-    c_uct: float = 0.1
-    c_explore: float = 80.0
-    regions: int = 3
-    tiles: int = 5
-    max_depth: int = 6
-    max_nodes: int = 50_000
-    reuse_nodes: int = 10_000
-    seed: int = 0
-    exact_max_s: float = 0.02
-    leaf: str = "estimate"
-    path_k: int = 0
-    c_tour: float = 0.0
-    looks: str = "tiles"
-    paired: int = 300
-    control: bool = True
+    c_uct: float = P.number(0.1, 0)
+    c_explore: float = P.number(80.0, 0)
+    regions: int = P.integer(3, 1, L.MAX_OBJECTS)
+    tiles: int = P.integer(5, 1, L.MAX_SIDE)
+    max_depth: int = P.integer(6, 1, P.MAX_DEPTH)
+    max_nodes: int = P.integer(50_000, 1)
+    reuse_nodes: int = P.integer(10_000, 1)
+    seed: int = P.seed()
+    exact_max_s: float = P.number(0.02, 0)
+    leaf: str = P.choice("estimate", "estimate", "rollout")
+    path_k: int = P.integer(0, 0, L.MAX_SIDE)
+    c_tour: float = P.number(0.0, 0)
+    looks: str = P.choice("tiles", "tiles", "cover")
+    paired: int = P.integer(300, 0, MAX_PAIRED)
+    control: bool = P.flag(True)
 
     default_budget: ClassVar[Budget] = Budget(iterations=300)
     spends_budget: ClassVar[bool] = True
+    needs_limit: ClassVar[bool] = True
     iteration_means: ClassVar[str] = "per decision: one simulation (a particle down the macro tree and its leaf estimate)"
-
-    def __post_init__(self) -> None:
-        if self.leaf not in ("rollout", "estimate"):
-            raise ValueError(f"pomcp.leaf: expected 'rollout' or 'estimate', got {self.leaf!r}")
-        if self.looks not in ("tiles", "cover"):
-            raise ValueError(f"pomcp.looks: expected 'tiles' or 'cover', got {self.looks!r}")
-        if not isinstance(self.control, bool):
-            raise ValueError(f"pomcp.control: expected true or false, got {self.control!r}")
-        if isinstance(self.paired, bool) or not isinstance(self.paired, int) or self.paired < 0:
-            raise ValueError(f"pomcp.paired: expected an integer >= 0, got {self.paired!r}")
-        for name in ("regions", "tiles", "max_depth", "max_nodes", "reuse_nodes"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"pomcp.{name}: expected a positive integer, got {v!r}")
-        if isinstance(self.path_k, bool) or not isinstance(self.path_k, int) or self.path_k < 0:
-            raise ValueError(f"pomcp.path_k: expected an integer >= 0, got {self.path_k!r}")
-        for name in ("c_uct", "c_explore", "c_tour"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
-                raise ValueError(f"pomcp.{name}: expected a number >= 0, got {v!r}")
 
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
         """Fully observed: nothing to look for, so the plan is ``ordering``'s."""

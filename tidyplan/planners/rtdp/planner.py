@@ -32,6 +32,7 @@ from typing import Any, Callable, ClassVar, Optional, Union
 
 import numpy as np
 
+import tidyplan.planners.params as P
 from tidyplan.model.actions import PLACE
 from tidyplan.model.dynamics import outcomes as noisy_outcomes
 from tidyplan.errors import PlannerRefusedError, TidyplanError
@@ -45,6 +46,9 @@ import tidyplan.planners.rtdp.kernels as K
 from tidyplan.planners.base import Budget, BudgetMeter, Plan, Planner, grace_seconds, register_planner
 from tidyplan.search.baseline import baseline_actions
 
+#: What ``heuristic`` accepts, in words (its declared range).
+HEURISTIC_FORMS = (f"one of {', '.join(repr(k) for k in H.KINDS)}, a HeuristicTables built for the mdp, or a "
+                   "function f(mdp, state) -> seconds")
 #: A plan is reported optimal when its cost is within this many seconds of the certified lower bound.
 OPTIMAL_TOL = 1e-6
 
@@ -105,12 +109,13 @@ class RTDPPlanner(Planner):
     is listed in ``stats["budget"]["cut"]``.
     """
 
-    heuristic: Any = "relaxed"
-    epsilon: float = 1e-6
-    seed: int = 0
-    max_states: int = 20_000_000
-    backend: str = "auto"
-    max_memory: float = 2e9
+    heuristic: Any = P.custom("relaxed", lambda h: (h in H.KINDS) if isinstance(h, str) else (
+        isinstance(h, HeuristicTables) or callable(h)), HEURISTIC_FORMS)
+    epsilon: float = P.number(1e-6, 0)
+    seed: int = P.seed()
+    max_states: int = P.integer(20_000_000, 1)
+    backend: str = P.choice("auto", "auto", "numba", "python")
+    max_memory: float = P.number(2e9, 0, open_lo=True)
 
     default_budget: ClassVar[Budget] = Budget(seconds=300.0)
     iteration_means: ClassVar[str] = "one LRTDP trial (a greedy descent from the start and its CheckSolved labelling)"
