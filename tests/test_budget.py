@@ -107,7 +107,7 @@ def test_record_reports_the_budget_that_applied():
 
 
 def test_a_float_plan_is_refused_not_truncated():
-    with pytest.raises(tp.InvalidPlanError, match="integers"):
+    with pytest.raises(tp.InvalidPlanError, match="9.7 is not an integer"):
         tp.Plan(np.array([9.7, 8.0]))
     assert tp.Plan(np.array([], dtype=float)).actions.dtype == np.int64  # an empty plan is fine
     assert tp.Plan([1, 2, 3]).actions.tolist() == [1, 2, 3]

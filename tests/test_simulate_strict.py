@@ -42,7 +42,7 @@ def test_integral_floats_are_refused_by_dtype(world):
         simulate(world, np.asarray(COMPLETE, dtype=float))
     with pytest.raises(tp.InvalidPlanError, match="integer dtype, got bool"):
         simulate(world, np.array([True, False]))
-    with pytest.raises(tp.InvalidPlanError, match="integer dtype, got object"):
+    with pytest.raises(tp.InvalidPlanError, match=r"step 1 \(None\).*must be an integer, got NoneType"):
         simulate(world, [2, None])
     res = simulate(world, np.asarray(COMPLETE, dtype=float), strict=False)
     assert not res.valid and res.t_total == 0.0

@@ -19,7 +19,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from tidyplan.model.actions import PICK0, PLACE, action_name
+from tidyplan.model.actions import PICK0, PLACE, action_name, as_code
 from tidyplan.model.paths import DX, DY, MOVE_LEN, FieldCache
 
 if TYPE_CHECKING:  # pragma: no cover - world imports scenario, which imports dynamics, which uses this module
@@ -257,7 +257,10 @@ class CleanupMDP:
         return legal_kernel(*self._args, np.int64(s.cell), np.int64(s.done), np.int64(s.carried))
 
     def step(self, s: State, a: int) -> tuple[State, float]:
-        """Apply action ``a``; return the next state and the seconds it took. Illegal -> ValueError."""
+        """Apply action ``a``; return the next state and the seconds it took. ValueError when ``a``
+        is not an action code (``tidyplan.model.actions.code_problem``: no float, bool or string is
+        truncated into a code) or is illegal in ``s``."""
+        a = as_code(a, "CleanupMDP.step")
         self._need_mask()
         c, d, k, sec = step_kernel(*self._args, np.int64(s.cell), np.int64(s.done), np.int64(s.carried), np.int64(a))
         if sec < 0:

@@ -4,11 +4,13 @@ Every figure tidyplan reports is the ``t_total`` of a replay here, never a plann
 The replay keeps a per-object status array (not a bitmask), so it judges plans of any size, and it
 checks every action against the rules independently of the MDP kernels.
 
-The judge is strict about what a plan is: action codes must have an integer dtype (a float code
-is refused, never truncated: ``9.7`` is not ``pick(0)``, and even an integral ``9.0`` is refused,
-so that a planner's float arithmetic cannot slip through; convert with ``dtype=np.int64``), and
-a plan ends when its last object is done: any action after that is refused, not charged. An
-empty plan is an empty plan whatever its dtype.
+The judge is strict about what a plan is (``tidyplan.model.actions.plan_codes``, the one rule of
+what an action code is): a 1-D sequence of integer codes in ``0..MAX_CODE`` (a float code is
+refused, never truncated: ``9.7`` is not ``pick(0)``, and even an integral ``9.0`` is refused,
+so that a planner's float arithmetic cannot slip through; convert with ``dtype=np.int64``; a bool,
+a negative code, a uint64 code above int64 and a 2-D array are refused too), and a plan ends when
+its last object is done: any action after that is refused, not charged. An empty plan is an
+empty plan whatever its dtype.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Optional, Sequence
 import numba as nb
 import numpy as np
 
-from tidyplan.model.actions import action_name
+from tidyplan.model.actions import action_name, plan_codes
 from tidyplan.errors import InvalidPlanError
 from tidyplan.model.paths import SQRT2, move_target
 from tidyplan.model.world import World
@@ -158,34 +160,19 @@ class Result:
     trajectory: Optional[Trajectory] = field(default=None, repr=False, compare=False)
 
 
-def _shown(v) -> str:
-    return repr(v.item() if isinstance(v, np.generic) else v)
-
-
-def _action_codes(actions) -> tuple[np.ndarray, int, str, str]:
-    """``actions`` as int64 codes, or the longest integral prefix, the bad index, why and its text."""
-    arr = np.asarray(actions).ravel()
-    if arr.size == 0:
-        return np.zeros(0, dtype=np.int64), -1, "", ""
-    if arr.dtype.kind in "iu":
-        return arr.astype(np.int64), -1, "", ""
-    bad = 0
-    if arr.dtype.kind == "f":
-        with np.errstate(invalid="ignore"):
-            off = ~np.isfinite(arr) | (arr != np.floor(arr))
-        if off.any():
-            bad = int(np.argmax(off))
-            return (arr[:bad].astype(np.int64), bad, f"action code {float(arr[bad])!r} is not an integer "
-                    f"(plans of dtype {arr.dtype} are refused, never truncated)", repr(float(arr[bad])))
-    return (np.zeros(0, dtype=np.int64), bad, f"action codes must have an integer dtype, got {arr.dtype} "
-            "(convert integral codes with np.asarray(actions, dtype=np.int64))", _shown(arr[bad]))
+def _n_entries(actions) -> int:
+    """How many entries a refused plan has (0 when it is not even an array)."""
+    try:
+        return int(np.size(actions))
+    except (ValueError, TypeError):
+        return 0
 
 
 def simulate(world: World, actions: Sequence[int] | np.ndarray, *, strict: bool = True, planner: str = "") -> Result:
     """Replay ``actions`` from the start; raise ``InvalidPlanError`` on an illegal action, a
     non-integer action code, an action after the last object is done or an unfinished plan
     (``strict=False`` returns ``valid=False`` with the reason and the times of the valid prefix)."""
-    acts, dtype_step, dtype_reason, shown = _action_codes(actions)
+    acts, dtype_step, dtype_reason, shown = plan_codes(actions)
     if dtype_step >= 0 and strict:
         raise InvalidPlanError(dtype_step, shown, dtype_reason, planner)
     counts, path, bad_step, code, cells, held, kind, off = _replay(
@@ -218,7 +205,7 @@ def simulate(world: World, actions: Sequence[int] | np.ndarray, *, strict: bool 
         t_travel=t_travel,
         t_handling=t_handling,
         path_length_m=length_cells * world.scenario.cell_m,
-        n_actions=len(acts) if dtype_step < 0 else len(np.asarray(actions).ravel()),
+        n_actions=len(acts) if dtype_step < 0 else _n_entries(actions),
         path=path,
         valid=not reason,
         reason=reason,
