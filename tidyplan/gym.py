@@ -20,6 +20,11 @@ environment's generator (so ``reset(seed=s)`` gives the same floor and outcomes 
 ``k`` of ``tidyplan run``. A file with explicit objects (or a ``Scenario`` / ``World``) is one
 floor. Episodes are truncated after ``max_steps`` steps (default ``10 * cells * (objects + 1)``),
 which ``env.spec.max_episode_steps`` reports for ``gym.make``.
+
+Arguments are checked up front with a ``ValueError`` naming the argument (``episode``,
+``max_steps``, ``illegal_penalty``, ``options['episode']``, ...); an action is an action code by
+the one rule of ``tidyplan.model.actions`` (an integer, never a float or a bool: ``1.5`` is not
+move 1) inside the action space. The ``planners:`` of a file are not used (nor resolved) here.
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+import tidyplan.model.limits as L
+from tidyplan.model.actions import as_code
 from tidyplan.model.dynamics import sample_step
 from tidyplan.model.instances import load_instances, scenario_instances
 from tidyplan.model.mdp import legal_kernel
@@ -38,6 +45,20 @@ from tidyplan.model.scenario import Scenario, ScenarioFile, load_scenarios
 from tidyplan.model.world import World
 
 ENV_ID = "tidyplan/Cleanup-v0"
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def check_int(name: str, v, lo: int, hi: int, *, none: bool = False) -> Optional[int]:
+    """``v`` as an int when it is an integer in ``lo..hi`` (or None where allowed), else a
+    ``ValueError`` naming the argument ``name``."""
+    if v is None and none:
+        return None
+    if not (_is_int(v) and lo <= v <= hi):
+        raise ValueError(f"{name}: expected an integer in {lo}..{hi}{' or None' if none else ''}, got {v!r}")
+    return int(v)
 
 
 def _is_random(sf: ScenarioFile) -> bool:
@@ -59,26 +80,39 @@ class CleanupEnv(gym.Env):
                  illegal_penalty: float = 1.0):
         self._file: Optional[ScenarioFile] = None  # set for a random-instance file: a floor per reset
         self._path = str(scenario)
+        episode = check_int("episode", episode, 0, L.MAX_SEED)
+        max_steps = check_int("max_steps", max_steps, 1, 2**63 - 1, none=True)
+        if not isinstance(flat, (bool, np.bool_)):
+            raise ValueError(f"flat: expected True or False, got {flat!r}")
+        if not (isinstance(illegal_penalty, (int, float, np.integer, np.floating))
+                and not isinstance(illegal_penalty, (bool, np.bool_)) and np.isfinite(illegal_penalty)
+                and illegal_penalty >= 0):
+            raise ValueError(f"illegal_penalty: expected a finite number of seconds >= 0, got {illegal_penalty!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         if isinstance(scenario, World):
             self.world = scenario
         elif isinstance(scenario, Scenario):
             self.world = World.from_scenario(scenario)
-        else:
-            sfs = load_scenarios(scenario)
+        elif isinstance(scenario, (str, Path)):
+            # allow_import=True only lets module:Class planner names through: the env resolves no planner
+            sfs = load_scenarios(scenario, allow_import=True)
             if len(sfs) == 1 and _is_random(sfs[0]):
                 self._file = sfs[0]
-                self.world = World.from_scenario(self._instance(episode=episode))
+                self.world = World.from_scenario(self._instance(episode=episode, arg="episode"))
             else:
-                insts = load_instances(scenario)
+                insts = load_instances(scenario, allow_import=True)
+                check_int("episode", episode, 0, len(insts) - 1)
                 self.world = World.from_scenario(insts[episode])
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        else:
+            raise ValueError(f"scenario: expected a scenario file path, a Scenario or a World, got "
+                             f"{type(scenario).__name__}")
         self.render_mode = render_mode
-        self.flat = flat
+        self.flat = bool(flat)
         self.illegal_penalty = float(illegal_penalty)
         w = self.world
         n, C = w.n_objects, w.n_cells
-        self.max_steps = max_steps or 10 * C * (n + 1)
+        self.max_steps = max_steps if max_steps is not None else self._default_max_steps()
         self.action_space = spaces.Discrete(9 + n)
         parts = {
             "robot": spaces.Discrete(C),
@@ -91,6 +125,10 @@ class CleanupEnv(gym.Env):
         self._fig = None
         self._reset_state()
 
+    def _default_max_steps(self) -> int:
+        """The step limit when ``max_steps`` is not given: ``10 * cells * (objects + 1)``."""
+        return 10 * self.world.n_cells * (self.world.n_objects + 1)
+
     def _space(self, parts: dict, highs: list) -> spaces.Space:
         """The observation space: ``Dict(parts)``, or with ``flat`` one int64 ``Box`` from 0 to the
         concatenated ``highs`` (the parts' largest values in the flat order)."""
@@ -99,15 +137,15 @@ class CleanupEnv(gym.Env):
         return spaces.Dict(parts)
 
     # -- floors ------------------------------------------------------------------------------
-    def _instance(self, *, episode: Optional[int] = None, seed: Optional[int] = None) -> Scenario:
+    def _instance(self, *, episode: Optional[int] = None, seed: Optional[int] = None,
+                  arg: str = "options['episode']") -> Scenario:
         """Instance ``episode`` of the random file (its seed + episode, as ``tidyplan run``), or
-        the first instance drawn with base seed ``seed``."""
+        the first instance drawn with base seed ``seed``; ``arg`` names ``episode`` in errors."""
         sf = self._file
         if episode is not None:
-            if not isinstance(episode, (int, np.integer)) or episode < 0:
-                raise ValueError(f"options['episode']: expected a non-negative integer, got {episode!r}")
             base = sf.random.seed if sf.random is not None else 0
-            return scenario_instances(sf, seed=base + int(episode), episodes=1, path=self._path)[0]
+            episode = check_int(arg, episode, 0, L.MAX_SEED - base)
+            return scenario_instances(sf, seed=base + episode, episodes=1, path=self._path)[0]
         return scenario_instances(sf, seed=int(seed), episodes=1, path=self._path)[0]
 
     @property
@@ -186,11 +224,12 @@ class CleanupEnv(gym.Env):
         return self._stepped(sec, illegal, bool(deviated), bool(np.all(self.status == 2)))
 
     def _action(self, action) -> int:
-        """``action`` as an int, refused with ``ValueError`` outside the action space."""
-        a = int(action)
-        if not self.action_space.contains(a):
-            raise ValueError(f"action {action!r} is not in {self.action_space}")
-        return a
+        """``action`` as an int: an action code (``tidyplan.model.actions``: an integer, never a
+        float, bool or string) in the action space, else ``ValueError``. A 0-d integer array counts
+        as its integer, as for ``gymnasium.spaces.Discrete``."""
+        if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+            action = action[()]
+        return as_code(action, f"{type(self).__name__}.step: action", self.action_space.n)
 
     def _stepped(self, sec: float, illegal: bool, deviated: bool, terminated: bool) -> tuple:
         """The step's return after an action of ``sec`` seconds: the clock and the step count

@@ -27,11 +27,12 @@ from typing import Optional, Union
 import numpy as np
 from gymnasium import spaces
 
-from tidyplan.gym import CleanupEnv
+import tidyplan.model.limits as L
+from tidyplan.gym import CleanupEnv, check_int
 from tidyplan.model.actions import PICK0, PLACE
 from tidyplan.model.observe import Observe
 from tidyplan.model.paths import move_target
-from tidyplan.model.scenario import Scenario
+from tidyplan.model.scenario import Scenario, observe_problem
 from tidyplan.model.world import World
 
 PO_ENV_ID = "tidyplan/CleanupPO-v0"
@@ -49,15 +50,22 @@ class CleanupPOEnv(CleanupEnv):
     ``carried`` 0 or known id + 1; ``seen`` bool per cell; per slot ``status`` (0 not seen, 1 on
     the floor, 2 carried, 3 done), ``objects`` (cell, 0 if not seen), ``kinds`` (0 not seen, 1 toss,
     2 place), ``receptacles`` (0 not seen, else receptacle index + 1). ``flat=True``: those
-    concatenated into one int64 array in that order."""
+    concatenated into one int64 array in that order.
+
+    ``max_steps`` defaults to ``10 * cells * (slots + 1)``: it counts slots, not objects, so under
+    ``count_known: false`` (with ``max_objects`` larger than the count) the step limit tells
+    nothing about the hidden count. Arguments are checked up front (``ValueError`` naming
+    ``observe.radius``, ``max_objects``, ...)."""
 
     metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8}
 
     def __init__(self, scenario: Union[str, Path, Scenario, World], *, observe: Optional[Observe] = None,
                  max_objects: Optional[int] = None, episode: int = 0, render_mode: Optional[str] = None,
                  flat: bool = False, max_steps: Optional[int] = None, illegal_penalty: float = 1.0):
+        if observe is not None and not isinstance(observe, Observe):
+            raise ValueError(f"observe: expected a tidyplan Observe or None, got {type(observe).__name__}")
         self._observe_arg = observe
-        self._max_objects = max_objects
+        self._max_objects = check_int("max_objects", max_objects, 0, L.MAX_OBJECTS, none=True)
         self._judge = None
         super().__init__(scenario, episode=episode, render_mode=render_mode, flat=flat, max_steps=max_steps,
                          illegal_penalty=illegal_penalty)
@@ -84,6 +92,9 @@ class CleanupPOEnv(CleanupEnv):
         if ob is None:
             raise ValueError(f"{PO_ENV_ID}: the scenario has no observe: section; give observe=Observe(...) "
                              f"or use tidyplan/Cleanup-v0 for a fully observed floor")
+        found = observe_problem(ob, int(self.world.reach))  # the file's rules, for an Observe given here too
+        if found:
+            raise ValueError(f"{found[0]}: {found[1]}")
         return ob
 
     @property
@@ -92,8 +103,14 @@ class CleanupPOEnv(CleanupEnv):
         if self._max_objects is None:
             return n
         if self._max_objects < n:
-            raise ValueError(f"max_objects={self._max_objects} is below the instance's {n} objects")
-        return int(self._max_objects)
+            raise ValueError(f"max_objects: expected an integer in {n}..{L.MAX_OBJECTS} (at least the instance's "
+                             f"{n} objects) or None, got {self._max_objects}")
+        return self._max_objects
+
+    def _default_max_steps(self) -> int:
+        """``10 * cells * (slots + 1)``: the slots, which the observation's shape shows anyway,
+        never the true count (hidden under ``count_known: false``)."""
+        return 10 * self.world.n_cells * (self.slots + 1)
 
     def _reset_state(self) -> None:
         from tidyplan.study.po_episode import Judge
