@@ -61,3 +61,12 @@ class StepLimitError(InvalidPlanError):
 class StrandedError(TidyplanError):
     """Noise (``dynamics:``) left the true floor in a state from which some object can never be
     done (e.g. a missed toss landed where nothing reaches it); the episode cannot be finished."""
+
+
+class PlannerParameterError(UnknownPlannerError, ValueError):
+    """A planner parameter outside its declared range (``tidyplan.planners.params``).
+
+    A ``ValueError`` for the Python API and an ``UnknownPlannerError`` (what ``make_planner``
+    raises for bad parameters), so the command line reports it in one line with exit code 2.
+    The message names the planner and the parameter, the allowed range and the value given.
+    """

@@ -346,7 +346,7 @@ def _explicit_note(sfs, args) -> Optional[str]:
 def _pick_instance(args):
     """(instance ``--episode`` of the file, the planners: list of the document it comes from)."""
     from tidyplan.model.instances import scenario_instances
-    from tidyplan.model.scenario import load_scenarios
+    from tidyplan.study.files import load_scenarios
 
     episodes = None if args.seed is None else args.episode + 1
     found = [(sc, sf.planners) for sf in load_scenarios(args.file, allow_import=args.allow_import)
@@ -380,7 +380,7 @@ def _cmd_show(args, console: Console) -> int:
 def _cmd_animate(args, console: Console, err: Console) -> int:
     from tidyplan.cli.file_planners import choose
     from tidyplan.model.mdp import CleanupMDP
-    from tidyplan.model.scenario import check_observing_planners
+    from tidyplan.planners.specs import check_observing_planners
     from tidyplan.model.simulate import simulate
     from tidyplan.model.world import World
     from tidyplan.planners.base import make_planner
@@ -503,7 +503,7 @@ def _cmd_planner_detail(name: str, console: Console) -> int:
 
 def _cmd_validate(args, console: Console) -> int:
     from tidyplan.model.instances import scenario_instances
-    from tidyplan.model.scenario import load_scenarios
+    from tidyplan.study.files import load_scenarios
 
     for sf in load_scenarios(args.file, allow_import=args.allow_import):
         insts = scenario_instances(sf, seed=args.seed, episodes=args.episodes, path=args.file)
@@ -630,7 +630,7 @@ def _estimate_note(study, workers: int) -> Optional[str]:
 
 def _cmd_run(args, console: Console, err: Console) -> int:
     from tidyplan.study.executors import make_executor
-    from tidyplan.model.scenario import load_scenarios
+    from tidyplan.study.files import load_scenarios
     from tidyplan.study.store import ResultStore
     from tidyplan.study.suite import prepare_study, run_study
 
