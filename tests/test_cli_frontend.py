@@ -91,8 +91,9 @@ def test_reproduce_and_planners_fit_80_columns(cols80, capsys):
     assert all(name in out for name in ("greedy", "vi", "rtdp", "ordering", "mcts", "ortools"))
     assert main(["planners", "mcts"]) == 0
     out = capsys.readouterr().out
-    _reads_whole(out)
-    assert "Optional[int]" in out and "20000 iterations" in out
+    assert_reads_whole(out, 80)  # a list of parameters, each wrapped to the width (no table)
+    assert all(len(ln) <= 80 for ln in out.splitlines() if ln.startswith("  "))
+    assert "max_depth = None  [int 1..100000 | None]" in out and "20000 iterations" in out
 
 
 # ----------------------------------------------------------------------------- planners NAME

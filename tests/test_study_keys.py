@@ -9,7 +9,8 @@ import pytest
 
 from tidyplan.cli.app import main
 from tidyplan.errors import ScenarioError
-from tidyplan.model.scenario import BudgetModel, PlannerSpec, budget_label, load_scenarios
+from tidyplan.model.scenario import BudgetModel, PlannerSpec, budget_label
+from tidyplan.study.files import load_scenarios
 from tidyplan.study.executors import LocalExecutor
 from tidyplan.study.runner import RunTask
 from tidyplan.study.store import ResultStore

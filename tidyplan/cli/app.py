@@ -492,10 +492,13 @@ def _cmd_planner_detail(name: str, console: Console) -> int:
     if not params:
         console.print("parameters: none", markup=False, highlight=False)
         return 0
-    table, _ = fitted_table(console, [Col("parameter", "left"), Col("default", "left"), Col("type", "left", 1),
-                                      Col("what", "left")],
-                            [[p.name, p.default, p.type, p.help] for p in params], title="parameters")
-    print_table(console, table)
+    console.print("parameters (name = default, the values it takes, what it does):", markup=False, highlight=False)
+    width = max(40, min(console.width, 100))
+    for p in params:  # one block each: a four-column table would squeeze the help into a sliver at 80 columns
+        for line in textwrap.wrap(f"{p.name} = {p.default}  [{p.type}]", width - 2, subsequent_indent="      "):
+            console.print("  " + line, markup=False, highlight=False, soft_wrap=True)
+        for line in textwrap.wrap(p.help, width - 6):
+            console.print("      " + line, markup=False, highlight=False, soft_wrap=True)
     console.print(f"set them in a scenario file: planners: [{{name: {name}, {params[0].name}: {params[0].default}}}]",
                   markup=False, highlight=False)
     return 0

@@ -299,32 +299,6 @@ def _exact(x: float) -> str:
     return short if float(short) == x else repr(float(x))
 
 
-def check_planner_labels(specs, path: str, fld_of=lambda i: f"planners[{i}]") -> None:
-    """Refuse planner entries whose results would be mixed up or misnamed: two entries that share
-    a label (their name when they have none) and a budget, and a label that is another planner's
-    name (a built-in, an entry point, or another entry of the list), e.g. the reference's."""
-    from tidyplan.planners.base import available_planners
-
-    names = set(available_planners()) | {s.name for s in specs}
-    seen: dict[tuple, int] = {}
-    for i, s in enumerate(specs):
-        if s.label != s.name and s.label in names:
-            raise ScenarioError(path, f"{fld_of(i)}.label", f"{L.quote(s.label)} is the name of another planner; a "
-                                                            f"label must not pass {L.quote(s.name)} off as it: choose "
-                                                            f"another label (e.g. {L.quote(s.name + '-' + s.label)})")
-        for b in s.budget_ladder():
-            key = (s.label, budget_label(b))
-            if key in seen and seen[key] == i:
-                raise ScenarioError(path, f"{fld_of(i)}.budgets", f"budget {key[1]} is listed twice; drop one")
-            if key in seen:
-                j = seen[key]
-                what = f"{L.quote(s.label)}" + ("" if key[1] == "default" else f" at budget {key[1]}")
-                raise ScenarioError(path, fld_of(i), f"{what} is already the label of {fld_of(j)}, so their records "
-                                                     f"would be mixed up; give each entry its own label (e.g. label: "
-                                                     f"{s.name.rpartition(':')[2]}-{i + 1})")
-            seen[key] = i
-
-
 def did_you_mean(word: str, choices) -> str:
     close = difflib.get_close_matches(str(word)[: L.MAX_STRING], [str(c) for c in choices], n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
@@ -735,7 +709,6 @@ def parse_scenario(data: Any, path: str = "<scenario>", *, allow_import: bool = 
         if not isinstance(planners, list) or len(planners) > L.MAX_PLANNERS:
             raise ScenarioError(path, "planners", f"expected a list of at most {L.MAX_PLANNERS} planners, got {L.quote(planners)}")
         specs = [parse_planner(p, path, f"planners[{i}]", allow_import=allow_import) for i, p in enumerate(planners)]
-        check_planner_labels(specs, path)
         sf = sf.model_copy(update={"planners": specs})
     check_semantics(sf, path)
     return sf

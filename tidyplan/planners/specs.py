@@ -18,7 +18,7 @@ from typing import Any, Callable, Optional, Sequence
 
 import tidyplan.model.limits as L
 from tidyplan.errors import ScenarioError, UnknownPlannerError
-from tidyplan.model.scenario import PLANNER_KEYS, PlannerSpec, ScenarioFile, import_problem, suggest
+from tidyplan.model.scenario import PLANNER_KEYS, PlannerSpec, ScenarioFile, budget_label, import_problem, suggest
 from tidyplan.planners.base import available_planners, module_to_import, resolve_planner
 from tidyplan.planners.explore import observing_planners
 from tidyplan.planners.params import declared
@@ -104,8 +104,33 @@ def check_planner_specs(sf: ScenarioFile, path: str, *, allow_import: bool = Fal
     specs = sf.planners or []
     for i, s in enumerate(specs):
         check_planner(s.name, s.params, path, f"planners[{i}]", allow_import=allow_import)
+    check_planner_labels(specs, path)
     if sf.observe is not None and specs:
         check_observing_planners(specs, path)
 
 
-__all__ = ["check_planner", "check_planner_specs", "check_observing_planners", "planner_parameters"]
+def check_planner_labels(specs, path: str, fld_of=lambda i: f"planners[{i}]") -> None:
+    """Refuse planner entries whose results would be mixed up or misnamed: two entries that share
+    a label (their name when they have none) and a budget, and a label that is another planner's
+    name (a built-in, an entry point, or another entry of the list), e.g. the reference's."""
+    names = set(available_planners()) | {s.name for s in specs}
+    seen: dict[tuple, int] = {}
+    for i, s in enumerate(specs):
+        if s.label != s.name and s.label in names:
+            raise ScenarioError(path, f"{fld_of(i)}.label", f"{L.quote(s.label)} is the name of another planner; a "
+                                                            f"label must not pass {L.quote(s.name)} off as it: choose "
+                                                            f"another label (e.g. {L.quote(s.name + '-' + s.label)})")
+        for b in s.budget_ladder():
+            key = (s.label, budget_label(b))
+            if key in seen and seen[key] == i:
+                raise ScenarioError(path, f"{fld_of(i)}.budgets", f"budget {key[1]} is listed twice; drop one")
+            if key in seen:
+                j = seen[key]
+                what = f"{L.quote(s.label)}" + ("" if key[1] == "default" else f" at budget {key[1]}")
+                raise ScenarioError(path, fld_of(i), f"{what} is already the label of {fld_of(j)}, so their records "
+                                                     f"would be mixed up; give each entry its own label (e.g. label: "
+                                                     f"{s.name.rpartition(':')[2]}-{i + 1})")
+            seen[key] = i
+
+
+__all__ = ["check_planner", "check_planner_labels", "check_planner_specs", "check_observing_planners", "planner_parameters"]

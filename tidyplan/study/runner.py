@@ -19,7 +19,8 @@ import numpy as np
 from tidyplan._version import __version__
 from tidyplan.errors import PlannerRefusedError
 from tidyplan.model.mdp import CleanupMDP
-from tidyplan.model.scenario import PlannerSpec, Scenario, budget_label, check_planner_labels
+from tidyplan.model.scenario import PlannerSpec, Scenario, budget_label
+from tidyplan.planners.specs import check_planner_labels
 from tidyplan.model.simulate import simulate
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, grace_seconds, make_planner
