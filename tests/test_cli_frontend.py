@@ -1,6 +1,6 @@
 """The first-contact command line: tables that fit 80 columns, python -m, module:Class from the
-cwd, --budget, planners NAME, warmup, and the notes a user needs (resumed, ignored --episodes,
-cold compile, missing ffmpeg up front)."""
+cwd, --budget, planners NAME, and the notes a user needs (resumed, ignored --episodes, missing
+ffmpeg up front); warmup and the cold-compile notice are in test_warmup.py."""
 
 from __future__ import annotations
 
@@ -214,18 +214,6 @@ def test_resumed_run_says_how_many_runs_it_skipped(tmp_path, capsys):
     assert f"resumed: 2 of 2 runs already in {tmp_path / 'o'}" in capsys.readouterr().err
 
 
-def test_cold_cache_note_is_printed_once_before_the_study(monkeypatch, capsys):
-    import tidyplan.study.warmup as warmup
-
-    monkeypatch.setattr(warmup, "needs_compiling", lambda: True)
-    assert main(["run", str(GOLDEN / "golden-00.yaml"), "--json"]) == 0
-    err = capsys.readouterr().err
-    assert err.count(f"compiling kernels, first run only: about {warmup.COLD_ESTIMATE_S} s") == 1
-    monkeypatch.setattr(warmup, "needs_compiling", lambda: False)
-    assert main(["run", str(GOLDEN / "golden-00.yaml"), "--json"]) == 0
-    assert "compiling kernels" not in capsys.readouterr().err
-
-
 def test_mp4_without_ffmpeg_fails_before_any_planning(monkeypatch, tmp_path, capsys):
     from tidyplan.planners import base
     from tidyplan.viz import animate as anim
@@ -236,29 +224,6 @@ def test_mp4_without_ffmpeg_fails_before_any_planning(monkeypatch, tmp_path, cap
     rc = main(["animate", str(SMALL), "--planner", "vi", "--out", str(tmp_path / "a.mp4")])
     assert rc == 2 and planned == []
     assert "ffmpeg" in capsys.readouterr().err
-
-
-# ----------------------------------------------------------------------------- warmup
-def test_warmup_command_reports_time_and_cache(monkeypatch, tmp_path, capsys):
-    import tidyplan.study.warmup as warmup
-
-    calls = []
-    monkeypatch.setattr(warmup, "warm_up", lambda names=None: calls.append(names) or 1.25)
-    monkeypatch.setattr(warmup, "needs_compiling", lambda: False)
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    assert main(["warmup", "-p", "greedy"]) == 0
-    out = capsys.readouterr().out
-    assert calls == [["greedy"]]
-    assert "in 1.2 s" in out and f"numba cache: {tmp_path}" in out
-    monkeypatch.delenv("NUMBA_CACHE_DIR")
-    assert main(["warmup"]) == 0
-    out = capsys.readouterr().out
-    assert calls[-1] is None and "__pycache__" in out and str(Path(tp.__file__).parent) in out
-
-
-def test_warmup_for_real_on_greedy(capsys):
-    assert main(["warmup", "--planner", "greedy"]) == 0
-    assert "greedy in" in capsys.readouterr().out
 
 
 # ----------------------------------------------------------------------------- python -m, module:Class

@@ -168,11 +168,18 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("name", nargs="?", default=None, metavar="NAME", help="a planner name or module:Class")
 
     wu = sub.add_parser("warmup", help="compile the numba kernels ahead of the first run",
-                        description="Compile (or load from numba's disk cache) every kernel the planners use, so "
-                                    "that the first timed run does not pay for it; prints how long it took and where "
-                                    "the cache lives (NUMBA_CACHE_DIR, else __pycache__ beside the installed modules).")
+                        description=_wrap("Compile (or load from numba's disk cache) every kernel the built-in "
+                                          "planners use, in every mode (fully observed, under noise, under observe:), "
+                                          "so that no timed run pays for it; prints how many kernels it compiled or "
+                                          "loaded, how long it took and where the cache lives (NUMBA_CACHE_DIR, else "
+                                          "__pycache__ beside the installed modules, else numba's user-wide folder). "
+                                          "Every study does the same in each of its processes before timing anything; "
+                                          "the first run after an install compiles (a few minutes), later ones load "
+                                          "in seconds."),
+                        epilog="examples:\n  tidyplan warmup\n  tidyplan warmup -p frontier -p pomcp",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     wu.add_argument("--planner", "-p", action="append", default=[], metavar="NAME",
-                    help="only these built-in planners (repeatable; default: all)")
+                    help="only these built-in planners (repeatable; default: all but ortools and lkh)")
     return p
 
 
@@ -261,12 +268,12 @@ def _with_budget(sfs, planners: Sequence[str], budget: Optional[str]):
 
 
 def _cold_note(err: Console) -> None:
-    """Say once, before a study starts, that numba's cache is cold and the first run compiles."""
-    from tidyplan.study.warmup import COLD_ESTIMATE_S, needs_compiling
+    """Say once, when numba starts compiling tidyplan's kernels in this process (a cold cache, the
+    first run after an install), that it is doing so and for how long; loading never says it."""
+    from tidyplan.study.warmup import COLD_ESTIMATE_S, on_first_compile
 
-    if needs_compiling():
-        err.print(f"compiling kernels, first run only: about {COLD_ESTIMATE_S} s (see tidyplan warmup)",
-                  markup=False, highlight=False, soft_wrap=True)
+    on_first_compile(lambda: err.print(f"compiling kernels, first run only: up to about {COLD_ESTIMATE_S} s "
+                                       f"(see tidyplan warmup)", markup=False, highlight=False, soft_wrap=True))
 
 
 def _explicit_note(sfs, args) -> Optional[str]:
@@ -594,31 +601,38 @@ def _cmd_run(args, console: Console, err: Console) -> int:
 
 
 def _cmd_warmup(args, console: Console) -> int:
-    """Compile or load every kernel now; say how long it took and where numba keeps them."""
-    from tidyplan.study.warmup import COLD_ESTIMATE_S, needs_compiling, warm_up
+    """Compile or load every kernel now; say which it did, how long it took and where numba keeps them."""
+    from tidyplan.model.scenario import did_you_mean
+    from tidyplan.study.warmup import builtin_planners, kernel_counts, warm_up
 
-    cold = needs_compiling()
-    if cold:
-        console.print(f"compiling kernels, first run only: about {COLD_ESTIMATE_S} s", markup=False, highlight=False)
+    known = builtin_planners()
+    for name in args.planner:
+        if name not in known:
+            raise TidyplanError(f"--planner {name}: not a built-in planner{did_you_mean(name, known) or ';'} expected "
+                                f"one of: {', '.join(known)} (a plug-in planner warms up its own kernels)")
+    _cold_note(console)
+    before = kernel_counts()
     secs = warm_up(args.planner or None)
-    console.print(f"{'compiled' if cold else 'loaded'} the kernels of "
-                  f"{', '.join(args.planner) if args.planner else 'every built-in planner'} in {secs:.1f} s",
-                  markup=False, highlight=False)
-    where, writable = numba_cache_dir()
+    after = kernel_counts()
+    compiled, loaded = after.compiled - before.compiled, after.loaded - before.loaded
+    which = ", ".join(dict.fromkeys(args.planner)) if args.planner else "every built-in planner"
+    did = (f"compiled {compiled} kernel(s) and loaded {loaded} from numba's cache for {which} in {secs:.1f} s"
+           if compiled else f"loaded {loaded} kernel(s) from numba's cache for {which} in {secs:.1f} s (nothing to compile)")
+    console.print(did, markup=False, highlight=False, soft_wrap=True)
+    where, writable = numba_cache_dir(after.cache_dirs)
     console.print(f"numba cache: {where}" + ("" if writable else " (not writable: every process compiles again; "
                                                                    "set NUMBA_CACHE_DIR to a writable directory)"),
-                  markup=False, highlight=False)
+                  markup=False, highlight=False, soft_wrap=True)
     return 0
 
 
-def numba_cache_dir() -> tuple[str, bool]:
-    """Where numba keeps tidyplan's compiled kernels, and whether it can write there:
-    ``NUMBA_CACHE_DIR`` if set, else the ``__pycache__`` folders beside the installed modules."""
-    env = os.environ.get("NUMBA_CACHE_DIR")
-    if env:
-        return env, os.access(env, os.W_OK) or not os.path.exists(env)
-    pkg = os.path.dirname(os.path.abspath(__file__))
-    return f"__pycache__ folders under {pkg}", os.access(pkg, os.W_OK)
+def numba_cache_dir(dirs: Sequence[str] = ()) -> tuple[str, bool]:
+    """Where numba keeps tidyplan's compiled kernels (``dirs``: the kernels' cache folders), and
+    whether it can write there: ``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside each module,
+    else numba's user-wide folder."""
+    from tidyplan.study.warmup import cache_location
+
+    return cache_location(dirs), all(os.access(d, os.W_OK) for d in dirs)
 
 
 def _import_from_cwd(args) -> None:

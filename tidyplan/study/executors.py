@@ -5,10 +5,11 @@ sends the same tasks to a Dask distributed scheduler (extra ``tidyplan[dask]``).
 as runs complete, so the caller can write each one at once; the records are the same whichever
 executor computes them, because each run is a pure function of its task.
 
-Compiling is never planning: every process that times runs first calls ``warm_up`` for the
-study's planners (this process when ``workers=1``, each pool worker in its initializer, each Dask
-worker before its first task, workers that join later included), so ``plan_s`` and seconds
-budgets cover planning alone. A failed warm-up is logged and never stops a study (the kernels
+Compiling, or loading compiled kernels from numba's cache, is never planning: every process that
+times runs first calls ``warm_up`` for the study's planners (this process when ``workers=1``, each
+pool worker in its initializer, each Dask worker before its first task, workers that join later
+included), so ``plan_s`` and seconds budgets cover planning alone. A local pool warms up in this
+process first, so a cold cache is compiled once rather than by every worker at the same time. A failed warm-up is logged and never stops a study (the kernels
 then compile on their first real call, as before). Pool workers exit when their parent dies
 (``kill -9`` included), so an interrupted study leaves no idle processes behind.
 """
@@ -126,11 +127,8 @@ class LocalExecutor:
             for t in tasks:
                 yield execute(t)
             return
-        if self.warm_up is None:
-            from tidyplan.study.warmup import needs_compiling
-
-            if needs_compiling():  # compile once here, so the workers load the cache instead of
-                safe_warm_up(names)  # each compiling the same kernels at the same time
+        if self.warm_up is None:  # warm up here first: a cold cache compiles once, not in every worker at
+            safe_warm_up(names)  # once, and forked workers start with the kernels loaded (theirs is then instant)
         with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), initializer=_init_worker,
                                  initargs=(os.getpid(), names, self.warm_up, WATCHDOG_PERIOD_S)) as pool:
             # Submit at most 2 tasks per worker at a time, so an interrupt loses little work.

@@ -1,29 +1,36 @@
 """Compile (or load from numba's disk cache) every kernel before anything is timed.
 
-Compiling is never planning: a study calls ``warm_up`` in each process that will time runs
-(in this process, in every local pool worker and on every Dask worker) before its first timed
-run, so ``plan_s`` and every seconds budget cover planning alone.
+Compiling is never planning, and neither is loading a compiled kernel from the cache (seconds for
+a few hundred kernels): a study calls ``warm_up`` in each process that will time runs (in this
+process, in every local pool worker and on every Dask worker) before its first timed run, so
+``plan_s`` and every seconds budget cover planning alone.
 
-Warm-up runs each built-in planner through the same code as a real run (``runner.execute``) on
-tiny instances that reach each of its code paths: the exact and the at-scale models, the exact
-DP and the LNS search, and closed loop under noise. Kernels are compiled with ``cache=True``, so
-numba keeps them in ``__pycache__`` beside the installed modules (or in ``NUMBA_CACHE_DIR``); the
-first run after an install or upgrade compiles them (about a minute or two on a 2-core machine),
-later processes load them in a few seconds. ``tidyplan warmup`` does this ahead of time.
+Warm-up runs every built-in planner (the registry's, so a new one is not forgotten) through the
+same code as a real run (``runner.execute``), in every mode it acts in: fully observed, under
+noise, and, for the planners with an ``observing_controller``, under ``observe:`` with and without
+noise; each of its parameter sets in ``WARMUP_PARAMS`` on tiny floors that reach its code paths
+(the exact and the at-scale models, the exact DP and the LNS search). Kernels are compiled with
+``cache=True``: numba keeps them in ``NUMBA_CACHE_DIR`` if set, else in ``__pycache__`` beside each
+module (or in a user-wide folder when that is not writable). The first run after an install or
+upgrade compiles them (a few minutes on a 2-core machine), later processes load them in seconds.
+``tidyplan warmup`` does this ahead of time; ``on_first_compile`` lets the command line say so
+exactly when numba starts compiling, never when it only loads.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import time
-from pathlib import Path
-from typing import Iterable, Optional
+from dataclasses import dataclass, replace
+from typing import Callable, Iterable, Optional
 
 from tidyplan.model.dynamics import DETERMINISTIC, Dynamics
 from tidyplan.model.scenario import ObjectSpec, Scenario
 
-#: Built-in planners and the parameter sets that reach their code paths on tiny floors.
-_VARIANTS: dict[str, tuple[dict, ...]] = {
+#: Per built-in planner, the parameter sets that reach its code paths on tiny floors. Every
+#: built-in planner needs an entry (a test checks this table against the registry).
+WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "greedy": ({},),
     "vi": ({},),
     "rtdp": ({},),
@@ -32,14 +39,48 @@ _VARIANTS: dict[str, tuple[dict, ...]] = {
     "frontier": ({},),
     "frontier_ordering": ({}, {"exact_max_s": 0.0}),
     "coverage": ({}, {"exact_max_s": 0.0}),
+    "tour": ({}, {"exact_max_s": 0.0}),
     "pomcp": ({},),
+    "ortools": ({},),
+    "lkh": ({},),
 }
-#: Planners that act under observe: also warm up on a tiny partially observed floor.
-_OBSERVING = ("frontier", "frontier_ordering", "coverage", "pomcp")
-#: Planners whose warm-up is skipped unless named (they load an optional library and compile nothing).
-_OPTIONAL = ("ortools", "lkh")
+#: Built-in planners warmed only when named: they load an optional library and compile nothing.
+OPTIONAL = ("ortools", "lkh")
+#: The modes a run can be in; ``planner_modes`` says which of them a planner acts in.
+MODES = ("plain", "noise", "observe", "observe+noise")
+#: Planners whose kernels do not change with the floor's size: no warm-up on the many-object floor
+#: (measured: rtdp there compiles nothing new and spends seconds building its heuristic).
+_ONE_SIZE = ("rtdp",)
+#: The budget of every warm-up run: a few iterations reach the same kernels as a long search.
+_BUDGET = {"iterations": 50, "seconds": None}
+#: Rough seconds a cold warm-up of every planner takes on a 2-core machine (the notice says it).
+COLD_ESTIMATE_S = 180
 
-_done: set[tuple[str, bool]] = set()
+_done: set[tuple] = set()
+
+
+@dataclass(frozen=True)
+class WarmupTask:
+    """One warm-up run: ``key`` = (planner, parameters, mode, floor) says what it covers."""
+
+    key: tuple
+    task: object  # a study.runner.RunTask
+
+
+def builtin_planners() -> list[str]:
+    """The registry's planners defined in tidyplan itself (plug-ins excluded), sorted."""
+    from tidyplan.planners.base import _REGISTRY, available_planners
+
+    available_planners()  # registers the built-ins
+    return sorted(n for n, cls in _REGISTRY.items() if cls.__module__.split(".")[0] == "tidyplan")
+
+
+def planner_modes(name: str) -> tuple[str, ...]:
+    """The modes planner ``name`` acts in: plain and noise always, observe ones with an ``observing_controller``."""
+    from tidyplan.planners.base import resolve_planner
+
+    observing = callable(getattr(resolve_planner(name), "observing_controller", None))
+    return MODES if observing else MODES[:2]
 
 
 def _tiny(n_objects: int, size: int, dynamics: Dynamics = DETERMINISTIC) -> Scenario:
@@ -53,29 +94,39 @@ def _tiny(n_objects: int, size: int, dynamics: Dynamics = DETERMINISTIC) -> Scen
                     dynamics=dynamics, mc_episodes=1 if dynamics.deterministic else 2)
 
 
-def _tasks(planners: Iterable[str]):
+def _floors(mode: str) -> dict[str, Scenario]:
+    """The tiny floors of one mode, by name: fully observed ones also on a floor with many objects
+    (the at-scale paths)."""
+    from tidyplan.model.observe import Observe
+
+    noise = Dynamics(slip=0.1, grasp_fail=0.1, toss_miss=0.0)
+    if mode == "plain":
+        return {"small": _tiny(3, 9), "many": _tiny(18, 16)}
+    if mode == "noise":
+        return {"small": _tiny(3, 9, noise)}
+    dynamics = noise if mode == "observe+noise" else DETERMINISTIC
+    return {"small": replace(_tiny(3, 9, dynamics), observe=Observe(radius=2))}
+
+
+def warmup_tasks(planners: Optional[Iterable[str]] = None) -> list[WarmupTask]:
+    """The warm-up runs of the named planners (default: every built-in but the optional ones);
+    names that are not built in are skipped. Each run's ``key`` is distinct."""
     from tidyplan.study.runner import RunTask
 
-    small = _tiny(3, 9)
-    many = _tiny(18, 16)
-    noisy = _tiny(3, 9, Dynamics(slip=0.1, grasp_fail=0.1, toss_miss=0.0))
-    for name in planners:
-        for params in _VARIANTS.get(name, ({},)):
-            budget = {"iterations": 50, "seconds": None} if name in ("mcts", "ordering", "rtdp", "ortools") else None
-            for sc in (small, many) if params else (small, noisy):
-                yield RunTask(sc, name, name, dict(params), budget, "warmup")
-        if name in _OBSERVING:
-            from dataclasses import replace
-
-            from tidyplan.model.observe import Observe
-
-            yield RunTask(replace(small, observe=Observe(radius=2)), name, name, {}, None, "warmup")
-
-
-def needs_compiling() -> bool:
-    """True when numba's cache holds no compiled kernels for tidyplan yet (a cold first run)."""
-    root = Path(os.environ.get("NUMBA_CACHE_DIR") or Path(__file__).parent)
-    return not any(root.rglob("*.nbi"))
+    builtins = builtin_planners()
+    names = ([n for n in builtins if n not in OPTIONAL] if planners is None
+             else [p for p in dict.fromkeys(planners) if p in builtins])
+    floors = {mode: _floors(mode) for mode in MODES}
+    out = []
+    for name in names:
+        for params in WARMUP_PARAMS.get(name, ({},)):  # a built-in without an entry still warms its defaults
+            for mode in planner_modes(name):
+                for floor, sc in floors[mode].items():
+                    if floor == "many" and name in _ONE_SIZE:
+                        continue
+                    key = (name, repr(sorted(params.items())), mode, floor)
+                    out.append(WarmupTask(key, RunTask(sc, name, name, dict(params), dict(_BUDGET), "warmup")))
+    return out
 
 
 def warm_up(planners: Optional[Iterable[str]] = None) -> float:
@@ -83,22 +134,102 @@ def warm_up(planners: Optional[Iterable[str]] = None) -> float:
 
     Idempotent within a process. Planners that are not built in are not run (their own
     kernels compile on their first call; a plug-in that compiles should warm itself up)."""
-    from tidyplan.errors import PlannerRefusedError, TidyplanError
+    from tidyplan.errors import TidyplanError
     from tidyplan.study.runner import execute
 
-    names = list(_VARIANTS) if planners is None else [p for p in dict.fromkeys(planners)
-                                                      if p in _VARIANTS or p in _OPTIONAL]
     t0 = time.perf_counter()
-    for task in _tasks(names):
-        key = (task.planner + repr(sorted(task.params.items())), task.scenario.dynamics.deterministic)
-        if key in _done:
+    for wt in warmup_tasks(planners):
+        if wt.key in _done:
             continue
         try:
-            execute(task)
-        except (PlannerRefusedError, TidyplanError, ImportError):
+            execute(wt.task)  # a refusal becomes a refused record
+        except (TidyplanError, ImportError):
             pass  # a planner that declines the tiny floor or lacks its optional library compiles nothing
-        _done.add(key)
+        _done.add(wt.key)
     return time.perf_counter() - t0
 
 
-COLD_ESTIMATE_S = 120
+# ----------------------------------------------------------------------------- what numba did
+def _kernels() -> list:
+    """The numba dispatchers of the tidyplan modules imported in this process."""
+    from numba.core.dispatcher import Dispatcher
+
+    seen = {}
+    for name, mod in list(sys.modules.items()):
+        if mod is not None and (name == "tidyplan" or name.startswith("tidyplan.")):
+            for obj in list(vars(mod).values()):
+                if isinstance(obj, Dispatcher):
+                    seen[id(obj)] = obj
+    return list(seen.values())
+
+
+@dataclass(frozen=True)
+class KernelCounts:
+    """tidyplan's kernel signatures this process compiled and loaded from numba's cache, and the
+    folders numba keeps them in."""
+
+    compiled: int
+    loaded: int
+    cache_dirs: tuple[str, ...]
+
+
+def kernel_counts() -> KernelCounts:
+    """What numba has done for tidyplan's kernels in this process so far (dispatcher statistics)."""
+    ks = [k.stats for k in _kernels()]
+    return KernelCounts(sum(len(s.cache_misses) for s in ks), sum(len(s.cache_hits) for s in ks),
+                        tuple(sorted({s.cache_path for s in ks if s.cache_path})))
+
+
+def cache_location(dirs: Iterable[str]) -> str:
+    """Where numba keeps tidyplan's kernels, in words: ``NUMBA_CACHE_DIR``, the ``__pycache__``
+    folders beside the modules, or numba's user-wide folder when those are not writable."""
+    import numba
+
+    if numba.config.CACHE_DIR:
+        return str(numba.config.CACHE_DIR)
+    pkg = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    dirs = sorted(set(dirs))
+    beside = [d for d in dirs if os.path.basename(d) == "__pycache__" and d.startswith(pkg + os.sep)]
+    if dirs and len(beside) == len(dirs):
+        return f"__pycache__ folders beside the modules under {pkg}"
+    others = sorted({os.path.dirname(d) for d in dirs if d not in beside})
+    if not others:
+        return f"__pycache__ folders beside the modules under {pkg} (nothing cached yet)"
+    return f"{', '.join(others)} (tidyplan's own folders are not writable)"
+
+
+_notice: list[Optional[Callable[[], None]]] = [None]
+_listening: list[bool] = [False]
+
+
+def _is_cached_kernel(dispatcher) -> bool:
+    from numba.core.caching import FunctionCache
+
+    mod = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+    return (mod == "tidyplan" or mod.startswith("tidyplan.")) and isinstance(getattr(dispatcher, "_cache", None),
+                                                                              FunctionCache)
+
+
+def _on_compile_start(event) -> None:
+    say = _notice[0]
+    if say is not None and _is_cached_kernel(event.data.get("dispatcher")):
+        _notice[0] = None
+        say()
+
+
+def on_first_compile(say: Optional[Callable[[], None]]) -> None:
+    """Call ``say()`` once, when numba next starts compiling one of tidyplan's cached kernels in this
+    process (a cold cache); loading from the cache never calls it. ``None`` cancels."""
+    if not _listening[0]:
+        import numba.core.event as ev
+
+        class _Listener(ev.Listener):
+            def on_start(self, event):
+                _on_compile_start(event)
+
+            def on_end(self, event):
+                pass
+
+        ev.register("numba:compile", _Listener())
+        _listening[0] = True
+    _notice[0] = say
