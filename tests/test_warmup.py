@@ -140,7 +140,7 @@ def test_run_prints_the_notice_when_its_warm_up_compiles(monkeypatch, capsys):
     argv = ["run", str(GOLDEN / "golden-00.yaml"), "--json", "--workers", "1"]
     monkeypatch.setattr(warmup, "warm_up", compiling_warm_up)
     assert main(argv) == 0
-    assert capsys.readouterr().err.count(f"{NOTICE}: up to about {warmup.COLD_ESTIMATE_S} s") == 1
+    assert capsys.readouterr().err.count(f"{NOTICE}: about {warmup.COLD_ESTIMATE_S} s of CPU") == 1
     monkeypatch.setattr(warmup, "warm_up", lambda names=None: 0.0)  # loads only: no compile event
     assert main(argv) == 0
     assert NOTICE not in capsys.readouterr().err
@@ -158,12 +158,12 @@ def test_warmup_command_says_compiled_or_loaded_and_where(monkeypatch, capsys):
     monkeypatch.setattr(warmup, "warm_up", lambda names=None: calls.append(names) or 1.25)
     monkeypatch.setattr(numba.config, "CACHE_DIR", "/c")
     assert main(["warmup", "-p", "greedy"]) == 0
-    out = capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())  # the console wraps at its width
     assert calls == [["greedy"]]
     assert "compiled 5 kernel(s) and loaded 2 from numba's cache for greedy in 1.2 s" in out
     assert "numba cache: /c" in out
     assert main(["warmup"]) == 0
-    out = capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())
     assert calls[-1] is None and "compiled" not in out
     assert "loaded 7 kernel(s) from numba's cache for every built-in planner in 1.2 s (nothing to compile)" in out
 
@@ -194,7 +194,7 @@ def test_warmup_refuses_unknown_planner_names(monkeypatch, capsys):
 
 def test_warmup_for_real_on_greedy(capsys):
     assert main(["warmup", "--planner", "greedy"]) == 0
-    out = capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())
     assert "for greedy in" in out and "numba cache: " in out
 
 

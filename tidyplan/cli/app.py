@@ -174,8 +174,8 @@ def _parser() -> argparse.ArgumentParser:
                                           "loaded, how long it took and where the cache lives (NUMBA_CACHE_DIR, else "
                                           "__pycache__ beside the installed modules, else numba's user-wide folder). "
                                           "Every study does the same in each of its processes before timing anything; "
-                                          "the first run after an install compiles (a few minutes), later ones load "
-                                          "in seconds."),
+                                          "the first run after an install compiles (about two minutes of CPU), later "
+                                          "ones load in seconds."),
                         epilog="examples:\n  tidyplan warmup\n  tidyplan warmup -p frontier -p pomcp",
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     wu.add_argument("--planner", "-p", action="append", default=[], metavar="NAME",
@@ -272,7 +272,7 @@ def _cold_note(err: Console) -> None:
     first run after an install), that it is doing so and for how long; loading never says it."""
     from tidyplan.study.warmup import COLD_ESTIMATE_S, on_first_compile
 
-    on_first_compile(lambda: err.print(f"compiling kernels, first run only: up to about {COLD_ESTIMATE_S} s "
+    on_first_compile(lambda: err.print(f"compiling kernels, first run only: about {COLD_ESTIMATE_S} s of CPU "
                                        f"(see tidyplan warmup)", markup=False, highlight=False, soft_wrap=True))
 
 
@@ -618,11 +618,11 @@ def _cmd_warmup(args, console: Console) -> int:
     which = ", ".join(dict.fromkeys(args.planner)) if args.planner else "every built-in planner"
     did = (f"compiled {compiled} kernel(s) and loaded {loaded} from numba's cache for {which} in {secs:.1f} s"
            if compiled else f"loaded {loaded} kernel(s) from numba's cache for {which} in {secs:.1f} s (nothing to compile)")
-    console.print(did, markup=False, highlight=False, soft_wrap=True)
+    console.print(did, markup=False, highlight=False)
     where, writable = numba_cache_dir(after.cache_dirs)
     console.print(f"numba cache: {where}" + ("" if writable else " (not writable: every process compiles again; "
                                                                    "set NUMBA_CACHE_DIR to a writable directory)"),
-                  markup=False, highlight=False, soft_wrap=True)
+                  markup=False, highlight=False)
     return 0
 
 

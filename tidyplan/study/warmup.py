@@ -12,7 +12,7 @@ noise; each of its parameter sets in ``WARMUP_PARAMS`` on tiny floors that reach
 (the exact and the at-scale models, the exact DP and the LNS search). Kernels are compiled with
 ``cache=True``: numba keeps them in ``NUMBA_CACHE_DIR`` if set, else in ``__pycache__`` beside each
 module (or in a user-wide folder when that is not writable). The first run after an install or
-upgrade compiles them (a few minutes on a 2-core machine), later processes load them in seconds.
+upgrade compiles them (about two minutes of CPU), later processes load them in seconds.
 ``tidyplan warmup`` does this ahead of time; ``on_first_compile`` lets the command line say so
 exactly when numba starts compiling, never when it only loads.
 """
@@ -53,8 +53,9 @@ MODES = ("plain", "noise", "observe", "observe+noise")
 _ONE_SIZE = ("rtdp",)
 #: The budget of every warm-up run: a few iterations reach the same kernels as a long search.
 _BUDGET = {"iterations": 50, "seconds": None}
-#: Rough seconds a cold warm-up of every planner takes on a 2-core machine (the notice says it).
-COLD_ESTIMATE_S = 180
+#: CPU seconds a cold warm-up of every built-in planner takes (measured: 120 s of CPU, numba 0.68; the
+#: notice says it; the wall time is longer on a busy machine).
+COLD_ESTIMATE_S = 120
 
 _done: set[tuple] = set()
 
