@@ -50,6 +50,7 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile", "load_scenario", "parse_scenario"),
                     "tidyplan.model.scenario"),
     **dict.fromkeys(("Result", "simulate"), "tidyplan.model.simulate"),
+    **dict.fromkeys(("MapFrame", "MapInfo", "load_map_frame", "read_map_yaml"), "tidyplan.model.maps"),
     **dict.fromkeys(("World", "check_feasible", "feasibility_report"), "tidyplan.model.world"),
 }
 
@@ -68,6 +69,7 @@ __all__ = [
     "Record", "RunTask", "execute", "prepare_study", "run_study", "DaskExecutor", "LocalExecutor",
     "ObjectSpec", "PlannerSpec", "Scenario", "ScenarioFile", "load_scenario", "parse_scenario",
     "Result", "simulate",
+    "MapFrame", "MapInfo", "load_map_frame", "read_map_yaml",
     "World", "check_feasible", "feasibility_report",
     "__version__",
 ]

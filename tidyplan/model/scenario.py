@@ -21,6 +21,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     field_validator,
 )
@@ -72,6 +73,8 @@ class Scenario:
     mc_episodes: int = 1
     mc_seed: int = 0
     observe: Optional[Observe] = None  # None: every object is known from the start
+    #: the map this floor was resampled from (tidyplan.model.maps.MapFrame): metres and pictures
+    map_frame: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         validate_scenario(self)
@@ -168,6 +171,10 @@ class _Model(BaseModel):
 class GridModel(_Model):
     size: Annotated[Cell, BeforeValidator(_size)]
     cell_m: Annotated[float, Float(0, L.CELL_M[1], 1.0, open_low=True), _at_least(L.CELL_M[0])] = 1.0
+    #: a ROS map_server map file (docs/maps.md); its size and resolution give size and cell_m
+    map: Optional[Annotated[str, Field(strict=True, min_length=1, max_length=4096)]] = None
+    unknown: Literal["blocked", "free"] = "blocked"
+    inflate_m: Annotated[float, Float(0, L.CELL_M[1])] = 0.0
 
 
 class RobotModel(_Model):
@@ -450,6 +457,7 @@ class ScenarioFile(_Model):
     dynamics: Optional[DynamicsModel] = None
     observe: Optional[ObserveModel] = None
     planners: Optional[list[Annotated[PlannerSpec, BeforeValidator(_planner)]]] = Field(None, max_length=L.MAX_PLANNERS)
+    _frame: Any = PrivateAttr(default=None)  # the MapFrame of grid.map (None without a map)
 
     @field_validator("receptacles", mode="before")
     @classmethod
@@ -475,14 +483,23 @@ class ScenarioFile(_Model):
         return self.grid.size
 
     @property
+    def map_frame(self) -> Any:
+        """The ``tidyplan.model.maps.MapFrame`` of ``grid.map`` (None without a map)."""
+        return self._frame
+
+    @property
     def obstacle_cells(self) -> tuple[Cell, ...]:
-        """Every obstacle cell once, in file order (a rect row by row in x, then y)."""
-        return rects_to_cells(self.obstacles, self.size[0])
+        """Every obstacle cell once, in file order (a rect row by row in x, then y), then the map's
+        blocked cells in row order."""
+        return rects_to_cells(self.obstacles, self.size[0], self._frame)
 
 
-def rects_to_cells(rects, width: int) -> tuple[Cell, ...]:
-    """The cells of inclusive rects, first occurrence kept, in order (x outer, y inner per rect)."""
+def rects_to_cells(rects, width: int, frame: Any = None) -> tuple[Cell, ...]:
+    """The cells of inclusive rects, first occurrence kept, in order (x outer, y inner per rect),
+    then a map frame's blocked cells."""
     lin = _rect_indices(rects, width)
+    if frame is not None:
+        lin = np.concatenate([lin, frame.blocked_cells().astype(np.int64)])
     if not len(lin):
         return ()
     _, first = np.unique(lin, return_index=True)
@@ -751,21 +768,131 @@ def _from_validation_error(path: str, err: ValidationError, prefix: str = "", mo
     return ScenarioError(path, fld, msg + tail)
 
 
-def parse_scenario(data: Any, path: str = "<scenario>", *, allow_import: bool = False) -> ScenarioFile:
+def _grid_frame(body: dict, path: str, base_dir: Optional[Path]) -> tuple[dict, Any]:
+    """``grid: {map: ...}`` loaded and resampled (the grid's size and cell_m then come from it), or
+    the plain grid's metre frame; ``(body, None)`` where the grid itself is malformed (pydantic
+    reports it)."""
+    from tidyplan.model.points import MetreFrame
+
+    grid = body.get("grid")
+    if not isinstance(grid, dict):
+        return body, None
+    if grid.get("map") is None:
+        for k in ("unknown", "inflate_m"):
+            if k in grid:
+                raise ScenarioError(path, f"grid.{k}", "applies to a map only; add grid.map (a ROS map_server map "
+                                                       "file) or remove it")
+        try:
+            g = GridModel.model_validate(grid)
+        except ValidationError:
+            return body, None
+        return body, MetreFrame((0.0, 0.0), g.cell_m)
+    if "size" in grid:
+        raise ScenarioError(path, "grid.size", "a map gives the grid's size; give either grid.size or grid.map")
+    try:
+        g = GridModel.model_validate({**grid, "size": 1})
+    except ValidationError as err:
+        raise _from_validation_error(path, err, prefix="grid", model=GridModel) from None
+    from tidyplan.model.maps import load_map_frame, read_map_yaml
+
+    mp = Path(g.map)
+    if not mp.is_absolute():
+        mp = (base_dir if base_dir is not None else Path(".")) / mp
+    info = read_map_yaml(mp)
+    cell_m = grid.get("cell_m", info.resolution)
+    if cell_m < info.resolution * (1 - 1e-9):
+        raise ScenarioError(path, "grid.cell_m", f"{cell_m:g} m is finer than the map's resolution "
+                                                 f"{info.resolution:g} m; use cell_m >= {info.resolution:g}")
+    frame = load_map_frame(info, cell_m, unknown_free=g.unknown == "free", inflate_m=g.inflate_m)
+    grid = {**grid, "size": [frame.width, frame.height], "cell_m": frame.cell_m}
+    return {**body, "grid": grid}, frame
+
+
+_MAP_WHY = {1: "occupied on the map", 2: "unknown on the map (give grid.unknown: free to drive there)"}
+
+
+def _resolve_metres(body: dict, frame: Any, path: str) -> tuple[dict, Any]:
+    """Every ``{m: [x, y]}`` of the file replaced by its cell; on a map, the robot's start (or,
+    without one, the largest free region) picks the one free region that is kept."""
+    from tidyplan.model.points import is_metres, point_to_cell, rect_to_cells
+
+    grid = body.get("grid") or {}
+    try:
+        w, h = _size(grid.get("size"))
+    except (ValueError, TypeError):
+        return body, None
+    on_map = frame is not None and hasattr(frame, "blocked")
+
+    keep_from: Optional[Cell] = None
+    before = frame.blocked if on_map else None  # blocked before the region rule
+
+    def why(c: Cell) -> Optional[str]:
+        if not on_map or not frame.blocked[c[1], c[0]]:
+            return None
+        cls = int(frame.classes[c[1], c[0]])
+        if cls == 1 or (cls == 2 and grid.get("unknown", "blocked") == "blocked"):
+            return _MAP_WHY[cls]
+        if not before[c[1], c[0]]:
+            return (f"not connected to the robot's start {list(keep_from)}" if keep_from is not None
+                    else "outside the largest free region of the map (give robot.start to choose the region)")
+        return f"within grid.inflate_m {grid.get('inflate_m', 0):g} m of a blocked cell"
+
+    def cell(v: Any, fld: str) -> Any:
+        return point_to_cell(v, frame, w, h, path, fld, why) if is_metres(v) else v
+
+    body = dict(body)
+    robot = body.get("robot")
+    if isinstance(robot, dict) and robot.get("start") is not None:
+        robot = {**robot, "start": cell(robot["start"], "robot.start")}
+        body["robot"] = robot
+        st = robot["start"]
+        if (isinstance(st, (list, tuple)) and len(st) == 2 and all(_is_int(v) for v in st)
+                and 0 <= st[0] < w and 0 <= st[1] < h and not (on_map and frame.blocked[st[1], st[0]])):
+            keep_from = (int(st[0]), int(st[1]))
+    if on_map:
+        from tidyplan.model.maps import keep_region
+
+        frame = frame.with_blocked(keep_region(frame.blocked, keep_from))
+    if isinstance(body.get("receptacles"), dict):
+        body["receptacles"] = {k: cell(v, f"receptacles.{L.quote(k, 40).strip(chr(39))}")
+                               for k, v in body["receptacles"].items()}
+    if isinstance(body.get("objects"), list):
+        body["objects"] = [{**o, "at": cell(o["at"], f"objects[{i}].at")} if isinstance(o, dict) and "at" in o else o
+                           for i, o in enumerate(body["objects"])]
+    if isinstance(body.get("obstacles"), list):
+        def obstacle(v: Any, i: int) -> Any:
+            if not is_metres(v):
+                return v
+            m = v.get("m")
+            if isinstance(m, list) and len(m) == 4:
+                return {"rect": rect_to_cells(v, frame, w, h, path, f"obstacles[{i}]")}
+            return point_to_cell(v, frame, w, h, path, f"obstacles[{i}]")
+
+        body["obstacles"] = [obstacle(v, i) for i, v in enumerate(body["obstacles"])]
+    return body, (frame if on_map else None)
+
+
+def parse_scenario(data: Any, path: str = "<scenario>", *, allow_import: bool = False,
+                   base_dir: Optional[Path] = None) -> ScenarioFile:
     """Validate already-parsed YAML data; raise ``ScenarioError`` naming ``path`` and the field.
 
     Planner names are resolved and their parameters checked; a ``module:Class`` name imports its
-    module only with ``allow_import=True``."""
+    module only with ``allow_import=True``. ``grid.map`` paths are relative to ``base_dir``
+    (``load_scenarios`` passes the file's folder; default the working directory)."""
     if data is None:
         raise ScenarioError(path, "", "file is empty; expected a mapping with grid, receptacles and objects (or random)")
     if not isinstance(data, dict):
         raise ScenarioError(path, "", f"expected a mapping at the top level, got {type(data).__name__}")
     planners = data.get("planners")
     body = {k: v for k, v in data.items() if k != "planners"}
+    body, frame = _grid_frame(body, path, base_dir)
+    if frame is not None:
+        body, frame = _resolve_metres(body, frame, path)
     try:
         sf = ScenarioFile.model_validate(body)
     except ValidationError as err:
         raise _from_validation_error(path, err) from None
+    sf._frame = frame
     if planners is not None:
         if not isinstance(planners, list) or len(planners) > L.MAX_PLANNERS:
             raise ScenarioError(path, "planners", f"expected a list of at most {L.MAX_PLANNERS} planners, got {L.quote(planners)}")
@@ -793,7 +920,7 @@ def load_scenarios(path: Union[str, Path], *, allow_import: bool = False) -> lis
     out = []
     for k, data in enumerate(docs):
         label = str(path) if len(docs) == 1 else f"{path} (document {k + 1})"
-        sf = parse_scenario(data, label, allow_import=allow_import)
+        sf = parse_scenario(data, label, allow_import=allow_import, base_dir=Path(path).parent)
         if sf.name is None:
             sf = sf.model_copy(update={"name": stem if len(docs) == 1 else f"{stem}-{k + 1}"})
         out.append(sf)
@@ -817,6 +944,8 @@ def file_layout(sf: ScenarioFile, path: str) -> Layout:
     n = len(sf.objects) if sf.objects is not None else (sf.random.objects if sf.random is not None else 0)
     lay = Layout(path, w, h, n)
     lay.add_rects(sf.obstacles, lambda i: f"obstacles[{i}]")
+    if sf.map_frame is not None:
+        lay.blocked |= sf.map_frame.blocked.ravel()
     if isinstance(sf.receptacles, dict):
         for rname, c in sf.receptacles.items():
             lay.claim(c, f"receptacles.{L.quote(rname, 40).strip(chr(39))}")
@@ -828,6 +957,8 @@ def file_layout(sf: ScenarioFile, path: str) -> Layout:
 def check_semantics(sf: ScenarioFile, path: str) -> None:
     """Cross-field rules pydantic cannot express per field: bounds, distinct cells, names, counts."""
     if sf.sweep is not None:
+        if sf.map_frame is not None:
+            raise ScenarioError(path, "sweep", "a sweep changes the grid size, a map fixes it; remove grid.map or sweep:")
         if sf.objects is not None or sf.random is not None:
             raise ScenarioError(path, "sweep", "a sweep draws its own random instances; remove objects: and random:")
         if not isinstance(sf.receptacles, list):
@@ -918,4 +1049,5 @@ def make_instance(sf: ScenarioFile, start: Cell, recs, objs, episode: int, seed:
         mc_episodes=d.episodes if d is not None and not dyn.deterministic else 1,
         mc_seed=d.seed if d is not None else 0,
         observe=None if sf.observe is None else Observe(sf.observe.radius, sf.observe.occlusion, sf.observe.count_known),
+        map_frame=sf.map_frame,
     )

@@ -23,6 +23,7 @@ from tidyplan.model.scenario import Scenario
 def scenario_hash(sc: Scenario) -> str:
     """Content hash of one concrete instance (every cell, time and parameter; 16 hex digits)."""
     d = dataclasses.asdict(sc)
+    d.pop("map_frame", None)  # a map's cells are in obstacles; its frame only places them in metres
     if d.get("observe") is None:
         d.pop("observe", None)  # fully observed instances keep the hashes they had before observe:
     blob = json.dumps(d, sort_keys=True, default=list).encode()
