@@ -13,6 +13,7 @@ import os
 import sys
 import textwrap
 from dataclasses import replace
+from pathlib import Path
 from typing import Optional, Sequence
 
 from rich.console import Console
@@ -167,6 +168,24 @@ def _parser() -> argparse.ArgumentParser:
                                "Parameters go in the scenario file: planners: [{name: mcts, c: 2.0}]",
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     pl.add_argument("name", nargs="?", default=None, metavar="NAME", help="a planner name or module:Class")
+
+    ex = sub.add_parser("export", help="write a planner's plan as timed steps in the map frame (JSON, CSV, nav2)",
+                        description=_wrap("Plan one instance with one planner, replay it with the simulator and "
+                                          "write the plan for a robot: timed steps (pose x, y in metres in the map "
+                                          "frame and heading in radians, action, object, receptacle, simulated "
+                                          "start and end seconds) as JSON or CSV, or nav2: one YAML list of "
+                                          "geometry_msgs/PoseStamped waypoints (frame map) per drive. Formats: "
+                                          "docs/maps.md."))
+    ex.add_argument("file", help="scenario YAML file")
+    ex.add_argument("--planner", "-p", required=True, metavar="NAME", help="planner whose plan is written")
+    ex.add_argument("--format", "-f", action="append", default=[], choices=("json", "csv", "nav2"),
+                    help="json, csv or nav2 (repeatable; default: all three)")
+    ex.add_argument("--out", metavar="DIR", default=".", help="folder for the files (default: the current one)")
+    ex.add_argument("--episode", type=int, default=0, metavar="K", help="which instance of the file (default 0)")
+    ex.add_argument("--seed", type=int, default=None, help="base seed for random instances")
+    ex.add_argument("--budget", metavar="BUDGET", default=None,
+                    help="compute budget: seconds (2s), iterations (5000it) or both (default: the planner's)")
+    _allow_import_arg(ex)
 
     wu = sub.add_parser("warmup", help="compile the numba kernels ahead of the first run",
                         description="Compile (or load from numba's disk cache) every kernel the planners use, so "
@@ -351,6 +370,57 @@ def _cmd_animate(args, console: Console) -> int:
     path = animate_plans(world, plans, args.out, fps=args.fps, max_frames=args.max_frames)
     console.print(f"wrote {path}")
     return 0
+
+
+def _cmd_export(args, console: Console) -> int:
+    """Plan one instance, replay it, write the plan files (tidyplan/study/export.py)."""
+    from tidyplan.cli.budget import parse_budget
+    from tidyplan.model.mdp import CleanupMDP
+    from tidyplan.model.simulate import simulate
+    from tidyplan.model.world import World
+    from tidyplan.planners.base import make_planner
+    from tidyplan.study.export import safe_stem, write_plan
+    from tidyplan.study.runner import budget_from_spec
+
+    budget = budget_from_spec(parse_budget(args.budget).model_dump()) if args.budget else None
+    planner = make_planner(args.planner)  # a bad name fails before the file is planned
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise TidyplanError(f"--out {args.out}: expected a folder, got a file")
+    sc = _pick_instance(args)
+    world = World.from_scenario(sc)
+    if sc.observe is not None or not sc.dynamics.deterministic:
+        raise TidyplanError(f"{args.file}: export writes an open-loop plan; this file has "
+                            f"{'observe:' if sc.observe is not None else 'dynamics:'}, whose runs re-plan as they go: "
+                            f"remove it to export the nominal plan")
+    plan = planner.plan(CleanupMDP(world), budget)
+    res = simulate(world, plan.actions, planner=args.planner)
+    stem = safe_stem(sc.name, f"ep{sc.episode}", args.planner.rpartition(":")[2])
+    files = write_plan(out, stem, world, plan.actions, args.format or ("json", "csv", "nav2"),
+                       {"scenario": sc.name, "episode": sc.episode, "planner": args.planner})
+    console.print(f"{args.planner}: t_total {res.t_total:.2f} s (replayed); wrote {', '.join(map(str, files))}",
+                  markup=False)
+    return 0
+
+
+def _write_run_plans(store, study, records) -> list:
+    """``run --out``: each new open-loop run's plan as ``plans/<scenario>-ep<k>-<label>-<budget>.json/.csv``."""
+    from tidyplan.model.world import World
+    from tidyplan.study.export import safe_stem, write_plan
+
+    by_key = {t.key: t for t in study.tasks}
+    files = []
+    for r in records:
+        actions = getattr(r, "plan_actions", None)
+        task = by_key.get(r.key)
+        if actions is None or task is None or not r.valid:
+            continue
+        sc = task.scenario
+        stem = safe_stem(sc.name, f"ep{sc.episode}", r.planner, r.budget_label)
+        files += write_plan(Path(store.dir) / "plans", stem, World.from_scenario(sc), actions,
+                            meta={"scenario": sc.name, "episode": sc.episode, "planner": r.planner,
+                                  "budget": r.budget_label})
+    return files
 
 
 def _cmd_reproduce(args, console: Console) -> int:
@@ -614,6 +684,9 @@ def _cmd_run(args, console: Console, err: Console) -> int:
             if any(d["gap_pct"] is not None for d in rows):
                 files += store.write_figures(lambda stem: plot_budget_curves(rows, stem, metric="gap"), "budget_gap")
             files += store.write_figures(lambda stem: plot_improvement(rows, stem), "improvement")
+            plans = _write_run_plans(store, study, records)
+            if plans:
+                files.append(Path(store.dir) / "plans")
             err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
         return 0
 
@@ -679,6 +752,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             return _cmd_show(args, console)
         if args.command == "animate":
             return _cmd_animate(args, console)
+        if args.command == "export":
+            return _cmd_export(args, console)
         if args.command == "reproduce":
             return _cmd_reproduce(args, console)
         if args.command == "planners":

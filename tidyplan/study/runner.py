@@ -130,9 +130,11 @@ def _execute(task: RunTask, base: dict) -> Record:
     res = simulate(world, plan.actions, planner=task.label)  # raises on an invalid plan: a planner bug
     stats = dict(plan.stats)
     stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
-    return Record(**base, t_total=res.t_total, t_travel=res.t_travel, t_handling=res.t_handling, plan_s=plan_s,
-                  optimal=bool(plan.optimal), valid=res.valid, path_length_m=res.path_length_m,
-                  n_actions=res.n_actions, stats=jsonable(stats), **certificate(plan, res.t_total))
+    rec = Record(**base, t_total=res.t_total, t_travel=res.t_travel, t_handling=res.t_handling, plan_s=plan_s,
+                 optimal=bool(plan.optimal), valid=res.valid, path_length_m=res.path_length_m,
+                 n_actions=res.n_actions, stats=jsonable(stats), **certificate(plan, res.t_total))
+    rec.plan_actions = [int(a) for a in plan.actions]  # not a record field: run --out writes it as a plan file
+    return rec
 
 
 def certificate(plan, t_total: float) -> dict:
