@@ -96,8 +96,13 @@ class InstanceView:
         img = np.zeros((h, w, 4))
         img[obstacle.reshape(h, w)] = to_rgba(OBSTACLE)
         # artists that never change: the animation bakes them into one background image
-        self.static: list = [ax.imshow(img, origin="lower", extent=(-0.5, w - 0.5, -0.5, h - 0.5),
-                                       interpolation="nearest", zorder=1)]
+        if getattr(world.scenario, "map_frame", None) is not None:  # the robot's map: viz/maplayer.py
+            from tidyplan.viz.maplayer import map_layer
+
+            self.static: list = map_layer(ax, world)
+        else:
+            self.static = [ax.imshow(img, origin="lower", extent=(-0.5, w - 0.5, -0.5, h - 0.5),
+                                     interpolation="nearest", zorder=1)]
 
         fs = _font(world)
         self.rec_colour = [palette(j) for j in range(len(world.rec_cell))]
