@@ -46,3 +46,20 @@ def test_show_and_animate_on_a_map(home, tmp_path):
     assert (tmp_path / "m.png").stat().st_size > 1000
     assert main(["animate", str(home), "-p", "greedy", "--out", str(tmp_path / "m.gif"), "--max-frames", "5"]) == 0
     assert (tmp_path / "m.gif").exists()
+
+
+def test_shipped_home_regenerates_and_runs(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("make_home", root / "scenarios" / "maps" / "make_home.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.write(tmp_path)
+    for name in ("home.pgm", "home.yaml"):  # the shipped map is the script's output, byte for byte
+        assert (tmp_path / name).read_bytes() == (root / "scenarios" / "maps" / name).read_bytes()
+    (sc,) = tp.load_instances(root / "scenarios" / "home.yaml")
+    assert (sc.width, sc.height, sc.n_objects) == (120, 100, 8) and sc.map_frame.cell_m == 0.1
+    assert main(["run", str(root / "scenarios" / "home.yaml"), "--planner", "greedy", "--workers", "1"]) == 0
+    assert "greedy" in capsys.readouterr().out
