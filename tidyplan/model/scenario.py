@@ -798,12 +798,17 @@ def _grid_frame(body: dict, path: str, base_dir: Optional[Path]) -> tuple[dict, 
     mp = Path(g.map)
     if not mp.is_absolute():
         mp = (base_dir if base_dir is not None else Path(".")) / mp
-    info = read_map_yaml(mp)
-    cell_m = grid.get("cell_m", info.resolution)
-    if cell_m < info.resolution * (1 - 1e-9):
-        raise ScenarioError(path, "grid.cell_m", f"{cell_m:g} m is finer than the map's resolution "
-                                                 f"{info.resolution:g} m; use cell_m >= {info.resolution:g}")
-    frame = load_map_frame(info, cell_m, unknown_free=g.unknown == "free", inflate_m=g.inflate_m)
+    try:
+        info = read_map_yaml(mp)
+        cell_m = grid.get("cell_m", info.resolution)
+        if cell_m < info.resolution * (1 - 1e-9):
+            raise ScenarioError(path, "grid.cell_m", f"{cell_m:g} m is finer than the map's resolution "
+                                                     f"{info.resolution:g} m; use cell_m >= {info.resolution:g}")
+        frame = load_map_frame(info, cell_m, unknown_free=g.unknown == "free", inflate_m=g.inflate_m)
+    except ScenarioError as exc:
+        if exc.file == path:
+            raise
+        raise ScenarioError(path, "grid.map", str(exc)) from None  # names the scenario file and the map's
     grid = {**grid, "size": [frame.width, frame.height], "cell_m": frame.cell_m}
     return {**body, "grid": grid}, frame
 
