@@ -125,3 +125,24 @@ def test_export_without_a_map_uses_cell_m_from_origin_zero(write_yaml, tmp_path)
     world, actions = world_and_plan(p)
     steps = plan_steps(world, actions)
     assert steps[0]["x"] in (0.25, 0.75) and np.isclose(steps[-1]["t_end"], tp.simulate(world, actions).t_total)
+
+
+def test_records_keep_cells_and_carry_the_map_frame(home, tmp_path, capsys):
+    from tidyplan.study.records import record_from_json
+
+    assert main(["run", str(home), "--json", "--workers", "1"]) == 0
+    (rec,) = json.loads(capsys.readouterr().out)
+    assert rec["grid"] == [15, 10] and "plan_actions" not in rec
+    assert rec["map"]["origin"] == [-1.0, -0.5] and rec["map"]["cell_m"] == 0.1
+    assert rec["map"]["start_m"] == [0.05, 0.05] and rec["map"]["source"].endswith("map.yaml")
+    assert record_from_json(rec).map == rec["map"]
+    with pytest.raises(ValueError, match="field 'map'"):
+        record_from_json({**rec, "map": 3})
+
+
+def test_records_without_a_map_carry_no_map(write_yaml, capsys):
+    p = write_yaml("grid: {size: [6, 4]}\nrobot: {start: [0, 0]}\nreceptacles: {bin: [5, 3]}\n"
+                   "objects: [{at: [3, 1], primitive: toss, receptacle: bin}]\n")
+    assert main(["run", str(p), "--json", "--workers", "1"]) == 0
+    (rec,) = json.loads(capsys.readouterr().out)
+    assert rec["map"] is None and "plan_actions" not in rec

@@ -34,6 +34,17 @@ def frame_of(world: World) -> MetreFrame:
     return fr if fr is not None else MetreFrame((0.0, 0.0), sc.cell_m)
 
 
+def map_record(sc) -> Optional[dict]:
+    """What a record carries about a robot's map (None without one): the frame, its origin and
+    ``cell_m``, the map file, and the robot's start in metres. Records keep cells everywhere else."""
+    fr = getattr(sc, "map_frame", None)
+    if fr is None:
+        return None
+    x, y = fr.metres_of(sc.start)
+    return {"frame": "map", "source": fr.source, "origin": list(fr.origin), "cell_m": fr.cell_m,
+            "start_m": [round(x, 6), round(y, 6)]}
+
+
 def plan_steps(world: World, actions: Sequence[int]) -> list[dict]:
     """The replayed plan as timed steps in the map frame (see the module docstring)."""
     from tidyplan.model.simulate import simulate

@@ -80,6 +80,7 @@ class Record:
     failure_kind: Optional[str] = None      # "planner error", "stranded by noise", "step limit", ...
     planner_name: str = ""                  # the planner run (registry name or module:Class); "" = ``planner``
     params: dict = field(default_factory=dict)  # its parameters from the scenario file
+    map: Optional[dict] = None  # on a robot's map: its frame (origin, cell_m) and the start in metres
 
     @property
     def key(self) -> tuple:
@@ -94,6 +95,7 @@ class Record:
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
+        d.pop("plan_actions", None)  # the plan itself is not part of the record (run --out writes it apart)
         d["grid"] = list(self.grid)
         d["stats"] = jsonable(self.stats)
         d["params"] = jsonable(self.params)
@@ -196,6 +198,8 @@ def record_from_json(d: Any) -> Record:
     for k in _STR:
         if k in d:
             expect(k, isinstance(d[k], str), "a string")
+    if "map" in d:
+        expect("map", d["map"] is None or isinstance(d["map"], dict), "an object or null")
     for k in _STR_OR_NULL:
         if k in d:
             expect(k, d[k] is None or isinstance(d[k], str), "a string or null")

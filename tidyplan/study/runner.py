@@ -24,6 +24,7 @@ from tidyplan.model.simulate import simulate
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, grace_seconds, make_planner
 from tidyplan.study.closed_loop import controller_for, run_episode
+from tidyplan.study.export import map_record
 from tidyplan.study.failures import failed_record
 from tidyplan.study.po_episode import execute_observe
 from tidyplan.study.records import Record, ci95, config_key, jsonable, scenario_hash
@@ -103,7 +104,7 @@ def execute(task: RunTask) -> Record:
     base = dict(scenario=sc.name, episode=sc.episode, planner=task.label, seed=sc.seed, n_objects=sc.n_objects,
                 n_toss=sc.n_toss, grid=(sc.width, sc.height), budget=task.budget, budget_label=task.budget_label,
                 scenario_hash=scenario_hash(sc), file=task.file, tidyplan_version=__version__,
-                planner_name=task.planner, params=jsonable(dict(task.params)))
+                planner_name=task.planner, params=jsonable(dict(task.params)), map=map_record(sc))
     t0 = time.perf_counter()
     try:
         return _execute(task, base)
