@@ -284,3 +284,17 @@ def test_map_options_without_a_map_refused(write_yaml):
     with pytest.raises(tp.ScenarioError, match="grid.inflate_m: applies to a map only"):
         load_scenario(write_yaml("grid: {size: 4, inflate_m: 0.2}\nrobot: {start: [0, 0]}\nreceptacles: {bin: [1, 1]}\n"
                                  "objects: [{at: [1, 0], primitive: toss, receptacle: bin}]\n"))
+
+
+def test_random_instances_on_a_map_use_the_largest_region(tmp_path):
+    img = ROOM.copy()
+    img[:, 8] = 0  # a wall: a small region (x < 8 px) and a large one
+    write_map(tmp_path, img)
+    p = tmp_path / "s.yaml"
+    p.write_text("grid: {map: map.yaml}\nreceptacles: [bin, box]\nrandom: {objects: 6, toss: 3, seed: 1, episodes: 3}\n")
+    sf = load_scenario(p)
+    fr = sf.map_frame
+    assert fr.blocked[:, :9].all() and not fr.blocked[10, 12]  # the small side is dropped
+    for sc in tp.load_instances(p):
+        for c in [sc.start] + [c for _, c in sc.receptacles] + [o.cell for o in sc.objects]:
+            assert c[0] > 8

@@ -105,8 +105,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="base seed for random instances (episode k uses seed+k)")
     run.add_argument("--episodes", type=int, default=None, metavar="K", help="number of random instances")
     run.add_argument("--out", metavar="DIR", default=None,
-                     help="write records.jsonl (as runs finish), records.csv and plots here; re-running with the "
-                          "same DIR skips the runs already there")
+                     help="write records.jsonl (as runs finish), records.csv, plots and each run's plan (plans/*.json, "
+                          "*.csv: timed steps in metres) here; re-running with the same DIR skips the runs already there")
     run.add_argument("--budget", metavar="BUDGET", default=None, help=BUDGET_HELP)
     _allow_import_arg(run)
     _executor_args(run)
