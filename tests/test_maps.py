@@ -298,3 +298,18 @@ def test_random_instances_on_a_map_use_the_largest_region(tmp_path):
     for sc in tp.load_instances(p):
         for c in [sc.start] + [c for _, c in sc.receptacles] + [o.cell for o in sc.objects]:
             assert c[0] > 8
+
+
+def test_a_huge_png_is_refused_from_its_header(tmp_path):
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    ihdr = struct.pack(">IIBBBBB", 6000, 5000, 8, 0, 0, 0, 0)  # 30 M grey pixels, no pixel data at all
+    (tmp_path / "big.png").write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b""))
+    (tmp_path / "m.yaml").write_text(GOOD_YAML.replace("m.pgm", "big.png"))
+    p = bad_map(tmp_path, yaml=GOOD_YAML.replace("m.pgm", "big.png"))
+    with pytest.raises(tp.ScenarioError, match="6000x5000 pixels, over the limit of"):
+        load_scenario(p)
