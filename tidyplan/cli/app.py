@@ -382,12 +382,14 @@ def _cmd_export(args, console: Console) -> int:
     from tidyplan.study.export import safe_stem, write_plan
     from tidyplan.study.runner import budget_from_spec
 
-    budget = budget_from_spec(parse_budget(args.budget).model_dump()) if args.budget else None
+    given = parse_budget(args.budget) if isinstance(args.budget, str) else args.budget  # flags may parse it first
+    budget = budget_from_spec(given.model_dump()) if given is not None else None
     planner = make_planner(args.planner)  # a bad name fails before the file is planned
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise TidyplanError(f"--out {args.out}: expected a folder, got a file")
-    sc = _pick_instance(args)
+    picked = _pick_instance(args)
+    sc = picked[0] if isinstance(picked, tuple) else picked  # (instance, its file's planners) where it says
     world = World.from_scenario(sc)
     if sc.observe is not None or not sc.dynamics.deterministic:
         raise TidyplanError(f"{args.file}: export writes an open-loop plan; this file has "
@@ -752,14 +754,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             return _cmd_show(args, console)
         if args.command == "animate":
             return _cmd_animate(args, console)
-        if args.command == "export":
-            return _cmd_export(args, console)
         if args.command == "reproduce":
             return _cmd_reproduce(args, console)
         if args.command == "planners":
             return _cmd_planners(args, console)
         if args.command == "warmup":
             return _cmd_warmup(args, console)
+        if args.command == "export":
+            return _cmd_export(args, console)
     except TidyplanError as exc:
         err.print(f"tidyplan: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return EXIT_USAGE

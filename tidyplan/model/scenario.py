@@ -771,7 +771,8 @@ def _from_validation_error(path: str, err: ValidationError, prefix: str = "", mo
 def _grid_frame(body: dict, path: str, base_dir: Optional[Path]) -> tuple[dict, Any]:
     """``grid: {map: ...}`` loaded and resampled (the grid's size and cell_m then come from it), or
     the plain grid's metre frame; ``(body, None)`` where the grid itself is malformed (pydantic
-    reports it)."""
+    reports it). ``grid.map`` is relative to ``base_dir`` (``parse_scenario``'s: ``load_scenarios``
+    passes the file's folder; default the working directory)."""
     from tidyplan.model.points import MetreFrame
 
     grid = body.get("grid")
@@ -882,8 +883,7 @@ def parse_scenario(data: Any, path: str = "<scenario>", *, allow_import: bool = 
     """Validate already-parsed YAML data; raise ``ScenarioError`` naming ``path`` and the field.
 
     Planner names are resolved and their parameters checked; a ``module:Class`` name imports its
-    module only with ``allow_import=True``. ``grid.map`` paths are relative to ``base_dir``
-    (``load_scenarios`` passes the file's folder; default the working directory)."""
+    module only with ``allow_import=True``."""
     if data is None:
         raise ScenarioError(path, "", "file is empty; expected a mapping with grid, receptacles and objects (or random)")
     if not isinstance(data, dict):
