@@ -146,3 +146,12 @@ def test_records_without_a_map_carry_no_map(write_yaml, capsys):
     assert main(["run", str(p), "--json", "--workers", "1"]) == 0
     (rec,) = json.loads(capsys.readouterr().out)
     assert rec["map"] is None and "plan_actions" not in rec
+
+
+def test_run_out_names_its_plans_on_a_line_of_their_own(home, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(home), "--out", str(out), "--workers", "1"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    wrote = [ln for ln in err if ln.startswith("wrote ")]
+    assert len(wrote) == 1 and "plans" not in wrote[0]
+    assert f"plans: 1 run(s) as timed steps in metres (JSON, CSV) in {out / 'plans'}" in err

@@ -687,9 +687,10 @@ def _cmd_run(args, console: Console, err: Console) -> int:
                 files += store.write_figures(lambda stem: plot_budget_curves(rows, stem, metric="gap"), "budget_gap")
             files += store.write_figures(lambda stem: plot_improvement(rows, stem), "improvement")
             plans = _write_run_plans(store, study, records)
-            if plans:
-                files.append(Path(store.dir) / "plans")
             err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
+            if plans:
+                err.print(f"plans: {len(plans) // 2} run(s) as timed steps in metres (JSON, CSV) in "
+                          f"{Path(store.dir) / 'plans'}", markup=False, highlight=False, soft_wrap=True)
         return 0
 
 
