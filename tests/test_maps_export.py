@@ -153,5 +153,5 @@ def test_run_out_names_its_plans_on_a_line_of_their_own(home, tmp_path, capsys):
     assert main(["run", str(home), "--out", str(out), "--workers", "1"]) == 0
     err = capsys.readouterr().err.splitlines()
     wrote = [ln for ln in err if ln.startswith("wrote ")]
-    assert len(wrote) == 1 and "plans" not in wrote[0]
+    assert len(wrote) == 1 and wrote[0].endswith("improvement.svg")
     assert f"plans: 1 run(s) as timed steps in metres (JSON, CSV) in {out / 'plans'}" in err
