@@ -25,6 +25,7 @@ from tidyplan.model.simulate import simulate
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, grace_seconds, make_planner
 from tidyplan.study.closed_loop import controller_for, run_episode
+from tidyplan.study.export import map_record
 from tidyplan.study.failures import failed_record
 from tidyplan.study.po_episode import execute_observe
 from tidyplan.study.records import Record, ci95, config_key, jsonable, scenario_hash
@@ -104,7 +105,7 @@ def execute(task: RunTask) -> Record:
     base = dict(scenario=sc.name, episode=sc.episode, planner=task.label, seed=sc.seed, n_objects=sc.n_objects,
                 n_toss=sc.n_toss, grid=(sc.width, sc.height), budget=task.budget, budget_label=task.budget_label,
                 scenario_hash=scenario_hash(sc), file=task.file, tidyplan_version=__version__,
-                planner_name=task.planner, params=jsonable(dict(task.params)))
+                planner_name=task.planner, params=jsonable(dict(task.params)), map=map_record(sc))
     t0 = time.perf_counter()
     try:
         return _execute(task, base)
@@ -131,9 +132,11 @@ def _execute(task: RunTask, base: dict) -> Record:
     res = simulate(world, plan.actions, planner=task.label)  # raises on an invalid plan: a planner bug
     stats = dict(plan.stats)
     stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
-    return Record(**base, t_total=res.t_total, t_travel=res.t_travel, t_handling=res.t_handling, plan_s=plan_s,
-                  optimal=bool(plan.optimal), valid=res.valid, path_length_m=res.path_length_m,
-                  n_actions=res.n_actions, stats=jsonable(stats), **certificate(plan, res.t_total))
+    rec = Record(**base, t_total=res.t_total, t_travel=res.t_travel, t_handling=res.t_handling, plan_s=plan_s,
+                 optimal=bool(plan.optimal), valid=res.valid, path_length_m=res.path_length_m,
+                 n_actions=res.n_actions, stats=jsonable(stats), **certificate(plan, res.t_total))
+    rec.plan_actions = [int(a) for a in plan.actions]  # not a record field: run --out writes it as a plan file
+    return rec
 
 
 def certificate(plan, t_total: float) -> dict:
