@@ -27,6 +27,7 @@ import numpy as np
 
 import tidyplan.model.limits as L
 from tidyplan.errors import ScenarioError
+from tidyplan.model.hints import suggest
 from tidyplan.model.points import MetreFrame
 
 FREE, OCCUPIED, UNKNOWN = 0, 1, 2
@@ -98,14 +99,6 @@ def _number(data: dict, key: str, path: str, default: Any = None, lo: float = -m
     return float(v)
 
 
-def _one_of(word: Any, choices) -> str:
-    """``; did you mean 'x'? expected one of: a, b`` (the first part only when one is close)."""
-    from tidyplan.model.scenario import did_you_mean
-
-    hint = did_you_mean(str(word), choices)
-    return (hint + " expected" if hint else "; expected") + f" one of: {', '.join(choices)}"
-
-
 MAP_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
 
 
@@ -121,7 +114,7 @@ def read_map_yaml(path: Union[str, Path]) -> MapInfo:
     data = docs[0]
     for k in data:
         if k not in MAP_KEYS:
-            raise ScenarioError(name, str(k), f"unknown key {L.quote(k, 60)} in a map file{_one_of(k, MAP_KEYS)}")
+            raise ScenarioError(name, str(k), f"unknown key {L.quote(k, 60)} in a map file{suggest(k, MAP_KEYS)}")
     image = data.get("image")
     if not isinstance(image, str) or not image:
         raise ScenarioError(name, "image", f"expected the image file name (PGM or PNG), got {L.quote(image)}")
@@ -143,7 +136,7 @@ def read_map_yaml(path: Union[str, Path]) -> MapInfo:
                                                  f"free_thresh <= occupied_thresh")
     mode = data.get("mode", "trinary")
     if mode not in MODES:
-        raise ScenarioError(name, "mode", f"unknown mode {L.quote(mode)}{_one_of(mode, MODES)}")
+        raise ScenarioError(name, "mode", f"unknown mode {L.quote(mode)}{suggest(mode, MODES)}")
     img = Path(image) if Path(image).is_absolute() else Path(name).parent / image
     return MapInfo(name, str(img), res, (float(origin[0]), float(origin[1]), 0.0), bool(negate), occ, free, mode)
 

@@ -16,7 +16,6 @@ so that nothing in ``tidyplan.model`` imports a planner.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Optional, Union
@@ -39,6 +38,7 @@ import tidyplan.model.limits as L
 from tidyplan.model.dynamics import DETERMINISTIC, Dynamics
 from tidyplan.model.observe import Observe
 from tidyplan.errors import ScenarioError
+from tidyplan.model.hints import did_you_mean, suggest  # noqa: F401  (re-exported: planners.specs, study)
 
 Cell = tuple[int, int]
 Rect = tuple[int, int, int, int]
@@ -304,17 +304,6 @@ def budget_label(b: Optional[BudgetModel]) -> str:
 def _exact(x: float) -> str:
     short = f"{x:g}"
     return short if float(short) == x else repr(float(x))
-
-
-def did_you_mean(word: str, choices) -> str:
-    close = difflib.get_close_matches(str(word)[: L.MAX_STRING], [str(c) for c in choices], n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
-def suggest(word: Any, choices) -> str:
-    """``; did you mean 'x'? expected one of: a, b`` (the first part only when one is close)."""
-    hint = did_you_mean(str(word), choices)
-    return (hint + " expected" if hint else "; expected") + f" one of: {', '.join(map(str, choices))}"
 
 
 def import_of(name: str) -> Optional[str]:
