@@ -22,7 +22,6 @@ PACKAGE = Path(__file__).resolve().parents[1] / "tidyplan"
 # tolerated, any other cycle (or a larger one through them) fails.
 KNOWN_ELSEWHERE = {
     frozenset({"tidyplan.search.port_bound", "tidyplan.search.port_bound_exact"}),
-    frozenset({"tidyplan.study.runner", "tidyplan.study.po_episode"}),
 }
 
 
