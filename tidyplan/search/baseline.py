@@ -16,51 +16,24 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.errors import TidyplanError
-from tidyplan.model.actions import PLACE, pick
-from tidyplan.model.legs import plan_leg
-from tidyplan.model.paths import nearest_reach_cells
+from tidyplan.search.baseline_kernels import STUCK, baseline_kernel
 
 
 def baseline_actions(mdp, on_floor: Optional[np.ndarray] = None, cell: Optional[int] = None,
                      who: str = "greedy") -> tuple[list[int], list[int]]:
     """(actions, order of the objects picked) of the baseline from robot cell ``cell`` (default the
     start) with the objects of ``on_floor`` (default all) still to do and the gripper empty.
-    Raises ``TidyplanError`` (prefixed ``who``) when an object left can never be reached."""
+    Raises ``TidyplanError`` (prefixed ``who``) when an object left can never be reached.
+
+    Each decision searches only as far as it must (``baseline_kernels``), with the same
+    decisions and paths as one full distance field per decision."""
     world = mdp.world
     on_floor = np.ones(world.n_objects, dtype=np.bool_) if on_floor is None else np.array(on_floor, dtype=np.bool_)
     cell = world.start if cell is None else int(cell)
-    actions: list[int] = []
-    order: list[int] = []
-    while on_floor.any():
-        dist, _ = mdp.fields.get(on_floor, [cell])
-        ent = world.enterable(on_floor)
-        floor = np.flatnonzero(on_floor)
-        ds, rcs = nearest_reach_cells(dist, ent, world.obj_cell[floor], world.width, world.height, world.reach,
-                                      world.s_per_cell)
-        keys = np.round(ds * world.s_per_cell, 9)
-        best = None
-        for j in np.argsort(keys, kind="stable"):  # ascending time, ties by lowest index
-            i, rc = int(floor[j]), int(rcs[j])
-            if rc < 0:
-                break  # this and all later ones are unreachable now
-            if not world.obj_toss[i]:
-                lifted = on_floor.copy()
-                lifted[i] = False
-                if plan_leg(mdp, lifted, rc, int(world.rec_cell[world.obj_rec[i]])) is None:
-                    continue  # its receptacle is out of reach even once it is lifted: skip for now
-            best = i
-            break
-        if best is None:
-            raise TidyplanError(f"{who}: no object can be reached; the scenario is infeasible")
-        leg = plan_leg(mdp, on_floor, cell, int(world.obj_cell[best]))
-        actions += leg.moves
-        actions.append(pick(best))
-        on_floor[best] = False
-        cell = leg.end
-        order.append(best)
-        if not world.obj_toss[best]:
-            leg = plan_leg(mdp, on_floor, cell, int(world.rec_cell[world.obj_rec[best]]))
-            actions += leg.moves
-            actions.append(PLACE)
-            cell = leg.end
-    return actions, order
+    actions, na, order, no, status = baseline_kernel(
+        world.enterable(on_floor), np.int64(world.width), np.int64(world.height), np.int64(world.reach),
+        float(world.s_per_cell), world.obj_cell, world.obj_toss, world.obj_rec, world.rec_cell, world.obj_at,
+        on_floor, np.int64(cell))
+    if status == STUCK:
+        raise TidyplanError(f"{who}: no object can be reached; the scenario is infeasible")
+    return actions[:na].tolist(), order[:no].tolist()

@@ -1,0 +1,195 @@
+"""The SPEC baseline's loop (section 6) in one jitted kernel, on partial searches.
+
+Each decision runs a ``wavefront`` search from the robot one bucket (one cell of distance) at a
+time and stops as soon as the nearest object is decided, instead of a full distance field:
+
+- A settled cell that reaches an object on the floor updates that object's best reaching cell
+  (seconds rounded to 1e-9, then smallest x, then y: the tie rule of ``paths.nearest_reach_cells``).
+- After bucket ``B`` every unsettled cell is at least ``B + 1`` cells away, so its key is at least
+  ``K = round((B + 1) * s_per_cell, 9)``. An object whose best key is below ``K`` is final, and is
+  ahead of every object not yet final; those are tried in (key, index) order, the SPEC order.
+- A place object is taken only if its receptacle can be reached once it is lifted: a second search
+  from its reaching cell, under the floor with it lifted, stops once the receptacle's best reaching
+  cell is decided the same way. That search is the leg to the receptacle when the object is taken.
+
+Both searches settle cells exactly as a full ``paths.dial`` field from the same source would
+(``wavefront`` says why), so every decision, every reaching cell and every path is the one the
+full-field baseline (one field per decision) picks.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from tidyplan.model.actions import PICK0, PLACE
+from tidyplan.model.wavefront import DONE, LAST, append_path_moves, make_wave, wave_bucket, wave_start
+
+#: ``baseline_kernel`` status: every object done / no object can be reached.
+OK, STUCK = 0, 1
+
+
+@nb.njit(cache=True)
+def _add_near(near, w, h, reach, cell, delta):
+    """Add ``delta`` to ``near`` on every cell within Chebyshev ``reach`` of ``cell``."""
+    x0 = cell % w
+    y0 = cell // w
+    for y in range(max(0, y0 - reach), min(h - 1, y0 + reach) + 1):
+        for x in range(max(0, x0 - reach), min(w - 1, x0 + reach) + 1):
+            near[y * w + x] += delta
+
+
+@nb.njit(cache=True)
+def _push(actions, na, code):
+    """Append ``code`` to ``actions[:na]`` (doubling the array when full); returns (actions, na + 1)."""
+    if na >= len(actions):
+        a2 = np.empty(2 * len(actions), dtype=actions.dtype)
+        a2[:na] = actions[:na]
+        actions = a2
+    actions[na] = code
+    return actions, na + 1
+
+
+@nb.njit(cache=True)
+def _receptacle_leg(free, w, h, reach, s, rcell, source, wave, ports, hits):
+    """Search from ``source`` until the best cell reaching the item on ``rcell`` is decided (least
+    rounded seconds, then smallest x, then y); returns it, or -1 when none can be reached.
+    ``wave`` then holds the path to it."""
+    dist, settled, parent, lastb, touched, buckets, st = wave
+    _add_near(ports, w, h, reach, rcell, 1)
+    wave_start(dist, settled, parent, lastb, touched, buckets, st, source)
+    best = -1
+    bkey = np.inf
+    bx = 0
+    by = 0
+    while True:
+        nh = wave_bucket(free, w, h, dist, settled, parent, lastb, touched, buckets, st, ports, hits)
+        for i in range(nh):
+            c = np.int64(hits[i])
+            if not free[c]:
+                continue
+            key = np.round(dist[c] * s, 9)
+            x = c % w
+            y = c // w
+            if key < bkey or (key == bkey and (x < bx or (x == bx and y < by))):
+                best = c
+                bkey = key
+                bx = x
+                by = y
+        if st[DONE] != 0 or (best >= 0 and bkey < np.round((st[LAST] + 1) * s, 9)):
+            break
+    _add_near(ports, w, h, reach, rcell, -1)
+    return best
+
+
+@nb.njit(cache=True)
+def baseline_kernel(free, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell, obj_at, on_floor, cell):
+    """The baseline from ``cell`` with the objects of ``on_floor`` left and the gripper empty;
+    ``free`` is the enterable mask under ``on_floor``. Both arrays are updated as it goes.
+
+    Returns (actions, n_actions, order, n_order, status): status ``STUCK`` when no object left
+    can be reached (the actions so far are then incomplete)."""
+    C = w * h
+    n = len(obj_cell)
+    wa = make_wave(C)
+    wb = make_wave(C)
+    hits = np.empty(C, dtype=np.int32)
+    near = np.zeros(C, dtype=np.uint16)  # on-floor objects within reach of each cell
+    ports = np.zeros(C, dtype=np.uint16)
+    n_left = 0
+    for i in range(n):
+        if on_floor[i]:
+            n_left += 1
+            _add_near(near, w, h, reach, obj_cell[i], 1)
+    bkey = np.full(n, np.inf)
+    bx = np.zeros(n, dtype=np.int64)
+    by = np.zeros(n, dtype=np.int64)
+    bc = np.full(n, -1, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.bool_)
+    seen_list = np.empty(n, dtype=np.int64)
+    pending = np.empty(n, dtype=np.int64)
+    ready = np.empty(n, dtype=np.int64)
+    actions = np.empty(1024, dtype=np.int64)
+    na = 0
+    order = np.empty(n_left, dtype=np.int64)
+    no = 0
+    adist, _, aparent, _, _, _, ast = wa
+    while n_left > 0:
+        wave_start(wa[0], wa[1], wa[2], wa[3], wa[4], wa[5], wa[6], cell)
+        n_seen = 0
+        n_pend = 0
+        chosen = -1
+        rec_end = -1
+        while chosen < 0:
+            nh = wave_bucket(free, w, h, wa[0], wa[1], wa[2], wa[3], wa[4], wa[5], wa[6], near, hits)
+            for i in range(nh):
+                c = np.int64(hits[i])
+                if not free[c]:
+                    continue
+                key = np.round(adist[c] * s, 9)
+                x = c % w
+                y = c // w
+                for oy in range(max(0, y - reach), min(h - 1, y + reach) + 1):
+                    for ox in range(max(0, x - reach), min(w - 1, x + reach) + 1):
+                        j = obj_at[oy * w + ox]
+                        if j < 0 or not on_floor[j]:
+                            continue
+                        if not seen[j]:
+                            seen[j] = True
+                            seen_list[n_seen] = j
+                            n_seen += 1
+                            pending[n_pend] = j
+                            n_pend += 1
+                        elif not (key < bkey[j] or (key == bkey[j] and (x < bx[j] or (x == bx[j] and y < by[j])))):
+                            continue
+                        bkey[j] = key
+                        bx[j] = x
+                        by[j] = y
+                        bc[j] = c
+            done = ast[DONE] != 0
+            limit = np.inf if done else np.round((ast[LAST] + 1) * s, 9)
+            # the objects now final, in (key, index) order; the rest wait for the next bucket
+            n_ready = 0
+            kept = 0
+            for i in range(n_pend):
+                j = pending[i]
+                if bkey[j] < limit:
+                    ready[n_ready] = j
+                    n_ready += 1
+                else:
+                    pending[kept] = j
+                    kept += 1
+            n_pend = kept
+            if n_ready > 0:
+                rj = np.sort(ready[:n_ready])
+                for k in np.argsort(bkey[rj], kind="mergesort"):
+                    j = rj[k]
+                    if obj_toss[j]:
+                        chosen = j
+                        break
+                    oc = obj_cell[j]
+                    free[oc] = True  # lifted
+                    rec_end = _receptacle_leg(free, w, h, reach, s, rec_cell[obj_rec[j]], bc[j], wb, ports, hits)
+                    if rec_end >= 0:
+                        chosen = j
+                        break
+                    free[oc] = False  # its receptacle is out of reach even once it is lifted: later
+            if chosen < 0 and done:
+                return actions, na, order, no, STUCK
+        for i in range(n_seen):
+            seen[seen_list[i]] = False
+            bkey[seen_list[i]] = np.inf
+        actions, na = append_path_moves(aparent, w, bc[chosen], actions, na)
+        actions, na = _push(actions, na, PICK0 + chosen)
+        order[no] = chosen
+        no += 1
+        on_floor[chosen] = False
+        n_left -= 1
+        free[obj_cell[chosen]] = True
+        _add_near(near, w, h, reach, obj_cell[chosen], -1)
+        cell = bc[chosen]
+        if not obj_toss[chosen]:
+            actions, na = append_path_moves(wb[2], w, rec_end, actions, na)
+            actions, na = _push(actions, na, PLACE)
+            cell = rec_end
+    return actions, na, order, no, OK
