@@ -5,16 +5,20 @@ cells of the *nearest* objects and a receptacle, and the shortest path that ``pa
 pick among equal ones. Both are decided once the search has settled every cell a little beyond
 the nearest target, so a full distance field per decision (what it paid before) is wasted work.
 
-A ``Wave`` runs ``dial``'s single-source search (Dial's bucket queue, buckets one cell wide,
-cells of a bucket last-in first-out, moves relaxed in the order N NE E SE S SW W NW) one bucket
-at a time. Every operation is ``dial``'s in the same order, so each settled cell has the same
-distance (the same float) and the same parent as in a full ``dial`` field from that source: a
-path read off a wave is the path ``paths.path_to`` gives on the full field. After bucket ``B``
-is done every cell closer than ``B + 1`` cells is settled and every other cell is at least
-``B + 1`` away, which is what makes a partial search decide exactly.
+A wave runs ``dial``'s single-source search (Dial's bucket queue, buckets one cell wide, cells
+of a bucket last-in first-out, moves relaxed in the order N NE E SE S SW W NW) one bucket at a
+time. Every operation is ``dial``'s in the same order, so each settled cell has the same distance
+(the same float) and the same parent as in a full ``dial`` field from that source: a path read
+off a wave is the path ``paths.path_to`` gives on the full field. After bucket ``B`` is done
+every cell closer than ``B + 1`` cells is settled and every other cell is at least ``B + 1``
+away, which is what makes a partial search decide exactly.
 
-The workspace is allocated once per floor (``make_wave``) and reused: ``wave_start`` undoes only
-the cells the previous search touched.
+Three things make it cheaper than ``dial`` per cell without changing what it does: the grid is
+padded with a border of blocked cells (``pad``), so a move needs no bounds test; one byte per
+cell says "enterable and not settled yet" (``open_``), so the common test is one load; and a
+cell's last bucket (``dial``'s ``lastb``) is the integer part of its distance, so it is not
+stored. The workspace is allocated once per floor (``make_wave``) and reused: ``wave_start``
+undoes only the cells the previous search touched.
 """
 
 from __future__ import annotations
@@ -22,41 +26,57 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import DX, DY, MOVE_LEN
+from tidyplan.model.paths import DX, DY
 
 #: Slots of a wave's state vector ``st``.
 CB, BN0, BN1, BN2, NT, DONE, LAST = range(7)
+SQRT2 = 1.4142135623730951  # paths.MOVE_LEN of a diagonal move
+
+
+def pad(mask: np.ndarray, w: int, h: int) -> np.ndarray:
+    """bool[(w + 2) * (h + 2)]: ``mask`` (row-major, ``w`` wide) inside a border of False cells."""
+    out = np.zeros((h + 2, w + 2), dtype=np.bool_)
+    out[1:-1, 1:-1] = np.asarray(mask, dtype=np.bool_).reshape(h, w)
+    return out.ravel()
 
 
 @nb.njit(cache=True)
-def make_wave(C):
-    """A wave workspace for ``C`` cells: (dist, settled, parent, lastb, touched, buckets, st).
+def pad_cell(c, w):
+    """The padded index of cell ``c`` of a grid ``w`` wide (``pad``'s layout)."""
+    return (c // w + 1) * (w + 2) + c % w + 1
 
-    ``parent`` is -1 at the source and -2 where unreached; ``touched[:st[NT]]`` lists the cells
-    the search has reached; ``st[LAST]`` is the last bucket done and ``st[DONE]`` is 1 once the
-    queue is empty (every reachable cell settled)."""
+
+@nb.njit(cache=True)
+def make_wave(free):
+    """A wave workspace for the padded mask ``free``: (dist, open_, parent, touched, buckets, st).
+
+    ``open_`` is ``free`` less the settled cells; ``parent`` is -1 at the source and -2 where
+    unreached; ``touched[:st[NT]]`` lists the cells the search has reached; ``st[LAST]`` is the
+    last bucket done and ``st[DONE]`` is 1 once the queue is empty (every reachable cell settled).
+    A caller that changes ``free`` changes ``open_`` the same way (``wave_start`` restores the
+    touched cells from ``free``)."""
+    C = len(free)
     dist = np.full(C, np.inf)
-    settled = np.zeros(C, dtype=np.bool_)
+    open_ = free.copy()
     parent = np.full(C, -2, dtype=np.int32)
-    lastb = np.full(C, -1, dtype=np.int32)
     touched = np.empty(C, dtype=np.int32)
     buckets = np.empty((3, C), dtype=np.int32)
     st = np.zeros(7, dtype=np.int64)
-    return dist, settled, parent, lastb, touched, buckets, st
+    st[DONE] = 1
+    return dist, open_, parent, touched, buckets, st
 
 
 @nb.njit(cache=True)
-def wave_start(dist, settled, parent, lastb, touched, buckets, st, source):
+def wave_start(free, dist, open_, parent, touched, buckets, st, source):
     """Clear the previous search's marks and queue ``source`` at distance 0 (as ``dial`` does)."""
     for i in range(st[NT]):
         c = touched[i]
         dist[c] = np.inf
-        settled[c] = False
         parent[c] = -2
-        lastb[c] = -1
+        open_[c] = free[c]
     dist[source] = 0.0
     parent[source] = -1
-    lastb[source] = 0
+    open_[source] = True  # dial settles its source whatever the mask says
     touched[0] = source
     buckets[0, 0] = source
     st[CB] = 0
@@ -69,58 +89,78 @@ def wave_start(dist, settled, parent, lastb, touched, buckets, st, source):
 
 
 @nb.njit(cache=True)
-def wave_bucket(free, w, h, dist, settled, parent, lastb, touched, buckets, st, watch, hits):
-    """Settle every cell of the current bucket (relaxing its moves under mask ``free``), then
-    move to the next bucket. Settled cells with ``watch[c] != 0`` are listed in ``hits``; returns
-    how many. Sets ``st[LAST]`` to the bucket done, and ``st[DONE]`` when nothing is left.
+def wave_bucket(free, W, dist, open_, parent, touched, buckets, st, watch, hits):
+    """Settle every cell of the current bucket (relaxing its moves under the padded mask ``free``,
+    ``W`` wide), then move to the next bucket. Settled cells with ``watch[c] != 0`` are listed in
+    ``hits``; returns how many. Sets ``st[LAST]`` to the bucket done, ``st[DONE]`` when nothing
+    is left.
 
-    The loop body is ``paths.dial``'s (without its sources and its A* branch), line for line."""
+    The loop is ``paths.dial``'s single-source search, move for move: the same candidates in the
+    same order, the same strict improvement test, the same bucket pushes (``dial`` pushes a cell
+    when its new bucket differs from its last one, the integer part of its old distance)."""
     cb = st[CB]
     bn0 = st[BN0]
     bn1 = st[BN1]
     bn2 = st[BN2]
     nt = st[NT]
+    q0 = cb % 3
+    q1 = (cb + 1) % 3
+    q2 = (cb + 2) % 3
     nh = 0
     while bn0 > 0:
         bn0 -= 1
-        c = np.int64(buckets[cb % 3, bn0])
-        if settled[c]:
-            continue
-        settled[c] = True
+        c = np.int64(buckets[q0, bn0])
+        if not open_[c]:
+            continue  # settled already (a stale entry)
+        open_[c] = False
         if watch[c] != 0:
             hits[nh] = c
             nh += 1
         k = dist[c]
-        x = c % w
-        y = (c - x) // w
-        for d in range(8):
-            dx = DX[d]
-            dy = DY[d]
-            nx = x + dx
-            ny = y + dy
-            if nx < 0 or ny < 0 or nx >= w or ny >= h:
+        for d in range(8):  # N NE E SE S SW W NW
+            if d == 0:
+                t = c + W
+            elif d == 1:
+                t = c + W + 1
+            elif d == 2:
+                t = c + 1
+            elif d == 3:
+                t = c - W + 1
+            elif d == 4:
+                t = c - W
+            elif d == 5:
+                t = c - W - 1
+            elif d == 6:
+                t = c - 1
+            else:
+                t = c + W - 1
+            if not open_[t]:
                 continue
-            t = c + dy * w + dx
-            if settled[t] or not free[t]:
-                continue
-            if dx != 0 and dy != 0:
-                if not free[c + dx] or not free[c + dy * w]:
+            if d == 1 or d == 3 or d == 5 or d == 7:
+                sx = 1 if d < 4 else -1
+                sy = W if (d == 1 or d == 7) else -W
+                if not free[c + sx] or not free[c + sy]:
                     continue
-            nd = k + MOVE_LEN[d]
-            if nd < dist[t]:
-                if dist[t] == np.inf:
+                nd = k + SQRT2
+            else:
+                nd = k + 1.0
+            od = dist[t]
+            if nd < od:
+                b = np.int64(nd)  # cb + 1 or cb + 2
+                if od == np.inf:
                     touched[nt] = t
                     nt += 1
+                    ob = np.int64(-1)
+                else:
+                    ob = np.int64(od)
                 dist[t] = nd
                 parent[t] = c
-                b = np.int64(nd)  # cb + 1 or cb + 2
-                if lastb[t] != b:
-                    lastb[t] = b
+                if ob != b:
                     if b == cb + 1:
-                        buckets[b % 3, bn1] = t
+                        buckets[q1, bn1] = t
                         bn1 += 1
                     else:
-                        buckets[b % 3, bn2] = t
+                        buckets[q2, bn2] = t
                         bn2 += 1
     st[LAST] = cb
     if bn1 == 0 and bn2 == 0:
@@ -145,9 +185,9 @@ for _d in range(8):
 
 
 @nb.njit(cache=True)
-def append_path_moves(parent, w, end, out, n):
+def append_path_moves(parent, W, end, out, n):
     """Append to ``out[n:]`` the move codes from the search's source to ``end`` along ``parent``
-    (the arrays grow by doubling when full); returns (out, new n)."""
+    (grid ``W`` wide; ``out`` grows by doubling when full); returns (out, new n)."""
     k = 0
     c = end
     while parent[c] >= 0:
@@ -161,7 +201,7 @@ def append_path_moves(parent, w, end, out, n):
     c = end
     while parent[c] >= 0:
         p = parent[c]
-        out[i] = _MOVE_OF[(c % w - p % w + 1) * 3 + (c // w - p // w) + 1]
+        out[i] = _MOVE_OF[(c % W - p % W + 1) * 3 + (c // W - p // W) + 1]
         i -= 1
         c = p
     return out, n + k

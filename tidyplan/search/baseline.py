@@ -16,6 +16,7 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.errors import TidyplanError
+from tidyplan.model.wavefront import pad
 from tidyplan.search.baseline_kernels import STUCK, baseline_kernel
 
 
@@ -31,9 +32,9 @@ def baseline_actions(mdp, on_floor: Optional[np.ndarray] = None, cell: Optional[
     on_floor = np.ones(world.n_objects, dtype=np.bool_) if on_floor is None else np.array(on_floor, dtype=np.bool_)
     cell = world.start if cell is None else int(cell)
     actions, na, order, no, status = baseline_kernel(
-        world.enterable(on_floor), np.int64(world.width), np.int64(world.height), np.int64(world.reach),
-        float(world.s_per_cell), world.obj_cell, world.obj_toss, world.obj_rec, world.rec_cell, world.obj_at,
-        on_floor, np.int64(cell))
+        pad(world.enterable(on_floor), world.width, world.height), np.int64(world.width), np.int64(world.height),
+        np.int64(world.reach), float(world.s_per_cell), world.obj_cell, world.obj_toss, world.obj_rec,
+        world.rec_cell, on_floor, np.int64(cell))
     if status == STUCK:
         raise TidyplanError(f"{who}: no object can be reached; the scenario is infeasible")
     return actions[:na].tolist(), order[:no].tolist()

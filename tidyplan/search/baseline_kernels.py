@@ -14,7 +14,12 @@ time and stops as soon as the nearest object is decided, instead of a full dista
 
 Both searches settle cells exactly as a full ``paths.dial`` field from the same source would
 (``wavefront`` says why), so every decision, every reaching cell and every path is the one the
-full-field baseline (one field per decision) picks.
+full-field baseline (one field per decision) picks. The object searches are short (the nearest
+object is near); a receptacle leg settles the disc out to the receptacle, which is what the time
+of a large plan is made of.
+
+Everything here is in ``wavefront.pad``'s padded coordinates (``W = w + 2``); only move codes and
+object indices leave the kernel.
 """
 
 from __future__ import annotations
@@ -23,20 +28,20 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.actions import PICK0, PLACE
-from tidyplan.model.wavefront import DONE, LAST, append_path_moves, make_wave, wave_bucket, wave_start
+from tidyplan.model.wavefront import DONE, LAST, append_path_moves, make_wave, pad_cell, wave_bucket, wave_start
 
 #: ``baseline_kernel`` status: every object done / no object can be reached.
 OK, STUCK = 0, 1
 
 
 @nb.njit(cache=True)
-def _add_near(near, w, h, reach, cell, delta):
-    """Add ``delta`` to ``near`` on every cell within Chebyshev ``reach`` of ``cell``."""
-    x0 = cell % w
-    y0 = cell // w
-    for y in range(max(0, y0 - reach), min(h - 1, y0 + reach) + 1):
-        for x in range(max(0, x0 - reach), min(w - 1, x0 + reach) + 1):
-            near[y * w + x] += delta
+def _add_near(near, W, w, h, reach, c, delta):
+    """Add ``delta`` to ``near`` on every grid cell within Chebyshev ``reach`` of padded cell ``c``."""
+    x0 = c % W
+    y0 = c // W
+    for y in range(max(1, y0 - reach), min(h, y0 + reach) + 1):
+        for x in range(max(1, x0 - reach), min(w, x0 + reach) + 1):
+            near[y * W + x] += delta
 
 
 @nb.njit(cache=True)
@@ -51,26 +56,26 @@ def _push(actions, na, code):
 
 
 @nb.njit(cache=True)
-def _receptacle_leg(free, w, h, reach, s, rcell, source, wave, ports, hits):
+def _receptacle_leg(free, W, w, h, reach, s, rcell, source, wave, ports, hits):
     """Search from ``source`` until the best cell reaching the item on ``rcell`` is decided (least
     rounded seconds, then smallest x, then y); returns it, or -1 when none can be reached.
     ``wave`` then holds the path to it."""
-    dist, settled, parent, lastb, touched, buckets, st = wave
-    _add_near(ports, w, h, reach, rcell, 1)
-    wave_start(dist, settled, parent, lastb, touched, buckets, st, source)
+    dist, open_, parent, touched, buckets, st = wave
+    _add_near(ports, W, w, h, reach, rcell, 1)
+    wave_start(free, dist, open_, parent, touched, buckets, st, source)
     best = -1
     bkey = np.inf
     bx = 0
     by = 0
     while True:
-        nh = wave_bucket(free, w, h, dist, settled, parent, lastb, touched, buckets, st, ports, hits)
+        nh = wave_bucket(free, W, dist, open_, parent, touched, buckets, st, ports, hits)
         for i in range(nh):
             c = np.int64(hits[i])
             if not free[c]:
                 continue
             key = np.round(dist[c] * s, 9)
-            x = c % w
-            y = c // w
+            x = c % W
+            y = c // W
             if key < bkey or (key == bkey and (x < bx or (x == bx and y < by))):
                 best = c
                 bkey = key
@@ -78,21 +83,34 @@ def _receptacle_leg(free, w, h, reach, s, rcell, source, wave, ports, hits):
                 by = y
         if st[DONE] != 0 or (best >= 0 and bkey < np.round((st[LAST] + 1) * s, 9)):
             break
-    _add_near(ports, w, h, reach, rcell, -1)
+    _add_near(ports, W, w, h, reach, rcell, -1)
     return best
 
 
 @nb.njit(cache=True)
-def baseline_kernel(free, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell, obj_at, on_floor, cell):
+def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell, on_floor, cell):
     """The baseline from ``cell`` with the objects of ``on_floor`` left and the gripper empty;
-    ``free`` is the enterable mask under ``on_floor``. Both arrays are updated as it goes.
+    ``free_grid`` is the padded enterable mask under ``on_floor`` (``wavefront.pad``), cells are
+    grid indices. ``free_grid`` and ``on_floor`` are updated as it goes.
 
     Returns (actions, n_actions, order, n_order, status): status ``STUCK`` when no object left
     can be reached (the actions so far are then incomplete)."""
-    C = w * h
+    W = w + 2
+    free = free_grid
+    C = len(free)
     n = len(obj_cell)
-    wa = make_wave(C)
-    wb = make_wave(C)
+    ocell = np.empty(n, dtype=np.int64)
+    obj_at = np.full(C, -1, dtype=np.int32)
+    for i in range(n):
+        ocell[i] = pad_cell(obj_cell[i], w)
+        obj_at[ocell[i]] = i
+    rcell = np.empty(len(rec_cell), dtype=np.int64)
+    for i in range(len(rec_cell)):
+        rcell[i] = pad_cell(rec_cell[i], w)
+    wa = make_wave(free)
+    wb = make_wave(free)
+    adist, aopen, aparent, atouched, abuckets, ast = wa
+    bopen = wb[1]
     hits = np.empty(C, dtype=np.int32)
     near = np.zeros(C, dtype=np.uint16)  # on-floor objects within reach of each cell
     ports = np.zeros(C, dtype=np.uint16)
@@ -100,7 +118,7 @@ def baseline_kernel(free, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell,
     for i in range(n):
         if on_floor[i]:
             n_left += 1
-            _add_near(near, w, h, reach, obj_cell[i], 1)
+            _add_near(near, W, w, h, reach, ocell[i], 1)
     bkey = np.full(n, np.inf)
     bx = np.zeros(n, dtype=np.int64)
     by = np.zeros(n, dtype=np.int64)
@@ -113,25 +131,25 @@ def baseline_kernel(free, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell,
     na = 0
     order = np.empty(n_left, dtype=np.int64)
     no = 0
-    adist, _, aparent, _, _, _, ast = wa
+    cur = pad_cell(cell, w)
     while n_left > 0:
-        wave_start(wa[0], wa[1], wa[2], wa[3], wa[4], wa[5], wa[6], cell)
+        wave_start(free, adist, aopen, aparent, atouched, abuckets, ast, cur)
         n_seen = 0
         n_pend = 0
         chosen = -1
         rec_end = -1
         while chosen < 0:
-            nh = wave_bucket(free, w, h, wa[0], wa[1], wa[2], wa[3], wa[4], wa[5], wa[6], near, hits)
+            nh = wave_bucket(free, W, adist, aopen, aparent, atouched, abuckets, ast, near, hits)
             for i in range(nh):
                 c = np.int64(hits[i])
                 if not free[c]:
                     continue
                 key = np.round(adist[c] * s, 9)
-                x = c % w
-                y = c // w
-                for oy in range(max(0, y - reach), min(h - 1, y + reach) + 1):
-                    for ox in range(max(0, x - reach), min(w - 1, x + reach) + 1):
-                        j = obj_at[oy * w + ox]
+                x = c % W
+                y = c // W
+                for oy in range(max(1, y - reach), min(h, y + reach) + 1):
+                    for ox in range(max(1, x - reach), min(w, x + reach) + 1):
+                        j = obj_at[oy * W + ox]
                         if j < 0 or not on_floor[j]:
                             continue
                         if not seen[j]:
@@ -167,29 +185,34 @@ def baseline_kernel(free, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell,
                     if obj_toss[j]:
                         chosen = j
                         break
-                    oc = obj_cell[j]
-                    free[oc] = True  # lifted
-                    rec_end = _receptacle_leg(free, w, h, reach, s, rec_cell[obj_rec[j]], bc[j], wb, ports, hits)
+                    oc = ocell[j]
+                    free[oc] = True  # lifted, for the search to its receptacle
+                    bopen[oc] = True
+                    rec_end = _receptacle_leg(free, W, w, h, reach, s, rcell[obj_rec[j]], bc[j], wb, ports, hits)
                     if rec_end >= 0:
                         chosen = j
                         break
                     free[oc] = False  # its receptacle is out of reach even once it is lifted: later
+                    bopen[oc] = False
             if chosen < 0 and done:
                 return actions, na, order, no, STUCK
         for i in range(n_seen):
             seen[seen_list[i]] = False
             bkey[seen_list[i]] = np.inf
-        actions, na = append_path_moves(aparent, w, bc[chosen], actions, na)
+        actions, na = append_path_moves(aparent, W, bc[chosen], actions, na)
         actions, na = _push(actions, na, PICK0 + chosen)
         order[no] = chosen
         no += 1
         on_floor[chosen] = False
         n_left -= 1
-        free[obj_cell[chosen]] = True
-        _add_near(near, w, h, reach, obj_cell[chosen], -1)
-        cell = bc[chosen]
+        oc = ocell[chosen]
+        free[oc] = True
+        aopen[oc] = True
+        bopen[oc] = True
+        _add_near(near, W, w, h, reach, oc, -1)
+        cur = bc[chosen]
         if not obj_toss[chosen]:
-            actions, na = append_path_moves(wb[2], w, rec_end, actions, na)
+            actions, na = append_path_moves(wb[2], W, rec_end, actions, na)
             actions, na = _push(actions, na, PLACE)
-            cell = rec_end
+            cur = rec_end
     return actions, na, order, no, OK
