@@ -48,22 +48,25 @@ def pad_cell(c, w):
 
 @nb.njit(cache=True)
 def make_wave(free):
-    """A wave workspace for the padded mask ``free``: (dist, open_, parent, touched, buckets, st).
+    """A wave workspace for the padded mask ``free``: (dist, open_, parent, touched, buckets, hits,
+    st), the last but one three grown by ``wave_bucket`` as a search needs them.
 
     ``open_`` is ``free`` less the settled cells; ``parent`` is -1 at the source and -2 where
     unreached; ``touched[:st[NT]]`` lists the cells the search has reached; ``st[LAST]`` is the
     last bucket done and ``st[DONE]`` is 1 once the queue is empty (every reachable cell settled).
     A caller that changes ``free`` changes ``open_`` the same way (``wave_start`` restores the
-    touched cells from ``free``)."""
+    touched cells from ``free``). Fixed cost 13 bytes per cell; the lists grow with the search."""
     C = len(free)
+    cap = min(C, 4096)
     dist = np.full(C, np.inf)
     open_ = free.copy()
     parent = np.full(C, -2, dtype=np.int32)
-    touched = np.empty(C, dtype=np.int32)
-    buckets = np.empty((3, C), dtype=np.int32)
+    touched = np.empty(cap, dtype=np.int32)
+    buckets = np.empty((3, cap), dtype=np.int32)
+    hits = np.empty(cap, dtype=np.int32)
     st = np.zeros(7, dtype=np.int64)
     st[DONE] = 1
-    return dist, open_, parent, touched, buckets, st
+    return dist, open_, parent, touched, buckets, hits, st
 
 
 @nb.njit(cache=True)
@@ -89,11 +92,44 @@ def wave_start(free, dist, open_, parent, touched, buckets, st, source):
 
 
 @nb.njit(cache=True)
-def wave_bucket(free, W, dist, open_, parent, touched, buckets, st, watch, hits):
+def _with_room(a, n, cap):
+    """``a`` (1-D) if it holds ``n`` items, else a copy with room for min(2 n, cap)."""
+    if n <= len(a):
+        return a
+    b = np.empty(min(2 * n, cap), dtype=a.dtype)
+    b[:len(a)] = a
+    return b
+
+
+@nb.njit(cache=True)
+def _with_room_rows(a, n, cap):
+    """``a`` (3 rows) if each holds ``n`` items, else a copy with room for min(2 n, cap) columns."""
+    if n <= a.shape[1]:
+        return a
+    b = np.empty((3, min(2 * n, cap)), dtype=a.dtype)
+    b[:, :a.shape[1]] = a
+    return b
+
+
+@nb.njit(cache=True)
+def wave_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, watch):
     """Settle every cell of the current bucket (relaxing its moves under the padded mask ``free``,
     ``W`` wide), then move to the next bucket. Settled cells with ``watch[c] != 0`` are listed in
-    ``hits``; returns how many. Sets ``st[LAST]`` to the bucket done, ``st[DONE]`` when nothing
-    is left.
+    ``hits``. Returns (how many hits, touched, buckets, hits): the lists, grown beforehand when the
+    bucket might fill them (a settled cell pushes at most 8 cells). Sets ``st[LAST]`` to the bucket
+    done, ``st[DONE]`` when nothing is left."""
+    C = len(dist)
+    bn0 = st[BN0]
+    more = 8 * bn0
+    touched = _with_room(touched, min(C, st[NT] + more), C)
+    buckets = _with_room_rows(buckets, min(C, max(st[BN1], st[BN2]) + more), C)
+    hits = _with_room(hits, bn0, C)
+    return _settle_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, watch), touched, buckets, hits
+
+
+@nb.njit(cache=True)
+def _settle_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, watch):
+    """``wave_bucket``'s work, on lists with room enough; returns the number of hits.
 
     The loop is ``paths.dial``'s single-source search, move for move: the same candidates in the
     same order, the same strict improvement test, the same bucket pushes (``dial`` pushes a cell

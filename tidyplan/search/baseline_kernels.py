@@ -56,11 +56,10 @@ def _push(actions, na, code):
 
 
 @nb.njit(cache=True)
-def _receptacle_leg(free, W, w, h, reach, s, rcell, source, wave, ports, hits):
+def _receptacle_leg(free, W, w, h, reach, s, rcell, source, dist, open_, parent, touched, buckets, hits, st, ports):
     """Search from ``source`` until the best cell reaching the item on ``rcell`` is decided (least
-    rounded seconds, then smallest x, then y); returns it, or -1 when none can be reached.
-    ``wave`` then holds the path to it."""
-    dist, open_, parent, touched, buckets, st = wave
+    rounded seconds, then smallest x, then y). Returns (that cell or -1 when none can be reached,
+    touched, buckets, hits: the wave's lists, maybe grown); the wave then holds the path to it."""
     _add_near(ports, W, w, h, reach, rcell, 1)
     wave_start(free, dist, open_, parent, touched, buckets, st, source)
     best = -1
@@ -68,7 +67,7 @@ def _receptacle_leg(free, W, w, h, reach, s, rcell, source, wave, ports, hits):
     bx = 0
     by = 0
     while True:
-        nh = wave_bucket(free, W, dist, open_, parent, touched, buckets, st, ports, hits)
+        nh, touched, buckets, hits = wave_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, ports)
         for i in range(nh):
             c = np.int64(hits[i])
             if not free[c]:
@@ -84,7 +83,7 @@ def _receptacle_leg(free, W, w, h, reach, s, rcell, source, wave, ports, hits):
         if st[DONE] != 0 or (best >= 0 and bkey < np.round((st[LAST] + 1) * s, 9)):
             break
     _add_near(ports, W, w, h, reach, rcell, -1)
-    return best
+    return best, touched, buckets, hits
 
 
 @nb.njit(cache=True)
@@ -107,13 +106,10 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
     rcell = np.empty(len(rec_cell), dtype=np.int64)
     for i in range(len(rec_cell)):
         rcell[i] = pad_cell(rec_cell[i], w)
-    wa = make_wave(free)
-    wb = make_wave(free)
-    adist, aopen, aparent, atouched, abuckets, ast = wa
-    bopen = wb[1]
-    hits = np.empty(C, dtype=np.int32)
+    adist, aopen, aparent, atouched, abuckets, ahits, ast = make_wave(free)  # from the robot
+    bdist, bopen, bparent, btouched, bbuckets, bhits, bst = make_wave(free)  # to a receptacle
     near = np.zeros(C, dtype=np.uint16)  # on-floor objects within reach of each cell
-    ports = np.zeros(C, dtype=np.uint16)
+    ports = np.zeros(C, dtype=np.uint8)  # the cells reaching the receptacle searched for
     n_left = 0
     for i in range(n):
         if on_floor[i]:
@@ -139,9 +135,10 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
         chosen = -1
         rec_end = -1
         while chosen < 0:
-            nh = wave_bucket(free, W, adist, aopen, aparent, atouched, abuckets, ast, near, hits)
+            nh, atouched, abuckets, ahits = wave_bucket(free, W, adist, aopen, aparent, atouched, abuckets, ahits,
+                                                        ast, near)
             for i in range(nh):
-                c = np.int64(hits[i])
+                c = np.int64(ahits[i])
                 if not free[c]:
                     continue
                 key = np.round(adist[c] * s, 9)
@@ -188,7 +185,9 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
                     oc = ocell[j]
                     free[oc] = True  # lifted, for the search to its receptacle
                     bopen[oc] = True
-                    rec_end = _receptacle_leg(free, W, w, h, reach, s, rcell[obj_rec[j]], bc[j], wb, ports, hits)
+                    rec_end, btouched, bbuckets, bhits = _receptacle_leg(
+                        free, W, w, h, reach, s, rcell[obj_rec[j]], bc[j], bdist, bopen, bparent, btouched, bbuckets,
+                        bhits, bst, ports)
                     if rec_end >= 0:
                         chosen = j
                         break
@@ -212,7 +211,7 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
         _add_near(near, W, w, h, reach, oc, -1)
         cur = bc[chosen]
         if not obj_toss[chosen]:
-            actions, na = append_path_moves(wb[2], W, rec_end, actions, na)
+            actions, na = append_path_moves(bparent, W, rec_end, actions, na)
             actions, na = _push(actions, na, PLACE)
             cur = rec_end
     return actions, na, order, no, OK
