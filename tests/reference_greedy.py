@@ -24,8 +24,10 @@ def _leg(world, fields, on_floor, start, target_cell):
     return d, end, moves_along(path_to(parent, end), world.width)
 
 
-def reference_baseline(world, on_floor=None, cell=None, who="greedy"):
-    """(actions, order) of the full-field baseline from ``cell`` with ``on_floor`` left."""
+def reference_baseline(world, on_floor=None, cell=None, who="greedy", log=None):
+    """(actions, order) of the full-field baseline from ``cell`` with ``on_floor`` left. When
+    ``log`` (a Counter) is given it counts the decisions where the nearest objects tied
+    ("tie") and the place objects skipped for an unreachable receptacle ("skip")."""
     on_floor = np.ones(world.n_objects, dtype=np.bool_) if on_floor is None else np.array(on_floor, dtype=np.bool_)
     cell = world.start if cell is None else int(cell)
     fields = {}
@@ -40,6 +42,8 @@ def reference_baseline(world, on_floor=None, cell=None, who="greedy"):
         ds, rcs = nearest_reach_cells(dist, ent, world.obj_cell[floor], world.width, world.height, world.reach,
                                       world.s_per_cell)
         keys = np.round(ds * world.s_per_cell, 9)
+        if log is not None and len(keys) > 1 and np.isfinite(keys.min()) and (keys == keys.min()).sum() > 1:
+            log["tie"] += 1
         best = None
         for j in np.argsort(keys, kind="stable"):
             i, rc = int(floor[j]), int(rcs[j])
@@ -49,6 +53,8 @@ def reference_baseline(world, on_floor=None, cell=None, who="greedy"):
                 lifted = on_floor.copy()
                 lifted[i] = False
                 if _leg(world, fields, lifted, rc, int(world.rec_cell[world.obj_rec[i]])) is None:
+                    if log is not None:
+                        log["skip"] += 1
                     continue
             best = i
             break

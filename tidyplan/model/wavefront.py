@@ -13,12 +13,15 @@ off a wave is the path ``paths.path_to`` gives on the full field. After bucket `
 every cell closer than ``B + 1`` cells is settled and every other cell is at least ``B + 1``
 away, which is what makes a partial search decide exactly.
 
-Three things make it cheaper than ``dial`` per cell without changing what it does: the grid is
-padded with a border of blocked cells (``pad``), so a move needs no bounds test; one byte per
-cell says "enterable and not settled yet" (``open_``), so the common test is one load; and a
-cell's last bucket (``dial``'s ``lastb``) is the integer part of its distance, so it is not
-stored. The workspace is allocated once per floor (``make_wave``) and reused: ``wave_start``
-undoes only the cells the previous search touched.
+It keeps less than ``dial`` per cell without changing what it does: the grid is padded with a
+border of blocked cells (``pad``), so a move needs no bounds test; a cell's last bucket
+(``dial``'s ``lastb``) is the integer part of its distance; and ``dial``'s settled flags are not
+needed: a queue entry whose distance lies in an earlier bucket is stale (a cell enters each
+bucket at most once), and a settled cell is never improved anyway (it is less than one cell
+further than the cell being expanded, and every move is at least one cell long). So a wave is
+its distances, parents and lists, and the mask it searches may change between searches (an
+object lifted) with nothing to update. The workspace is allocated once per floor
+(``make_wave``) and reused: ``wave_start`` undoes only the cells the previous search touched.
 """
 
 from __future__ import annotations
@@ -47,39 +50,35 @@ def pad_cell(c, w):
 
 
 @nb.njit(cache=True)
-def make_wave(free):
-    """A wave workspace for the padded mask ``free``: (dist, open_, parent, touched, buckets, hits,
-    st), the last but one three grown by ``wave_bucket`` as a search needs them.
+def make_wave(C):
+    """A wave workspace for a padded grid of ``C`` cells: (dist, parent, touched, buckets, hits,
+    st), the three lists grown by ``wave_bucket`` as a search needs them.
 
-    ``open_`` is ``free`` less the settled cells; ``parent`` is -1 at the source and -2 where
-    unreached; ``touched[:st[NT]]`` lists the cells the search has reached; ``st[LAST]`` is the
-    last bucket done and ``st[DONE]`` is 1 once the queue is empty (every reachable cell settled).
-    A caller that changes ``free`` changes ``open_`` the same way (``wave_start`` restores the
-    touched cells from ``free``). Fixed cost 13 bytes per cell; the lists grow with the search."""
-    C = len(free)
+    ``parent`` is -1 at the source and -2 where unreached; ``touched[:st[NT]]`` lists the cells the
+    search has reached; ``st[LAST]`` is the last bucket done and ``st[DONE]`` is 1 once the queue
+    is empty (every reachable cell settled). Fixed cost 12 bytes per cell; the lists grow with
+    the search."""
     cap = min(C, 4096)
     dist = np.full(C, np.inf)
-    open_ = free.copy()
     parent = np.full(C, -2, dtype=np.int32)
     touched = np.empty(cap, dtype=np.int32)
     buckets = np.empty((3, cap), dtype=np.int32)
     hits = np.empty(cap, dtype=np.int32)
     st = np.zeros(7, dtype=np.int64)
     st[DONE] = 1
-    return dist, open_, parent, touched, buckets, hits, st
+    return dist, parent, touched, buckets, hits, st
 
 
 @nb.njit(cache=True)
-def wave_start(free, dist, open_, parent, touched, buckets, st, source):
-    """Clear the previous search's marks and queue ``source`` at distance 0 (as ``dial`` does)."""
+def wave_start(dist, parent, touched, buckets, st, source):
+    """Clear the previous search's marks and queue ``source`` at distance 0 (as ``dial`` does:
+    the source is settled whatever the mask says)."""
     for i in range(st[NT]):
         c = touched[i]
         dist[c] = np.inf
         parent[c] = -2
-        open_[c] = free[c]
     dist[source] = 0.0
     parent[source] = -1
-    open_[source] = True  # dial settles its source whatever the mask says
     touched[0] = source
     buckets[0, 0] = source
     st[CB] = 0
@@ -112,7 +111,7 @@ def _with_room_rows(a, n, cap):
 
 
 @nb.njit(cache=True)
-def wave_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, watch):
+def wave_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
     """Settle every cell of the current bucket (relaxing its moves under the padded mask ``free``,
     ``W`` wide), then move to the next bucket. Settled cells with ``watch[c] != 0`` are listed in
     ``hits``. Returns (how many hits, touched, buckets, hits): the lists, grown beforehand when the
@@ -124,16 +123,17 @@ def wave_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, watch)
     touched = _with_room(touched, min(C, st[NT] + more), C)
     buckets = _with_room_rows(buckets, min(C, max(st[BN1], st[BN2]) + more), C)
     hits = _with_room(hits, bn0, C)
-    return _settle_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, watch), touched, buckets, hits
+    return _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch), touched, buckets, hits
 
 
 @nb.njit(cache=True)
-def _settle_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, watch):
+def _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
     """``wave_bucket``'s work, on lists with room enough; returns the number of hits.
 
     The loop is ``paths.dial``'s single-source search, move for move: the same candidates in the
-    same order, the same strict improvement test, the same bucket pushes (``dial`` pushes a cell
-    when its new bucket differs from its last one, the integer part of its old distance)."""
+    same order (less settled cells, which the improvement test refuses anyway), the same strict
+    improvement test, the same bucket pushes (``dial`` pushes a cell when its new bucket differs
+    from its last one, the integer part of its old distance)."""
     cb = st[CB]
     bn0 = st[BN0]
     bn1 = st[BN1]
@@ -146,13 +146,12 @@ def _settle_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, wat
     while bn0 > 0:
         bn0 -= 1
         c = np.int64(buckets[q0, bn0])
-        if not open_[c]:
-            continue  # settled already (a stale entry)
-        open_[c] = False
+        k = dist[c]
+        if np.int64(k) != cb:
+            continue  # a stale entry: settled in an earlier bucket
         if watch[c] != 0:
             hits[nh] = c
             nh += 1
-        k = dist[c]
         for d in range(8):  # N NE E SE S SW W NW
             if d == 0:
                 t = c + W
@@ -170,7 +169,7 @@ def _settle_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, wat
                 t = c - 1
             else:
                 t = c + W - 1
-            if not open_[t]:
+            if not free[t]:
                 continue
             if d == 1 or d == 3 or d == 5 or d == 7:
                 sx = 1 if d < 4 else -1

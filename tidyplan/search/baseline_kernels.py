@@ -56,18 +56,18 @@ def _push(actions, na, code):
 
 
 @nb.njit(cache=True)
-def _receptacle_leg(free, W, w, h, reach, s, rcell, source, dist, open_, parent, touched, buckets, hits, st, ports):
+def _receptacle_leg(free, W, w, h, reach, s, rcell, source, dist, parent, touched, buckets, hits, st, ports):
     """Search from ``source`` until the best cell reaching the item on ``rcell`` is decided (least
     rounded seconds, then smallest x, then y). Returns (that cell or -1 when none can be reached,
     touched, buckets, hits: the wave's lists, maybe grown); the wave then holds the path to it."""
     _add_near(ports, W, w, h, reach, rcell, 1)
-    wave_start(free, dist, open_, parent, touched, buckets, st, source)
+    wave_start(dist, parent, touched, buckets, st, source)
     best = -1
     bkey = np.inf
     bx = 0
     by = 0
     while True:
-        nh, touched, buckets, hits = wave_bucket(free, W, dist, open_, parent, touched, buckets, hits, st, ports)
+        nh, touched, buckets, hits = wave_bucket(free, W, dist, parent, touched, buckets, hits, st, ports)
         for i in range(nh):
             c = np.int64(hits[i])
             if not free[c]:
@@ -106,8 +106,8 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
     rcell = np.empty(len(rec_cell), dtype=np.int64)
     for i in range(len(rec_cell)):
         rcell[i] = pad_cell(rec_cell[i], w)
-    adist, aopen, aparent, atouched, abuckets, ahits, ast = make_wave(free)  # from the robot
-    bdist, bopen, bparent, btouched, bbuckets, bhits, bst = make_wave(free)  # to a receptacle
+    adist, aparent, atouched, abuckets, ahits, ast = make_wave(C)  # from the robot
+    bdist, bparent, btouched, bbuckets, bhits, bst = make_wave(C)  # to a receptacle
     near = np.zeros(C, dtype=np.uint16)  # on-floor objects within reach of each cell
     ports = np.zeros(C, dtype=np.uint8)  # the cells reaching the receptacle searched for
     n_left = 0
@@ -129,14 +129,13 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
     no = 0
     cur = pad_cell(cell, w)
     while n_left > 0:
-        wave_start(free, adist, aopen, aparent, atouched, abuckets, ast, cur)
+        wave_start(adist, aparent, atouched, abuckets, ast, cur)
         n_seen = 0
         n_pend = 0
         chosen = -1
         rec_end = -1
         while chosen < 0:
-            nh, atouched, abuckets, ahits = wave_bucket(free, W, adist, aopen, aparent, atouched, abuckets, ahits,
-                                                        ast, near)
+            nh, atouched, abuckets, ahits = wave_bucket(free, W, adist, aparent, atouched, abuckets, ahits, ast, near)
             for i in range(nh):
                 c = np.int64(ahits[i])
                 if not free[c]:
@@ -184,15 +183,13 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
                         break
                     oc = ocell[j]
                     free[oc] = True  # lifted, for the search to its receptacle
-                    bopen[oc] = True
                     rec_end, btouched, bbuckets, bhits = _receptacle_leg(
-                        free, W, w, h, reach, s, rcell[obj_rec[j]], bc[j], bdist, bopen, bparent, btouched, bbuckets,
-                        bhits, bst, ports)
+                        free, W, w, h, reach, s, rcell[obj_rec[j]], bc[j], bdist, bparent, btouched, bbuckets, bhits,
+                        bst, ports)
                     if rec_end >= 0:
                         chosen = j
                         break
                     free[oc] = False  # its receptacle is out of reach even once it is lifted: later
-                    bopen[oc] = False
             if chosen < 0 and done:
                 return actions, na, order, no, STUCK
         for i in range(n_seen):
@@ -206,8 +203,6 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
         n_left -= 1
         oc = ocell[chosen]
         free[oc] = True
-        aopen[oc] = True
-        bopen[oc] = True
         _add_near(near, W, w, h, reach, oc, -1)
         cur = bc[chosen]
         if not obj_toss[chosen]:
