@@ -58,7 +58,7 @@ def test_same_plan_as_one_full_field_per_decision(seed):
     log = Counter()
     for _ in range(50):
         world = tp.World.from_scenario(random_scenario(rng))
-        ref = outcome(lambda: reference_baseline(world, log=log))
+        ref = outcome(lambda: reference_baseline(tp.CleanupMDP(world), log=log))
         log["stuck"] += isinstance(ref, str)
         assert outcome(lambda: baseline_actions(tp.CleanupMDP(world))) == ref
     # the sample holds what the partial searches must get right: tied nearest objects, place
@@ -75,7 +75,7 @@ def test_same_plan_from_any_state():
         on_floor = rng.random(world.n_objects) < 0.6
         free = np.flatnonzero(world.enterable(on_floor))
         cell = int(rng.choice(free))
-        ref = outcome(lambda: reference_baseline(world, on_floor, cell, who="rtdp"))
+        ref = outcome(lambda: reference_baseline(tp.CleanupMDP(world), on_floor, cell, who="rtdp"))
         assert outcome(lambda: baseline_actions(tp.CleanupMDP(world), on_floor, cell, who="rtdp")) == ref
         checked += not isinstance(ref, str)
     assert checked > 20
@@ -84,7 +84,7 @@ def test_same_plan_from_any_state():
 @pytest.mark.parametrize("size, objects, seed, cell_m", [(40, 60, 1, 1.0), (60, 200, 2, 0.05), (50, 600, 3, 1.0)])
 def test_same_plan_on_walled_floors(size, objects, seed, cell_m):
     world = tp.World.from_scenario(walled_scenario(size, objects, seed, cell_m))
-    assert baseline_actions(tp.CleanupMDP(world)) == reference_baseline(world)
+    assert baseline_actions(tp.CleanupMDP(world)) == reference_baseline(tp.CleanupMDP(world))
 
 
 def _wave_buckets(free, w, h, source, watch):

@@ -4,7 +4,9 @@ With the gripper empty, go to the object with the shortest collision-free travel
 index), at the reaching cell with the least travel time (ties: smallest x, then y); pick it; a place
 object is then carried to its receptacle's nearest reaching cell. Objects that cannot be reached
 now (or whose receptacle cannot be reached once lifted) are skipped until they can. The strategy
-itself is ``tidyplan.search.baseline`` (rtdp finishes looping policies with it too).
+itself is ``tidyplan.search.baseline`` (rtdp finishes looping policies with it too): each decision
+searches out from the robot only until the nearest object is decided, and a receptacle leg only
+out to the receptacle, with the very plan that one full distance field per decision gives.
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@ Public helpers (see docs/ordering.md):
 * ``build_static`` / ``lower_bound_cells``: the static port model and its certified lower bound,
   from the bound library ``tidyplan.search.bounds`` (ports, static distances, relaxations, rtdp's
   cost-to-go tables).
-* ``baseline.baseline_actions``: the SPEC baseline from any floor state (greedy, rtdp).
+* ``baseline.baseline_actions``: the SPEC baseline from any floor state (greedy, rtdp), each
+  decision searching only as far as it must (``baseline_kernels`` on ``model.wavefront``).
 
 The planners live in ``tidyplan.planners.ordering`` (``ordering``),
 ``tidyplan.planners.peers.ortools_planner`` (``ortools``) and ``tidyplan.planners.peers.lkh_planner`` (``lkh``);
