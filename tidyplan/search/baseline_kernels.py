@@ -45,6 +45,19 @@ def _add_near(near, W, w, h, reach, c, delta):
 
 
 @nb.njit(cache=True)
+def _before(key, x, y, bkey, bx, by):
+    """SPEC section 6's order of reaching cells: less rounded time, then smaller x, then smaller y."""
+    return key < bkey or (key == bkey and (x < bx or (x == bx and y < by)))
+
+
+@nb.njit(cache=True)
+def _final_below(st, s):
+    """The rounded time below which a search's findings are final: every cell not settled yet is
+    at least ``st[LAST] + 1`` cells away (everything is final once the search is done)."""
+    return np.inf if st[DONE] != 0 else np.round((st[LAST] + 1) * s, 9)
+
+
+@nb.njit(cache=True)
 def _push(actions, na, code):
     """Append ``code`` to ``actions[:na]`` (doubling the array when full); returns (actions, na + 1)."""
     if na >= len(actions):
@@ -73,14 +86,12 @@ def _receptacle_leg(free, W, w, h, reach, s, rcell, source, dist, parent, touche
             if not free[c]:
                 continue
             key = np.round(dist[c] * s, 9)
-            x = c % W
-            y = c // W
-            if key < bkey or (key == bkey and (x < bx or (x == bx and y < by))):
+            if _before(key, c % W, c // W, bkey, bx, by):
                 best = c
                 bkey = key
-                bx = x
-                by = y
-        if st[DONE] != 0 or (best >= 0 and bkey < np.round((st[LAST] + 1) * s, 9)):
+                bx = c % W
+                by = c // W
+        if st[DONE] != 0 or bkey < _final_below(st, s):
             break
     _add_near(ports, W, w, h, reach, rcell, -1)
     return best, touched, buckets, hits
@@ -154,14 +165,14 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
                             n_seen += 1
                             pending[n_pend] = j
                             n_pend += 1
-                        elif not (key < bkey[j] or (key == bkey[j] and (x < bx[j] or (x == bx[j] and y < by[j])))):
+                        elif not _before(key, x, y, bkey[j], bx[j], by[j]):
                             continue
                         bkey[j] = key
                         bx[j] = x
                         by[j] = y
                         bc[j] = c
             done = ast[DONE] != 0
-            limit = np.inf if done else np.round((ast[LAST] + 1) * s, 9)
+            limit = _final_below(ast, s)
             # the objects now final, in (key, index) order; the rest wait for the next bucket
             n_ready = 0
             kept = 0
