@@ -45,12 +45,12 @@ def main() -> None:
     tp.make_planner("greedy").plan(tp.CleanupMDP(tp.World.from_scenario(warm)))
     compile_s = time.perf_counter() - t0
     table = Table(title="distance fields and greedy planning (one core, after JIT warm-up)")
-    for col in ("instance", "cells", "settled cells/s", "field ms", "greedy plan s (median of 3)", "greedy t_total s", "fields computed"):
+    for col in ("instance", "cells", "settled cells/s", "field ms", "greedy plan s (median of 3)", "greedy t_total s"):
         table.add_column(col, justify="right")
     for size, n, nt in SETTINGS:
         insts = random_instances(size, n, nt, seed=1, episodes=3, furniture=True)
         speed, field_s = field_speed(tp.World.from_scenario(insts[0]))
-        plan_times, totals, fields = [], [], []
+        plan_times, totals = [], []
         for sc in insts:
             world = tp.World.from_scenario(sc)
             mdp = tp.CleanupMDP(world)
@@ -58,9 +58,8 @@ def main() -> None:
             plan = tp.make_planner("greedy").plan(mdp)
             plan_times.append(time.perf_counter() - t1)
             totals.append(tp.simulate(world, plan.actions).t_total)
-            fields.append(mdp.fields.misses)
         table.add_row(f"{size}x{size} / {n} obj", f"{size * size}", f"{speed / 1e6:.1f} M", f"{field_s * 1e3:.2f}",
-                      f"{statistics.median(plan_times):.3f}", f"{np.mean(totals):.1f}", f"{int(np.mean(fields))}")
+                      f"{statistics.median(plan_times):.3f}", f"{np.mean(totals):.1f}")
     console = Console(width=140)
     console.print(table)
     console.print(f"JIT warm-up (compile or cache load) before timing: {compile_s:.2f} s")
