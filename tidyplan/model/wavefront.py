@@ -32,7 +32,7 @@ import numpy as np
 from tidyplan.model.paths import DX, DY
 
 #: Slots of a wave's state vector ``st``.
-CB, BN0, BN1, BN2, NT, DONE, LAST = range(7)
+CB, BN0, BN1, BN2, NT, DONE, LAST, PRUNED = range(8)
 SQRT2 = 1.4142135623730951  # paths.MOVE_LEN of a diagonal move
 
 
@@ -64,7 +64,7 @@ def make_wave(C):
     touched = np.empty(cap, dtype=np.int32)
     buckets = np.empty((3, cap), dtype=np.int32)
     hits = np.empty(cap, dtype=np.int32)
-    st = np.zeros(7, dtype=np.int64)
+    st = np.zeros(8, dtype=np.int64)
     st[DONE] = 1
     return dist, parent, touched, buckets, hits, st
 
@@ -88,6 +88,7 @@ def wave_start(dist, parent, touched, buckets, st, source):
     st[NT] = 1
     st[DONE] = 0
     st[LAST] = -1
+    st[PRUNED] = 0
 
 
 @nb.njit(cache=True)
@@ -111,23 +112,34 @@ def _with_room_rows(a, n, cap):
 
 
 @nb.njit(cache=True)
-def wave_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
+def wave_bucket(free, W, dist, parent, touched, buckets, hits, st, watch, cone_cell=-1, cone_bound=0):
     """Settle every cell of the current bucket (relaxing its moves under the padded mask ``free``,
     ``W`` wide), then move to the next bucket. Settled cells with ``watch[c] != 0`` are listed in
     ``hits``. Returns (how many hits, touched, buckets, hits): the lists, grown beforehand when the
     bucket might fill them (a settled cell pushes at most 8 cells). Sets ``st[LAST]`` to the bucket
-    done, ``st[DONE]`` when nothing is left."""
+    done, ``st[DONE]`` when nothing is left.
+
+    With ``cone_cell >= 0`` the search is restricted to the cone ``R`` of cells ``c`` with
+    ``bucket(c) + chebyshev(c, cone_cell) <= cone_bound``: a cell outside is never queued (and
+    ``st[PRUNED]`` counts it). Inside ``R`` the search is still exactly ``dial``'s: a cell's
+    distance, its parent and its place in its bucket's order come only from neighbours that relax
+    it into its own bucket, and such a neighbour lies at least one bucket lower and at most one
+    cell (Chebyshev) further from ``cone_cell``, so it is in ``R`` too. A target item on
+    ``cone_cell`` with reach ``r``: every reaching cell in a bucket ``<= cone_bound - r`` is in
+    ``R``, and so is every cell of a shortest path to it (``baseline_kernels`` uses this for the
+    legs to receptacles)."""
     C = len(dist)
     bn0 = st[BN0]
     more = 8 * bn0
     touched = _with_room(touched, min(C, st[NT] + more), C)
     buckets = _with_room_rows(buckets, min(C, max(st[BN1], st[BN2]) + more), C)
     hits = _with_room(hits, bn0, C)
-    return _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch), touched, buckets, hits
+    nh = _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch, cone_cell, cone_bound)
+    return nh, touched, buckets, hits
 
 
 @nb.njit(cache=True)
-def _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
+def _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch, cone_cell, cone_bound):
     """``wave_bucket``'s work, on lists with room enough; returns the number of hits.
 
     The loop is ``paths.dial``'s single-source search, move for move: the same candidates in the
@@ -143,6 +155,12 @@ def _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
     q1 = (cb + 1) % 3
     q2 = (cb + 2) % 3
     nh = 0
+    cone = cone_cell >= 0
+    kx = cone_cell % W if cone else 0
+    ky = cone_cell // W if cone else 0
+    cx = 0
+    cy = 0
+    pruned = 0
     while bn0 > 0:
         bn0 -= 1
         c = np.int64(buckets[q0, bn0])
@@ -152,6 +170,9 @@ def _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
         if watch[c] != 0:
             hits[nh] = c
             nh += 1
+        if cone:
+            cy = c // W
+            cx = c - cy * W
         for d in range(8):  # N NE E SE S SW W NW
             if d == 0:
                 t = c + W
@@ -191,6 +212,9 @@ def _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
                 dist[t] = nd
                 parent[t] = c
                 if ob != b:
+                    if cone and b + max(abs(cx + DX[d] - kx), abs(cy + DY[d] - ky)) > cone_bound:
+                        pruned += 1
+                        continue
                     if b == cb + 1:
                         buckets[q1, bn1] = t
                         bn1 += 1
@@ -198,6 +222,7 @@ def _settle_bucket(free, W, dist, parent, touched, buckets, hits, st, watch):
                         buckets[q2, bn2] = t
                         bn2 += 1
     st[LAST] = cb
+    st[PRUNED] += pruned
     if bn1 == 0 and bn2 == 0:
         st[DONE] = 1
     else:

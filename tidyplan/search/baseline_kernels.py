@@ -28,7 +28,8 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.actions import PICK0, PLACE
-from tidyplan.model.wavefront import DONE, LAST, append_path_moves, make_wave, pad_cell, wave_bucket, wave_start
+from tidyplan.model.wavefront import (DONE, LAST, PRUNED, SQRT2, append_path_moves, make_wave, pad_cell, wave_bucket,
+                                     wave_start)
 
 #: ``baseline_kernel`` status: every object done / no object can be reached.
 OK, STUCK = 0, 1
@@ -72,29 +73,44 @@ def _push(actions, na, code):
 def _receptacle_leg(free, W, w, h, reach, s, rcell, source, dist, parent, touched, buckets, hits, st, ports):
     """Search from ``source`` until the best cell reaching the item on ``rcell`` is decided (least
     rounded seconds, then smallest x, then y). Returns (that cell or -1 when none can be reached,
-    touched, buckets, hits: the wave's lists, maybe grown); the wave then holds the path to it."""
+    touched, buckets, hits: the wave's lists, maybe grown); the wave then holds the path to it.
+
+    The search is confined to ``wavefront``'s cone towards ``rcell`` with room for the reaching
+    cells up to bucket ``bmax``: it decides exactly as the whole search would at any bucket up to
+    ``bmax``. ``bmax`` starts at the octile distance (a lower bound of the leg, exact on an open
+    floor) plus 2 and doubles its slack until the leg is decided within it, or until nothing was
+    left out (then the search was the whole one)."""
     _add_near(ports, W, w, h, reach, rcell, 1)
-    wave_start(dist, parent, touched, buckets, st, source)
-    best = -1
-    bkey = np.inf
-    bx = 0
-    by = 0
+    dx = abs(source % W - rcell % W)
+    dy = abs(source // W - rcell // W)
+    base = np.int64(max(dx, dy) + (SQRT2 - 1.0) * min(dx, dy))
+    slack = 2
     while True:
-        nh, touched, buckets, hits = wave_bucket(free, W, dist, parent, touched, buckets, hits, st, ports)
-        for i in range(nh):
-            c = np.int64(hits[i])
-            if not free[c]:
-                continue
-            key = np.round(dist[c] * s, 9)
-            if _before(key, c % W, c // W, bkey, bx, by):
-                best = c
-                bkey = key
-                bx = c % W
-                by = c // W
-        if st[DONE] != 0 or bkey < _final_below(st, s):
-            break
-    _add_near(ports, W, w, h, reach, rcell, -1)
-    return best, touched, buckets, hits
+        bmax = base + slack
+        wave_start(dist, parent, touched, buckets, st, source)
+        best = -1
+        bkey = np.inf
+        bx = 0
+        by = 0
+        while True:
+            nh, touched, buckets, hits = wave_bucket(free, W, dist, parent, touched, buckets, hits, st, ports,
+                                                     rcell, bmax + reach + 1)
+            for i in range(nh):
+                c = np.int64(hits[i])
+                if not free[c]:
+                    continue
+                key = np.round(dist[c] * s, 9)
+                if _before(key, c % W, c // W, bkey, bx, by):
+                    best = c
+                    bkey = key
+                    bx = c % W
+                    by = c // W
+            if st[LAST] > bmax or (st[DONE] != 0 and st[PRUNED] > 0):
+                break  # not decided within the cone: widen it
+            if st[DONE] != 0 or bkey < _final_below(st, s):
+                _add_near(ports, W, w, h, reach, rcell, -1)
+                return best, touched, buckets, hits
+        slack *= 2
 
 
 @nb.njit(cache=True)
