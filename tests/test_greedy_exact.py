@@ -35,12 +35,12 @@ def random_scenario(rng: np.random.Generator, max_side: int = 15) -> tp.Scenario
                        v_peak=float(rng.choice([0.45, 1.0, 0.3])), cell_m=float(rng.choice([1.0, 0.5, 0.05, 0.37])))
 
 
-def walled_scenario(size: int, objects: int, seed: int, cell_m: float = 1.0) -> tp.Scenario:
+def walled_scenario(size: int, objects: int, seed: int, cell_m: float = 1.0, reach: int = 1) -> tp.Scenario:
     """The benchmark's floor (three walls, four receptacles), drawn by the ``random:`` machinery."""
     q = size // 4
     walls = [[q, q, 3 * q, q], [q, 2 * q, q, 3 * q], [2 * q, 3 * q, 3 * q, 3 * q]]
     data = {"grid": {"size": size, "cell_m": cell_m}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
-            "obstacles": [{"rect": r} for r in walls], "random": {"objects": objects, "toss": objects // 2, "seed": seed}}
+            "obstacles": [{"rect": r} for r in walls], "random": {"objects": objects, "toss": objects // 2, "seed": seed}, "robot": {"reach": reach}}
     return tp.scenario_instances(tp.parse_scenario(data, "<test>"), path="<test>")[0]
 
 
@@ -81,13 +81,15 @@ def test_same_plan_from_any_state():
     assert checked > 20
 
 
-@pytest.mark.parametrize("size, objects, seed, cell_m", [(40, 60, 1, 1.0), (60, 200, 2, 0.05), (50, 600, 3, 1.0)])
-def test_same_plan_on_walled_floors(size, objects, seed, cell_m):
-    world = tp.World.from_scenario(walled_scenario(size, objects, seed, cell_m))
+@pytest.mark.parametrize("size, objects, seed, cell_m, reach", [(40, 60, 1, 1.0, 1), (60, 200, 2, 0.05, 1),
+                                                               (50, 600, 3, 1.0, 1), (60, 150, 4, 1.0, 2),
+                                                               (60, 150, 5, 0.5, 3)])
+def test_same_plan_on_walled_floors(size, objects, seed, cell_m, reach):
+    world = tp.World.from_scenario(walled_scenario(size, objects, seed, cell_m, reach))
     assert baseline_actions(tp.CleanupMDP(world)) == reference_baseline(tp.CleanupMDP(world))
 
 
-def _wave_buckets(free, w, h, source, watch):
+def _wave_buckets(free, w, h, source, watch, cone_cell=-1, cone_bound=0):
     """Run a wave from ``source`` bucket by bucket; yield (bucket done, dist, parent, hits) each time."""
     W = w + 2
     fp = wf.pad(free, w, h)
@@ -97,7 +99,8 @@ def _wave_buckets(free, w, h, source, watch):
     wf.wave_start(dist, parent, touched, buckets, st, wf.pad_cell(source, w))
     inner = np.arange(len(fp)).reshape(h + 2, W)[1:-1, 1:-1].ravel()
     while st[wf.DONE] == 0:
-        nh, touched, buckets, hits = wf.wave_bucket(fp, W, dist, parent, touched, buckets, hits, st, wp)
+        nh, touched, buckets, hits = wf.wave_bucket(fp, W, dist, parent, touched, buckets, hits, st, wp,
+                                                    wf.pad_cell(cone_cell, w) if cone_cell >= 0 else -1, cone_bound)
         par = parent[inner].astype(np.int64)
         par = np.where(par >= 0, (par // W - 1) * w + par % W - 1, par)
         yield int(st[wf.LAST]), dist[inner], par, sorted(int((c // W - 1) * w + c % W - 1) for c in hits[:nh])
@@ -118,6 +121,27 @@ def test_wave_is_the_prefix_of_an_exact_dijkstra_field(seed):
             assert np.all(dist[~done] >= b + 1)  # nothing beyond is final yet, nor too near
             assert hits == sorted(np.flatnonzero(watch & (np.floor(full) == b)).tolist())
         assert np.array_equal(dist, full) and np.array_equal(parent, full_parent)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_wave_confined_to_a_cone_is_exact_inside_it(seed):
+    # the cone of cone_cell with bound k: cells c with bucket(c) + chebyshev(c, cone_cell) <= k
+    rng = np.random.default_rng(100 + seed)
+    pruned = 0
+    for _ in range(40):
+        w, h = int(rng.integers(2, 30)), int(rng.integers(2, 30))
+        free = rng.random(w * h) > rng.uniform(0.0, 0.4)
+        source, target = (int(c) for c in rng.integers(w * h, size=2))
+        full, full_parent = distance_field(free, w, h, [source])
+        xs, ys = np.arange(w * h) % w, np.arange(w * h) // w
+        cheb = np.maximum(abs(xs - target % w), abs(ys - target // w))
+        bound = int(rng.integers(0, w + h))
+        inside = np.floor(full) + cheb <= bound  # (never true where full is inf)
+        for b, dist, parent, _ in _wave_buckets(free, w, h, source, np.zeros(w * h, dtype=bool), target, bound):
+            done = inside & (full < b + 1)
+            assert np.array_equal(dist[done], full[done]) and np.array_equal(parent[done], full_parent[done])
+        pruned += int(np.isfinite(full).sum() - inside.sum())
+    assert pruned > 0  # the cones did leave cells out
 
 
 def test_a_reused_wave_forgets_its_last_search_and_its_paths_are_dials():
