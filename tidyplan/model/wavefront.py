@@ -92,6 +92,23 @@ def wave_start(dist, parent, touched, buckets, st, source):
 
 
 @nb.njit(cache=True)
+def wave_add_source(dist, parent, touched, buckets, st, source):
+    """Queue one more source at distance 0, after ``wave_start``; returns (touched, buckets), grown
+    if full. (A search from several sources: its order is not ``dial``'s, its distances are.)"""
+    C = len(dist)
+    touched = _with_room(touched, min(C, st[NT] + 1), C)
+    buckets = _with_room_rows(buckets, min(C, st[BN0] + 1), C)
+    if dist[source] == np.inf:
+        dist[source] = 0.0
+        parent[source] = -1
+        touched[st[NT]] = source
+        st[NT] += 1
+        buckets[0, st[BN0]] = source
+        st[BN0] += 1
+    return touched, buckets
+
+
+@nb.njit(cache=True)
 def _with_room(a, n, cap):
     """``a`` (1-D) if it holds ``n`` items, else a copy with room for min(2 n, cap)."""
     if n <= len(a):

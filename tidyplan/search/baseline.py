@@ -19,6 +19,10 @@ from tidyplan.errors import TidyplanError
 from tidyplan.model.wavefront import pad
 from tidyplan.search.baseline_kernels import STUCK, baseline_kernel
 
+#: Memory for the receptacles' static lengths (4 bytes a cell each), which start each leg's search
+#: near its true length: 64 MiB holds 16 receptacles on a 1000x1000 floor, and one is always kept.
+LOWER_BYTES = 64 * 2**20
+
 
 def baseline_actions(mdp, on_floor: Optional[np.ndarray] = None, cell: Optional[int] = None,
                      who: str = "greedy") -> tuple[list[int], list[int]]:
@@ -31,10 +35,11 @@ def baseline_actions(mdp, on_floor: Optional[np.ndarray] = None, cell: Optional[
     world = mdp.world
     on_floor = np.ones(world.n_objects, dtype=np.bool_) if on_floor is None else np.array(on_floor, dtype=np.bool_)
     cell = world.start if cell is None else int(cell)
+    w, h = world.width, world.height
     actions, na, order, no, status = baseline_kernel(
-        pad(world.enterable(on_floor), world.width, world.height), np.int64(world.width), np.int64(world.height),
+        pad(world.enterable(on_floor), w, h), pad(world.static_free, w, h), np.int64(w), np.int64(h),
         np.int64(world.reach), float(world.s_per_cell), world.obj_cell, world.obj_toss, world.obj_rec,
-        world.rec_cell, on_floor, np.int64(cell))
+        world.rec_cell, on_floor, np.int64(cell), np.int64(max(1, LOWER_BYTES // (4 * (w + 2) * (h + 2)))))
     if status == STUCK:
         raise TidyplanError(f"{who}: no object can be reached; the scenario is infeasible")
     return actions[:na].tolist(), order[:no].tolist()

@@ -28,8 +28,8 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.actions import PICK0, PLACE
-from tidyplan.model.wavefront import (DONE, LAST, PRUNED, SQRT2, append_path_moves, make_wave, pad_cell, wave_bucket,
-                                     wave_start)
+from tidyplan.model.wavefront import (DONE, LAST, NT, PRUNED, SQRT2, append_path_moves, make_wave, pad_cell,
+                                     wave_add_source, wave_bucket, wave_start)
 
 #: ``baseline_kernel`` status: every object done / no object can be reached.
 OK, STUCK = 0, 1
@@ -70,20 +70,52 @@ def _push(actions, na, code):
 
 
 @nb.njit(cache=True)
-def _receptacle_leg(free, W, w, h, reach, s, rcell, source, dist, parent, touched, buckets, hits, st, ports):
+def _static_lengths(static, W, w, h, reach, rcell, dist, parent, touched, buckets, hits, st, out):
+    """Fill ``out`` with the travel distance from every cell to the nearest cell reaching the item
+    on ``rcell`` on the static floor (``static``: no object blocks), a lower bound of every leg
+    to it; uses (and leaves to ``wave_start`` to clear) the wave given. Returns its lists."""
+    x0 = rcell % W
+    y0 = rcell // W
+    first = True
+    for y in range(max(1, y0 - reach), min(h, y0 + reach) + 1):
+        for x in range(max(1, x0 - reach), min(w, x0 + reach) + 1):
+            c = y * W + x
+            if not static[c]:
+                continue
+            if first:
+                wave_start(dist, parent, touched, buckets, st, c)
+                first = False
+            else:
+                touched, buckets = wave_add_source(dist, parent, touched, buckets, st, c)
+    out[:] = np.inf
+    if first:
+        return touched, buckets, hits
+    none = np.zeros(len(static), dtype=np.uint8)
+    while st[DONE] == 0:
+        _, touched, buckets, hits = wave_bucket(static, W, dist, parent, touched, buckets, hits, st, none, -1, 0)
+    for i in range(st[NT]):
+        c = touched[i]
+        out[c] = dist[c]
+    return touched, buckets, hits
+
+
+@nb.njit(cache=True)
+def _receptacle_leg(free, W, w, h, reach, s, rcell, source, lower, dist, parent, touched, buckets, hits, st, ports):
     """Search from ``source`` until the best cell reaching the item on ``rcell`` is decided (least
     rounded seconds, then smallest x, then y). Returns (that cell or -1 when none can be reached,
     touched, buckets, hits: the wave's lists, maybe grown); the wave then holds the path to it.
 
     The search is confined to ``wavefront``'s cone towards ``rcell`` with room for the reaching
     cells up to bucket ``bmax``: it decides exactly as the whole search would at any bucket up to
-    ``bmax``. ``bmax`` starts at the octile distance (a lower bound of the leg, exact on an open
-    floor) plus 2 and doubles its slack until the leg is decided within it, or until nothing was
-    left out (then the search was the whole one)."""
+    ``bmax``. ``bmax`` starts 2 above a lower bound of the leg (``lower``: its length on the
+    static floor, or the octile distance) and doubles its slack until the leg is decided within
+    it, or until nothing was left out (then the search was the whole one)."""
     _add_near(ports, W, w, h, reach, rcell, 1)
     dx = abs(source % W - rcell % W)
     dy = abs(source // W - rcell // W)
-    base = np.int64(max(dx, dy) + (SQRT2 - 1.0) * min(dx, dy))
+    base = np.int64(max(dx, dy) + (SQRT2 - 1.0) * min(dx, dy)) - reach
+    if np.isfinite(lower):
+        base = max(base, np.int64(lower))
     slack = 2
     while True:
         bmax = base + slack
@@ -114,10 +146,13 @@ def _receptacle_leg(free, W, w, h, reach, s, rcell, source, dist, parent, touche
 
 
 @nb.njit(cache=True)
-def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell, on_floor, cell):
+def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell, on_floor, cell,
+                    n_lower):
     """The baseline from ``cell`` with the objects of ``on_floor`` left and the gripper empty;
-    ``free_grid`` is the padded enterable mask under ``on_floor`` (``wavefront.pad``), cells are
-    grid indices. ``free_grid`` and ``on_floor`` are updated as it goes.
+    ``free_grid`` is the padded enterable mask under ``on_floor`` and ``static`` the one with no
+    object (``wavefront.pad``), cells are grid indices. ``free_grid`` and ``on_floor`` are updated
+    as it goes. The static lengths to at most ``n_lower`` receptacles are kept at a time (4 bytes
+    a cell each; the least recently used is dropped).
 
     Returns (actions, n_actions, order, n_order, status): status ``STUCK`` when no object left
     can be reached (the actions so far are then incomplete)."""
@@ -135,6 +170,12 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
         rcell[i] = pad_cell(rec_cell[i], w)
     adist, aparent, atouched, abuckets, ahits, ast = make_wave(C)  # from the robot
     bdist, bparent, btouched, bbuckets, bhits, bst = make_wave(C)  # to a receptacle
+    m = len(rec_cell)
+    n_lower = max(1, min(m, n_lower))
+    lower = np.empty((n_lower, C), dtype=np.float32)  # static lengths to a receptacle, by slot
+    slot_of = np.full(m, -1, dtype=np.int64)
+    rec_in = np.full(n_lower, -1, dtype=np.int64)
+    used_at = np.zeros(n_lower, dtype=np.int64)
     near = np.zeros(C, dtype=np.uint16)  # on-floor objects within reach of each cell
     ports = np.zeros(C, dtype=np.uint8)  # the cells reaching the receptacle searched for
     n_left = 0
@@ -209,10 +250,20 @@ def baseline_kernel(free_grid, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_
                         chosen = j
                         break
                     oc = ocell[j]
+                    rk = obj_rec[j]
+                    if slot_of[rk] < 0:
+                        sl = np.argmin(used_at)
+                        if rec_in[sl] >= 0:
+                            slot_of[rec_in[sl]] = -1
+                        rec_in[sl] = rk
+                        slot_of[rk] = sl
+                        btouched, bbuckets, bhits = _static_lengths(static, W, w, h, reach, rcell[rk], bdist, bparent,
+                                                                    btouched, bbuckets, bhits, bst, lower[sl])
+                    used_at[slot_of[rk]] = no + 1
                     free[oc] = True  # lifted, for the search to its receptacle
                     rec_end, btouched, bbuckets, bhits = _receptacle_leg(
-                        free, W, w, h, reach, s, rcell[obj_rec[j]], bc[j], bdist, bparent, btouched, bbuckets, bhits,
-                        bst, ports)
+                        free, W, w, h, reach, s, rcell[rk], bc[j], lower[slot_of[rk], bc[j]], bdist, bparent,
+                        btouched, bbuckets, bhits, bst, ports)
                     if rec_end >= 0:
                         chosen = j
                         break
