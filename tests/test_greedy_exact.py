@@ -66,6 +66,22 @@ def test_same_plan_as_one_full_field_per_decision(seed):
     assert log["tie"] > 0 and log["skip"] > 0 and log["stuck"] > 0
 
 
+def test_same_plan_when_one_receptacle_at_a_time_keeps_its_static_lengths(monkeypatch):
+    # a leg starts from its receptacle's static lengths; with room for one, they are dropped and
+    # recomputed as the legs alternate between receptacles
+    import tidyplan.search.baseline as baseline
+
+    monkeypatch.setattr(baseline, "LOWER_BYTES", 0)
+    rng = np.random.default_rng(7)
+    log = Counter()
+    for _ in range(40):
+        world = tp.World.from_scenario(random_scenario(rng))
+        ref = outcome(lambda: reference_baseline(tp.CleanupMDP(world), log=log))
+        assert outcome(lambda: baseline_actions(tp.CleanupMDP(world))) == ref
+        log["recs"] += len(world.rec_cell) > 1 and not isinstance(ref, str) and not world.obj_toss.all()
+    assert log["recs"] > 10
+
+
 def test_same_plan_from_any_state():
     # rtdp finishes its policies with the baseline from the state where a loop starts
     rng = np.random.default_rng(11)

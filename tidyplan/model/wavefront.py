@@ -94,7 +94,7 @@ def wave_start(dist, parent, touched, buckets, st, source):
 @nb.njit(cache=True)
 def wave_add_source(dist, parent, touched, buckets, st, source):
     """Queue one more source at distance 0, after ``wave_start``; returns (touched, buckets), grown
-    if full. (A search from several sources: its order is not ``dial``'s, its distances are.)"""
+    if full. A search from several sources is ``dial``'s from them (given in this order)."""
     C = len(dist)
     touched = _with_room(touched, min(C, st[NT] + 1), C)
     buckets = _with_room_rows(buckets, min(C, st[BN0] + 1), C)
