@@ -11,12 +11,15 @@ time and stops as soon as the nearest object is decided, instead of a full dista
 - A place object is taken only if its receptacle can be reached once it is lifted: a second search
   from its reaching cell, under the floor with it lifted, stops once the receptacle's best reaching
   cell is decided the same way. That search is the leg to the receptacle when the object is taken.
+  It is confined to the cone towards the receptacle (``wavefront.wave_bucket``), sized from the
+  leg's length on the static floor, so it settles a band along the leg rather than a disc.
 
 Both searches settle cells exactly as a full ``paths.dial`` field from the same source would
 (``wavefront`` says why), so every decision, every reaching cell and every path is the one the
-full-field baseline (one field per decision) picks. The object searches are short (the nearest
-object is near); a receptacle leg settles the disc out to the receptacle, which is what the time
-of a large plan is made of.
+full-field baseline (one field per decision) picks. What a large plan's time is made of: the
+object searches that start at a receptacle, whose surroundings the earlier decisions have
+cleared (on 500x500 with 500 objects each settles about a quarter of the floor; one after a toss
+a few hundred cells), then the legs. Both grow linearly with the number of objects.
 
 Everything here is in ``wavefront.pad``'s padded coordinates (``W = w + 2``); only move codes and
 object indices leave the kernel.
