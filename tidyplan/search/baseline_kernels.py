@@ -18,8 +18,8 @@ Both searches settle cells exactly as a full ``paths.dial`` field from the same 
 (``wavefront`` says why), so every decision, every reaching cell and every path is the one the
 full-field baseline (one field per decision) picks. What a large plan's time is made of: the
 object searches that start at a receptacle, whose surroundings the earlier decisions have
-cleared (on 500x500 with 500 objects each settles about a quarter of the floor; one after a toss
-a few hundred cells), then the legs. Both grow linearly with the number of objects.
+cleared (on 500x500 with 500 objects each settles about a quarter of the floor, one after a toss
+about 1,600 cells), then the legs. Both grow linearly with the number of objects.
 
 Everything here is in ``wavefront.pad``'s padded coordinates (``W = w + 2``); only move codes and
 object indices leave the kernel.
