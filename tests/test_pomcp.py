@@ -210,7 +210,7 @@ def test_step_sight_marks_the_whole_path_sight():
 
 def test_all_pairs_table_is_shared_by_the_layouts_of_one_map():
     """Episodes on one static map reuse its all-pairs table; another map gets its own."""
-    from tidyplan.planners.pomcp.model import all_pairs
+    from tidyplan.model.paths import all_pairs
 
     sc = room()
     a, b = controller(sc), controller(replace(sc, objects=sc.objects[:2]))

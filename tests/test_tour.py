@@ -71,7 +71,7 @@ def test_static_legs_by_fields_equal_the_all_pairs_table(monkeypatch):
     stand = np.flatnonzero(w.static_free)
     table = StaticLegs(w, stand)
     assert table.D is not None
-    monkeypatch.setattr("tidyplan.planners.pomcp.controller.DIST_BYTES", 0)
+    monkeypatch.setattr("tidyplan.model.paths.ALL_PAIRS_BYTES", 0)
     fields = StaticLegs(w, stand)
     assert fields.D is None
     src, dst = stand[::3], stand[::2]
@@ -97,3 +97,30 @@ def test_an_iterations_budget_caps_the_moves_of_a_decision(monkeypatch):
     ctl = make_planner("tour").observing_controller(map_world(sc), sc.observe, Budget(iterations=1))
     ctl.act(Judge(World.from_scenario(sc), sc.observe).view(0))
     assert ctl.moves <= 1  # one move of the warm start's search, then the budget is spent
+
+
+def test_tour_takes_the_all_pairs_table_from_model_paths_not_from_pomcp():
+    """The static all-pairs table is the model's (``paths.static_pairs``): a tour episode's
+    controller imports no other planner, and pomcp and tour share the one cached table."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from tests.test_tour import room\n"
+            "from tidyplan.planners.base import make_planner\n"
+            "from tidyplan.study.po_episode import map_world\n"
+            "sc = room()\n"
+            "ctl = make_planner('tour').observing_controller(map_world(sc), sc.observe, None)\n"
+            "assert ctl.legs.D is not None\n"
+            "print(sorted(m for m in sys.modules if m.startswith('tidyplan.planners.pomcp.')\n"
+            "             and m != 'tidyplan.planners.pomcp.planner'))\n")  # the registry lists pomcp
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+    from tidyplan.model.paths import all_pairs, static_pairs
+
+    sc = room()
+    m = map_world(sc)
+    tour = make_planner("tour").observing_controller(m, sc.observe, None)
+    pomcp = make_planner("pomcp").observing_controller(m, sc.observe, None)
+    assert tour.legs.D is pomcp.D is static_pairs(m.static_free, m.width, m.height, tour.base.stand)
+    assert np.array_equal(tour.legs.D, all_pairs(m.static_free, m.width, m.height, tour.base.stand))

@@ -464,3 +464,47 @@ def nearest_reach_cell(world, dist: np.ndarray, target_cell: int, enterable: np.
     d, c = nearest_reach_cells(dist, enterable, np.array([target_cell], dtype=np.int64), world.width, world.height,
                                world.reach, world.s_per_cell)
     return (float(d[0]), int(c[0])) if c[0] >= 0 else (INF, None)
+
+
+# ----------------------------------------------------------------------------- static all-pairs table
+#: Most bytes ``static_pairs`` may build (float32 S x S); past it callers use one field per source.
+ALL_PAIRS_BYTES = 64 * 2**20
+
+
+def pairs_fit(n_cells: int) -> bool:
+    """Does the all-pairs table of ``n_cells`` cells fit ``ALL_PAIRS_BYTES`` (4 bytes a pair)?"""
+    return int(n_cells) ** 2 * 4 <= ALL_PAIRS_BYTES
+
+
+@nb.njit(cache=True)
+def all_pairs(free, w, h, cells):
+    """float32[S, S]: shortest path lengths (cells) between every pair of ``cells`` under mask
+    ``free`` (inf: unreachable); one whole-grid Dijkstra per source."""
+    S = len(cells)
+    out = np.empty((S, S), dtype=np.float32)
+    dist = np.empty(w * h)
+    parent = np.empty(w * h, dtype=np.int64)
+    src = np.empty(1, dtype=np.int64)
+    ini = np.zeros(1)
+    for i in range(S):
+        src[0] = cells[i]
+        dijkstra(free, w, h, src, ini, dist, parent)
+        for j in range(S):
+            out[i, j] = dist[cells[j]]
+    return out
+
+
+_PAIRS: dict = {}
+
+
+def static_pairs(free: np.ndarray, w: int, h: int, cells: np.ndarray) -> np.ndarray:
+    """``all_pairs`` of one static map, kept for the last map asked: every random layout of a
+    scenario shares its map, so the episodes after the first skip the table (~0.7 s on 50x50).
+    Shared: a caller must not write to it."""
+    key = (int(w), int(h), np.asarray(free, dtype=np.bool_).tobytes(), np.asarray(cells, dtype=np.int64).tobytes())
+    hit = _PAIRS.get(key)
+    if hit is None:
+        _PAIRS.clear()
+        hit = _PAIRS[key] = all_pairs(np.asarray(free, dtype=np.bool_), np.int64(w), np.int64(h),
+                                      np.asarray(cells, dtype=np.int64))
+    return hit

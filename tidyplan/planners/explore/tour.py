@@ -22,7 +22,7 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.model.actions import PICK0
-from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
+from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, pairs_fit, path_to, static_pairs
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
 from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover, rest_budget
@@ -35,16 +35,15 @@ CHUNK = 64
 
 
 class StaticLegs:
-    """Static (object-free) travel in cells between stand cells: pomcp's all-pairs table where it
-    fits, else one Dijkstra field per source cell, the last ``FIELDS_KEPT`` kept."""
+    """Static (object-free) travel in cells between stand cells: the map's all-pairs table
+    (``tidyplan.model.paths.static_pairs``) where it fits, else one Dijkstra field per source cell,
+    the last ``FIELDS_KEPT`` kept."""
 
     def __init__(self, map_world: World, stand: np.ndarray):
-        from tidyplan.planners.pomcp.controller import DIST_BYTES, static_pairs
-
         m = self.map = map_world
         self.row = np.full(m.n_cells, -1, dtype=np.int64)
         self.row[stand] = np.arange(len(stand))
-        self.D = static_pairs(m.static_free, m.width, m.height, stand) if len(stand) ** 2 * 4 <= DIST_BYTES else None
+        self.D = static_pairs(m.static_free, m.width, m.height, stand) if pairs_fit(len(stand)) else None
         self._fields: dict[int, np.ndarray] = {}
 
     def matrix(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:

@@ -26,33 +26,17 @@ import numpy as np
 from tidyplan.model.actions import PICK0
 from tidyplan.model.belief import ParticleBelief, reachable_support
 from tidyplan.model.observe import Observe
-from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
+from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, pairs_fit, path_to, static_pairs
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
 from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover, rest_budget
 from tidyplan.planners.ordering import OrderingPlanner
-from tidyplan.planners.pomcp.model import BeliefMacros, all_pairs, baselines, root_estimate, sample_set
+from tidyplan.planners.pomcp.model import BeliefMacros, baselines, root_estimate, sample_set
 from tidyplan.planners.pomcp.sight import step_gains
 from tidyplan.search.tree import Tree, run
 
-#: Most bytes the static all-pairs distance table may take (beyond: octile distances in the model).
-DIST_BYTES = 64 * 2**20
 #: Iterations per engine call between budget checks.
 CHUNK = 32
-
-
-_PAIRS: dict = {}
-
-
-def static_pairs(free: np.ndarray, w: int, h: int, stand: np.ndarray) -> np.ndarray:
-    """``all_pairs`` of one static map, kept for the last map asked (every random layout of a
-    scenario shares its map, so the episodes after the first skip the ~0.7 s table)."""
-    key = (int(w), int(h), np.asarray(free, dtype=np.bool_).tobytes(), np.asarray(stand, dtype=np.int64).tobytes())
-    hit = _PAIRS.get(key)
-    if hit is None:
-        _PAIRS.clear()
-        hit = _PAIRS[key] = all_pairs(free, w, h, stand)
-    return hit
 
 
 class PomcpController:
@@ -70,7 +54,7 @@ class PomcpController:
         stand = b.stand
         self.row = np.full(m.n_cells, -1, dtype=np.int64)
         self.row[stand] = np.arange(len(stand))
-        if len(stand) ** 2 * 4 <= DIST_BYTES:
+        if pairs_fit(len(stand)):  # beyond: octile distances in the model
             self.D = static_pairs(m.static_free, m.width, m.height, stand)
         else:
             self.D = np.zeros((1, 1), dtype=np.float32)

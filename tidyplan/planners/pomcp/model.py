@@ -32,7 +32,6 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.belief import sample_layout
-from tidyplan.model.paths import dijkstra
 from tidyplan.planners.pomcp.sight import step_dir
 from tidyplan.search.tree import leaf_model, set_candidates, sort_candidates
 
@@ -555,21 +554,4 @@ def root_estimate(M, n_particles):
     return s / max(n_particles, 1)
 
 
-@nb.njit(cache=True)
-def all_pairs(free, w, h, cells):
-    """float32[S, S]: static path cells between every pair of ``cells`` (inf: unreachable)."""
-    S = len(cells)
-    out = np.empty((S, S), dtype=np.float32)
-    dist = np.empty(w * h)
-    parent = np.empty(w * h, dtype=np.int64)
-    src = np.empty(1, dtype=np.int64)
-    ini = np.zeros(1)
-    for i in range(S):
-        src[0] = cells[i]
-        dijkstra(free, w, h, src, ini, dist, parent)
-        for j in range(S):
-            out[i, j] = dist[cells[j]]
-    return out
-
-
-__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "all_pairs", "sample_set"]
+__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_set"]
