@@ -298,3 +298,46 @@ def test_reused_trees_stay_finite_with_paired_particles_and_the_control_variate(
     ctl = controller(sc, budget=Budget(iterations=40))
     res = run_po_episode(World.from_scenario(sc), Check(ctl), np.random.default_rng(0), planner="pomcp")
     assert res.t_total > 0 and ctl.reused > 0
+
+
+def gap_room(lower_gap: bool) -> tp.Scenario:
+    """A wall at x = 5 with a gap at y = 1 (a known toss object lies in it) and, with
+    ``lower_gap``, one at y = 5..6; a place object beside the robot belongs behind the wall."""
+    objs = (tp.ObjectSpec((2, 1), "place", "box"), tp.ObjectSpec((5, 1), "toss", "bin"),
+            tp.ObjectSpec((9, 6), "toss", "bin"))
+    wall = (0, 2, 3, 4) if lower_gap else (0, 2, 3, 4, 5, 6)
+    return tp.Scenario(width=10, height=7, start=(3, 2), receptacles=(("box", (8, 1)), ("bin", (7, 6))),
+                       objects=objs, obstacles=tuple((5, y) for y in wall), observe=Observe(radius=2))
+
+
+def test_place_legs_are_priced_and_checked_on_the_known_floor():
+    """pomcp's macro model carries a known place object on the known floor (the known toss object
+    in the near gap forces the detour through the lower one), and a place object that could not
+    be put down once lifted is no macro at all (issue 25: it priced the object-free map)."""
+    from tidyplan.model.paths import distance_field
+    from tidyplan.model.actions import PICK0
+    from tidyplan.planners.pomcp.model import _go, _place
+
+    sc = gap_room(lower_gap=True)
+    w = World.from_scenario(sc)
+    ctl = controller(sc)
+    view = Judge(w).view(0)
+    assert [o.cell for o in view.objects] == [w.cell(2, 1), w.cell(5, 1)]  # the far toss object is unseen
+    M = ctl._model(view, ctl.base._wanted(view), np.full(ctl.B, -1, dtype=np.int64))
+    assert M.st0[0] == 1 and M.lrow[0] >= 0
+    known = w.static_free.copy()
+    known[w.cell(5, 1)] = False
+    want = distance_field(known, w.width, w.height, w.reach_cells(int(w.rec_cell[0]), known))[0][w.start]
+    sec, _ = _place(M, 0, w.start)
+    static, _ = _go(M, w.start, w.rec_cell[0])
+    assert sec == pytest.approx(want * w.s_per_cell, rel=1e-6) and sec > static + 10
+    blocked = gap_room(lower_gap=False)
+    ctl = controller(blocked)
+    view = Judge(World.from_scenario(blocked)).view(0)
+    M = ctl._model(view, ctl.base._wanted(view), np.full(ctl.B, -1, dtype=np.int64))
+    assert M.st0[0] == 3  # lifted now it could never be put down
+    for _ in range(5):
+        a = ctl.act(view)
+        assert a != PICK0 + 0
+        ctl.queue.clear()
+        ctl.fresh_obs = True

@@ -28,8 +28,9 @@ from tidyplan._version import __version__
 #: public name -> the submodule (relative to this package) that defines it
 _LAZY: dict[str, str] = {
     **dict.fromkeys(("PLACE", "action_name", "pick"), "tidyplan.model.actions"),
-    **dict.fromkeys(("InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
-                     "TidyplanError", "UnknownPlannerError"), "tidyplan.errors"),
+    **dict.fromkeys(("EpisodeFailedError", "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError",
+                     "ScenarioError", "StepLimitError", "StrandedError", "TidyplanError", "UnknownPlannerError"),
+                    "tidyplan.errors"),
     **dict.fromkeys(("load_instances", "scenario_instances"), "tidyplan.model.instances"),
     **dict.fromkeys(("CleanupMDP", "State"), "tidyplan.model.mdp"),
     **dict.fromkeys(("FieldCache", "distance_field"), "tidyplan.model.paths"),
@@ -54,8 +55,8 @@ _LAZY: dict[str, str] = {
 
 __all__ = [
     "PLACE", "action_name", "pick",
-    "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError", "TidyplanError",
-    "UnknownPlannerError",
+    "EpisodeFailedError", "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
+    "StepLimitError", "StrandedError", "TidyplanError", "UnknownPlannerError",
     "load_instances", "scenario_instances",
     "CleanupMDP", "State",
     "FieldCache", "distance_field",
@@ -106,8 +107,9 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.planners.policy import Controller, ReplanController  # noqa: F401
     from tidyplan.study.closed_loop import controller_for, run_episode  # noqa: F401
     from tidyplan.model.dynamics import Dynamics, outcomes  # noqa: F401
-    from tidyplan.errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
-                         TidyplanError, UnknownPlannerError)
+    from tidyplan.errors import (EpisodeFailedError, InfeasibleScenarioError, InvalidPlanError,  # noqa: F401
+                                 PlannerRefusedError, ScenarioError, StepLimitError, StrandedError, TidyplanError,
+                                 UnknownPlannerError)
     from tidyplan.study.executors import DaskExecutor, LocalExecutor  # noqa: F401
     from tidyplan.model.instances import load_instances, scenario_instances  # noqa: F401
     from tidyplan.model.mdp import CleanupMDP, State  # noqa: F401

@@ -42,3 +42,28 @@ class PlannerRefusedError(TidyplanError):
 
 class UnknownPlannerError(TidyplanError):
     """A planner name that neither the registry, the entry points nor ``module:Class`` resolve."""
+
+
+class EpisodeFailedError(TidyplanError):
+    """A closed-loop episode that cannot be finished although no action was illegal: the study
+    records it as a failed episode of kind ``kind`` instead of blaming the planner's code."""
+
+    kind = "episode failed"
+
+
+class StrandedError(EpisodeFailedError):
+    """Under ``observe:``, objects seen only after a place object was lifted block every way to its
+    receptacle: the robot cannot put it down, so no policy can finish this episode."""
+
+    kind = "stranded"
+
+
+class StepLimitError(EpisodeFailedError):
+    """An episode ran into its step limit (``max_actions``); under heavy noise that is the noise,
+    not the planner (``noisy`` says which)."""
+
+    kind = "step limit"
+
+    def __init__(self, message: str, noisy: bool = False):
+        self.noisy = noisy
+        super().__init__(message)

@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from tidyplan.errors import PlannerRefusedError, TidyplanError
+from tidyplan.errors import PlannerRefusedError, StrandedError, TidyplanError
 from tidyplan.model.actions import PICK0, PLACE
 from tidyplan.model.mdp import CleanupMDP
 from tidyplan.model.observe import Observe, SightTable, observable_cells
@@ -163,14 +163,37 @@ class ExploreController:
         raise TidyplanError(f"{self.name}: nothing known can be tidied and nothing left to see is reachable "
                             f"(robot at {list(self.map.xy(view.cell))})")
 
+    def place_leg_ok(self, view, k: int, ent: np.ndarray, dist: Optional[np.ndarray] = None) -> bool:
+        """Can known object ``k`` be done once picked: a toss always; a place object when, lifted,
+        it can be carried to its receptacle on the known floor (``ent``: the other known objects
+        on the floor blocking, unseen cells free). ``dist``: the robot's field on ``ent``, if known
+        (a receptacle already reached needs no flood: lifting only opens cells)."""
+        o = view.objects[k]
+        if o.toss:
+            return True
+        m = self.map
+        rec = int(m.rec_cell[o.receptacle])
+        if dist is not None and nearest_reach_cell(m, dist, rec, ent)[1] is not None:
+            return True
+        lifted = ent.copy()
+        lifted[o.cell] = True
+        comp = reachable_mask(lifted, m.width, m.height, view.cell)
+        return bool(comp[m.reach_cells(rec, lifted)].any())
+
     def _carry(self, view) -> None:
         m = self.map
         ent = self._enterable(view)
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
-        rec = int(m.rec_cell[view.objects[view.carried].receptacle])
+        o = view.objects[view.carried]
+        rec = int(m.rec_cell[o.receptacle])
         _, end = nearest_reach_cell(m, dist, rec, ent)
         if end is None:
-            raise TidyplanError(f"{self.name}: the carried object's receptacle cannot be reached on the known floor")
+            # the known floor only adds the unseen cells (as free) to the true one: no way here is none there
+            raise StrandedError(
+                f"{self.name}: stranded carrying known object {view.carried} (place, for "
+                f"{m.scenario.receptacles[o.receptacle][0]!r}): objects seen after it was lifted block every way to "
+                f"its receptacle (robot at {list(m.xy(view.cell))}), and it can only be put down there; "
+                f"no policy can finish this episode")
         self.kind, self.queue = "carry", moves_along(path_to(parent, end), m.width) + [PLACE]
 
     def _tidy(self, view, floor: list[int], budget) -> bool:

@@ -189,11 +189,11 @@ class TourController:
         self.tours += 1
         self.last = [keys[i] for i in best]
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
-        for i in best:  # the first node the known floor lets the robot do now
+        for i in best:  # the first node the known floor lets the robot do now (a place job: and finish)
             key = keys[i]
             if key >= 0:
                 _, end = nearest_reach_cell(m, dist, int(view.objects[key].cell), ent)
-                if end is not None:
+                if end is not None and self.base.place_leg_ok(view, key, ent, dist):
                     self.kind, self.queue = "job", moves_along(path_to(parent, end), m.width) + [PICK0 + key]
                     return True
             elif np.isfinite(dist[-1 - key]) and -1 - key != view.cell:

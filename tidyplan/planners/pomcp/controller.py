@@ -85,6 +85,7 @@ class PomcpController:
         self.target = -1
         self.n_known = -1
         self.fresh_obs = True  # something was seen (or went astray) since the last decision
+        self._legs_key, self._legs = b"", {}  # the known floor's place-leg fields (``_leg_fields``)
         self.replans = 0
         self.searches = 0
         self.iterations = 0
@@ -159,8 +160,34 @@ class PomcpController:
         rep[self.block[picked]] = picked
         return rep
 
-    def _model(self, view, wanted, rep) -> BeliefMacros:
+    def _leg_fields(self, view, ent) -> dict:
+        """Per known place object on the floor: travel (cells, float32[C]) from its receptacle's
+        reach cells on the known floor ``ent`` with it lifted (the other known objects blocking);
+        kept while the known floor stays the same (a new object known, or one done, changes it)."""
+        m = self.map
+        key = ent.tobytes()
+        if self._legs_key != key:
+            self._legs_key, self._legs = key, {}
+        out = {}
+        for k, o in enumerate(view.objects):
+            if view.status[k] != 0 or o.toss:
+                continue
+            f = self._legs.get(k)
+            if f is None:
+                lifted = ent.copy()
+                lifted[o.cell] = True
+                src = m.reach_cells(int(m.rec_cell[o.receptacle]), lifted)
+                if len(src):
+                    f = distance_field(lifted, m.width, m.height, src)[0].astype(np.float32)
+                else:
+                    f = np.full(m.n_cells, np.inf, dtype=np.float32)
+                self._legs[k] = f
+            out[k] = f
+        return out
+
+    def _model(self, view, wanted, rep, ent: Optional[np.ndarray] = None) -> BeliefMacros:
         m, p = self.map, self.p
+        ent = self.base._enterable(view) if ent is None else ent
         n_est = view.n_objects
         belief = ParticleBelief.from_view(self.support, view.seen, view.objects, n_est, len(m.rec_cell))
         n = view.n_known + belief.n_unseen
@@ -169,6 +196,16 @@ class PomcpController:
         for k, o in enumerate(view.objects):
             st0[k] = 1 if view.status[k] == 0 else 2
             scell[k], stoss[k], srec[k] = o.cell, o.toss, o.receptacle
+        legs = self._leg_fields(view, ent)
+        lrow = np.full(n, -1, dtype=np.int64)
+        rows = []
+        for k, f in legs.items():
+            if np.isfinite(f[view.cell]):
+                lrow[k] = len(rows)
+                rows.append(f)
+            else:  # lifted here, it could not be put down: not a macro until the known floor changes
+                st0[k] = 3
+        lfield = np.stack(rows) if rows else np.zeros((1, 1), np.float32)
         u = belief.n_unseen
         K = n + self.B
         if p.paired > 0:
@@ -188,7 +225,8 @@ class PomcpController:
             c_tour=float(p.c_tour), tacts=np.zeros(self.B, np.int64), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
             c_explore=float(p.c_explore), rollout=p.leaf == "rollout", acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng,
             paired=p.paired > 0, pcell=pcell, ptoss=ptoss, prec=prec, control=p.paired > 0 and p.control,
-            pbase=np.zeros(len(pcell)), pn=np.full(1, len(pcell), np.int64), pidx=np.full(1, -1, np.int64))
+            pbase=np.zeros(len(pcell)), pn=np.full(1, len(pcell), np.int64), pidx=np.full(1, -1, np.int64),
+            lfield=lfield, lrow=lrow)
 
     def _paired_set(self, M: BeliefMacros, meter) -> None:
         """The particles in use this decision: at most the iterations budget; with ``control`` their
@@ -228,7 +266,7 @@ class PomcpController:
         ent = self.base._enterable(view)
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
         rep = self._regions(view, ent, dist, wanted)
-        M = self._model(view, wanted, rep)
+        M = self._model(view, wanted, rep, ent)
         if M.paired:
             self._paired_set(M, meter)
         self._root(M.n)
@@ -255,8 +293,8 @@ class PomcpController:
             if tree.N[u] <= 0:
                 continue
             if label < M.n:
-                if label >= view.n_known or view.status[label] != 0:
-                    continue
+                if label >= view.n_known or view.status[label] != 0 or M.st0[label] == 3:
+                    continue  # not known, not on the floor, or its receptacle out of reach once lifted
             elif rep[label - M.n] < 0:
                 continue
             k = (-int(tree.N[u]), float(tree.W[u] / tree.N[u]))

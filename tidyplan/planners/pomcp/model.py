@@ -9,7 +9,10 @@ empty); the state lives in the model's scratch, one particle per iteration:
 * ``begin``: draw a particle exactly from the belief (``tidyplan.model.belief.sample_layout``),
   reset the scratch (seen mask, job states, robot cell);
 * ``step``: apply the macro to the particle and return its travel seconds: a job drives to the
-  object's nearest reach cell (static distances), and for a place object on to its receptacle's;
+  object's nearest reach cell (static distances), and for a place object on to its receptacle's
+  (for a known object priced on the known floor, the other known objects blocking: the
+  controller's ``lfield``; a known place object whose receptacle cannot be reached once lifted is
+  no macro at the root, ``st0`` 3, and is left to the leaf estimate);
   a look drives to the region's cell. Cells seen at each end point are marked, and particle objects
   on them become known jobs; with ``path_k > 0`` also the sight of every ``path_k``-th cell of a
   static shortest path (``_walk``: descending the all-pairs table; for ``path_k = 1`` it marks
@@ -67,7 +70,7 @@ class BeliefMacros(NamedTuple):
     u: int
     root_cell: int
     rec_cell: np.ndarray
-    st0: np.ndarray  # int8[n]: 0 unseen, 1 on the floor, 2 done
+    st0: np.ndarray  # int8[n]: 0 unseen, 1 on the floor, 2 done, 3 on the floor but its place leg blocked now
     st: np.ndarray  # scratch
     scell: np.ndarray
     stoss: np.ndarray
@@ -96,6 +99,8 @@ class BeliefMacros(NamedTuple):
     pbase: np.ndarray  # f8[P]: each particle's root estimate less the mean over the set in use
     pn: np.ndarray  # int64[1]: particles of the set in use (those with a baseline, with control)
     pidx: np.ndarray  # int64[1] scratch: this iteration's particle in the set (-1: a fresh draw)
+    lfield: np.ndarray  # float32[L, C]: per known place object, cells to its receptacle's reach on the known floor
+    lrow: np.ndarray  # int64[n]: a slot's row in lfield (-1: its place leg is priced on the static map)
 
 
 # ----------------------------------------------------------------------------- distances
@@ -268,13 +273,26 @@ def _gain(M, p):
 
 # ----------------------------------------------------------------------------- macros
 @nb.njit(cache=True)
+def _place(M, k, e):
+    """(seconds, end cell) of carrying place object ``k`` from ``e`` to its receptacle: the end
+    cell by static travel, the seconds on the known floor where the controller gave a field (a
+    known object: the other known objects block), else static."""
+    c2, e2 = _go(M, e, M.rec_cell[M.srec[k]])
+    if M.lrow[k] >= 0:
+        d = M.lfield[M.lrow[k], e]
+        if d < np.inf and d * M.s > c2 + 1e-6:  # longer than static: known objects are in the way
+            c2 = d * M.s
+    return c2, e2
+
+
+@nb.njit(cache=True)
 def _job(M, k):
     c, e = _go(M, M.cur[0], M.scell[k])
     M.st[k] = 2
     _walk(M, M.cur[0], e)
     M.cur[0] = e
     if not M.stoss[k]:
-        c2, e2 = _go(M, e, M.rec_cell[M.srec[k]])
+        c2, e2 = _place(M, k, e)
         c += c2
         _walk(M, e, e2)
         M.cur[0] = e2
@@ -467,10 +485,10 @@ def leaf_estimate(M):
             hidden += 1
     if hidden > 0 and M.c_tour > 0:
         total += M.c_tour * _tour(M, p)
-    # mark every object left as "to do" in acts (known slots k, hidden i as n + i)
+    # mark every object left as "to do" in acts (known slots k, blocked ones too; hidden i as n + i)
     m = 0
     for k in range(M.n):
-        if M.st[k] == 1:
+        if M.st[k] == 1 or M.st[k] == 3:
             M.acts[m] = k
             m += 1
     for i in range(M.u):
@@ -494,8 +512,10 @@ def leaf_estimate(M):
         p = be
         toss = M.stoss[a] if a < M.n else M.htoss[a - M.n]
         if not toss:
-            rec = M.srec[a] if a < M.n else M.hrec[a - M.n]
-            c2, e2 = _go(M, p, M.rec_cell[rec])
+            if a < M.n:
+                c2, e2 = _place(M, a, p)
+            else:
+                c2, e2 = _go(M, p, M.rec_cell[M.hrec[a - M.n]])
             total += c2
             p = e2
         M.acts[bj] = M.acts[m - 1]
