@@ -138,3 +138,91 @@ def test_bad_dynamics_field(write_yaml):
     with pytest.raises(tp.ScenarioError) as ei:
         tp.load_instances(write_yaml(text))
     assert ei.value.field == "dynamics.slip"
+
+
+POCKET = tp.Scenario(width=7, height=7, start=(4, 5), receptacles=(("bin", (2, 2)),),
+                     objects=(tp.ObjectSpec((5, 5), "toss", "bin"),), obstacles=((1, 0), (0, 1), (1, 1)))
+
+
+def test_a_missed_toss_never_lands_where_it_could_not_be_done():
+    """(0, 0) is within 2 of the bin but walled in (reach 1: no cell next to it can be stood on);
+    a missed toss lands uniformly on the other free cells near the bin (issue 25: it could land
+    there, and the study aborted with 'the scenario is infeasible')."""
+    from tidyplan.model.dynamics import doable_landing_cells
+
+    dyn = Dynamics(toss_miss=0.9)
+    world = tp.World.from_scenario(replace(POCKET, dynamics=dyn))
+    robot = world.cell(4, 5)
+    free = world.enterable()
+    free[world.obj_cell[0]] = True
+    near = set(landing_cells(free, world.width, world.height, int(world.rec_cell[0]), robot).tolist())
+    land = doable_landing_cells(free, world.width, world.height, world.reach, int(world.rec_cell[0]), robot).tolist()
+    assert world.cell(0, 0) in near and set(land) == near - {world.cell(0, 0)}
+    res = draw(world, dyn, robot, tp.pick(0), 20_000)
+    moved = [r[2][0] for r in res if r[2][0] != world.obj_cell[0]]
+    assert world.cell(0, 0) not in moved and len(moved) > 15_000
+    assert chisquare([moved.count(c) for c in land]).pvalue > 1e-3
+
+
+def test_a_missed_toss_with_nowhere_doable_to_land_stays_where_it_was():
+    """The bin is walled in with every free cell near it (only toss objects use it, so the
+    scenario is feasible): a miss costs the toss and leaves the object where the robot reached it."""
+    walls = tuple((x, y) for x in range(0, 5) for y in range(0, 5) if max(x, y) == 4 and (x, y) != (4, 4))
+    sc = tp.Scenario(width=8, height=8, start=(6, 6), receptacles=(("bin", (2, 2)),),
+                     objects=(tp.ObjectSpec((6, 5), "toss", "bin"),), obstacles=walls + ((4, 4),),
+                     dynamics=Dynamics(toss_miss=0.9))
+    world = tp.World.from_scenario(sc)
+    res = draw(world, sc.dynamics, world.cell(6, 6), tp.pick(0), 400)
+    missed = [r for r in res if r[1]]
+    assert len(missed) > 300 and all(r[2][0] == world.obj_cell[0] and r[3][0] == 0 for r in missed)
+
+
+@pytest.mark.parametrize("seed", [271, 276, 393, 626])
+def test_missed_tosses_never_strand_a_closed_loop_episode(seed):
+    """Dense floors where greedy's episodes under toss_miss 0.5 used to end in 'no object can be
+    reached; the scenario is infeasible' (a miss landed in a walled-in pocket)."""
+    from tests.strategies import dense_floor
+
+    sc = replace(dense_floor(seed), observe=None, dynamics=Dynamics(toss_miss=0.5))
+    world = tp.World.from_scenario(sc)
+    for m in range(5):
+        ep = run_episode(world, ReplanController(tp.make_planner("greedy")), np.random.default_rng(m))
+        assert ep.t_total > 0
+
+
+def test_heavy_noise_ends_at_the_step_limit_with_a_message_that_says_so():
+    """slip 0.99 in a corridor: almost every move goes back the way it came. The episode stops at
+    its step limit with a ``StepLimitError`` naming the noise (issue 25: an ``InvalidPlanError``
+    that blamed the planner); with no noise a controller that loops is named instead."""
+    from tidyplan.errors import InvalidPlanError, StepLimitError
+    from tidyplan.model.observe import Observe
+    from tidyplan.planners.base import make_planner
+    from tidyplan.study.po_episode import map_world, run_po_episode
+
+    sc = tp.Scenario(width=31, height=1, start=(0, 0), receptacles=(("bin", (30, 0)),),
+                     objects=(tp.ObjectSpec((29, 0), "toss", "bin"),), dynamics=Dynamics(slip=0.99))
+    world = tp.World.from_scenario(sc)
+    with pytest.raises(StepLimitError, match=r"not finished after 300 actions \(the step limit\) under noise: "
+                                             r"\d+ of them went astray \(slip 0.99, grasp_fail 0, toss_miss 0\)") as e:
+        run_episode(world, ReplanController(tp.make_planner("greedy")), np.random.default_rng(0), planner="greedy",
+                    max_actions=300)
+    assert e.value.noisy and e.value.kind == "step limit" and not isinstance(e.value, InvalidPlanError)
+    po = replace(sc, observe=Observe(radius=3))
+    ctl = make_planner("frontier").observing_controller(map_world(po), po.observe, None)
+    with pytest.raises(StepLimitError, match="under noise"):
+        run_po_episode(tp.World.from_scenario(po), ctl, np.random.default_rng(0), planner="frontier", max_actions=300)
+
+    class Pace:  # east, west, east, ...: never done
+        plan_s, replans, k = 0.0, 0, 0
+
+        def act(self, view, budget=None):
+            self.k += 1
+            return 2 if self.k % 2 else 6
+
+        def notify(self, deviated):
+            pass
+
+    det = replace(sc, dynamics=Dynamics())
+    with pytest.raises(StepLimitError, match="with no noise: planner 'pace' loops or stalls") as e:
+        run_episode(tp.World.from_scenario(det), Pace(), np.random.default_rng(0), planner="pace", max_actions=50)
+    assert not e.value.noisy

@@ -124,3 +124,19 @@ def test_tour_takes_the_all_pairs_table_from_model_paths_not_from_pomcp():
     pomcp = make_planner("pomcp").observing_controller(m, sc.observe, None)
     assert tour.legs.D is pomcp.D is static_pairs(m.static_free, m.width, m.height, tour.base.stand)
     assert np.array_equal(tour.legs.D, all_pairs(m.static_free, m.width, m.height, tour.base.stand))
+
+
+@pytest.mark.parametrize("seed,m", [(271, 1), (276, 0), (276, 1)])
+def test_under_noise_the_endgame_never_gets_an_infeasible_floor(seed, m):
+    """Dense floors under observe: and noise where a missed toss landed in a walled-in pocket and
+    tour's endgame ordering raised a bare ValueError ('the exact DP found no complete plan');
+    misses land only where the object can still be done, so the episode finishes."""
+    from dataclasses import replace
+
+    from tests.strategies import dense_floor
+    from tidyplan.model.dynamics import Dynamics
+
+    sc = replace(dense_floor(seed), dynamics=Dynamics(slip=0.1, grasp_fail=0.1, toss_miss=0.5))
+    ctl = make_planner("tour").observing_controller(map_world(sc), sc.observe, None)
+    res = run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(m), planner="tour")
+    assert res.t_total > 0 and res.deviations > 0

@@ -67,3 +67,16 @@ class StepLimitError(EpisodeFailedError):
     def __init__(self, message: str, noisy: bool = False):
         self.noisy = noisy
         super().__init__(message)
+
+    @classmethod
+    def after(cls, cap: int, planner: str, dynamics, deviations: int) -> "StepLimitError":
+        """The error of an episode stopped at ``cap`` actions (``deviations`` of them went astray)
+        under ``dynamics`` (a ``tidyplan.model.dynamics.Dynamics``)."""
+        who = f"planner {planner!r}" if planner else "the controller"
+        if dynamics.deterministic:
+            return cls(f"episode not finished after {cap} actions (the step limit) with no noise: {who} "
+                       f"loops or stalls", noisy=False)
+        return cls(f"episode not finished after {cap} actions (the step limit) under noise: {deviations} of them "
+                   f"went astray (slip {dynamics.slip:g}, grasp_fail {dynamics.grasp_fail:g}, toss_miss "
+                   f"{dynamics.toss_miss:g}); with this much noise {who} cannot finish in time: lower the "
+                   f"dynamics: probabilities or allow more actions (max_actions)", noisy=True)

@@ -7,8 +7,10 @@ All probabilities default to 0, which is the deterministic model of docs/model.m
 - ``grasp_fail``: a ``pick`` (of a toss or a place object) takes its time, but with this
   probability the object stays on the floor.
 - ``toss_miss``: a toss that was grasped takes its time, but with this probability the object
-  lands on a uniformly chosen free cell within Chebyshev distance 2 of its receptacle and stays
-  a toss object there (if there is no such cell it stays where it was).
+  lands on a uniformly chosen free cell within Chebyshev distance 2 of its receptacle from which
+  it can still be done (a cell the robot can reach is within reach of it, on the floor as it is)
+  and stays a toss object there; if there is no such cell it stays where it was (the robot
+  reached it there), so noise never strands an object.
 
 Random-number contract: an episode draws from one generator (``numpy.random.default_rng``), and
 every action consumes exactly two uniforms ``u1, u2`` from it, in order, whatever the action and
@@ -66,6 +68,70 @@ def landing_cells(free, w, h, rec_cell, robot):
 
 
 @nb.njit(cache=True)
+def doable_cells(free, w, h, reach, robot, cands):
+    """bool[len(cands)]: could an object on each of ``cands`` still be done, i.e. is a cell other
+    than it, within Chebyshev ``reach``, reachable from ``robot`` on ``free``? One flood from the
+    robot (4-connected, as ``paths.flood``), stopped once every candidate is decided. An object
+    on a reachable candidate blocks it, but the cell the flood entered it from reaches it, so the
+    flood on ``free`` as it is decides both kinds of candidate."""
+    n = len(cands)
+    ok = np.zeros(n, dtype=np.bool_)
+    if n == 0:
+        return ok
+    x0 = w
+    x1 = -1
+    y0 = h
+    y1 = -1
+    for j in range(n):
+        x0 = min(x0, cands[j] % w - reach)
+        x1 = max(x1, cands[j] % w + reach)
+        y0 = min(y0, cands[j] // w - reach)
+        y1 = max(y1, cands[j] // w + reach)
+    C = w * h
+    seen = np.zeros(C, dtype=np.bool_)
+    stack = np.empty(C + 1, dtype=np.int64)
+    seen[robot] = True
+    stack[0] = robot
+    top = 1
+    left = n
+    while top > 0 and left > 0:
+        top -= 1
+        c = stack[top]
+        x = c % w
+        y = c // w
+        if x0 <= x <= x1 and y0 <= y <= y1:
+            for j in range(n):
+                if not ok[j] and c != cands[j] and abs(x - cands[j] % w) <= reach and abs(y - cands[j] // w) <= reach:
+                    ok[j] = True
+                    left -= 1
+        if x > 0 and free[c - 1] and not seen[c - 1]:
+            seen[c - 1] = True
+            stack[top] = c - 1
+            top += 1
+        if x < w - 1 and free[c + 1] and not seen[c + 1]:
+            seen[c + 1] = True
+            stack[top] = c + 1
+            top += 1
+        if c >= w and free[c - w] and not seen[c - w]:
+            seen[c - w] = True
+            stack[top] = c - w
+            top += 1
+        if c + w < C and free[c + w] and not seen[c + w]:
+            seen[c + w] = True
+            stack[top] = c + w
+            top += 1
+    return ok
+
+
+@nb.njit(cache=True)
+def doable_landing_cells(free, w, h, reach, rec_cell, robot):
+    """``landing_cells`` from which the object could still be done (``doable_cells``): where a
+    missed toss may land."""
+    land = landing_cells(free, w, h, rec_cell, robot)
+    return land[doable_cells(free, w, h, reach, robot, land)]
+
+
+@nb.njit(cache=True)
 def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach, s_per_cell, t_toss, t_pick,
                 dyn, cell, carried, a, u1, u2):
     """Apply intended action ``a`` with noise decided by ``(u1, u2)``; mutates ``free``,
@@ -113,13 +179,13 @@ def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach
         status[i] = 1
         return cell, i, sec, False, 0
     if toss_miss > 0 and (u1 - grasp_fail) / (1.0 - grasp_fail) < toss_miss:
-        land = landing_cells(free, w, h, rec_cell[obj_rec[i]], cell)
+        land = doable_landing_cells(free, w, h, reach, rec_cell[obj_rec[i]], cell)
         if len(land) > 0:
             nc = land[min(int(u2 * len(land)), len(land) - 1)]
             obj_cell[i] = nc
             free[nc] = False
             return cell, carried, sec, True, 0
-        free[oc] = False  # nowhere to land: it stays where it was
+        free[oc] = False  # nowhere it could still be done: it stays where it was (the robot reached it there)
         return cell, carried, sec, True, 0
     status[i] = 2
     return cell, carried, sec, False, 0
@@ -129,7 +195,8 @@ def outcomes(mdp, s, a: int) -> list[tuple[float, object, float]]:
     """The exact outcome distribution of action ``a`` in state ``s``: [(probability, state, seconds)].
 
     Covers ``slip`` and ``grasp_fail``; a state of (cell, done, carried) cannot express a relocated
-    object, so ``toss_miss > 0`` raises ValueError (exact planners refuse such scenarios).
+    object (a missed toss lands on one of ``doable_landing_cells``), so ``toss_miss > 0`` raises
+    ValueError (exact planners refuse such scenarios).
     Illegal actions raise ValueError.
     """
     dyn = mdp.dynamics
@@ -152,4 +219,5 @@ def outcomes(mdp, s, a: int) -> list[tuple[float, object, float]]:
     return [(1.0, nxt, sec)]
 
 
-__all__ = ["Dynamics", "DETERMINISTIC", "outcomes", "sample_step", "landing_cells", "DX", "DY"]
+__all__ = ["Dynamics", "DETERMINISTIC", "outcomes", "sample_step", "landing_cells", "doable_cells",
+           "doable_landing_cells", "DX", "DY"]

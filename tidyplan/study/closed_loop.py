@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from tidyplan.errors import InvalidPlanError
+from tidyplan.errors import InvalidPlanError, StepLimitError
 from tidyplan.model.actions import action_name
 from tidyplan.model.dynamics import sample_step
 from tidyplan.model.mdp import CleanupMDP
@@ -106,7 +106,7 @@ def run_episode(world: World, controller: Controller, rng: np.random.Generator, 
     t_plan0 = controller.plan_s
     while np.any(status != 2):
         if k >= cap:
-            raise InvalidPlanError(k, "-", f"episode not finished after {cap} actions", planner)
+            raise StepLimitError.after(cap, planner, sc.dynamics, tally.deviations)
         view.cell, view.carried = cell, carried
         a = int(controller.act(view))
         u1, u2 = rng.random(2)

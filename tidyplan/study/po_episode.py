@@ -18,7 +18,7 @@ from typing import Optional
 
 import numpy as np
 
-from tidyplan.errors import InvalidPlanError
+from tidyplan.errors import InvalidPlanError, StepLimitError
 from tidyplan.model.actions import PICK0, action_name
 from tidyplan.model.dynamics import sample_step
 from tidyplan.model.observe import Knowledge, KnownObject, Observe, SightTable, observable_cells
@@ -170,7 +170,7 @@ def run_po_episode(world: World, controller, rng: np.random.Generator, *, planne
     wall = worst = 0.0
     while not j.done():
         if k >= cap:
-            raise InvalidPlanError(k, "-", f"episode not finished after {cap} actions", planner)
+            raise StepLimitError.after(cap, planner, w.scenario.dynamics, tally.deviations)
         t0 = time.perf_counter()
         a = int(controller.act(j.view(k)))
         dt = time.perf_counter() - t0
