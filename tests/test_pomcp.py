@@ -239,7 +239,8 @@ def test_paired_particles_are_consistent_and_shared_by_the_root_children():
 
     dist, _ = distance_field(ent, w.width, w.height, [view.cell])
     M = ctl._model(view, wanted, ctl._regions(view, ent, dist, wanted))
-    assert M.paired and M.pcell.shape == (8, M.u) and M.u == w.n_objects - view.n_known
+    M = ctl._paired_set(M, Budget(iterations=1000).start())  # the set is drawn inside the decision's budget
+    assert M.paired and M.pcell.shape == (8, M.u) and M.u == w.n_objects - view.n_known and M.pn[0] == 8
     for k in range(8):
         cells = M.pcell[k]
         assert len(set(cells.tolist())) == M.u and not view.seen[cells].any()
@@ -260,8 +261,8 @@ def test_paired_particles_are_consistent_and_shared_by_the_root_children():
     # the control variate: each particle's root estimate, centred on the set's mean
     from tidyplan.planners.pomcp.model import _begin, leaf_estimate
 
-    ctl._paired_set(M, Budget(iterations=5).start())  # an iterations budget caps the set in use
-    assert M.control and M.pn[0] == 5 and abs(M.pbase[:5].mean()) < 1e-6
+    M = ctl._paired_set(M, Budget(iterations=5).start())  # an iterations budget caps the set in use
+    assert M.control and M.pn[0] == 5 and len(M.pcell) == 5 and abs(M.pbase[:5].mean()) < 1e-6
     est = []
     for k in range(5):
         _begin(M, None)
@@ -341,3 +342,52 @@ def test_place_legs_are_priced_and_checked_on_the_known_floor():
         assert a != PICK0 + 0
         ctl.queue.clear()
         ctl.fresh_obs = True
+
+
+def test_the_paired_set_is_drawn_inside_the_decision_budget():
+    """Issue 25: the whole ``paired`` set was drawn before the budget started (3,000,000 particles:
+    1.32 s per decision on a 0.05 s budget, 1.0 GB). Now a seconds budget draws the set in pieces
+    while it lasts, and an iterations budget draws at most one particle per simulation."""
+    sc = room()
+    j = Judge(World.from_scenario(sc))
+    for control in (True, False):
+        clock = FakeClock()
+        ctl = controller(sc, budget=Budget(seconds=0.02, clock=clock), paired=200_000, control=control)
+        t0 = clock.t
+        ctl.act(j.view(0))
+        assert clock.t - t0 <= 0.02 + grace_seconds(0.02)
+        assert ctl.searches == 1 and 0 < ctl.particles_drawn <= 1024  # not 200,000
+    ctl = controller(sc, budget=Budget(iterations=40), paired=200_000)
+    ctl.act(j.view(0))
+    assert ctl.particles_drawn == 40 and ctl.iterations <= 40
+
+
+def test_a_paired_set_past_the_memory_guard_is_refused_in_one_line(monkeypatch):
+    """``paired: 1000000000`` under a seconds budget needs about 71 GiB here (4 unseen objects): refused
+    with the estimate before anything is drawn (it was a MemoryError); under the default iterations
+    budget the set is the 300 particles the search can use, and the episode runs."""
+    from tidyplan.errors import PlannerRefusedError
+
+    sc = room()
+    j = Judge(World.from_scenario(sc))
+    ctl = controller(sc, budget=Budget(seconds=0.05), paired=1_000_000_000)
+    with pytest.raises(PlannerRefusedError, match=r"^pomcp: paired 1000000000 particles of 4 unseen objects need about "
+                                                  r"70\.78 GiB per decision, over the limit of [0-9.]+ [GM]iB "
+                                                  r"\(tidyplan\.model\.limits\.MAX_MODEL_BYTES") as e:
+        ctl.act(j.view(0))
+    assert "\n" not in str(e.value) and ctl.particles_drawn == 0
+    ctl = controller(sc, budget=Budget(iterations=300), paired=1_000_000_000)
+    res = run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(0), planner="pomcp")
+    assert res.t_total > 0 and ctl.particles_drawn <= 300 * ctl.searches
+
+
+def test_tidyplan_planners_pomcp_says_what_the_control_variate_centres_on():
+    """The control variate subtracts the set's mean root estimate (``_paired_set``), not
+    particle 0's, as ``tidyplan planners pomcp`` used to say."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "tidyplan", "planners", "pomcp"], capture_output=True, text=True,
+                         check=True, env={**__import__("os").environ, "COLUMNS": "200"}).stdout
+    text = " ".join(out.split())
+    assert "particle 0" not in text and "less the mean root estimate over the set in use" in text

@@ -140,3 +140,8 @@ def floor_problem(width: int, height: int, n_objects: int = 0) -> Optional[str]:
 
 def _gib(n: int) -> str:
     return f"{n / 1024**3:.2f} GiB" if n >= 1024**3 / 10 else f"{n / 1024**2:.0f} MiB"
+
+
+def human_bytes(n: int) -> str:
+    """``n`` bytes as the memory-guard messages write them (``1.23 GiB``, ``45 MiB``)."""
+    return _gib(n)

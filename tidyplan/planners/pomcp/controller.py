@@ -24,19 +24,66 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.model.actions import PICK0
+from tidyplan.errors import PlannerRefusedError
 from tidyplan.model.belief import ParticleBelief, reachable_support
+from tidyplan.model.limits import human_bytes, memory_limit
 from tidyplan.model.observe import Observe
 from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, pairs_fit, path_to, static_pairs
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
 from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover, rest_budget
 from tidyplan.planners.ordering import OrderingPlanner
-from tidyplan.planners.pomcp.model import BeliefMacros, baselines, root_estimate, sample_set
+from tidyplan.planners.pomcp.model import BeliefMacros, baselines, root_estimate, sample_rows
 from tidyplan.planners.pomcp.sight import step_gains
 from tidyplan.search.tree import Tree, run
 
-#: Iterations per engine call between budget checks.
+#: Iterations per engine call between budget checks (and particles drawn per metered piece).
 CHUNK = 32
+#: Bytes of one paired particle per unseen object (cell int64, toss bool, receptacle int64) ...
+PARTICLE_OBJECT_BYTES = 17
+#: ... and per particle (its control-variate baseline, float64).
+PARTICLE_BYTES = 8
+
+
+def decision_bytes(rows: int, unseen: int, place_fields: int, n_cells: int) -> int:
+    """Bytes of one decision's set-up: a paired set of ``rows`` particles of ``unseen`` objects
+    and ``place_fields`` known-floor place-leg fields (float32 per cell)."""
+    return int(rows) * (int(unseen) * PARTICLE_OBJECT_BYTES + PARTICLE_BYTES) + int(place_fields) * int(n_cells) * 4
+
+
+class ParticleSet:
+    """One decision's paired particle set, drawn in order from the controller's stream as rows are
+    asked for (``grow``): a set of ``cap`` rows costs memory and time only for the rows used."""
+
+    def __init__(self, pool: np.ndarray, u: int, p_toss: float, n_rec: int, rng: np.ndarray, cap: int):
+        self.pool, self.u, self.p_toss, self.n_rec, self.rng, self.cap = pool, int(u), float(p_toss), int(n_rec), rng, int(cap)
+        first = max(1, min(self.cap, 1024))
+        self.cells = np.zeros((first, self.u), np.int64)
+        self.toss = np.zeros((first, self.u), np.bool_)
+        self.rec = np.zeros((first, self.u), np.int64)
+        self.base = np.zeros(first)
+        self.rows = 0
+
+    def grow(self, n: int) -> bool:
+        """Draw rows up to ``min(n, cap)``; True when the arrays were reallocated."""
+        n = min(int(n), self.cap)
+        if n <= self.rows:
+            return False
+        grew = n > len(self.cells)
+        if grew:
+            size = min(self.cap, max(n, 2 * len(self.cells)))
+            for name in ("cells", "toss", "rec", "base"):
+                old = getattr(self, name)
+                new = np.zeros((size,) + old.shape[1:], old.dtype)
+                new[:self.rows] = old[:self.rows]
+                setattr(self, name, new)
+        sample_rows(self.pool, self.u, self.p_toss, self.n_rec, self.rng, self.cells, self.toss, self.rec, self.rows, n)
+        self.rows = n
+        return grew
+
+    def into(self, M: BeliefMacros) -> BeliefMacros:
+        """``M`` holding this set's arrays."""
+        return M._replace(pcell=self.cells, ptoss=self.toss, prec=self.rec, pbase=self.base)
 
 
 class PomcpController:
@@ -86,10 +133,13 @@ class PomcpController:
         self.n_known = -1
         self.fresh_obs = True  # something was seen (or went astray) since the last decision
         self._legs_key, self._legs = b"", {}  # the known floor's place-leg fields (``_leg_fields``)
+        self._set_pool = np.zeros(0, np.int64)
+        self._pset: Optional[ParticleSet] = None
         self.replans = 0
         self.searches = 0
         self.iterations = 0
         self.reused = 0
+        self.particles_drawn = 0  # paired particles drawn, all decisions
         self.plan_s = 0.0
 
     # -- the protocol ------------------------------------------------------------------------
@@ -208,10 +258,9 @@ class PomcpController:
         lfield = np.stack(rows) if rows else np.zeros((1, 1), np.float32)
         u = belief.n_unseen
         K = n + self.B
-        if p.paired > 0:
-            pcell, ptoss, prec = sample_set(belief.pool, u, float(belief.p_toss), len(m.rec_cell), self.rng, p.paired)
-        else:
-            pcell, ptoss, prec = np.zeros((1, u), np.int64), np.zeros((1, u), np.bool_), np.zeros((1, u), np.int64)
+        # the paired set is drawn by ``_paired_set``, inside the decision's budget; a row until then
+        pcell, ptoss, prec = np.zeros((1, u), np.int64), np.zeros((1, u), np.bool_), np.zeros((1, u), np.int64)
+        self._set_pool = belief.pool  # the set's own copy of the support (its draws permute it)
         return BeliefMacros(
             w=m.width, h=m.height, reach=m.reach, s=float(m.s_per_cell), row=self.row, D=self.D,
             hasD=self.D.shape[0] > 1, soff=self.soff, sdata=self.sdata, srow=self.srow,
@@ -228,23 +277,54 @@ class PomcpController:
             pbase=np.zeros(len(pcell)), pn=np.full(1, len(pcell), np.int64), pidx=np.full(1, -1, np.int64),
             lfield=lfield, lrow=lrow)
 
-    def _paired_set(self, M: BeliefMacros, meter) -> None:
-        """The particles in use this decision: at most the iterations budget; with ``control`` their
-        root estimates, centred, in chunks of ``CHUNK`` (under a seconds budget, while less than a
-        quarter of it is spent: the rest is the search's)."""
+    def _paired_set(self, M: BeliefMacros, meter) -> BeliefMacros:
+        """Draw this decision's paired set into ``M`` (returned), inside the budget ``meter``: at
+        most ``paired`` particles, and at most the iterations budget (a simulation uses one).
+        Memory is checked first against the project's guard for the largest set the budget allows.
+        Without a seconds budget the set is drawn at once; under one it is drawn in pieces of
+        ``CHUNK``: with ``control`` together with the root estimates, while less than a quarter of
+        the budget is spent (the set in use is those estimated; the rest of the time is the
+        search's), without it as the search reaches new rows (``_more_particles``)."""
         bud = meter.budget
-        n = min(len(M.pcell), bud.iterations) if bud.iterations is not None else len(M.pcell)
+        n = min(self.p.paired, bud.iterations) if bud.iterations is not None else self.p.paired
+        need = decision_bytes(n, M.u, int((M.lrow >= 0).sum()), self.map.n_cells)
+        limit = memory_limit()
+        if need > limit:
+            per = M.u * PARTICLE_OBJECT_BYTES + PARTICLE_BYTES
+            raise PlannerRefusedError(
+                f"pomcp: paired {self.p.paired} particles of {M.u} unseen objects need about {human_bytes(need)} per "
+                f"decision, over the limit of {human_bytes(limit)} (tidyplan.model.limits.MAX_MODEL_BYTES, or the memory "
+                f"available); use paired of at most about {max(1, limit // per)} (or a smaller iterations budget)")
+        ps = self._pset = ParticleSet(self._set_pool, M.u, float(M.p_toss), M.n_rec, self.rng, n)
+        timed = bud.seconds is not None
+        if not timed:
+            ps.grow(n)
+            M = ps.into(M)
         if M.control:
             done = 0
             while done < n:
                 hi = min(n, done + CHUNK)
+                if timed and (ps.grow(hi) or done == 0):
+                    M = ps.into(M)
                 baselines(M, done, hi)
                 done = hi
-                if bud.seconds is not None and meter.elapsed > 0.25 * bud.seconds:
+                if timed and meter.elapsed > 0.25 * bud.seconds:
                     break
             n = done
             M.pbase[:n] -= M.pbase[:n].mean()
+        elif timed:
+            ps.grow(min(n, CHUNK))
+            M = ps.into(M)
         M.pn[0] = n
+        return M
+
+    def _more_particles(self, M: BeliefMacros, visits: int, n_it: int) -> BeliefMacros:
+        """Under a seconds budget without ``control``: draw the rows the next ``n_it`` simulations
+        may reach (a root child with ``visits`` or fewer runs on row ``visits`` next)."""
+        ps = self._pset
+        if ps.grow(visits + n_it) or M.pcell is not ps.cells:
+            M = ps.into(M)
+        return M
 
     def _root(self, n: int) -> None:
         """The tree for this decision: the reused subtree of the last macro, or a fresh root."""
@@ -267,8 +347,9 @@ class PomcpController:
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
         rep = self._regions(view, ent, dist, wanted)
         M = self._model(view, wanted, rep, ent)
+        lazy = M.paired and not M.control and meter.budget.seconds is not None
         if M.paired:
-            self._paired_set(M, meter)
+            M = self._paired_set(M, meter)
         self._root(M.n)
         tree = self.tree
         scale = float(root_estimate(M, 8))
@@ -280,6 +361,8 @@ class PomcpController:
             if meter.budget.iterations is not None:
                 n_it = max(1, min(n_it, meter.budget.iterations - meter.iterations))
             tree.ensure_free(n_it + 2, limit=p.max_nodes)
+            if lazy:
+                M = self._more_particles(M, int(tree.N[0]), n_it)
             done = int(run(tree.T, M, 0, n_it, p.c_uct, scale, p.max_depth))
             meter.tick(max(done, 1 if first else 0))
             self.iterations += done
@@ -287,6 +370,8 @@ class PomcpController:
             if done < n_it:
                 break
         self.fresh_obs = False
+        if M.paired:
+            self.particles_drawn += self._pset.rows
         # the most visited root child this view can follow (ties: least mean cost)
         best, key = -1, None
         for label, u in tree.expanded(0):
@@ -320,4 +405,4 @@ class PomcpController:
         return True
 
 
-__all__ = ["PomcpController"]
+__all__ = ["PomcpController", "ParticleSet", "decision_bytes"]

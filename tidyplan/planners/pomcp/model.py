@@ -92,7 +92,7 @@ class BeliefMacros(NamedTuple):
     keys: np.ndarray  # scratch f8[K]
     rng: np.ndarray
     paired: bool  # the k-th simulation of every root child runs on particle k of the set below
-    pcell: np.ndarray  # int64[P, u]: the decision's particle set (P >= 1 rows; unused unless paired)
+    pcell: np.ndarray  # int64[P, u]: the decision's particle set, rows drawn so far (>= 1; unused unless paired)
     ptoss: np.ndarray  # bool[P, u]
     prec: np.ndarray  # int64[P, u]
     control: bool  # with paired: the control variate (each return less its particle's root estimate)
@@ -376,14 +376,11 @@ def _load(M, k):
 
 
 @nb.njit(cache=True)
-def sample_set(pool, u, p_toss, n_rec, rng, P):
-    """``P`` particles drawn exactly from the belief (``sample_layout``), as (cells, toss, rec) rows."""
-    cells = np.zeros((P, u), np.int64)
-    toss = np.zeros((P, u), np.bool_)
-    rec = np.zeros((P, u), np.int64)
-    for k in range(P):
+def sample_rows(pool, u, p_toss, n_rec, rng, cells, toss, rec, lo, hi):
+    """Rows ``lo..hi-1`` of a particle set, each drawn exactly from the belief (``sample_layout``;
+    drawing a set in pieces gives the rows one call would, on the same ``pool`` and stream)."""
+    for k in range(lo, hi):
         sample_layout(pool, u, p_toss, n_rec, rng, cells[k], toss[k], rec[k])
-    return cells, toss, rec
 
 
 # ----------------------------------------------------------------------------- engine hooks
@@ -574,4 +571,4 @@ def root_estimate(M, n_particles):
     return s / max(n_particles, 1)
 
 
-__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_set"]
+__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_rows"]

@@ -41,9 +41,12 @@ class PomcpPlanner(Planner):
         looks: look targets: tiles (per tile the cell seeing most wanted cells) or cover (greedy
             cover viewpoints of the wanted cells; measured no better).
         paired: common random numbers at the root: the k-th simulation of every root child runs
-            on particle k mod paired of one set drawn per decision (0: a fresh particle each).
+            on particle k mod P of one set drawn per decision, P at most paired and the iterations
+            budget; drawn inside the decision's budget, and refused up front where the set would
+            not fit the memory guard (0: a fresh particle each).
         control: with paired, a control variate: each simulation's return is lowered by its
-            particle's root estimate, less particle 0's (how much harder that layout is).
+            particle's root estimate, less the mean root estimate over the set in use (how much
+            harder that layout is than the set's average).
     """
 
     c_uct: float = 0.1
