@@ -21,7 +21,7 @@ import numpy as np
 from tidyplan.errors import InvalidPlanError, StepLimitError
 from tidyplan.model.actions import PICK0, action_name
 from tidyplan.model.dynamics import sample_step
-from tidyplan.model.observe import Knowledge, KnownObject, Observe, SightTable, observable_cells
+from tidyplan.model.observe import Knowledge, KnownObject, Observe, map_sight
 from tidyplan.model.scenario import Scenario
 from tidyplan.model.simulate import REASONS
 from tidyplan.model.world import World
@@ -40,7 +40,9 @@ class POView:
     ``objects[k]`` is known object ``k`` (``KnownObject``: cell, toss, receptacle index) and
     ``status[k]`` its state (0 floor, 1 carried, 2 done); ``carried`` is a known id or -1;
     ``seen`` is the seen mask (bool[C], read-only); ``n_objects`` the object count when
-    ``count_known``, else None. ``map`` is the object-free World."""
+    ``count_known``, else None. ``map`` is the object-free World. ``seen_order`` (read-only) lists
+    the seen cells in the order they were first seen, so a controller can take in only what is
+    new since its last view (None: compare ``seen`` masks)."""
 
     map: World
     observe: Observe
@@ -51,6 +53,7 @@ class POView:
     status: np.ndarray
     n_objects: Optional[int]
     step: int = 0
+    seen_order: Optional[np.ndarray] = None
 
     @property
     def n_known(self) -> int:
@@ -86,9 +89,8 @@ class Judge:
         if self.observe is None:
             raise ValueError("run_po_episode needs a scenario with observe: (or an Observe)")
         self.map = map_world(sc)
-        self.table = SightTable(world.static_free, world.width, world.height, world.start, self.observe,
-                                reach=world.reach)
-        self.observable = observable_cells(world.static_free, world.width, world.height, world.start, self.table)
+        self.table, self.observable = map_sight(world.static_free, world.width, world.height, world.start, self.observe,
+                                                world.reach)  # shared with the controller: one per map
         self.know = Knowledge(world.n_cells)
         self.obj_at = world.obj_at.copy()
         self.obj_cell = world.obj_cell.copy()
@@ -152,8 +154,10 @@ class Judge:
         seen.flags.writeable = False
         st = np.array([self.status[i] for i in know.truth_of], dtype=np.int8)
         carried = know.id_of(self.carried) if self.carried >= 0 else -1
+        order = know.order[:know.n_seen]
+        order.flags.writeable = False
         return POView(self.map, self.observe, self.cell, -1 if carried is None else carried, seen, list(know.objects),
-                      st, self.world.n_objects if self.observe.count_known else None, step)
+                      st, self.world.n_objects if self.observe.count_known else None, step, order)
 
 
 def run_po_episode(world: World, controller, rng: np.random.Generator, *, planner: str = "",

@@ -15,21 +15,85 @@ from __future__ import annotations
 import time
 from typing import Optional
 
+import numba as nb
 import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, StrandedError, TidyplanError
 from tidyplan.model.actions import PICK0, PLACE
 from tidyplan.model.mdp import CleanupMDP
-from tidyplan.model.observe import Observe, SightTable, observable_cells
-from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to, reachable_mask
+from tidyplan.model.limits import human_bytes, memory_limit
+from tidyplan.model.observe import LAZY_BYTES, Observe, SightCounts, SightTable, map_sight
+from tidyplan.model.paths import (dial, distance_field, make_work, moves_along, nearest_reach_cell, octile, path_to,
+                                  reachable_mask, reset)
 from tidyplan.model.scenario import ObjectSpec, Scenario
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
 
 
+#: Chebyshev distance around the robot where the frontier search looks for its first frontier
+#: cell (an upper bound of the nearest one's travel; none there: every frontier cell is asked).
+FRONTIER_PROBE = 16.0
+#: Bytes per floor cell of one observing episode beyond its sight table: the judge's truth and map
+#: Worlds and arrays (seen mask, order, first-seen step, observable, live grid) and the
+#: controller's (sight counts, stand cells, masks, its Dijkstra workspace, the known floor and one
+#: distance field with parents), plus a re-plan's World and fields on the known floor.
+PO_BYTES_PER_CELL = 320
+
+
+def po_memory_problem(map_world: World, table: SightTable) -> Optional[str]:
+    """None if an observing episode on this floor fits the project's memory guard, else why not."""
+    m = map_world
+    sight = table.estimate_bytes if table.precomputed else LAZY_BYTES
+    need, limit = m.n_cells * PO_BYTES_PER_CELL + sight, memory_limit()
+    if need <= limit:
+        return None
+    side = int((max(1, limit - sight) / PO_BYTES_PER_CELL) ** 0.5)
+    return (f"an observe: episode on a {m.width}x{m.height} floor needs about {human_bytes(need)} (its arrays, "
+            f"{PO_BYTES_PER_CELL} bytes per cell, and the sight table), over the limit of {human_bytes(limit)} "
+            f"(tidyplan.model.limits.MAX_MODEL_BYTES, or the memory available); use a smaller grid.size (at most "
+            f"about {side}x{side})")
+
+
+@nb.njit(cache=True)
+def frontier_cells(stand, ent, count):
+    """The cells of ``stand`` enterable in ``ent`` whose sight count is positive (ascending)."""
+    out = np.empty(len(stand), dtype=np.int64)
+    k = 0
+    for i in range(len(stand)):
+        c = stand[i]
+        if ent[c] and count[c] > 0:
+            out[k] = c
+            k += 1
+    return out[:k]
+
+
+@nb.njit(cache=True)
+def frontier_near(stand_mask, ent, count, w, h, p, d):
+    """``frontier_cells`` within octile distance ``d`` of cell ``p`` (a lower bound of travel),
+    ascending; only the square of side ``2 d + 1`` around ``p`` is looked at."""
+    r = int(d)
+    px = p % w
+    py = p // w
+    x0, x1 = max(0, px - r), min(w - 1, px + r)
+    y0, y1 = max(0, py - r), min(h - 1, py + r)
+    out = np.empty((x1 - x0 + 1) * (y1 - y0 + 1), dtype=np.int64)
+    k = 0
+    for y in range(y0, y1 + 1):
+        for x in range(x0, x1 + 1):
+            c = y * w + x
+            if stand_mask[c] and ent[c] and count[c] > 0 and octile(w, c, p) <= d:
+                out[k] = c
+                k += 1
+    return out[:k]
+
+
 def _nearest(cands: np.ndarray, dist: np.ndarray, w: int, s_per_cell: float) -> int:
     """The candidate with least travel (seconds rounded to 1e-9); ties: smallest x, then y. -1 if none."""
-    d = dist[cands]
+    return _nearest_of(cands, dist[cands], w, s_per_cell)
+
+
+def _nearest_of(cands: np.ndarray, d: np.ndarray, w: int, s_per_cell: float) -> int:
+    """``_nearest`` with ``d[i]`` the travel to ``cands[i]`` (inf: not reached)."""
     ok = np.isfinite(d)
     if not ok.any():
         return -1
@@ -70,7 +134,7 @@ def drop_stale(ctl, view, look_kind: str, explorer: "ExploreController") -> bool
         ctl.n_known = view.n_known
         ctl.queue.clear()
     if ctl.queue and ctl.kind == look_kind:
-        if explorer.table.gain(np.array([ctl.target]), explorer._wanted(view))[0] == 0:
+        if not explorer.sees_wanted(view, np.array([ctl.target], dtype=np.int64))[0]:
             ctl.queue.clear()
             news = True
     return news
@@ -100,12 +164,24 @@ class ExploreController:
         self.coverage = coverage
         self.name = name
         m = map_world
-        self.table = SightTable(m.static_free, m.width, m.height, m.start, observe, reach=m.reach)
-        self.observable = observable_cells(m.static_free, m.width, m.height, m.start, self.table)
+        self.table, self.observable = map_sight(m.static_free, m.width, m.height, m.start, observe, m.reach)
+        problem = po_memory_problem(m, self.table)
+        if problem:
+            raise PlannerRefusedError(f"{name or 'planner'}: {problem}")
         could = m.static_free.copy()
         could[m.start] = False
         self.could_hold = could  # SPEC 8 prior: an unseen object is never on a blocked cell or the start
-        self.stand = np.flatnonzero(reachable_mask(m.static_free, m.width, m.height, m.start)).astype(np.int64)
+        self.stand_mask = reachable_mask(m.static_free, m.width, m.height, m.start)
+        self.stand = np.flatnonzero(self.stand_mask).astype(np.int64)
+        # the wanted cells before anything is seen (``_wanted`` less the seen mask), and their sight
+        # counts, kept as cells get seen (``_sync``)
+        self.want_base = self.observable & could if observe.count_known else self.observable.copy()
+        self.counts: Optional[SightCounts] = None
+        self._synced = 0
+        self._seen = np.zeros(m.n_cells, dtype=np.bool_)
+        self._work = None  # the Dijkstra workspace of the frontier search
+        self.n_wanted = 0
+        self._ent_key, self._ent = None, None
         self.viewpoints: Optional[list[int]] = None
         self.queue: list[int] = []
         self.kind = ""
@@ -139,26 +215,108 @@ class ExploreController:
             want &= self.could_hold
         return want
 
+    def _sync(self, view) -> SightCounts:
+        """The sight counts of the wanted cells as of ``view``: only the cells seen since the last
+        call leave the wanted set (taken from ``view.seen_order``, else from the seen mask)."""
+        if self.counts is None:
+            wanted = self.want_base & ~view.seen
+            self.counts = SightCounts(self.table, wanted)
+            self.n_wanted = int(wanted.sum())
+            self._seen[:] = view.seen
+            self._synced = len(view.seen_order) if view.seen_order is not None else -1
+            return self.counts
+        if view.seen_order is not None and self._synced >= 0:
+            new = view.seen_order[self._synced:]
+            self._synced = len(view.seen_order)
+        else:
+            new = np.flatnonzero(view.seen & ~self._seen)
+            self._synced = -1
+        self._seen[new] = True
+        drop = new[self.want_base[new]]
+        self.counts.drop(drop)
+        self.n_wanted -= len(drop)
+        return self.counts
+
+    def sees_wanted(self, view, cells: np.ndarray) -> np.ndarray:
+        """bool[len(cells)]: does each stand cell's sight hold a wanted cell (``_wanted``)? The same
+        as ``table.gain(cells, self._wanted(view)) > 0``, from the kept counts."""
+        counts = self._sync(view)
+        if view.n_objects is not None and view.n_known >= view.n_objects:
+            return np.zeros(len(cells), dtype=np.bool_)
+        return counts.count[cells] > 0
+
+    def _nearest_frontier(self, view, ent: np.ndarray) -> tuple[int, list]:
+        """The nearest frontier cell on the known floor ``ent`` and the path there (the one the
+        field of ``distance_field`` gives, searched only as far as needed), or (-1, []). Frontier cells: stand cells enterable on ``ent`` whose sight holds a wanted
+        cell. The search is the one Dijkstra kernel (``paths.dial``, whose settled cells and their
+        parents are final, so a search stopped early holds the full field's parents there): first
+        to the first frontier cell settled (distance d1, at least the nearest one's), then on until
+        every frontier cell within octile distance d1 of the robot (a lower bound of travel, so the
+        nearest and its ties are among them) is settled; they are ranked by ``_nearest``."""
+        m = self.map
+        counts = self._sync(view)
+        if view.n_objects is not None and view.n_known >= view.n_objects:
+            return -1, []  # nothing is wanted
+        if self._work is None:
+            self._work = make_work(m.n_cells)
+        dist, settled, is_port, parent, lastb, touched, buckets = self._work
+        src, zero = np.array([view.cell], dtype=np.int64), np.zeros(1)
+        d1 = np.inf
+        # a first frontier cell, to bound the search: among those near the robot, else among all
+        for cands in (frontier_near(self.stand_mask, ent, counts.count, m.width, m.height, view.cell, FRONTIER_PROBE),
+                      None):
+            if cands is None:
+                cands = frontier_cells(self.stand, ent, counts.count)
+            if not len(cands):
+                continue
+            out = np.empty(len(cands))
+            nt = dial(ent, m.width, m.height, src, zero, 1, cands, len(cands), out, dist, settled, is_port, parent,
+                      lastb, touched, buckets, None, True)
+            reset(dist, settled, parent, lastb, touched, nt)
+            if np.isfinite(out).any():
+                d1 = float(out[np.isfinite(out)].min())
+                break
+        if d1 == np.inf:
+            return -1, []
+        near = frontier_near(self.stand_mask, ent, counts.count, m.width, m.height, view.cell, d1 + 1e-3)
+        out = np.empty(len(near))
+        nt = dial(ent, m.width, m.height, src, zero, 1, near, len(near), out, dist, settled, is_port, parent, lastb,
+                  touched, buckets, None, False)
+        best = _nearest_of(near, out, m.width, m.s_per_cell)  # out: inf where a port was not settled
+        path = path_to(parent, best) if best >= 0 else []
+        reset(dist, settled, parent, lastb, touched, nt)
+        return best, path
+
     def _enterable(self, view) -> np.ndarray:
-        ent = self.map.static_free.copy()
-        for o, st in zip(view.objects, view.status):
-            if st == 0:
-                ent[o.cell] = False
-        return ent
+        """The known floor: the map with the known objects on the floor blocking; kept while they
+        stay where they are (shared: callers copy before changing it; a read-only flag would make
+        every kernel taking it compile a second time)."""
+        key = tuple(o.cell for o, st in zip(view.objects, view.status) if st == 0)
+        if key != self._ent_key:
+            ent = self.map.static_free.copy()
+            ent[list(key)] = False
+            self._ent_key, self._ent = key, ent
+        return self._ent
+
+    def wants_any(self, view) -> bool:
+        """``self._wanted(view).any()``, from the kept counts."""
+        self._sync(view)
+        if view.n_objects is not None and view.n_known >= view.n_objects:
+            return False
+        return self.n_wanted > 0
 
     def _decide(self, view, budget) -> None:
         self.replans += 1
         if view.carried >= 0:
             self._carry(view)
             return
-        wanted = self._wanted(view)
-        need = bool(wanted.any())
+        need = self.wants_any(view)
         floor = [k for k in range(view.n_known) if view.status[k] == 0]
-        if self.coverage and need and self._explore(view, wanted, sweep=True):
+        if self.coverage and need and self._explore(view, None, sweep=True):
             return
         if floor and self._tidy(view, floor, budget):
             return
-        if need and self._explore(view, wanted, sweep=self.coverage):
+        if need and self._explore(view, None, sweep=self.coverage):
             return
         raise TidyplanError(f"{self.name}: nothing known can be tidied and nothing left to see is reachable "
                             f"(robot at {list(self.map.xy(view.cell))})")
@@ -216,29 +374,30 @@ class ExploreController:
         self.queue = [a if a < PICK0 else PICK0 + floor[a - PICK0] for a in plan.actions.tolist()]
         return bool(self.queue)
 
-    def _explore(self, view, wanted: np.ndarray, sweep: bool) -> bool:
-        """Drive to the next viewpoint (``sweep``) or the nearest frontier cell; False if none is reachable."""
+    def _explore(self, view, wanted: Optional[np.ndarray], sweep: bool) -> bool:
+        """Drive to the next viewpoint (``sweep``; ``wanted``: ``_wanted(view)``, computed if None)
+        or the nearest frontier cell; False if none is reachable."""
         m = self.map
         ent = self._enterable(view)
-        dist, parent = distance_field(ent, m.width, m.height, [view.cell])
         target = -1
         if sweep:
+            wanted = self._wanted(view) if wanted is None else wanted
+            dist, parent = distance_field(ent, m.width, m.height, [view.cell])
             if self.viewpoints is None:
                 self.viewpoints = greedy_cover(self.table, wanted, self.stand, m.width)
             gains = self.table.gain(np.array(self.viewpoints, dtype=np.int64), wanted)
             self.viewpoints = [c for c, g in zip(self.viewpoints, gains) if g > 0]
             cands = np.array([c for c in self.viewpoints if ent[c]], dtype=np.int64)
             target = _nearest(cands, dist, m.width, m.s_per_cell) if len(cands) else -1
+            path = path_to(parent, target) if target >= 0 else []
         if target < 0:
-            cands = self.stand[ent[self.stand]]
-            cands = cands[self.table.gain(cands, wanted) > 0]
-            target = _nearest(cands, dist, m.width, m.s_per_cell)
+            target, path = self._nearest_frontier(view, ent)
         if target < 0:
             return False
         self.explore_decisions += 1
         self.kind, self.target = "explore", target
-        self.queue = moves_along(path_to(parent, target), m.width)
+        self.queue = moves_along(path, m.width)
         return bool(self.queue)
 
 
-__all__ = ["ExploreController", "drop_stale", "greedy_cover", "rest_budget"]
+__all__ = ["ExploreController", "drop_stale", "greedy_cover", "rest_budget", "po_memory_problem", "PO_BYTES_PER_CELL"]

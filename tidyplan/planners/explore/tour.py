@@ -134,7 +134,7 @@ class TourController:
         """(keys, entry cells, exit cells) of the jobs on the floor and the live viewpoints
         (``ent``: the known floor's enterable cells)."""
         views = self.views[ent[self.views]]
-        views = views[self.base.table.gain(views, wanted) > 0] if len(views) else views
+        views = views[self.base.sees_wanted(view, views)] if len(views) else views
         keys, entry, exit_ = [], [], []
         here = np.array([view.cell], dtype=np.int64)
         for k in floor:

@@ -191,14 +191,14 @@ class PomcpController:
         if self.p.looks == "cover":
             v = self.views
             ok = ent[v] & np.isfinite(dist[v])
-            ok[ok] = self.base.table.gain(v[ok], wanted) > 0
+            ok[ok] = self.base.sees_wanted(view, v[ok])
             return np.where(ok, v, -1)
         stand = self.base.stand
         cands = stand[ent[stand] & np.isfinite(dist[stand])]
         rep = np.full(self.B, -1, dtype=np.int64)
         if not len(cands):
             return rep
-        g = self.base.table.gain(cands, wanted)
+        g = self.base._sync(view).count[cands].astype(np.int64)  # = table.gain(cands, wanted), kept as cells are seen
         ok = g > 0
         cands, g = cands[ok], g[ok]
         if not len(cands):
