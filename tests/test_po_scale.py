@@ -142,3 +142,24 @@ def test_a_floor_past_the_memory_guard_is_refused_up_front(monkeypatch):
     with pytest.raises(PlannerRefusedError, match=r"^frontier: an observe: episode on a 80x80 floor needs about "
                                                   r"\d+ MiB .* over the limit of 1 MiB .*use a smaller grid.size"):
         make_planner("frontier").observing_controller(map_world(sc), sc.observe, None)
+
+
+def test_tours_static_fields_are_bounded_in_bytes_on_a_big_floor(monkeypatch):
+    """Without the all-pairs table tour keeps one static field per source cell: 2048 of them were
+    8 GB on 1000x1000; now at most ``FIELDS_BYTES`` (256 fields on a 512x512 floor)."""
+    from tidyplan.planners.explore import tour
+
+    def legs(side):
+        sc = tp.Scenario(width=side, height=side, start=(0, 0), receptacles=(("bin", (side - 1, side - 1)),),
+                         objects=(tp.ObjectSpec((5, 5), "toss", "bin"),))
+        m = map_world(sc)
+        return m, tour.StaticLegs(m, np.arange(m.n_cells, dtype=np.int64))
+
+    m, big = legs(512)
+    assert big.D is None and big.kept == 256 and big.kept * 4 * m.n_cells <= tour.FIELDS_BYTES
+    monkeypatch.setattr(tour, "FIELDS_BYTES", 3 * 4 * 90 * 90)
+    m, small = legs(90)
+    assert small.D is None and small.kept == 3
+    for c in range(0, 10 * 90, 90):
+        small.matrix(np.array([c]), np.array([0]))
+    assert len(small._fields) == 3

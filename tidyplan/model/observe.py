@@ -25,6 +25,7 @@ objects leaks through a name).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Optional
 
@@ -243,7 +244,7 @@ class SightTable:
         side = min(2 * self.radius + 1, max(self.w, self.h))
         self.estimate_bytes = int(len(self.stand) * min(side * side, self.w * self.h) * 4)
         self.precomputed = self.estimate_bytes <= max_bytes
-        self._lazy: dict[int, np.ndarray] = {}
+        self._lazy: OrderedDict[int, np.ndarray] = OrderedDict()
         self._lazy_bytes = 0
         self.stand_mask = stand
         if self.precomputed:
@@ -262,7 +263,7 @@ class SightTable:
             hit = sight_cells(self.blocked, self.w, self.h, np.int64(p), np.int64(self.eff_radius), self.occlusion,
                               self.near)
             while self._lazy and self._lazy_bytes + hit.nbytes > LAZY_BYTES:
-                self._lazy_bytes -= self._lazy.pop(next(iter(self._lazy))).nbytes
+                self._lazy_bytes -= self._lazy.popitem(last=False)[1].nbytes  # the oldest row
             self._lazy[int(p)] = hit
             self._lazy_bytes += hit.nbytes
         return hit

@@ -28,8 +28,10 @@ from tidyplan.planners.base import Budget
 from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover, rest_budget
 from tidyplan.planners.explore.tour_kernels import FAR, improve_pass, nearest_order, tour_cost
 
-#: Most static fields kept when the all-pairs table does not fit (float32, one per source cell).
+#: Most static fields kept when the all-pairs table does not fit (float32, one per source cell) ...
 FIELDS_KEPT = 2048
+#: ... and at most this many bytes of them (2048 fields of a 1000x1000 floor would take 8 GB).
+FIELDS_BYTES = 256 * 2**20
 #: Improving moves per kernel call between budget checks.
 CHUNK = 64
 
@@ -37,7 +39,7 @@ CHUNK = 64
 class StaticLegs:
     """Static (object-free) travel in cells between stand cells: the map's all-pairs table
     (``tidyplan.model.paths.static_pairs``) where it fits, else one Dijkstra field per source cell,
-    the last ``FIELDS_KEPT`` kept."""
+    the last ``FIELDS_KEPT`` kept (fewer where they would take more than ``FIELDS_BYTES``)."""
 
     def __init__(self, map_world: World, stand: np.ndarray):
         m = self.map = map_world
@@ -45,6 +47,7 @@ class StaticLegs:
         self.row[stand] = np.arange(len(stand))
         self.D = static_pairs(m.static_free, m.width, m.height, stand) if pairs_fit(len(stand)) else None
         self._fields: dict[int, np.ndarray] = {}
+        self.kept = max(1, min(FIELDS_KEPT, FIELDS_BYTES // (4 * m.n_cells)))
 
     def matrix(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """float64[len(sources), len(targets)] travel cells (``FAR`` where unreachable)."""
@@ -59,7 +62,7 @@ class StaticLegs:
         hit = self._fields.get(cell)
         if hit is None:
             m = self.map
-            if len(self._fields) >= FIELDS_KEPT:
+            if len(self._fields) >= self.kept:
                 self._fields.pop(next(iter(self._fields)))
             hit = self._fields[cell] = distance_field(m.static_free, m.width, m.height, [cell])[0].astype(np.float32)
         return hit
