@@ -27,7 +27,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.mdp import step_inline
-from tidyplan.model.paths import DX, DY
+from tidyplan.model.paths import DX, DY, flood
 
 MISS_RADIUS = 2
 
@@ -70,56 +70,20 @@ def landing_cells(free, w, h, rec_cell, robot):
 @nb.njit(cache=True)
 def doable_cells(free, w, h, reach, robot, cands):
     """bool[len(cands)]: could an object on each of ``cands`` still be done, i.e. is a cell other
-    than it, within Chebyshev ``reach``, reachable from ``robot`` on ``free``? One flood from the
-    robot (4-connected, as ``paths.flood``), stopped once every candidate is decided. An object
-    on a reachable candidate blocks it, but the cell the flood entered it from reaches it, so the
-    flood on ``free`` as it is decides both kinds of candidate."""
-    n = len(cands)
-    ok = np.zeros(n, dtype=np.bool_)
-    if n == 0:
+    than it, within Chebyshev ``reach``, reachable from ``robot`` on ``free`` (``paths.flood``)?
+    An object on a reachable candidate blocks it, but the cell the robot would enter it from
+    reaches it, so the floor as it is decides both kinds of candidate."""
+    ok = np.zeros(len(cands), dtype=np.bool_)
+    if len(cands) == 0:
         return ok
-    x0 = w
-    x1 = -1
-    y0 = h
-    y1 = -1
-    for j in range(n):
-        x0 = min(x0, cands[j] % w - reach)
-        x1 = max(x1, cands[j] % w + reach)
-        y0 = min(y0, cands[j] // w - reach)
-        y1 = max(y1, cands[j] // w + reach)
-    C = w * h
-    seen = np.zeros(C, dtype=np.bool_)
-    stack = np.empty(C + 1, dtype=np.int64)
-    seen[robot] = True
-    stack[0] = robot
-    top = 1
-    left = n
-    while top > 0 and left > 0:
-        top -= 1
-        c = stack[top]
-        x = c % w
-        y = c // w
-        if x0 <= x <= x1 and y0 <= y <= y1:
-            for j in range(n):
-                if not ok[j] and c != cands[j] and abs(x - cands[j] % w) <= reach and abs(y - cands[j] // w) <= reach:
+    comp = flood(free, w, h, robot)
+    for j in range(len(cands)):
+        cx = cands[j] % w
+        cy = cands[j] // w
+        for y in range(max(0, cy - reach), min(h - 1, cy + reach) + 1):
+            for x in range(max(0, cx - reach), min(w - 1, cx + reach) + 1):
+                if comp[y * w + x] and y * w + x != cands[j]:
                     ok[j] = True
-                    left -= 1
-        if x > 0 and free[c - 1] and not seen[c - 1]:
-            seen[c - 1] = True
-            stack[top] = c - 1
-            top += 1
-        if x < w - 1 and free[c + 1] and not seen[c + 1]:
-            seen[c + 1] = True
-            stack[top] = c + 1
-            top += 1
-        if c >= w and free[c - w] and not seen[c - w]:
-            seen[c - w] = True
-            stack[top] = c - w
-            top += 1
-        if c + w < C and free[c + w] and not seen[c + w]:
-            seen[c + w] = True
-            stack[top] = c + w
-            top += 1
     return ok
 
 
