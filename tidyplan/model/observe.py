@@ -199,7 +199,7 @@ def _observable(blocked, stand, w, h, radius, occlusion, near):
     enter) are looked up, from the stand cells within ``radius``."""
     if not occlusion:
         return _dilate(stand, w, h, radius)
-    out = _dilate(stand, w, h, near)
+    out = _dilate(stand, w, h, min(near, radius))
     for q in range(w * h):
         if out[q]:
             continue
