@@ -8,6 +8,12 @@ in docs/observability.md, so an episode is reproducible exactly.
 
 Re-planning: the action queue is dropped when a new object becomes known, after a deviation
 (noise), and when an exploration target no longer sees a wanted cell.
+
+At scale (issue 25) nothing is recomputed per decision that a new observation did not change:
+per stand cell the number of wanted cells its sight holds is kept (``SightCounts``, lowered for
+the cells each view shows first), and the nearest frontier cell is found by a Dijkstra stopped as
+soon as the tie rule is decided (``_nearest_frontier``), with the same target and path as one
+full field and every stand cell scored.
 """
 
 from __future__ import annotations
@@ -247,8 +253,8 @@ class ExploreController:
 
     def _nearest_frontier(self, view, ent: np.ndarray) -> tuple[int, list]:
         """The nearest frontier cell on the known floor ``ent`` and the path there (the one the
-        field of ``distance_field`` gives, searched only as far as needed), or (-1, []). Frontier cells: stand cells enterable on ``ent`` whose sight holds a wanted
-        cell. The search is the one Dijkstra kernel (``paths.dial``, whose settled cells and their
+        field of ``distance_field`` gives, searched only as far as needed), or (-1, []). Frontier
+        cells: stand cells enterable on ``ent`` whose sight holds a wanted cell. The search is the one Dijkstra kernel (``paths.dial``, whose settled cells and their
         parents are final, so a search stopped early holds the full field's parents there): first
         to the first frontier cell settled (distance d1, at least the nearest one's), then on until
         every frontier cell within octile distance d1 of the robot (a lower bound of travel, so the
