@@ -220,14 +220,15 @@ NOISY = TINY + "dynamics: {grasp_fail: 0.01, episodes: 2, seed: 0}\n"
 def test_step_limit_is_a_record_that_does_not_blame_the_planner(write_yaml):
     (r,) = [r for r in _records(write_yaml, NOISY, "[greedy, t_pacer]") if r.planner == "t_pacer"]
     assert (r.valid, r.failure_kind, r.stats["failed_episode"]) == (False, "step limit", 0)
-    assert r.failure.startswith("Monte Carlo episode 0 of 2: planner 't_pacer': episode not finished within its "
-                                "step limit of 1640 actions") and "heavy noise" in r.failure
+    assert r.failure.startswith("Monte Carlo episode 0 of 2: episode not finished after 1640 actions (the step "
+                                "limit) under noise") and "planner 't_pacer' cannot finish" in r.failure
     assert "invalid plan" not in r.failure
 
 
-def test_step_limit_error_is_still_an_invalid_plan_error():
-    err = StepLimitError(10, 10, "x")
-    assert isinstance(err, tp.InvalidPlanError) and err.step == 10 and err.limit == 10
+def test_step_limit_error_is_an_episode_failure_not_an_invalid_plan():
+    err = StepLimitError.after(10, "x", tp.Dynamics(slip=0.5), 3)
+    assert isinstance(err, tp.EpisodeFailedError) and not isinstance(err, tp.InvalidPlanError)
+    assert err.kind == "step limit" and err.noisy and "3 of them went astray" in str(err)
 
 
 def _pocket_instance(write_yaml, slip):

@@ -28,7 +28,7 @@ from tidyplan._version import __version__
 #: public name -> the submodule (relative to this package) that defines it
 _LAZY: dict[str, str] = {
     **dict.fromkeys(("PLACE", "action_name", "pick"), "tidyplan.model.actions"),
-    **dict.fromkeys(("InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
+    **dict.fromkeys(("EpisodeFailedError", "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError",
                      "StepLimitError", "StrandedError", "TidyplanError", "UnknownPlannerError"), "tidyplan.errors"),
     "scenario_instances": "tidyplan.model.instances",
     **dict.fromkeys(("load_instances", "load_scenario", "parse_scenario"), "tidyplan.study.files"),
@@ -57,7 +57,7 @@ _LAZY: dict[str, str] = {
 
 __all__ = [
     "PLACE", "action_name", "pick",
-    "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError", "StepLimitError",
+    "EpisodeFailedError", "InfeasibleScenarioError", "InvalidPlanError", "PlannerRefusedError", "ScenarioError", "StepLimitError",
     "StrandedError", "TidyplanError", "UnknownPlannerError",
     "load_instances", "scenario_instances",
     "CleanupMDP", "State",
@@ -110,7 +110,7 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.planners.policy import Controller, ReplanController  # noqa: F401
     from tidyplan.study.closed_loop import controller_for, run_episode  # noqa: F401
     from tidyplan.model.dynamics import Dynamics, outcomes  # noqa: F401
-    from tidyplan.errors import (InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
+    from tidyplan.errors import (EpisodeFailedError, InfeasibleScenarioError, InvalidPlanError, PlannerRefusedError, ScenarioError,  # noqa: F401
                          StepLimitError, StrandedError, TidyplanError, UnknownPlannerError)
     from tidyplan.study.executors import DaskExecutor, LocalExecutor  # noqa: F401
     from tidyplan.model.instances import scenario_instances  # noqa: F401

@@ -44,23 +44,44 @@ class UnknownPlannerError(TidyplanError):
     """A planner name that neither the registry, the entry points nor ``module:Class`` resolve."""
 
 
-class StepLimitError(InvalidPlanError):
-    """A closed-loop episode did not finish within its step limit (``max_actions``).
+class EpisodeFailedError(TidyplanError):
+    """A closed-loop episode that cannot be finished although no action was illegal: the study
+    records it as a failed episode of kind ``kind`` instead of blaming the planner's code."""
 
-    Not necessarily the planner's fault: under heavy noise (``dynamics:``) no controller may finish."""
-
-    def __init__(self, step: int, limit: int, planner: str = ""):
-        self.step, self.action, self.limit, self.planner = step, "-", limit, planner
-        self.reason = f"episode not finished after {limit} actions"
-        who = f"planner {planner!r}: " if planner else ""
-        TidyplanError.__init__(self, f"{who}episode not finished within its step limit of {limit} actions "
-                                     f"(20 x cells x (objects + 1) + 1000); heavy noise (dynamics:) can keep any "
-                                     f"planner from finishing: lower the noise, or check that the planner does not loop")
+    kind = "episode failed"
 
 
-class StrandedError(TidyplanError):
-    """Noise (``dynamics:``) left the true floor in a state from which some object can never be
-    done (e.g. a missed toss landed where nothing reaches it); the episode cannot be finished."""
+class StrandedError(EpisodeFailedError):
+    """An episode that no policy can finish any more: under ``observe:``, objects seen only after a
+    place object was lifted block every way to its receptacle (kind ``stranded``); or noise
+    (``dynamics:``) left some object where it can never be done (kind ``stranded by noise``, set by
+    the study's judge)."""
+
+    kind = "stranded"
+
+
+class StepLimitError(EpisodeFailedError):
+    """An episode ran into its step limit (``max_actions``); under heavy noise that is the noise,
+    not the planner (``noisy`` says which)."""
+
+    kind = "step limit"
+
+    def __init__(self, message: str, noisy: bool = False):
+        self.noisy = noisy
+        super().__init__(message)
+
+    @classmethod
+    def after(cls, cap: int, planner: str, dynamics, deviations: int) -> "StepLimitError":
+        """The error of an episode stopped at ``cap`` actions (``deviations`` of them went astray)
+        under ``dynamics`` (a ``tidyplan.model.dynamics.Dynamics``)."""
+        who = f"planner {planner!r}" if planner else "the controller"
+        if dynamics.deterministic:
+            return cls(f"episode not finished after {cap} actions (the step limit) with no noise: {who} "
+                       f"loops or stalls", noisy=False)
+        return cls(f"episode not finished after {cap} actions (the step limit) under noise: {deviations} of them "
+                   f"went astray (slip {dynamics.slip:g}, grasp_fail {dynamics.grasp_fail:g}, toss_miss "
+                   f"{dynamics.toss_miss:g}); with this much noise {who} cannot finish in time: lower the "
+                   f"dynamics: probabilities or allow more actions (max_actions)", noisy=True)
 
 
 class PlannerParameterError(UnknownPlannerError, ValueError):

@@ -7,8 +7,10 @@ All probabilities default to 0, which is the deterministic model of docs/model.m
 - ``grasp_fail``: a ``pick`` (of a toss or a place object) takes its time, but with this
   probability the object stays on the floor.
 - ``toss_miss``: a toss that was grasped takes its time, but with this probability the object
-  lands on a uniformly chosen free cell within Chebyshev distance 2 of its receptacle and stays
-  a toss object there (if there is no such cell it stays where it was).
+  lands on a uniformly chosen free cell within Chebyshev distance 2 of its receptacle from which
+  it can still be done (a cell the robot can reach is within reach of it, on the floor as it is)
+  and stays a toss object there; if there is no such cell it stays where it was (the robot
+  reached it there), so noise never strands an object.
 
 Random-number contract: an episode draws from one generator (``numpy.random.default_rng``), and
 every action consumes exactly two uniforms ``u1, u2`` from it, in order, whatever the action and
@@ -25,7 +27,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.mdp import step_inline
-from tidyplan.model.paths import DX, DY
+from tidyplan.model.paths import DX, DY, flood
 
 MISS_RADIUS = 2
 
@@ -63,6 +65,34 @@ def landing_cells(free, w, h, rec_cell, robot):
                 out[k] = c
                 k += 1
     return out[:k]
+
+
+@nb.njit(cache=True)
+def doable_cells(free, w, h, reach, robot, cands):
+    """bool[len(cands)]: could an object on each of ``cands`` still be done, i.e. is a cell other
+    than it, within Chebyshev ``reach``, reachable from ``robot`` on ``free`` (``paths.flood``)?
+    An object on a reachable candidate blocks it, but the cell the robot would enter it from
+    reaches it, so the floor as it is decides both kinds of candidate."""
+    ok = np.zeros(len(cands), dtype=np.bool_)
+    if len(cands) == 0:
+        return ok
+    comp = flood(free, w, h, robot)
+    for j in range(len(cands)):
+        cx = cands[j] % w
+        cy = cands[j] // w
+        for y in range(max(0, cy - reach), min(h - 1, cy + reach) + 1):
+            for x in range(max(0, cx - reach), min(w - 1, cx + reach) + 1):
+                if comp[y * w + x] and y * w + x != cands[j]:
+                    ok[j] = True
+    return ok
+
+
+@nb.njit(cache=True)
+def doable_landing_cells(free, w, h, reach, rec_cell, robot):
+    """``landing_cells`` from which the object could still be done (``doable_cells``): where a
+    missed toss may land."""
+    land = landing_cells(free, w, h, rec_cell, robot)
+    return land[doable_cells(free, w, h, reach, robot, land)]
 
 
 @nb.njit(cache=True)
@@ -113,13 +143,13 @@ def sample_step(free, obj_cell, obj_toss, obj_rec, rec_cell, status, w, h, reach
         status[i] = 1
         return cell, i, sec, False, 0
     if toss_miss > 0 and (u1 - grasp_fail) / (1.0 - grasp_fail) < toss_miss:
-        land = landing_cells(free, w, h, rec_cell[obj_rec[i]], cell)
+        land = doable_landing_cells(free, w, h, reach, rec_cell[obj_rec[i]], cell)
         if len(land) > 0:
             nc = land[min(int(u2 * len(land)), len(land) - 1)]
             obj_cell[i] = nc
             free[nc] = False
             return cell, carried, sec, True, 0
-        free[oc] = False  # nowhere to land: it stays where it was
+        free[oc] = False  # nowhere it could still be done: it stays where it was (the robot reached it there)
         return cell, carried, sec, True, 0
     status[i] = 2
     return cell, carried, sec, False, 0
@@ -129,7 +159,8 @@ def outcomes(mdp, s, a: int) -> list[tuple[float, object, float]]:
     """The exact outcome distribution of action ``a`` in state ``s``: [(probability, state, seconds)].
 
     Covers ``slip`` and ``grasp_fail``; a state of (cell, done, carried) cannot express a relocated
-    object, so ``toss_miss > 0`` raises ValueError (exact planners refuse such scenarios).
+    object (a missed toss lands on one of ``doable_landing_cells``), so ``toss_miss > 0`` raises
+    ValueError (exact planners refuse such scenarios).
     Illegal actions raise ValueError.
     """
     dyn = mdp.dynamics
@@ -152,4 +183,5 @@ def outcomes(mdp, s, a: int) -> list[tuple[float, object, float]]:
     return [(1.0, nxt, sec)]
 
 
-__all__ = ["Dynamics", "DETERMINISTIC", "outcomes", "sample_step", "landing_cells", "DX", "DY"]
+__all__ = ["Dynamics", "DETERMINISTIC", "outcomes", "sample_step", "landing_cells", "doable_cells",
+           "doable_landing_cells", "DX", "DY"]

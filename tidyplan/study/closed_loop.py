@@ -113,7 +113,7 @@ def run_episode(world: World, controller: Controller, rng: np.random.Generator, 
         view.cell, view.carried = cell, carried
         try:
             if k >= cap:
-                raise StepLimitError(k, cap, planner)
+                raise StepLimitError.after(cap, planner, sc.dynamics, tally.deviations)
             a = int(controller.act(view))
         except Exception as exc:
             raise_if_stranded(exc, world, cell, carried, status, obj_cell, tally.deviations)

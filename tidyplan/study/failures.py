@@ -8,6 +8,8 @@ A study never aborts because one run fails: the runner turns the exception into 
 - ``step limit``: a closed-loop episode did not finish within its step limit (heavy noise, or a
   planner that loops);
 - ``stranded by noise``: after noise acted, the true floor left some object that can never be done;
+- ``stranded``: under ``observe:``, objects seen only after a place object was lifted cut every way
+  to its receptacle (the true floor, not the planner, ends the episode);
 - ``planner error``: the planner raised a deliberate ``TidyplanError``;
 - ``planner crash``: the planner raised any other exception (a bug; the message names its type).
 
@@ -21,22 +23,20 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from tidyplan.errors import InvalidPlanError, StepLimitError, StrandedError, TidyplanError
+from tidyplan.errors import EpisodeFailedError, InvalidPlanError, StrandedError, TidyplanError
 from tidyplan.study.records import Record
 
-INVALID_PLAN, STEP_LIMIT, STRANDED, PLANNER_ERROR, PLANNER_CRASH = (
-    "invalid plan", "step limit", "stranded by noise", "planner error", "planner crash")
-FAILURE_KINDS = (INVALID_PLAN, STEP_LIMIT, STRANDED, PLANNER_ERROR, PLANNER_CRASH)
+INVALID_PLAN, STEP_LIMIT, STRANDED, STRANDED_PO, PLANNER_ERROR, PLANNER_CRASH = (
+    "invalid plan", "step limit", "stranded by noise", "stranded", "planner error", "planner crash")
+FAILURE_KINDS = (INVALID_PLAN, STEP_LIMIT, STRANDED, STRANDED_PO, PLANNER_ERROR, PLANNER_CRASH)
 #: a failure message is cut to this many characters (the record keeps one line)
 MAX_MESSAGE = 500
 
 
 def classify(exc: Exception) -> tuple[str, str]:
     """(kind, one-line message) of an exception a run raised."""
-    if isinstance(exc, StrandedError):
-        kind = STRANDED
-    elif isinstance(exc, StepLimitError):
-        kind = STEP_LIMIT
+    if isinstance(exc, EpisodeFailedError):  # stranded, stranded by noise, step limit: the error says which
+        kind = exc.kind
     elif isinstance(exc, InvalidPlanError):
         kind = INVALID_PLAN
     elif isinstance(exc, TidyplanError):
@@ -85,7 +85,9 @@ def raise_if_stranded(exc: Exception, world, cell: int, carried: int, status, ob
     why = stranded_objects(world, cell, carried, status, obj_cell)
     if why is None:
         return
-    raise StrandedError(f"noise (dynamics:) stranded the episode: {why} (then: {classify(exc)[1]})") from exc
+    err = StrandedError(f"noise (dynamics:) stranded the episode: {why} (then: {classify(exc)[1]})")
+    err.kind = STRANDED
+    raise err from exc
 
 
 def failure_counts(records: Sequence[Record]) -> Counter:

@@ -22,30 +22,32 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.model.actions import PICK0
-from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, path_to
+from tidyplan.model.paths import distance_field, moves_along, nearest_reach_cell, pairs_fit, path_to, static_pairs
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
 from tidyplan.planners.explore.controller import ExploreController, drop_stale, greedy_cover, rest_budget
 from tidyplan.planners.explore.tour_kernels import FAR, improve_pass, nearest_order, tour_cost
 
-#: Most static fields kept when the all-pairs table does not fit (float32, one per source cell).
+#: Most static fields kept when the all-pairs table does not fit (float32, one per source cell) ...
 FIELDS_KEPT = 2048
+#: ... and at most this many bytes of them (2048 fields of a 1000x1000 floor would take 8 GB).
+FIELDS_BYTES = 256 * 2**20
 #: Improving moves per kernel call between budget checks.
 CHUNK = 64
 
 
 class StaticLegs:
-    """Static (object-free) travel in cells between stand cells: pomcp's all-pairs table where it
-    fits, else one Dijkstra field per source cell, the last ``FIELDS_KEPT`` kept."""
+    """Static (object-free) travel in cells between stand cells: the map's all-pairs table
+    (``tidyplan.model.paths.static_pairs``) where it fits, else one Dijkstra field per source cell,
+    the last ``FIELDS_KEPT`` kept (fewer where they would take more than ``FIELDS_BYTES``)."""
 
     def __init__(self, map_world: World, stand: np.ndarray):
-        from tidyplan.planners.pomcp.controller import DIST_BYTES, static_pairs
-
         m = self.map = map_world
         self.row = np.full(m.n_cells, -1, dtype=np.int64)
         self.row[stand] = np.arange(len(stand))
-        self.D = static_pairs(m.static_free, m.width, m.height, stand) if len(stand) ** 2 * 4 <= DIST_BYTES else None
+        self.D = static_pairs(m.static_free, m.width, m.height, stand) if pairs_fit(len(stand)) else None
         self._fields: dict[int, np.ndarray] = {}
+        self.kept = max(1, min(FIELDS_KEPT, FIELDS_BYTES // (4 * m.n_cells)))
 
     def matrix(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """float64[len(sources), len(targets)] travel cells (``FAR`` where unreachable)."""
@@ -60,7 +62,7 @@ class StaticLegs:
         hit = self._fields.get(cell)
         if hit is None:
             m = self.map
-            if len(self._fields) >= FIELDS_KEPT:
+            if len(self._fields) >= self.kept:
                 self._fields.pop(next(iter(self._fields)))
             hit = self._fields[cell] = distance_field(m.static_free, m.width, m.height, [cell])[0].astype(np.float32)
         return hit
@@ -135,7 +137,7 @@ class TourController:
         """(keys, entry cells, exit cells) of the jobs on the floor and the live viewpoints
         (``ent``: the known floor's enterable cells)."""
         views = self.views[ent[self.views]]
-        views = views[self.base.table.gain(views, wanted) > 0] if len(views) else views
+        views = views[self.base.sees_wanted(view, views)] if len(views) else views
         keys, entry, exit_ = [], [], []
         here = np.array([view.cell], dtype=np.int64)
         for k in floor:
@@ -190,11 +192,11 @@ class TourController:
         self.tours += 1
         self.last = [keys[i] for i in best]
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
-        for i in best:  # the first node the known floor lets the robot do now
+        for i in best:  # the first node the known floor lets the robot do now (a place job: and finish)
             key = keys[i]
             if key >= 0:
                 _, end = nearest_reach_cell(m, dist, int(view.objects[key].cell), ent)
-                if end is not None:
+                if end is not None and self.base.place_leg_ok(view, key, ent, dist):
                     self.kind, self.queue = "job", moves_along(path_to(parent, end), m.width) + [PICK0 + key]
                     return True
             elif np.isfinite(dist[-1 - key]) and -1 - key != view.cell:

@@ -9,7 +9,10 @@ empty); the state lives in the model's scratch, one particle per iteration:
 * ``begin``: draw a particle exactly from the belief (``tidyplan.model.belief.sample_layout``),
   reset the scratch (seen mask, job states, robot cell);
 * ``step``: apply the macro to the particle and return its travel seconds: a job drives to the
-  object's nearest reach cell (static distances), and for a place object on to its receptacle's;
+  object's nearest reach cell (static distances), and for a place object on to its receptacle's
+  (for a known object priced on the known floor, the other known objects blocking: the
+  controller's ``lfield``; a known place object whose receptacle cannot be reached once lifted is
+  no macro at the root, ``st0`` 3, and is left to the leaf estimate);
   a look drives to the region's cell. Cells seen at each end point are marked, and particle objects
   on them become known jobs; with ``path_k > 0`` also the sight of every ``path_k``-th cell of a
   static shortest path (``_walk``: descending the all-pairs table; for ``path_k = 1`` it marks
@@ -32,7 +35,6 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.belief import sample_layout
-from tidyplan.model.paths import dijkstra
 from tidyplan.planners.pomcp.sight import step_dir
 from tidyplan.search.tree import leaf_model, set_candidates, sort_candidates
 
@@ -68,7 +70,7 @@ class BeliefMacros(NamedTuple):
     u: int
     root_cell: int
     rec_cell: np.ndarray
-    st0: np.ndarray  # int8[n]: 0 unseen, 1 on the floor, 2 done
+    st0: np.ndarray  # int8[n]: 0 unseen, 1 on the floor, 2 done, 3 on the floor but its place leg blocked now
     st: np.ndarray  # scratch
     scell: np.ndarray
     stoss: np.ndarray
@@ -90,13 +92,15 @@ class BeliefMacros(NamedTuple):
     keys: np.ndarray  # scratch f8[K]
     rng: np.ndarray
     paired: bool  # the k-th simulation of every root child runs on particle k of the set below
-    pcell: np.ndarray  # int64[P, u]: the decision's particle set (P >= 1 rows; unused unless paired)
+    pcell: np.ndarray  # int64[P, u]: the decision's particle set, rows drawn so far (>= 1; unused unless paired)
     ptoss: np.ndarray  # bool[P, u]
     prec: np.ndarray  # int64[P, u]
     control: bool  # with paired: the control variate (each return less its particle's root estimate)
     pbase: np.ndarray  # f8[P]: each particle's root estimate less the mean over the set in use
     pn: np.ndarray  # int64[1]: particles of the set in use (those with a baseline, with control)
     pidx: np.ndarray  # int64[1] scratch: this iteration's particle in the set (-1: a fresh draw)
+    lfield: np.ndarray  # float32[L, C]: per known place object, cells to its receptacle's reach on the known floor
+    lrow: np.ndarray  # int64[n]: a slot's row in lfield (-1: its place leg is priced on the static map)
 
 
 # ----------------------------------------------------------------------------- distances
@@ -269,13 +273,26 @@ def _gain(M, p):
 
 # ----------------------------------------------------------------------------- macros
 @nb.njit(cache=True)
+def _place(M, k, e):
+    """(seconds, end cell) of carrying place object ``k`` from ``e`` to its receptacle: the end
+    cell by static travel, the seconds on the known floor where the controller gave a field (a
+    known object: the other known objects block), else static."""
+    c2, e2 = _go(M, e, M.rec_cell[M.srec[k]])
+    if M.lrow[k] >= 0:
+        d = M.lfield[M.lrow[k], e]
+        if d < np.inf and d * M.s > c2 + 1e-6:  # longer than static: known objects are in the way
+            c2 = d * M.s
+    return c2, e2
+
+
+@nb.njit(cache=True)
 def _job(M, k):
     c, e = _go(M, M.cur[0], M.scell[k])
     M.st[k] = 2
     _walk(M, M.cur[0], e)
     M.cur[0] = e
     if not M.stoss[k]:
-        c2, e2 = _go(M, e, M.rec_cell[M.srec[k]])
+        c2, e2 = _place(M, k, e)
         c += c2
         _walk(M, e, e2)
         M.cur[0] = e2
@@ -359,14 +376,11 @@ def _load(M, k):
 
 
 @nb.njit(cache=True)
-def sample_set(pool, u, p_toss, n_rec, rng, P):
-    """``P`` particles drawn exactly from the belief (``sample_layout``), as (cells, toss, rec) rows."""
-    cells = np.zeros((P, u), np.int64)
-    toss = np.zeros((P, u), np.bool_)
-    rec = np.zeros((P, u), np.int64)
-    for k in range(P):
+def sample_rows(pool, u, p_toss, n_rec, rng, cells, toss, rec, lo, hi):
+    """Rows ``lo..hi-1`` of a particle set, each drawn exactly from the belief (``sample_layout``;
+    drawing a set in pieces gives the rows one call would, on the same ``pool`` and stream)."""
+    for k in range(lo, hi):
         sample_layout(pool, u, p_toss, n_rec, rng, cells[k], toss[k], rec[k])
-    return cells, toss, rec
 
 
 # ----------------------------------------------------------------------------- engine hooks
@@ -468,10 +482,10 @@ def leaf_estimate(M):
             hidden += 1
     if hidden > 0 and M.c_tour > 0:
         total += M.c_tour * _tour(M, p)
-    # mark every object left as "to do" in acts (known slots k, hidden i as n + i)
+    # mark every object left as "to do" in acts (known slots k, blocked ones too; hidden i as n + i)
     m = 0
     for k in range(M.n):
-        if M.st[k] == 1:
+        if M.st[k] == 1 or M.st[k] == 3:
             M.acts[m] = k
             m += 1
     for i in range(M.u):
@@ -495,8 +509,10 @@ def leaf_estimate(M):
         p = be
         toss = M.stoss[a] if a < M.n else M.htoss[a - M.n]
         if not toss:
-            rec = M.srec[a] if a < M.n else M.hrec[a - M.n]
-            c2, e2 = _go(M, p, M.rec_cell[rec])
+            if a < M.n:
+                c2, e2 = _place(M, a, p)
+            else:
+                c2, e2 = _go(M, p, M.rec_cell[M.hrec[a - M.n]])
             total += c2
             p = e2
         M.acts[bj] = M.acts[m - 1]
@@ -555,21 +571,4 @@ def root_estimate(M, n_particles):
     return s / max(n_particles, 1)
 
 
-@nb.njit(cache=True)
-def all_pairs(free, w, h, cells):
-    """float32[S, S]: static path cells between every pair of ``cells`` (inf: unreachable)."""
-    S = len(cells)
-    out = np.empty((S, S), dtype=np.float32)
-    dist = np.empty(w * h)
-    parent = np.empty(w * h, dtype=np.int64)
-    src = np.empty(1, dtype=np.int64)
-    ini = np.zeros(1)
-    for i in range(S):
-        src[0] = cells[i]
-        dijkstra(free, w, h, src, ini, dist, parent)
-        for j in range(S):
-            out[i, j] = dist[cells[j]]
-    return out
-
-
-__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "all_pairs", "sample_set"]
+__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_rows"]
