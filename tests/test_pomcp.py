@@ -352,31 +352,35 @@ def test_the_paired_set_is_drawn_inside_the_decision_budget():
     j = Judge(World.from_scenario(sc))
     for control in (True, False):
         clock = FakeClock()
-        ctl = controller(sc, budget=Budget(seconds=0.02, clock=clock), paired=200_000, control=control)
+        ctl = controller(sc, budget=Budget(seconds=0.02, clock=clock), paired=100_000, control=control)
         t0 = clock.t
         ctl.act(j.view(0))
         assert clock.t - t0 <= 0.02 + grace_seconds(0.02)
-        assert ctl.searches == 1 and 0 < ctl.particles_drawn <= 1024  # not 200,000
-    ctl = controller(sc, budget=Budget(iterations=40), paired=200_000)
+        assert ctl.searches == 1 and 0 < ctl.particles_drawn <= 1024  # not 100,000 (the declared maximum)
+    ctl = controller(sc, budget=Budget(iterations=40), paired=100_000)
     ctl.act(j.view(0))
     assert ctl.particles_drawn == 40 and ctl.iterations <= 40
 
 
 def test_a_paired_set_past_the_memory_guard_is_refused_in_one_line(monkeypatch):
-    """``paired: 1000000000`` under a seconds budget needs about 71 GiB here (4 unseen objects): refused
-    with the estimate before anything is drawn (it was a MemoryError); under the default iterations
-    budget the set is the 300 particles the search can use, and the episode runs."""
+    """A paired set that would not fit the memory guard is refused with the estimate before anything
+    is drawn (``paired: 1000000000`` was a MemoryError; the declared range now stops it at the file,
+    so the guard is shrunk here to 1 MiB for the largest allowed set, 100,000 particles); under an
+    iterations budget the set is the particles the search can use, and the episode runs."""
+    import tidyplan.planners.pomcp.controller as pc
     from tidyplan.errors import PlannerRefusedError
 
     sc = room()
     j = Judge(World.from_scenario(sc))
-    ctl = controller(sc, budget=Budget(seconds=0.05), paired=1_000_000_000)
-    with pytest.raises(PlannerRefusedError, match=r"^pomcp: paired 1000000000 particles of 4 unseen objects need about "
-                                                  r"70\.78 GiB per decision, over the limit of [0-9.]+ [GM]iB "
+    monkeypatch.setattr(pc, "memory_limit", lambda: 2 ** 20)
+    ctl = controller(sc, budget=Budget(seconds=0.05), paired=100_000)
+    with pytest.raises(PlannerRefusedError, match=r"^pomcp: paired 100000 particles of 4 unseen objects need about "
+                                                  r"[0-9.]+ MiB per decision, over the limit of 1 MiB "
                                                   r"\(tidyplan\.model\.limits\.MAX_MODEL_BYTES") as e:
         ctl.act(j.view(0))
     assert "\n" not in str(e.value) and ctl.particles_drawn == 0
-    ctl = controller(sc, budget=Budget(iterations=300), paired=1_000_000_000)
+    monkeypatch.undo()
+    ctl = controller(sc, budget=Budget(iterations=300), paired=100_000)
     res = run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(0), planner="pomcp")
     assert res.t_total > 0 and ctl.particles_drawn <= 300 * ctl.searches
 
