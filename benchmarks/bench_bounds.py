@@ -11,10 +11,15 @@ Floors (``benchmarks/_instances.py``, half toss, 4 receptacles): 50x50/15, 100x1
   objects (default 100: 60 and 100 objects say how far it gets): proven optimal?, its gap;
 * best known = the best replayed plan of these runs.
 
+``--defaults`` prints instead the default-budget table of issue 24 (docs/ordering.md): ``ordering``
+at its default 2 s on 60x60/20, 100x100/40 and 200x200/150 (3 seeds): the certified gap, the plan
+against ``greedy``, ``plan_s``, whether the budget held (``used_s`` <= 2 s + grace) and the cuts.
+
 Every t_total is the simulator's replay; the JIT (and highspy / SciPy) are warmed up first.
 
     python benchmarks/bench_bounds.py                    # full: about 30-40 minutes
     python benchmarks/bench_bounds.py --quick            # 1 seed, LP 5 s, prove 20 s
+    python benchmarks/bench_bounds.py --defaults         # the default-budget table: about 1 minute
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ from tidyplan.search.port_model import build_static  # noqa: E402
 from tidyplan.study.warmup import warm_up  # noqa: E402
 
 FLOORS = [(50, 15, False), (100, 40, False), (100, 60, False), (150, 80, True), (200, 100, True), (200, 150, False)]
+#: The floors of the default-budget table (``--defaults``).
+DEFAULT_FLOORS = [(60, 20, False), (100, 40, False), (200, 150, False)]
 
 
 def _plan(world, seconds: float, **params):
@@ -47,6 +54,27 @@ def _plan(world, seconds: float, **params):
     return res.t_total, plan, wall
 
 
+def defaults_table(seeds: int) -> None:
+    """``ordering`` at its default budget, run as ``tidyplan run`` runs it (``runner.execute``): certified
+    gap, vs greedy, plan_s, whether the budget held, and the cuts."""
+    from tidyplan.study.runner import RunTask, execute
+
+    print(f"{'floor':12} {'seed':>4} {'t_total':>10} {'lower b.':>10} {'cert. %':>8} {'vs greedy %':>11} "
+          f"{'plan_s':>6} {'held':>4}  cut")
+    for size, n, furn in DEFAULT_FLOORS:
+        for seed in range(seeds):
+            sc = random_instances(size, n, n // 2, seed=seed, furniture=furn)[0]
+            greedy = execute(RunTask(sc, "greedy", "greedy", {}, None, "default"))
+            rec = execute(RunTask(sc, "ordering", "ordering", {}, None, "default"))
+            assert rec.valid
+            lb = rec.lower_bound
+            cert = "-" if rec.certified_gap is None else f"{100 * rec.certified_gap:8.3f}"
+            floor = f"{size}x{size}/{n}" + ("/f" if furn else "")
+            print(f"{floor:12} {seed:>4} {rec.t_total:10.1f} {'-' if lb is None else f'{lb:10.1f}':>10} "
+                  f"{cert:>8} {100 * (rec.t_total / greedy.t_total - 1):11.2f} {rec.plan_s:6.2f} "
+                  f"{'y' if rec.stats['budget']['within'] else 'n':>4}  {'; '.join(rec.stats['budget']['cut']) or '-'}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
@@ -55,7 +83,16 @@ def main() -> None:
     ap.add_argument("--prove-s", type=float, default=60.0)
     ap.add_argument("--prove-max", type=int, default=100)
     ap.add_argument("--floors", type=str, default="", help="e.g. 0,1 (indices into the floor list)")
+    ap.add_argument("--defaults", action="store_true",
+                    help="the default-budget table (60x60/20, 100x100/40, 200x200/150 at 2 s) instead")
     a = ap.parse_args()
+    if a.defaults:
+        w_s = warm_up(["ordering", "greedy"])
+        print(f"# bench_bounds --defaults: ordering at its default budget, {a.seeds} seed(s); warm-up {w_s:.1f} s; "
+              f"load {os.getloadavg()[0]:.2f}")
+        defaults_table(a.seeds)
+        print(f"# load after: {os.getloadavg()[0]:.2f}")
+        return
     if a.quick:
         a.seeds, a.lp_s, a.prove_s = 1, 5.0, 20.0
     floors = [FLOORS[int(i)] for i in a.floors.split(",")] if a.floors else FLOORS
