@@ -10,9 +10,15 @@ nothing beats ``ub``). Its dual bound is valid at any time: ``min(dual bound, ub
 bound on every plan's travel, and it rises while branch-and-bound runs. SciPy's ``milp`` (HiGHS)
 solves it; each subtour round restarts it on the time left.
 
-``Z*`` is the optimum of a relaxation (objects do not block on the static floor): the real plan
-meets it when its exact travel equals it, which is how ``ordering`` with ``prove: true`` proves
-plans optimal.
+``Z*`` is the optimum of a relaxation (objects do not block on the static floor). Given an exact
+evaluation of orders (``evaluate``), the stage bounds the real plans instead: each order the MIP
+returns is evaluated exactly; unless that attains the MIP's value, the order is excluded by a
+no-good row (not all of its n job-level arcs) and the MIP re-solved. Every plan either has an
+excluded order (it costs at least that order's exact travel) or costs at least the next MIP value
+(or more than the filter's ``ub``), so the bound min(least excluded travel, MIP bound, ``ub``)
+rises until an order attains it (that order is then optimal among all plans) or time runs out.
+So where the static model's optimal order is blocked on the real floor but another order of the
+same static cost is not, the stage returns the other one, proven (``ordering``'s exact mode).
 """
 
 from __future__ import annotations
@@ -23,11 +29,13 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from tidyplan.search.port_bound import BoundResult, PortLP
+from tidyplan.search.port_lp import BoundResult, PortLP
 from tidyplan.search.surrogate import tour_cost
 
 #: Relative gap at which the MIP stops (well inside the 1e-6 a proof needs).
 MIP_REL_GAP = 1e-8
+#: An evaluated order attains the bound when its exact travel is within this relative gap of it.
+ATTAIN_GAP = 1e-9
 
 
 def _order_from(kind, ci, cj, x, n) -> tuple[list[int], list[np.ndarray]]:
@@ -58,29 +66,51 @@ def _order_from(kind, ci, cj, x, n) -> tuple[list[int], list[np.ndarray]]:
     return order, cycles
 
 
+def _no_good(kind, ci, cj, order: Sequence[int], n: int) -> np.ndarray:
+    """The columns of ``order``'s n job-level arcs (start -> first job, each job -> the next): a plan
+    with that order uses all n of them (at some ports), every other plan fewer."""
+    succ = np.full(n, -1, dtype=np.int64)
+    o = np.asarray(order, dtype=np.int64)
+    succ[o[:-1]] = o[1:]
+    return ((kind == 0) & (cj == o[0])) | ((kind == 3) & (succ[np.maximum(ci, 0)] == cj) & (ci >= 0))
+
+
 def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, seconds: Optional[float] = None,
-                clock: Callable[[], float] = time.perf_counter, max_cols: int = 400_000) -> BoundResult:
-    """Raise ``res`` (a converged LP bound) towards the static model's optimum by branch-and-bound.
+                clock: Callable[[], float] = time.perf_counter, max_cols: int = 400_000,
+                evaluate: Optional[Callable[[list], Optional[float]]] = None,
+                ub: Optional[float] = None) -> BoundResult:
+    """Raise ``res`` (a converged LP bound) towards the optimum by branch-and-bound.
 
     ``ub_order``: the incumbent order (its static-model cost is the upper bound the arcs are
-    filtered with). Returns ``res`` updated: ``lower_bound``, ``method``, and when the MIP
-    finished, ``static_optimum``, ``order`` (an optimal order of the static model) and ``proven``."""
+    filtered with). Without ``evaluate``: returns ``res`` updated: ``lower_bound``, ``method``, and
+    when the MIP finished, ``static_optimum``, ``order`` (an optimal order of the static model) and
+    ``proven``. With ``evaluate`` (an order's exact travel in cells as given, inf if it blocks
+    itself, None when there is no time to evaluate it) the bound is on every real plan (module
+    docstring): ``order`` is the exactly cheapest order found (``order_travel`` its travel), and
+    ``proven`` means that the bound is the optimum (attained by ``order``, or by the plan of
+    ``ub``). ``ub``: a known plan's exact travel; with ``evaluate`` it filters the arcs instead (more
+    of them: the plan can then be proven), unless that leaves more than ``max_cols`` arcs."""
     from scipy.optimize import LinearConstraint, milp
     from scipy.sparse import csr_matrix
 
     t0 = clock()
     g = lp.g
     n, P = g.n, g.P
-    ub = float(tour_cost(np.asarray(ub_order, dtype=np.int64), *sm.arrays))
-    if not res.converged or not math.isfinite(ub):
+    ub_static = float(tour_cost(np.asarray(ub_order, dtype=np.int64), *sm.arrays))
+    if not res.converged or not math.isfinite(ub_static):
         return res
     sol = lp.lp.solve(math.inf if seconds is None else max(1e-3, seconds))
     if sol is None:
         return res
     parts = lp.reduced_costs(sol[1])
     L = lp.lagrangian(parts)
-    thr = ub - L + 1e-6 * max(1.0, abs(ub))
     rc, rs, rk, re, _ = parts
+    ub_f = ub_static
+    if evaluate is not None and ub is not None and math.isfinite(ub) and ub > ub_static:
+        ub_f = float(ub)
+        if int((rc <= ub_f - L + 1e-6 * max(1.0, abs(ub_f))).sum()) > max_cols:
+            ub_f = ub_static  # too many arcs within the exact gap: the static one
+    thr = ub_f - L + 1e-6 * max(1.0, abs(ub_f))
     ii, jj, aa, bb = np.nonzero(rc <= thr)
     if len(ii) > max_cols:
         res.method += f"; exact stage skipped ({len(ii)} arcs within the gap)"
@@ -120,20 +150,32 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
     b0 = np.zeros(nb)
     b0[: 1 + n] = 1.0
     cuts = list(lp.cut_sets)
+    no_goods: list[np.ndarray] = []   # column masks of the excluded orders' job-level arcs
+    excluded = math.inf               # the least exact travel of an excluded order
     best = res.lower_bound
     method = res.method
+    known = float(ub) if ub is not None and math.isfinite(ub) else math.inf  # the best plan known (exact)
+
+    def raise_to(v: float) -> None:
+        nonlocal best
+        v -= 1e-9 * abs(v)
+        if v > best:
+            best = v
+            res.history.append((res.seconds + clock() - t0, best))
+
     while True:
         left = math.inf if seconds is None else seconds - (clock() - t0)
         if left <= 0.01:
             method += "; exact stage: out of time"
             break
+        cons = [LinearConstraint(A0, b0, b0)]
         if cuts:
             Ac = np.array(cuts)
             cross = ((kind == 0)[None, :] & Ac[:, np.maximum(cj, 0)]) | \
                     ((kind == 3)[None, :] & Ac[:, np.maximum(cj, 0)] & ~Ac[:, np.maximum(ci, 0)])
-            cons = [LinearConstraint(A0, b0, b0), LinearConstraint(csr_matrix(cross.astype(float)), 1.0, np.inf)]
-        else:
-            cons = [LinearConstraint(A0, b0, b0)]
+            cons.append(LinearConstraint(csr_matrix(cross.astype(float)), 1.0, np.inf))
+        if no_goods:
+            cons.append(LinearConstraint(csr_matrix(np.array(no_goods, dtype=float)), -np.inf, n - 1.0))
         opts = {"mip_rel_gap": MIP_REL_GAP, "disp": False}
         if math.isfinite(left):
             # HiGHS checks its limit only between phases: keep a margin of a quarter (and 50 ms)
@@ -143,32 +185,50 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
             opts["time_limit"] = max(0.01, 0.75 * left - 0.05)
         m = milp(cost, constraints=cons, integrality=np.ones(len(cost)), bounds=(0, 1), options=opts)
         dual = getattr(m, "mip_dual_bound", None)
-        if dual is not None and math.isfinite(dual):
-            cand = min(float(dual), ub)
-            cand -= 1e-9 * abs(cand)
-            if cand > best:
-                best = cand
-                res.history.append((res.seconds + clock() - t0, best))
+        dual = float(dual) if dual is not None and math.isfinite(dual) else -math.inf
+        if dual > -math.inf:
+            raise_to(min(dual, ub_f, excluded))
         if m.status != 0 or m.x is None:
-            if m.status == 2:  # infeasible within the filter: nothing beats ub
-                best = max(best, ub * (1 - 1e-12))
-                res.static_optimum, res.order, res.proven = ub, list(map(int, ub_order)), True
+            if m.status == 2:  # infeasible within the filter: no order left below ub_f
+                raise_to(min(ub_f, excluded))
+                if evaluate is None:
+                    res.static_optimum, res.order, res.proven = ub_f, list(map(int, ub_order)), True
+                else:  # the bound is the optimum only if a known plan meets it
+                    res.proven = known <= best * (1 + ATTAIN_GAP) + 1e-9
                 method += "; branch-and-bound: nothing below the incumbent"
             else:
                 method += "; branch-and-bound: out of time"
             break
         order, cycles = _order_from(kind, ci, cj, m.x, n)
-        if not cycles:
-            z = float(m.fun)
-            best = max(best, min(z, ub) * (1 - 1e-12))
-            if z <= ub:
-                res.static_optimum, res.order = z, order
-            else:
-                res.static_optimum, res.order = ub, list(map(int, ub_order))
+        if cycles:
+            cuts += cycles
+            continue
+        z = float(m.fun)
+        z_lb = max(dual, z * (1 - MIP_REL_GAP))  # HiGHS stops within MIP_REL_GAP of its dual bound
+        if res.static_optimum is None:  # the first MIP optimum: no order excluded yet
+            res.static_optimum = min(z, ub_static)
+        if evaluate is None:
+            raise_to(min(z_lb, ub_f))
+            res.order = order if z <= ub_static else list(map(int, ub_order))
             res.proven = True
             method += "; branch-and-bound: static optimum"
             break
-        cuts += cycles
+        travel = evaluate(order)
+        if travel is None:
+            raise_to(min(z_lb, ub_f, excluded))
+            method += "; exact stage: out of time (evaluation)"
+            break
+        res.orders_evaluated += 1
+        if travel < known:
+            known, res.order, res.order_travel = travel, order, travel
+        excluded = min(excluded, travel)
+        raise_to(min(z_lb, ub_f, excluded))
+        if known <= best * (1 + ATTAIN_GAP) + 1e-9:
+            res.proven = True
+            k = res.orders_evaluated
+            method += f"; branch-and-bound: optimum attained ({k} order{'s' if k > 1 else ''} evaluated)"
+            break
+        no_goods.append(_no_good(kind, ci, cj, order, n))
     res.lower_bound = best
     res.method = method
     res.seconds += clock() - t0
