@@ -116,6 +116,35 @@ def test_ordering_with_time_searches_and_reports_what_it_did():
     assert t <= _replayed(world, short) + 1e-6 or st["iterations"] < 50
 
 
+def _open_world(size: int, n_obj: int, seed: int) -> tp.World:
+    """A ``random:`` floor as docs/scenarios.md writes it: four receptacles, half the objects tossed."""
+    data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
+            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": seed, "episodes": 1}}
+    (sc,) = tp.scenario_instances(tp.parse_scenario(data))
+    return tp.World.from_scenario(sc)
+
+
+@pytest.mark.parametrize("seed,step", [(1, 0.003), (0, 0.01)])
+def test_the_default_budget_bounds_a_60x60_floor_with_20_objects(seed, step):
+    """Issue 24: at the default 2 s the final polish spent the time kept for the bound (cut: 'polishing',
+    'lower bound', 'port bound (no time left for its setup)'). The bound now starts before the rest
+    of the search, and polishing stops where its second stage begins. (A polish reads the clock
+    once per evaluation, up to 300 times: 0.9 s of fake time at step 0.003.)"""
+    world = _open_world(60, 20, seed)
+    clock = FakeClock(step)
+    budget = OrderingPlanner.default_budget
+    plan = tp.make_planner("ordering").plan(tp.CleanupMDP(world), tp.Budget(seconds=budget.seconds, clock=clock))
+    t = _replayed(world, plan)
+    st = plan.stats
+    assert st["method"] == "lns" and st["model"] == "ports"
+    assert "lower_bound" in st, st["budget"]["cut"]
+    assert not any(c.startswith(("lower bound", "port bound (no time")) for c in st["budget"]["cut"])
+    assert st["port_bound"]["rounds"] >= 1
+    assert st["lower_bound"] <= t + 1e-6
+    assert 0.0 <= st["gap_to_lower_bound"] < 0.05
+    assert st["budget"]["used_s"] <= budget.seconds + grace_seconds(budget.seconds)
+
+
 def test_iteration_means_is_declared():
     for cls in (OrderingPlanner, OrToolsPlanner, LkhPlanner):
         assert isinstance(cls.iteration_means, str) and cls.iteration_means

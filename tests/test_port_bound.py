@@ -38,6 +38,24 @@ def _check(world, exact: bool):
     return res, opt
 
 
+def _check_real(world):
+    """The exact stage with exact evaluations bounds the real plans: never above the optimum, and
+    once it finishes (``proven``) it is the optimum, attained by its order or by the ``ub`` plan."""
+    ev, sm, opt, order = _setup(world)
+    start = [int(j) for j in np.argsort(-np.asarray(world.obj_cell))]  # some other order
+    c0, start = ev.repaired(start)
+    res = certify(sm, [int(j) for j in start], exact=True, evaluate=ev.cost, ub=c0)
+    assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt, res.method)
+    if res.proven:
+        assert res.lower_bound == pytest.approx(opt, rel=1e-6, abs=1e-9), res.method
+        if res.order is not None:
+            assert res.order_travel == pytest.approx(ev.cost(res.order), abs=1e-9)
+            assert res.order_travel == pytest.approx(opt, rel=1e-6, abs=1e-9)
+        else:  # nothing better than the ub plan: it is optimal
+            assert c0 == pytest.approx(opt, rel=1e-6, abs=1e-9)
+    return res
+
+
 @pytest.mark.parametrize("name", golden_ids())
 def test_golden_bound_below_optimum_and_exact_meets_it(name):
     (sc,) = tp.load_instances(GOLDEN / name)
@@ -46,6 +64,7 @@ def test_golden_bound_below_optimum_and_exact_meets_it(name):
     assert lp_res.converged
     ex_res, _ = _check(world, exact=True)
     assert ex_res.proven and ex_res.lower_bound >= lp_res.lower_bound - 1e-9
+    assert _check_real(world).proven
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
@@ -55,6 +74,15 @@ def test_random_bound_below_optimum(sc):
         return
     world = tp.World.from_scenario(sc)
     _check(world, exact=True)
+
+
+@settings(max_examples=20, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(tiny_scenarios(max_objects=4, max_obstacles=8, reach=(1, 2)))
+def test_random_real_bound_below_optimum_and_proven_is_the_optimum(sc):
+    if not feasible(sc):
+        return
+    _check_real(tp.World.from_scenario(sc))
 
 
 def test_any_duals_give_a_valid_bound():
@@ -125,6 +153,22 @@ def test_scipy_backend_agrees_with_highspy():
     assert a.lower_bound == pytest.approx(b.lower_bound, rel=1e-7, abs=1e-7)
 
 
+def test_exact_stage_through_scipy_agrees_with_highspy(monkeypatch):
+    """The exact stage's MIP runs through highspy (it keeps to its time limit); SciPy's ``milp`` is
+    the fallback without it: the same optimum, the same bound."""
+    import tidyplan.search.port_bound_exact as pbe
+
+    (sc,) = tp.load_instances(GOLDEN / golden_ids()[11])
+    world = tp.World.from_scenario(sc)
+    ev, sm, opt, order = _setup(world)
+    a = certify(sm, order, exact=True, evaluate=ev.cost, ub=opt)
+    monkeypatch.setattr(pbe, "_milp", pbe._milp_scipy)
+    b = certify(sm, order, exact=True, evaluate=ev.cost, ub=opt)
+    assert a.proven and b.proven
+    assert a.lower_bound == pytest.approx(b.lower_bound, rel=1e-9) == pytest.approx(opt, rel=1e-6)
+    assert a.static_optimum == pytest.approx(b.static_optimum, rel=1e-9)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_prove_mode_optimal_means_bound_meets_replay(seed):
     sc = tp.scenario_instances(tp.parse_scenario({
@@ -132,7 +176,10 @@ def test_prove_mode_optimal_means_bound_meets_replay(seed):
         "random": {"objects": 12, "toss": 6, "seed": seed, "episodes": 1}}), path="<test>")[0]
     world = tp.World.from_scenario(sc)
     mdp = tp.CleanupMDP(world)
-    plan = tp.make_planner("ordering", exact_max_s=0.0, prove=True).plan(mdp, tp.Budget(iterations=600))
+    # bound_max_s: the exact stage goes on (excluding evaluated orders) until the bound is met or
+    # this many seconds pass; what is asserted below holds however far it got
+    plan = tp.make_planner("ordering", exact_max_s=0.0, prove=True, bound_max_s=1.0).plan(
+        mdp, tp.Budget(iterations=600))
     t = tp.simulate(world, plan.actions).t_total
     assert t == pytest.approx(plan.stats["t_total"], abs=1e-6)
     lb = plan.stats["lower_bound"]
@@ -143,6 +190,30 @@ def test_prove_mode_optimal_means_bound_meets_replay(seed):
         assert (t - lb) / t <= 1e-6
         assert t == pytest.approx(opt * world.s_per_cell + world.t_handling, rel=1e-6)
     assert plan.stats["lower_bound_method"]
+
+
+@pytest.mark.parametrize("size,seed", [(60, 0), (40, 1)])
+def test_prove_mode_returns_the_order_attaining_the_bound(size, seed):
+    """Issue 24: exact mode proved a bound and returned another order. On 60x60/12 (seed 0) the
+    static model's optimum is the real optimum, but the order branch-and-bound found is blocked on
+    the real floor and the search's order is 0.16% dearer: it returned that one, not optimal. On
+    40x40/12 (seed 1) blocking puts every real plan above the static optimum, so the bound stopped
+    0.56% short of the search's (optimal) plan. Now each order branch-and-bound finds is evaluated
+    exactly and, unless it meets the bound, excluded: the bound rises until an order attains it."""
+    data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
+            "random": {"objects": 12, "toss": 6, "seed": seed, "episodes": 1}}
+    (sc,) = tp.scenario_instances(tp.parse_scenario(data), path="<test>")
+    world = tp.World.from_scenario(sc)
+    plan = tp.make_planner("ordering", exact_max_s=0.0, prove=True).plan(tp.CleanupMDP(world),
+                                                                        tp.Budget(iterations=2000))
+    t = tp.simulate(world, plan.actions).t_total
+    assert t == pytest.approx(plan.stats["t_total"], abs=1e-6)
+    opt, _ = solve_exact(world)
+    t_opt = opt * world.s_per_cell + world.t_handling
+    assert plan.optimal, plan.stats["lower_bound_method"]
+    assert plan.stats["lower_bound"] == pytest.approx(t, rel=1e-6)
+    assert t == pytest.approx(t_opt, rel=1e-9)
+    assert plan.stats["port_bound"]["orders_evaluated"] >= 2  # the first order found was not the answer
 
 
 def test_record_certificate_fields():

@@ -6,13 +6,16 @@
   ruin-and-recreate LNS with simulated annealing on that model, anytime under the budget; at every
   ``checkpoint`` iterations the best order so far is evaluated exactly (chained legs on the real
   floor), and the plan is the exactly best of those. ``stats["lower_bound"]`` is a certified bound
-  (assignment relaxation on static distances), computed after the search if time is left.
+  in two stages around the search: before it, the assignment relaxation and the port LP's cut loop
+  on the bound's share of the time (so the bound's setup always fits); after the final plan, the
+  rest of the loop and branch-and-bound, whose orders are evaluated exactly (the one attaining the
+  bound, if found, is the plan: ``optimal`` then means the replayed plan meets the bound).
 
 Under a seconds budget every timing decision is the budget's meter's (its clock is injectable):
 a cheap fallback plan comes first on large floors (a geometric order, planned with quick legs), the
 static port model is built only while it fits its share of the budget (else the search runs on
-octile distances), the search keeps a reserve for the final exact evaluation, and whatever was
-skipped is named in ``stats["budget"]["cut"]``. Every plan is the backtracked plan of its order;
+octile distances), the search keeps a reserve for the final exact evaluation and the bound's
+second stage, and whatever was skipped is named in ``stats["budget"]["cut"]``. Every plan is the backtracked plan of its order;
 its replayed ``t_total`` equals ``stats["t_total"]``. See docs/ordering.md.
 """
 
@@ -26,7 +29,7 @@ import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.search.bounds import lower_bound_cells
-from tidyplan.search.port_bound import certify
+from tidyplan.search.port_bound import CutLoop, certify
 from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
@@ -42,8 +45,30 @@ from tidyplan.planners.base import Budget, Plan, Planner, grace_seconds, registe
 PORT_LP_SETUP_S_PER_JOB = 0.0007
 #: Outside ``prove`` mode, branch-and-bound follows the LP only up to this many jobs.
 EXACT_BB_MAX_JOBS = 40
+#: Outside ``prove`` mode, branch-and-bound evaluates at most this many of its orders exactly: one,
+#: so its MIP is solved once (each order it excludes makes the next MIP harder: on 30x30/16 floors the
+#: second solve took seconds); ``prove`` goes on until the bound is met or time is up.
+EXACT_BB_MAX_ORDERS = 1
 #: A plan is proven optimal when its t_total is within this relative gap of the certified bound.
 PROVEN_GAP = 1e-6
+
+
+def _assignment_s(n: int) -> float:
+    """Seconds the assignment bound takes (job matrix and SciPy's assignment): about 10 ms at n = 150."""
+    return 2e-9 * n ** 3 + 0.01
+
+
+@dataclass
+class _BoundStage:
+    """What the bound's first stage leaves to its second: the assignment bound (cells), the port LP's
+    cut loop, whether branch-and-bound follows, its seconds, and the seconds the search keeps for it."""
+
+    lb: Optional[float] = None
+    loop: Optional[CutLoop] = None
+    exact: bool = False
+    left: float = 0.0
+    keep: float = 0.0
+    seconds: float = 0.0  # the first stage's seconds
 
 
 @register_planner("ordering")
@@ -60,15 +85,16 @@ class OrderingPlanner(Planner):
         ruin_max: most jobs removed by one ruin step.
         checkpoint: iterations between exact evaluations of the best order (0: 20 per job, at least
             200; exact evaluations are the costly part on large floors).
-        lower_bound: compute ``stats["lower_bound"]`` after the search: the assignment relaxation,
-            then (``bound="port"``) the port-level LP with subtour cuts (``search.port_bound``)
-            and, once it converges, branch-and-bound (up to 40 jobs outside ``prove``), for
-            ``bound_share`` of a seconds budget
-            (``bound_max_s`` without one).
+        lower_bound: compute ``stats["lower_bound"]``: the assignment relaxation, then
+            (``bound="port"``) the port-level LP with subtour cuts (``search.port_bound``), started
+            before the search, and once it converges branch-and-bound after it (up to 40 jobs
+            outside ``prove``), for ``bound_share`` of the time left after the construction
+            (``bound_max_s`` without a seconds budget).
         bound: "port" (the tight port-level LP) or "assignment" (the cheap job-level bound only).
-        prove: exact mode: the search gets ``1 - prove_share`` of the budget, then the port LP and
-            branch-and-bound close the gap; an order optimal on the static model is evaluated
-            exactly, and the plan is ``optimal`` when its t_total meets the bound (1e-6 relative).
+        prove: exact mode: the search gets ``1 - prove_share`` of the budget, the port LP and
+            branch-and-bound the rest; each order branch-and-bound finds is evaluated exactly and,
+            unless it meets the bound, excluded, until one attains it (it is the plan, ``optimal``:
+            its t_total meets the bound, 1e-6 relative) or the budget ends.
         polish_evals: at each checkpoint, at most this many exact evaluations of relocate moves
             (window ``polish_window`` positions) around the evaluated order; only where an exact
             evaluation is cheap (n x cells <= ``polish_max_work``). 0 = off.
@@ -174,7 +200,8 @@ class OrderingPlanner(Planner):
         chunk = 50 if every % 50 == 0 else math.gcd(every, 50)
 
         def search(stop: float) -> None:
-            """LNS chunks until the budget ends or only ``stop`` seconds remain."""
+            """LNS chunks until the budget ends or only ``stop`` seconds remain (checkpoint
+            evaluations and their polishing keep those seconds too)."""
             nonlocal inc, seen_best
             while n >= 2 and not meter.exhausted() and not (timed and meter.remaining() <= stop):
                 it = chunk
@@ -184,15 +211,16 @@ class OrderingPlanner(Planner):
                         near, *A)
                 meter.tick(it)
                 if exact_ok and state.iterations % every == 0 and state.best_cost < seen_best and \
-                        meter.remaining() > 3 * reserve:
+                        meter.remaining() > stop + 2 * reserve:
                     seen_best = state.best_cost
-                    inc, _ = self._better(ev, state.best, inc, meter, reserve, polish, rate)
+                    inc, _ = self._better(ev, state.best, inc, meter, stop, polish, rate)
 
         # 3. the incumbent, exactly evaluated: at once on a floor without a fallback (it prices
         #    the reserve); on a large floor after a first slice of search, and only if it fits
         seen_best = state.best_cost
         t_search = clock()
         exact_ok = True
+        searched = 0.0  # seconds of search before the bound's first stage
         if inc is None:
             t = clock()
             inc, _ = self._better(ev, state.best, None, meter, 0.0, False, 0.0)
@@ -202,6 +230,7 @@ class OrderingPlanner(Planner):
             exact_ok = False
             search(0.6 * meter.remaining())
             t = clock()
+            searched = t - t_search
             if meter.remaining() > 3 * reserve:
                 cand, aborted = self._better(ev, state.best, inc, meter, reserve, False, rate)
             else:
@@ -215,79 +244,147 @@ class OrderingPlanner(Planner):
                 rate = ev.last_work / max(t_eval, 1e-6)
         if exact_ok:
             reserve = 1.4 * t_eval + 0.01  # the final plan: one more evaluation, with records
-        lb_s = 2e-9 * n ** 3 + 0.01  # job matrix and assignment (SciPy): about 10 ms at n = 150
-        if self.lower_bound and sm is not None and timed and lb_s <= 0.05 * meter.budget.seconds:
-            reserve += lb_s  # cheap enough to keep time for
-        share = self._bound_share(sm)
-        final_s = reserve  # one exact evaluation with records
-        if timed and share > 0:
-            # the port bound's time (and in exact mode one more exact evaluation after it)
-            reserve += share * max(0.0, meter.remaining() - reserve) + (reserve if self.prove else 0.0)
         stats["exact_eval_s"] = t_eval
-        search(reserve)
-        stats["search_s"] = clock() - t_search
-        # 4. the final plan: the search's last best against the plan in hand
-        if state.best_cost < seen_best or not exact_ok:
-            slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
-            inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok,
-                                        slack=slack)
-            if aborted:  # the exact plan did not fit: quick legs for the same order
-                meter.cut("exact evaluation of the search's last best order: quick legs instead")
-                inc, _ = self._better(ev, state.best, inc, meter, 0.0, False, rate, quick=True, slack=slack)
+        # 4. the bound's first stage, before the rest of the search (so its setup always fits)
+        bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, searched, stats)
+        search(reserve + bound.keep)
+        stats["search_s"] = clock() - t_search - bound.seconds
+        def final(polish_until: float) -> None:
+            """The search's last best against the plan in hand (polishing until ``polish_until``)."""
+            nonlocal inc, seen_best
+            if state.best_cost < seen_best or not exact_ok:
+                seen_best = state.best_cost
+                slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
+                inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok,
+                                            slack=slack, polish_until=polish_until)
+                if aborted:  # the exact plan did not fit: quick legs for the same order
+                    meter.cut("exact evaluation of the search's last best order: quick legs instead")
+                    inc, _ = self._better(ev, state.best, inc, meter, 0.0, False, rate, quick=True, slack=slack)
+
+        # 5. the final plan (polishing stops where the bound's second stage begins)
+        final(bound.keep)
+        # 6. the bound's second stage: the rest of the port LP, branch-and-bound; then, if that left
+        #    time and proved nothing, more search and its final plan
+        inc, lb = self._bound_last(bound, sm, ev, inc, meter, reserve, rate, exact_ok, stats)
+        if timed and exact_ok and n >= 2 and meter.remaining() > 3 * reserve + 0.01 and \
+                (lb is None or inc[0] > lb * (1 + PROVEN_GAP) + 1e-9):
+            t = clock()
+            search(reserve)
+            final(0.0)
+            stats["search_after_bound_s"] = clock() - t
         stats["plan"] = inc[3]
         stats.update(method="lns", iterations=state.iterations, surrogate_best=state.best_cost, polish=polish)
-        # 5. the certified lower bound, reported (the search does not need it): as time allows
-        lb = None
-        if self.lower_bound and sm is not None:
-            if not timed or meter.remaining() > lb_s:
+        stats["_travel"] = inc[0]
+        return [int(j) for j in inc[1]], inc[2], lb
+
+    def _bound_share(self, sm) -> float:
+        """Share of the time for search and bound (after the construction and the exact evaluations)
+        that the port bound keeps."""
+        if not self.lower_bound or sm is None or self.bound != "port":
+            return 0.0
+        return self.prove_share if self.prove else self.bound_share
+
+    def _bound_first(self, sm, order: list, meter, reserve: float, searched: float, stats: dict) -> "_BoundStage":
+        """The bound's first stage, run before the (rest of the) search: the assignment bound, then the
+        port LP's cut loop on the bound's share of the time left (``searched``: seconds the search
+        already had); what the LP leaves of that share is kept for branch-and-bound after the search."""
+        stage = _BoundStage()
+        if not self.lower_bound:
+            return stage
+        if sm is None:
+            meter.cut("lower bound (no static port model)")
+            return stage
+        timed = meter.deadline is not None
+        clock = meter.clock
+        n = len(order)
+        if not timed or meter.remaining() - reserve > _assignment_s(n):
+            t = clock()
+            stage.lb, how = lower_bound_cells(sm)
+            stats.update(lower_bound_method=how, lower_bound_s=clock() - t)
+            stage.seconds = stats["lower_bound_s"]
+        share = self._bound_share(sm)
+        if share <= 0:
+            return stage
+        if timed:
+            avail = meter.remaining() - reserve
+            secs = min(avail, share * max(0.0, avail + searched))
+            if secs <= max(0.01, 1.5 * PORT_LP_SETUP_S_PER_JOB * n):
+                meter.cut("port bound (no time left for its setup)")
+                return stage
+        else:
+            secs = self.bound_max_s
+        t = clock()
+        stage.loop = CutLoop(sm, order, clock=clock)
+        stage.loop.run(secs - (clock() - t))
+        lp_s = clock() - t
+        stage.seconds += lp_s
+        left = secs - lp_s
+        # branch-and-bound follows a converged LP after the search (prove: most of the budget); a HiGHS
+        # MIP checks its time limit only now and then: on short budgets and many jobs it overran by
+        # 0.3-0.6 s (bench_budgets, 100x100/60 at 2 s) and rarely closes the gap there anyway, so
+        # outside exact mode it runs only on small job counts
+        stage.exact = self.prove or n <= EXACT_BB_MAX_JOBS
+        if stage.loop.converged and stage.exact:
+            stage.left = max(0.0, left)
+            if timed:  # kept from the search: the rest of the share, and one exact plan of its order
+                stage.keep = stage.left + reserve
+        return stage
+
+    def _bound_last(self, stage: "_BoundStage", sm, ev: OrderEvaluator, inc, meter, reserve: float, rate: float,
+                    exact_ok: bool, stats: dict):
+        """(plan in hand, bound in cells): the bound's second stage, after the final plan: the LP goes
+        on (if it has not converged) and branch-and-bound follows on the time left. Its orders are
+        evaluated exactly (when exact evaluations fit), so its bound is on the real plans and the
+        order attaining it, if found, becomes the plan."""
+        lb = stage.lb
+        if not self.lower_bound or sm is None:
+            return inc, lb
+        timed = meter.deadline is not None
+        clock = meter.clock
+        if lb is None:  # the assignment bound did not fit before the search
+            if not timed or meter.remaining() > _assignment_s(len(inc[1])):
                 t = clock()
                 lb, how = lower_bound_cells(sm)
                 stats.update(lower_bound_method=how, lower_bound_s=clock() - t)
             else:
                 meter.cut("lower bound")
-            if share > 0:
-                inc, lb = self._port_bound(sm, ev, inc, lb, meter, final_s, rate, exact_ok, stats)
-        elif self.lower_bound:
-            meter.cut("lower bound (no static port model)")
-        stats["_travel"] = inc[0]
-        return [int(j) for j in inc[1]], inc[2], lb
-
-    def _bound_share(self, sm) -> float:
-        """Share of the time left after the construction that the port bound keeps."""
-        if not self.lower_bound or sm is None or self.bound != "port":
-            return 0.0
-        return self.prove_share if self.prove else self.bound_share
-
-    def _port_bound(self, sm, ev: OrderEvaluator, inc, lb, meter, reserve: float, rate: float, exact_ok: bool,
-                    stats: dict):
-        """(plan in hand, bound in cells): the port LP (and in exact mode branch-and-bound) on the time
-        left; an order optimal on the static model replaces the plan if it is better exactly."""
-        timed = meter.deadline is not None
-        keep = reserve if exact_ok else 0.0  # an order from branch-and-bound gets one exact evaluation
-        # 10% margin: a HiGHS call stops at its time limit only at its next check; the LP may use the
-        # time kept for that evaluation (it yields no order), branch-and-bound may not
-        secs = 0.9 * meter.remaining() if timed else self.bound_max_s
-        if timed and secs <= max(0.01, 1.5 * PORT_LP_SETUP_S_PER_JOB * len(inc[1])):
-            meter.cut("port bound (no time left for its setup)")
+        if stage.loop is None:
             return inc, lb
-        t = meter.clock()
-        # branch-and-bound follows a converged LP on whatever time is left (prove: most of the budget)
-        # branch-and-bound (a HiGHS MIP) checks its time limit only now and then: on short budgets
-        # and many jobs it overran by 0.3-0.6 s (bench_budgets, 100x100/60 at 2 s) and rarely closes
-        # the gap there anyway, so outside exact mode it runs only on small job counts
-        exact = self.prove or len(inc[1]) <= EXACT_BB_MAX_JOBS
-        res = certify(sm, [int(j) for j in inc[1]], seconds=secs, clock=meter.clock, exact=exact,
-                      exact_reserve=0.9 * keep if timed else 0.0)
+        keep = reserve if exact_ok else 0.0  # an order from branch-and-bound gets one exact plan
+        # 10% margin: a HiGHS call stops at its time limit only at its next check; the LP may use the
+        # time kept for that plan (it yields no order), branch-and-bound may not
+        secs = 0.9 * meter.remaining() if timed else stage.left
+        order = [int(j) for j in inc[1]]
+
+        def exact_travel(o) -> Optional[float]:
+            """``o``'s exact travel (no repair), or None when it would not end with ``keep`` seconds left."""
+            max_work = 0
+            if timed and rate > 0:
+                allowance = meter.remaining() - keep
+                if allowance <= 0:
+                    return None
+                max_work = int(rate * allowance) + 1
+            c = ev.cost(o, max_work=max_work)
+            return None if c < 0 else c
+
+        t = clock()
+        res = stage.loop.res
+        if secs > 0.01 and (not stage.loop.converged or stage.exact):
+            res = certify(sm, order, seconds=secs, clock=clock, exact=stage.exact, loop=stage.loop,
+                          exact_reserve=0.9 * keep if timed else 0.0,
+                          evaluate=exact_travel if exact_ok or not timed else None, ub=float(inc[0]),
+                          max_orders=None if self.prove else EXACT_BB_MAX_ORDERS)
         stats["port_bound"] = {"lower_bound_cells": res.lower_bound, "method": res.method, "rounds": res.rounds,
                                "cuts": res.cuts, "columns": res.columns, "converged": res.converged,
-                               "seconds": meter.clock() - t, "static_optimum": res.static_optimum,
+                               "seconds": res.seconds, "last_stage_s": clock() - t,
+                               "static_optimum": res.static_optimum, "orders_evaluated": res.orders_evaluated,
                                "history": [[float(a), float(b)] for a, b in res.history]}
         if not res.converged:
             meter.cut("port bound (LP not converged in the time left)")
         if lb is None or res.lower_bound > lb:
             lb = res.lower_bound
             stats["lower_bound_method"] = res.method
-        if res.order is not None and [int(j) for j in res.order] != [int(j) for j in inc[1]]:
+        if res.order is not None and [int(j) for j in res.order] != order:
             if exact_ok or not timed:
                 slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
                 inc, aborted = try_plan(ev, res.order, inc, meter, 0.0, rate, slack=slack)
@@ -295,19 +392,21 @@ class OrderingPlanner(Planner):
         return inc, lb
 
     def _better(self, ev: OrderEvaluator, order, inc, meter, reserve: float, polish: bool, rate: float,
-                quick: bool = False, slack: float = 0.0):
+                quick: bool = False, slack: float = 0.0, polish_until: Optional[float] = None):
         """(the plan in hand after trying ``order``, whether its evaluation was given up).
 
-        A plan is (travel, order, actions, how): ``order`` repaired (and polished where cheap)
-        replaces ``inc`` (None: no plan yet) if it is better. Under a seconds budget an evaluation
-        that would not end by the deadline (at ``rate`` cells per second) is given up."""
+        A plan is (travel, order, actions, how): ``order`` repaired (and polished where cheap, until
+        ``polish_until`` seconds are left, default ``reserve``) replaces ``inc`` (None: no plan yet)
+        if it is better. Under a seconds budget an evaluation that would not end by the deadline
+        (at ``rate`` cells per second) is given up."""
         if polish:  # small floors only: evaluations are cheap there
-            c, o = self._exact(ev, order, meter, reserve, polish)
+            c, o = self._exact(ev, order, meter, reserve if polish_until is None else polish_until, polish)
             if inc is not None and c >= inc[0]:
                 return inc, False
             c, a = ev.plan(o)
             return (c, np.asarray(o), a, "exact"), False
         return try_plan(ev, order, inc, meter, reserve, rate, quick, slack)
+
     def _exact(self, ev: OrderEvaluator, order, meter, reserve: float, polish: bool):
         """Exact cost of ``order`` (repaired), improved by first-improvement relocate moves."""
         cost, order = ev.repaired(order)

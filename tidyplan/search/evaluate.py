@@ -48,10 +48,11 @@ class OrderEvaluator:
         return res[:-1]
 
     def cost(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
-             carried: int = -1) -> float:
-        """Travel (cells) of the cheapest plan doing ``order``; inf if the order cannot be done."""
+             carried: int = -1, max_work: int = 0) -> float:
+        """Travel (cells) of the cheapest plan doing ``order``; inf if the order cannot be done. With
+        ``max_work`` > 0 it gives up after touching that many cells: -1 (a budget's bounded call)."""
         self.n_evals += 1
-        return float(self._run(order, on_floor, start, carried, False, False)[0])
+        return float(self._run(order, on_floor, start, carried, False, False, max_work=max_work)[0])
 
     def repaired(self, order: Sequence[int]) -> tuple[float, np.ndarray]:
         """(travel cells, order) after postponing each job that cannot be done in its turn (the first

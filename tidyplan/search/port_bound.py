@@ -254,13 +254,14 @@ def lp_bound(sm: StaticModel, *, order: Optional[Sequence[int]] = None, seconds:
 def certify(sm: StaticModel, order: Sequence[int], *, seconds: Optional[float] = None,
             clock: Callable[[], float] = time.perf_counter, exact: bool = False,
             backend: str = "auto", exact_reserve: float = 0.0, loop: Optional[CutLoop] = None,
-            evaluate: Optional[Callable[[list], Optional[float]]] = None, ub: Optional[float] = None) -> BoundResult:
+            evaluate: Optional[Callable[[list], Optional[float]]] = None, ub: Optional[float] = None,
+            max_orders: Optional[int] = None) -> BoundResult:
     """The port bound of every plan on ``sm`` within ``seconds``: the LP cut loop (``loop``: one
     already started, continued), then (``exact``) branch-and-bound on the reduced-cost-filtered arcs
     against ``order``'s static-model cost (or ``ub``, a known plan's exact travel), on the time left
     less ``exact_reserve`` (what the caller needs after an order from it). With ``evaluate`` (an
-    order's exact travel) branch-and-bound bounds the real plans, not only the static model
-    (``port_bound_exact.exact_bound``)."""
+    order's exact travel) branch-and-bound bounds the real plans, not only the static model, on at
+    most ``max_orders`` evaluated orders (``port_bound_exact.exact_bound``)."""
     t0 = clock()
     if loop is None:
         loop = CutLoop(sm, order, clock=clock, backend=backend)
@@ -268,5 +269,6 @@ def certify(sm: StaticModel, order: Sequence[int], *, seconds: Optional[float] =
     if exact and loop.lp is not None and res.converged:
         left = None if seconds is None else seconds - (clock() - t0) - exact_reserve
         if left is None or left > 0.02:
-            res = exact_bound(loop.lp, res, sm, order, seconds=left, clock=clock, evaluate=evaluate, ub=ub)
+            res = exact_bound(loop.lp, res, sm, order, seconds=left, clock=clock, evaluate=evaluate, ub=ub,
+                              max_orders=max_orders)
     return res

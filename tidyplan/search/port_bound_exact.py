@@ -7,8 +7,8 @@ than an upper bound ``ub`` (the static-model cost of the incumbent order) uses a
 ``rc > ub - L``: a MIP over the other arcs, with the LP's subtour cuts and more added whenever
 the integer solution has a subtour, finds the static model's optimum ``Z*`` (or proves that
 nothing beats ``ub``). Its dual bound is valid at any time: ``min(dual bound, ub)`` is a lower
-bound on every plan's travel, and it rises while branch-and-bound runs. SciPy's ``milp`` (HiGHS)
-solves it; each subtour round restarts it on the time left.
+bound on every plan's travel, and it rises while branch-and-bound runs. HiGHS solves it (through
+``highspy``, else SciPy's ``milp``); each subtour round restarts it on the time left.
 
 ``Z*`` is the optimum of a relaxation (objects do not block on the static floor). Given an exact
 evaluation of orders (``evaluate``), the stage bounds the real plans instead: each order the MIP
@@ -75,46 +75,68 @@ def _no_good(kind, ci, cj, order: Sequence[int], n: int) -> np.ndarray:
     return ((kind == 0) & (cj == o[0])) | ((kind == 3) & (succ[np.maximum(ci, 0)] == cj) & (ci >= 0))
 
 
-def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, seconds: Optional[float] = None,
-                clock: Callable[[], float] = time.perf_counter, max_cols: int = 400_000,
-                evaluate: Optional[Callable[[list], Optional[float]]] = None,
-                ub: Optional[float] = None) -> BoundResult:
-    """Raise ``res`` (a converged LP bound) towards the optimum by branch-and-bound.
+def _milp(cost: np.ndarray, A, lo: np.ndarray, hi: np.ndarray, seconds: float):
+    """A 0/1 MIP min cost.x, lo <= A x <= hi: (x or None, its value, HiGHS's dual bound (-inf if
+    none), infeasible?). Through ``highspy`` when installed: it keeps to ``seconds`` much more
+    closely than ``scipy.optimize.milp`` (measured on a 19k-column MIP of 100x100/40: 0.2 s at a
+    0.18 s limit, against 0.40-0.52 s through SciPy); else SciPy's HiGHS."""
+    try:
+        import highspy
+    except ImportError:  # pragma: no cover - highspy is a dependency
+        return _milp_scipy(cost, A, lo, hi, seconds)
+    nc = len(cost)
+    h = highspy.Highs()
+    h.silent()
+    inf = highspy.kHighsInf
+    model = highspy.HighsLp()
+    model.num_col_, model.num_row_ = nc, A.shape[0]
+    model.col_cost_, model.col_lower_, model.col_upper_ = cost, np.zeros(nc), np.ones(nc)
+    model.row_lower_ = np.where(np.isinf(lo), -inf, lo)
+    model.row_upper_ = np.where(np.isinf(hi), inf, hi)
+    Ac = A.tocsc()
+    model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    model.a_matrix_.start_, model.a_matrix_.index_, model.a_matrix_.value_ = Ac.indptr, Ac.indices, Ac.data
+    model.integrality_ = [highspy.HighsVarType.kInteger] * nc
+    h.passModel(model)
+    h.setOptionValue("mip_rel_gap", MIP_REL_GAP)
+    if math.isfinite(seconds):
+        h.setOptionValue("time_limit", float(seconds))
+    h.run()
+    status = h.getModelStatus()
+    info = h.getInfo()
+    dual = float(info.mip_dual_bound) if math.isfinite(info.mip_dual_bound) else -math.inf
+    if status == highspy.HighsModelStatus.kOptimal:
+        return np.asarray(h.getSolution().col_value), float(info.objective_function_value), dual, False
+    return None, math.inf, dual, status == highspy.HighsModelStatus.kInfeasible
 
-    ``ub_order``: the incumbent order (its static-model cost is the upper bound the arcs are
-    filtered with). Without ``evaluate``: returns ``res`` updated: ``lower_bound``, ``method``, and
-    when the MIP finished, ``static_optimum``, ``order`` (an optimal order of the static model) and
-    ``proven``. With ``evaluate`` (an order's exact travel in cells as given, inf if it blocks
-    itself, None when there is no time to evaluate it) the bound is on every real plan (module
-    docstring): ``order`` is the exactly cheapest order found (``order_travel`` its travel), and
-    ``proven`` means that the bound is the optimum (attained by ``order``, or by the plan of
-    ``ub``). ``ub``: a known plan's exact travel; with ``evaluate`` it filters the arcs instead (more
-    of them: the plan can then be proven), unless that leaves more than ``max_cols`` arcs."""
+
+def _milp_scipy(cost, A, lo, hi, seconds):
+    """``_milp`` through ``scipy.optimize.milp`` (HiGHS too): the fallback without highspy."""
     from scipy.optimize import LinearConstraint, milp
+
+    opts = {"mip_rel_gap": MIP_REL_GAP, "disp": False}
+    if math.isfinite(seconds):
+        opts["time_limit"] = float(seconds)
+    m = milp(cost, constraints=[LinearConstraint(A, lo, hi)], integrality=np.ones(len(cost)), bounds=(0, 1),
+             options=opts)
+    dual = getattr(m, "mip_dual_bound", None)
+    dual = float(dual) if dual is not None and math.isfinite(dual) else -math.inf
+    if m.status == 0 and m.x is not None:
+        return np.asarray(m.x), float(m.fun), dual, False
+    return None, math.inf, dual, m.status == 2
+
+
+def _columns(lp: PortLP, parts, thr: float, max_cols: int):
+    """The MIP's columns: every arc whose reduced cost is at most ``thr`` (start, carry, end, inter),
+    as (kind, from job, to job, cost, base rows A0, their right-hand side); None over ``max_cols``."""
     from scipy.sparse import csr_matrix
 
-    t0 = clock()
     g = lp.g
-    n, P = g.n, g.P
-    ub_static = float(tour_cost(np.asarray(ub_order, dtype=np.int64), *sm.arrays))
-    if not res.converged or not math.isfinite(ub_static):
-        return res
-    sol = lp.lp.solve(math.inf if seconds is None else max(1e-3, seconds))
-    if sol is None:
-        return res
-    parts = lp.reduced_costs(sol[1])
-    L = lp.lagrangian(parts)
+    n = g.n
     rc, rs, rk, re, _ = parts
-    ub_f = ub_static
-    if evaluate is not None and ub is not None and math.isfinite(ub) and ub > ub_static:
-        ub_f = float(ub)
-        if int((rc <= ub_f - L + 1e-6 * max(1.0, abs(ub_f))).sum()) > max_cols:
-            ub_f = ub_static  # too many arcs within the exact gap: the static one
-    thr = ub_f - L + 1e-6 * max(1.0, abs(ub_f))
     ii, jj, aa, bb = np.nonzero(rc <= thr)
     if len(ii) > max_cols:
-        res.method += f"; exact stage skipped ({len(ii)} arcs within the gap)"
-        return res
+        return None
     js, bs = np.nonzero(rs <= thr)
     kj, kb, kq = np.nonzero(rk <= thr)
     ei, ea = np.nonzero(re <= thr)
@@ -149,12 +171,54 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
     A0 = csr_matrix((np.concatenate(v_list), (np.concatenate(r_list), np.concatenate(c_list))), shape=(nb, len(cost)))
     b0 = np.zeros(nb)
     b0[: 1 + n] = 1.0
+    return kind, ci, cj, cost, A0, b0
+
+
+def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, seconds: Optional[float] = None,
+                clock: Callable[[], float] = time.perf_counter, max_cols: int = 400_000,
+                evaluate: Optional[Callable[[list], Optional[float]]] = None,
+                ub: Optional[float] = None, max_orders: Optional[int] = None) -> BoundResult:
+    """Raise ``res`` (a converged LP bound) towards the optimum by branch-and-bound.
+
+    ``ub_order``: the incumbent order (its static-model cost is the upper bound the arcs are
+    filtered with). Without ``evaluate``: returns ``res`` updated: ``lower_bound``, ``method``, and
+    when the MIP finished, ``static_optimum``, ``order`` (an optimal order of the static model) and
+    ``proven``. With ``evaluate`` (an order's exact travel in cells as given, inf if it blocks
+    itself, None when there is no time to evaluate it) the bound is on every real plan (module
+    docstring): ``order`` is the exactly cheapest order found (``order_travel`` its travel), and
+    ``proven`` means that the bound is the optimum (attained by ``order``, or by the plan of
+    ``ub``, a known plan's exact travel). Once no order below the static filter is left, the arcs
+    are filtered again with ``ub`` (more of them, unless over ``max_cols``), so that the bound can
+    rise to the plan's travel. ``max_orders``: evaluate at most this many orders (each no-good row
+    makes the next MIP harder; None: until the bound is attained or time runs out)."""
+    from scipy.sparse import csr_matrix, vstack
+
+    t0 = clock()
+    n = lp.g.n
+    ub_static = float(tour_cost(np.asarray(ub_order, dtype=np.int64), *sm.arrays))
+    if not res.converged or not math.isfinite(ub_static):
+        return res
+    sol = lp.lp.solve(math.inf if seconds is None else max(1e-3, seconds))
+    if sol is None:
+        return res
+    parts = lp.reduced_costs(sol[1])
+    L = lp.lagrangian(parts)
+    known = float(ub) if ub is not None and math.isfinite(ub) else math.inf  # the best plan known (exact)
+
+    def threshold(u: float) -> float:
+        return u - L + 1e-6 * max(1.0, abs(u))
+
+    ub_f = ub_static  # plans dearer than this on the static model are not looked for (first)
+    cols = _columns(lp, parts, threshold(ub_f), max_cols)
+    if cols is None:
+        res.method += f"; exact stage skipped (over {max_cols} arcs within the gap)"
+        return res
+    kind, ci, cj, cost, A0, b0 = cols
     cuts = list(lp.cut_sets)
-    no_goods: list[np.ndarray] = []   # column masks of the excluded orders' job-level arcs
-    excluded = math.inf               # the least exact travel of an excluded order
+    excluded_orders: list[list[int]] = []  # evaluated orders, each excluded by a no-good row
+    excluded = math.inf                    # the least exact travel of an excluded order
     best = res.lower_bound
     method = res.method
-    known = float(ub) if ub is not None and math.isfinite(ub) else math.inf  # the best plan known (exact)
 
     def raise_to(v: float) -> None:
         nonlocal best
@@ -168,42 +232,50 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
         if left <= 0.01:
             method += "; exact stage: out of time"
             break
-        cons = [LinearConstraint(A0, b0, b0)]
+        blocks, lo, hi = [A0], [b0], [b0]
         if cuts:
             Ac = np.array(cuts)
             cross = ((kind == 0)[None, :] & Ac[:, np.maximum(cj, 0)]) | \
                     ((kind == 3)[None, :] & Ac[:, np.maximum(cj, 0)] & ~Ac[:, np.maximum(ci, 0)])
-            cons.append(LinearConstraint(csr_matrix(cross.astype(float)), 1.0, np.inf))
-        if no_goods:
-            cons.append(LinearConstraint(csr_matrix(np.array(no_goods, dtype=float)), -np.inf, n - 1.0))
-        opts = {"mip_rel_gap": MIP_REL_GAP, "disp": False}
+            blocks.append(csr_matrix(cross.astype(float)))
+            lo.append(np.ones(len(cuts)))
+            hi.append(np.full(len(cuts), np.inf))
+        if excluded_orders:
+            blocks.append(csr_matrix(np.array([_no_good(kind, ci, cj, o, n) for o in excluded_orders], dtype=float)))
+            lo.append(np.full(len(excluded_orders), -np.inf))
+            hi.append(np.full(len(excluded_orders), n - 1.0))
+        limit = math.inf
         if math.isfinite(left):
             # HiGHS checks its limit only between phases: keep a margin of a quarter (and 50 ms)
             if left < 0.1:
                 method += "; exact stage: out of time"
                 break
-            opts["time_limit"] = max(0.01, 0.75 * left - 0.05)
-        m = milp(cost, constraints=cons, integrality=np.ones(len(cost)), bounds=(0, 1), options=opts)
-        dual = getattr(m, "mip_dual_bound", None)
-        dual = float(dual) if dual is not None and math.isfinite(dual) else -math.inf
+            limit = max(0.01, 0.75 * left - 0.05)
+        x, z, dual, infeasible = _milp(cost, vstack(blocks, format="csr"), np.concatenate(lo), np.concatenate(hi), limit)
         if dual > -math.inf:
             raise_to(min(dual, ub_f, excluded))
-        if m.status != 0 or m.x is None:
-            if m.status == 2:  # infeasible within the filter: no order left below ub_f
-                raise_to(min(ub_f, excluded))
-                if evaluate is None:
-                    res.static_optimum, res.order, res.proven = ub_f, list(map(int, ub_order)), True
-                else:  # the bound is the optimum only if a known plan meets it
-                    res.proven = known <= best * (1 + ATTAIN_GAP) + 1e-9
-                method += "; branch-and-bound: nothing below the incumbent"
-            else:
+        if x is None:
+            if not infeasible:
                 method += "; branch-and-bound: out of time"
+                break
+            # infeasible within the filter: no order left below ub_f
+            raise_to(min(ub_f, excluded))
+            if evaluate is None:
+                res.static_optimum, res.order, res.proven = ub_f, list(map(int, ub_order)), True
+            elif known > best * (1 + ATTAIN_GAP) + 1e-9 and ub_f < known < math.inf:
+                wider = _columns(lp, parts, threshold(known), max_cols)
+                if wider is not None:  # look on, up to the known plan's exact travel
+                    ub_f = known
+                    kind, ci, cj, cost, A0, b0 = wider
+                    continue
+            else:
+                res.proven = known <= best * (1 + ATTAIN_GAP) + 1e-9
+            method += "; branch-and-bound: nothing below the incumbent"
             break
-        order, cycles = _order_from(kind, ci, cj, m.x, n)
+        order, cycles = _order_from(kind, ci, cj, x, n)
         if cycles:
             cuts += cycles
             continue
-        z = float(m.fun)
         z_lb = max(dual, z * (1 - MIP_REL_GAP))  # HiGHS stops within MIP_REL_GAP of its dual bound
         if res.static_optimum is None:  # the first MIP optimum: no order excluded yet
             res.static_optimum = min(z, ub_static)
@@ -228,7 +300,10 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
             k = res.orders_evaluated
             method += f"; branch-and-bound: optimum attained ({k} order{'s' if k > 1 else ''} evaluated)"
             break
-        no_goods.append(_no_good(kind, ci, cj, order, n))
+        if max_orders is not None and res.orders_evaluated >= max_orders:
+            method += f"; exact stage: {max_orders} order{'s' if max_orders > 1 else ''} evaluated, the bound not met"
+            break
+        excluded_orders.append(order)
     res.lower_bound = best
     res.method = method
     res.seconds += clock() - t0
