@@ -189,8 +189,12 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
     ``proven`` means that the bound is the optimum (attained by ``order``, or by the plan of
     ``ub``, a known plan's exact travel). Once no order below the static filter is left, the arcs
     are filtered again with ``ub`` (more of them, unless over ``max_cols``), so that the bound can
-    rise to the plan's travel. ``max_orders``: evaluate at most this many orders (each no-good row
-    makes the next MIP harder; None: until the bound is attained or time runs out)."""
+    rise to the plan's travel. ``ub_order`` is evaluated and excluded first (with ``max_orders``,
+    only where the LP proves it a static optimum already): a search often ends on a static optimum,
+    which the MIP would otherwise return again (a no-good row makes it harder to solve, though).
+    ``max_orders``: evaluate at most
+    this many of the MIP's orders (each no-good row makes the next MIP harder; None: until the
+    bound is attained or time runs out)."""
     from scipy.sparse import csr_matrix, vstack
 
     t0 = clock()
@@ -217,6 +221,17 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
     cuts = list(lp.cut_sets)
     excluded_orders: list[list[int]] = []  # evaluated orders, each excluded by a no-good row
     excluded = math.inf                    # the least exact travel of an excluded order
+    mip_orders = 0                         # orders of the MIP evaluated
+    if evaluate is not None and n >= 2 and (max_orders is None or res.lower_bound >= ub_static * (1 - 1e-9)):
+        # the incumbent's order first (always when the loop goes on; else when the LP already proves
+        # it a static optimum): the MIP's first answer would be that order, or a tie, again
+        travel = evaluate(list(map(int, ub_order)))
+        if travel is not None:
+            res.orders_evaluated += 1
+            excluded_orders.append(list(map(int, ub_order)))
+            excluded = travel
+            if travel < known:
+                known, res.order, res.order_travel = travel, list(map(int, ub_order)), travel
     best = res.lower_bound
     method = res.method
 
@@ -291,6 +306,7 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
             method += "; exact stage: out of time (evaluation)"
             break
         res.orders_evaluated += 1
+        mip_orders += 1
         if travel < known:
             known, res.order, res.order_travel = travel, order, travel
         excluded = min(excluded, travel)
@@ -300,8 +316,9 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
             k = res.orders_evaluated
             method += f"; branch-and-bound: optimum attained ({k} order{'s' if k > 1 else ''} evaluated)"
             break
-        if max_orders is not None and res.orders_evaluated >= max_orders:
-            method += f"; exact stage: {max_orders} order{'s' if max_orders > 1 else ''} evaluated, the bound not met"
+        if max_orders is not None and mip_orders >= max_orders:
+            k = res.orders_evaluated
+            method += f"; exact stage: {k} order{'s' if k > 1 else ''} evaluated, the bound not met"
             break
         excluded_orders.append(order)
     res.lower_bound = best
