@@ -17,12 +17,8 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "tidyplan"
 
-# Import circles that other engineers' branches remove (issue 24). The lead deletes this
-# allowlist when those branches are merged; until then a cycle made of exactly these modules is
-# tolerated, any other cycle (or a larger one through them) fails.
-KNOWN_ELSEWHERE = {
-    frozenset({"tidyplan.search.port_bound", "tidyplan.search.port_bound_exact"}),
-}
+# Import circles tolerated on purpose: none (issue 24 removed the last ones).
+KNOWN_ELSEWHERE: set = set()
 
 
 def _modules() -> dict[str, Path]:
