@@ -61,22 +61,10 @@ def po_memory_problem(map_world: World, table: SightTable) -> Optional[str]:
 
 
 @nb.njit(cache=True)
-def frontier_cells(stand, ent, count):
-    """The cells of ``stand`` enterable in ``ent`` whose sight count is positive (ascending)."""
-    out = np.empty(len(stand), dtype=np.int64)
-    k = 0
-    for i in range(len(stand)):
-        c = stand[i]
-        if ent[c] and count[c] > 0:
-            out[k] = c
-            k += 1
-    return out[:k]
-
-
-@nb.njit(cache=True)
 def frontier_near(stand_mask, ent, count, w, h, p, d):
-    """``frontier_cells`` within octile distance ``d`` of cell ``p`` (a lower bound of travel),
-    ascending; only the square of side ``2 d + 1`` around ``p`` is looked at."""
+    """The frontier cells (stand cells enterable in ``ent`` whose sight count is positive) within
+    octile distance ``d`` of cell ``p`` (a lower bound of travel), ascending; only the square of
+    side ``2 d + 1`` around ``p`` is looked at (``d`` >= width + height: every one of them)."""
     r = int(d)
     px = p % w
     py = p // w
@@ -269,10 +257,9 @@ class ExploreController:
         src, zero = np.array([view.cell], dtype=np.int64), np.zeros(1)
         d1 = np.inf
         # a first frontier cell, to bound the search: among those near the robot, else among all
-        for cands in (frontier_near(self.stand_mask, ent, counts.count, m.width, m.height, view.cell, FRONTIER_PROBE),
-                      None):
-            if cands is None:
-                cands = frontier_cells(self.stand, ent, counts.count)
+        # (one kernel for both, so the rare second search compiles nothing new inside a timed decision)
+        for probe in (FRONTIER_PROBE, float(m.width + m.height)):
+            cands = frontier_near(self.stand_mask, ent, counts.count, m.width, m.height, view.cell, probe)
             if not len(cands):
                 continue
             out = np.empty(len(cands))
