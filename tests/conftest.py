@@ -1,6 +1,7 @@
 """Shared fixtures: the golden scenarios (copied from the project contract into tests/data)."""
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -10,6 +11,20 @@ from hypothesis import settings
 # example database between runs; a test's own @settings override only the fields it names.
 settings.register_profile("tidyplan", derandomize=True, database=None)
 settings.load_profile("tidyplan")
+
+
+def pytest_configure(config):
+    """Under pytest-xdist, compile (or load) tidyplan's kernels once in the controlling process
+    before the workers start: on a cold numba cache each worker then loads them instead of
+    compiling the same kernels side by side. One process (``-n 0``) compiles as the tests go."""
+    if getattr(config, "workerinput", None) is not None or not getattr(config.option, "numprocesses", None):
+        return
+    if config.option.collectonly or os.environ.get("TIDYPLAN_TEST_NO_WARMUP"):
+        return
+    from tidyplan.study.warmup import warm_up
+
+    warm_up()
+
 
 DATA = Path(__file__).parent / "data"
 GOLDEN = DATA / "golden"
