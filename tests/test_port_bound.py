@@ -169,6 +169,53 @@ def test_exact_stage_through_scipy_agrees_with_highspy(monkeypatch):
     assert a.static_optimum == pytest.approx(b.static_optimum, rel=1e-9)
 
 
+def _assignment_mip(n: int = 6):
+    """A small assignment problem as a 0/1 MIP (enough work for HiGHS to run tasks): (its value, the
+    optimum by SciPy's assignment)."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.sparse import csr_matrix
+
+    import tidyplan.search.port_bound_exact as pbe
+
+    c = np.random.default_rng(0).random((n, n))
+    rows = [np.kron(np.eye(n)[i], np.ones(n)) for i in range(n)] + [np.kron(np.ones(n), np.eye(n)[i]) for i in range(n)]
+    value = pbe._milp(c.ravel(), csr_matrix(np.array(rows)), np.ones(2 * n), np.ones(2 * n), 10.0)[1]
+    r, k = linear_sum_assignment(c)
+    return value, float(c[r, k].sum())
+
+
+def _fork_child_mip(q):
+    q.put(_assignment_mip())
+
+
+def test_a_forked_worker_solves_a_mip_after_its_parent_did():
+    """HiGHS's MIP runs tasks on a process-wide thread pool; a child forked while it lived (tidyplan
+    run's worker pool, forked after the warm-up's LPs and MIPs) spun forever in its first MIP.
+    ``port_lp.highs_fork_safe`` stops the pool before every fork."""
+    import multiprocessing
+
+    pytest.importorskip("highspy")
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    (sc,) = tp.load_instances(GOLDEN / golden_ids()[5])
+    world = tp.World.from_scenario(sc)
+    ev, sm, opt, order = _setup(world)
+    assert certify(sm, order, exact=True).proven  # an LP and a MIP in this process
+    value, best = _assignment_mip()
+    assert value == pytest.approx(best)
+    ctx = multiprocessing.get_context("fork")
+    q = ctx.Queue()
+    child = ctx.Process(target=_fork_child_mip, args=(q,))
+    child.start()
+    child.join(120)  # a hang guard, not a timing: the MIP takes milliseconds
+    alive = child.is_alive()
+    if alive:
+        child.kill()
+    assert not alive, "the forked child hung in its MIP"
+    value, best = q.get(timeout=10)
+    assert value == pytest.approx(best)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_prove_mode_optimal_means_bound_meets_replay(seed):
     sc = tp.scenario_instances(tp.parse_scenario({

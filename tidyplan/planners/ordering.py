@@ -15,8 +15,9 @@ Under a seconds budget every timing decision is the budget's meter's (its clock 
 a cheap fallback plan comes first on large floors (a geometric order, planned with quick legs), the
 static port model is built only while it fits its share of the budget (else the search runs on
 octile distances), the search keeps a reserve for the final exact evaluation and the bound's
-second stage, and whatever was skipped is named in ``stats["budget"]["cut"]``. Every plan is the backtracked plan of its order;
-its replayed ``t_total`` equals ``stats["t_total"]``. See docs/ordering.md.
+second stage, and whatever was skipped is named in ``stats["budget"]["cut"]``. Every plan is the
+backtracked plan of its order; its replayed ``t_total`` equals ``stats["t_total"]``. See
+docs/ordering.md.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from tidyplan.search.port_lp import BoundResult, PortLP
+from tidyplan.search.port_lp import BoundResult, PortLP, highs_fork_safe
 from tidyplan.search.surrogate import tour_cost
 
 #: Relative gap at which the MIP stops (well inside the 1e-6 a proof needs).
@@ -84,6 +84,7 @@ def _milp(cost: np.ndarray, A, lo: np.ndarray, hi: np.ndarray, seconds: float):
         import highspy
     except ImportError:  # pragma: no cover - highspy is a dependency
         return _milp_scipy(cost, A, lo, hi, seconds)
+    highs_fork_safe()
     nc = len(cost)
     h = highspy.Highs()
     h.silent()

@@ -12,6 +12,7 @@ both import this module and it imports neither, so the bound's modules form no i
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
@@ -60,6 +61,23 @@ def port_graph(sm: StaticModel) -> PortGraph:
 
 
 # ----------------------------------------------------------------------------- LP back ends
+_FORK_SAFE = False
+
+
+def highs_fork_safe() -> None:
+    """Stop HiGHS's process-wide thread pool before every ``fork``, once registered: a child forked
+    while it lives inherits it without its threads, and its first MIP (which runs tasks on it)
+    spins forever (``tidyplan run``'s worker pool, forked after the warm-up solved LPs and MIPs).
+    The parent starts a new pool at its next solve."""
+    global _FORK_SAFE
+    if _FORK_SAFE or not hasattr(os, "register_at_fork"):
+        return
+    import highspy
+
+    os.register_at_fork(before=lambda: highspy.Highs.resetGlobalScheduler(True))
+    _FORK_SAFE = True
+
+
 class _HighsLP:
     """An LP kept in ``highspy``: rows and columns are added, each solve warm-starts."""
 
@@ -68,6 +86,7 @@ class _HighsLP:
     def __init__(self):
         import highspy
 
+        highs_fork_safe()
         self.h = highspy.Highs()
         self.h.silent()
         self.h.setOptionValue("output_flag", False)
