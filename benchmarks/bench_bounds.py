@@ -70,9 +70,10 @@ def defaults_table(seeds: int) -> None:
             lb = rec.lower_bound
             cert = "-" if rec.certified_gap is None else f"{100 * rec.certified_gap:8.3f}"
             floor = f"{size}x{size}/{n}" + ("/f" if furn else "")
+            rep = rec.stats["budget"]
             print(f"{floor:12} {seed:>4} {rec.t_total:10.1f} {'-' if lb is None else f'{lb:10.1f}':>10} "
                   f"{cert:>8} {100 * (rec.t_total / greedy.t_total - 1):11.2f} {rec.plan_s:6.2f} "
-                  f"{'y' if rec.stats['budget']['within'] else 'n':>4}  {'; '.join(rec.stats['budget']['cut']) or '-'}", flush=True)
+                  f"{'y' if rep['within'] else 'n':>4}  {'; '.join(rep['cut']) or '-'}", flush=True)
 
 
 def main() -> None:

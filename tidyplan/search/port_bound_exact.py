@@ -267,7 +267,8 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
                 method += "; exact stage: out of time"
                 break
             limit = max(0.01, 0.75 * left - 0.05)
-        x, z, dual, infeasible = _milp(cost, vstack(blocks, format="csr"), np.concatenate(lo), np.concatenate(hi), limit)
+        x, z, dual, infeasible = _milp(cost, vstack(blocks, format="csr"), np.concatenate(lo), np.concatenate(hi),
+                                       limit)
         if dual > -math.inf:
             raise_to(min(dual, ub_f, excluded))
         if x is None:
