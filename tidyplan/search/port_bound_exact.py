@@ -29,7 +29,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from tidyplan.search.port_lp import BoundResult, PortLP
+from tidyplan.search.port_lp import BoundResult, PortLP, highs_fork_safe
 from tidyplan.search.surrogate import tour_cost
 
 #: Relative gap at which the MIP stops (well inside the 1e-6 a proof needs).
@@ -84,6 +84,7 @@ def _milp(cost: np.ndarray, A, lo: np.ndarray, hi: np.ndarray, seconds: float):
         import highspy
     except ImportError:  # pragma: no cover - highspy is a dependency
         return _milp_scipy(cost, A, lo, hi, seconds)
+    highs_fork_safe()
     nc = len(cost)
     h = highspy.Highs()
     h.silent()
@@ -266,7 +267,8 @@ def exact_bound(lp: PortLP, res: BoundResult, sm, ub_order: Sequence[int], *, se
                 method += "; exact stage: out of time"
                 break
             limit = max(0.01, 0.75 * left - 0.05)
-        x, z, dual, infeasible = _milp(cost, vstack(blocks, format="csr"), np.concatenate(lo), np.concatenate(hi), limit)
+        x, z, dual, infeasible = _milp(cost, vstack(blocks, format="csr"), np.concatenate(lo), np.concatenate(hi),
+                                       limit)
         if dual > -math.inf:
             raise_to(min(dual, ub_f, excluded))
         if x is None:
