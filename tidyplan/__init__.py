@@ -53,6 +53,9 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("Result", "simulate"), "tidyplan.model.simulate"),
     **dict.fromkeys(("MapFrame", "MapInfo", "load_map_frame", "read_map_yaml"), "tidyplan.model.maps"),
     **dict.fromkeys(("World", "check_feasible", "feasibility_report"), "tidyplan.model.world"),
+    # fleets and baskets (SPEC 9, docs/fleets.md)
+    **dict.fromkeys(("Fleet", "RobotSpec"), "tidyplan.model.scenario"),
+    "FleetWorld": "tidyplan.fleet.world",
 }
 
 __all__ = [
@@ -72,6 +75,7 @@ __all__ = [
     "Result", "simulate",
     "MapFrame", "MapInfo", "load_map_frame", "read_map_yaml",
     "World", "check_feasible", "feasibility_report",
+    "Fleet", "RobotSpec", "FleetWorld",
     "__version__",
 ]
 
@@ -131,3 +135,5 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.model.simulate import Result, simulate  # noqa: F401
     from tidyplan.study.suite import prepare_study, run_study  # noqa: F401
     from tidyplan.model.world import World, check_feasible, feasibility_report  # noqa: F401
+    from tidyplan.model.scenario import Fleet, RobotSpec  # noqa: F401
+    from tidyplan.fleet.world import FleetWorld  # noqa: F401

@@ -2,8 +2,9 @@
 
 Random contract: episode ``k`` uses ``numpy.random.default_rng(seed + k)``; on that generator, in
 this order, the file's missing receptacle cells, the missing start, the object cells and each
-object's receptacle are drawn from the free cells; an infeasible draw is redrawn from the same
-generator. The same file and seed give the same instances on every machine.
+object's receptacle are drawn from the free cells, then a fleet's missing starts of robots 1..
+(SPEC 9: never on a cut cell of the free floor, nor is robot 0's); an infeasible draw is redrawn
+from the same generator. The same file and seed give the same instances on every machine.
 
 Free cells are an index array in row order (``y * W + x`` ascending), the same order and the same
 generator calls as a list of cells would give, so the draws are those of the documented contract;
@@ -21,7 +22,9 @@ import numpy as np
 
 import tidyplan.model.limits as L
 from tidyplan.errors import InfeasibleScenarioError, ScenarioError
-from tidyplan.model.scenario import Cell, ObjectSpec, Scenario, ScenarioFile, make_instance, explicit_instance, file_layout
+from tidyplan.model.cut_cells import is_cut_cell
+from tidyplan.model.scenario import (Cell, ObjectSpec, Scenario, ScenarioFile, explicit_instance, file_layout, fleet_starts,
+                                     make_instance, resolve_fleet)
 from tidyplan.model.world import World, check_feasible
 
 MAX_DRAWS = 1000
@@ -40,8 +43,20 @@ def _pick(free: np.ndarray, w: int, i) -> Cell:
     return (c % w, c // w)
 
 
+def _draw_start(rng: np.random.Generator, taken: np.ndarray, w: int, on_object: Optional[np.ndarray],
+                floor: Optional[np.ndarray]) -> Cell:
+    """One start drawn on a cell not ``taken`` (redrawn while on an explicit object or, with a
+    ``floor`` given (fleets, SPEC 9), on a cut cell of it)."""
+    free = np.flatnonzero(~taken)
+    start = _pick(free, w, rng.integers(len(free)))
+    while ((on_object is not None and on_object[start[1] * w + start[0]])
+           or (floor is not None and is_cut_cell(floor, w, len(taken) // w, start[1] * w + start[0]))):
+        start = _pick(free, w, rng.integers(len(free)))
+    return start
+
+
 def _draw(sf: ScenarioFile, rng: np.random.Generator, k: int, seed: int, base_taken: np.ndarray,
-          obstacles: tuple, on_object: Optional[np.ndarray]) -> Optional[Scenario]:
+          obstacles: tuple, on_object: Optional[np.ndarray], starts: list) -> Optional[Scenario]:
     w, _ = sf.size
     taken = base_taken.copy()
     if isinstance(sf.receptacles, dict):
@@ -50,19 +65,24 @@ def _draw(sf: ScenarioFile, rng: np.random.Generator, k: int, seed: int, base_ta
         free = np.flatnonzero(~taken)
         idx = rng.choice(len(free), size=len(sf.receptacles), replace=False)
         recs = [(name, _pick(free, w, i)) for name, i in zip(sf.receptacles, idx)]
-        if sf.robot.start is not None and tuple(sf.robot.start) in {c for _, c in recs}:
+        if starts[0] is not None and tuple(starts[0]) in {c for _, c in recs}:
             return None  # a receptacle drawn on the given start: an infeasible draw, redrawn
         for _, (x, y) in recs:
             taken[y * w + x] = True
-    start = sf.robot.start
+    floor = None
+    if sf.fleet is not None:  # SPEC 9: a drawn start is never a cut cell of the free floor
+        floor = ~base_taken
+        for _, (x, y) in recs:
+            floor[y * w + x] = False
+        for c in starts[1:]:
+            if c is not None:
+                taken[c[1] * w + c[0]] = True
+    start = starts[0]
     if start is None:
-        free = np.flatnonzero(~taken)
-        start = _pick(free, w, rng.integers(len(free)))
-        while on_object is not None and on_object[start[1] * w + start[0]]:
-            start = _pick(free, w, rng.integers(len(free)))  # on an explicit object: redraw
+        start = _draw_start(rng, taken, w, on_object, floor)
     taken[start[1] * w + start[0]] = True
     if sf.random is None:
-        return explicit_instance(sf, start, k, seed)
+        return explicit_instance(sf, start, k, seed, fleet=_fleet_of(sf, rng, starts, start, taken, w, on_object, floor))
     r = sf.random
     free = np.flatnonzero(~taken)
     idx = rng.choice(len(free), size=r.objects, replace=False)
@@ -71,7 +91,25 @@ def _draw(sf: ScenarioFile, rng: np.random.Generator, k: int, seed: int, base_ta
         ObjectSpec(_pick(free, w, i), "toss" if j < r.toss else "place", recs[int(q)][0], f"{'toss' if j < r.toss else 'place'}{j}")
         for j, (i, q) in enumerate(zip(idx, rec_ids))
     )
-    return make_instance(sf, start, recs, objs, k, seed, obstacles=obstacles)
+    for o in objs:
+        taken[o.cell[1] * w + o.cell[0]] = True
+    fleet = _fleet_of(sf, rng, starts, start, taken, w, None, floor)
+    return make_instance(sf, start, recs, objs, k, seed, obstacles=obstacles, fleet=fleet)
+
+
+def _fleet_of(sf: ScenarioFile, rng: np.random.Generator, starts: list, start0: Cell, taken: np.ndarray, w: int,
+              on_object: Optional[np.ndarray], floor: Optional[np.ndarray]):
+    """The fleet of a draw: robot 0 on ``start0``, the given starts, the missing ones drawn (in
+    robot order, after everything else of the episode) on cells nobody else holds."""
+    if sf.fleet is None:
+        return None
+    cells = [start0]
+    for c in starts[1:]:
+        if c is None:
+            c = _draw_start(rng, taken, w, on_object, floor)
+            taken[c[1] * w + c[0]] = True
+        cells.append(tuple(c))
+    return resolve_fleet(sf, cells)
 
 
 def _check_overrides(path: str, seed: Optional[int], episodes: Optional[int]) -> None:
@@ -102,10 +140,11 @@ def scenario_instances(
             except ScenarioError as exc:
                 raise as_sweep_error(exc, sub) from None
         return out
-    random = sf.random is not None or sf.robot.start is None or not isinstance(sf.receptacles, dict)
+    starts = [c for c, _ in fleet_starts(sf, path)]
+    random = sf.random is not None or any(c is None for c in starts) or not isinstance(sf.receptacles, dict)
     if not random:
-        sc = explicit_instance(sf, sf.robot.start, path=path)
-        check_feasible(World.from_scenario(sc), path)
+        sc = explicit_instance(sf, starts[0], path=path, fleet=resolve_fleet(sf, starts))
+        check_instance_feasible(sc, path)
         return [sc]
     base = seed if seed is not None else (sf.random.seed if sf.random is not None else 0)
     n_ep = episodes if episodes is not None else (sf.random.episodes if sf.random is not None else 1)
@@ -128,11 +167,11 @@ def scenario_instances(
     for k in range(n_ep):
         rng = np.random.default_rng(base + k)
         for _attempt in range(draws):
-            sc = _draw(sf, rng, k, base, base_taken, obstacles, on_object)
+            sc = _draw(sf, rng, k, base, base_taken, obstacles, on_object, starts)
             if sc is None:
                 continue
             try:
-                check_feasible(World.from_scenario(sc), path)
+                check_instance_feasible(sc, path)
             except InfeasibleScenarioError:
                 if sf.random is None and isinstance(sf.receptacles, dict):
                     raise  # nothing random but the start: the file itself is at fault
@@ -144,6 +183,16 @@ def scenario_instances(
                 path, "random", f"no feasible instance in {draws} draws for episode {k}; clear obstacles or use fewer objects"
             )
     return out
+
+
+def check_instance_feasible(sc: Scenario, path: str) -> None:
+    """SPEC 5 for one robot; for a fleet (SPEC 9) the same fixpoint with any robot doing any job."""
+    if sc.fleet is None:
+        check_feasible(World.from_scenario(sc), path)
+        return
+    from tidyplan.fleet.world import FleetWorld, check_fleet_feasible
+
+    check_fleet_feasible(FleetWorld.from_scenario(sc), path)
 
 
 def load_instances(path, *, seed: Optional[int] = None, episodes: Optional[int] = None,

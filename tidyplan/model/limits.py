@@ -46,6 +46,8 @@ CELL_M = (1e-3, 100.0)          # grid.cell_m, metres
 V_PEAK = (1e-3, 100.0)          # robot.v_peak, m/s
 MAX_HANDLING_S = 3_600.0        # robot.t_toss, robot.t_pick, seconds
 MAX_REACH = 100                 # robot.reach, Chebyshev cells
+MAX_ROBOTS = 1_000              # fleet.robots (SPEC 9)
+MAX_CAPACITY = MAX_OBJECTS      # robot.capacity, objects carried at once (SPEC 9)
 
 
 def vi_statuses(n_objects: int, n_place: int) -> int:

@@ -26,8 +26,10 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
     PrivateAttr,
+    Tag,
     ValidationError,
     field_validator,
     model_validator,
@@ -56,6 +58,31 @@ class ObjectSpec:
 
 
 @dataclass(frozen=True)
+class RobotSpec:
+    """One robot of a fleet (SPEC section 9): its start cell and its own speed, reach and basket
+    (``robot:``'s values unless its ``fleet.robots`` entry overrides them)."""
+
+    start: Cell
+    v_peak: float = 0.45
+    reach: int = 1
+    capacity: int = 1
+
+
+@dataclass(frozen=True)
+class Fleet:
+    """Several robots on one floor (SPEC section 9): every robot resolved, robot 0 first (its start
+    is the scenario's ``start``), the collision mode and the objective a record reports as t_total."""
+
+    robots: tuple[RobotSpec, ...]
+    collisions: Literal["avoid", "ignore"] = "avoid"
+    objective: Literal["makespan", "sum"] = "makespan"
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One concrete cleanup instance: the world of SPEC section 1 with every cell fixed.
 
@@ -81,6 +108,10 @@ class Scenario:
     mc_episodes: int = 1
     mc_seed: int = 0
     observe: Optional[Observe] = None  # None: every object is known from the start
+    #: objects the robot may carry at once (``robot.capacity``, SPEC 9); 1 is section 3 exactly
+    capacity: int = 1
+    #: several robots (``fleet:``, SPEC 9); None: the one robot of sections 1-8
+    fleet: Optional[Fleet] = None
     #: the map this floor was resampled from (tidyplan.model.maps.MapFrame): metres and pictures
     map_frame: Any = field(default=None, compare=False, repr=False)
 
@@ -94,6 +125,19 @@ class Scenario:
     @property
     def n_toss(self) -> int:
         return sum(o.primitive == "toss" for o in self.objects)
+
+    @property
+    def is_fleet(self) -> bool:
+        """Whether SPEC section 9 applies (a ``fleet:`` or a basket larger than one object): the
+        single-robot planners and ``simulate`` do not model it; ``tidyplan.fleet`` does."""
+        return self.fleet is not None or self.capacity != 1
+
+    @property
+    def robots(self) -> tuple[RobotSpec, ...]:
+        """Every robot, resolved: the fleet's, or the one robot of ``start`` and ``robot:``."""
+        if self.fleet is not None:
+            return self.fleet.robots
+        return (RobotSpec(self.start, self.v_peak, self.reach, self.capacity),)
 
     def receptacle_index(self, name: str) -> int:
         for i, (rname, _) in enumerate(self.receptacles):
@@ -191,6 +235,50 @@ class RobotModel(_Model):
     t_toss: Annotated[float, Float(0, L.MAX_HANDLING_S)] = 4.0
     t_pick: Annotated[float, Float(0, L.MAX_HANDLING_S)] = 2.5
     reach: Annotated[int, Int(1, L.MAX_REACH)] = 1
+    capacity: Annotated[int, Int(1, L.MAX_CAPACITY)] = 1
+
+
+class FleetRobotModel(_Model):
+    """One entry of ``fleet.robots`` as a list: its start and what it overrides of ``robot:``."""
+
+    start: Optional[CellField] = None
+    v_peak: Optional[Annotated[float, Float(0, L.V_PEAK[1], open_low=True), _at_least(L.V_PEAK[0])]] = None
+    reach: Optional[Annotated[int, Int(1, L.MAX_REACH)]] = None
+    capacity: Optional[Annotated[int, Int(1, L.MAX_CAPACITY)]] = None
+
+
+def _robots(value: Any) -> Any:
+    """``fleet.robots``: a count or a list of entries, each checked here so that one message says
+    what is wrong (not one per branch of the union)."""
+    if _is_int(value) and 1 <= value <= L.MAX_ROBOTS:
+        return value
+    if isinstance(value, list) and 1 <= len(value) <= L.MAX_ROBOTS:
+        return value
+    raise ValueError(f"expected a number of robots in 1..{L.MAX_ROBOTS} or a list of 1..{L.MAX_ROBOTS} entries "
+                     f"{{start: [x, y], v_peak, reach, capacity}}, got {L.quote(value)}")
+
+
+def _robots_branch(value: Any) -> str:
+    return "count" if _is_int(value) else "list"
+
+
+class FleetModel(_Model):
+    """Several robots on one floor (SPEC section 9, docs/fleets.md)."""
+
+    robots: Optional[Annotated[Union[Annotated[int, Tag("count")], Annotated[list[FleetRobotModel], Tag("list")]],
+                               Discriminator(_robots_branch), BeforeValidator(_robots)]] = None
+    starts: Optional[list[CellField]] = Field(None, min_length=1, max_length=L.MAX_ROBOTS)
+    collisions: Literal["avoid", "ignore"] = "avoid"
+    objective: Literal["makespan", "sum"] = "makespan"
+
+    @property
+    def n_robots(self) -> int:
+        """How many robots: the count, the list's length, or (neither given) one per start."""
+        if isinstance(self.robots, list):
+            return len(self.robots)
+        if self.robots is not None:
+            return self.robots
+        return len(self.starts) if self.starts is not None else 1
 
 
 class ObjectModel(_Model):
@@ -257,6 +345,7 @@ EMPTY_BUDGET = ("an empty budget sets no limit; give seconds and/or iterations (
 MODELS: dict[str, type] = {
     "grid": GridModel, "robot": RobotModel, "objects": ObjectModel, "random": RandomModel, "sweep": SweepModel,
     "dynamics": DynamicsModel, "observe": ObserveModel, "budget": BudgetModel, "budgets": BudgetModel,
+    "fleet": FleetModel, "robots": FleetRobotModel,
 }
 
 
@@ -393,6 +482,7 @@ class ScenarioFile(_Model):
     sweep: Optional[SweepModel] = None
     dynamics: Optional[DynamicsModel] = None
     observe: Optional[ObserveModel] = None
+    fleet: Optional[FleetModel] = None
     planners: Optional[list[Annotated[PlannerSpec, BeforeValidator(_planner)]]] = Field(None, max_length=L.MAX_PLANNERS)
     _frame: Any = PrivateAttr(default=None)  # the MapFrame of grid.map (None without a map)
 
@@ -509,7 +599,8 @@ class Layout:
 
 # ----------------------------------------------------------------------------- Scenario validation
 _SCENARIO_FIELDS = {("grid", "size"): "width/height", ("grid", "cell_m"): "cell_m", ("robot", "v_peak"): "v_peak",
-                    ("robot", "t_toss"): "t_toss", ("robot", "t_pick"): "t_pick", ("robot", "reach"): "reach"}
+                    ("robot", "t_toss"): "t_toss", ("robot", "t_pick"): "t_pick", ("robot", "reach"): "reach",
+                    ("robot", "capacity"): "capacity"}
 
 
 def _scenario_where(sc: Any) -> str:
@@ -524,7 +615,7 @@ def validate_scenario(sc: Scenario) -> None:
         raise ScenarioError(where, "name", f"expected a string of at most {L.MAX_STRING} characters, got {L.quote(sc.name)}")
     for model, key, data in ((GridModel, "grid", {"size": [sc.width, sc.height], "cell_m": sc.cell_m}),
                              (RobotModel, "robot", {"v_peak": sc.v_peak, "t_toss": sc.t_toss, "t_pick": sc.t_pick,
-                                                    "reach": sc.reach})):
+                                                    "reach": sc.reach, "capacity": sc.capacity})):
         try:
             model.model_validate(data)
         except ValidationError as err:
@@ -582,6 +673,38 @@ def validate_scenario(sc: Scenario) -> None:
         if not (isinstance(o.name, str) and len(o.name) <= L.MAX_STRING):
             raise ScenarioError(where, f"{fld}.name", f"expected a string of at most {L.MAX_STRING} characters, got {L.quote(o.name)}")
         lay.claim(_scenario_cell(o.cell, where, f"{fld}.cell"), f"{fld}.cell")
+    _validate_fleet(sc, where, lay)
+
+
+def _validate_fleet(sc: Scenario, where: str, lay: Layout) -> None:
+    """A concrete ``Fleet``: resolved robots with valid fields, robot 0 on ``start``, every other
+    start on its own free cell (``lay`` holds every item of the instance)."""
+    fl = sc.fleet
+    if fl is None:
+        return
+    if not isinstance(fl, Fleet):
+        raise ScenarioError(where, "fleet", f"expected a tidyplan Fleet or None, got {L.quote(fl)}")
+    if not isinstance(fl.robots, tuple) or not 1 <= len(fl.robots) <= L.MAX_ROBOTS:
+        raise ScenarioError(where, "fleet.robots", f"expected a tuple of 1..{L.MAX_ROBOTS} RobotSpec, got {L.quote(fl.robots)}")
+    for fld, v, allowed in (("collisions", fl.collisions, ("avoid", "ignore")), ("objective", fl.objective, ("makespan", "sum"))):
+        if v not in allowed:
+            raise ScenarioError(where, f"fleet.{fld}", f"expected {' or '.join(map(repr, allowed))}, got {L.quote(v)}")
+    for r, rb in enumerate(fl.robots):
+        fld = f"fleet.robots[{r}]"
+        if not isinstance(rb, RobotSpec):
+            raise ScenarioError(where, fld, f"expected a RobotSpec, got {L.quote(rb)}")
+        try:
+            FleetRobotModel.model_validate({"start": rb.start, "v_peak": rb.v_peak, "reach": rb.reach,
+                                            "capacity": rb.capacity})
+        except ValidationError as err:
+            e = err.errors(include_url=False)[0]
+            raise ScenarioError(where, f"{fld}.{e['loc'][0]}", _error_text(e)) from None
+        if r == 0:
+            if tuple(rb.start) != tuple(sc.start):
+                raise ScenarioError(where, f"{fld}.start", f"robot 0 starts at {list(rb.start)} but the scenario's start "
+                                                           f"is {list(sc.start)}; robot 0 starts on start")
+            continue
+        lay.claim(tuple(rb.start), f"{fld}.start")
 
 
 def _validate_observe(sc: Scenario, where: str) -> None:
@@ -889,6 +1012,7 @@ def file_layout(sf: ScenarioFile, path: str) -> Layout:
 
 def check_semantics(sf: ScenarioFile, path: str) -> None:
     """Cross-field rules pydantic cannot express per field: bounds, distinct cells, names, counts."""
+    _check_fleet_modes(sf, path)
     if sf.sweep is not None:
         if sf.map_frame is not None:
             raise ScenarioError(path, "sweep", "a sweep changes the grid size, a map fixes it; remove grid.map or sweep:")
@@ -926,6 +1050,11 @@ def check_semantics(sf: ScenarioFile, path: str) -> None:
         if sf.robot.start is None and lay.n_free < 1:
             raise ScenarioError(path, "robot.start", f"no free cell is left for the robot on the {lay.w}x{lay.h} grid; "
                                                      f"give a larger grid.size or fewer items")
+    n_drawn_starts = _check_fleet_starts(sf, path, lay)
+    if sf.objects is not None and n_drawn_starts > lay.n_free:
+        raise ScenarioError(path, "fleet.robots", f"{n_drawn_starts} robot start(s) to draw, but the {lay.w}x{lay.h} "
+                                                  f"grid has only {max(0, lay.n_free)} free cell(s) left; give fewer "
+                                                  f"robots or a larger grid.size")
     if sf.random is not None:
         r = sf.random
         if r.toss > r.objects:
@@ -933,18 +1062,90 @@ def check_semantics(sf: ScenarioFile, path: str) -> None:
         if r.seed + r.episodes - 1 > L.MAX_SEED:
             raise ScenarioError(path, "random.seed", f"seed + episodes - 1 must be at most {L.MAX_SEED}; use a smaller seed")
         drawn = (0 if isinstance(sf.receptacles, dict) else len(names)) + (1 if sf.robot.start is None else 0)
-        need = r.objects + drawn
+        extra_starts = n_drawn_starts - (1 if sf.robot.start is None and n_drawn_starts else 0)
+        need = r.objects + drawn + extra_starts
         if need > lay.n_free:
             parts = ([f"{len(names)} receptacle(s)"] if not isinstance(sf.receptacles, dict) else []) + (
-                ["the robot start"] if sf.robot.start is None else [])
+                ["the robot start"] if sf.robot.start is None else []) + (
+                [f"{extra_starts} more robot start(s)"] if extra_starts else [])
             what = f"{r.objects} object(s)" + (" plus " + " and ".join(parts) if parts else "")
             raise ScenarioError(path, "random.objects", f"{what} need {need} free cell(s), but the {lay.w}x{lay.h} grid "
                                                         f"has only {max(0, lay.n_free)} left after obstacles and fixed "
                                                         f"items; use a larger grid.size or fewer objects")
 
 
+def _check_fleet_modes(sf: ScenarioFile, path: str) -> None:
+    """SPEC 9 is built for fully observed, noise-free, fixed-size floors so far: refuse the rest."""
+    fld = "fleet" if sf.fleet is not None else "robot.capacity" if sf.robot.capacity != 1 else None
+    if fld is None:
+        return
+    for other, given in (("sweep", sf.sweep), ("observe", sf.observe), ("dynamics", sf.dynamics)):
+        if given is not None:
+            raise ScenarioError(path, fld, f"{fld} (SPEC 9) with {other}: is not supported yet; remove {fld} or "
+                                           f"{other}:")
+
+
+def fleet_starts(sf: ScenarioFile, path: str) -> list[tuple[Optional[Cell], str]]:
+    """Each robot's given start and the field that gives it (``(None, field)`` where it is drawn):
+    ``fleet.robots[r].start``, else ``fleet.starts[r]``, else, for robot 0, ``robot.start``. A start
+    given twice, or a ``starts`` list of the wrong length, is refused. Without ``fleet:``: robot 0."""
+    fl = sf.fleet
+    if fl is None:
+        return [(sf.robot.start, "robot.start")]
+    k = fl.n_robots
+    if fl.starts is not None and len(fl.starts) != k:
+        raise ScenarioError(path, "fleet.starts", f"{len(fl.starts)} start(s) for {k} robot(s); give one start per "
+                                                  f"robot, or leave starts out to draw them")
+    out: list[tuple[Optional[Cell], str]] = []
+    for r in range(k):
+        own = fl.robots[r].start if isinstance(fl.robots, list) else None
+        listed = fl.starts[r] if fl.starts is not None else None
+        if own is not None and listed is not None:
+            raise ScenarioError(path, f"fleet.robots[{r}].start", f"robot {r}'s start is also given by "
+                                                                  f"fleet.starts[{r}]; give it once")
+        if own is not None:
+            out.append((own, f"fleet.robots[{r}].start"))
+        elif listed is not None:
+            out.append((listed, f"fleet.starts[{r}]"))
+        else:
+            out.append((None, f"fleet.robots[{r}].start" if isinstance(fl.robots, list) else f"fleet.starts[{r}]"))
+    if sf.robot.start is not None:
+        given, fld = out[0]
+        if given is not None and tuple(given) != tuple(sf.robot.start):
+            raise ScenarioError(path, fld, f"robot 0 starts at {list(given)} here but at {list(sf.robot.start)} by "
+                                           f"robot.start; give robot 0's start once")
+        out[0] = (sf.robot.start, "robot.start")
+    return out
+
+
+def _check_fleet_starts(sf: ScenarioFile, path: str, lay: Layout) -> int:
+    """Claim every given start of a fleet on ``lay`` (inside the grid, on a free cell, distinct from
+    every item and every other start); return how many starts are left to draw."""
+    starts = fleet_starts(sf, path)
+    for c, fld in starts[1:] if sf.fleet is not None else ():
+        if c is not None:
+            lay.claim(c, fld)
+    if starts[0][0] is not None and starts[0][1] != "robot.start":
+        lay.claim(starts[0][0], starts[0][1])  # robot.start was claimed with the fixed cells already
+    return sum(c is None for c, _ in starts)
+
+
+def resolve_fleet(sf: ScenarioFile, starts: list[Cell]) -> Optional[Fleet]:
+    """The concrete ``Fleet`` of a file with every start fixed (None without ``fleet:``)."""
+    fl = sf.fleet
+    if fl is None:
+        return None
+    rb = sf.robot
+    entries = fl.robots if isinstance(fl.robots, list) else [FleetRobotModel()] * fl.n_robots
+    robots = tuple(RobotSpec(tuple(c), e.v_peak if e.v_peak is not None else rb.v_peak,
+                             e.reach if e.reach is not None else rb.reach,
+                             e.capacity if e.capacity is not None else rb.capacity)
+                   for c, e in zip(starts, entries))
+    return Fleet(robots, fl.collisions, fl.objective)
+
+
 def explicit_instance(sf: ScenarioFile, start: Cell, episode: int = 0, seed: Optional[int] = None,
-                      path: str = "<scenario>") -> Scenario:
+                      path: str = "<scenario>", fleet: Optional[Fleet] = None) -> Scenario:
     """The concrete instance of a file with an explicit objects list and receptacle cells."""
     if sf.objects is None or not isinstance(sf.receptacles, dict):
         raise ScenarioError(path, "objects", "expected an explicit objects: list with receptacles given as "
@@ -952,11 +1153,11 @@ def explicit_instance(sf: ScenarioFile, start: Cell, episode: int = 0, seed: Opt
     objs = tuple(
         ObjectSpec(o.at, o.primitive, o.receptacle, o.name or f"{o.primitive}{i}") for i, o in enumerate(sf.objects)
     )
-    return make_instance(sf, start, tuple(sf.receptacles.items()), objs, episode, seed)
+    return make_instance(sf, start, tuple(sf.receptacles.items()), objs, episode, seed, fleet=fleet)
 
 
 def make_instance(sf: ScenarioFile, start: Cell, recs, objs, episode: int, seed: Optional[int],
-              obstacles: Optional[tuple] = None) -> Scenario:
+              obstacles: Optional[tuple] = None, fleet: Optional[Fleet] = None) -> Scenario:
     w, h = sf.size
     r = sf.robot
     d = sf.dynamics
@@ -981,4 +1182,6 @@ def make_instance(sf: ScenarioFile, start: Cell, recs, objs, episode: int, seed:
         mc_seed=d.seed if d is not None else 0,
         observe=None if sf.observe is None else Observe(sf.observe.radius, sf.observe.occlusion, sf.observe.count_known),
         map_frame=sf.map_frame,
+        capacity=r.capacity,
+        fleet=fleet,
     )

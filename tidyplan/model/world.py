@@ -152,32 +152,35 @@ def _component(world: World, enterable: np.ndarray, start: int) -> np.ndarray:
     return reachable_mask(enterable, world.width, world.height, start)
 
 
-def feasibility_report(world: World) -> tuple[list[int], list[int]]:
+def feasibility_report(world: World, robots: Optional[list] = None) -> tuple[list[int], list[int]]:
     """Run the SPEC section 5 fixpoint; return (objects never done, receptacles never reached).
 
     Doing an object only ever frees cells, so the set of objects that can be done is the same in
     whatever order they are done: each round floods the floor once and does every object it can
-    (a second flood only for a place object whose receptacle needs that object lifted first)."""
+    (a second flood only for a place object whose receptacle needs that object lifted first).
+    ``robots``: one World per robot of a fleet (its start and reach; SPEC 9: any robot may do any
+    job); default the world's one robot."""
     on_floor = np.ones(world.n_objects, dtype=np.bool_)
     while on_floor.any():
-        ent = world.enterable(on_floor)
-        comp = _component(world, ent, world.start)
-        done = []
-        for i in np.flatnonzero(on_floor):
-            if not comp[world.reach_cells(int(world.obj_cell[i]), ent)].any():
-                continue
-            rec = int(world.rec_cell[world.obj_rec[i]])
-            if world.obj_toss[i] or comp[world.reach_cells(rec, ent)].any():
-                done.append(i)
-                continue
-            lifted = on_floor.copy()
-            lifted[i] = False
-            ent2 = world.enterable(lifted)
-            if _component(world, ent2, world.start)[world.reach_cells(rec, ent2)].any():
-                done.append(i)
-        if not done:
+        done = np.zeros(world.n_objects, dtype=np.bool_)
+        for rw in robots if robots is not None else [world]:
+            ent = rw.enterable(on_floor)
+            comp = _component(rw, ent, rw.start)
+            for i in np.flatnonzero(on_floor):
+                if done[i] or not comp[rw.reach_cells(int(rw.obj_cell[i]), ent)].any():
+                    continue
+                rec = int(rw.rec_cell[rw.obj_rec[i]])
+                if rw.obj_toss[i] or comp[rw.reach_cells(rec, ent)].any():
+                    done[i] = True
+                    continue
+                lifted = on_floor.copy()
+                lifted[i] = False
+                ent2 = rw.enterable(lifted)
+                if _component(rw, ent2, rw.start)[rw.reach_cells(rec, ent2)].any():
+                    done[i] = True
+        if not done.any():
             break
-        on_floor[np.asarray(done, dtype=np.int64)] = False
+        on_floor[done] = False
     stuck = [int(i) for i in np.flatnonzero(on_floor)]
     # A receptacle is to blame when a stuck place object could be reached but its receptacle not.
     bad_recs: set[int] = set()
@@ -192,9 +195,10 @@ def feasibility_report(world: World) -> tuple[list[int], list[int]]:
     return stuck, sorted(bad_recs)
 
 
-def check_feasible(world: World, path: str = "<scenario>") -> None:
-    """Raise ``InfeasibleScenarioError`` naming what can never be reached."""
-    stuck, recs = feasibility_report(world)
+def check_feasible(world: World, path: str = "<scenario>", robots: Optional[list] = None) -> None:
+    """Raise ``InfeasibleScenarioError`` naming what can never be reached (``robots``: as for
+    ``feasibility_report``)."""
+    stuck, recs = feasibility_report(world, robots)
     if not stuck:
         return
     sc = world.scenario

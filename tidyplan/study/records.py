@@ -26,6 +26,9 @@ def scenario_hash(sc: Scenario) -> str:
     d.pop("map_frame", None)  # a map's cells are in obstacles; its frame only places them in metres
     if d.get("observe") is None:
         d.pop("observe", None)  # fully observed instances keep the hashes they had before observe:
+    if d.get("fleet") is None and d.get("capacity") == 1:
+        d.pop("fleet", None)  # one robot with one gripper (SPEC 1-8) keeps the hashes it had before fleets
+        d.pop("capacity", None)
     blob = json.dumps(d, sort_keys=True, default=list).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 

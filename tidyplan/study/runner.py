@@ -120,6 +120,8 @@ def _execute(task: RunTask, base: dict) -> Record:
     sc = task.scenario
     planner = make_planner(task.planner, **task.params)
     budget = budget_from_spec(task.budget)
+    if sc.is_fleet:
+        raise PlannerRefusedError(fleet_refusal(task.label))
     world = World.from_scenario(sc)
     if sc.observe is not None:
         return execute_observe(task, planner, budget, world, base)
@@ -137,6 +139,12 @@ def _execute(task: RunTask, base: dict) -> Record:
                  n_actions=res.n_actions, stats=jsonable(stats), **certificate(plan, res.t_total))
     rec.plan_actions = [int(a) for a in plan.actions]  # not a record field: run --out writes it as a plan file
     return rec
+
+
+def fleet_refusal(label: str) -> str:
+    """Why a single-robot planner does not run a SPEC 9 instance (fleet: or robot.capacity)."""
+    return (f"planner {label!r} plans for one robot carrying one object; this instance has fleet: or "
+            f"robot.capacity > 1 (SPEC 9), which no planner supports yet (docs/fleets.md)")
 
 
 def certificate(plan, t_total: float) -> dict:
