@@ -3,8 +3,9 @@
 Every ``import`` / ``from ... import`` statement is read with ``ast``, function-level (lazy) ones
 included, relative ones resolved. Two rules:
 
-- nothing in ``tidyplan/model/`` or ``tidyplan/search/`` imports ``tidyplan/planners/`` (not even
-  under ``if TYPE_CHECKING:``): the problem and the shared machinery sit below the planners;
+- nothing in ``tidyplan/model/``, ``tidyplan/search/`` or ``tidyplan/fleet/`` (the fleet's model
+  and judge) imports ``tidyplan/planners/`` (not even under ``if TYPE_CHECKING:``): the problem
+  and the shared machinery sit below the planners;
 - the package's import graph has no cycle. Imports under ``if TYPE_CHECKING:`` never run, so they
   are not edges of this graph (they are how a module names a type of a layer above without
   importing it); a package's implicit import of its own ``__init__`` is not an edge either.
@@ -146,7 +147,7 @@ def _cycle_in(comp: set[str], edges: dict[str, list[tuple[str, int]]]) -> str:
 
 def test_model_and_search_never_import_planners():
     bad = [f"{m} (line {line}) imports {t}"
-           for m in sorted(MODULES) if m.startswith(("tidyplan.model", "tidyplan.search"))
+           for m in sorted(MODULES) if m.startswith(("tidyplan.model", "tidyplan.search", "tidyplan.fleet"))
            for t, line in imports_of(m, type_checking=True) if t.startswith("tidyplan.planners")]
     assert not bad, "layers that point up:\n" + "\n".join(bad)
 

@@ -56,6 +56,8 @@ _LAZY: dict[str, str] = {
     # fleets and baskets (SPEC 9, docs/fleets.md)
     **dict.fromkeys(("Fleet", "RobotSpec"), "tidyplan.model.scenario"),
     "FleetWorld": "tidyplan.fleet.world",
+    **dict.fromkeys(("FleetPlan", "Place", "Wait"), "tidyplan.fleet.plan"),
+    "FleetPlanError": "tidyplan.errors",
 }
 
 __all__ = [
@@ -75,7 +77,7 @@ __all__ = [
     "Result", "simulate",
     "MapFrame", "MapInfo", "load_map_frame", "read_map_yaml",
     "World", "check_feasible", "feasibility_report",
-    "Fleet", "RobotSpec", "FleetWorld",
+    "Fleet", "RobotSpec", "FleetWorld", "FleetPlan", "Place", "Wait", "FleetPlanError",
     "__version__",
 ]
 
@@ -137,3 +139,5 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.model.world import World, check_feasible, feasibility_report  # noqa: F401
     from tidyplan.model.scenario import Fleet, RobotSpec  # noqa: F401
     from tidyplan.fleet.world import FleetWorld  # noqa: F401
+    from tidyplan.fleet.plan import FleetPlan, Place, Wait  # noqa: F401
+    from tidyplan.errors import FleetPlanError  # noqa: F401

@@ -36,6 +36,28 @@ class InvalidPlanError(TidyplanError):
         super().__init__(f"invalid plan{who}: step {step} ({action}): {reason}")
 
 
+class FleetPlanError(InvalidPlanError):
+    """The fleet judge (SPEC 9, ``tidyplan.fleet.judge``) rejected a plan, or a fleet plan is not
+    well formed: the first violation, with the robot, its action index (``step``), the time it
+    happens (None for a malformed plan), the cells involved and the kind (``collision at a vertex``,
+    ``swap``, ``diagonal crossing``, ``over capacity``, ...). ``robot`` is None for the plan as a
+    whole (wrong number of action lists, objects left when every list has ended)."""
+
+    def __init__(self, robot: "int | None", step: int, action: str, reason: str, time: "float | None" = None,
+                 cells: tuple = (), kind: str = "", planner: str = ""):
+        self.step = step
+        self.action = action
+        self.reason = reason
+        self.robot = robot
+        self.time = time
+        self.cells = tuple(cells)
+        self.kind = kind
+        who = f" from planner {planner!r}" if planner else ""
+        at = f"robot {robot}, step {step} ({action})" if robot is not None else f"{action}"
+        when = f" at t={time:.6f} s" if time is not None else ""
+        TidyplanError.__init__(self, f"invalid fleet plan{who}: {at}{when}: {reason}")
+
+
 class PlannerRefusedError(TidyplanError):
     """A planner declines an instance up front (e.g. value iteration that would not fit in memory)."""
 
