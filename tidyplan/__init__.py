@@ -58,6 +58,7 @@ _LAZY: dict[str, str] = {
     "FleetWorld": "tidyplan.fleet.world",
     **dict.fromkeys(("FleetPlan", "Place", "Wait"), "tidyplan.fleet.plan"),
     "FleetPlanError": "tidyplan.errors",
+    **dict.fromkeys(("FleetResult", "judge"), "tidyplan.fleet.judge"),
 }
 
 __all__ = [
@@ -78,6 +79,7 @@ __all__ = [
     "MapFrame", "MapInfo", "load_map_frame", "read_map_yaml",
     "World", "check_feasible", "feasibility_report",
     "Fleet", "RobotSpec", "FleetWorld", "FleetPlan", "Place", "Wait", "FleetPlanError",
+    "FleetResult", "judge",
     "__version__",
 ]
 
@@ -141,3 +143,4 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.fleet.world import FleetWorld  # noqa: F401
     from tidyplan.fleet.plan import FleetPlan, Place, Wait  # noqa: F401
     from tidyplan.errors import FleetPlanError  # noqa: F401
+    from tidyplan.fleet.judge import FleetResult, judge  # noqa: F401
