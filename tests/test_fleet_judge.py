@@ -458,3 +458,12 @@ def test_judge_agrees_with_a_brute_force_reference_on_tiny_floors():
         assert mine == ref, (case, plan, got.violation)
         outcomes[ref[0]] = outcomes.get(ref[0], 0) + 1
     assert outcomes.get("valid", 0) >= 10 and outcomes.get("invalid", 0) >= 30, outcomes
+
+
+def test_the_judge_imports_no_planner_or_simulator_code():
+    """Independent of the planners' code (and of the MDP and ``simulate``): it imports only the
+    plan format, the fleet's world and the errors."""
+    from test_layers import imports_of
+
+    assert {t for t, _ in imports_of("tidyplan.fleet.judge", type_checking=True)} == {
+        "tidyplan.errors", "tidyplan.fleet.plan", "tidyplan.fleet.world"}

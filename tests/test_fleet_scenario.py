@@ -203,8 +203,9 @@ def test_scenario_built_in_code_is_checked_like_a_file():
 
 def test_single_robot_planners_refuse_a_fleet(write_yaml, capsys):
     p = write_yaml(BASE + "fleet: {robots: 2}\n")
-    assert main(["run", str(p), "--json"]) == 0
+    assert main(["run", str(p), "--json", "--planner", "ordering"]) == 0
     import json
 
-    (rec,) = json.loads(capsys.readouterr().out)
+    recs = json.loads(capsys.readouterr().out)
+    (rec,) = [r for r in recs if r["planner"] == "ordering"]
     assert rec["valid"] is False and rec["t_total"] is None and "SPEC 9" in rec["refused"]

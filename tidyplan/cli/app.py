@@ -755,6 +755,7 @@ def _cmd_run(args, console: Console, err: Console) -> int:
             for r in records:
                 if r.refused:
                     console.print(f"[yellow]refused[/yellow] {escape(f'{r.planner} on {r.scenario} episode {r.episode}: {r.refused}')}")
+            _print_fleet_lines(console, records)
         _print_failures(err, records)
         if store is not None:
             from tidyplan.study.runner import enrich
@@ -772,6 +773,17 @@ def _cmd_run(args, console: Console, err: Console) -> int:
                 err.print(f"plans: {len(plans) // 2} run(s) as timed steps in metres (JSON, CSV) in "
                           f"{Path(store.dir) / 'plans'}", markup=False, highlight=False, soft_wrap=True)
         return 0
+
+
+def _print_fleet_lines(console: Console, records) -> None:
+    """One line per fleet run (SPEC 9): makespan, t_sum (t_total above is the objective) and each
+    robot's finish time and objects done."""
+    for r in records:
+        if r.makespan is None or not r.robots:
+            continue
+        per = ", ".join(f"{d['finish']:.2f} s/{d['objects']}" for d in r.robots)
+        console.print(f"fleet {r.scenario} episode {r.episode}, {r.planner}: makespan {r.makespan:.2f} s, t_sum "
+                      f"{r.t_sum:.2f} s; robots' finish/objects: {per}", markup=False, highlight=False, soft_wrap=True)
 
 
 def _cmd_warmup(args, console: Console) -> int:

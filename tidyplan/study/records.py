@@ -84,6 +84,9 @@ class Record:
     planner_name: str = ""                  # the planner run (registry name or module:Class); "" = ``planner``
     params: dict = field(default_factory=dict)  # its parameters from the scenario file
     map: Optional[dict] = None  # on a robot's map: its frame (origin, cell_m) and the start in metres
+    makespan: Optional[float] = None  # fleets (SPEC 9): when the last object is done (s)
+    t_sum: Optional[float] = None     # fleets: the sum over robots of each one's finish time (s)
+    robots: Optional[list] = None     # fleets: per robot {finish, t_travel, t_handling, t_wait, path_length_m, objects}
 
     @property
     def key(self) -> tuple:
@@ -142,7 +145,7 @@ def ci95(x: np.ndarray) -> Optional[float]:
 _REQUIRED = ("scenario", "episode", "planner", "t_total", "t_travel", "t_handling", "plan_s", "optimal", "valid",
              "scenario_hash", "budget_label")
 _NUMBER_OR_NULL = ("t_total", "t_travel", "t_handling", "path_length_m", "clairvoyant", "regret", "lower_bound",
-                   "certified_gap")
+                   "certified_gap", "makespan", "t_sum")
 _STR = ("scenario", "planner", "budget_label", "scenario_hash", "file", "tidyplan_version", "planner_name")
 _STR_OR_NULL = ("refused", "bound_method", "failure", "failure_kind")
 _INT = ("episode", "n_objects", "n_toss", "n_actions")
@@ -221,6 +224,10 @@ def record_from_json(d: Any) -> Record:
             expect(k, isinstance(d[k], dict), "an object")
     if "budget" in d:
         expect("budget", d["budget"] is None or isinstance(d["budget"], dict), "an object or null")
+    if "robots" in d:
+        expect("robots", d["robots"] is None or (isinstance(d["robots"], list)
+                                                 and all(isinstance(v, dict) for v in d["robots"])),
+               "a list of objects or null")
     if "grid" in d:
         expect("grid", isinstance(d["grid"], list) and all(_is_int(v) for v in d["grid"]), "a list of integers")
     if d["valid"] and d["t_total"] is None:

@@ -24,6 +24,7 @@ from tidyplan.planners.specs import check_planner_labels
 from tidyplan.model.simulate import simulate
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, grace_seconds, make_planner
+from tidyplan.planners.greedy import GreedyPlanner
 from tidyplan.study.closed_loop import controller_for, run_episode
 from tidyplan.study.export import map_record
 from tidyplan.study.failures import failed_record
@@ -121,7 +122,9 @@ def _execute(task: RunTask, base: dict) -> Record:
     planner = make_planner(task.planner, **task.params)
     budget = budget_from_spec(task.budget)
     if sc.is_fleet:
-        raise PlannerRefusedError(fleet_refusal(task.label))
+        if type(planner) is not GreedyPlanner:  # the fleet baseline is greedy's rule (SPEC 9)
+            raise PlannerRefusedError(fleet_refusal(task.label))
+        return _execute_fleet(task, base)
     world = World.from_scenario(sc)
     if sc.observe is not None:
         return execute_observe(task, planner, budget, world, base)
@@ -144,7 +147,29 @@ def _execute(task: RunTask, base: dict) -> Record:
 def fleet_refusal(label: str) -> str:
     """Why a single-robot planner does not run a SPEC 9 instance (fleet: or robot.capacity)."""
     return (f"planner {label!r} plans for one robot carrying one object; this instance has fleet: or "
-            f"robot.capacity > 1 (SPEC 9), which no planner supports yet (docs/fleets.md)")
+            f"robot.capacity > 1 (SPEC 9), which only greedy (the fleet baseline) supports so far (docs/fleets.md)")
+
+
+def _execute_fleet(task: RunTask, base: dict) -> Record:
+    """A SPEC 9 instance with the fleet baseline, judged by the fleet judge: ``t_total`` is the
+    objective (makespan or t_sum); ``t_travel``, ``t_handling``, ``path_length_m`` and
+    ``n_actions`` are summed over the robots; ``makespan``, ``t_sum`` and ``robots`` as judged."""
+    from tidyplan.fleet.baseline import fleet_baseline
+    from tidyplan.fleet.judge import judge
+    from tidyplan.fleet.world import FleetWorld
+
+    fw = FleetWorld.from_scenario(task.scenario)
+    t0 = time.perf_counter()
+    plan = fleet_baseline(fw, who=task.label)
+    plan_s = time.perf_counter() - t0
+    res = judge(fw, plan, planner=task.label)  # raises on an invalid plan: a planner bug
+    robots = [dict(finish=r.finish, t_travel=r.t_travel, t_handling=r.t_handling, t_wait=r.t_wait,
+                   path_length_m=r.path_length_m, objects=r.objects, n_actions=r.n_actions) for r in res.robots]
+    return Record(**base, t_total=res.t_total, t_travel=sum(r.t_travel for r in res.robots),
+                  t_handling=sum(r.t_handling for r in res.robots), plan_s=plan_s, optimal=False, valid=True,
+                  path_length_m=sum(r.path_length_m for r in res.robots), n_actions=sum(r.n_actions for r in res.robots),
+                  stats={"objective": res.objective, "collisions": fw.collisions}, makespan=res.makespan,
+                  t_sum=res.t_sum, robots=robots)
 
 
 def certificate(plan, t_total: float) -> dict:

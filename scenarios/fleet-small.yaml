@@ -1,0 +1,14 @@
+# Three robots with baskets of two on a small furnished floor (SPEC 9, docs/fleets.md).
+# collisions: ignore, because the fleet baseline's collision-avoiding legs (SIPP) are not built
+# yet; only greedy (the fleet baseline) runs fleets so far. `tidyplan run scenarios/fleet-small.yaml`
+name: fleet-small
+grid: {size: [16, 12]}
+robot: {start: [1, 1], capacity: 2}
+receptacles: {drawer: [15, 6], closet: [8, 11], recycling_bin: [0, 6], storage_box: [8, 0]}
+obstacles: [{rect: [5, 4, 6, 7]}, {rect: [10, 3, 11, 4]}, [3, 9], [12, 9]]
+random: {objects: 10, toss: 4, seed: 11, episodes: 3}
+fleet:
+  robots: 3
+  collisions: ignore
+  objective: makespan
+planners: [greedy]

@@ -1,0 +1,67 @@
+"""``tidyplan run`` on a fleet file (SPEC 9): greedy runs the fleet baseline, judged by the fleet
+judge; records carry makespan, t_sum and per-robot figures; other planners refuse."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+import tidyplan as tp
+from tidyplan.cli.app import main
+from tidyplan.study.records import record_from_json
+
+FLEET_SMALL = Path(__file__).resolve().parents[1] / "scenarios" / "fleet-small.yaml"
+
+
+def run_json(capsys, *argv):
+    assert main(["run", *map(str, argv), "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_fleet_small_runs_greedy_and_records_the_fleet_figures(capsys):
+    recs = run_json(capsys, FLEET_SMALL)
+    assert len(recs) == 3 and all(r["valid"] and r["planner"] == "greedy" for r in recs)
+    for r in recs:
+        assert r["t_total"] == r["makespan"] == max(d["finish"] for d in r["robots"])
+        assert r["t_sum"] == pytest.approx(sum(d["finish"] for d in r["robots"]))
+        assert len(r["robots"]) == 3 and sum(d["objects"] for d in r["robots"]) == r["n_objects"] == 10
+        assert r["t_travel"] == pytest.approx(sum(d["t_travel"] for d in r["robots"]))
+        back = record_from_json(r)
+        assert back.makespan == r["makespan"] and back.robots == r["robots"]
+
+
+def test_the_text_output_names_makespan_and_t_sum(capsys):
+    assert main(["run", str(FLEET_SMALL)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("makespan") == 3 and "t_sum" in out and "robots' finish/objects" in out
+
+
+def test_other_planners_refuse_fleets(capsys):
+    recs = run_json(capsys, FLEET_SMALL, "--planner", "ordering", "--episodes", "1")
+    (r,) = [r for r in recs if r["planner"] == "ordering"]
+    assert r["refused"] and "only greedy" in r["refused"] and r["t_total"] is None
+
+
+def test_sum_objective_and_refused_avoid(write_yaml, capsys):
+    text = FLEET_SMALL.read_text().replace("objective: makespan", "objective: sum")
+    recs = run_json(capsys, write_yaml(text), "--episodes", "1")
+    assert recs[0]["valid"] and recs[0]["t_total"] == recs[0]["t_sum"] > recs[0]["makespan"]
+    recs = run_json(capsys, write_yaml(text.replace("collisions: ignore", "collisions: avoid"), "avoid.yaml"),
+                    "--episodes", "1")
+    assert recs[0]["refused"] and "collisions: avoid with 3 robots" in recs[0]["refused"]
+
+
+def test_a_fleet_of_one_with_capacity_one_gives_todays_figure(write_yaml, capsys):
+    text = """\
+grid: {size: [10, 8]}
+robot: {start: [1, 1]}
+receptacles: {drawer: [9, 7], bin: [0, 7]}
+objects:
+  - {at: [5, 5], primitive: toss, receptacle: bin}
+  - {at: [3, 2], primitive: place, receptacle: drawer}
+  - {at: [7, 1], primitive: place, receptacle: bin}
+"""
+    (plain,) = run_json(capsys, write_yaml(text))
+    (fleet,) = run_json(capsys, write_yaml(text + "fleet: {robots: 1}\n", "f.yaml"))
+    assert fleet["t_total"] == fleet["makespan"] == fleet["t_sum"] == plain["t_total"]
+    assert plain["makespan"] is None and fleet["scenario_hash"] != plain["scenario_hash"]
