@@ -1,6 +1,6 @@
-# Three robots with baskets of two on a small furnished floor (SPEC 9, docs/fleets.md).
-# collisions: ignore, because the fleet baseline's collision-avoiding legs (SIPP) are not built
-# yet; only greedy (the fleet baseline) runs fleets so far. `tidyplan run scenarios/fleet-small.yaml`
+# Three robots with baskets of two on a small furnished floor (SPEC 9, docs/fleets.md); their legs
+# wait around each other (collisions: avoid). Only greedy (the fleet baseline) runs fleets so far.
+# `tidyplan run scenarios/fleet-small.yaml` (a few seconds)
 name: fleet-small
 grid: {size: [16, 12]}
 robot: {start: [1, 1], capacity: 2}
@@ -9,6 +9,6 @@ obstacles: [{rect: [5, 4, 6, 7]}, {rect: [10, 3, 11, 4]}, [3, 9], [12, 9]]
 random: {objects: 10, toss: 4, seed: 11, episodes: 3}
 fleet:
   robots: 3
-  collisions: ignore
+  collisions: avoid
   objective: makespan
 planners: [greedy]

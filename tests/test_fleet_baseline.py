@@ -80,32 +80,87 @@ def test_a_robot_with_nothing_in_reach_waits_for_the_floor_to_open():
     assert res.makespan == 6.0 and res.t_sum == 6.0
 
 
-def test_random_fleets_give_plans_the_judge_accepts():
+def test_a_robot_blocked_at_an_instant_lets_the_others_decide_first():
+    """A one-cell corridor under avoid: robot 0 decides first at t=0, but robot 1 is parked in its
+    way; robot 0 lets robot 1 decide at that instant (it takes the object) instead of calling it a
+    deadlock."""
+    sc = tp.Scenario(width=8, height=1, start=(0, 0), receptacles=(("bin", (7, 0)),),
+                     objects=(tp.ObjectSpec((6, 0), "toss", "bin"),),
+                     fleet=tp.Fleet((tp.RobotSpec((0, 0)), tp.RobotSpec((2, 0)))))
+    fw = FleetWorld.from_scenario(sc)
+    plan = fleet_baseline(fw)
+    assert plan.robots == ((), (2, 2, 2, 9))
+    assert judge(fw, plan).robots[1].objects == 1
+
+
+def _random_fleet(rng, collisions):
+    w, h = int(rng.integers(4, 12)), int(rng.integers(3, 10))
+    k, n = int(rng.integers(2, 5)), int(rng.integers(1, 9))
+    cells = [(int(c) % w, int(c) // w) for c in rng.permutation(w * h)[:2 + k + n]]
+    objs = tuple(tp.ObjectSpec(c, "toss" if rng.random() < 0.4 else "place", ["bin", "box"][int(rng.integers(2))])
+                 for c in cells[2 + k:])
+    cap = int(rng.integers(1, 4))
+    sc = tp.Scenario(width=w, height=h, start=cells[2], receptacles=(("bin", cells[0]), ("box", cells[1])),
+                     objects=objs, capacity=cap,
+                     fleet=tp.Fleet(tuple(tp.RobotSpec(c, capacity=cap) for c in cells[2:2 + k]), collisions))
+    fw = FleetWorld.from_scenario(sc)
+    tp.fleet.world.check_fleet_feasible(fw)
+    return fw
+
+
+@pytest.mark.parametrize("collisions", ["ignore", "avoid"])
+def test_random_fleets_give_plans_the_judge_accepts(collisions):
+    """60 random fleets (2-4 robots, baskets of 1-3): every plan is judged valid; under avoid some
+    legs wait for other robots."""
     rng = np.random.default_rng(3)
-    n_ok = 0
-    for case in range(25):
-        w, h = int(rng.integers(5, 12)), int(rng.integers(4, 10))
-        k, n = int(rng.integers(1, 4)), int(rng.integers(1, 8))
-        cells = [(int(c) % w, int(c) // w) for c in rng.permutation(w * h)[:2 + k + n]]
-        objs = tuple(tp.ObjectSpec(c, "toss" if rng.random() < 0.4 else "place", ["bin", "box"][int(rng.integers(2))])
-                     for c in cells[2 + k:])
-        cap = int(rng.integers(1, 4))
-        sc = tp.Scenario(width=w, height=h, start=cells[2], receptacles=(("bin", cells[0]), ("box", cells[1])),
-                         objects=objs, capacity=cap,
-                         fleet=tp.Fleet(tuple(tp.RobotSpec(c, capacity=cap) for c in cells[2:2 + k]),
-                                        "ignore" if k > 1 else "avoid"))
-        fw = FleetWorld.from_scenario(sc)
+    n_ok = waits = 0
+    for case in range(60):
         try:
-            tp.fleet.world.check_fleet_feasible(fw)
-        except tp.InfeasibleScenarioError:
+            fw = _random_fleet(rng, collisions)
+        except tp.ScenarioError:
             continue
-        res = judge(fw, fleet_baseline(fw))
-        assert res.valid and sum(r.objects for r in res.robots) == n
+        plan = fleet_baseline(fw)
+        res = judge(fw, plan)
+        assert sum(r.objects for r in res.robots) == fw.n_objects
         n_ok += 1
-    assert n_ok >= 15
+        waits += sum(isinstance(a, tp.Wait) for acts in plan.robots for a in acts)
+    assert n_ok >= 50
+    if collisions == "avoid":
+        assert waits >= 10
 
 
-def test_avoid_with_several_robots_is_refused_until_the_path_layer_exists():
-    fw = corridor([(0, 0), (10, 0)], [((8, 0), "toss", "bin")], collisions="avoid")
-    with pytest.raises(tp.PlannerRefusedError, match="collisions: avoid with 2 robots"):
-        fleet_baseline(fw)
+def test_avoid_legs_wait_for_a_crossing_robot():
+    """Two one-cell corridors crossing at (3, 3): robot 0 drives east to object 0, robot 1 north to
+    object 1, both through the crossing at the same time. Under ignore the plans collide (the
+    judge refuses them on the avoid floor); under avoid robot 1 waits until robot 0 has passed."""
+    walls = tuple((x, y) for x in range(7) for y in range(7) if x != 3 and y != 3)
+
+    def world(collisions):
+        sc = tp.Scenario(width=7, height=7, start=(0, 3), receptacles=(("bin", (6, 6)),), obstacles=walls[:-1],
+                         objects=(tp.ObjectSpec((6, 3), "toss", "bin"), tp.ObjectSpec((3, 6), "toss", "bin")),
+                         fleet=tp.Fleet((tp.RobotSpec((0, 3)), tp.RobotSpec((3, 0))), collisions))
+        return FleetWorld.from_scenario(sc)
+
+    naive = fleet_baseline(world("ignore"))
+    assert naive.robots == ((2,) * 5 + (9,), (0,) * 5 + (10,))
+    with pytest.raises(tp.FleetPlanError, match="robot 1, step 2"):
+        judge(world("avoid"), naive)
+    plan = fleet_baseline(world("avoid"))
+    res = judge(world("avoid"), plan)
+    assert plan.robots[0] == naive.robots[0] and any(isinstance(a, tp.Wait) for a in plan.robots[1])
+    assert [a for a in plan.robots[1] if not isinstance(a, tp.Wait)] == list(naive.robots[1])
+    assert res.makespan > judge(world("ignore"), naive).makespan
+
+
+def test_a_robot_parked_in_a_corridor_is_a_deadlock_refused_with_a_reason():
+    """A one-cell corridor: robot 1 has nothing to claim and parks at (3, 0), the only way to the
+    bin robot 0 must reach with its object. Under ignore the plan is fine."""
+    def world(collisions):
+        sc = tp.Scenario(width=8, height=1, start=(0, 0), receptacles=(("bin", (7, 0)),),
+                         objects=(tp.ObjectSpec((1, 0), "place", "bin"),),
+                         fleet=tp.Fleet((tp.RobotSpec((0, 0)), tp.RobotSpec((3, 0))), collisions))
+        return FleetWorld.from_scenario(sc)
+
+    with pytest.raises(tp.PlannerRefusedError, match=r"robot 0 is blocked at \[0, 0\].*deadlock"):
+        fleet_baseline(world("avoid"))
+    assert judge(world("ignore"), fleet_baseline(world("ignore"))).valid

@@ -42,13 +42,13 @@ def test_other_planners_refuse_fleets(capsys):
     assert r["refused"] and "only greedy" in r["refused"] and r["t_total"] is None
 
 
-def test_sum_objective_and_refused_avoid(write_yaml, capsys):
+def test_sum_objective_and_ignore(write_yaml, capsys):
     text = FLEET_SMALL.read_text().replace("objective: makespan", "objective: sum")
-    recs = run_json(capsys, write_yaml(text), "--episodes", "1")
-    assert recs[0]["valid"] and recs[0]["t_total"] == recs[0]["t_sum"] > recs[0]["makespan"]
-    recs = run_json(capsys, write_yaml(text.replace("collisions: ignore", "collisions: avoid"), "avoid.yaml"),
-                    "--episodes", "1")
-    assert recs[0]["refused"] and "collisions: avoid with 3 robots" in recs[0]["refused"]
+    (avoid,) = run_json(capsys, write_yaml(text), "--episodes", "1")
+    assert avoid["valid"] and avoid["t_total"] == avoid["t_sum"] > avoid["makespan"]
+    (ignore,) = run_json(capsys, write_yaml(text.replace("collisions: avoid", "collisions: ignore"), "i.yaml"),
+                         "--episodes", "1")
+    assert ignore["valid"] and ignore["stats"]["collisions"] == "ignore" and avoid["stats"]["collisions"] == "avoid"
 
 
 def test_a_fleet_of_one_with_capacity_one_gives_todays_figure(write_yaml, capsys):

@@ -16,9 +16,12 @@ stays legal. Each leg is the single-robot shortest drive (``tidyplan.model.legs.
 full distance field per decision, the same fields and paths as tests/reference_greedy.py), so a
 fleet of one robot with capacity 1 makes section 6's decisions, action for action.
 
-Collisions: under ``collisions: ignore`` robots pass through each other. Under ``avoid`` legs
-must wait around the cells earlier legs reserve (SIPP), which is not built yet: a fleet of two or
-more robots under ``avoid`` is refused (``PlannerRefusedError``); one robot has no one to avoid.
+Collisions: under ``collisions: ignore`` robots pass through each other. Under ``avoid`` (two or
+more robots) each leg is the earliest arrival around the other robots' plans so far, waiting
+where needed (``tidyplan.fleet.sipp``); a robot's plan so far ends with it parked on its last
+cell, so later legs go around it. A robot that cannot act at its instant lets the others deciding
+at that instant go first. No repair yet: a robot parked for good in another's only way is a
+deadlock, refused (``PlannerRefusedError``) rather than returned as a plan the judge rejects.
 """
 
 from __future__ import annotations
@@ -30,7 +33,9 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, TidyplanError
+from tidyplan.fleet.judge import schedule
 from tidyplan.fleet.plan import FleetPlan, Place, Wait
+from tidyplan.fleet.sipp import FOREVER, earliest_leg, key as ns
 from tidyplan.fleet.world import FleetWorld
 from tidyplan.model.actions import pick
 from tidyplan.model.legs import plan_leg
@@ -45,10 +50,6 @@ class _Fields:
     fields: FieldCache
 
 
-def _key(t: float) -> int:
-    return round(t * 1e9)
-
-
 class _Robot:
     def __init__(self, r: int, fw: FleetWorld, fields: FieldCache):
         self.r = r
@@ -61,20 +62,21 @@ class _Robot:
         self.actions: list = []
         self.stopped = False
         self.delivering = False  # once it starts delivering, it delivers everything it carries
+        self.others: Optional[list] = None  # every robot, when legs must go around the others
+        self.blocked = False  # could not act at its instant; waits for another robot deciding then
 
 
 def fleet_baseline(fw: FleetWorld, who: str = "greedy") -> FleetPlan:
     """SPEC 9's fleet baseline on ``fw``: one action list per robot (judge it with
-    ``tidyplan.fleet.judge``). Raises ``PlannerRefusedError`` for two or more robots under
-    ``collisions: avoid`` (the path layer is not built yet) and ``TidyplanError`` when objects are
-    left that no robot can ever reach."""
-    if fw.n_robots > 1 and fw.collisions == "avoid":
-        raise PlannerRefusedError(f"{who}: collisions: avoid with {fw.n_robots} robots needs legs that wait around "
-                                  f"each other's reservations, which is not built yet; use collisions: ignore")
+    ``tidyplan.fleet.judge``). Raises ``PlannerRefusedError`` on a deadlock under ``collisions:
+    avoid`` and ``TidyplanError`` when objects are left that no robot can ever reach."""
     world = fw.world
     n = fw.n_objects
     fields = FieldCache(world)
     robots = [_Robot(r, fw, fields) for r in range(fw.n_robots)]
+    avoid = fw.n_robots > 1 and fw.collisions == "avoid"
+    for rb in robots:
+        rb.others = robots if avoid else None
     lifted_at = np.full(n, math.inf)  # when the pick that lifts an object ends
     claimed = np.zeros(n, dtype=bool)
     done = 0
@@ -82,34 +84,55 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy") -> FleetPlan:
         active = [rb for rb in robots if not rb.stopped]
         if not active or (done == n and not any(rb.carried for rb in robots)):
             break
-        rb = min(active, key=lambda b: (_key(b.t), b.r))
-        now = _key(rb.t)
-        on_floor = np.array([not (math.isfinite(t) and _key(t) <= now) for t in lifted_at], dtype=bool)
+        ready = [b for b in active if not b.blocked]
+        if not ready:  # every robot waits for another at its instant: nobody can move (cannot happen
+            ready = active  # without a later event; the check below then says why)
+        rb = min(ready, key=lambda b: (ns(b.t), b.r))
+        now = ns(rb.t)
+        on_floor = np.array([not (math.isfinite(t) and ns(t) <= now) for t in lifted_at], dtype=bool)
         if (not rb.delivering and len(rb.carried) < rb.capacity
                 and _claim(rb, fw, on_floor & ~claimed, on_floor, claimed, lifted_at)):
             i = rb.actions[-1] - 9
             done += bool(world.obj_toss[i])
+            _changed(robots)
             continue
         if rb.carried:
             rb.delivering = True
-            done += _deliver(rb, fw, on_floor)
-            rb.delivering = bool(rb.carried)
-            continue
-        if not (on_floor & ~claimed).any():
+            placed = _deliver(rb, fw, on_floor)
+            if placed is not None:
+                done += placed
+                rb.delivering = bool(rb.carried)
+                _changed(robots)
+                continue
+        elif not (on_floor & ~claimed).any():
             rb.stopped = True  # nothing left to claim: this robot's part is done
             continue
+        if any(b is not rb and not b.blocked and ns(b.t) == now for b in active):
+            rb.blocked = True  # another robot still decides at this instant: it may open the way
+            continue
         # the next instant the floor may open: a pick ending, or another robot's next decision
-        later = [t for t in lifted_at if math.isfinite(t) and _key(t) > now]
-        later += [b.t for b in active if _key(b.t) > now]
+        later = [t for t in lifted_at if math.isfinite(t) and ns(t) > now]
+        later += [b.t for b in active if ns(b.t) > now]
         if not later:
+            if avoid:
+                raise PlannerRefusedError(f"{who}: no collision-free plan found: robot {rb.r} is blocked at "
+                                          f"{list(world.xy(rb.cell))} for good by robots parked in its way (a "
+                                          f"deadlock; resolving it is not built yet); try collisions: ignore")
             raise TidyplanError(f"{who}: no robot can reach the objects left; the scenario is infeasible")
         nxt = min(later)
         rb.actions.append(Wait(nxt - rb.t))
-        rb.t = nxt
+        rb.t = _end_time(fw, rb)
+        rb.blocked = False
     for rb in robots:  # a wait that nothing follows only delays the robot's finish (t_sum)
         while rb.actions and isinstance(rb.actions[-1], Wait):
             rb.actions.pop()
     return FleetPlan(tuple(tuple(rb.actions) for rb in robots))
+
+
+def _changed(robots: list) -> None:
+    """A robot acted: whoever waited for it at an instant tries again."""
+    for b in robots:
+        b.blocked = False
 
 
 def _claim(rb: _Robot, fw: FleetWorld, claimable: np.ndarray, on_floor: np.ndarray, claimed: np.ndarray,
@@ -132,23 +155,24 @@ def _claim(rb: _Robot, fw: FleetWorld, claimable: np.ndarray, on_floor: np.ndarr
             lifted[i] = False
             if plan_leg(rb.view, lifted, rc, int(world.rec_cell[world.obj_rec[i]])) is None:
                 continue  # its receptacle is out of reach even once it is lifted: skip for now
-        leg = plan_leg(rb.view, on_floor, rb.cell, int(world.obj_cell[i]))
-        rb.actions += leg.moves
+        leg = _drive(rb, fw, on_floor, int(world.obj_cell[i]))
+        if leg is None:
+            continue  # no collision-free leg there now: the next object
+        rb.actions += leg[0]
         rb.actions.append(pick(i))
         claimed[i] = True
-        rb.t += _leg_seconds(leg.moves, rb.s)
-        rb.t += world.t_toss if world.obj_toss[i] else world.t_pick
+        rb.t = _end_time(fw, rb)
         lifted_at[i] = rb.t
-        rb.cell = leg.end
+        rb.cell = leg[1]
         if not world.obj_toss[i]:
             rb.carried.append(i)
         return True
     return False
 
 
-def _deliver(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray) -> int:
+def _deliver(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray) -> Optional[int]:
     """Drive to the nearest receptacle of a carried object and place every carried object of it;
-    returns how many were placed."""
+    returns how many were placed (None: no collision-free leg there now)."""
     world = rb.view.world
     recs = sorted({int(world.obj_rec[i]) for i in rb.carried})
     dist, _ = rb.view.fields.get(on_floor, [rb.cell])
@@ -159,18 +183,56 @@ def _deliver(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray) -> int:
     j = int(np.argsort(keys, kind="stable")[0])
     if rcs[j] < 0:
         raise TidyplanError(f"greedy: robot {rb.r} carries objects whose receptacles it cannot reach")
-    leg = plan_leg(rb.view, on_floor, rb.cell, int(world.rec_cell[recs[j]]))
-    rb.actions += leg.moves
-    rb.t += _leg_seconds(leg.moves, rb.s)
-    rb.cell = leg.end
+    leg = _drive(rb, fw, on_floor, int(world.rec_cell[recs[j]]))
+    if leg is None:
+        return None
+    rb.actions += leg[0]
+    rb.cell = leg[1]
     here = sorted(i for i in rb.carried if int(world.obj_rec[i]) == recs[j])
     for i in here:
         rb.actions.append(Place(i) if rb.capacity > 1 else 8)
-        rb.t += world.t_pick
         rb.carried.remove(i)
+    rb.t = _end_time(fw, rb)
     return len(here)
 
 
-def _leg_seconds(moves, s: float) -> float:
-    diag = sum(m % 2 for m in moves)
-    return s * ((len(moves) - diag) + diag * math.sqrt(2.0))
+def _drive(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, target_cell: int) -> Optional[tuple[list, int]]:
+    """(actions, end cell) of the leg to the best cell reaching ``target_cell``: the single-robot
+    shortest drive, or under ``avoid`` with other robots the earliest arrival around their
+    reservations (``tidyplan.fleet.sipp``, waits included); None when there is none now."""
+    if rb.others is None:
+        leg = plan_leg(rb.view, on_floor, rb.cell, target_cell)
+        return (leg.moves, leg.end) if leg is not None else None
+    world = rb.view.world
+    ent = world.enterable(on_floor)
+    goals = {int(c) for c in world.reach_cells(target_cell, ent)}
+    found = earliest_leg(ent, world.width, world.height, rb.cell, ns(rb.t), goals, _reserved(fw, rb), rb.s)
+    if found is None:
+        return None
+    steps, end, _ = found
+    return [Wait(v / 1e9) if kind == "wait" else v for kind, v in steps], end
+
+
+def _reserved(fw: FleetWorld, rb: _Robot) -> dict:
+    """Every other robot's occupancy so far, by cell, as ns intervals; each parked for good on its
+    last cell from the end of its actions (whoever plans later goes around it)."""
+    out: dict = {}
+    plan = FleetPlan(tuple(tuple(b.actions) if b is not rb else () for b in rb.others))
+    for b, steps in zip(rb.others, schedule(fw, plan)):
+        if b is rb:
+            continue
+        for st in steps:
+            a, z = ns(st.t0), ns(st.t1)
+            if z > a:
+                for c in {st.cell, st.target, *st.beside}:
+                    out.setdefault(c, []).append((a, z))
+        last = steps[-1].target if steps else int(fw.starts[b.r])
+        out.setdefault(last, []).append((ns(steps[-1].t1) if steps else 0, FOREVER))
+    return out
+
+
+def _end_time(fw: FleetWorld, rb: _Robot) -> float:
+    """When robot ``rb``'s actions so far end, timed as the judge times them."""
+    plan = FleetPlan(tuple(tuple(rb.actions) if q == rb.r else () for q in range(fw.n_robots)))
+    steps = schedule(fw, plan)[rb.r]
+    return steps[-1].t1 if steps else 0.0
