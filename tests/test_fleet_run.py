@@ -10,6 +10,8 @@ import tidyplan as tp
 from tidyplan.cli.app import main
 from tidyplan.study.records import record_from_json
 
+from test_scenario_errors import BASE
+
 FLEET_SMALL = Path(__file__).resolve().parents[1] / "scenarios" / "fleet-small.yaml"
 
 
@@ -52,15 +54,7 @@ def test_sum_objective_and_ignore(write_yaml, capsys):
 
 
 def test_a_fleet_of_one_with_capacity_one_gives_todays_figure(write_yaml, capsys):
-    text = """\
-grid: {size: [10, 8]}
-robot: {start: [1, 1]}
-receptacles: {drawer: [9, 7], bin: [0, 7]}
-objects:
-  - {at: [5, 5], primitive: toss, receptacle: bin}
-  - {at: [3, 2], primitive: place, receptacle: drawer}
-  - {at: [7, 1], primitive: place, receptacle: bin}
-"""
+    text = BASE + "  - {at: [7, 1], primitive: place, receptacle: bin}\n"
     (plain,) = run_json(capsys, write_yaml(text))
     (fleet,) = run_json(capsys, write_yaml(text + "fleet: {robots: 1}\n", "f.yaml"))
     assert fleet["t_total"] == fleet["makespan"] == fleet["t_sum"] == plain["t_total"]

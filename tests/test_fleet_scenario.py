@@ -10,23 +10,7 @@ from tidyplan.cli.app import main
 from tidyplan.model.cut_cells import is_cut_cell
 from tidyplan.study.records import scenario_hash
 
-BASE = """\
-grid: {size: [10, 8]}
-robot: {start: [1, 1]}
-receptacles: {drawer: [9, 7], bin: [0, 7]}
-objects:
-  - {at: [5, 5], primitive: toss, receptacle: bin}
-  - {at: [3, 2], primitive: place, receptacle: drawer}
-"""
-
-
-def err_of(write_yaml, text):
-    p = write_yaml(text)
-    with pytest.raises(tp.ScenarioError) as ei:
-        tp.load_instances(p)
-    e = ei.value
-    assert e.file == str(p) and str(p) in str(e)
-    return e
+from test_scenario_errors import BASE, err_of  # the base file and the error helper of the loader's tests
 
 
 def test_fleet_with_starts_and_overrides_loads(write_yaml):
