@@ -39,8 +39,9 @@ from gymnasium import spaces
 import tidyplan.model.limits as L
 from tidyplan.model.actions import as_code
 from tidyplan.model.dynamics import sample_step
+from tidyplan.errors import PlannerRefusedError
 from tidyplan.model.instances import load_instances, scenario_instances
-from tidyplan.model.mdp import legal_kernel
+from tidyplan.model.mdp import SINGLE_ROBOT_ONLY, legal_kernel
 from tidyplan.model.scenario import Scenario, ScenarioFile, load_scenarios
 from tidyplan.model.world import World
 
@@ -107,6 +108,8 @@ class CleanupEnv(gym.Env):
         else:
             raise ValueError(f"scenario: expected a scenario file path, a Scenario or a World, got "
                              f"{type(scenario).__name__}")
+        if self.world.scenario.is_fleet:
+            raise PlannerRefusedError(SINGLE_ROBOT_ONLY)
         self.render_mode = render_mode
         self.flat = bool(flat)
         self.illegal_penalty = float(illegal_penalty)

@@ -19,6 +19,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
+from tidyplan.errors import PlannerRefusedError
 from tidyplan.model.actions import PICK0, PLACE, action_name, as_code
 from tidyplan.model.paths import DX, DY, MOVE_LEN, FieldCache
 
@@ -210,6 +211,12 @@ def near_masks(world: World) -> np.ndarray:
     return near
 
 
+#: Why the single-robot model refuses a SPEC 9 instance (the planners, Gym, animate and export build on it).
+SINGLE_ROBOT_ONLY = ("this instance has fleet: or robot.capacity > 1 (SPEC 9), which the single-robot model "
+                     "(CleanupMDP: its planners, the Gym environments, animate, export) does not model; `tidyplan "
+                     "run` plans it with greedy, the fleet baseline (docs/fleets.md)")
+
+
 class CleanupMDP:
     """Generative MDP of one instance: ``initial_state``, ``legal_actions``, ``step``, ``is_terminal``.
 
@@ -221,6 +228,8 @@ class CleanupMDP:
     """
 
     def __init__(self, world: World):
+        if world.scenario.is_fleet:
+            raise PlannerRefusedError(SINGLE_ROBOT_ONLY)
         self.world = world
         self.dynamics = world.scenario.dynamics
         self.n_objects = world.n_objects
