@@ -3,7 +3,6 @@ fleet of one with capacity 1 agrees with ``simulate`` on every plan (golden scen
 and random plans); and a brute-force, time-stepped reference written here agrees with it on random
 plans of tiny floors."""
 
-
 import numpy as np
 import pytest
 
