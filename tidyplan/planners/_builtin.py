@@ -3,6 +3,7 @@
 
 from tidyplan.planners import greedy  # noqa: F401
 import tidyplan.planners.vi.planner as value_iteration  # noqa: F401
+import tidyplan.planners.po_vi.planner as po_vi  # noqa: F401
 import tidyplan.planners.mcts.planner as mcts  # noqa: F401
 from tidyplan.planners import ordering  # noqa: F401
 import tidyplan.planners.peers.ortools_planner as ortools_planner  # noqa: F401  (OR-Tools is imported only when it plans)

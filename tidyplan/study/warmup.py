@@ -41,6 +41,7 @@ WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "coverage": ({}, {"exact_max_s": 0.0}),
     "tour": ({}, {"exact_max_s": 0.0}),
     "pomcp": ({},),
+    "po_vi": ({},),  # pure Python over the warmed sight kernels; refuses the 9x9 floor (a refused record)
     "ortools": ({},),
     "lkh": ({},),
 }
