@@ -618,9 +618,11 @@ def _fmt(x: Optional[float], spec: str = ".2f") -> str:
 #: observe:, cert. gap, the figure that bounds how far a plan is from optimal, stays longest
 _SUMMARY_COLS = [Col("planner", "left"), Col("budget", "left"), Col("runs"), Col("t_total s"), Col("±95%", drop=4),
                  Col("vs greedy"), Col("CRN Δ s", drop=3), Col("gap"), Col("cert. gap", drop=1),
-                 Col("bound", "left", drop=6), Col("plan s", drop=2), Col("optimal", drop=5), Col("regret")]
+                 Col("bound", "left", drop=6), Col("plan s", drop=2), Col("optimal", drop=5), Col("regret"),
+                 Col("vs po_bound", drop=10), Col("gap closed", drop=9)]
 #: under observe:, which columns go first on a narrow terminal (the others as in ``_SUMMARY_COLS``)
 _PO_DROP = {"bound": 8, "gap": 7, "optimal": 6, "cert. gap": 5, "plan s": 4, "±95%": 3, "CRN Δ s": 2}
+_PO_ONLY = ("regret", "vs po_bound", "gap closed")
 _MEANINGS = {
     "t_total s": "mean t_total in seconds over the instances",
     "±95%": "its 95% CI",
@@ -633,6 +635,9 @@ _MEANINGS = {
     "optimal": "plans proven optimal / plans",
     "regret": "observe: mean t_total / clairvoyant - 1, the clairvoyant figure being the best known with every "
               "object known from the start (docs/observability.md), with its 95% CI over episodes",
+    "vs po_bound": "observe: mean t_total / po_bound - 1, po_bound being a lower bound of any policy's expected "
+                   "t_total (the sweep bound or the clairvoyant one, docs/observability.md)",
+    "gap closed": "observe: the share of frontier's gap to po_bound that the planner closes",
 }
 
 
@@ -646,7 +651,7 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
     stochastic = any(r["mc_episodes"] for r in rows)
     observing = any(r.get("regret") is not None for r in rows)
     paired = stochastic or observing  # observe: the episodes pair over the same true layouts (and outcome streams)
-    cols = [c for c in _SUMMARY_COLS if (paired or c.header != "CRN Δ s") and (observing or c.header != "regret")]
+    cols = [c for c in _SUMMARY_COLS if (paired or c.header != "CRN Δ s") and (observing or c.header not in _PO_ONLY)]
     if observing:  # regret and the paired difference say more than the gap to the best run: they stay longest
         cols = [replace(c, drop=_PO_DROP[c.header]) if c.header in _PO_DROP else c for c in cols]
     groups: dict[str, list] = {}
@@ -666,6 +671,8 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
             "regret": "-" if row.get("regret") is None else f"{100 * row['regret']:.1f}"  # one word: never wraps
                       + ("" if row.get("regret_ci95") is None else f"±{100 * row['regret_ci95']:.1f}") + "%",
             "bound": row.get("bound_method") or "-",
+            "vs po_bound": "-" if row.get("bound_gap") is None else f"{100 * row['bound_gap']:+.1f}%",
+            "gap closed": "-" if row.get("gap_closed") is None else f"{100 * row['gap_closed']:.0f}%",
         }
         groups.setdefault(row["scenario"], []).append([cells[c.header] for c in cols])
     n_inst = {}
@@ -676,6 +683,9 @@ def _summary_tables(console: Console, records) -> tuple[list, str]:
     tables, hidden = fitted_tables(console, cols, titled)
     shown = [c.header for c in cols if c.header not in hidden]
     note = "; ".join(f"{h}: {_MEANINGS[h]}" for h in shown if h in _MEANINGS) + "."
+    bounds = {row["scenario"]: (row["po_bound"], row["po_bound_method"]) for row in rows if row.get("po_bound")}
+    if bounds and ("vs po_bound" in shown or "gap closed" in shown):
+        note += " po_bound: " + ", ".join(f"{scen} {b:.1f} s ({how})" for scen, (b, how) in bounds.items()) + "."
     if observing and "CRN Δ s" in shown:
         note += " Under observe: greedy's place is taken by frontier, paired over the same true layouts."
     if stochastic:

@@ -222,6 +222,10 @@ CLAIRVOYANT_BUDGET = Budget(iterations=20000)
 #: vi is tried for a proven optimum when ordering did not prove one and the instance is this small.
 CLAIRVOYANT_VI_OBJECTS, CLAIRVOYANT_VI_CELLS = 6, 900
 _CLAIRVOYANT: dict[str, tuple[float, bool, str]] = {}
+_CLAIRVOYANT_LB: dict[str, Optional[float]] = {}
+
+
+from tidyplan.model.dynamics import DETERMINISTIC as DETERMINISTIC_  # noqa: E402
 
 
 def clairvoyant(sc: Scenario) -> tuple[float, bool, str]:
@@ -242,6 +246,7 @@ def clairvoyant(sc: Scenario) -> tuple[float, bool, str]:
     mdp = CleanupMDP(world)
     plan = make_planner("ordering").plan(mdp, CLAIRVOYANT_BUDGET)
     best = (simulate(world, plan.actions).t_total, bool(plan.optimal), "ordering")
+    lb = plan.stats.get("lower_bound") if isinstance(plan.stats, dict) else None
     if not best[1] and world.n_objects <= CLAIRVOYANT_VI_OBJECTS and world.n_cells <= CLAIRVOYANT_VI_CELLS:
         try:
             p = make_planner("vi").plan(mdp, None)
@@ -251,7 +256,16 @@ def clairvoyant(sc: Scenario) -> tuple[float, bool, str]:
         except PlannerRefusedError:
             pass
     _CLAIRVOYANT[key] = best
+    _CLAIRVOYANT_LB[key] = best[0] if best[1] else (None if lb is None else float(lb))
     return best
+
+
+def clairvoyant_lower_bound(sc: Scenario) -> Optional[float]:
+    """A certified lower bound of the clairvoyant optimum of ``sc`` (the optimum itself where it is
+    proven, else ordering's certified bound; None without one): no policy that looks beats it."""
+    clairvoyant(sc)
+    det = replace(sc, observe=None, dynamics=DETERMINISTIC_, mc_episodes=1, mc_seed=0)
+    return _CLAIRVOYANT_LB.get(scenario_hash(det))
 
 
 def execute_observe(task, planner, budget, world: World, base: dict) -> Record:
@@ -281,12 +295,13 @@ def execute_observe(task, planner, budget, world: World, base: dict) -> Record:
         except Exception as exc:  # noqa: BLE001 - a failed episode is a record, never the end of a study
             return failed_record(base, exc, time.perf_counter() - t0, episode=m, episodes=sc.mc_episodes)
     c_t, c_opt, c_method = clairvoyant(sc)
+    from tidyplan.model.po_bound import sweep_bound
     totals = [e.t_total for e in eps]
     mean = float(np.mean(totals))
     stats = {"po": {"episodes": len(eps), "t_totals": totals, "seen_fraction": float(np.mean([e.seen_fraction for e in eps])),
                     "replans": float(np.mean([e.replans for e in eps])), "n_actions": float(np.mean([e.n_actions for e in eps])),
                     "decide_s_max": float(max(e.decide_s_max for e in eps)), "setup_s": float(np.mean(setup)),
-                    "clairvoyant_method": c_method,
+                    "clairvoyant_method": c_method, "clairvoyant_lb": clairvoyant_lower_bound(sc),
                     "observe": {"radius": sc.observe.radius, "occlusion": sc.observe.occlusion,
                                 "count_known": sc.observe.count_known}}}
     if not sc.dynamics.deterministic:
@@ -299,7 +314,7 @@ def execute_observe(task, planner, budget, world: World, base: dict) -> Record:
                   t_handling=float(np.mean([e.t_handling for e in eps])), plan_s=float(np.mean([e.plan_s + s for e, s in zip(eps, setup)])),
                   optimal=False, valid=True, n_actions=int(round(stats["po"]["n_actions"])), stats=stats,
                   clairvoyant=c_t, clairvoyant_optimal=c_opt and sc.dynamics.deterministic,
-                  regret=mean / c_t - 1.0 if c_t > 0 else None)
+                  regret=mean / c_t - 1.0 if c_t > 0 else None, sweep_bound=sweep_bound(sc).t_total)
 
 
-__all__ += ["clairvoyant", "execute_observe", "CLAIRVOYANT_BUDGET"]
+__all__ += ["clairvoyant", "clairvoyant_lower_bound", "execute_observe", "CLAIRVOYANT_BUDGET"]

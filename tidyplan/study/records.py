@@ -73,6 +73,7 @@ class Record:
     clairvoyant: Optional[float] = None  # observe: the best t_total known with every object known
     clairvoyant_optimal: Optional[bool] = None  # ... and whether it is a proven optimum
     regret: Optional[float] = None  # observe: t_total / clairvoyant - 1
+    sweep_bound: Optional[float] = None  # observe: the sweep bound of the instance's map (tidyplan.model.po_bound)
     lower_bound: Optional[float] = None     # certified lower bound on t_total (s), if the planner has one
     certified_gap: Optional[float] = None   # (t_total - lower_bound) / t_total on the replayed t_total
     bound_method: Optional[str] = None      # how the bound was obtained ("proven optimal", "port LP ...")
@@ -139,7 +140,7 @@ def ci95(x: np.ndarray) -> Optional[float]:
 _REQUIRED = ("scenario", "episode", "planner", "t_total", "t_travel", "t_handling", "plan_s", "optimal", "valid",
              "scenario_hash", "budget_label")
 _NUMBER_OR_NULL = ("t_total", "t_travel", "t_handling", "path_length_m", "clairvoyant", "regret", "lower_bound",
-                   "certified_gap")
+                   "certified_gap", "sweep_bound")
 _STR = ("scenario", "planner", "budget_label", "scenario_hash", "file", "tidyplan_version", "planner_name")
 _STR_OR_NULL = ("refused", "bound_method", "failure", "failure_kind")
 _INT = ("episode", "n_objects", "n_toss", "n_actions")

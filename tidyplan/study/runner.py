@@ -337,4 +337,54 @@ def summarise(records: Sequence[Record]) -> list[dict]:
             regret=float(reg.mean()) if len(reg) else None,
             regret_ci95=ci95(reg_eps) if len(reg_eps) else None,
         ))
+    _add_po_bound(rows, records)
     return rows
+
+
+def po_bound(records: Sequence[Record]) -> tuple[Optional[float], Optional[str]]:
+    """(bound, method) on the expected t_total of any policy over a study's layouts (one
+    scenario's records under observe:): the larger of the mean sweep bound
+    (tidyplan.model.po_bound) and the mean certified clairvoyant bound (the proven clairvoyant
+    optimum, or ordering's certified bound), each over the instances; None without records."""
+    sweep: dict[str, float] = {}
+    clair: dict[str, Optional[float]] = {}
+    for r in records:
+        if r.sweep_bound is None:
+            continue
+        h = r.scenario_hash
+        sweep[h] = r.sweep_bound
+        po = r.stats.get("po", {}) if isinstance(r.stats, dict) else {}
+        lb = r.clairvoyant if r.clairvoyant_optimal else po.get("clairvoyant_lb")
+        if lb is not None:
+            clair[h] = max(clair.get(h) or 0.0, float(lb))
+        else:
+            clair.setdefault(h, None)
+    if not sweep:
+        return None, None
+    s_mean = float(np.mean(list(sweep.values())))
+    if all(clair.get(h) is not None for h in sweep):
+        c_mean = float(np.mean([clair[h] for h in sweep]))
+        if c_mean > s_mean:
+            return c_mean, "clairvoyant"
+    return s_mean, "sweep"
+
+
+def _add_po_bound(rows: list[dict], records: Sequence[Record]) -> None:
+    """Per observe: row: ``po_bound`` (its scenario's), ``po_bound_method``, ``bound_gap`` (mean
+    t_total / po_bound - 1) and ``gap_closed``: the share of frontier's gap to the bound that the
+    planner closes, ``(frontier - t_total) / (frontier - po_bound)`` (1: at the bound; 0: frontier)."""
+    by_scen: dict[str, list] = {}
+    for r in records:
+        if r.usable:
+            by_scen.setdefault(r.scenario, []).append(r)
+    for row in rows:
+        row.update(po_bound=None, po_bound_method=None, bound_gap=None, gap_closed=None)
+        rs = by_scen.get(row["scenario"], [])
+        bound, how = po_bound(rs)
+        if bound is None or row["mean"] is None:
+            continue
+        row.update(po_bound=bound, po_bound_method=how, bound_gap=row["mean"] / bound - 1.0 if bound > 0 else None)
+        ref = [x for x in rows if x["scenario"] == row["scenario"] and x["planner"] == PO_REFERENCE
+               and x["budget_label"] == "default" and x["mean"] is not None]
+        if ref and ref[0]["valid"] == row["valid"] and ref[0]["mean"] - bound > 1e-9:
+            row["gap_closed"] = (ref[0]["mean"] - row["mean"]) / (ref[0]["mean"] - bound)
