@@ -13,6 +13,8 @@ on every machine (the machine's load only changes decisions / s).
     python benchmarks/bench_explore.py --episodes 50 --budget 0.05s
     python benchmarks/bench_explore.py --episodes 50 --first 50 --budget 300it   # held-out layouts 50..99
     python benchmarks/bench_explore.py --speed      # simulations / s of the path-sight modes
+    python benchmarks/bench_explore.py --small-homes               # the small-home table (issue 23)
+    python benchmarks/bench_explore.py --small-homes --homes h1,h2 --max-layouts 0   # those, every layout
 
 ``--speed``: simulations per second of one first decision (2000 iterations, best of 3, layouts
 0..2) with end-point sight (``path_k`` 0), path sight from the step table (``path_k`` 1), and the
@@ -105,6 +107,59 @@ def speed(iterations: int = 2000, layouts: int = 3) -> None:
         print(f"{label}: {iterations * len(scs) / spent:.0f} simulations/s", flush=True)
 
 
+SMALL_HOMES = SCENARIO.parent / "small-homes"
+
+
+def small_homes(names: str = "", max_layouts: int = 400, pomcp_layouts: int = 150) -> None:
+    """Print the small-home table: per home the Bayes optimum (po_vi's exact DP, and po_vi judged on
+    every layout), each planner's expected t_total over the prior's layouts and its true regret
+    (expected t_total / optimum - 1), the sweep bound and the mean clairvoyant figure. Exact where
+    a home has at most ``max_layouts`` layouts (``pomcp_layouts`` for pomcp; 0: no limit), else a
+    fixed uniform sample of that many (seed 0) with a 95% CI. pomcp runs at its default budget and
+    seed 0 on every layout: its figure is that seed's expectation."""
+    from tidyplan.model.po_bound import sweep_bound
+    from tidyplan.planners.po_vi.planner import belief_dp
+    from tidyplan.study.po_exact import expected_t_total, prior_layouts
+
+    wanted = [n for n in names.split(",") if n]
+    paths = [p for p in sorted(SMALL_HOMES.glob("*.yaml")) if not wanted or any(p.stem.startswith(n) for n in wanted)]
+    print("| home | layouts | optimum s | po_vi judged s | frontier s (regret) | tour s (regret) | pomcp s (regret) "
+          "| sweep bound s | mean clairvoyant s | DP states | DP s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for path in paths:
+        sc = load_instances(path)[0]
+        lays = prior_layouts(sc)
+        n_toss = sum(o.primitive == "toss" for o in sc.objects)
+        t0 = time.perf_counter()
+        dp = belief_dp(map_world(sc), sc.observe, len(sc.objects), n_toss)
+        opt = dp.root_value()
+        dp_s = time.perf_counter() - t0
+
+        def pick(limit: int) -> tuple[list, bool]:
+            if not limit or len(lays) <= limit:
+                return lays, True
+            idx = np.random.default_rng(0).choice(len(lays), size=limit, replace=False)
+            return [lays[i] for i in sorted(idx)], False
+
+        def cell(name: str, params: dict, limit: int) -> str:
+            sub, exact = pick(limit)
+            e = expected_t_total(make_planner(name, **params), sub)
+            t = np.array(e.t_totals)
+            if exact:
+                return f"{e.mean:.2f} ({e.mean / opt - 1:+.1%})"
+            ci = 1.96 * t.std(ddof=1) / np.sqrt(len(t))
+            return f"{e.mean:.2f} ±{ci:.2f} ({e.mean / opt - 1:+.1%} ±{ci / opt:.1%}; n={len(t)})"
+
+        judged = expected_t_total(make_planner("po_vi", toss=n_toss), pick(max_layouts)[0])
+        sub, exact = pick(max_layouts)
+        clair = float(np.mean([clairvoyant(lay)[0] for lay in sub]))
+        row = [path.stem, str(len(lays)), f"{opt:.2f}", f"{judged.mean:.2f}" + ("" if exact else f" (n={len(sub)})"),
+               cell("frontier", {}, max_layouts), cell("tour", {}, max_layouts), cell("pomcp", {}, pomcp_layouts),
+               f"{sweep_bound(sc).t_total:.2f}", f"{clair:.2f}" + ("" if exact else f" (n={len(sub)})"),
+               f"{len(dp.memo):,}", f"{dp_s:.1f}"]
+        print("| " + " | ".join(row) + " |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=10)
@@ -113,9 +168,16 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=None, help="pomcp parameters, k=v,k=v (repeatable: one variant each)")
     ap.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "tidyplan-bench-explore.json"))
     ap.add_argument("--speed", action="store_true", help="simulations / s of the path-sight modes, then exit")
+    ap.add_argument("--small-homes", action="store_true", help="the small-home table (optimum, each planner, true regret), then exit")
+    ap.add_argument("--homes", default="", help="--small-homes: only the homes whose names start with these (comma separated)")
+    ap.add_argument("--max-layouts", type=int, default=400, help="--small-homes: layouts per home, else a sample (0: all)")
+    ap.add_argument("--pomcp-layouts", type=int, default=150, help="--small-homes: the same for pomcp (0: all)")
     args = ap.parse_args()
     if args.speed:
         speed()
+        return
+    if args.small_homes:
+        small_homes(args.homes, args.max_layouts, args.pomcp_layouts)
         return
     scs = load_instances(SCENARIO, episodes=args.first + args.episodes)[args.first:]
     ref = np.array(reference(scs, Path(args.cache)))
