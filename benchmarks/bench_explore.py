@@ -116,7 +116,10 @@ def small_homes(names: str = "", max_layouts: int = 400, pomcp_layouts: int = 15
     (expected t_total / optimum - 1), the sweep bound and the mean clairvoyant figure. Exact where
     a home has at most ``max_layouts`` layouts (``pomcp_layouts`` for pomcp; 0: no limit), else a
     fixed uniform sample of that many (seed 0) with a 95% CI. pomcp runs at its default budget and
-    seed 0 on every layout: its figure is that seed's expectation."""
+    seed 0 on every layout: its figure is that seed's expectation. A planner that strands on some
+    layouts (lifts a place object it then cannot put down) is averaged over the others, its regret
+    taken against po_vi on those same layouts, and the count is shown. po_vi is judged on every
+    layout (it must match the DP's optimum)."""
     from tidyplan.model.po_bound import sweep_bound
     from tidyplan.planners.po_vi.planner import belief_dp
     from tidyplan.study.po_exact import expected_t_total, prior_layouts
@@ -145,15 +148,21 @@ def small_homes(names: str = "", max_layouts: int = 400, pomcp_layouts: int = 15
             sub, exact = pick(limit)
             e = expected_t_total(make_planner(name, **params), sub)
             t = np.array(e.t_totals)
+            if e.stranded:  # the true regret on the layouts it finishes: against po_vi on those same layouts
+                ref = np.array([opt_of[id(lay)] for lay, x in zip(sub, e.per_layout) if x is not None])
+                regret, strand = t.sum() / ref.sum() - 1, f"; {e.stranded} stranded"
+            else:
+                regret, strand = e.mean / opt - 1, ""
             if exact:
-                return f"{e.mean:.2f} ({e.mean / opt - 1:+.1%})"
+                return f"{e.mean:.2f} ({regret:+.1%}{strand})"
             ci = 1.96 * t.std(ddof=1) / np.sqrt(len(t))
-            return f"{e.mean:.2f} ±{ci:.2f} ({e.mean / opt - 1:+.1%} ±{ci / opt:.1%}; n={len(t)})"
+            return f"{e.mean:.2f} ±{ci:.2f} ({regret:+.1%} ±{ci / opt:.1%}; n={len(sub)}{strand})"
 
-        judged = expected_t_total(make_planner("po_vi", toss=n_toss), pick(max_layouts)[0])
+        judged = expected_t_total(make_planner("po_vi", toss=n_toss), lays)
+        opt_of = {id(lay): x for lay, x in zip(lays, judged.per_layout)}
         sub, exact = pick(max_layouts)
         clair = float(np.mean([clairvoyant(lay)[0] for lay in sub]))
-        row = [path.stem, str(len(lays)), f"{opt:.2f}", f"{judged.mean:.2f}" + ("" if exact else f" (n={len(sub)})"),
+        row = [path.stem, str(len(lays)), f"{opt:.2f}", f"{judged.mean:.2f}",
                cell("frontier", {}, max_layouts), cell("tour", {}, max_layouts), cell("pomcp", {}, pomcp_layouts),
                f"{sweep_bound(sc).t_total:.2f}", f"{clair:.2f}" + ("" if exact else f" (n={len(sub)})"),
                f"{len(dp.memo):,}", f"{dp_s:.1f}"]

@@ -10,14 +10,14 @@ policy is judged by, with no sampling error (for a stochastic controller, at its
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from itertools import combinations, product
 from math import comb
 from typing import Optional
 
 import numpy as np
 
-from tidyplan.errors import InfeasibleScenarioError, TidyplanError
+from tidyplan.errors import InfeasibleScenarioError, StrandedError, TidyplanError
 from tidyplan.model.scenario import ObjectSpec, Scenario
 from tidyplan.model.world import World, check_feasible
 from tidyplan.study.po_episode import map_world, run_po_episode
@@ -72,19 +72,30 @@ class Expectation:
     t_totals: list
     plan_s: float
     controller_value: Optional[float] = None  # po_vi: the DP's own optimum, for the check
+    stranded: int = 0  # layouts where the policy lifted an object it then could not put down (left out of mean)
+    per_layout: list = field(default_factory=list)  # per layout its t_total, None where it stranded
 
 
 def expected_t_total(planner, layouts: list[Scenario], budget=None, label: str = "") -> Expectation:
     """Run ``planner``'s observing controller on every layout (each with its own fresh controller,
-    noise-free) through the judge; the mean of the replayed t_totals."""
-    totals, plan_s, value = [], 0.0, None
+    noise-free) through the judge; the mean of the replayed t_totals. An episode that strands
+    (``StrandedError``: no policy could finish it from there) is counted in ``stranded`` and left
+    out of the mean, which is then over the layouts the policy finishes."""
+    totals, plan_s, value, stranded, per = [], 0.0, None, 0, []
     for lay in layouts:
         ctl = planner.observing_controller(map_world(lay), lay.observe, planner.resolve_budget(budget))
-        res = run_po_episode(World.from_scenario(lay), ctl, np.random.default_rng(0), planner=label or planner.name)
+        try:
+            res = run_po_episode(World.from_scenario(lay), ctl, np.random.default_rng(0), planner=label or planner.name)
+        except StrandedError:
+            stranded += 1
+            per.append(None)
+            continue
         totals.append(res.t_total)
+        per.append(res.t_total)
         plan_s += res.plan_s
         value = getattr(ctl, "expected", value)
-    return Expectation(label or planner.name, float(np.mean(totals)), totals, plan_s, value)
+    mean = float(np.mean(totals)) if totals else float("nan")
+    return Expectation(label or planner.name, mean, totals, plan_s, value, stranded, per)
 
 
 __all__ = ["prior_layouts", "count_layouts", "expected_t_total", "Expectation", "MAX_LAYOUTS"]

@@ -269,15 +269,29 @@ class BeliefDP:
                         if v < best - TIE:
                             best, arg = v, ("pick", cell, r)
         if m:
+            rest = self.handling_left(known)  # every look still leaves this much handling: a bound
             for e in sorted(edge):
                 d, _q = edge[e]
                 v = d * self.spc
-                if v >= best - TIE:
+                if v + rest >= best - TIE:
                     continue
                 v += self.look(e, seen, known)
                 if v < best - TIE:
                     best, arg = v, ("look", e)
         self.memo[key] = out = (best, arg)
+        return out
+
+    def handling_left(self, known: tuple) -> float:
+        """Seconds of handling no policy can avoid from here (a lower bound of the value)."""
+        toss_known = sum(1 for o in known if o[1])
+        m = self.n - len(known)
+        t = self.n_toss - toss_known
+        out = t * self.t_toss + (m - t) * 2 * self.t_pick
+        for _cell, toss, _rec, st in known:
+            if st == 0:
+                out += self.t_toss if toss else 2 * self.t_pick
+            elif st == 1:
+                out += self.t_pick
         return out
 
     def look(self, e: int, seen: int, known: tuple) -> float:
