@@ -137,3 +137,17 @@ def test_refuses_count_unknown():
     sc = home(3, 3, (0, 0), (("bin", (2, 2)),), observe=Observe(radius=1, count_known=False))
     with pytest.raises(PlannerRefusedError, match="count_known: true"):
         BeliefDP(map_world(sc), sc.observe, 1, 1)
+
+
+def test_a_prior_that_the_floor_contradicts_is_refused_naming_the_parameter():
+    """po_vi told that every object is a toss object refuses (one line, naming toss) when it finds
+    a place object, instead of acting on a belief that gives the floor probability 0."""
+    import numpy as np
+
+    sc = home(4, 3, (0, 0), (("bin", (3, 0)),), objects=(("place", "bin"),), observe=Observe(radius=3, occlusion=False))
+    ctl = make_planner("po_vi").observing_controller(map_world(sc), sc.observe)
+    with pytest.raises(PlannerRefusedError, match=r"found more place objects than its prior holds \(0 of 1: toss=1\); "
+                                                  r"set po_vi's toss"):
+        tp.study.po_episode.run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(0))
+    ok = make_planner("po_vi", toss=0).observing_controller(map_world(sc), sc.observe)
+    assert tp.study.po_episode.run_po_episode(World.from_scenario(sc), ok, np.random.default_rng(0)).t_total > 0

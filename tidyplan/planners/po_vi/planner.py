@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import ClassVar, Optional
 
 import tidyplan.model.limits as L
+from tidyplan.errors import PlannerRefusedError
 import tidyplan.planners.params as P
 from tidyplan.model.actions import PICK0, PLACE
 from tidyplan.model.observe import Observe
@@ -64,6 +65,12 @@ class PoViController:
         dp = self.dp
         seen = dp.seen_bits(view.seen)
         known = known_key(view.objects, view.status)
+        n_toss = sum(1 for o in known if o[1])
+        if n_toss > dp.n_toss or len(known) - n_toss > dp.n - dp.n_toss:
+            kind, have = ("toss", dp.n_toss) if n_toss > dp.n_toss else ("place", dp.n - dp.n_toss)
+            raise PlannerRefusedError(f"{self.name}: found more {kind} objects than its prior holds ({have} of {dp.n}: "
+                                      f"toss={dp.n_toss}); set po_vi's toss to the scenario's number of toss objects "
+                                      f"(random.toss)")
         c = int(view.cell)
         best = dp.decision(c, seen, known)
         if best is None:
