@@ -38,6 +38,8 @@ from tidyplan.model.world import World
 MAX_STATES = 2_000_000
 #: Bytes per memoised state (the key tuple, the float, the decision tuple, the dict slot).
 STATE_BYTES = 400
+#: Most quiet fields kept for the all-known phase (each a few dicts of at most the floor's cells).
+MAX_FIELDS = 100_000
 #: Most layouts with place objects checked for feasibility (once per map) before the DP refuses.
 MAX_FEASIBILITY_CHECKS = 20_000
 #: Most objects the DP takes (outcomes per observation grow like cells^objects).
@@ -88,6 +90,7 @@ class BeliefDP:
         self.adj = self._adjacency()
         self.memo: dict = {}
         self.looks: dict = {}
+        self._fields: dict = {}  # quiet fields once every object is known, by (cell, floor)
         self._check_size()
         self.infeasible = self._infeasible(m)
 
@@ -150,9 +153,9 @@ class BeliefDP:
         """How many feasible layouts of the prior agree with ``seen`` and the ``known`` objects."""
         toss_known = sum(1 for o in known if o[1])
         t, p = self.n_toss - toss_known, self.n - len(known) - (self.n_toss - toss_known)
-        if t < 0 or p < 0 or self.N - bin(seen).count("1") < t + p:
+        U = self.N - seen.bit_count()
+        if t < 0 or p < 0 or U < t + p:
             return 0
-        U = self.N - bin(seen).count("1")
         n_rec = len(self.rec_cell)
         total = comb(U, t) * comb(U - t, p) * n_rec ** p
         if self.infeasible:
@@ -201,14 +204,21 @@ class BeliefDP:
         Known objects on the floor block (unseen cells are never entered: sight covers reach)."""
         blocked = {o[0] for o in known if o[3] == 0}
         hunting = self.n - len(known) > 0
+        if not hunting:  # every object known: the field depends only on the cell and the floor
+            key = (c, frozenset(blocked))
+            hit = self._fields.get(key)
+            if hit is not None:
+                return hit
         sight, adj = self.sight, self.adj
+        unseen = ~seen
         dist = {c: 0.0}
         parent = {c: -1}
         edge: dict[int, tuple[float, int]] = {}
         heap = [(0.0, c)]
         done = set()
+        push, pop = heapq.heappush, heapq.heappop
         while heap:
-            d, u = heapq.heappop(heap)
+            d, u = pop(heap)
             if u in done:
                 continue
             done.add(u)
@@ -216,14 +226,20 @@ class BeliefDP:
                 if blocked and not blocked.isdisjoint(need):
                     continue
                 nd = d + ln
-                if hunting and sight[v] & ~seen:
-                    if v not in edge or nd < edge[v][0] - 1e-12:
+                if hunting and sight[v] & unseen:
+                    old = edge.get(v)
+                    if old is None or nd < old[0] - 1e-12:
                         edge[v] = (nd, u)
                     continue
-                if v not in dist or nd < dist[v] - 1e-12:
+                old = dist.get(v)
+                if old is None or nd < old - 1e-12:
                     dist[v] = nd
                     parent[v] = u
-                    heapq.heappush(heap, (nd, v))
+                    push(heap, (nd, v))
+        if not hunting:
+            if len(self._fields) >= MAX_FIELDS:
+                self._fields.clear()
+            self._fields[key] = (dist, parent, edge)
         return dist, parent, edge
 
     # -- the recursion -------------------------------------------------------------------------
