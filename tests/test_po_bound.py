@@ -91,3 +91,31 @@ def test_summary_reports_po_bound_gap_and_share_closed():
     # a clairvoyant figure that is not proven (and no certified bound) leaves the sweep bound alone
     recs = [replace(r, clairvoyant_optimal=False) for r in recs]
     assert po_bound(recs) == (10.0, "sweep")
+
+
+def test_wide_summary_table_shows_the_bound_columns_and_names_the_bound():
+    """Every observe: record carries its sweep bound; a wide run table shows vs po_bound and gap
+    closed per planner, and its note names each scenario's po_bound and how it was obtained."""
+    from rich.console import Console
+
+    from tidyplan.cli.app import _summary_tables
+    from tidyplan.planners.base import Budget
+    from tidyplan.study.runner import RunTask, execute
+
+    base = tp.Scenario(width=5, height=5, start=(0, 0), receptacles=(("bin", (4, 4)),),
+                       objects=(tp.ObjectSpec((3, 1), "toss", "bin"),), observe=Observe(radius=1))
+    scs = [replace(base, objects=(tp.ObjectSpec(xy, "toss", "bin"),), episode=i)
+           for i, xy in enumerate([(3, 1), (1, 4), (4, 2)])]
+    it = Budget(iterations=50).as_dict()
+    recs = [execute(RunTask(sc, n, n, {}, it, "it=50")) for sc in scs for n in ("frontier", "tour")]
+    assert all(r.sweep_bound == pytest.approx(sweep_bound(scs[0]).t_total) for r in recs)
+    console = Console(width=250, record=True, file=open("/dev/null", "w"))
+    tables, note = _summary_tables(console, recs)
+    for t in tables:
+        console.print(t)
+    text = console.export_text()
+    rows = {r["planner"]: r for r in summarise(recs)}
+    bound, how = po_bound(recs)
+    assert "vs po_bound" in text and "gap closed" in text
+    assert f"{100 * rows['tour']['bound_gap']:+.1f}%" in text
+    assert f"po_bound: {scs[0].name} {bound:.1f} s ({how})" in note
