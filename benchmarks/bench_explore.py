@@ -177,9 +177,12 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=None, help="pomcp parameters, k=v,k=v (repeatable: one variant each)")
     ap.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "tidyplan-bench-explore.json"))
     ap.add_argument("--speed", action="store_true", help="simulations / s of the path-sight modes, then exit")
-    ap.add_argument("--small-homes", action="store_true", help="the small-home table (optimum, each planner, true regret), then exit")
-    ap.add_argument("--homes", default="", help="--small-homes: only the homes whose names start with these (comma separated)")
-    ap.add_argument("--max-layouts", type=int, default=400, help="--small-homes: layouts per home, else a sample (0: all)")
+    ap.add_argument("--small-homes", action="store_true",
+                    help="the small-home table (optimum, each planner, true regret), then exit")
+    ap.add_argument("--homes", default="",
+                    help="--small-homes: only the homes whose names start with these (comma separated)")
+    ap.add_argument("--max-layouts", type=int, default=400,
+                    help="--small-homes: layouts per home, else a sample (0: all)")
     ap.add_argument("--pomcp-layouts", type=int, default=150, help="--small-homes: the same for pomcp (0: all)")
     args = ap.parse_args()
     if args.speed:

@@ -74,7 +74,8 @@ def brute_force_optimum(sc: tp.Scenario, depth: int) -> float:
                     continue
                 cost = spc * (2 ** 0.5 if dx and dy else 1.0)
                 if cost < best:
-                    best = min(best, cost + sum(len(B2) / len(B) * V(q, B2, done, carried, d - 1) for B2 in observe(B, q)))
+                    exp = sum(len(B2) / len(B) * V(q, B2, done, carried, d - 1) for B2 in observe(B, q))
+                    best = min(best, cost + exp)
         if carried >= 0:
             rec = next(o[2] for o in lay0 if o[0] == carried)
             if near(p, rec):
@@ -125,8 +126,8 @@ def test_outcomes_are_a_distribution_over_feasible_layouts():
 
 def test_refuses_a_home_too_big_naming_the_size():
     sc = home(8, 8, (0, 0), (("bin", (7, 7)),), objects=(("toss", "bin"),) * 3)
-    with pytest.raises(PlannerRefusedError, match=r"po_vi: the belief DP needs about [\d,]+ states \(62 candidate cells, "
-                                                  r"3 objects"):
+    with pytest.raises(PlannerRefusedError,
+                       match=r"po_vi: the belief DP needs about [\d,]+ states \(62 candidate cells, 3 objects"):
         BeliefDP(map_world(sc), sc.observe, 3, 3)
     ctl = make_planner("po_vi").observing_controller(map_world(sc), sc.observe)
     with pytest.raises(PlannerRefusedError, match="max_states=2,000,000"):

@@ -39,8 +39,8 @@ def prior_layouts(sc: Scenario, max_layouts: int = MAX_LAYOUTS) -> list[Scenario
     """Every feasible layout of ``sc``'s objects under the generator's prior, each equally likely."""
     n_lay = count_layouts(sc)
     if n_lay > max_layouts:
-        raise TidyplanError(f"{sc.name}: {n_lay:,} layouts to enumerate, over {max_layouts:,}; use a smaller home or fewer "
-                            f"objects")
+        raise TidyplanError(f"{sc.name}: {n_lay:,} layouts to enumerate, over {max_layouts:,}; use a smaller home or "
+                            f"fewer objects")
     world = map_world(sc)
     w = world.width
     cells = [int(c) for c in np.flatnonzero(world.static_free) if int(c) != int(world.start)]

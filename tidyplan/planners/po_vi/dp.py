@@ -134,8 +134,8 @@ class BeliefDP:
         recs = list(sc.receptacles)
         n_lay = comb(self.N, self.n_toss) * comb(self.N - self.n_toss, n_place) * len(recs) ** n_place
         if n_lay > MAX_FEASIBILITY_CHECKS:
-            raise PlannerRefusedError(f"{self.name}: {n_lay:,} layouts with place objects to check for feasibility, over "
-                                      f"{MAX_FEASIBILITY_CHECKS:,}; {SUGGEST}")
+            raise PlannerRefusedError(f"{self.name}: {n_lay:,} layouts with place objects to check for feasibility, "
+                                      f"over {MAX_FEASIBILITY_CHECKS:,}; {SUGGEST}")
         cells = self.cell_of_bit
         out = []
         for tc in combinations(cells, self.n_toss):

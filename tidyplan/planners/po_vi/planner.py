@@ -53,8 +53,8 @@ class PoViController:
         if self.dp is None:
             n = view.n_objects
             toss = n if self.planner.toss < 0 else self.planner.toss
-            self.dp = belief_dp(self.map, self.observe if view.observe is None else view.observe, n if n is not None else 0,
-                                toss, self.planner.max_states, self.name)
+            observe = self.observe if view.observe is None else view.observe
+            self.dp = belief_dp(self.map, observe, n if n is not None else 0, toss, self.planner.max_states, self.name)
             self.expected = self.dp.root_value()
         if not self.queue:
             self._decide(view)
