@@ -40,3 +40,9 @@ class PeerPlanner(Planner):
             meter.cut(f"port-level GTSP (over max_memory): {instead}")
             return False
         return True
+
+
+def port_nodes(sm) -> int:
+    """Nodes of the port-level GTSP of ``sm`` (``gtsp.build``): every object port, and every
+    receptacle port once per place job (what sizes a solver's dense matrix)."""
+    return int(sm.obj_np.sum()) + int(sum(sm.rec_np[sm.rec[j]] for j in range(len(sm.obj_np)) if not sm.toss[j]))

@@ -22,12 +22,15 @@ the job order, which is then evaluated exactly on the real floor (``OrderEvaluat
 block, approach cells chosen jointly, a self-blocking order repaired) and backtracked into
 primitive actions that the simulator replays like any other plan.
 
-Budget: elkai cannot be interrupted, so the planner sizes its calls from measurements. It first
-makes one LKH run (a full one when a guess from n says it fits a third of the time left, else one
-with ``MAX_TRIALS = first_trials``); its measured time prices a run, and one more call gets
-``RUNS = time left / time of a run`` (later runs share the first's preprocessing, so this is
-conservative). With an iterations budget, ``iterations`` is the number of runs. Install: ``pip install elkai``
-(``tidyplan[lkh]``).
+Budget: elkai cannot be interrupted, so the planner sizes its calls from measurements, on both
+models alike. It first makes a timing run of ``first_trials`` trials (skipped, with a cut, when a
+guess from the node count says not even that fits); its measured time prices a trial, and one
+more call gets the trials that fit 80% of the time left (as ``RUNS`` of a full run's trials, or
+one shorter run). Every call also gets LKH's own ``TIME_LIMIT`` as a backstop (LKH counts CPU
+seconds, so it bounds the search but not the wall clock; the sizing does that). The ascent
+(``SUBGRADIENT``) is off unless ``subgradient`` (seconds of preprocessing on large instances:
+15 s of a 10 s budget on a 300-job ATSP before issue 20). With an iterations budget,
+``iterations`` is the number of runs. Install: ``pip install elkai`` (``tidyplan[lkh]``).
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, register_planner
 import tidyplan.model.limits as L
 import tidyplan.planners.params as P
-from tidyplan.planners.peers.common import MODELS, PeerPlanner
+from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
 BIG = 10**7  # an arc no order may use (unreachable on the static floor)
@@ -99,6 +102,16 @@ NB_MAX = 3_000_000
 #: fixed); the first run's measured time replaces the guess.
 TRIAL_S_PER_NODE2 = 3.6e-8
 FIXED_TRIALS = 14
+#: Share of the time left that LKH's own ``TIME_LIMIT`` allows a call (it counts CPU seconds from
+#: after reading the problem, so it bounds the search, not the wall clock: the sizing does that).
+TIME_LIMIT_SHARE = 0.9
+
+
+def lkh_time_limit(meter, reserve: float) -> str:
+    """LKH's ``TIME_LIMIT`` parameter line for a call under ``meter`` (nothing without a deadline)."""
+    if meter.deadline is None:
+        return ""
+    return f"TIME_LIMIT = {max(0.01, TIME_LIMIT_SHARE * (meter.remaining() - reserve)):.3f}\n"
 
 
 def noon_bean(g, sm, ub_cells: float) -> tuple[np.ndarray, float]:
@@ -217,7 +230,7 @@ class LkhPlanner(PeerPlanner):
         max_trials: most LKH trials of the sized call (model "ports"; 0: LKH's default, the
             dimension).
         seed: LKH's random seed.
-        subgradient: LKH's subgradient ascent for the port-level GTSP's candidate sets (better
+        subgradient: LKH's subgradient ascent for the candidate sets, on either model (better
             candidates, seconds of preprocessing on large floors).
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
@@ -258,7 +271,7 @@ class LkhPlanner(PeerPlanner):
         not even a timing run of ``first_trials`` trials fits (then the job-level ATSP is tried)."""
         timed = meter.deadline is not None
         it_budget = meter.budget.iterations
-        n_nodes = int(sm.obj_np.sum()) + int(sum(sm.rec_np[sm.rec[j]] for j in range(len(base)) if not sm.toss[j]))
+        n_nodes = port_nodes(sm)
         trial_s = TRIAL_S_PER_NODE2 * (n_nodes + 1) ** 2
         first = self.first_trials if self.first_trials > 0 else n_nodes + 1
         if timed and meter.remaining() - reserve < 2.0 * (first + FIXED_TRIALS) * trial_s:
@@ -275,7 +288,7 @@ class LkhPlanner(PeerPlanner):
         extra = "" if self.subgradient else "SUBGRADIENT = NO\n"
         best, best_c, proper = base, ub, True
         t = meter.clock()
-        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra))
+        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve)))
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
@@ -294,7 +307,8 @@ class LkhPlanner(PeerPlanner):
         else:
             k, trials = 1, (self.max_trials or None)
         if k >= 1:
-            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, self.seed + 1, extra))
+            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, self.seed + 1,
+                                                        extra + lkh_time_limit(meter, reserve)))
             runs += k
             meter.tick(k)
             c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
@@ -307,41 +321,45 @@ class LkhPlanner(PeerPlanner):
         return best, runs
 
     def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict) -> tuple[list[int], int]:
-        """(LKH's best order, runs made) within the budget; ``base`` if no run fits."""
+        """(LKH's best order, runs made) within the budget; ``base`` if no run fits.
+
+        A timing run of ``first_trials`` trials prices a trial on this instance (as on the port
+        level); the sized call then gets the trials that fit 80% of the time left, as full runs of
+        ``n + 1`` trials (at most ``max_runs``) or one shorter run. Both calls also get LKH's
+        ``TIME_LIMIT`` (``lkh_time_limit``), a backstop should a trial take longer than priced."""
         n = len(base)
         M = atsp_matrix(sm)
         best, best_c = base, path_cost(M, base)
         timed = meter.deadline is not None
         it_budget = meter.budget.iterations
+        extra = "" if self.subgradient else "SUBGRADIENT = NO\n"
         runs = 0
-        # 1. one run, full if a guess from n says it fits a third of the time left (about
-        #    1.5e-5 n^2 s on the dev machine; with few trials about a quarter of that): it prices a
-        #    run on this instance
-        full = 1.5e-5 * (n + 1) ** 2
-        left = meter.remaining() - reserve
-        trials = None if (not timed or 3 * full < left or not 0 < self.first_trials < n) else self.first_trials
-        if timed and left < 2 * (full if trials is None else full / 4):
+        first = self.first_trials if self.first_trials > 0 else n + 1
+        trial_s = TRIAL_S_PER_NODE2 * (n + 1) ** 2
+        if timed and meter.remaining() - reserve < 2.0 * (first + FIXED_TRIALS) * trial_s:
             meter.cut("LKH-3 (no run fits the budget): the model's nearest-neighbour order")
             return best, runs
         t = meter.clock()
-        tour = solve_atsp(M, 1, trials, self.seed)
+        problem = atsp_problem(M)
+        tour = _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve))
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         o = tour_order(tour)
         if path_cost(M, o) < best_c:
             best, best_c = o, path_cost(M, o)
-        # 2. one call with RUNS sized to what is left: each further run costs at most a full first
-        #    run (they share its preprocessing); a few-trials run prices a full one at 4x (measured
-        #    at n = 150: 0.10 s against 0.35 s)
-        per_run = t_first * (1.0 if trials is None else 4.0)
+        per_trial = t_first / (first + FIXED_TRIALS)
+        k, trials = 0, None
         if it_budget is not None:
             k = min(self.max_runs, it_budget - 1)
         elif timed:
-            k = min(self.max_runs, int(0.8 * (meter.remaining() - reserve) / per_run))  # 20% for noise
+            total = int(0.8 * (meter.remaining() - reserve) / per_trial) - FIXED_TRIALS  # 20% for noise
+            if total > first:
+                k = max(1, min(self.max_runs, total // (n + 1)))
+                trials = min(n + 1, total)
         else:
             k = min(self.max_runs, 10)
         if k >= 1:
-            tour = solve_atsp(M, k, None, self.seed + 1)
+            tour = _solve(problem, k, trials, self.seed + 1, extra + lkh_time_limit(meter, reserve))
             runs += k
             meter.tick(k)
             o = tour_order(tour)
@@ -349,6 +367,6 @@ class LkhPlanner(PeerPlanner):
             if c < best_c:
                 best, best_c = o, c
         elif timed:
-            meter.cut("LKH-3 full runs (only the timing run fit the budget)")
-        stats.update(lkh_first_s=t_first, lkh_runs=runs, atsp_cost=best_c / SCALE)
+            meter.cut("LKH-3 sized run (only the timing run fit the budget)")
+        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=trials, atsp_cost=best_c / SCALE)
         return best, runs

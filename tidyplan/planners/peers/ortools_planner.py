@@ -26,7 +26,7 @@ Install with ``pip install ortools`` (``tidyplan[ortools]``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Optional
+from typing import Callable, ClassVar, Optional
 
 import numpy as np
 
@@ -40,7 +40,7 @@ from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, register_planner
 import tidyplan.model.limits as L
 import tidyplan.planners.params as P
-from tidyplan.planners.peers.common import MODELS, PeerPlanner
+from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
 BIG = 10**9
@@ -83,7 +83,8 @@ def build_matrix(sm) -> tuple[np.ndarray, list[tuple[str, int]]]:
     """Integer arc costs between the routing nodes and what each node is.
 
     Nodes: 0 the start, 1 the dummy end, then per object a ``("toss", j)`` node, or a
-    ``("pickup", j)`` and a ``("delivery", j)`` node.
+    ``("pickup", j)`` and a ``("delivery", j)`` node. Built with whole-array operations (a loop
+    over the node pairs took seconds at a thousand objects, uncounted by the budget).
     """
     start, d, carry = job_matrix(sm)
     n = len(start)
@@ -94,32 +95,53 @@ def build_matrix(sm) -> tuple[np.ndarray, list[tuple[str, int]]]:
         else:
             kinds += [("pickup", j), ("delivery", j)]
     N = len(kinds)
-    # leaving a delivery: from the receptacle; leaving a toss/pickup: from the object
-    rec_to_obj = sm.RO.min(axis=(2, 3))  # [m, n]
+    code = np.array([_KIND_CODE[k] for k, _ in kinds], dtype=np.int64)
+    job = np.array([j for _, j in kinds], dtype=np.int64)
+    rec_to_obj = sm.RO.min(axis=(2, 3))  # [m, n]: leaving a delivery is leaving its receptacle
+
+    def cost(x):
+        x = np.asarray(x, dtype=float)
+        return np.where(np.isfinite(x), np.round(np.where(np.isfinite(x), x, 0) * SCALE), BIG).astype(np.int64)
+
     M = np.full((N, N), BIG, dtype=np.int64)
-    for a, (ka, ja) in enumerate(kinds):
-        for b, (kb, jb) in enumerate(kinds):
-            if a == b or ka == "end" or kb == "start":
-                continue
-            if kb == "end":
-                M[a, b] = 0
-            elif kb == "delivery":
-                if ka == "pickup" and ja == jb:
-                    M[a, b] = int(round(carry[jb] * SCALE))
-            elif ka == "start":
-                M[a, b] = int(round(start[jb] * SCALE))
-            elif ka == "delivery":
-                M[a, b] = int(round(rec_to_obj[sm.rec[ja], jb] * SCALE))
-            else:  # toss or pickup -> toss or pickup: object to object
-                if ka == "pickup":
-                    continue  # the gripper is full: only the own delivery may follow
-                M[a, b] = int(round(d[ja, jb] * SCALE))
+    into = np.flatnonzero((code == _TOSS) | (code == _PICKUP))  # reached with an empty gripper
+    M[0, into] = cost(start[job[into]])
+    toss = np.flatnonzero(code == _TOSS)  # leaving a toss (or a pickup's object: only its delivery follows)
+    M[np.ix_(toss, into)] = cost(d[np.ix_(job[toss], job[into])])
+    deliv = np.flatnonzero(code == _DELIVERY)
+    M[np.ix_(deliv, into)] = cost(rec_to_obj[np.ix_(np.asarray(sm.rec)[job[deliv]], job[into])])
+    M[deliv - 1, deliv] = cost(carry[job[deliv]])  # a pickup's node is just before its delivery's
+    M[np.arange(N) != 1, 1] = 0  # into the dummy end: free
+    M[np.arange(N), np.arange(N)] = BIG
     M[0, 1] = 0 if n == 0 else BIG
     return M, kinds
 
 
-def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int]) -> list[int]:
-    """The job order of OR-Tools' best route."""
+_KIND_CODE = {"start": 0, "end": 1, "toss": 2, "pickup": 3, "delivery": 4}
+_TOSS, _PICKUP, _DELIVERY = 2, 3, 4
+
+
+def _solve_in_time(routing, params, time_left: Optional[Callable[[], float]], hint=None):
+    """(OR-Tools' solution or None, whether it searched at all). The model is closed first, so
+    that with ``time_left`` (seconds for the search, asked once the model is built) its setup is
+    counted rather than added to the budget: under 0.01 s left it does not search. ``hint``
+    (a function of the closed model returning an assignment) starts the local search."""
+    routing.CloseModelWithParameters(params)
+    if time_left is not None:
+        secs = time_left()
+        if secs < 0.01:
+            return None, False
+        params.time_limit.FromMilliseconds(max(1, int(secs * 1000)))
+    if hint is not None:
+        start = hint()
+        return (routing.SolveFromAssignmentWithParameters(start, params) if start is not None else None), True
+    return routing.SolveWithParameters(params), True
+
+
+def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int],
+                time_left: Optional[Callable[[], float]] = None) -> Optional[list[int]]:
+    """The job order of OR-Tools' best route; with ``time_left`` (see ``_solve_in_time``) None
+    when no time is left once the model is built."""
     pywrapcp, enums = _import_ortools()
     M, kinds = build_matrix(sm)
     manager, routing, cb = _routing_model(pywrapcp, M)
@@ -140,8 +162,9 @@ def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int]) -> 
             routing.AddPickupAndDelivery(p, idx)
             solver.Add(routing.VehicleVar(p) == routing.VehicleVar(idx))
             solver.Add(dist.CumulVar(p) <= dist.CumulVar(idx))
-    params = _search_params(pywrapcp, enums, seconds, solution_limit)
-    sol = routing.SolveWithParameters(params)
+    sol, searched = _solve_in_time(routing, _search_params(pywrapcp, enums, seconds, solution_limit), time_left)
+    if not searched:
+        return None
     if sol is None:
         raise TidyplanError("ortools: OR-Tools found no route")
     order = []
@@ -169,7 +192,7 @@ def build_gtsp_matrix(g, sm) -> np.ndarray:
 
 
 def solve_gtsp(g, sm, seconds: Optional[float], solution_limit: Optional[int],
-               initial=None) -> tuple[list[int], dict]:
+               initial=None, time_left: Optional[Callable[[], float]] = None) -> tuple[Optional[list[int]], dict]:
     """(GTSP path of OR-Tools' best route, solver statistics) on the port-level model.
 
     One disjunction per cluster (max cardinality 1, a prohibitive penalty: every job is done, by
@@ -177,7 +200,8 @@ def solve_gtsp(g, sm, seconds: Optional[float], solution_limit: Optional[int],
     delivery pair of disjunctions (``AddPickupAndDeliverySets``) on a capacity-1 load, which with
     toss nodes entered empty-handed forces the receptacle visit right after its pickup. With
     ``initial`` (a GTSP path) the local search starts from it instead of a first-solution
-    strategy."""
+    strategy. With ``time_left`` (see ``_solve_in_time``) the path is None when no time is left
+    once the model is built."""
     pywrapcp, enums = _import_ortools()
     M = build_gtsp_matrix(g, sm)
     N = len(M)
@@ -197,13 +221,11 @@ def solve_gtsp(g, sm, seconds: Optional[float], solution_limit: Optional[int],
     for j in range(len(sm.toss)):
         if g.rec_cluster[j] >= 0:
             routing.AddPickupAndDeliverySets(disj[j], disj[int(g.rec_cluster[j])])
-    params = _search_params(pywrapcp, enums, seconds, solution_limit)
-    if initial is not None:
-        routing.CloseModelWithParameters(params)
-        hint = routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(int(v) + 2) for v in initial]], True)
-        sol = routing.SolveFromAssignmentWithParameters(hint, params) if hint is not None else None
-    else:
-        sol = routing.SolveWithParameters(params)
+    hint = None if initial is None else (
+        lambda: routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(int(v) + 2) for v in initial]], True))
+    sol, searched = _solve_in_time(routing, _search_params(pywrapcp, enums, seconds, solution_limit), time_left, hint)
+    if not searched:
+        return None, {"routing_nodes": N}
     if sol is None:
         raise TidyplanError("ortools: OR-Tools found no route")
     nodes = []
@@ -222,9 +244,16 @@ PCI_S_PER_NODE2 = 4e-6
 
 
 def _overhead_s(n_nodes: int) -> float:
-    """Seconds OR-Tools takes beyond its time limit (the matrix handed over, the model built):
-    measured about 1 s at 1793 routing nodes, 0.05 s at 473."""
+    """A guess, before anything is built, at the seconds OR-Tools' setup takes (the matrix handed
+    over, the model built and closed): measured about 1 s at 1793 routing nodes, 0.05 s at 473.
+    Only decides whether to build at all; the time limit is set from the setup as measured."""
     return 0.05 + 3e-7 * n_nodes * n_nodes
+
+
+#: Most of the time left the port-level model's guessed setup may take (else: the job level).
+SETUP_SHARE = 0.75
+#: Seconds kept after OR-Tools' time limit: its overshoot of the limit and reading the route back.
+AFTER_LIMIT_S = 0.05
 
 
 @register_planner("ortools")
@@ -253,34 +282,46 @@ class OrToolsPlanner(PeerPlanner):
 
         def solve(sm, base, reserve, stats):
             ports = self._ports_fit(sm, mdp.world, meter, "the job-level model")
+            if ports and budget.seconds is not None and (
+                    _overhead_s(port_nodes(sm) + 2) > SETUP_SHARE * (meter.remaining() - reserve)):
+                meter.cut("OR-Tools port-level model (its setup would not fit the time): the job-level model")
+                ports = False
             stats["solver_model"] = "ports" if ports else "jobs"
+            t = meter.clock()
             g = gtsp.build(sm) if ports else None
             n_nodes = g.n_nodes + 2 if ports else 2 + len(base) + int((~sm.toss).sum())
-            secs = None
+            time_left = None
             if budget.seconds is not None:
-                over = _overhead_s(n_nodes) if ports else 0.1 * (1 + len(base) / 100)
-                secs = meter.remaining() - reserve - over
-            if secs is not None and secs < 0.01:
-                meter.cut("OR-Tools (no time left for it): the model's nearest-neighbour order")
-                return base
-            t = meter.clock()
+                if meter.remaining() - reserve - _overhead_s(n_nodes) < 0.01:
+                    meter.cut("OR-Tools (no time left for it): the model's nearest-neighbour order")
+                    return base
+
+                def time_left():  # asked once the model is built: its setup is counted
+                    secs = meter.remaining() - reserve - AFTER_LIMIT_S
+                    stats.update(ortools_setup_s=meter.clock() - t, ortools_limit_s=secs)
+                    return secs
             if not ports:
                 try:
-                    order = solve_order(sm, secs, budget.iterations)
+                    order = solve_order(sm, None, budget.iterations, time_left)
                 except TidyplanError:  # no route within a short time limit
+                    order = []
+                if not order and len(base):
                     meter.cut("OR-Tools (no route within its time): the model's nearest-neighbour order")
                     order = base
             else:
                 hint = None
+                secs = None if time_left is None else meter.remaining() - reserve - _overhead_s(n_nodes)
                 if n_nodes > PCI_MAX_NODES or (secs is not None and secs < PCI_S_PER_NODE2 * n_nodes ** 2):
                     # too large (or too little time) for a first solution: the model's construction
                     seq = insertion(farthest_first(sm), *sm.arrays)
                     hint = gtsp.best_ports(g, sm, seq if tour_cost(seq, *sm.arrays) < tour_cost(
                         np.asarray(base, dtype=np.int64), *sm.arrays) else base)[1]
                     stats["ortools_start"] = "hint (port model's insertion or nearest-neighbour order)"
-                nodes, info = solve_gtsp(g, sm, secs, budget.iterations, hint)
-                stats.update(routing_nodes=info["routing_nodes"], gtsp_cost=info["objective"])
+                nodes, info = solve_gtsp(g, sm, None, budget.iterations, hint, time_left)
+                stats.update(routing_nodes=info["routing_nodes"], gtsp_cost=info.get("objective"))
                 try:
+                    if nodes is None:
+                        raise ValueError("no time left once the model was built")
                     order, entry, exit_ = gtsp.read_path(g, nodes)
                     stats["ports"] = {"entry": entry, "exit": exit_}
                 except ValueError:  # no complete route within the time (penalised, dropped jobs)
