@@ -139,9 +139,11 @@ def _solve_in_time(routing, params, time_left: Optional[Callable[[], float]], hi
 
 
 def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int],
-                time_left: Optional[Callable[[], float]] = None) -> Optional[list[int]]:
+                time_left: Optional[Callable[[], float]] = None, initial=None) -> Optional[list[int]]:
     """The job order of OR-Tools' best route; with ``time_left`` (see ``_solve_in_time``) None
-    when no time is left once the model is built."""
+    when no time is left once the model is built. With ``initial`` (a job order) the local
+    search starts from it (so a short time limit still ends with a route: at 300 jobs on a
+    busy machine parallel cheapest insertion found none in 2 s)."""
     pywrapcp, enums = _import_ortools()
     M, kinds = build_matrix(sm)
     manager, routing, cb = _routing_model(pywrapcp, M)
@@ -162,7 +164,13 @@ def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int],
             routing.AddPickupAndDelivery(p, idx)
             solver.Add(routing.VehicleVar(p) == routing.VehicleVar(idx))
             solver.Add(dist.CumulVar(p) <= dist.CumulVar(idx))
-    sol, searched = _solve_in_time(routing, _search_params(pywrapcp, enums, seconds, solution_limit), time_left)
+    hint = None
+    if initial is not None:
+        node_of = {(k, j): a for a, (k, j) in enumerate(kinds)}
+        route = [node_of[("toss", j)] if sm.toss[j] else node_of[("pickup", j)] for j in initial]
+        route = [x for a in route for x in ((a,) if kinds[a][0] == "toss" else (a, a + 1))]
+        hint = lambda: routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(a) for a in route]], True)  # noqa: E731
+    sol, searched = _solve_in_time(routing, _search_params(pywrapcp, enums, seconds, solution_limit), time_left, hint)
     if not searched:
         return None
     if sol is None:
@@ -302,7 +310,7 @@ class OrToolsPlanner(PeerPlanner):
                     return secs
             if not ports:
                 try:
-                    order = solve_order(sm, None, budget.iterations, time_left)
+                    order = solve_order(sm, None, budget.iterations, time_left, initial=base)
                 except TidyplanError:  # no route within a short time limit
                     order = []
                 if not order and len(base):
