@@ -593,8 +593,11 @@ def _cmd_validate(args, console: Console) -> int:
         ok = f"[green]ok[/green] {escape(str(args.file))}: {escape(sf.name)}:"  # names are not markup
         if sf.sweep is not None:
             sw = sf.sweep
-            console.print(f"{ok} sweep of {len(sw.size) * len(sw.objects)} "
-                          f"setting(s), sizes {sw.size} x objects {sw.objects}, toss fraction {sw.toss_fraction:g}, "
+            pts = sw.points(sf.grid.cell_m)
+            what = (f"sizes {sw.size} x objects {sw.objects}" if sw.settings is None else
+                    "settings " + ", ".join(f"{s}/{n}" + (f"/{c:g}m" if c != sf.grid.cell_m else "") for s, n, c in pts))
+            console.print(f"{ok} sweep of {len(pts)} "
+                          f"setting(s), {escape(what)}, toss fraction {sw.toss_fraction:g}, "
                           f"{args.episodes or sw.seeds} seed(s) each from seed {sw.seed if args.seed is None else args.seed}: "
                           f"{len(insts)} instance(s), {len(sc.receptacles)} receptacles; all feasible",
                           markup=True, highlight=False)

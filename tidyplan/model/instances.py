@@ -10,7 +10,8 @@ generator calls as a list of cells would give, so the draws are those of the doc
 nothing here builds a Python object per floor cell.
 
 Sweep files: their instances are the sweep's drawn instances, setting by setting (sizes outer,
-object counts inner, as ``tidyplan.study.sweep.expand_sweep`` lists them), each with its seeds.
+object counts inner, or the explicit ``settings`` in order, as ``tidyplan.study.sweep.expand_sweep``
+lists them), each with its seeds.
 """
 
 from __future__ import annotations
@@ -93,14 +94,14 @@ def scenario_instances(
     """
     _check_overrides(path, seed, episodes)
     if sf.sweep is not None:
-        from tidyplan.study.sweep import as_sweep_error, expand_sweep
+        from tidyplan.study.sweep import as_sweep_error, expand_sweep, setting_field
 
         out = []
-        for sub in expand_sweep(sf, path):
+        for k, sub in enumerate(expand_sweep(sf, path)):
             try:
                 out += scenario_instances(sub, seed=seed, episodes=episodes, path=path)
             except ScenarioError as exc:
-                raise as_sweep_error(exc, sub) from None
+                raise as_sweep_error(exc, sub, setting_field(sf.sweep, k)) from None
         return out
     random = sf.random is not None or sf.robot.start is None or not isinstance(sf.receptacles, dict)
     if not random:

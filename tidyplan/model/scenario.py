@@ -207,14 +207,33 @@ class RandomModel(_Model):
     episodes: Annotated[int, Int(1, L.MAX_EPISODES)] = 1
 
 
-class SweepModel(_Model):
-    """A scalability study: one random scenario per (size, objects), ``seeds`` instances each."""
+class SweepSetting(_Model):
+    """One setting of a sweep's explicit ``settings:`` list: a square floor of ``size`` cells a
+    side, ``objects`` objects, and its own ``cell_m`` (default: the file's ``grid.cell_m``)."""
 
-    size: list[Annotated[int, Int(3, L.MAX_SIDE)]] = Field(min_length=1, max_length=100)
-    objects: list[Annotated[int, Int(1, L.MAX_OBJECTS)]] = Field(min_length=1, max_length=100)
+    size: Annotated[int, Int(3, L.MAX_SIDE)]
+    objects: Annotated[int, Int(1, L.MAX_OBJECTS)]
+    cell_m: Optional[Annotated[float, Float(0, L.CELL_M[1], open_low=True), _at_least(L.CELL_M[0])]] = None
+
+
+class SweepModel(_Model):
+    """A scalability study: one random scenario per setting, ``seeds`` instances each. The settings
+    are either the cross product ``size`` x ``objects`` (at ``grid.cell_m``) or the explicit list
+    ``settings`` (each a size, an object count and optionally a cell size); ``points`` lists them."""
+
+    size: Optional[list[Annotated[int, Int(3, L.MAX_SIDE)]]] = Field(None, min_length=1, max_length=100)
+    objects: Optional[list[Annotated[int, Int(1, L.MAX_OBJECTS)]]] = Field(None, min_length=1, max_length=100)
+    settings: Optional[list[SweepSetting]] = Field(None, min_length=1, max_length=100)
     toss_fraction: Annotated[float, Float(0, 1)] = 0.5
     seeds: Annotated[int, Int(1, L.MAX_EPISODES)] = 3
     seed: Seed = 0
+
+    def points(self, cell_m: float) -> list[tuple[int, int, float]]:
+        """(size, objects, cell_m) of every setting, in the file's order (the cross product: sizes
+        outer, object counts inner); ``cell_m`` is the file's, for settings that give none."""
+        if self.settings is not None:
+            return [(s.size, s.objects, cell_m if s.cell_m is None else s.cell_m) for s in self.settings]
+        return [(size, n, cell_m) for size in self.size or () for n in self.objects or ()]
 
 
 class DynamicsModel(_Model):
@@ -256,6 +275,7 @@ EMPTY_BUDGET = ("an empty budget sets no limit; give seconds and/or iterations (
 
 MODELS: dict[str, type] = {
     "grid": GridModel, "robot": RobotModel, "objects": ObjectModel, "random": RandomModel, "sweep": SweepModel,
+    "settings": SweepSetting,
     "dynamics": DynamicsModel, "observe": ObserveModel, "budget": BudgetModel, "budgets": BudgetModel,
 }
 
@@ -887,6 +907,22 @@ def file_layout(sf: ScenarioFile, path: str) -> Layout:
     return lay
 
 
+def check_sweep_form(sw: SweepModel, path: str) -> None:
+    """A sweep gives either the cross product (``size`` and ``objects``) or ``settings``."""
+    if sw.settings is not None:
+        for key in ("size", "objects"):
+            if getattr(sw, key) is not None:
+                raise ScenarioError(path, f"sweep.{key}", "give either size: and objects: (every pair of them) or "
+                                                          "settings: (a list of {size, objects, cell_m}), not both; "
+                                                          f"remove sweep.{key} or sweep.settings")
+        return
+    for key in ("size", "objects"):
+        if getattr(sw, key) is None:
+            raise ScenarioError(path, f"sweep.{key}", "required field is missing; give size: and objects: lists "
+                                                      "(e.g. sweep: {size: [25, 50], objects: [5, 10]}) or a "
+                                                      "settings: list (e.g. settings: [{size: 100, objects: 40}])")
+
+
 def check_semantics(sf: ScenarioFile, path: str) -> None:
     """Cross-field rules pydantic cannot express per field: bounds, distinct cells, names, counts."""
     if sf.sweep is not None:
@@ -898,10 +934,12 @@ def check_semantics(sf: ScenarioFile, path: str) -> None:
             raise ScenarioError(path, "receptacles", "a sweep changes the grid size; give receptacles as a list of names")
         w, h = sf.size
         Layout(path, w, h).add_rects(sf.obstacles, lambda i: f"obstacles[{i}]")
-        big = max(sf.sweep.size)
-        problem = L.floor_problem(big, big, max(sf.sweep.objects))
-        if problem:
-            raise ScenarioError(path, "sweep.size", problem.replace("grid.size", "sweep.size"))
+        check_sweep_form(sf.sweep, path)
+        for k, (size, n, _) in enumerate(sf.sweep.points(sf.grid.cell_m)):
+            problem = L.floor_problem(size, size, n)
+            if problem:
+                where = f"sweep.settings[{k}].size" if sf.sweep.settings is not None else "sweep.size"
+                raise ScenarioError(path, where, problem.replace("grid.size", where))
         return
     if sf.observe is not None:
         problem = observe_radius_problem(sf.observe.radius, sf.robot.reach)

@@ -16,9 +16,10 @@ from tidyplan.planners.specs import check_planner_specs
 
 
 def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
-    """One random ScenarioFile per (size, objects) of ``sf.sweep``, sizes outer and object counts
-    inner; each is validated like a file. Settings whose objects do not fit on the floor are an
-    error naming them."""
+    """One random ScenarioFile per setting of ``sf.sweep`` (``SweepModel.points``: the cross
+    product, sizes outer and object counts inner, or the explicit ``settings`` list in order);
+    each is validated like a file. Settings whose objects do not fit on the floor are an error
+    naming them."""
     sw = sf.sweep
     if sw is None:
         raise ScenarioError(path, "sweep", "required field is missing; expected a sweep: section")
@@ -26,39 +27,60 @@ def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
         raise ScenarioError(path, "sweep.seed", f"seed + seeds - 1 must be at most {L.MAX_SEED}; use a smaller seed")
     n_obstacles = len(sf.obstacle_cells)
     out = []
-    for i, size in enumerate(sw.size):
-        for j, n in enumerate(sw.objects):
-            free = size * size - n_obstacles - len(sf.receptacles) - 1
-            if n > free // 2:
-                raise ScenarioError(path, "sweep.objects", f"{n} objects on a {size}x{size} floor leave too little room; "
-                                                           f"use at most {max(0, free // 2)} there or drop that size")
-            data = sf.model_dump(exclude={"sweep", "name", "planners", "obstacles"}, exclude_none=True)
-            data["obstacles"] = [{"rect": list(r)} for r in sf.obstacles]
-            data["grid"] = {"size": [size, size], "cell_m": sf.grid.cell_m}
-            data["random"] = {"objects": n, "toss": int(round(sw.toss_fraction * n)), "seed": sw.seed,
-                              "episodes": sw.seeds}
-            sub = ScenarioFile.model_validate(data)
-            sub = sub.model_copy(update={"name": f"{sf.name}-{size}x{size}-{n}", "planners": sf.planners})
-            try:
-                check_semantics(sub, path)
-            except ScenarioError as exc:
-                raise as_sweep_error(exc, sub) from None
-            out.append(sub)
+    for k, (size, n, cell_m) in enumerate(sw.points(sf.grid.cell_m)):
+        where = setting_field(sw, k)
+        free = size * size - n_obstacles - len(sf.receptacles) - 1
+        if n > free // 2:
+            raise ScenarioError(path, f"{where}.objects" if where else "sweep.objects",
+                                f"{n} objects on a {size}x{size} floor leave too little room; "
+                                f"use at most {max(0, free // 2)} there or drop that {'setting' if where else 'size'}")
+        data = sf.model_dump(exclude={"sweep", "name", "planners", "obstacles"}, exclude_none=True)
+        data["obstacles"] = [{"rect": list(r)} for r in sf.obstacles]
+        data["grid"] = {"size": [size, size], "cell_m": cell_m}
+        data["random"] = {"objects": n, "toss": int(round(sw.toss_fraction * n)), "seed": sw.seed,
+                          "episodes": sw.seeds}
+        sub = ScenarioFile.model_validate(data)
+        name = f"{sf.name}-{size}x{size}-{n}" + (f"-{cell_m:g}m" if cell_m != sf.grid.cell_m else "")
+        sub = sub.model_copy(update={"name": name, "planners": sf.planners})
+        try:
+            check_semantics(sub, path)
+        except ScenarioError as exc:
+            raise as_sweep_error(exc, sub, where) from None
+        out.append(sub)
+    names = [s.name for s in out] if sw.settings is not None else []
+    for k, name in enumerate(names):
+        if name in names[:k]:
+            raise ScenarioError(path, setting_field(sw, k) or "sweep", f"the same setting as settings[{names.index(name)}] "
+                                                                      f"({name}); remove one of them")
     return out
+
+
+def setting_field(sw, k: int) -> Optional[str]:
+    """The field of setting ``k`` of sweep ``sw`` as the file writes it (``sweep.settings[k]``), or
+    None for a cross product (whose settings are not written one by one)."""
+    return f"sweep.settings[{k}]" if sw.settings is not None else None
 
 
 #: the fields of a sweep setting (a random: file) as the sweep file names them
 _SWEEP_FIELDS = {"random": "sweep", "random.seed": "sweep.seed", "random.episodes": "sweep.seeds",
-                 "random.objects": "sweep.objects", "random.toss": "sweep.toss_fraction", "grid.size": "sweep.size"}
+                 "random.objects": "sweep.objects", "random.toss": "sweep.toss_fraction", "grid.size": "sweep.size",
+                 "grid.cell_m": "grid.cell_m"}
 
 
-def as_sweep_error(exc: ScenarioError, setting: ScenarioFile) -> ScenarioError:
+def as_sweep_error(exc: ScenarioError, setting: ScenarioFile, where: Optional[str] = None) -> ScenarioError:
     """An error of one sweep setting in the sweep file's words: the field the user wrote
-    (``sweep.seed``, not the ``random.seed`` the setting is drawn with) and which setting it is."""
+    (``sweep.seed``, not the ``random.seed`` the setting is drawn with; ``where``, e.g.
+    ``sweep.settings[2]``, for a listed setting's own fields) and which setting it is."""
     field = _SWEEP_FIELDS.get(exc.field)
     if field is None:
         return exc
-    what = f"size {setting.size[0]}, {setting.random.objects} objects" if setting.random is not None else setting.name
+    if where is not None and exc.field in ("grid.size", "random.objects", "grid.cell_m", "random"):
+        field = where if exc.field == "random" else f"{where}.{exc.field.split('.')[1]}"
+    if setting.random is not None:
+        cell = f" at {setting.grid.cell_m:g} m" if where is not None else ""
+        what = f"size {setting.size[0]}, {setting.random.objects} objects{cell}"
+    else:
+        what = setting.name
     return type(exc)(exc.file, field, f"{what}: {exc.detail}")
 
 
