@@ -76,7 +76,7 @@ def test_sweep_table_fits_80_columns(cols80, write_yaml, tmp_path, capsys):
     out = capsys.readouterr().out
     _reads_whole(out)
     assert "ordering [s=0.05]" in out  # not eaten as rich markup
-    assert "fitted growth" in out and "size^" in out
+    assert "fitted growth" in out and "cells^" in out
 
 
 def test_reproduce_and_planners_fit_80_columns(cols80, capsys):

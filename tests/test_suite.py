@@ -120,7 +120,7 @@ def test_sweep_records_fits_and_refusals(write_yaml, tmp_path, capsys):
     out = tmp_path / "s"
     assert main(["sweep", str(p), "--out", str(out), "--workers", "1"]) == 0
     text = capsys.readouterr().out
-    assert "fitted growth" in text and "size^" in text
+    assert "fitted growth" in text and "cells^" in text
     assert len((out / "records.jsonl").read_text().splitlines()) == 8
     assert (out / "scaling_size.png").exists() and (out / "scaling_objects.svg").exists()
     rows = sweep_rows(ResultStore(out).load())

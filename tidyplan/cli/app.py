@@ -270,18 +270,9 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
 
             records = run_study(study, executor, out=store, on_record=tick)
         resumed.flush()
-        rows = sweep_rows(records)
-        cols = [Col("planner", "left"), Col("size"), Col("objects"), Col("runs"), Col("plan s"), Col("t_total s")]
-        cells = []
-        for r in rows:
-            refused = ", ".join(f"{k} ({r['n_' + k]}/{r['runs']})" for k in ("refused", "failed") if r["n_" + k]) or None
-            cells.append([r["planner"], str(r["size"]), str(r["objects"]), str(r["runs"]),
-                          refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
-                          refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else "")])
-        table, _ = fitted_table(console, cols, cells, title=f"{args.file}: scalability ({len(records)} runs; "
-                                                            "means over the seeds)")
-        print_table(console, table)
-        fits_t, fits_q = fit_growth(rows, "plan_s"), fit_growth(rows, "t_total")
+        rows = sweep_rows(records, {sf.name: sf.grid.cell_m for sf in sfs})
+        print_table(console, _sweep_table(console, args.file, rows, len(records)))
+        fits_t, fits_q = fit_growth(rows, "plan_s", GROWTH), fit_growth(rows, "t_total", GROWTH)
         fit_cells = [[p, format_fit(fits_t.get(p, {})), format_fit(fits_q.get(p, {}))]
                      for p in dict.fromkeys(r["planner"] for r in rows)]
         fits, _ = fitted_table(console, [Col("planner", "left"), Col("planning time ~", "left"), Col("t_total ~", "left")],
@@ -291,12 +282,41 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
 
         files = [store.jsonl, store.csv]
         _print_failures(err, records)
-        for x in ("size", "objects"):
+        for x, f in (("size", "cells"), ("objects", "objects")):
             if len({r[x] for r in rows}) > 1:
-                fits = {p: f[x] for p, f in fits_t.items() if x in f}
+                # cells = size^2: a size exponent is twice the cells one
+                fits = {p: (2 if x == "size" else 1) * e[f] for p, e in fits_t.items() if f in e}
                 files += store.write_figures(lambda stem: plot_scaling(rows, stem, x=x, fits=fits), f"scaling_{x}")
         err.print(f"wrote {len(files)} files to {store.dir}: " + ", ".join(p.name for p in files), markup=False)
         return 0
+
+
+#: what a sweep's growth is fitted on: the floor's cells and its objects
+GROWTH = ("cells", "objects")
+
+
+def _sweep_table(console: Console, file: str, rows: list, n_records: int):
+    """The sweep's table, one row per (planner, setting): planning wall and CPU seconds, peak MB,
+    t_total, against greedy, certified gap (columns dropped, last first, where the console is narrow)."""
+    per_cell = len({r["cell_m"] for r in rows}) > 1
+    cols = [Col("planner", "left"), Col("size"), Col("objects")] + ([Col("cell m")] if per_cell else []) + [
+        Col("runs", drop=4), Col("plan s"), Col("cpu s", drop=2), Col("peak MB", drop=3), Col("t_total s"),
+        Col("vs greedy", drop=1), Col("gap", drop=1)]
+    cells = []
+    for r in rows:
+        refused = ", ".join(f"{k} ({r['n_' + k]}/{r['runs']})" for k in ("refused", "failed") if r["n_" + k]) or None
+        pct = (lambda x: "-" if x is None else f"{100 * x:+.2f}%")
+        cells.append([r["planner"], str(r["size"]), str(r["objects"])] + ([f"{r['cell_m']:g}"] if per_cell else []) + [
+            str(r["runs"]), refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
+            "-" if r["cpu_s"] is None else _fmt(r["cpu_s"], ".3f"),
+            "-" if r["peak_mb"] is None else f"{r['peak_mb']:.0f}",
+            refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else ""),
+            pct(r["vs_greedy"]), "-" if r["gap"] is None else f"{100 * r['gap']:.2f}%"])
+    table, hidden = fitted_table(console, cols, cells, title=f"{file}: scalability ({n_records} runs; means over "
+                                                             "the seeds; vs greedy and gap in %)")
+    if hidden:
+        table.caption = f"not shown at this width: {', '.join(hidden)} (records.csv has every run)"
+    return table
 
 
 #: at most this many failed runs are named one per line (the records hold them all)

@@ -28,6 +28,7 @@ from tidyplan.study.closed_loop import controller_for, run_episode
 from tidyplan.study.export import map_record
 from tidyplan.study.failures import failed_record
 from tidyplan.study.po_episode import execute_observe
+from tidyplan.study.resources import RunResources
 from tidyplan.study.records import Record, ci95, config_key, jsonable, scenario_hash
 
 REFERENCE = "greedy"
@@ -126,11 +127,13 @@ def _execute(task: RunTask, base: dict) -> Record:
     mdp = CleanupMDP(world)
     if not sc.dynamics.deterministic:
         return _execute_monte_carlo(task, planner, budget, mdp, base)
-    t0 = time.perf_counter()
-    plan = planner.plan(mdp, budget)
-    plan_s = time.perf_counter() - t0
+    with RunResources() as used:
+        t0 = time.perf_counter()
+        plan = planner.plan(mdp, budget)
+        plan_s = time.perf_counter() - t0
     res = simulate(world, plan.actions, planner=task.label)  # raises on an invalid plan: a planner bug
     stats = dict(plan.stats)
+    stats.update(used.stats())  # CPU seconds and peak memory of the plan (a sweep reports them)
     stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
     rec = Record(**base, t_total=res.t_total, t_travel=res.t_travel, t_handling=res.t_handling, plan_s=plan_s,
                  optimal=bool(plan.optimal), valid=res.valid, path_length_m=res.path_length_m,

@@ -97,36 +97,63 @@ def load_sweep(path, *, allow_import: bool = False) -> list[ScenarioFile]:
     return out
 
 
-def sweep_rows(records: Sequence[Record]) -> list[dict]:
-    """Per (planner, size, objects): means over the seeds' valid runs; refusals and failures
-    counted (``n_refused``, ``n_failed``), not dropped."""
+def sweep_rows(records: Sequence[Record], cell_m: Optional[dict] = None) -> list[dict]:
+    """Per (planner, setting): means over the seeds' valid runs; refusals and failures counted
+    (``n_refused``, ``n_failed``), not dropped. ``cell_m`` maps a setting's scenario name to its
+    cell size (the sweep's ``settings`` may give one per setting; default 1.0).
+
+    Per row: ``plan_s`` and ``cpu_s`` (the planner's wall and CPU seconds), ``peak_mb`` (its peak
+    resident memory, where measured), ``t_total``, ``vs_greedy`` (mean of t_total / greedy's on
+    the same instance - 1), ``gap`` (mean certified gap, over the runs that have a bound),
+    ``over_s`` (worst seconds past the requested budget), ``models`` (the static models searched)."""
+    cell_m = cell_m or {}
+    greedy = {r.scenario_hash: r.t_total for r in records if r.planner == "greedy" and r.usable}
     groups: dict[tuple, list[Record]] = {}
     for r in records:
-        groups.setdefault((r.planner, r.budget_label, r.grid[0], r.n_objects), []).append(r)
+        groups.setdefault((r.planner, r.budget_label, r.grid[0], r.n_objects, cell_m.get(r.scenario, 1.0)), []).append(r)
     rows = []
-    for (planner, blabel, size, n), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], kv[0][3])):
+    for (planner, blabel, size, n, cm), rs in sorted(groups.items(), key=lambda kv: kv[0]):
         ok = [r for r in rs if r.usable]
         refused = [r for r in rs if r.refused is not None]
+        budgets = [(r.stats.get("budget") or {}) for r in ok]
+        over = [b["used_s"] - b["requested_s"] for b in budgets if b.get("requested_s") is not None and "used_s" in b]
         rows.append(dict(planner=planner if blabel == "default" else f"{planner} [{blabel}]", size=size, objects=n,
+                         cell_m=cm, cells=size * size,
                          runs=len(rs), refused=refused[0].refused if refused and not ok else None,
                          n_refused=len(refused), n_failed=len(rs) - len(ok) - len(refused),
-                         plan_s=float(np.mean([r.plan_s for r in ok])) if ok else None,
-                         t_total=float(np.mean([r.t_total for r in ok])) if ok else None))
+                         plan_s=_mean([r.plan_s for r in ok]), t_total=_mean([r.t_total for r in ok]),
+                         cpu_s=_mean([r.stats.get("cpu_s") for r in ok]),
+                         peak_mb=_mean([r.stats.get("peak_rss_mb") for r in ok]),
+                         vs_greedy=_mean([r.t_total / greedy[r.scenario_hash] - 1 for r in ok
+                                          if r.planner != "greedy" and greedy.get(r.scenario_hash)]),
+                         gap=_mean([r.certified_gap for r in ok]), over_s=max(over) if over else None,
+                         models=sorted({str(r.stats["model"]) for r in ok if r.stats.get("model")})))
     return rows
 
 
-def fit_growth(rows: Sequence[dict], y: str = "plan_s") -> dict[str, dict[str, float]]:
+def _mean(xs) -> Optional[float]:
+    """The mean of the numbers in ``xs`` (None entries left out); None when there are none."""
+    xs = [float(x) for x in xs if x is not None]
+    return float(np.mean(xs)) if xs else None
+
+
+def fit_growth(rows: Sequence[dict], y: str = "plan_s", factors: Sequence[str] = ("size", "objects")
+               ) -> dict[str, dict[str, float]]:
     """Least-squares fit of log y = a + b log size + c log objects per planner (only the factors
-    that vary); returns {planner: {"size": b, "objects": c}}. Refused settings are left out."""
+    that vary; ``factors=("cells", "objects")`` fits on the floor's cells instead of its side);
+    returns {planner: {"size": b, "objects": c}}. Refused settings are left out, and so is a
+    planner whose settings move the factors together (no separate exponents exist)."""
     out: dict[str, dict[str, float]] = {}
     for planner in dict.fromkeys(r["planner"] for r in rows):
         pts = [r for r in rows if r["planner"] == planner and r[y] is not None and r[y] > 0]
-        factors = [f for f in ("size", "objects") if len({r[f] for r in pts}) > 1]
-        if not factors or len(pts) < len(factors) + 1:
+        varying = [f for f in factors if len({r[f] for r in pts}) > 1]
+        if not varying or len(pts) < len(varying) + 1:
             continue
-        X = np.column_stack([np.ones(len(pts))] + [np.log([r[f] for r in pts]) for f in factors])
+        X = np.column_stack([np.ones(len(pts))] + [np.log([r[f] for r in pts]) for f in varying])
+        if np.linalg.matrix_rank(X) < X.shape[1]:
+            continue  # the factors moved together (a settings list along a line): no separate exponents
         coef, *_ = np.linalg.lstsq(X, np.log([r[y] for r in pts]), rcond=None)
-        out[planner] = {f: float(c) for f, c in zip(factors, coef[1:])}
+        out[planner] = {f: float(c) for f, c in zip(varying, coef[1:])}
     return out
 
 

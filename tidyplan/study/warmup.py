@@ -42,7 +42,7 @@ WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "tour": ({}, {"exact_max_s": 0.0}),
     "pomcp": ({},),
     "ortools": ({},),
-    "lkh": ({},),
+    "lkh": ({"max_trials": 5},),  # 49 runs of the warm-up's 50 iterations: keep them short
 }
 #: Built-in planners warmed only when named: they load an optional library and compile nothing.
 OPTIONAL = ("ortools", "lkh")
