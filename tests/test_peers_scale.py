@@ -72,15 +72,16 @@ def test_peers_search_the_port_model_ordering_searches_and_are_evaluated_exactly
     assert got["lkh"]["plan"] == got["ortools"]["plan"] == "exact"
 
 
-def _fake_lkh(clock: FakeClock, per_trial: float, calls: list):
+def _fake_lkh(clock: FakeClock, per_trial: float, calls: list, dearer: float = 1.0):
     """A stand-in for LKH-3 (``lkh_planner._solve``) that takes ``(14 + trials) * per_trial``
     seconds of the fake clock a run (``trials`` defaulting to the dimension, as LKH's does):
-    a fixed part of 14 trials, as measured on the real one. Returns the identity tour."""
+    a fixed part of 14 trials, as measured on the real one; each call ``dearer`` times the last
+    (a machine getting busier). Returns the identity tour."""
 
     def solve(problem, runs, trials, seed, extra=""):
         n = int(re.search(r"DIMENSION : (\d+)", problem)[1])
         calls.append((runs, trials))
-        clock.t += (14 + runs * (trials if trials is not None else n)) * per_trial
+        clock.t += (14 + runs * (trials if trials is not None else n)) * per_trial * dearer ** (len(calls) - 1)
         return list(range(n))
 
     return solve
@@ -101,6 +102,23 @@ def test_lkh_job_level_calls_are_sized_from_a_timing_run(monkeypatch):
     assert plan.stats["solver_model"] == "jobs"
     assert calls[0] == (1, 10)  # the timing run: first_trials
     assert _within(plan, 2.0), plan.stats["budget"]
+
+
+@pytest.mark.parametrize("model", ["jobs", "ports"])
+def test_lkh_keeps_to_the_budget_when_trials_get_dearer(model, monkeypatch):
+    """Each LKH call 1.6 times dearer a trial than the last (on a busy machine a 300-job run took
+    18.98 s of a 10 s budget): calls sized on half the time left, each re-priced, still end in time."""
+    pytest.importorskip("elkai")
+    import tidyplan.planners.peers.lkh_planner as lkh
+
+    world = _world(40, 60, seed=1)
+    clock, calls = FakeClock(1e-4), []
+    monkeypatch.setattr(lkh, "_solve", _fake_lkh(clock, 0.002 if model == "ports" else 0.01, calls, dearer=1.6))
+    plan = tp.make_planner("lkh", model=model).plan(tp.CleanupMDP(world), tp.Budget(seconds=4.0, clock=clock))
+    _replayed(world, plan)
+    assert plan.stats["solver_model"] == model
+    assert len(calls) >= 2  # the timing run and at least one sized call
+    assert _within(plan, 4.0), (calls, plan.stats["budget"])
 
 
 class _SlowSetup:

@@ -24,9 +24,9 @@ primitive actions that the simulator replays like any other plan.
 
 Budget: elkai cannot be interrupted, so the planner sizes its calls from measurements, on both
 models alike. It first makes a timing run of ``first_trials`` trials (skipped, with a cut, when a
-guess from the node count says not even that fits); its measured time prices a trial, and one
-more call gets the trials that fit 80% of the time left (as ``RUNS`` of a full run's trials, or
-one shorter run). Every call also gets LKH's own ``TIME_LIMIT`` as a backstop (LKH counts CPU
+guess from the node count says not even that fits); its measured time prices a trial, and further
+calls each get the trials that fit half the time left (as ``RUNS`` of a full run's trials, or one
+shorter run), each call re-pricing a trial from its own time, until too little is left. Every call also gets LKH's own ``TIME_LIMIT`` as a backstop (LKH counts CPU
 seconds, so it bounds the search but not the wall clock; the sizing does that). The ascent
 (``SUBGRADIENT``) is off unless ``subgradient`` (seconds of preprocessing on large instances:
 15 s of a 10 s budget on a 300-job ATSP before issue 20). With an iterations budget,
@@ -102,6 +102,8 @@ NB_MAX = 3_000_000
 #: fixed); the first run's measured time replaces the guess.
 TRIAL_S_PER_NODE2 = 3.6e-8
 FIXED_TRIALS = 14
+#: Share of the time left one sized LKH call is priced to take (calls repeat while time is left).
+CALL_SHARE = 0.5
 #: Share of the time left that LKH's own ``TIME_LIMIT`` allows a call (it counts CPU seconds from
 #: after reading the problem, so it bounds the search, not the wall clock: the sizing does that).
 TIME_LIMIT_SHARE = 0.9
@@ -226,9 +228,8 @@ class LkhPlanner(PeerPlanner):
             set-to-set number per pair of jobs: smaller, a relaxation of the plan's cost).
         k_near: as for ``ordering`` (the static port model's exact neighbourhood).
         first_trials: LKH trials of the first, timing run (0: a full run first).
-        max_runs: most LKH runs of the sized call (model "jobs").
-        max_trials: most LKH trials of the sized call (model "ports"; 0: LKH's default, the
-            dimension).
+        max_runs: most LKH runs of the sized calls (either model).
+        max_trials: most LKH trials a sized run (0: LKH's default, the dimension).
         seed: LKH's random seed.
         subgradient: LKH's subgradient ascent for the candidate sets, on either model (better
             candidates, seconds of preprocessing on large floors).
@@ -295,28 +296,26 @@ class LkhPlanner(PeerPlanner):
         if c < best_c:
             best, best_c, proper = order, c, ok
         per_trial = t_first / (first + FIXED_TRIALS)
-        if it_budget is not None:
-            k, trials = it_budget - 1, (self.max_trials or None)
-        elif timed:
-            k = 1
-            trials = int(0.8 * (meter.remaining() - reserve) / per_trial) - FIXED_TRIALS  # 20% for noise
-            if self.max_trials:
-                trials = min(trials, self.max_trials)
-            if trials <= first:
-                k = 0
-        else:
-            k, trials = 1, (self.max_trials or None)
-        if k >= 1:
-            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, self.seed + 1,
-                                                        extra + lkh_time_limit(meter, reserve)))
-            runs += k
-            meter.tick(k)
+
+        def call(k, trials, seed):
+            nonlocal best, best_c, proper
+            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve)))
             c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
             if c < best_c:
                 best, best_c, proper = order, c, ok
-        elif timed:
-            meter.cut("LKH-3 sized run on the port-level GTSP (only the timing run fit the budget)")
-        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=(trials if k >= 1 else first),
+
+        if timed and it_budget is None:
+            more, trials = self._timed_calls(call, per_trial, n_nodes + 1, first, meter, reserve, self.max_trials)
+            runs += more
+            if not more:
+                meter.cut("LKH-3 sized run on the port-level GTSP (only the timing run fit the budget)")
+        else:
+            k, trials = (it_budget - 1 if it_budget is not None else 1), (self.max_trials or None)
+            if k >= 1:
+                call(k, trials, self.seed + 1)
+                runs += k
+                meter.tick(k)
+        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=trials,
                      gtsp_nodes=n_nodes, gtsp_cost=best_c, gtsp_tour_proper=proper)
         return best, runs
 
@@ -324,9 +323,7 @@ class LkhPlanner(PeerPlanner):
         """(LKH's best order, runs made) within the budget; ``base`` if no run fits.
 
         A timing run of ``first_trials`` trials prices a trial on this instance (as on the port
-        level); the sized call then gets the trials that fit 80% of the time left, as full runs of
-        ``n + 1`` trials (at most ``max_runs``) or one shorter run. Both calls also get LKH's
-        ``TIME_LIMIT`` (``lkh_time_limit``), a backstop should a trial take longer than priced."""
+        level), then ``_timed_calls`` spends what is left."""
         n = len(base)
         M = atsp_matrix(sm)
         best, best_c = base, path_cost(M, base)
@@ -348,25 +345,49 @@ class LkhPlanner(PeerPlanner):
         if path_cost(M, o) < best_c:
             best, best_c = o, path_cost(M, o)
         per_trial = t_first / (first + FIXED_TRIALS)
-        k, trials = 0, None
-        if it_budget is not None:
-            k = min(self.max_runs, it_budget - 1)
-        elif timed:
-            total = int(0.8 * (meter.remaining() - reserve) / per_trial) - FIXED_TRIALS  # 20% for noise
-            if total > first:
-                k = max(1, min(self.max_runs, total // (n + 1)))
-                trials = min(n + 1, total)
-        else:
-            k = min(self.max_runs, 10)
-        if k >= 1:
-            tour = _solve(problem, k, trials, self.seed + 1, extra + lkh_time_limit(meter, reserve))
-            runs += k
-            meter.tick(k)
-            o = tour_order(tour)
+
+        def call(k, trials, seed):
+            nonlocal best, best_c
+            o = tour_order(_solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve)))
             c = path_cost(M, o)
             if c < best_c:
                 best, best_c = o, c
-        elif timed:
-            meter.cut("LKH-3 sized run (only the timing run fit the budget)")
+
+        trials = None
+        if timed and it_budget is None:
+            more, trials = self._timed_calls(call, per_trial, n + 1, first, meter, reserve)
+            runs += more
+            if not more:
+                meter.cut("LKH-3 sized run (only the timing run fit the budget)")
+        else:
+            k = min(self.max_runs, it_budget - 1 if it_budget is not None else 10)
+            if k >= 1:
+                call(k, None, self.seed + 1)
+                runs += k
+                meter.tick(k)
         stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=trials, atsp_cost=best_c / SCALE)
         return best, runs
+
+    def _timed_calls(self, call, per_trial: float, full: int, first: int, meter, reserve: float,
+                     max_trials: int = 0) -> tuple[int, Optional[int]]:
+        """(LKH runs made, trials of the last call) by calls ``call(runs, trials, seed)`` sized on
+        ``meter``: each gets the trials that fit ``CALL_SHARE`` of the time left at ``per_trial``
+        seconds a trial (as runs of ``full`` trials, at most ``max_runs`` in all, or one shorter
+        run; at most ``max_trials`` a run where given), and its measured time re-prices a trial
+        (the dearer price kept). So one misjudged call, or a machine that slows down, costs at most
+        the share, and the calls stop when fewer than ``first`` trials would fit."""
+        runs, seed, last = 0, self.seed + 1, None
+        while runs < self.max_runs:
+            total = int(CALL_SHARE * (meter.remaining() - reserve) / per_trial) - FIXED_TRIALS
+            if max_trials:
+                total = min(total, max_trials * (self.max_runs - runs))
+            if total <= first:
+                break
+            k = max(1, min(self.max_runs - runs, total // full))
+            trials = min(full, total, max_trials or total)
+            t = meter.clock()
+            call(k, trials, seed)
+            per_trial = max(per_trial, (meter.clock() - t) / (k * trials + FIXED_TRIALS))
+            runs, seed, last = runs + k, seed + 1, trials
+            meter.tick(k)
+        return runs, last
