@@ -260,8 +260,10 @@ def _overhead_s(n_nodes: int) -> float:
 
 #: Most of the time left the port-level model's guessed setup may take (else: the job level).
 SETUP_SHARE = 0.75
-#: Seconds kept after OR-Tools' time limit: its overshoot of the limit and reading the route back.
+#: Seconds kept after OR-Tools' time limit, fixed and in proportion to the limit: its overshoot of
+#: the limit (0.7 s past a 4.8 s limit at 300 jobs on a busy machine) and reading the route back.
 AFTER_LIMIT_S = 0.05
+AFTER_LIMIT_SHARE = 0.1
 
 
 @register_planner("ortools")
@@ -305,7 +307,8 @@ class OrToolsPlanner(PeerPlanner):
                     return base
 
                 def time_left():  # asked once the model is built: its setup is counted
-                    secs = meter.remaining() - reserve - AFTER_LIMIT_S
+                    left = meter.remaining() - reserve
+                    secs = (left - AFTER_LIMIT_S) / (1 + AFTER_LIMIT_SHARE)
                     stats.update(ortools_setup_s=meter.clock() - t, ortools_limit_s=secs)
                     return secs
             if not ports:
