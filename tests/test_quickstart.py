@@ -38,7 +38,7 @@ COMMANDS = {
                         ["budgets (1 instance)", "rtdp"]),
     # docs/studies.md section 2 (11.5 min with four planners): greedy alone
     "studies-sweep": (["sweep", "scenarios/sweep.yaml", "--out", "sweep/", "--planner", "greedy"],
-                      ["fitted growth", "size^"]),
+                      ["fitted growth", "cells^"]),
     "studies-animate": (["animate", "scenarios/small.yaml", "--planner", "vi", "--vs", "greedy", "--out",
                          "small-vi-vs-greedy.gif"], ["vi: t_total 133.98 s", "greedy: t_total 196.97 s"]),
     "studies-show": (["show", "scenarios/large.yaml", "--out", "large.png"], ["wrote large.png"]),

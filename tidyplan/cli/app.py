@@ -84,7 +84,12 @@ example file:
           seeds: 3}
   planners: [greedy, vi]
 
-(grid.size is replaced by each swept size)"""
+or an explicit list of settings, each with its own cell size if given:
+  sweep: {settings: [{size: 100, objects: 40},
+                     {size: 1000, objects: 1000, cell_m: 0.05}], seeds: 1}
+
+(grid.size is replaced by each swept size; scenarios/scale.yaml is issue 20's
+study)"""
 
 BUDGET_HELP = ("compute budget replacing the file's budgets: seconds (2s), iterations (5000it) or both "
                "(2s,5000it); for the --planner planners, else all the file's planners but greedy")
@@ -159,9 +164,11 @@ def _parser() -> argparse.ArgumentParser:
                           "check them); without it such a file is refused and nothing is imported")
 
     sw = sub.add_parser("sweep", help="scalability study over floor sizes and object counts",
-                        description=_wrap("Run a scalability sweep: every (size, objects) setting of the file's "
-                                          "sweep: section, K seeds each; print planning time and t_total per "
-                                          "setting with fitted growth exponents, and plot them log-log."),
+                        description=_wrap("Run a scalability sweep: every setting of the file's sweep: section (the "
+                                          "size x objects cross product, or its settings: list), K seeds each; "
+                                          "print planning wall and CPU seconds, peak memory, t_total, against "
+                                          "greedy and the certified gap per setting, with growth exponents "
+                                          "fitted on cells and objects, and plot them log-log."),
                         epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     sw.add_argument("file", help="sweep YAML file (a scenario file with a sweep: section)")
     sw.add_argument("--out", metavar="DIR", required=True, help="write records, CSV and plots here; re-running resumes")
