@@ -16,18 +16,7 @@ import pytest
 import tidyplan as tp
 import tidyplan.search.budgeted as budgeted
 from tidyplan.budget import grace_seconds
-
-
-class FakeClock:
-    """A clock that advances ``step`` seconds on every read (and by hand: ``t += ...``)."""
-
-    def __init__(self, step: float):
-        self.t = 0.0
-        self.step = step
-
-    def __call__(self) -> float:
-        self.t += self.step
-        return self.t
+from test_ordering_budget import FakeClock, _replayed  # a clock advancing a step a read; the replay checks
 
 
 def _world(size: int, n: int, seed: int) -> tp.World:
@@ -38,14 +27,6 @@ def _world(size: int, n: int, seed: int) -> tp.World:
             "random": {"objects": n, "toss": n // 2, "seed": seed}}
     (sc,) = tp.scenario_instances(tp.parse_scenario(data))
     return tp.World.from_scenario(sc)
-
-
-def _replayed(world, plan) -> float:
-    res = tp.simulate(world, plan.actions)
-    assert res.valid
-    assert res.t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
-    assert sorted(plan.stats["order"]) == list(range(world.n_objects))
-    return res.t_total
 
 
 def _within(plan, seconds: float) -> bool:
