@@ -43,7 +43,7 @@ WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "pomcp": ({},),
     "po_vi": ({},),  # pure Python over the warmed sight kernels; refuses the 9x9 floor (a refused record)
     "ortools": ({},),
-    "lkh": ({},),
+    "lkh": ({"max_trials": 5},),  # 49 runs of the warm-up's 50 iterations: keep them short
 }
 #: Built-in planners warmed only when named: they load an optional library and compile nothing.
 OPTIONAL = ("ortools", "lkh")

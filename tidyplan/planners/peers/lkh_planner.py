@@ -22,12 +22,15 @@ the job order, which is then evaluated exactly on the real floor (``OrderEvaluat
 block, approach cells chosen jointly, a self-blocking order repaired) and backtracked into
 primitive actions that the simulator replays like any other plan.
 
-Budget: elkai cannot be interrupted, so the planner sizes its calls from measurements. It first
-makes one LKH run (a full one when a guess from n says it fits a third of the time left, else one
-with ``MAX_TRIALS = first_trials``); its measured time prices a run, and one more call gets
-``RUNS = time left / time of a run`` (later runs share the first's preprocessing, so this is
-conservative). With an iterations budget, ``iterations`` is the number of runs. Install: ``pip install elkai``
-(``tidyplan[lkh]``).
+Budget: elkai cannot be interrupted, so the planner sizes its calls from measurements, on both
+models alike. It first makes a timing run of ``first_trials`` trials (skipped, with a cut, when a
+guess from the node count says not even that fits); its measured time prices a trial, and further
+calls each get the trials that fit half the time left (as ``RUNS`` of a full run's trials, or one
+shorter run), each call re-pricing a trial from its own time, until too little is left. Every call also gets LKH's own ``TIME_LIMIT`` as a backstop (LKH counts CPU
+seconds, so it bounds the search but not the wall clock; the sizing does that). The ascent
+(``SUBGRADIENT``) is off unless ``subgradient`` (seconds of preprocessing on large instances:
+15 s of a 10 s budget on a 300-job ATSP before issue 20). With an iterations budget,
+``iterations`` is the number of runs. Install: ``pip install elkai`` (``tidyplan[lkh]``).
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, register_planner
 import tidyplan.model.limits as L
 import tidyplan.planners.params as P
-from tidyplan.planners.peers.common import MODELS, PeerPlanner
+from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
 BIG = 10**7  # an arc no order may use (unreachable on the static floor)
@@ -99,6 +102,18 @@ NB_MAX = 3_000_000
 #: fixed); the first run's measured time replaces the guess.
 TRIAL_S_PER_NODE2 = 3.6e-8
 FIXED_TRIALS = 14
+#: Share of the time left one sized LKH call is priced to take (calls repeat while time is left).
+CALL_SHARE = 0.5
+#: Share of the time left that LKH's own ``TIME_LIMIT`` allows a call (it counts CPU seconds from
+#: after reading the problem, so it bounds the search, not the wall clock: the sizing does that).
+TIME_LIMIT_SHARE = 0.9
+
+
+def lkh_time_limit(meter, reserve: float) -> str:
+    """LKH's ``TIME_LIMIT`` parameter line for a call under ``meter`` (nothing without a deadline)."""
+    if meter.deadline is None:
+        return ""
+    return f"TIME_LIMIT = {max(0.01, TIME_LIMIT_SHARE * (meter.remaining() - reserve)):.3f}\n"
 
 
 def noon_bean(g, sm, ub_cells: float) -> tuple[np.ndarray, float]:
@@ -213,11 +228,10 @@ class LkhPlanner(PeerPlanner):
             set-to-set number per pair of jobs: smaller, a relaxation of the plan's cost).
         k_near: as for ``ordering`` (the static port model's exact neighbourhood).
         first_trials: LKH trials of the first, timing run (0: a full run first).
-        max_runs: most LKH runs of the sized call (model "jobs").
-        max_trials: most LKH trials of the sized call (model "ports"; 0: LKH's default, the
-            dimension).
+        max_runs: most LKH runs of the sized calls (either model).
+        max_trials: most LKH trials a sized run (0: LKH's default, the dimension).
         seed: LKH's random seed.
-        subgradient: LKH's subgradient ascent for the port-level GTSP's candidate sets (better
+        subgradient: LKH's subgradient ascent for the candidate sets, on either model (better
             candidates, seconds of preprocessing on large floors).
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
@@ -258,7 +272,7 @@ class LkhPlanner(PeerPlanner):
         not even a timing run of ``first_trials`` trials fits (then the job-level ATSP is tried)."""
         timed = meter.deadline is not None
         it_budget = meter.budget.iterations
-        n_nodes = int(sm.obj_np.sum()) + int(sum(sm.rec_np[sm.rec[j]] for j in range(len(base)) if not sm.toss[j]))
+        n_nodes = port_nodes(sm)
         trial_s = TRIAL_S_PER_NODE2 * (n_nodes + 1) ** 2
         first = self.first_trials if self.first_trials > 0 else n_nodes + 1
         if timed and meter.remaining() - reserve < 2.0 * (first + FIXED_TRIALS) * trial_s:
@@ -275,80 +289,105 @@ class LkhPlanner(PeerPlanner):
         extra = "" if self.subgradient else "SUBGRADIENT = NO\n"
         best, best_c, proper = base, ub, True
         t = meter.clock()
-        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra))
+        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve)))
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
         if c < best_c:
             best, best_c, proper = order, c, ok
         per_trial = t_first / (first + FIXED_TRIALS)
-        if it_budget is not None:
-            k, trials = it_budget - 1, (self.max_trials or None)
-        elif timed:
-            k = 1
-            trials = int(0.8 * (meter.remaining() - reserve) / per_trial) - FIXED_TRIALS  # 20% for noise
-            if self.max_trials:
-                trials = min(trials, self.max_trials)
-            if trials <= first:
-                k = 0
-        else:
-            k, trials = 1, (self.max_trials or None)
-        if k >= 1:
-            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, self.seed + 1, extra))
-            runs += k
-            meter.tick(k)
+
+        def call(k, trials, seed):
+            nonlocal best, best_c, proper
+            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve)))
             c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
             if c < best_c:
                 best, best_c, proper = order, c, ok
-        elif timed:
-            meter.cut("LKH-3 sized run on the port-level GTSP (only the timing run fit the budget)")
-        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=(trials if k >= 1 else first),
+
+        if timed and it_budget is None:
+            more, trials = self._timed_calls(call, per_trial, n_nodes + 1, first, meter, reserve, self.max_trials)
+            runs += more
+            if not more:
+                meter.cut("LKH-3 sized run on the port-level GTSP (only the timing run fit the budget)")
+        else:
+            k, trials = (it_budget - 1 if it_budget is not None else 1), (self.max_trials or None)
+            if k >= 1:
+                call(k, trials, self.seed + 1)
+                runs += k
+                meter.tick(k)
+        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=trials,
                      gtsp_nodes=n_nodes, gtsp_cost=best_c, gtsp_tour_proper=proper)
         return best, runs
 
     def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict) -> tuple[list[int], int]:
-        """(LKH's best order, runs made) within the budget; ``base`` if no run fits."""
+        """(LKH's best order, runs made) within the budget; ``base`` if no run fits.
+
+        A timing run of ``first_trials`` trials prices a trial on this instance (as on the port
+        level), then ``_timed_calls`` spends what is left."""
         n = len(base)
         M = atsp_matrix(sm)
         best, best_c = base, path_cost(M, base)
         timed = meter.deadline is not None
         it_budget = meter.budget.iterations
+        extra = "" if self.subgradient else "SUBGRADIENT = NO\n"
         runs = 0
-        # 1. one run, full if a guess from n says it fits a third of the time left (about
-        #    1.5e-5 n^2 s on the dev machine; with few trials about a quarter of that): it prices a
-        #    run on this instance
-        full = 1.5e-5 * (n + 1) ** 2
-        left = meter.remaining() - reserve
-        trials = None if (not timed or 3 * full < left or not 0 < self.first_trials < n) else self.first_trials
-        if timed and left < 2 * (full if trials is None else full / 4):
+        first = self.first_trials if self.first_trials > 0 else n + 1
+        trial_s = TRIAL_S_PER_NODE2 * (n + 1) ** 2
+        if timed and meter.remaining() - reserve < 2.0 * (first + FIXED_TRIALS) * trial_s:
             meter.cut("LKH-3 (no run fits the budget): the model's nearest-neighbour order")
             return best, runs
         t = meter.clock()
-        tour = solve_atsp(M, 1, trials, self.seed)
+        problem = atsp_problem(M)
+        tour = _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve))
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         o = tour_order(tour)
         if path_cost(M, o) < best_c:
             best, best_c = o, path_cost(M, o)
-        # 2. one call with RUNS sized to what is left: each further run costs at most a full first
-        #    run (they share its preprocessing); a few-trials run prices a full one at 4x (measured
-        #    at n = 150: 0.10 s against 0.35 s)
-        per_run = t_first * (1.0 if trials is None else 4.0)
-        if it_budget is not None:
-            k = min(self.max_runs, it_budget - 1)
-        elif timed:
-            k = min(self.max_runs, int(0.8 * (meter.remaining() - reserve) / per_run))  # 20% for noise
-        else:
-            k = min(self.max_runs, 10)
-        if k >= 1:
-            tour = solve_atsp(M, k, None, self.seed + 1)
-            runs += k
-            meter.tick(k)
-            o = tour_order(tour)
+        per_trial = t_first / (first + FIXED_TRIALS)
+
+        def call(k, trials, seed):
+            nonlocal best, best_c
+            o = tour_order(_solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve)))
             c = path_cost(M, o)
             if c < best_c:
                 best, best_c = o, c
-        elif timed:
-            meter.cut("LKH-3 full runs (only the timing run fit the budget)")
-        stats.update(lkh_first_s=t_first, lkh_runs=runs, atsp_cost=best_c / SCALE)
+
+        trials = None
+        if timed and it_budget is None:
+            more, trials = self._timed_calls(call, per_trial, n + 1, first, meter, reserve)
+            runs += more
+            if not more:
+                meter.cut("LKH-3 sized run (only the timing run fit the budget)")
+        else:
+            k = min(self.max_runs, it_budget - 1 if it_budget is not None else 10)
+            if k >= 1:
+                call(k, None, self.seed + 1)
+                runs += k
+                meter.tick(k)
+        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=trials, atsp_cost=best_c / SCALE)
         return best, runs
+
+    def _timed_calls(self, call, per_trial: float, full: int, first: int, meter, reserve: float,
+                     max_trials: int = 0) -> tuple[int, Optional[int]]:
+        """(LKH runs made, trials of the last call) by calls ``call(runs, trials, seed)`` sized on
+        ``meter``: each gets the trials that fit ``CALL_SHARE`` of the time left at ``per_trial``
+        seconds a trial (as runs of ``full`` trials, at most ``max_runs`` in all, or one shorter
+        run; at most ``max_trials`` a run where given), and its measured time re-prices a trial
+        (the dearer price kept). So one misjudged call, or a machine that slows down, costs at most
+        the share, and the calls stop when fewer than ``first`` trials would fit."""
+        runs, seed, last = 0, self.seed + 1, None
+        while runs < self.max_runs:
+            total = int(CALL_SHARE * (meter.remaining() - reserve) / per_trial) - FIXED_TRIALS
+            if max_trials:
+                total = min(total, max_trials * (self.max_runs - runs))
+            if total <= first:
+                break
+            k = max(1, min(self.max_runs - runs, total // full))
+            trials = min(full, total, max_trials or total)
+            t = meter.clock()
+            call(k, trials, seed)
+            per_trial = max(per_trial, (meter.clock() - t) / (k * trials + FIXED_TRIALS))
+            runs, seed, last = runs + k, seed + 1, trials
+            meter.tick(k)
+        return runs, last
