@@ -277,6 +277,135 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
     return nt
 
 
+
+def padded(free: np.ndarray, w: int, h: int) -> tuple[np.ndarray, int]:
+    """(mask on the grid framed by one blocked cell each side, raveled; its row width w + 2):
+    ``full_field``'s floor, whose moves then need no bounds test. Cell (x, y) is (y + 1)(w + 2) + x + 1."""
+    fp = np.zeros((h + 2, w + 2), dtype=np.bool_)
+    fp[1:-1, 1:-1] = np.asarray(free, dtype=np.bool_).reshape(h, w)
+    return fp.ravel(), w + 2
+
+
+@nb.njit(cache=True)
+def grid_field(fp, W, src, target, n_target, max_d, dist, lastb, buckets, settled, touched):
+    """A Dial field from one cell ``src`` of the padded mask ``fp`` (``padded``), stopped once the
+    ``n_target`` cells flagged in ``target`` are settled (never when it is 0) or before the first
+    bucket past ``max_d`` (inf: no limit). Returns (cells touched, frontier): every cell it did
+    not settle is at least ``frontier`` away (inf when it ran out of cells: they are unreachable).
+
+    Workspace over the padded cells, as ``make_work`` leaves it: ``dist`` inf, ``lastb`` -1,
+    ``settled`` False, ``buckets`` int32[3, len(fp)]; ``touched[:k]`` lists the cells reached
+    (``dist``/``settled`` hold them) until ``clear_field`` undoes them.
+
+    The same search as ``dial`` without a source list, parents or A* mode and without bounds
+    tests (the frame blocks): about twice as fast per cell, which is what the static port model's
+    one field per receptacle port costs on a million-cell floor. A cell is stale in a bucket when
+    its distance has since dropped into an earlier one (it was expanded there). Cells of one
+    bucket come out in no order, so the frontier is the bucket's floor, not the last distance.
+    """
+    off = np.array([W, W + 1, 1, 1 - W, -W, -W - 1, -1, W - 1])
+    cor_x = np.array([0, 1, 0, 1, 0, -1, 0, -1])  # a diagonal move's corner cells: c + dx, c + dy W
+    cor_y = np.array([0, W, 0, -W, 0, -W, 0, W])
+    dist[src] = 0.0
+    lastb[src] = 0
+    buckets[0, 0] = src
+    touched[0] = src
+    nt = 1
+    remaining = n_target
+    cb = np.int64(0)
+    n0 = 1
+    n1 = 0
+    n2 = 0
+    while True:
+        if n0 == 0:
+            if n1 == 0 and n2 == 0:
+                return nt, np.inf
+            cb += 1
+            if cb > max_d:
+                return nt, float(cb)
+            n0 = n1
+            n1 = n2
+            n2 = 0
+            continue
+        n0 -= 1
+        c = np.int64(buckets[cb % 3, n0])
+        k = dist[c]
+        if np.int64(k) != cb:
+            continue  # stale: expanded from an earlier bucket
+        settled[c] = True
+        if target[c]:
+            remaining -= 1
+            if remaining == 0:
+                return nt, float(cb)
+        for d in range(8):
+            t = c + off[d]
+            if not fp[t]:
+                continue
+            nd = k + MOVE_LEN[d]
+            if nd < dist[t]:
+                if d & 1 and (not fp[c + cor_x[d]] or not fp[c + cor_y[d]]):
+                    continue
+                if dist[t] == np.inf:
+                    touched[nt] = t
+                    nt += 1
+                dist[t] = nd
+                b = np.int64(nd)  # cb + 1 or cb + 2
+                if lastb[t] != b:
+                    lastb[t] = b
+                    if b == cb + 1:
+                        buckets[b % 3, n1] = t
+                        n1 += 1
+                    else:
+                        buckets[b % 3, n2] = t
+                        n2 += 1
+
+
+@nb.njit(cache=True)
+def clear_field(dist, lastb, settled, touched, nt):
+    """Undo ``grid_field``'s marks on its ``nt`` touched cells."""
+    for i in range(nt):
+        c = touched[i]
+        dist[c] = np.inf
+        lastb[c] = -1
+        settled[c] = False
+
+
+@nb.njit(cache=True)
+def octile_path_free(free, w, a, b):
+    """Whether one of the two octile-shortest paths from cell ``a`` to cell ``b`` (all diagonal
+    moves first, or all straight moves first) is legal under mask ``free``. Then the driving
+    distance is exactly ``octile(w, a, b)`` (a legal path of that length, and no path is shorter):
+    a certificate that costs the path's length instead of a field."""
+    ax = a % w
+    ay = a // w
+    dx = b % w - ax
+    dy = b // w - ay
+    sx = (dx > 0) - (dx < 0)
+    sy = (dy > 0) - (dy < 0)
+    nd = min(abs(dx), abs(dy))
+    ns = max(abs(dx), abs(dy)) - nd
+    tx = sx if abs(dx) >= abs(dy) else 0
+    ty = 0 if abs(dx) >= abs(dy) else sy
+    for order in range(2):
+        x = ax
+        y = ay
+        ok = True
+        for s in range(nd + ns):
+            diag = s < nd if order == 0 else s >= ns
+            mx = sx if diag else tx
+            my = sy if diag else ty
+            nx = x + mx
+            ny = y + my
+            if not free[ny * w + nx] or (diag and (not free[y * w + nx] or not free[ny * w + x])):
+                ok = False
+                break
+            x = nx
+            y = ny
+        if ok:
+            return True
+    return False
+
+
 @nb.njit(cache=True)
 def dijkstra(free, w, h, sources, init, dist, parent):
     """Multi-source Dijkstra: ``dist[c]`` = min over sources s of ``init[s] + len(path s -> c)``.

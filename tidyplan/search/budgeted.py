@@ -8,8 +8,9 @@ on the budget's meter (its clock is injectable) from what was measured on this f
 * ``fallback``: on a large floor, a geometric order (octile insertion) planned at once with quick
   legs, which also measures how fast this floor's legs are (cells touched per second of the
   meter's clock, so a test's fake clock drives the sizing too);
-* ``model``: the static port model if it fits its share of the budget (and ``max_memory``), else
-  octile distances (``static.octile_model``), the cut named in ``stats["budget"]``;
+* ``model``: the static port model if it fits its share of the budget (and ``max_memory``), with
+  ``k_near`` shrunk rather than the model dropped (``static.build_static`` times its pieces),
+  else octile distances (``static.octile_model``), the cut named in ``stats["budget"]``;
 * ``try_plan``: the exact plan of an order if it beats the plan in hand, given up (the plan in hand
   kept) once it has touched as many cells as the time left allows at the measured speed.
 """
@@ -88,6 +89,8 @@ def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: f
             meter.cut("static port model (would not fit the budget): searched on octile distances")
     stats["static_model_s"] = meter.clock() - t
     stats["model"] = "ports" if sm is not None else "octile"
+    if sm is not None:  # what of OO is exact (the rest are lower bounds; SO and RO are exact)
+        stats["static_exact_share"] = sm.exact_share
     if sm is not None and sm.k_near < k_near:
         meter.cut(f"static port model's k_near ({k_near} -> {sm.k_near}: more far pairs are bounds)")
     return (sm if sm is not None else octile_model(world)), sm is not None

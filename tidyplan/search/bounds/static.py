@@ -7,11 +7,15 @@ distance between ports:
 
 * ``SO[j, b]``      start -> port b of object j (one full field);
 * ``RO[r, j, q, b]`` port q of receptacle r <-> port b of object j (one full field per receptacle
-  port: every carry leg and every leg leaving a receptacle);
-* ``OO[i, j, a, b]`` port a of object i -> port b of object j, exact for the ``k_near`` nearest
-  objects of i (a field per object port, stopped once their ports are settled) and for any port
-  the stopped field happened to settle; the rest get ``max(octile, frontier)``, a lower bound.
+  port: every carry leg and every leg leaving a receptacle), exact;
+* ``OO[i, j, a, b]`` port a of object i -> port b of object j, exact (``OO_exact``) for the ports of
+  the ``k_near`` nearest objects of i: at once where one of the two octile paths is free (then the
+  distance is the octile distance), else from a field from a stopped once they are settled or
+  ``DETOUR`` times their octile distance away; also exact for any other port that field settled.
+  The rest get ``max(octile, frontier)``, a lower bound (``frontier``: the stopped field's radius).
 
+No field per object port on an open floor and no all-pairs work beyond writing the n^2 P^2
+entries once: 1000 objects on 1000x1000 cost the receptacles' fields and about a second more.
 Every entry is a lower bound on the same leg on the real floor (objects only add blocking and
 remove ports), so the matrices give a certified lower bound, and because they keep the port
 (approach cell) dimension, an order's cost on them is a layered shortest path that chooses the
@@ -26,11 +30,13 @@ from typing import Optional
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import make_work, octile, reset
+from tidyplan.model.paths import clear_field, grid_field, octile, octile_path_free, padded
 from tidyplan.search.bounds.ports import port_sets
-from tidyplan.search.order_kernels import leg
 
 SQRT2 = float(np.sqrt(2.0))
+#: A near pair whose octile path is blocked is computed exactly only up to this many times its
+#: octile distance (a pair that far round a wall is no near neighbour; it keeps a lower bound).
+DETOUR = 1.5
 
 
 @dataclass(frozen=True)
@@ -54,6 +60,17 @@ class StaticModel:
     toss: np.ndarray
     rec: np.ndarray
     k_near: int = 0  # the k_near it was built with (smaller than asked when a budget forced it)
+    #: bool[n, n, P, P]: OO entries that are exact static distances (the rest are lower bounds;
+    #: padding False); None on the octile model
+    OO_exact: Optional[np.ndarray] = None
+
+    @property
+    def exact_share(self) -> float:
+        """Share of the OO entries between real ports (padding left out) that are exact."""
+        if self.OO_exact is None:
+            return 0.0
+        real = float(self.obj_np.sum()) ** 2
+        return float(self.OO_exact.sum()) / real if real else 1.0
 
     @property
     def arrays(self) -> tuple:
@@ -61,102 +78,151 @@ class StaticModel:
         return (self.obj_np, self.rec_np, self.SO, self.RO, self.OO, self.toss, self.rec)
 
 
+@nb.njit(cache=True, inline="always")
+def _pad(c, w, W):
+    """Cell ``c`` of a ``w`` wide grid on the padded grid (``paths.padded``, rows ``W`` wide)."""
+    return (c // w + 1) * W + c % w + 1
+
+
 @nb.njit(cache=True)
-def _full_fields(free, w, h, start, obj_ports, obj_np, rec_ports, rec_np, SO, RO, s0, s1):
-    """Full fields from sources ``s0 <= s < s1``: s = -1 the start (fills SO), s = r * P + q port q
-    of receptacle r (fills RO[r, :, q, :])."""
+def _full_fields(fp, W, w, start, obj_ports, obj_np, rec_ports, rec_np, SO, RO, work, s0, s1):
+    """Full fields (``paths.grid_field`` on the padded mask ``fp``) from sources ``s0 <= s < s1``:
+    s = -1 the start (fills SO), s = r * P + q port q of receptacle r (fills RO[r, :, q, :])."""
     n, P = obj_ports.shape
-    C = w * h
-    dist, settled, is_port, parent, lastb, touched, buckets = make_work(C)
-    src_c = np.empty(1, dtype=np.int64)
-    src_v = np.zeros(1)
-    none = np.empty(0, dtype=np.int64)
-    nonev = np.empty(0)
+    dist, lastb, buckets, settled, touched, target = work
     for s in range(s0, s1):
         if s < 0:
-            src_c[0] = start
+            c = start
         else:
             r = s // P
             q = s % P
             if q >= rec_np[r]:
                 continue
-            src_c[0] = rec_ports[r, q]
-        nt = leg(free, w, h, src_c, src_v, 1, none, 0, nonev, dist, settled, is_port, parent, lastb, touched, buckets)
+            c = rec_ports[r, q]
+        nt, _ = grid_field(fp, W, _pad(c, w, W), target, 0, np.inf, dist, lastb, buckets, settled, touched)
         for j in range(n):
             for b in range(obj_np[j]):
-                d = dist[obj_ports[j, b]]
+                d = dist[_pad(obj_ports[j, b], w, W)]
                 if s < 0:
                     SO[j, b] = d
                 else:
                     RO[s // P, j, s % P, b] = d
-        reset(dist, settled, parent, lastb, touched, nt)
+        clear_field(dist, lastb, settled, touched, nt)
 
 
 @nb.njit(cache=True)
-def _object_fields(free, w, h, obj_cell, obj_ports, obj_np, k_near, OO, frontier, i0, i1):
-    """Stopped fields from every port of objects ``i0 <= i < i1`` to the ports of their
-    ``k_near`` nearest objects (fills OO[i] and frontier[i])."""
+def _near_rows(free, fp, W, w, reach, obj_cell, obj_ports, obj_pp, obj_np, k_near, detour, OO, EX, frontier, work,
+               i0, i1):
+    """The exact entries of rows ``i0 <= i < i1``: from each port a of object i to the ports of its
+    ``k_near`` nearest objects (octile distance between the objects' cells). A pair whose octile
+    path is free (``paths.octile_path_free``) is exact at once; for the others one field from a,
+    stopped once they are settled or past ``detour`` times the farthest one's octile distance
+    (a pair that far round a wall is no near neighbour: a bound is enough), gives those it
+    settled and every other port it settled. Writes those entries of OO[i] with EX[i] True, and
+    ``frontier[i, a]``: a distance every port the field did not settle is at least (0 without a
+    field). ``obj_pp``: the ports on the padded grid. Returns the cells the fields touched."""
     n, P = obj_ports.shape
-    C = w * h
-    dist, settled, is_port, parent, lastb, touched, buckets = make_work(C)
-    src_c = np.empty(1, dtype=np.int64)
-    src_v = np.zeros(1)
+    slack = 2.0 * reach * SQRT2  # octile(port a, port b) >= octile(cell i, cell j) - slack
+    dist, lastb, buckets, settled, touched, target = work
     kk = min(k_near, n - 1)
     key = np.empty(n)
     tports = np.empty(max(kk, 1) * P, dtype=np.int64)
-    tvals = np.empty(max(kk, 1) * P)
+    cells = 0
     for i in range(i0, i1):
         for j in range(n):
             key[j] = np.inf if j == i else octile(w, obj_cell[i], obj_cell[j])
-        near = np.argsort(key)[:kk]
-        nport = 0
-        for j in near:
-            for b in range(obj_np[j]):
-                tports[nport] = obj_ports[j, b]
-                nport += 1
+        by_key = np.argsort(key)
+        near = by_key[:kk]
         for a in range(obj_np[i]):
-            src_c[0] = obj_ports[i, a]
-            nt = leg(free, w, h, src_c, src_v, 1, tports, nport, tvals, dist, settled, is_port, parent, lastb,
-                     touched, buckets)
-            fr = 0.0
-            for t in range(nt):
-                c = touched[t]
-                if settled[c] and dist[c] > fr:
-                    fr = dist[c]
-            frontier[i, a] = fr
-            for j in range(n):
+            pa = obj_ports[i, a]
+            nport = 0
+            far = 0.0
+            for j in near:
                 for b in range(obj_np[j]):
-                    c = obj_ports[j, b]
+                    pb = obj_ports[j, b]
+                    if octile_path_free(free, w, pa, pb):
+                        OO[i, j, a, b] = octile(w, pa, pb)
+                        EX[i, j, a, b] = True
+                    else:
+                        c = obj_pp[j, b]
+                        if not target[c]:
+                            target[c] = True
+                            tports[nport] = c
+                            nport += 1
+                            far = max(far, octile(w, pa, pb))
+            if nport == 0:
+                continue
+            nt, fr = grid_field(fp, W, _pad(pa, w, W), target, nport, detour * far + 2.0, dist, lastb, buckets,
+                                settled, touched)
+            cells += nt
+            for t in range(nport):
+                target[tports[t]] = False
+            frontier[i, a] = fr
+            reach_d = fr + 1.0 + slack  # every settled cell is nearer than fr + 1
+            for t in range(n + 1):
+                j = i if t == 0 else by_key[t - 1]  # its own ports first (key[i] is inf: last)
+                if t > 0 and (j == i or key[j] > reach_d):
+                    break  # this object's ports, and the farther ones', are beyond every settled cell
+                for b in range(obj_np[j]):
+                    c = obj_pp[j, b]
                     if settled[c]:
                         OO[i, j, a, b] = dist[c]
-            reset(dist, settled, parent, lastb, touched, nt)
+                        EX[i, j, a, b] = True
+            clear_field(dist, lastb, settled, touched, nt)
+    return cells
 
 
 @nb.njit(cache=True)
-def _complete(w, obj_ports, obj_np, OO, frontier):
-    """Symmetry (the static floor's moves are reversible), then lower bounds where nothing is known."""
-    n = obj_ports.shape[0]
+def _fill_rows(px, py, obj_np, OO, EX, frontier, i0, i1):
+    """The rest of rows ``i0 <= i < i1``: a lower bound ``max(octile, frontier[i, a])`` where EX is
+    False, inf on the padding (ports an item does not have). ``px``/``py``: the ports' x and y."""
+    n, P = px.shape
+    for i in range(i0, i1):
+        for j in range(n):
+            for a in range(P):
+                if a >= obj_np[i]:
+                    for b in range(P):
+                        OO[i, j, a, b] = np.inf
+                    continue
+                xa = px[i, a]
+                ya = py[i, a]
+                fa = frontier[i, a]
+                for b in range(P):
+                    if b >= obj_np[j]:
+                        OO[i, j, a, b] = np.inf
+                    elif not EX[i, j, a, b]:
+                        dx = abs(xa - px[j, b])
+                        dy = abs(ya - py[j, b])
+                        lo = min(dx, dy)
+                        v = (max(dx, dy) - lo) + lo * 1.4142135623730951
+                        OO[i, j, a, b] = v if v > fa else fa
+
+
+@nb.njit(cache=True)
+def _symmetrize(OO, EX):
+    """OO[i, j, a, b] and OO[j, i, b, a] are the same leg backwards (the static floor's moves are
+    reversible): both get the larger of the two lower bounds, which is the exact value where
+    either is exact (an exact value is at least every lower bound)."""
+    n, _, P, _ = OO.shape
     for i in range(n):
-        for a in range(obj_np[i]):
-            for j in range(n):
-                for b in range(obj_np[j]):
+        for j in range(i, n):
+            for a in range(P):
+                for b in range(P):
                     x = OO[i, j, a, b]
                     y = OO[j, i, b, a]
-                    if y < x:
-                        OO[i, j, a, b] = y
-    for i in range(n):
-        for a in range(obj_np[i]):
-            for j in range(n):
-                for b in range(obj_np[j]):
-                    if OO[i, j, a, b] == np.inf:
-                        OO[i, j, a, b] = max(octile(w, obj_ports[i, a], obj_ports[j, b]),
-                                             max(frontier[i, a], frontier[j, b]))
+                    e = EX[i, j, a, b] or EX[j, i, b, a]
+                    v = x if x >= y else y
+                    OO[i, j, a, b] = v
+                    OO[j, i, b, a] = v
+                    EX[i, j, a, b] = e
+                    EX[j, i, b, a] = e
 
 
 def static_bytes(world, P: int) -> int:
-    """Bytes of the static port model's matrices for ``P`` ports per item (OO dominates: n^2 P^2)."""
+    """Bytes of the static port model's arrays for ``P`` ports per item (OO and its exactness
+    flags dominate: 9 n^2 P^2), with the fields' workspace (about 60 bytes a cell)."""
     n, m = world.n_objects, len(world.rec_cell)
-    return 8 * (n * n * P * P + m * n * P * P + n * P) + 16 * (n + m) * P
+    return 9 * n * n * P * P + 8 * (m * n * P * P + 2 * n * P) + 16 * (n + m) * P + 60 * world.n_cells
 
 
 def max_ports(world) -> int:
@@ -164,104 +230,132 @@ def max_ports(world) -> int:
     return (2 * world.reach + 1) ** 2 - 1
 
 
+class _Parts:
+    """The arrays of one build and the calls that fill them (a build in pieces, timed or not)."""
+
+    def __init__(self, world, comp: np.ndarray):
+        n, m = world.n_objects, len(world.rec_cell)
+        op, rp = port_sets(world, comp)
+        P = max(1, max(len(p) for p in op + rp))
+        self.obj_ports = np.full((n, P), -1, dtype=np.int64)
+        self.rec_ports = np.full((m, P), -1, dtype=np.int64)
+        for i, p in enumerate(op):
+            self.obj_ports[i, : len(p)] = p
+        for r, p in enumerate(rp):
+            self.rec_ports[r, : len(p)] = p
+        self.obj_np = np.array([len(p) for p in op], dtype=np.int64)
+        self.rec_np = np.array([len(p) for p in rp], dtype=np.int64)
+        self.n, self.m, self.P = n, m, P
+        self.world = world
+        self.free = world.static_free & comp
+        self.w, self.h = np.int64(world.width), np.int64(world.height)
+        self.fp, W = padded(self.free, world.width, world.height)
+        self.W = np.int64(W)
+        op = np.maximum(self.obj_ports, 0)  # the padding's coordinates are never read
+        self.px, self.py = op % world.width, op // world.width
+        self.obj_pp = (self.py + 1) * W + self.px + 1
+        self.SO = np.full((n, P), np.inf)
+        self.RO = np.full((m, n, P, P), np.inf)
+        self.OO = np.empty((n, n, P, P))  # every entry is written once: exact (near) or a bound (fill)
+        self.EX = np.zeros((n, n, P, P), dtype=np.bool_)
+        self.frontier = np.zeros((n, P))
+        self.cells = 0
+        C = len(self.fp)
+        self._work = (np.full(C, np.inf), np.full(C, -1, dtype=np.int64), np.empty((3, C), dtype=np.int32),
+                      np.zeros(C, dtype=np.bool_), np.empty(C, dtype=np.int64), np.zeros(C, dtype=np.bool_))
+
+    def fields(self, s0: int, s1: int) -> None:
+        """Full fields of sources ``s0 <= s < s1`` (-1: the start; r * P + q: port q of receptacle r)."""
+        _full_fields(self.fp, self.W, self.w, np.int64(self.world.start), self.obj_ports, self.obj_np,
+                     self.rec_ports, self.rec_np, self.SO, self.RO, self._work, np.int64(s0), np.int64(s1))
+
+    def near(self, k: int, i0: int, i1: int) -> None:
+        """Exact entries of rows ``i0 <= i < i1`` for their ``k`` nearest objects."""
+        self.cells += _near_rows(self.free, self.fp, self.W, self.w, np.int64(self.world.reach),
+                                 self.world.obj_cell, self.obj_ports, self.obj_pp, self.obj_np, np.int64(k), DETOUR, self.OO, self.EX, self.frontier, self._work,
+                                 i0, i1)
+
+    def fill(self, i0: int, i1: int) -> None:
+        """Lower bounds for the rest of rows ``i0 <= i < i1``."""
+        _fill_rows(self.px, self.py, self.obj_np, self.OO, self.EX, self.frontier, i0, i1)
+
+    def model(self, k: int) -> StaticModel:
+        """The finished model (after symmetry), built with ``k`` nearest objects."""
+        self._work = None
+        _symmetrize(self.OO, self.EX)
+        w = self.world
+        return StaticModel(self.obj_ports, self.obj_np, self.rec_ports, self.rec_np, self.SO, self.RO, self.OO,
+                           w.obj_toss.copy(), w.obj_rec.copy(), int(k), self.EX)
+
+
 def build_static(world, comp: np.ndarray, k_near: int = 12, meter=None, reserve: float = 0.0,
                  share: float = 1.0, field_s: float = 0.0) -> Optional[StaticModel]:
     """Port distances on the static floor for every object, receptacle and the start.
 
-    With a ``BudgetMeter`` the model is built in pieces, timed as it goes: after the start's and
-    the first receptacle's fields its cost is predicted, and ``k_near`` is halved (for the objects
-    not yet done) while the rest would not end within ``share`` of the seconds budget; it is given
-    up (None) when even ``k_near = 1`` would not end ``reserve`` seconds before the deadline
-    (``field_s``, a guess at one full field's seconds, lets it give up before the first field).
-    A smaller ``k_near`` only turns more far pairs into lower bounds; the model stays valid and
-    says what it used (``StaticModel.k_near``). Without a meter it always completes.
+    With a ``BudgetMeter`` the model is built in pieces, timed as it goes (``_build_timed``):
+    ``k_near`` shrinks (for the objects not yet done) while the rest would not end within
+    ``share`` of the seconds budget, down to 1; the model is given up (None) only when even that
+    would not end ``reserve`` seconds before the deadline (``field_s``, a guess at one full
+    field's seconds, lets it give up before the first field). A smaller ``k_near`` only turns
+    more near pairs into lower bounds; the model stays valid and says what it used
+    (``StaticModel.k_near``, ``StaticModel.exact_share``). Without a meter it always completes.
     """
     n, m = world.n_objects, len(world.rec_cell)
     timed = meter is not None and meter.deadline is not None
     if timed:
         limit = min(meter.deadline - reserve, meter.clock() + share * meter.budget.seconds)
-        # predicted: one field per receptacle port, and per object port a field stopped at the
-        # ports of its nearest objects (ports: about half the most an item can have)
-        fields = 1 + m * max_ports(world) * 0.5 + n * max_ports(world) * 0.5 * _frac(1, n)
+        # predicted: one field per receptacle port (ports: about half the most an item can have)
+        fields = 1 + m * max_ports(world) * 0.5
         if field_s > 0 and meter.clock() + field_s * fields > limit + 2 * share * meter.budget.seconds:
             return None
-    op, rp = port_sets(world, comp)
-    P = max(1, max(len(p) for p in op + rp))
-    obj_ports = np.full((n, P), -1, dtype=np.int64)
-    rec_ports = np.full((m, P), -1, dtype=np.int64)
-    for i, p in enumerate(op):
-        obj_ports[i, : len(p)] = p
-    for r, p in enumerate(rp):
-        rec_ports[r, : len(p)] = p
-    obj_np = np.array([len(p) for p in op], dtype=np.int64)
-    rec_np = np.array([len(p) for p in rp], dtype=np.int64)
-    free = world.static_free & comp
-    w, h = np.int64(world.width), np.int64(world.height)
-    SO = np.full((n, P), np.inf)
-    RO = np.full((m, n, P, P), np.inf)
-    OO = np.full((n, n, P, P), np.inf)
-    frontier = np.zeros((n, P))
-    args = (free, w, h, np.int64(world.start), obj_ports, obj_np, rec_ports, rec_np, SO, RO)
+    parts = _Parts(world, comp)
     if not timed:
-        _full_fields(*args, np.int64(-1), np.int64(m * P))
-        _object_fields(free, w, h, world.obj_cell, obj_ports, obj_np, np.int64(k_near), OO, frontier, 0, n)
-    else:
-        k_used = _build_timed(meter, limit, meter.deadline - reserve, args, free, w, h, world.obj_cell, obj_ports,
-                              obj_np, rec_np, m, P, k_near, OO, frontier)
-        if k_used == 0:
-            return None
-        k_near = k_used
-    _complete(w, obj_ports, obj_np, OO, frontier)
-    return StaticModel(obj_ports, obj_np, rec_ports, rec_np, SO, RO, OO, world.obj_toss.copy(), world.obj_rec.copy(),
-                       int(k_near))
+        parts.fields(-1, m * parts.P)
+        parts.near(k_near, 0, n)
+        parts.fill(0, n)
+        return parts.model(k_near)
+    k_used = _build_timed(meter, limit, meter.deadline - reserve, parts, k_near)
+    return parts.model(k_used) if k_used else None
 
 
-def _frac(k: int, n: int) -> float:
-    """Share of a full field one object port's stopped field costs with ``k`` nearest objects:
-    measured 0.12-0.47 for 20-150 objects with k = 12 (about 1.6 k / n, at most half a field)."""
-    return min(0.5, 1.6 * k / max(1, n))
+def _build_timed(meter, soft: float, hard: float, parts: _Parts, k_near: int) -> int:
+    """Fill ``parts`` under a meter; returns the k_near used (halved while the rest would not end
+    by ``soft``, at least 1), or 0 when even k_near = 1 would not end by ``hard`` (then give up).
 
-
-def _build_timed(meter, soft: float, hard: float, args, free, w, h, obj_cell, obj_ports, obj_np, rec_np, m, P,
-                 k_near: int, OO, frontier) -> int:
-    """Fill the fields under a meter; returns the k_near used (halved while the rest would not
-    end by ``soft``), or 0 when even k_near = 1 would not end by ``hard`` (then give up)."""
-    n = len(obj_np)
-    ports = float(obj_np.sum())
-    t = meter.clock()
-    _full_fields(*args, np.int64(-1), np.int64(0))  # the start's field: a first price
-    t1 = max(meter.clock() - t, 1e-9)
-    if meter.clock() + t1 * (float(rec_np.sum()) + ports * _frac(1, n)) > hard:
+    Priced as it goes: the start's field prices the receptacles' fields; each chunk of rows is
+    timed in its two parts, the near entries (about proportional to k_near) and the fill (the
+    same for every k_near; the symmetry pass at the end costs about as much)."""
+    n, m, P = parts.n, parts.m, parts.P
+    clock = meter.clock
+    t = clock()
+    parts.fields(-1, 0)  # the start's field: a first price
+    t_field = max(clock() - t, 1e-9)
+    if clock() + t_field * float(parts.rec_np.sum()) > hard:
         return 0
-    if m:  # the first receptacle's fields: a steadier price (one short field is a noisy clock read)
-        _full_fields(*args, np.int64(0), np.int64(P))
-    t_field = max((meter.clock() - t) / (1 + (int(rec_np[0]) if m else 0)), 1e-9)
-    rest_rec = t_field * float(rec_np[1:].sum())
-    k = k_near
-    while k > 1 and meter.clock() + rest_rec + t_field * ports * _frac(k, n) > soft:
-        k //= 2
-    if meter.clock() + rest_rec + t_field * ports * _frac(k, n) > hard:
-        return 0
-    for r in range(1, m):
-        _full_fields(*args, np.int64(r * P), np.int64((r + 1) * P))
-        if meter.clock() + t_field * ports * _frac(1, n) > hard:
+    for r in range(m):
+        parts.fields(r * P, (r + 1) * P)
+        if clock() + t_field * float(parts.rec_np[r + 1:].sum()) > hard:
             return 0
     step = max(1, n // 16)
-    k_min = k
+    k, k_min = k_near, k_near
     for i0 in range(0, n, step):
         i1 = min(n, i0 + step)
-        t = meter.clock()
-        _object_fields(free, w, h, obj_cell, obj_ports, obj_np, np.int64(k), OO, frontier, i0, i1)
-        if i1 >= n:
-            break
-        per_port = (meter.clock() - t) / max(1, int(obj_np[i0:i1].sum()))  # measured, at this k
-        left = float(obj_np[i1:].sum())
-        while k > 1 and meter.clock() + per_port * left > soft:
-            per_port *= _frac(k // 2, n) / _frac(k, n)
-            k //= 2
-        if meter.clock() + per_port * left > hard:
-            return 0
+        t = clock()
+        parts.near(k, i0, i1)
+        t_near = (clock() - t) / (i1 - i0)  # per object, at this k
+        t = clock()
+        parts.fill(i0, i1)
+        t_fill = (clock() - t) / (i1 - i0)
         k_min = min(k_min, k)
+        left, k_meas = n - i1, k
+
+        def rest(kk: int) -> float:  # the rows left at kk (near entries scale with it), then symmetry
+            return left * (t_near * kk / k_meas + t_fill) + n * t_fill
+
+        while k > 1 and clock() + rest(k) > soft:
+            k //= 2
+        if clock() + rest(k) > hard:
+            return 0
     return k_min
 
 
