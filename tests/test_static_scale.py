@@ -225,3 +225,14 @@ def test_a_timed_build_gives_up_only_when_its_fields_cannot_fit(monkeypatch):
     sm, ports = budgeted.model(world, OrderEvaluator(world), meter, stats, 12, 0.0, 0.0, 2e9)
     assert not ports and stats["model"] == "octile"
     assert any("would not fit the budget" in c for c in meter.report()["cut"])
+
+
+def test_a_timed_build_with_k_near_0_keeps_the_model():
+    """``k_near = 0`` (all of OO lower bounds) is a model, not a give-up: before issue 20 the timed
+    build returned its k_near, 0, which also meant "would not fit", and the model was dropped."""
+    world = _floor(24, 8, 6)
+    meter = tp.Budget(seconds=1000.0, clock=WorkClock(0.0, 0.0, 0.0)).start()
+    sm = static.build_static(world, OrderEvaluator(world).comp, 0, meter)
+    assert sm is not None and sm.k_near == 0
+    assert not sm.OO_exact.any()
+    _check_model(world, sm, rows=3)

@@ -315,12 +315,13 @@ def build_static(world, comp: np.ndarray, k_near: int = 12, meter=None, reserve:
         parts.fill(0, n)
         return parts.model(k_near)
     k_used = _build_timed(meter, limit, meter.deadline - reserve, parts, k_near)
-    return parts.model(k_used) if k_used else None
+    return None if k_used is None else parts.model(k_used)
 
 
-def _build_timed(meter, soft: float, hard: float, parts: _Parts, k_near: int) -> int:
+def _build_timed(meter, soft: float, hard: float, parts: _Parts, k_near: int) -> Optional[int]:
     """Fill ``parts`` under a meter; returns the k_near used (halved while the rest would not end
-    by ``soft``, at least 1), or 0 when even k_near = 1 would not end by ``hard`` (then give up).
+    by ``soft``, at least 1 unless 0 was asked), or None when even k_near = 1 would not end by
+    ``hard`` (then give up).
 
     Priced as it goes: the start's field prices the receptacles' fields; each chunk of rows is
     timed in its two parts, the near entries (about proportional to k_near) and the fill (the
@@ -331,11 +332,11 @@ def _build_timed(meter, soft: float, hard: float, parts: _Parts, k_near: int) ->
     parts.fields(-1, 0)  # the start's field: a first price
     t_field = max(clock() - t, 1e-9)
     if clock() + t_field * float(parts.rec_np.sum()) > hard:
-        return 0
+        return None
     for r in range(m):
         parts.fields(r * P, (r + 1) * P)
         if clock() + t_field * float(parts.rec_np[r + 1:].sum()) > hard:
-            return 0
+            return None
     step = max(1, n // 16)
     k, k_min = k_near, k_near
     for i0 in range(0, n, step):
@@ -350,12 +351,12 @@ def _build_timed(meter, soft: float, hard: float, parts: _Parts, k_near: int) ->
         left, k_meas = n - i1, k
 
         def rest(kk: int) -> float:  # the rows left at kk (near entries scale with it), then symmetry
-            return left * (t_near * kk / k_meas + t_fill) + n * t_fill
+            return left * (t_near * kk / max(k_meas, 1) + t_fill) + n * t_fill
 
         while k > 1 and clock() + rest(k) > soft:
             k //= 2
         if clock() + rest(k) > hard:
-            return 0
+            return None
     return k_min
 
 
