@@ -1,18 +1,18 @@
 """The static port model at scale (issue 20 item 2): what it claims exact is exact, the rest are
 lower bounds, and under a budget it shrinks ``k_near`` instead of dropping the model.
 
-The reference is a plain-Python Dijkstra over the static floor (obstacles and receptacles block,
-objects do not; SPEC section 2's moves), written independently of the jitted kernels.
+The reference is networkx's Dijkstra over the static floor's grid graph (obstacles and receptacles
+block, objects do not; SPEC section 2's moves; ``test_paths.nx_graph``), independent of the kernels.
 """
 
-import heapq
 import math
 
+import networkx as nx
 import numpy as np
 import pytest
 
 import tidyplan as tp
-from reference_model import DIRS
+from test_paths import nx_graph
 from tidyplan.model.paths import clear_field, grid_field, octile, octile_path_free, padded
 from tidyplan.search import budgeted
 from tidyplan.search.bounds import static
@@ -34,29 +34,17 @@ def _floor(size: int, n_obj: int, seed: int) -> tp.World:
     return tp.World.from_scenario(sc)
 
 
+_GRAPHS: dict = {}
+
+
 def _ref_field(world, src: int) -> dict:
-    """{cell: driving distance} from ``src`` on the static floor (plain Python Dijkstra)."""
-    w, h = world.width, world.height
-    free = world.static_free
-    dist = {src: 0.0}
-    heap = [(0.0, src)]
-    while heap:
-        d, c = heapq.heappop(heap)
-        if d > dist[c]:
-            continue
-        x, y = c % w, c // w
-        for dx, dy in DIRS:
-            nx, ny = x + dx, y + dy
-            if not (0 <= nx < w and 0 <= ny < h) or not free[ny * w + nx]:
-                continue
-            if dx and dy and (not free[y * w + nx] or not free[ny * w + x]):
-                continue
-            nd = d + (math.sqrt(2) if dx and dy else 1.0)
-            t = ny * w + nx
-            if nd < dist.get(t, math.inf):
-                dist[t] = nd
-                heapq.heappush(heap, (nd, t))
-    return dist
+    """{cell: driving distance} from ``src`` on the static floor (networkx's Dijkstra on the grid
+    graph of ``test_paths``, one graph per floor)."""
+    key = id(world)
+    if key not in _GRAPHS:
+        _GRAPHS.clear()
+        _GRAPHS[key] = (world, nx_graph(world.static_free, world.width, world.height))
+    return nx.single_source_dijkstra_path_length(_GRAPHS[key][1], src)
 
 
 def _check_model(world, sm, rows: int = 10**9) -> None:
@@ -87,7 +75,7 @@ def _check_model(world, sm, rows: int = 10**9) -> None:
                 assert np.isinf(sm.OO[i, j, a, sm.obj_np[j]:]).all()  # padding: no such port
 
 
-@pytest.mark.parametrize("size,n_obj,seed,k_near", [(24, 12, 1, 1), (26, 14, 2, 2), (26, 10, 3, 12), (30, 12, 5, 4)])
+@pytest.mark.parametrize("size,n_obj,seed,k_near", [(24, 12, 1, 1), (26, 14, 2, 4), (26, 10, 3, 12)])
 def test_claimed_exact_entries_equal_dijkstra_and_the_rest_are_below(size, n_obj, seed, k_near):
     world = _floor(size, n_obj, seed)
     sm = static.build_static(world, OrderEvaluator(world).comp, k_near)

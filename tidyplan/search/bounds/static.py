@@ -272,8 +272,8 @@ class _Parts:
     def near(self, k: int, i0: int, i1: int) -> None:
         """Exact entries of rows ``i0 <= i < i1`` for their ``k`` nearest objects."""
         self.cells += _near_rows(self.free, self.fp, self.W, self.w, np.int64(self.world.reach),
-                                 self.world.obj_cell, self.obj_ports, self.obj_pp, self.obj_np, np.int64(k), DETOUR, self.OO, self.EX, self.frontier, self._work,
-                                 i0, i1)
+                                 self.world.obj_cell, self.obj_ports, self.obj_pp, self.obj_np, np.int64(k),
+                                 DETOUR, self.OO, self.EX, self.frontier, self._work, i0, i1)
 
     def fill(self, i0: int, i1: int) -> None:
         """Lower bounds for the rest of rows ``i0 <= i < i1``."""
