@@ -21,7 +21,7 @@ from tidyplan.search.evaluate import OrderEvaluator
 TOL = 1e-9
 
 
-def _floor(size: int, n_obj: int, seed: int) -> tp.World:
+def _floor(size: int, n_obj: int, seed: int, reach: int = 1) -> tp.World:
     """A floor with three wall segments (``benchmarks/bench_scale.py``'s kind) and furniture."""
     q = size // 4
     rng = np.random.default_rng(seed)
@@ -29,7 +29,7 @@ def _floor(size: int, n_obj: int, seed: int) -> tp.World:
     data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
             "obstacles": [{"rect": r} for r in ([q, q, 3 * q, q], [q, 2 * q, q, 3 * q], [2 * q, 3 * q, 3 * q, 3 * q])]
             + [list(c) for c in furniture],
-            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": seed, "episodes": 1}}
+            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": seed, "episodes": 1}, "robot": {"reach": reach}}
     (sc,) = tp.scenario_instances(tp.parse_scenario(data))
     return tp.World.from_scenario(sc)
 
@@ -75,9 +75,11 @@ def _check_model(world, sm, rows: int = 10**9) -> None:
                 assert np.isinf(sm.OO[i, j, a, sm.obj_np[j]:]).all()  # padding: no such port
 
 
-@pytest.mark.parametrize("size,n_obj,seed,k_near", [(24, 12, 1, 1), (26, 14, 2, 4), (26, 10, 3, 12)])
-def test_claimed_exact_entries_equal_dijkstra_and_the_rest_are_below(size, n_obj, seed, k_near):
-    world = _floor(size, n_obj, seed)
+@pytest.mark.parametrize("size,n_obj,seed,k_near,reach", [(24, 12, 1, 1, 1), (26, 14, 2, 4, 1), (26, 10, 3, 12, 1),
+                                                          (22, 7, 4, 3, 2)])
+def test_claimed_exact_entries_equal_dijkstra_and_the_rest_are_below(size, n_obj, seed, k_near, reach):
+    world = _floor(size, n_obj, seed, reach)
+    assert world.reach == reach
     sm = static.build_static(world, OrderEvaluator(world).comp, k_near)
     assert sm.k_near == k_near
     _check_model(world, sm)
@@ -224,3 +226,16 @@ def test_a_timed_build_with_k_near_0_keeps_the_model():
     assert sm is not None and sm.k_near == 0
     assert not sm.OO_exact.any()
     _check_model(world, sm, rows=3)
+
+
+def test_the_model_of_1000_objects_on_a_million_cells_fits_the_memory_guard():
+    """The issue's largest floor (1000x1000, 1000 objects, reach 1: P = 8): the exact evaluation's
+    arrays and the static port model (OO, its flags, RO, the sweeps' workspace) fit the default
+    ``max_memory`` of 2 GB, so ``budgeted.model`` never drops it for memory there."""
+
+    class Floor:
+        n_objects, reach, n_cells, rec_cell = 1000, 1, 1000 * 1000, [0, 1, 2, 3]
+
+    floor_b, model_b = budgeted.memory_estimate(Floor())
+    assert model_b >= 9 * 1000**2 * 8**2  # OO (f8) and OO_exact (bool) are counted
+    assert floor_b + model_b <= 2e9
