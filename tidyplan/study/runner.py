@@ -153,8 +153,10 @@ def fleet_refusal(label: str) -> str:
 def _execute_fleet(task: RunTask, base: dict) -> Record:
     """A SPEC 9 instance with the fleet baseline, judged by the fleet judge: ``t_total`` is the
     objective (makespan or t_sum); ``t_travel``, ``t_handling``, ``path_length_m`` and
-    ``n_actions`` are summed over the robots; ``makespan``, ``t_sum`` and ``robots`` as judged."""
+    ``n_actions`` are summed over the robots; ``makespan``, ``t_sum`` and ``robots`` as judged;
+    ``lower_bound`` and ``certified_gap`` from ``tidyplan.fleet.bound`` on the objective."""
     from tidyplan.fleet.baseline import fleet_baseline
+    from tidyplan.fleet.bound import fleet_lower_bound
     from tidyplan.fleet.judge import judge
     from tidyplan.fleet.world import FleetWorld
 
@@ -163,13 +165,15 @@ def _execute_fleet(task: RunTask, base: dict) -> Record:
     plan = fleet_baseline(fw, who=task.label)
     plan_s = time.perf_counter() - t0
     res = judge(fw, plan, planner=task.label)  # raises on an invalid plan: a planner bug
+    bound = fleet_lower_bound(fw)
+    cert = bound_fields(bound.for_objective(res.objective), res.t_total, bound.method)
     robots = [dict(finish=r.finish, t_travel=r.t_travel, t_handling=r.t_handling, t_wait=r.t_wait,
                    path_length_m=r.path_length_m, objects=r.objects, n_actions=r.n_actions) for r in res.robots]
     return Record(**base, t_total=res.t_total, t_travel=sum(r.t_travel for r in res.robots),
                   t_handling=sum(r.t_handling for r in res.robots), plan_s=plan_s, optimal=False, valid=True,
                   path_length_m=sum(r.path_length_m for r in res.robots), n_actions=sum(r.n_actions for r in res.robots),
                   stats={"objective": res.objective, "collisions": fw.collisions}, makespan=res.makespan,
-                  t_sum=res.t_sum, robots=robots)
+                  t_sum=res.t_sum, robots=robots, **cert)
 
 
 def certificate(plan, t_total: float) -> dict:
@@ -184,8 +188,13 @@ def certificate(plan, t_total: float) -> dict:
         return {"lower_bound": float(t_total), "certified_gap": 0.0, "bound_method": how}
     if lb is None or not math.isfinite(float(lb)) or t_total is None:
         return {}
-    gap = max(0.0, (t_total - float(lb)) / t_total) if t_total > 0 else 0.0
-    return {"lower_bound": float(lb), "certified_gap": gap, "bound_method": str(how or "lower bound")}
+    return bound_fields(float(lb), t_total, str(how or "lower bound"))
+
+
+def bound_fields(lb: float, t_total: float, how: str) -> dict:
+    """A record's ``lower_bound``, ``certified_gap`` (on the replayed ``t_total``) and ``bound_method``."""
+    gap = max(0.0, (t_total - lb) / t_total) if t_total > 0 else 0.0
+    return {"lower_bound": float(lb), "certified_gap": gap, "bound_method": how}
 
 
 def budget_report(planner, budget: Optional[Budget], plan_s: float, reported: Optional[dict] = None) -> dict:

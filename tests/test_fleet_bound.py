@@ -1,0 +1,188 @@
+"""The fleet lower bound (issue 21 item 6): never above the exact optimum of tiny fleets (brute
+forced here, independently of tidyplan's path code), never above the fleet baseline's judged
+makespan or t_sum on random floors, and exact on a corridor worked by hand."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+import tidyplan as tp
+from tidyplan.fleet.baseline import fleet_baseline
+from tidyplan.fleet.bound import fleet_lower_bound
+from tidyplan.fleet.judge import judge
+from tidyplan.fleet.world import FleetWorld
+
+from test_fleet_baseline import _random_fleet, corridor
+
+
+def _all_pairs(free, w, h):
+    """Cells x cells static distances (SPEC 2: 8 moves, diagonals sqrt 2, no corner cutting)."""
+    C = w * h
+    d = np.full((C, C), math.inf)
+    for s in range(C):
+        d[s, s] = 0.0
+        todo = {s}
+        while todo:  # Bellman-Ford style relaxation: tiny grids only
+            nxt = set()
+            for c in todo:
+                x, y = c % w, c // w
+                for dx, dy in itertools.product((-1, 0, 1), repeat=2):
+                    tx, ty = x + dx, y + dy
+                    if (dx, dy) == (0, 0) or not (0 <= tx < w and 0 <= ty < h) or not free[ty * w + tx]:
+                        continue
+                    if dx and dy and not (free[y * w + tx] and free[ty * w + x]):
+                        continue
+                    t = ty * w + tx
+                    v = d[s, c] + (math.sqrt(2) if dx and dy else 1.0)
+                    if v < d[s, t] - 1e-12:
+                        d[s, t] = v
+                        nxt.add(t)
+            todo = nxt
+    return d
+
+
+def _reach(fw, cell, r):
+    w, h = fw.world.width, fw.world.height
+    x, y = cell % w, cell // w
+    q = int(fw.reach[r])
+    return [c for c in range(w * h) if fw.world.static_free[c] and max(abs(c % w - x), abs(c // w - y)) <= q]
+
+
+def _robot_best(fw, D, r, objs):
+    """The least time robot ``r`` (collisions ignored, objects not blocking) completes every object
+    of ``objs``: every order of picks and places its basket allows, the best cells for each."""
+    wd = fw.world
+    s = float(fw.s_per_cell[r])
+    cap = int(fw.capacity[r])
+    C = wd.width * wd.height
+    t0 = np.full(C, math.inf)
+    t0[int(fw.starts[r])] = 0.0
+    best = math.inf if objs else 0.0
+
+    def step(t, cells, secs):
+        arrive = np.min(t[:, None] + D * s, axis=0)
+        out = np.full(C, math.inf)
+        out[cells] = arrive[cells] + secs
+        return out
+
+    def go(t, left, carried):
+        nonlocal best
+        if not left and not carried:
+            best = min(best, float(t.min()))
+            return
+        if float(t.min()) >= best:
+            return
+        if len(carried) < cap:
+            for i in left:
+                toss = bool(wd.obj_toss[i])
+                nt = step(t, _reach(fw, int(wd.obj_cell[i]), r), wd.t_toss if toss else wd.t_pick)
+                go(nt, left - {i}, carried if toss else carried | {i})
+        for i in carried:
+            nt = step(t, _reach(fw, int(wd.rec_cell[wd.obj_rec[i]]), r), wd.t_pick)
+            go(nt, left, carried - {i})
+
+    go(t0, frozenset(objs), frozenset())
+    return best
+
+
+def _relaxed_optimum(fw):
+    """The exact optimum (makespan, t_sum) of the relaxation (collisions ignored, objects not
+    blocking): a lower value than any real plan's, so a bound below it is below the true optimum."""
+    D = _all_pairs(fw.world.static_free, fw.world.width, fw.world.height)
+    n, k = fw.n_objects, fw.n_robots
+    best = {r: {} for r in range(k)}
+    mk = sm = math.inf
+    for owner in itertools.product(range(k), repeat=n):
+        parts = [frozenset(i for i in range(n) if owner[i] == r) for r in range(k)]
+        times = []
+        for r, p in enumerate(parts):
+            if p not in best[r]:
+                best[r][p] = _robot_best(fw, D, r, p)
+            times.append(best[r][p])
+        mk, sm = min(mk, max(times)), min(sm, sum(times))
+    return mk, sm
+
+
+def _tiny_fleet(rng):
+    w, h = int(rng.integers(3, 6)), int(rng.integers(3, 5))
+    n = int(rng.integers(2, 5)) if rng.random() < 0.5 else 2
+    cells = [(int(c) % w, int(c) // w) for c in rng.permutation(w * h)[:5 + n]]
+    objs = tuple(tp.ObjectSpec(c, "toss" if rng.random() < 0.3 else "place", ["bin", "box"][int(rng.integers(2))])
+                 for c in cells[5:])
+    caps = [int(rng.integers(1, 3)) for _ in range(2)]
+    sc = tp.Scenario(width=w, height=h, start=cells[2], receptacles=(("bin", cells[0]), ("box", cells[1])),
+                     objects=objs, obstacles=(cells[4],), capacity=max(caps),
+                     fleet=tp.Fleet(tuple(tp.RobotSpec(cells[2 + r], v_peak=[0.45, 0.6][r], capacity=caps[r])
+                                          for r in range(2)), "ignore"))
+    fw = FleetWorld.from_scenario(sc)
+    tp.fleet.world.check_fleet_feasible(fw)
+    return fw
+
+
+def test_never_above_the_exact_optimum_of_tiny_fleets():
+    """2 robots (different speeds and baskets), 2-4 objects, grids up to 5x4 with an obstacle."""
+    rng = np.random.default_rng(21)
+    n_ok, ratios = 0, []
+    while n_ok < 12:
+        try:
+            fw = _tiny_fleet(rng)
+        except tp.ScenarioError:
+            continue
+        b = fleet_lower_bound(fw)
+        mk, sm = _relaxed_optimum(fw)
+        assert b.makespan <= mk + 1e-9 and b.t_sum <= sm + 1e-9, (b, mk, sm)
+        ratios.append(b.makespan / mk)
+        n_ok += 1
+    assert np.mean(ratios) > 0.7  # a bound, and not a trivial one
+
+
+@pytest.mark.parametrize("collisions", ["ignore", "avoid"])
+def test_never_above_the_fleet_baselines_judged_figures(collisions):
+    rng = np.random.default_rng(5)
+    n_ok = 0
+    for _ in range(40):
+        try:
+            fw = _random_fleet(rng, collisions)
+        except tp.ScenarioError:
+            continue
+        try:
+            res = judge(fw, fleet_baseline(fw))
+        except tp.PlannerRefusedError:  # a deadlock under avoid (repair is not built): no plan to compare
+            continue
+        b = fleet_lower_bound(fw)
+        assert 0 < b.makespan <= res.makespan + 1e-9 and b.t_sum <= res.t_sum + 1e-9
+        assert b.for_objective("sum") == b.t_sum and b.for_objective("makespan") == b.makespan
+        n_ok += 1
+    assert n_ok >= 25
+
+
+def test_a_corridor_worked_by_hand():
+    """11x2 floor, 1 s a cell, t_pick 2, t_toss 1; robots at x=0 and x=10, bin at (5, 1); a toss
+    object at (2, 0) and one at (9, 0). Longest job: robot 1 drives 10 -> 10 (reaches 9) and
+    tosses: 1 s; robot 0 drives to x=1 (1 s) and tosses: 2 s. Forest: root-(2,0) 1 cell,
+    root-(9,0) 0 cells: (1 + 2 tosses) / 2 = 1.5 s. So the bound is 2 s, the optimum too."""
+    fw = corridor([(0, 0), (10, 0)], [((2, 0), "toss", "bin"), ((9, 0), "toss", "bin")])
+    b = fleet_lower_bound(fw)
+    assert b.longest_job == pytest.approx(2.0) and b.forest == pytest.approx(1.5)
+    assert b.makespan == pytest.approx(2.0) == judge(fw, fleet_baseline(fw)).makespan
+    assert b.t_sum == pytest.approx(3.0) and "longest job" in b.method
+
+
+def test_capacity_bound_counts_each_carry_once_per_basket_slot():
+    """One robot, two place objects beside it, a bin 8 cells away: capacity 1 carries 2 x 6 cells
+    (x=2 reaches them, x=8 the bin), capacity 2 carries them together."""
+    objs = [((1, 0), "place", "bin"), ((1, 1), "place", "bin")]
+    one = fleet_lower_bound(corridor([(0, 0)], objs, capacity=1, recs=(("bin", (9, 1)),)))
+    two = fleet_lower_bound(corridor([(0, 0)], objs, capacity=2, recs=(("bin", (9, 1)),)))
+    assert one.capacity == pytest.approx(2 * 6 + 4 * 2.0)
+    assert two.capacity == pytest.approx(6 + 4 * 2.0)
+
+
+def test_fleet_records_carry_the_bound_and_the_certified_gap(capsys):
+    from test_fleet_run import FLEET_SMALL, run_json
+
+    for r in run_json(capsys, FLEET_SMALL, "--episodes", "1"):
+        assert 0 < r["lower_bound"] <= r["t_total"] and "fleet bound" in r["bound_method"]
+        assert r["certified_gap"] == pytest.approx((r["t_total"] - r["lower_bound"]) / r["t_total"])
