@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -64,12 +64,21 @@ class _Robot:
         self.delivering = False  # once it starts delivering, it delivers everything it carries
         self.others: Optional[list] = None  # every robot, when legs must go around the others
         self.blocked = False  # could not act at its instant; waits for another robot deciding then
+        self.queue: Optional[list] = None  # with ``orders``: the objects still to pick, in order
+        self.trip_ends: set = set()  # with ``orders``: deliver once this many of its objects are picked
+        self.picked = 0
 
 
-def fleet_baseline(fw: FleetWorld, who: str = "greedy") -> FleetPlan:
+def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequence[Sequence[Sequence[int]]]] = None
+                   ) -> FleetPlan:
     """SPEC 9's fleet baseline on ``fw``: one action list per robot (judge it with
     ``tidyplan.fleet.judge``). Raises ``PlannerRefusedError`` on a deadlock under ``collisions:
-    avoid`` and ``TidyplanError`` when objects are left that no robot can ever reach."""
+    avoid`` and ``TidyplanError`` when objects are left that no robot can ever reach.
+
+    ``orders`` (the fleet ``ordering`` planner's hook): per robot its trips, each a list of object
+    indices (at most its capacity); the robot then claims only the next object of its own list,
+    delivers after each trip (nearest receptacle first), and waits while its next object is out of
+    reach; legs, waits and collisions are the baseline's."""
     world = fw.world
     n = fw.n_objects
     fields = FieldCache(world)
@@ -77,6 +86,8 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy") -> FleetPlan:
     avoid = fw.n_robots > 1 and fw.collisions == "avoid"
     for rb in robots:
         rb.others = robots if avoid else None
+    if orders is not None:
+        _assign(robots, orders, n)
     lifted_at = np.full(n, math.inf)  # when the pick that lifts an object ends
     claimed = np.zeros(n, dtype=bool)
     done = 0
@@ -90,10 +101,19 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy") -> FleetPlan:
         rb = min(ready, key=lambda b: (ns(b.t), b.r))
         now = ns(rb.t)
         on_floor = np.array([not (math.isfinite(t) and ns(t) <= now) for t in lifted_at], dtype=bool)
+        mine = on_floor & ~claimed
+        if rb.queue is not None:
+            mine = np.zeros(n, dtype=bool)
+            mine[rb.queue[:1]] = True
+            mine &= on_floor & ~claimed
         if (not rb.delivering and len(rb.carried) < rb.capacity
-                and _claim(rb, fw, on_floor & ~claimed, on_floor, claimed, lifted_at)):
+                and _claim(rb, fw, mine, on_floor, claimed, lifted_at)):
             i = rb.actions[-1] - 9
             done += bool(world.obj_toss[i])
+            if rb.queue is not None:
+                rb.queue.pop(0)
+                rb.picked += 1
+                rb.delivering = rb.picked in rb.trip_ends and bool(rb.carried)
             _changed(robots)
             continue
         if rb.carried:
@@ -104,7 +124,7 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy") -> FleetPlan:
                 rb.delivering = bool(rb.carried)
                 _changed(robots)
                 continue
-        elif not (on_floor & ~claimed).any():
+        elif not (rb.queue if rb.queue is not None else (on_floor & ~claimed).any()):
             rb.stopped = True  # nothing left to claim: this robot's part is done
             continue
         if any(b is not rb and not b.blocked and ns(b.t) == now for b in active):
@@ -127,6 +147,25 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy") -> FleetPlan:
         while rb.actions and isinstance(rb.actions[-1], Wait):
             rb.actions.pop()
     return FleetPlan(tuple(tuple(rb.actions) for rb in robots))
+
+
+def _assign(robots: list, orders, n: int) -> None:
+    """Give each robot its trips (``fleet_baseline``'s ``orders``); every object exactly once."""
+    if len(orders) != len(robots):
+        raise TidyplanError(f"fleet orders: {len(orders)} robot list(s) for {len(robots)} robot(s)")
+    seen: list = []
+    for rb, trips in zip(robots, orders):
+        rb.queue, k = [], 0
+        for trip in trips:
+            if not 0 < len(trip) <= rb.capacity:
+                raise TidyplanError(f"fleet orders: robot {rb.r}: a trip of {len(trip)} object(s) for a basket "
+                                    f"of {rb.capacity}")
+            rb.queue += [int(i) for i in trip]
+            k += len(trip)
+            rb.trip_ends.add(k)
+        seen += rb.queue
+    if sorted(seen) != list(range(n)):
+        raise TidyplanError("fleet orders: every object must be in exactly one robot's trips")
 
 
 def _changed(robots: list) -> None:

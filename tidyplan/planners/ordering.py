@@ -177,6 +177,17 @@ class OrderingPlanner(Planner):
                      exact_evals=ev.n_evals, wall_s=report["used_s"], budget=report)
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=optimal, stats=stats)
 
+    def plan_fleet(self, fw, budget: Optional[Budget] = None) -> tuple:
+        """A SPEC 9 fleet plan (``tidyplan.fleet.ordering``: a giant tour split among the robots,
+        local search, executed by the fleet path layer; never worse than the fleet greedy) and
+        its stats, under the one budget contract. Returns ``(FleetPlan, stats)``; the runner judges it."""
+        from tidyplan.fleet.ordering import fleet_ordering
+
+        meter = self.resolve_budget(budget).start()
+        plan, res, stats = fleet_ordering(fw, meter, seed=self.seed, who=self.name)
+        stats.update(seed=self.seed, t_total=res.t_total, budget=meter.report())
+        return plan, stats
+
     # -- many jobs --------------------------------------------------------------------------------
     def _search(self, world, ev: OrderEvaluator, meter, stats: dict):
         """(order, its actions, lower bound or None) of the LNS; stats["_travel"] = its travel."""

@@ -122,9 +122,11 @@ def _execute(task: RunTask, base: dict) -> Record:
     planner = make_planner(task.planner, **task.params)
     budget = budget_from_spec(task.budget)
     if sc.is_fleet:
-        if type(planner) is not GreedyPlanner:  # the fleet baseline is greedy's rule (SPEC 9)
-            raise PlannerRefusedError(fleet_refusal(task.label))
-        return _execute_fleet(task, base)
+        if type(planner) is GreedyPlanner:  # the fleet baseline is greedy's rule (SPEC 9)
+            return _execute_fleet(task, base)
+        if callable(getattr(planner, "plan_fleet", None)):  # the hook of a fleet planner (ordering)
+            return _execute_fleet(task, base, planner, budget)
+        raise PlannerRefusedError(fleet_refusal(task.label))
     world = World.from_scenario(sc)
     if sc.observe is not None:
         return execute_observe(task, planner, budget, world, base)
@@ -147,11 +149,13 @@ def _execute(task: RunTask, base: dict) -> Record:
 def fleet_refusal(label: str) -> str:
     """Why a single-robot planner does not run a SPEC 9 instance (fleet: or robot.capacity)."""
     return (f"planner {label!r} plans for one robot carrying one object; this instance has fleet: or "
-            f"robot.capacity > 1 (SPEC 9), which only greedy (the fleet baseline) supports so far (docs/fleets.md)")
+            f"robot.capacity > 1 (SPEC 9), which only greedy (the fleet baseline) and ordering support so far "
+            f"(docs/fleets.md)")
 
 
-def _execute_fleet(task: RunTask, base: dict) -> Record:
-    """A SPEC 9 instance with the fleet baseline, judged by the fleet judge: ``t_total`` is the
+def _execute_fleet(task: RunTask, base: dict, planner=None, budget: Optional[Budget] = None) -> Record:
+    """A SPEC 9 instance with the fleet baseline (or ``planner.plan_fleet(fleet_world, budget)``,
+    which returns a plan and its stats), judged by the fleet judge: ``t_total`` is the
     objective (makespan or t_sum); ``t_travel``, ``t_handling``, ``path_length_m`` and
     ``n_actions`` are summed over the robots; ``makespan``, ``t_sum`` and ``robots`` as judged;
     ``lower_bound`` and ``certified_gap`` from ``tidyplan.fleet.bound`` on the objective."""
@@ -162,8 +166,13 @@ def _execute_fleet(task: RunTask, base: dict) -> Record:
 
     fw = FleetWorld.from_scenario(task.scenario)
     t0 = time.perf_counter()
-    plan = fleet_baseline(fw, who=task.label)
+    if planner is None:
+        plan, stats = fleet_baseline(fw, who=task.label), {}
+    else:
+        plan, stats = planner.plan_fleet(fw, budget)
     plan_s = time.perf_counter() - t0
+    if planner is not None:
+        stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
     res = judge(fw, plan, planner=task.label)  # raises on an invalid plan: a planner bug
     bound = fleet_lower_bound(fw)
     cert = bound_fields(bound.for_objective(res.objective), res.t_total, bound.method)
@@ -172,7 +181,7 @@ def _execute_fleet(task: RunTask, base: dict) -> Record:
     return Record(**base, t_total=res.t_total, t_travel=sum(r.t_travel for r in res.robots),
                   t_handling=sum(r.t_handling for r in res.robots), plan_s=plan_s, optimal=False, valid=True,
                   path_length_m=sum(r.path_length_m for r in res.robots), n_actions=sum(r.n_actions for r in res.robots),
-                  stats={"objective": res.objective, "collisions": fw.collisions}, makespan=res.makespan,
+                  stats=jsonable({**stats, "objective": res.objective, "collisions": fw.collisions}), makespan=res.makespan,
                   t_sum=res.t_sum, robots=robots, **cert)
 
 

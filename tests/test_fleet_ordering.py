@@ -1,0 +1,93 @@
+"""The fleet ``ordering`` (issue 21 item 4): its plans are judged valid and never worse than the
+fleet greedy's, it follows the one budget contract (an injected clock), the baseline's ``orders``
+hook executes a given assignment, and ``tidyplan run --planner ordering`` runs a fleet file."""
+
+import numpy as np
+import pytest
+
+import tidyplan as tp
+from tidyplan.budget import grace_seconds
+from tidyplan.errors import TidyplanError
+from tidyplan.fleet.baseline import fleet_baseline
+from tidyplan.fleet.judge import judge
+from tidyplan.fleet.ordering import fleet_ordering
+from tidyplan.planners.ordering import OrderingPlanner
+
+from test_fleet_baseline import _random_fleet, corridor
+from test_fleet_run import FLEET_SMALL, run_json
+
+
+class StepClock:
+    """A clock that advances ``step`` seconds at every reading."""
+
+    def __init__(self, step):
+        self.t, self.step = 0.0, step
+
+    def __call__(self):
+        self.t += self.step
+        return self.t
+
+
+@pytest.mark.parametrize("collisions", ["ignore", "avoid"])
+def test_never_worse_than_the_fleet_greedy_and_judged_valid(collisions):
+    rng = np.random.default_rng(8)
+    n_ok = better = 0
+    for _ in range(25):
+        try:
+            fw = _random_fleet(rng, collisions)
+            greedy = judge(fw, fleet_baseline(fw))
+        except (tp.ScenarioError, tp.PlannerRefusedError, tp.FleetPlanError):
+            continue  # a deadlock, or a gap of the baseline's path layer: no greedy floor to compare
+        plan, stats = OrderingPlanner(seed=1).plan_fleet(fw, tp.Budget(iterations=300))
+        res = judge(fw, plan)  # raises on an invalid plan
+        assert res.t_total <= greedy.t_total + 1e-9 and stats["t_total"] == res.t_total
+        assert sum(r.objects for r in res.robots) == fw.n_objects
+        better += res.t_total < greedy.t_total - 1e-9
+        n_ok += 1
+    assert n_ok >= 15 and better >= 3
+
+
+def test_deterministic_under_an_iterations_budget():
+    fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    a, _ = OrderingPlanner(seed=4).plan_fleet(fw, tp.Budget(iterations=500))
+    b, _ = OrderingPlanner(seed=4).plan_fleet(fw, tp.Budget(iterations=500))
+    assert a == b
+
+
+def test_the_budget_contract_with_an_injected_clock():
+    """Every clock reading costs 1 ms: the meter's used seconds stay within s + grace."""
+    fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    greedy = judge(fw, fleet_baseline(fw)).t_total
+    for secs in (0.05, 1.0):
+        plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(1e-3)))
+        assert stats["budget"]["used_s"] <= secs + grace_seconds(secs)
+        assert judge(fw, plan).t_total <= greedy + 1e-9
+    assert stats["rounds"] >= 1 and stats["chosen"] == "search"
+
+
+def test_no_budget_left_after_the_greedy_floor_returns_greedy_with_a_cut():
+    fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=1.0, clock=StepClock(10.0)))
+    assert plan == fleet_baseline(fw) and stats["chosen"] == "greedy"
+    assert any("search" in c for c in stats["budget"]["cut"])
+
+
+def test_the_orders_hook_executes_the_given_assignment():
+    """Two robots on the corridor: the given orders swap greedy's assignment, and are followed."""
+    fw = corridor([(0, 0), (10, 0)], [((8, 0), "toss", "bin"), ((2, 0), "toss", "bin"), ((3, 0), "toss", "bin")],
+                  capacity=2)
+    plan = fleet_baseline(fw, orders=[[[0]], [[2, 1]]])
+    picks = [[a - 9 for a in acts if isinstance(a, int) and a >= 9] for acts in plan.robots]
+    assert picks == [[0], [2, 1]]
+    assert judge(fw, plan).makespan > judge(fw, fleet_baseline(fw)).makespan
+    with pytest.raises(TidyplanError, match="exactly one robot"):
+        fleet_baseline(fw, orders=[[[0]], [[2]]])
+    with pytest.raises(TidyplanError, match="a basket of 2"):
+        fleet_baseline(fw, orders=[[[0, 1, 2]], []])
+
+
+def test_run_planner_ordering_on_a_fleet_file(capsys):
+    recs = run_json(capsys, FLEET_SMALL, "--planner", "ordering", "--episodes", "1", "--budget", "0.5s")
+    g, o = (next(r for r in recs if r["planner"] == p) for p in ("greedy", "ordering"))
+    assert o["valid"] and o["t_total"] <= g["t_total"] and o["makespan"] == o["t_total"]
+    assert o["lower_bound"] == g["lower_bound"] <= o["t_total"] and o["stats"]["budget"]["within"] is not None

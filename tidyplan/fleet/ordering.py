@@ -1,0 +1,256 @@
+"""The fleet ``ordering`` search (issue 21 item 4): assignment and sequencing together.
+
+A giant tour (nearest neighbour on static set-to-set distances from robot 0's start) is split
+among the robots by dynamic programming (consecutive segments, each cut into trips of its robot's
+capacity: pick them, then deliver nearest receptacle first), then improved by local search moves
+that relocate one object or swap two between robots, all priced on static distances (objects
+not blocking, collisions ignored: an estimate). The best order is then executed by the fleet
+baseline's machinery (``fleet_baseline(orders=...)``: the same legs, waits and SIPP paths) and
+judged; the fleet greedy plan is the floor, so the result is never worse than greedy's.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional
+
+import numpy as np
+
+from tidyplan.budget import BudgetMeter
+from tidyplan.errors import FleetPlanError, PlannerRefusedError, TidyplanError
+from tidyplan.fleet.baseline import fleet_baseline
+from tidyplan.fleet.bound import StaticTables, static_tables
+from tidyplan.fleet.judge import FleetResult, judge
+from tidyplan.fleet.plan import FleetPlan
+from tidyplan.fleet.world import FleetWorld
+
+
+class _Pricer:
+    """Static-distance estimate of each robot's completion time for a list of objects."""
+
+    def __init__(self, fw: FleetWorld, tab: StaticTables):
+        wd = fw.world
+        self.fw, self.tab = fw, tab
+        self.toss = wd.obj_toss
+        self.rec = wd.obj_rec
+        self.handling = np.where(wd.obj_toss, wd.t_toss, wd.t_pick)
+
+    def trips(self, r: int, objs: list) -> list:
+        c = int(self.fw.capacity[r])
+        return [objs[a:a + c] for a in range(0, len(objs), c)]
+
+    def robot(self, r: int, objs: list) -> float:
+        """Robot ``r``'s estimated time to complete ``objs`` in order, trips of its capacity."""
+        tab, s = self.tab, float(self.fw.s_per_cell[r])
+        t, at = 0.0, None  # at: ("o", i) or ("m", rec), None = its start
+        for trip in self.trips(r, objs):
+            for i in trip:
+                d = tab.start_obj[r, i] if at is None else (tab.obj_obj[at[1], i] if at[0] == "o"
+                                                            else tab.rec_obj[at[1], i])
+                t += s * d + self.handling[i]
+                at = ("o", i)
+            todo = sorted({int(self.rec[i]) for i in trip if not self.toss[i]})
+            while todo:
+                ds = [tab.obj_rec[at[1], m] if at[0] == "o" else tab.rec_rec[at[1], m] for m in todo]
+                j = int(np.argmin(ds))
+                m = todo.pop(j)
+                placed = sum(1 for i in trip if not self.toss[i] and self.rec[i] == m)
+                t += s * ds[j] + placed * self.fw.world.t_pick
+                at = ("m", m)
+        return t
+
+    def objective(self, times: list) -> tuple:
+        total = float(sum(times))
+        return (max(times), total) if self.fw.objective == "makespan" else (total, max(times))
+
+
+def split_tour(pr: _Pricer, tour: list) -> list:
+    """The tour cut into one consecutive segment per robot (robots in index order), minimising
+    the objective's estimate (max or sum of the robots' times) by dynamic programming."""
+    k, n = pr.fw.n_robots, len(tour)
+    mk = pr.fw.objective == "makespan"
+    best = [[math.inf] * (n + 1) for _ in range(k + 1)]
+    cut = [[0] * (n + 1) for _ in range(k + 1)]
+    best[0][0] = 0.0
+    for r in range(k):
+        for a in range(n + 1):
+            if not math.isfinite(best[r][a]):
+                continue
+            for b in range(a, n + 1):
+                c = pr.robot(r, tour[a:b])
+                v = max(best[r][a], c) if mk else best[r][a] + c
+                if v < best[r + 1][b]:
+                    best[r + 1][b], cut[r + 1][b] = v, a
+    out, b = [], n
+    for r in range(k, 0, -1):
+        a = cut[r][b]
+        out.append(list(tour[a:b]))
+        b = a
+    return out[::-1]
+
+
+def nearest_tour(tab: StaticTables) -> list:
+    """Nearest neighbour over the objects from robot 0's start (static set-to-set distances)."""
+    n = tab.obj_obj.shape[0]
+    left = set(range(n))
+    cur = min(left, key=lambda i: (tab.start_obj[0, i], i))
+    tour = [cur]
+    left.remove(cur)
+    while left:
+        cur = min(left, key=lambda i: (tab.obj_obj[cur, i], i))
+        tour.append(cur)
+        left.remove(cur)
+    return tour
+
+
+def improve(pr: _Pricer, routes: list, meter: BudgetMeter, rng: np.random.Generator) -> tuple[list, int]:
+    """Relocate and swap moves between (and within) robots, first improvement on the estimate,
+    until none improves or the budget is spent; returns the routes and the moves priced."""
+    k = len(routes)
+    times = [pr.robot(r, routes[r]) for r in range(k)]
+    cur = pr.objective(times)
+    moves = 0
+    improved = True
+    while improved and not meter.exhausted():
+        improved = False
+        order = rng.permutation(k)
+        for a in order:
+            for pos in range(len(routes[a])):
+                if meter.exhausted():
+                    return routes, moves
+                i = routes[a][pos]
+                base_a = routes[a][:pos] + routes[a][pos + 1:]
+                for b in range(k):  # relocate i to every position of robot b
+                    src = base_a if b == a else routes[b]
+                    for q in range(len(src) + 1):
+                        cand_b = src[:q] + [i] + src[q:]
+                        nt = list(times)
+                        if b == a:
+                            nt[a] = pr.robot(a, cand_b)
+                        else:
+                            nt[a], nt[b] = pr.robot(a, base_a), pr.robot(b, cand_b)
+                        meter.tick()
+                        moves += 1
+                        v = pr.objective(nt)
+                        if v < tuple(x - 1e-9 for x in cur):
+                            if b != a:
+                                routes[a] = base_a
+                            routes[b] = cand_b
+                            times, cur, improved = nt, v, True
+                            break
+                    if improved:
+                        break
+                if improved:
+                    break
+                for b in range(k):  # swap i with an object of another robot
+                    if b == a or improved:
+                        continue
+                    for q, j in enumerate(routes[b]):
+                        ra = routes[a][:pos] + [j] + routes[a][pos + 1:]
+                        rb = routes[b][:q] + [i] + routes[b][q + 1:]
+                        nt = list(times)
+                        nt[a], nt[b] = pr.robot(a, ra), pr.robot(b, rb)
+                        meter.tick()
+                        moves += 1
+                        v = pr.objective(nt)
+                        if v < tuple(x - 1e-9 for x in cur):
+                            routes[a], routes[b] = ra, rb
+                            times, cur, improved = nt, v, True
+                            break
+                if improved:
+                    break
+            if improved:
+                break
+    return routes, moves
+
+
+def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str = "ordering",
+                   clock: Optional[Callable[[], float]] = None) -> tuple[FleetPlan, FleetResult, dict]:
+    """The fleet ordering plan of ``fw`` (see the module docstring), its judged result and stats.
+    The greedy plan is planned and judged first (the floor); the search and the execution of its
+    best order are skipped when the budget would not cover them (noted in ``meter.cut``). Where the
+    judge rejects greedy's plan (a gap of the baseline's path layer), the search goes on and the
+    judge's error is raised only if no searched order is valid either."""
+    clock = clock or meter.clock
+    t = clock()
+    best_plan = fleet_baseline(fw, who=who)
+    floor_error = None
+    try:
+        best = judge(fw, best_plan, planner=who)
+    except FleetPlanError as exc:  # the baseline's path layer has gaps: the search may still succeed
+        floor_error, best_plan, best = exc, None, None
+    greedy_s = clock() - t
+    stats: dict = {"greedy_t_total": None if best is None else best.t_total, "chosen": "greedy", "moves": 0}
+    if floor_error is None and (fw.n_objects == 0 or meter.remaining() < 2.0 * greedy_s or meter.exhausted()):
+        if fw.n_objects:
+            meter.cut("the search (the greedy floor used the budget)")
+        return best_plan, best, stats
+    tab = static_tables(fw)
+    pr = _Pricer(fw, tab)
+    rng = np.random.default_rng(seed)
+    routes = split_tour(pr, nearest_tour(tab))
+    exec_s = greedy_s  # what executing one order costs, about: greedy's own time at first
+    rounds = 0
+    tried: set = set()
+    while True:
+        # keep one execution's share of the budget for executing the order found
+        routes, moves = improve(pr, routes, _Reserve(meter, 1.5 * exec_s + 0.01), rng)
+        stats["moves"] += moves
+        rounds += 1
+        if meter.remaining() < 1.2 * exec_s:
+            meter.cut("executing a searched order (no budget left for its legs)")
+            break
+        key = tuple(tuple(r) for r in routes)
+        if key not in tried:
+            tried.add(key)
+            t = clock()
+            got = _execute(fw, pr, routes, who, stats)
+            exec_s = max(exec_s, clock() - t)
+            if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
+                best_plan, best, stats["chosen"] = got[0], got[1], "search"
+        if meter.exhausted() or fw.n_objects < 2:
+            break
+        routes = _kick(routes, rng)
+    stats.update(rounds=rounds, executed=len(tried))
+    if best is None:
+        raise floor_error
+    return best_plan, best, stats
+
+
+def _execute(fw: FleetWorld, pr: _Pricer, routes: list, who: str, stats: dict):
+    """(plan, judged result) of ``routes`` by the baseline's legs; None when it deadlocks or sticks."""
+    orders = [pr.trips(r, routes[r]) for r in range(fw.n_robots)]
+    try:
+        plan = fleet_baseline(fw, who=who, orders=orders)
+        return plan, judge(fw, plan, planner=who)
+    except (PlannerRefusedError, TidyplanError) as exc:  # a deadlock or a stuck order: skip it
+        stats["failed_orders"] = stats.get("failed_orders", 0) + 1
+        stats["last_failure"] = str(exc)
+        return None
+
+
+def _kick(routes: list, rng: np.random.Generator) -> list:
+    """A perturbation for the next round: two or three objects moved to random robots and places."""
+    out = [list(r) for r in routes]
+    for _ in range(int(rng.integers(2, 4))):
+        a = int(rng.choice([r for r in range(len(out)) if out[r]]))
+        i = out[a].pop(int(rng.integers(len(out[a]))))
+        b = int(rng.integers(len(out)))
+        out[b].insert(int(rng.integers(len(out[b]) + 1)), i)
+    return out
+
+
+class _Reserve:
+    """A meter's view that ends ``reserve`` seconds before its deadline (iterations unchanged)."""
+
+    def __init__(self, meter: BudgetMeter, reserve: float):
+        self.meter, self.reserve = meter, reserve
+
+    def tick(self, n: int = 1) -> None:
+        self.meter.tick(n)
+
+    def exhausted(self) -> bool:
+        m = self.meter
+        if m.budget.iterations is not None and m.iterations >= m.budget.iterations:
+            return True
+        return m.deadline is not None and m.remaining() <= self.reserve
