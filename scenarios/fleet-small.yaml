@@ -1,6 +1,6 @@
 # Three robots with baskets of two on a small furnished floor (SPEC 9, docs/fleets.md); their legs
-# wait around each other (collisions: avoid). Only greedy (the fleet baseline) runs fleets so far.
-# `tidyplan run scenarios/fleet-small.yaml` (a few seconds)
+# wait around each other (collisions: avoid). greedy (the fleet baseline) and ordering run fleets.
+# `tidyplan run scenarios/fleet-small.yaml` (a few seconds; `--planner ordering` adds the fleet ordering)
 name: fleet-small
 grid: {size: [16, 12]}
 robot: {start: [1, 1], capacity: 2}

@@ -10,7 +10,6 @@ from tidyplan.budget import grace_seconds
 from tidyplan.errors import TidyplanError
 from tidyplan.fleet.baseline import fleet_baseline
 from tidyplan.fleet.judge import judge
-from tidyplan.fleet.ordering import fleet_ordering
 from tidyplan.planners.ordering import OrderingPlanner
 
 from test_fleet_baseline import _random_fleet, corridor

@@ -12,8 +12,6 @@ judged; the fleet greedy plan is the floor, so the result is never worse than gr
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
-
 import numpy as np
 
 from tidyplan.budget import BudgetMeter
@@ -103,6 +101,21 @@ def nearest_tour(tab: StaticTables) -> list:
     return tour
 
 
+def _neighbours(routes: list, a: int, pos: int):
+    """The changed routes ({robot: route}) of every move of robot ``a``'s object at ``pos``:
+    relocated to any place of any robot, or swapped with any object of another robot."""
+    i = routes[a][pos]
+    base = routes[a][:pos] + routes[a][pos + 1:]
+    for b in range(len(routes)):
+        src = base if b == a else routes[b]
+        for q in range(len(src) + 1):
+            yield {a: base, b: src[:q] + [i] + src[q:]}  # b == a: the one key keeps the relocation
+    for b in range(len(routes)):
+        if b != a:
+            for q, j in enumerate(routes[b]):
+                yield {a: routes[a][:pos] + [j] + routes[a][pos + 1:], b: routes[b][:q] + [i] + routes[b][q + 1:]}
+
+
 def improve(pr: _Pricer, routes: list, meter: BudgetMeter, rng: np.random.Generator) -> tuple[list, int]:
     """Relocate and swap moves between (and within) robots, first improvement on the estimate,
     until none improves or the budget is spent; returns the routes and the moves priced."""
@@ -113,50 +126,21 @@ def improve(pr: _Pricer, routes: list, meter: BudgetMeter, rng: np.random.Genera
     improved = True
     while improved and not meter.exhausted():
         improved = False
-        order = rng.permutation(k)
-        for a in order:
+        for a in rng.permutation(k):
             for pos in range(len(routes[a])):
-                if meter.exhausted():
-                    return routes, moves
-                i = routes[a][pos]
-                base_a = routes[a][:pos] + routes[a][pos + 1:]
-                for b in range(k):  # relocate i to every position of robot b
-                    src = base_a if b == a else routes[b]
-                    for q in range(len(src) + 1):
-                        cand_b = src[:q] + [i] + src[q:]
-                        nt = list(times)
-                        if b == a:
-                            nt[a] = pr.robot(a, cand_b)
-                        else:
-                            nt[a], nt[b] = pr.robot(a, base_a), pr.robot(b, cand_b)
-                        meter.tick()
-                        moves += 1
-                        v = pr.objective(nt)
-                        if v < tuple(x - 1e-9 for x in cur):
-                            if b != a:
-                                routes[a] = base_a
-                            routes[b] = cand_b
-                            times, cur, improved = nt, v, True
-                            break
-                    if improved:
+                for change in _neighbours(routes, int(a), pos):
+                    if meter.exhausted():
+                        return routes, moves
+                    nt = list(times)
+                    for r, route in change.items():
+                        nt[r] = pr.robot(r, route)
+                    meter.tick()
+                    moves += 1
+                    v = pr.objective(nt)
+                    if v < tuple(x - 1e-9 for x in cur):
+                        routes = [change.get(r, routes[r]) for r in range(k)]
+                        times, cur, improved = nt, v, True
                         break
-                if improved:
-                    break
-                for b in range(k):  # swap i with an object of another robot
-                    if b == a or improved:
-                        continue
-                    for q, j in enumerate(routes[b]):
-                        ra = routes[a][:pos] + [j] + routes[a][pos + 1:]
-                        rb = routes[b][:q] + [i] + routes[b][q + 1:]
-                        nt = list(times)
-                        nt[a], nt[b] = pr.robot(a, ra), pr.robot(b, rb)
-                        meter.tick()
-                        moves += 1
-                        v = pr.objective(nt)
-                        if v < tuple(x - 1e-9 for x in cur):
-                            routes[a], routes[b] = ra, rb
-                            times, cur, improved = nt, v, True
-                            break
                 if improved:
                     break
             if improved:
@@ -164,14 +148,14 @@ def improve(pr: _Pricer, routes: list, meter: BudgetMeter, rng: np.random.Genera
     return routes, moves
 
 
-def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str = "ordering",
-                   clock: Optional[Callable[[], float]] = None) -> tuple[FleetPlan, FleetResult, dict]:
+def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str = "ordering"
+                   ) -> tuple[FleetPlan, FleetResult, dict]:
     """The fleet ordering plan of ``fw`` (see the module docstring), its judged result and stats.
     The greedy plan is planned and judged first (the floor); the search and the execution of its
     best order are skipped when the budget would not cover them (noted in ``meter.cut``). Where the
     judge rejects greedy's plan (a gap of the baseline's path layer), the search goes on and the
     judge's error is raised only if no searched order is valid either."""
-    clock = clock or meter.clock
+    clock = meter.clock
     t = clock()
     best_plan = fleet_baseline(fw, who=who)
     floor_error = None
@@ -181,7 +165,7 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
         floor_error, best_plan, best = exc, None, None
     greedy_s = clock() - t
     stats: dict = {"greedy_t_total": None if best is None else best.t_total, "chosen": "greedy", "moves": 0}
-    if floor_error is None and (fw.n_objects == 0 or meter.remaining() < 2.0 * greedy_s or meter.exhausted()):
+    if floor_error is None and (fw.n_objects == 0 or meter.remaining() < 1.3 * greedy_s or meter.exhausted()):
         if fw.n_objects:
             meter.cut("the search (the greedy floor used the budget)")
         return best_plan, best, stats
@@ -208,6 +192,7 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
             exec_s = max(exec_s, clock() - t)
             if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
                 best_plan, best, stats["chosen"] = got[0], got[1], "search"
+                stats["estimate"] = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])[0]
         if meter.exhausted() or fw.n_objects < 2:
             break
         routes = _kick(routes, rng)

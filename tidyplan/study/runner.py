@@ -181,8 +181,8 @@ def _execute_fleet(task: RunTask, base: dict, planner=None, budget: Optional[Bud
     return Record(**base, t_total=res.t_total, t_travel=sum(r.t_travel for r in res.robots),
                   t_handling=sum(r.t_handling for r in res.robots), plan_s=plan_s, optimal=False, valid=True,
                   path_length_m=sum(r.path_length_m for r in res.robots), n_actions=sum(r.n_actions for r in res.robots),
-                  stats=jsonable({**stats, "objective": res.objective, "collisions": fw.collisions}), makespan=res.makespan,
-                  t_sum=res.t_sum, robots=robots, **cert)
+                  stats=jsonable({**stats, "objective": res.objective, "collisions": fw.collisions}),
+                  makespan=res.makespan, t_sum=res.t_sum, robots=robots, **cert)
 
 
 def certificate(plan, t_total: float) -> dict:
