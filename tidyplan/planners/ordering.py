@@ -18,6 +18,9 @@ octile distances), the search keeps a reserve for the final exact evaluation and
 second stage, and whatever was skipped is named in ``stats["budget"]["cut"]``. Every plan is the
 backtracked plan of its order; its replayed ``t_total`` equals ``stats["t_total"]``. See
 docs/ordering.md.
+
+Fleets (SPEC 9): ``plan_fleet`` runs ``tidyplan.fleet.ordering`` (docs/fleets.md); ``plan`` itself
+is the single-robot planner and refuses nothing new.
 """
 
 from __future__ import annotations
