@@ -18,6 +18,9 @@ octile distances), the search keeps a reserve for the final exact evaluation and
 second stage, and whatever was skipped is named in ``stats["budget"]["cut"]``. Every plan is the
 backtracked plan of its order; its replayed ``t_total`` equals ``stats["t_total"]``. See
 docs/ordering.md.
+
+Fleets (SPEC 9): ``plan_fleet`` runs ``tidyplan.fleet.ordering`` (docs/fleets.md); ``plan`` itself
+is the single-robot planner and refuses nothing new.
 """
 
 from __future__ import annotations
@@ -176,6 +179,17 @@ class OrderingPlanner(Planner):
         stats.update(order=[int(j) for j in order], t_total=t_total, optimal=optimal,
                      exact_evals=ev.n_evals, wall_s=report["used_s"], budget=report)
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=optimal, stats=stats)
+
+    def plan_fleet(self, fw, budget: Optional[Budget] = None) -> tuple:
+        """A SPEC 9 fleet plan (``tidyplan.fleet.ordering``: a giant tour split among the robots,
+        local search, executed by the fleet path layer; never worse than the fleet greedy) and
+        its stats, under the one budget contract. Returns ``(FleetPlan, stats)``; the runner judges it."""
+        from tidyplan.fleet.ordering import fleet_ordering
+
+        meter = self.resolve_budget(budget).start()
+        plan, res, stats = fleet_ordering(fw, meter, seed=self.seed, who=self.name)
+        stats.update(seed=self.seed, t_total=res.t_total, budget=meter.report())
+        return plan, stats
 
     # -- many jobs --------------------------------------------------------------------------------
     def _search(self, world, ev: OrderEvaluator, meter, stats: dict):
