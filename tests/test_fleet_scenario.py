@@ -186,10 +186,11 @@ def test_scenario_built_in_code_is_checked_like_a_file():
 
 
 def test_single_robot_planners_refuse_a_fleet(write_yaml, capsys):
+    # ordering plans fleets (tidyplan.fleet.ordering); rtdp is single-robot only
     p = write_yaml(BASE + "fleet: {robots: 2}\n")
-    assert main(["run", str(p), "--json", "--planner", "ordering"]) == 0
+    assert main(["run", str(p), "--json", "--planner", "rtdp"]) == 0
     import json
 
     recs = json.loads(capsys.readouterr().out)
-    (rec,) = [r for r in recs if r["planner"] == "ordering"]
+    (rec,) = [r for r in recs if r["planner"] == "rtdp"]
     assert rec["valid"] is False and rec["t_total"] is None and "SPEC 9" in rec["refused"]
