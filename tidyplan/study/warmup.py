@@ -43,9 +43,11 @@ WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "pomcp": ({},),
     "ortools": ({},),
     "lkh": ({},),
+    "pomdppy": ({},),
 }
-#: Built-in planners warmed only when named: they load an optional library and compile nothing.
-OPTIONAL = ("ortools", "lkh")
+#: Built-in planners warmed only when named: they load an optional library (and compile nothing
+#: of their own, or, for pomdppy, only pomcp's model kernels).
+OPTIONAL = ("ortools", "lkh", "pomdppy")
 #: The modes a run can be in; ``planner_modes`` says which of them a planner acts in.
 MODES = ("plain", "noise", "observe", "observe+noise")
 #: Planners whose kernels do not change with the floor's size: no warm-up on the many-object floor

@@ -86,6 +86,14 @@ class ParticleSet:
         return M._replace(pcell=self.cells, ptoss=self.toss, prec=self.rec, pbase=self.base)
 
 
+def followable(view, M: BeliefMacros, rep: np.ndarray, label: int) -> bool:
+    """Whether root macro ``label`` can be followed in ``view``: a job of a known object on the
+    floor whose receptacle is reachable once lifted, or a look at a region that has a cell."""
+    if label < M.n:
+        return label < view.n_known and view.status[label] == 0 and M.st0[label] != 3
+    return rep[label - M.n] >= 0
+
+
 class PomcpController:
     """One episode of ``pomcp`` (see the module docstring); ``params`` is the planner."""
 
@@ -340,13 +348,18 @@ class PomcpController:
             self.n_slots = n
         self.tree.add_root(fresh=True)
 
-    def _search(self, view, wanted, meter) -> bool:
-        """One pomcp decision; False when the search found no macro it can follow now."""
-        m, p = self.map, self.p
+    def _decision(self, view, wanted):
+        """(model, region cells, known floor, distance field, parents) of this decision's search."""
+        m = self.map
         ent = self.base._enterable(view)
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
         rep = self._regions(view, ent, dist, wanted)
-        M = self._model(view, wanted, rep, ent)
+        return self._model(view, wanted, rep, ent), rep, ent, dist, parent
+
+    def _search(self, view, wanted, meter) -> bool:
+        """One pomcp decision; False when the search found no macro it can follow now."""
+        p = self.p
+        M, rep, ent, dist, parent = self._decision(view, wanted)
         lazy = M.paired and not M.control and meter.budget.seconds is not None
         if M.paired:
             M = self._paired_set(M, meter)
@@ -375,16 +388,17 @@ class PomcpController:
         # the most visited root child this view can follow (ties: least mean cost)
         best, key = -1, None
         for label, u in tree.expanded(0):
-            if tree.N[u] <= 0:
-                continue
-            if label < M.n:
-                if label >= view.n_known or view.status[label] != 0 or M.st0[label] == 3:
-                    continue  # not known, not on the floor, or its receptacle out of reach once lifted
-            elif rep[label - M.n] < 0:
+            if tree.N[u] <= 0 or not followable(view, M, rep, label):
                 continue
             k = (-int(tree.N[u]), float(tree.W[u] / tree.N[u]))
             if key is None or k < key:
                 best, key = label, k
+        return self._follow(view, M, rep, best, ent, dist, parent)
+
+    def _follow(self, view, M: BeliefMacros, rep, best: int, ent, dist, parent) -> bool:
+        """Queue the moves (and pick) of root macro ``best`` (-1: none); False when there is none
+        to follow now (the tree is then dropped)."""
+        m = self.map
         if best < 0:
             self.tree = None
             return False
@@ -405,4 +419,4 @@ class PomcpController:
         return True
 
 
-__all__ = ["PomcpController", "ParticleSet", "decision_bytes"]
+__all__ = ["PomcpController", "ParticleSet", "decision_bytes", "followable"]

@@ -347,7 +347,12 @@ def _step(M, T, u, d):
         k = T.N[u] % M.pn[0]
         M.pidx[0] = k
         _load(M, k)
-    a = T.action[u]
+    return _macro(M, T.action[u])
+
+
+@nb.njit(cache=True)
+def _macro(M, a):
+    """Apply macro ``a`` to the particle in the scratch; its travel seconds."""
     if a < M.n:
         if M.st[a] == 1:
             return _job(M, a)
@@ -418,6 +423,13 @@ def _terminal(M, T, v, d):
 
 @nb.njit(cache=True)
 def _init(M, T, v):
+    set_candidates(T, v, M.acts, _candidates(M))
+
+
+@nb.njit(cache=True)
+def _candidates(M):
+    """The macros listed at a node into ``M.acts`` (their count): the available jobs by distance,
+    then the ``rmax`` looks with least seconds per wanted unseen cell."""
     m = 0
     for k in range(M.n):
         if M.st[k] == 1:
@@ -437,7 +449,7 @@ def _init(M, T, v):
     # jobs by distance, then the rmax best looks by seconds per wanted cell
     sort_candidates(M.acts[:nj], M.keys[:nj], nj)
     sort_candidates(M.acts[nj:], M.keys[nj:], m - nj)
-    set_candidates(T, v, M.acts, min(m, nj + M.rmax))
+    return min(m, nj + M.rmax)
 
 
 @nb.njit(cache=True)
@@ -526,17 +538,24 @@ def leaf_rollout(M):
     per wanted cell, until nothing is left; what no look reveals is costed by ``leaf_estimate``."""
     total = 0.0
     while True:
-        k = _nearest_job(M)
-        if k >= 0:
-            total += _job(M, k)
-            continue
-        if M.cur[1] >= M.u:
+        a = _base_macro(M)
+        if a < 0:
             break
-        b = _first_min(_look_keys(M, True))
-        if b < 0:
-            break
-        total += _look(M, b)
+        total += _macro(M, a)
     return total + leaf_estimate(M)
+
+
+@nb.njit(cache=True)
+def _base_macro(M):
+    """The base policy's macro on the particle: the nearest known job, else (while some object is
+    unrevealed) the look with least seconds per wanted cell; -1 when neither is left."""
+    k = _nearest_job(M)
+    if k >= 0:
+        return k
+    if M.cur[1] >= M.u:
+        return -1
+    b = _first_min(_look_keys(M, True))
+    return M.n + b if b >= 0 else -1
 
 
 @nb.njit(cache=True)
@@ -571,4 +590,47 @@ def root_estimate(M, n_particles):
     return s / max(n_particles, 1)
 
 
-__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_rows"]
+# ----------------------------------------------------------------------------- the pomdp-py peer
+@nb.njit(cache=True)
+def load_state(M, k, cell, seen, st, found, n_found):
+    """Make the scratch a search state of the ``pomdppy`` peer: particle ``k`` of the decision's
+    set, the robot at ``cell``, the ``seen`` mask and job states ``st``, and ``found[:n_found]``
+    the particle's objects revealed so far (their indices, in the order they became jobs)."""
+    _load(M, k)
+    M.hfound[:] = False
+    for j in range(n_found):
+        i = found[j]
+        s = M.nk + j
+        M.hfound[i] = True
+        M.scell[s] = M.hcell[i]
+        M.stoss[s] = M.htoss[i]
+        M.srec[s] = M.hrec[i]
+    M.seen[:] = seen
+    M.st[:] = st
+    M.cur[0] = cell
+    M.cur[1] = n_found
+
+
+@nb.njit(cache=True)
+def macro_transition(M, k, cell, seen, st, found, n_found, a, out_seen, out_st, out_found, cands):
+    """One step of the peer's generative model: from the state (``load_state``'s arguments) apply
+    macro ``a`` (-1: none, only describe the state) and write the next state to ``out_*``; its
+    candidate macros (``_candidates``; none at the end) go to ``cands``. Returns (travel
+    seconds, robot cell, objects found, candidates, the base policy's macro or -1)."""
+    load_state(M, k, cell, seen, st, found, n_found)
+    cost = _macro(M, a) if a >= 0 else 0.0
+    out_found[:n_found] = found[:n_found]
+    for j in range(n_found, M.cur[1]):
+        out_found[j] = M.hat[M.scell[M.nk + j]]
+    out_seen[:] = M.seen
+    out_st[:] = M.st
+    m = 0
+    base = -1
+    if not _terminal(M, None, 0, 0):
+        m = _candidates(M)
+        cands[:m] = M.acts[:m]
+        base = _base_macro(M)
+    return cost, M.cur[0], M.cur[1], m, base
+
+
+__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_rows", "load_state", "macro_transition"]
