@@ -104,69 +104,103 @@ class BeliefMacros(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- distances
-@nb.njit(cache=True, inline="always")
-def _dist(M, a, b):
-    if M.hasD:
-        ra = M.row[a]
-        rb = M.row[b]
+@nb.njit(cache=True)
+def _pair(D, row, w, s, hasD, a, b):
+    """Seconds between cells ``a`` and ``b``: the all-pairs table where both have a row, else octile."""
+    if hasD:
+        ra = row[a]
+        rb = row[b]
         if ra >= 0 and rb >= 0:
-            return M.D[ra, rb] * M.s
-    dx = abs(a % M.w - b % M.w)
-    dy = abs(a // M.w - b // M.w)
+            return D[ra, rb] * s
+    dx = abs(a % w - b % w)
+    dy = abs(a // w - b // w)
     lo = min(dx, dy)
-    return ((max(dx, dy) - lo) + SQRT2 * lo) * M.s
+    return ((max(dx, dy) - lo) + SQRT2 * lo) * s
+
+
+@nb.njit(cache=True)
+def _reach(D, row, w, h, reach, s, hasD, p, target):
+    """(seconds, end cell) from ``p`` to the nearest stand cell reaching ``target`` (``_pair``)."""
+    tx = target % w
+    ty = target // w
+    best = np.inf
+    end = -1
+    for y in range(max(0, ty - reach), min(h - 1, ty + reach) + 1):
+        for x in range(max(0, tx - reach), min(w - 1, tx + reach) + 1):
+            q = y * w + x
+            if q == target or row[q] < 0:
+                continue
+            d = _pair(D, row, w, s, hasD, p, q)
+            if d < best:
+                best = d
+                end = q
+    if end < 0:
+        return _pair(D, row, w, s, hasD, p, target), p
+    return best, end
+
+
+@nb.njit(cache=True)
+def _dist(M, a, b):
+    return _pair(M.D, M.row, M.w, M.s, M.hasD, a, b)
 
 
 @nb.njit(cache=True)
 def _go(M, p, target):
     """(seconds, end cell) from ``p`` to the nearest stand cell reaching ``target``."""
-    tx = target % M.w
-    ty = target // M.w
-    best = np.inf
-    end = -1
-    for y in range(max(0, ty - M.reach), min(M.h - 1, ty + M.reach) + 1):
-        for x in range(max(0, tx - M.reach), min(M.w - 1, tx + M.reach) + 1):
-            q = y * M.w + x
-            if q == target or M.row[q] < 0:
-                continue
-            d = _dist(M, p, q)
-            if d < best:
-                best = d
-                end = q
-    if end < 0:
-        return _dist(M, p, target), p
-    return best, end
+    return _reach(M.D, M.row, M.w, M.h, M.reach, M.s, M.hasD, p, target)
 
 
 # ----------------------------------------------------------------------------- sight on the particle
-@nb.njit(cache=True, inline="always")
+# A call that passes the model (a named tuple of some 60 fields, arrays flattened into arguments)
+# costs about a third of a microsecond, as does every inlined one (its arguments copied, each
+# array's reference count touched): the hot loops below therefore test a cell in place and call
+# ``_found`` only for a particle object, and price distances on the bare arrays (``_pair``,
+# ``_reach``).
+@nb.njit(cache=True)
+def _found(M, c):
+    """Particle object on cell ``c`` (just seen) becomes the next known job, unless found already."""
+    i = M.hat[c]
+    if not M.hfound[i]:
+        k = M.nk + M.cur[1]
+        M.cur[1] += 1
+        M.hfound[i] = True
+        M.scell[k] = M.hcell[i]
+        M.stoss[k] = M.htoss[i]
+        M.srec[k] = M.hrec[i]
+        M.st[k] = 1
+
+
+@nb.njit(cache=True)
 def _see(M, c):
     """Mark cell ``c`` seen; a particle object on it becomes the next known job."""
     if not M.seen[c]:
         M.seen[c] = True
-        i = M.hat[c]
-        if i >= 0 and not M.hfound[i]:
-            k = M.nk + M.cur[1]
-            M.cur[1] += 1
-            M.hfound[i] = True
-            M.scell[k] = M.hcell[i]
-            M.stoss[k] = M.htoss[i]
-            M.srec[k] = M.hrec[i]
-            M.st[k] = 1
+        if M.hat[c] >= 0:
+            _found(M, c)
 
 
 @nb.njit(cache=True)
 def _reveal(M, p):
+    seen, hat = M.seen, M.hat
     if M.has_sight and M.srow[p] >= 0:
         r = M.srow[p]
+        sdata = M.sdata
         for j in range(M.soff[r], M.soff[r + 1]):
-            _see(M, M.sdata[j])
+            c = sdata[j]
+            if not seen[c]:
+                seen[c] = True
+                if hat[c] >= 0:
+                    _found(M, c)
     else:  # no table row: the square of the radius, occlusion ignored
         px = p % M.w
         py = p // M.w
         for y in range(max(0, py - M.radius), min(M.h - 1, py + M.radius) + 1):
             for x in range(max(0, px - M.radius), min(M.w - 1, px + M.radius) + 1):
-                _see(M, y * M.w + x)
+                c = y * M.w + x
+                if not seen[c]:
+                    seen[c] = True
+                    if hat[c] >= 0:
+                        _found(M, c)
 
 
 @nb.njit(cache=True)
@@ -251,24 +285,48 @@ def _walk(M, a, b):
 
 
 @nb.njit(cache=True)
-def _gain(M, p):
-    """Wanted unseen cells (this iteration) in the sight of ``p``."""
+def _sees(soff, sdata, srow, want0, seen, has_sight, w, h, radius, p):
+    """Wanted unseen cells in the sight of ``p`` (``_gain`` on the bare arrays)."""
     g = 0
-    if M.has_sight and M.srow[p] >= 0:
-        r = M.srow[p]
-        for j in range(M.soff[r], M.soff[r + 1]):
-            c = M.sdata[j]
-            if M.want0[c] and not M.seen[c]:
+    if has_sight and srow[p] >= 0:
+        r = srow[p]
+        for j in range(soff[r], soff[r + 1]):
+            c = sdata[j]
+            if want0[c] and not seen[c]:
                 g += 1
     else:
-        px = p % M.w
-        py = p // M.w
-        for y in range(max(0, py - M.radius), min(M.h - 1, py + M.radius) + 1):
-            for x in range(max(0, px - M.radius), min(M.w - 1, px + M.radius) + 1):
-                c = y * M.w + x
-                if M.want0[c] and not M.seen[c]:
+        px = p % w
+        py = p // w
+        for y in range(max(0, py - radius), min(h - 1, py + radius) + 1):
+            for x in range(max(0, px - radius), min(w - 1, px + radius) + 1):
+                c = y * w + x
+                if want0[c] and not seen[c]:
                     g += 1
     return g
+
+
+@nb.njit(cache=True)
+def _gain(M, p):
+    """Wanted unseen cells (this iteration) in the sight of ``p``."""
+    return _sees(M.soff, M.sdata, M.srow, M.want0, M.seen, M.has_sight, M.w, M.h, M.radius, p)
+
+
+@nb.njit(cache=True)
+def _gains(M, out):
+    """``out[b]``: the wanted unseen cells region ``b``'s cell sees (0 where it has none)."""
+    soff, sdata, srow, want0, seen, rep = M.soff, M.sdata, M.srow, M.want0, M.seen, M.rep
+    for b in range(len(rep)):
+        out[b] = _sees(soff, sdata, srow, want0, seen, M.has_sight, M.w, M.h, M.radius, rep[b]) if rep[b] >= 0 else 0
+
+
+@nb.njit(cache=True)
+def _any_gain(M):
+    """Whether some region's cell still sees a wanted unseen cell."""
+    soff, sdata, srow, want0, seen, rep = M.soff, M.sdata, M.srow, M.want0, M.seen, M.rep
+    for b in range(len(rep)):
+        if rep[b] >= 0 and _sees(soff, sdata, srow, want0, seen, M.has_sight, M.w, M.h, M.radius, rep[b]) > 0:
+            return True
+    return False
 
 
 # ----------------------------------------------------------------------------- macros
@@ -321,9 +379,10 @@ def _first_min(keys):
 def _nearest_job(M):
     """The nearest available job (the first on ties; -1: none)."""
     keys = np.full(M.n, np.inf)
+    D, row, st, scell, p = M.D, M.row, M.st, M.scell, M.cur[0]
     for k in range(M.n):
-        if M.st[k] == 1:
-            keys[k], _ = _go(M, M.cur[0], M.scell[k])
+        if st[k] == 1:
+            keys[k], _ = _reach(D, row, M.w, M.h, M.reach, M.s, M.hasD, p, scell[k])
     return _first_min(keys)
 
 
@@ -332,12 +391,13 @@ def _look_keys(M, per_cell):
     """Per region: the drive to its cell, or with ``per_cell`` the drive and the look's seconds per
     wanted unseen cell it sees; inf where it sees none."""
     keys = np.full(len(M.rep), np.inf)
-    for b in range(len(M.rep)):
-        if M.rep[b] >= 0:
-            g = _gain(M, M.rep[b])
-            if g > 0:
-                dd = _dist(M, M.cur[0], M.rep[b])
-                keys[b] = (dd + M.s) / g if per_cell else dd
+    _gains(M, M.tacts)
+    D, row, rep, p = M.D, M.row, M.rep, M.cur[0]
+    for b in range(len(rep)):
+        g = M.tacts[b]
+        if g > 0:
+            dd = _pair(D, row, M.w, M.s, M.hasD, p, rep[b])
+            keys[b] = (dd + M.s) / g if per_cell else dd
     return keys
 
 
@@ -415,10 +475,7 @@ def _terminal(M, T, v, d):
             left = True
     if not left or M.cur[1] >= M.u:
         return True
-    for b in range(len(M.rep)):  # only unseen objects left: a look must still see something
-        if M.rep[b] >= 0 and _gain(M, M.rep[b]) > 0:
-            return False
-    return True
+    return not _any_gain(M)  # only unseen objects left: a look must still see something
 
 
 @nb.njit(cache=True)
@@ -431,21 +488,23 @@ def _candidates(M):
     """The macros listed at a node into ``M.acts`` (their count): the available jobs by distance,
     then the ``rmax`` looks with least seconds per wanted unseen cell."""
     m = 0
+    D, row, acts, keys, p = M.D, M.row, M.acts, M.keys, M.cur[0]
     for k in range(M.n):
         if M.st[k] == 1:
-            dd, _ = _go(M, M.cur[0], M.scell[k])
-            M.acts[m] = k
-            M.keys[m] = dd
+            dd, _ = _reach(D, row, M.w, M.h, M.reach, M.s, M.hasD, p, M.scell[k])
+            acts[m] = k
+            keys[m] = dd
             m += 1
     nj = m
     if M.cur[1] < M.u:
-        for b in range(len(M.rep)):
-            if M.rep[b] >= 0:
-                g = _gain(M, M.rep[b])
-                if g > 0:
-                    M.acts[m] = M.n + b
-                    M.keys[m] = (_dist(M, M.cur[0], M.rep[b]) + M.s) / g
-                    m += 1
+        _gains(M, M.tacts)
+        rep = M.rep
+        for b in range(len(rep)):
+            g = M.tacts[b]
+            if g > 0:
+                acts[m] = M.n + b
+                keys[m] = (_pair(D, row, M.w, M.s, M.hasD, p, rep[b]) + M.s) / g
+                m += 1
     # jobs by distance, then the rmax best looks by seconds per wanted cell
     sort_candidates(M.acts[:nj], M.keys[:nj], nj)
     sort_candidates(M.acts[nj:], M.keys[nj:], m - nj)
@@ -462,16 +521,18 @@ def _tour(M, p):
     """Seconds of a nearest-neighbour tour from ``p`` over the region cells that still see a
     wanted unseen cell on this particle (where the unseen area lies, not how much of it)."""
     m = 0
+    _gains(M, M.tacts)
     for b in range(len(M.rep)):
-        if M.rep[b] >= 0 and _gain(M, M.rep[b]) > 0:
+        if M.tacts[b] > 0:
             M.tacts[m] = M.rep[b]
             m += 1
     total = 0.0
+    D, row = M.D, M.row
     while m > 0:
         best = np.inf
         bj = 0
         for j in range(m):
-            dd = _dist(M, p, M.tacts[j])
+            dd = _pair(D, row, M.w, M.s, M.hasD, p, M.tacts[j])
             if dd < best:
                 best = dd
                 bj = j
@@ -504,6 +565,7 @@ def leaf_estimate(M):
         if not M.hfound[i]:
             M.acts[m] = M.n + i
             m += 1
+    D, row = M.D, M.row
     while m > 0:
         best = np.inf
         bj = 0
@@ -511,7 +573,7 @@ def leaf_estimate(M):
         for j in range(m):
             a = M.acts[j]
             cell = M.scell[a] if a < M.n else M.hcell[a - M.n]
-            dd, e = _go(M, p, cell)
+            dd, e = _reach(D, row, M.w, M.h, M.reach, M.s, M.hasD, p, cell)
             if dd < best:
                 best = dd
                 bj = j
@@ -524,7 +586,7 @@ def leaf_estimate(M):
             if a < M.n:
                 c2, e2 = _place(M, a, p)
             else:
-                c2, e2 = _go(M, p, M.rec_cell[M.hrec[a - M.n]])
+                c2, e2 = _reach(D, row, M.w, M.h, M.reach, M.s, M.hasD, p, M.rec_cell[M.hrec[a - M.n]])
             total += c2
             p = e2
         M.acts[bj] = M.acts[m - 1]
