@@ -14,7 +14,7 @@ import numpy as np
 import pomdp_py
 
 from tidyplan.planners.pomcp.controller import ParticleSet, PomcpController, followable
-from tidyplan.planners.pomcp.model import BeliefMacros, macro_transition, root_estimate
+from tidyplan.planners.pomcp.model import BeliefMacros, macro_candidates, macro_transition, root_estimate
 
 #: Simulations per ``POMCP.plan`` call between budget checks: under an iterations budget ...
 CHUNK = 32
@@ -57,11 +57,13 @@ NOTHING = Revealed(())
 
 class MacroState(pomdp_py.State):
     """A search state (see the module docstring); immutable, so copies are the object itself.
-    ``cands`` / ``base`` are its candidate macros and the base policy's macro (-1: none)."""
+    ``base`` is the base policy's macro there (-1: the end, nothing left); ``cands`` its candidate
+    macros, listed when pomdp-py first asks (``MacroBlackbox.candidates``)."""
 
-    def __init__(self, k, cell, seen, st, found, n_found, cands, base):
+    def __init__(self, k, cell, seen, st, found, n_found, base):
         self.k, self.cell, self.seen, self.st, self.found, self.n_found = k, cell, seen, st, found, n_found
-        self.cands, self.base = cands, base
+        self.base = base
+        self.cands = None
 
     def __deepcopy__(self, memo):
         return self
@@ -109,14 +111,23 @@ class MacroBlackbox(pomdp_py.BlackboxModel):
         else:
             seen, st, found, n_found, cell = s.seen, s.st, s.found, s.n_found, s.cell
         out_seen, out_st, out_found = np.empty_like(seen), np.empty_like(st), np.empty_like(found)
-        cands = np.empty(len(M.acts), np.int64)
         self.calls += 1
-        cost, cell, n_found, m, base = macro_transition(M, k, cell, seen, st, found, n_found, a, out_seen, out_st,
-                                                        out_found, cands)
-        return MacroState(k, int(cell), out_seen, out_st, out_found, int(n_found), cands[:m].tolist(), int(base)), float(cost)
+        cost, cell, n_found, base = macro_transition(M, k, cell, seen, st, found, n_found, a, out_seen, out_st, out_found)
+        return MacroState(k, int(cell), out_seen, out_st, out_found, int(n_found), int(base)), float(cost)
+
+    def candidates(self, s: MacroState) -> list:
+        """The candidate macro labels of ``s`` (none at the end)."""
+        if s.cands is None:
+            if s.base < 0:
+                s.cands = []
+            else:
+                cands = np.empty(len(self.M.acts), np.int64)
+                m = macro_candidates(self.M, s.k, s.cell, s.seen, s.st, s.found, s.n_found, cands)
+                s.cands = cands[:m].tolist()
+        return s.cands
 
     def sample(self, state, action):
-        if not state.cands:  # the end: nothing left, and no further steps (ends a rollout at once)
+        if state.base < 0:  # the end: nothing left, and no further steps (ends a rollout at once)
             return state, NOTHING, 0.0, self.horizon
         nxt, cost = self.state(state.k, state, action.label)
         if nxt.n_found == state.n_found:
@@ -133,9 +144,8 @@ class MacroPolicy(pomdp_py.RolloutPolicy):
         self.box = box
 
     def get_all_actions(self, state=None, history=None):
-        if state is None or not state.cands:
-            return [self.box.action(STOP)]
-        return [self.box.action(a) for a in state.cands]
+        cands = self.box.candidates(state) if state is not None else []
+        return [self.box.action(a) for a in cands] if cands else [self.box.action(STOP)]
 
     def rollout(self, state, history=None):
         return self.box.action(state.base if state.base >= 0 else STOP)

@@ -674,11 +674,10 @@ def load_state(M, k, cell, seen, st, found, n_found):
 
 
 @nb.njit(cache=True)
-def macro_transition(M, k, cell, seen, st, found, n_found, a, out_seen, out_st, out_found, cands):
+def macro_transition(M, k, cell, seen, st, found, n_found, a, out_seen, out_st, out_found):
     """One step of the peer's generative model: from the state (``load_state``'s arguments) apply
-    macro ``a`` (-1: none, only describe the state) and write the next state to ``out_*``; its
-    candidate macros (``_candidates``; none at the end) go to ``cands``. Returns (travel
-    seconds, robot cell, objects found, candidates, the base policy's macro or -1)."""
+    macro ``a`` (-1: none) and write the next state to ``out_*``. Returns (travel seconds, robot
+    cell, objects found, the base policy's macro there: -1 at the end, where nothing is left)."""
     load_state(M, k, cell, seen, st, found, n_found)
     cost = _macro(M, a) if a >= 0 else 0.0
     out_found[:n_found] = found[:n_found]
@@ -686,13 +685,16 @@ def macro_transition(M, k, cell, seen, st, found, n_found, a, out_seen, out_st, 
         out_found[j] = M.hat[M.scell[M.nk + j]]
     out_seen[:] = M.seen
     out_st[:] = M.st
-    m = 0
-    base = -1
-    if not _terminal(M, None, 0, 0):
-        m = _candidates(M)
-        cands[:m] = M.acts[:m]
-        base = _base_macro(M)
-    return cost, M.cur[0], M.cur[1], m, base
+    base = -1 if _terminal(M, None, 0, 0) else _base_macro(M)
+    return cost, M.cur[0], M.cur[1], base
 
 
-__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_rows", "load_state", "macro_transition"]
+@nb.njit(cache=True)
+def macro_candidates(M, k, cell, seen, st, found, n_found, cands):
+    """The candidate macros of a state of the peer (``_candidates``) into ``cands``; their count."""
+    load_state(M, k, cell, seen, st, found, n_found)
+    m = _candidates(M)
+    cands[:m] = M.acts[:m]
+    return m
+
+__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_rows", "load_state", "macro_transition", "macro_candidates"]
