@@ -14,6 +14,14 @@ on every machine (the machine's load only changes decisions / s).
     python benchmarks/bench_explore.py --episodes 50 --first 50 --budget 300it   # held-out layouts 50..99
     python benchmarks/bench_explore.py --speed      # simulations / s of the path-sight modes
 
+``--table``: the held-out table (issue 23): ``frontier``, ``tour``, ``pomcp`` and ``pomdppy`` (pomdp-py's
+POMCP on the same macros, particles and judge) on layouts ``--first`` .. (default 50..149), each
+row a planner at a per-decision budget (``--row NAME:BUDGET``, repeatable; the default rows put
+pomcp and pomdppy at equal simulations and at equal seconds), paired against frontier, with
+decisions per wall second and per CPU second (the machine's load changes the first):
+
+    python benchmarks/bench_explore.py --table --episodes 20     # held-out layouts 50..69
+
 ``--speed``: simulations per second of one first decision (2000 iterations, best of 3, layouts
 0..2) with end-point sight (``path_k`` 0), path sight from the step table (``path_k`` 1), and the
 same path sight marking a full sight per path cell (the walk without the step table).
@@ -105,6 +113,51 @@ def speed(iterations: int = 2000, layouts: int = 3) -> None:
         print(f"{label}: {iterations * len(scs) / spent:.0f} simulations/s", flush=True)
 
 
+#: The held-out table's rows: (planner, per-decision budget; "" = the planner's own default).
+TABLE_ROWS = ("frontier:", "tour:", "pomcp:300it", "pomcp:0.05s", "pomdppy:0.05s", "pomcp:30it", "pomdppy:30it")
+
+
+def po_bound_of(sc):
+    """The lower bound on the expected t_total of layout ``sc`` for the share-of-gap column, or
+    None while no bound is wired in (issue 23 item 2, ``po_bound``: the lead connects it here)."""
+    return None
+
+
+def timed_episode(name: str, budget, sc) -> tuple[float, int, float, float]:
+    """(t_total, decisions, controller wall s, controller CPU s) of one episode of ``name``."""
+    ctl = make_planner(name).observing_controller(map_world(sc), sc.observe, budget)
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(sc.mc_seed), planner=name)
+    return r.t_total, r.replans, time.perf_counter() - t0, time.process_time() - c0
+
+
+def table(scs: list, ref: np.ndarray, rows: list[str]) -> None:
+    """Print the held-out table (see the module docstring): per row mean t_total, the paired
+    difference to frontier with its 95% CI, the mean regret, the share of frontier's gap to
+    ``po_bound_of`` closed (blank until it is wired in) and decisions / s (wall, CPU)."""
+    from tidyplan.study.warmup import warm_up
+
+    warm_up(sorted({r.split(":")[0] for r in rows}))  # kernels compiled or loaded before anything is timed
+    bounds = [po_bound_of(sc) for sc in scs]
+    print(f"layouts {scs[0].episode}..{scs[-1].episode} ({len(scs)}); frontier {ref[:, 0].mean():.1f} s, "
+          f"clairvoyant {ref[:, 1].mean():.1f} s")
+    print("| planner | budget / decision | mean t_total s | paired Δ vs frontier | mean regret | share of gap closed | decisions / s (wall) | decisions / CPU s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for row in rows:
+        name, _, text = row.partition(":")
+        budget = parse_budget(text) if text else None
+        res = np.array([timed_episode(name, budget, sc) for sc in scs])
+        d = res[:, 0] - ref[:, 0]
+        ci = 1.96 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+        share = ""
+        if all(b is not None for b in bounds):
+            gap = ref[:, 0].mean() - np.mean(bounds)
+            share = f"{(ref[:, 0].mean() - res[:, 0].mean()) / gap:.1%}" if gap > 0 else ""
+        print(f"| {name} | {text or 'default'} | {res[:, 0].mean():.1f} | {d.mean():+.1f} ±{ci:.1f} ({d.mean() / ref[:, 0].mean():+.1%}) | "
+              f"{np.mean(res[:, 0] / ref[:, 1] - 1):.1%} | {share} | {res[:, 1].sum() / res[:, 2].sum():.1f} | "
+              f"{res[:, 1].sum() / max(res[:, 3].sum(), 1e-9):.1f} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=10)
@@ -113,9 +166,17 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=None, help="pomcp parameters, k=v,k=v (repeatable: one variant each)")
     ap.add_argument("--cache", default=os.path.join(os.environ.get("TMPDIR", "/tmp"), "tidyplan-bench-explore.json"))
     ap.add_argument("--speed", action="store_true", help="simulations / s of the path-sight modes, then exit")
+    ap.add_argument("--table", action="store_true", help="the held-out table: frontier, tour, pomcp, pomdppy (--first defaults to 50)")
+    ap.add_argument("--row", action="append", default=None, help="with --table: a row NAME:BUDGET (repeatable; default: "
+                                                                  + ", ".join(TABLE_ROWS) + ")")
     args = ap.parse_args()
     if args.speed:
         speed()
+        return
+    if args.table:
+        first = args.first or 50
+        scs = load_instances(SCENARIO, episodes=first + args.episodes)[first:]
+        table(scs, np.array(reference(scs, Path(args.cache))), args.row or list(TABLE_ROWS))
         return
     scs = load_instances(SCENARIO, episodes=args.first + args.episodes)[args.first:]
     ref = np.array(reference(scs, Path(args.cache)))
