@@ -94,3 +94,31 @@ def test_the_first_decision_follows_a_macro_the_view_allows(layouts):
     ctl = make_planner("pomdppy").observing_controller(map_world(sc), sc.observe, Budget(iterations=40))
     a = ctl.act(Judge(world, sc.observe).view(0))
     assert 0 <= a < PICK0 + world.n_objects and ctl.kind in ("job", "look", "tidy", "explore", "carry")
+
+
+def test_the_peer_step_marks_the_look_sight_and_reveals_the_particle_objects_there(layouts):
+    from tidyplan.planners.pomcp.controller import ParticleSet
+    from tidyplan.planners.pomcp.model import macro_transition
+
+    sc = layouts[0]
+    world = World.from_scenario(sc)
+    ctl = make_planner("pomcp").observing_controller(map_world(sc), sc.observe, Budget(iterations=10))
+    view = Judge(world, sc.observe).view(0)
+    M, rep, *_ = ctl._decision(view, ctl.base._wanted(view))
+    ps = ParticleSet(ctl._set_pool, M.u, float(M.p_toss), M.n_rec, ctl.rng, 3)
+    ps.grow(3)
+    M = ps.into(M)
+    looked = 0
+    for k in range(3):
+        for b in np.flatnonzero(rep >= 0):
+            seen, st, found = np.empty_like(M.root_seen), np.empty_like(M.st0), np.zeros(M.u, np.int64)
+            cost, cell, n_found, base = macro_transition(M, k, M.root_cell, M.root_seen, M.st0, np.zeros(M.u, np.int64), 0,
+                                                         M.n + b, seen, st, found)
+            expect = M.root_seen.copy()
+            expect[ctl.base.table.cells(int(rep[b]))] = True
+            assert cell == rep[b] and (seen == expect).all() and cost > 0
+            hit = {i for i in range(M.u) if expect[M.pcell[k, i]] and not M.root_seen[M.pcell[k, i]]}
+            assert set(found[:n_found].tolist()) == hit          # every particle object in the new sight, once
+            assert (st[M.nk:M.nk + n_found] == 1).all()         # ... is now a job on the floor
+            looked += 1
+    assert looked >= 3
