@@ -134,7 +134,8 @@ def timed_episode(name: str, budget, sc) -> tuple[float, int, float, float]:
 def table(scs: list, ref: np.ndarray, rows: list[str]) -> None:
     """Print the held-out table (see the module docstring): per row mean t_total, the paired
     difference to frontier with its 95% CI, the mean regret, the share of frontier's gap to
-    ``po_bound_of`` closed (blank until it is wired in) and decisions / s (wall, CPU)."""
+    ``po_bound_of`` closed (blank until it is wired in) and decisions / s (wall, CPU); then, per
+    budget that two planners ran at, their paired difference."""
     from tidyplan.study.warmup import warm_up
 
     warm_up(sorted({r.split(":")[0] for r in rows}))  # kernels compiled or loaded before anything is timed
@@ -143,10 +144,12 @@ def table(scs: list, ref: np.ndarray, rows: list[str]) -> None:
           f"clairvoyant {ref[:, 1].mean():.1f} s")
     print("| planner | budget / decision | mean t_total s | paired Δ vs frontier | mean regret | share of gap closed | decisions / s (wall) | decisions / CPU s |")
     print("|---|---|---|---|---|---|---|---|")
+    totals: dict = {}
     for row in rows:
         name, _, text = row.partition(":")
         budget = parse_budget(text) if text else None
         res = np.array([timed_episode(name, budget, sc) for sc in scs])
+        totals.setdefault(text, []).append((name, res[:, 0]))
         d = res[:, 0] - ref[:, 0]
         ci = 1.96 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
         share = ""
@@ -156,6 +159,11 @@ def table(scs: list, ref: np.ndarray, rows: list[str]) -> None:
         print(f"| {name} | {text or 'default'} | {res[:, 0].mean():.1f} | {d.mean():+.1f} ±{ci:.1f} ({d.mean() / ref[:, 0].mean():+.1%}) | "
               f"{np.mean(res[:, 0] / ref[:, 1] - 1):.1%} | {share} | {res[:, 1].sum() / res[:, 2].sum():.1f} | "
               f"{res[:, 1].sum() / max(res[:, 3].sum(), 1e-9):.1f} |", flush=True)
+    for text, runs in totals.items():
+        for (a, ta), (b, tb) in zip(runs, runs[1:]):
+            d = ta - tb
+            ci = 1.96 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+            print(f"{a} - {b} at {text or 'default'}: paired {d.mean():+.1f} ±{ci:.1f} s", flush=True)
 
 
 def main() -> None:
