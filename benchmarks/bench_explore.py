@@ -16,6 +16,14 @@ on every machine (the machine's load only changes decisions / s).
     python benchmarks/bench_explore.py --small-homes               # the small-home table (issue 23)
     python benchmarks/bench_explore.py --small-homes --homes h1,h2 --max-layouts 0   # those, every layout
 
+``--table``: the held-out table (issue 23): ``frontier``, ``tour``, ``pomcp`` and ``pomdppy`` (pomdp-py's
+POMCP on the same macros, particles and judge) on layouts ``--first`` .. (default 50..149), each
+row a planner at a per-decision budget (``--row NAME:BUDGET``, repeatable; the default rows put
+pomcp and pomdppy at equal simulations and at equal seconds), paired against frontier, with
+decisions per wall second and per CPU second (the machine's load changes the first):
+
+    python benchmarks/bench_explore.py --table --episodes 20     # held-out layouts 50..69
+
 ``--speed``: simulations per second of one first decision (2000 iterations, best of 3, layouts
 0..2) with end-point sight (``path_k`` 0), path sight from the step table (``path_k`` 1), and the
 same path sight marking a full sight per path cell (the walk without the step table).
@@ -27,6 +35,7 @@ import argparse
 import json
 import os
 import time
+from typing import Optional
 from pathlib import Path
 
 import numpy as np
@@ -167,6 +176,67 @@ def small_homes(names: str = "", max_layouts: int = 400, pomcp_layouts: int = 15
                f"{sweep_bound(sc).t_total:.2f}", f"{clair:.2f}" + ("" if exact else f" (n={len(sub)})"),
                f"{len(dp.memo):,}", f"{dp_s:.1f}"]
         print("| " + " | ".join(row) + " |", flush=True)
+#: The held-out table's rows: (planner, per-decision budget; "" = the planner's own default).
+TABLE_ROWS = ("frontier:", "tour:", "pomcp:300it", "pomcp:0.05s", "pomdppy:0.05s", "pomcp:30it", "pomdppy:30it")
+
+
+def po_bound_of(sc) -> tuple[float, Optional[float]]:
+    """(sweep bound, certified clairvoyant bound or None) of layout ``sc``: the two parts of
+    ``po_bound`` (issue 23 item 2; ``tidyplan.study.runner.po_bound`` takes the larger mean)."""
+    from tidyplan.model.po_bound import sweep_bound
+    from tidyplan.study.po_episode import clairvoyant_lower_bound
+
+    return sweep_bound(sc).t_total, clairvoyant_lower_bound(sc)
+
+
+def study_bound(bounds: list) -> float:
+    """``po_bound`` over layouts: the larger of the mean sweep bound and the mean certified
+    clairvoyant bound (the latter only where every layout has one)."""
+    sweep = float(np.mean([b[0] for b in bounds]))
+    if all(b[1] is not None for b in bounds):
+        return max(sweep, float(np.mean([b[1] for b in bounds])))
+    return sweep
+
+
+def timed_episode(name: str, budget, sc) -> tuple[float, int, float, float]:
+    """(t_total, decisions, controller wall s, controller CPU s) of one episode of ``name``."""
+    ctl = make_planner(name).observing_controller(map_world(sc), sc.observe, budget)
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(sc.mc_seed), planner=name)
+    return r.t_total, r.replans, time.perf_counter() - t0, time.process_time() - c0
+
+
+def table(scs: list, ref: np.ndarray, rows: list[str]) -> None:
+    """Print the held-out table (see the module docstring): per row mean t_total, the paired
+    difference to frontier with its 95% CI, the mean regret, the share of frontier's gap to
+    ``study_bound`` closed and decisions / s (wall, CPU); then, per
+    budget that two planners ran at, their paired difference."""
+    from tidyplan.study.warmup import warm_up
+
+    warm_up(sorted({r.split(":")[0] for r in rows}))  # kernels compiled or loaded before anything is timed
+    bound = study_bound([po_bound_of(sc) for sc in scs])
+    print(f"layouts {scs[0].episode}..{scs[-1].episode} ({len(scs)}); frontier {ref[:, 0].mean():.1f} s, "
+          f"clairvoyant {ref[:, 1].mean():.1f} s, po_bound {bound:.1f} s")
+    print("| planner | budget / decision | mean t_total s | paired Δ vs frontier | mean regret | share of gap closed | decisions / s (wall) | decisions / CPU s |")
+    print("|---|---|---|---|---|---|---|---|")
+    totals: dict = {}
+    for row in rows:
+        name, _, text = row.partition(":")
+        budget = parse_budget(text) if text else None
+        res = np.array([timed_episode(name, budget, sc) for sc in scs])
+        totals.setdefault(text, []).append((name, res[:, 0]))
+        d = res[:, 0] - ref[:, 0]
+        ci = 1.96 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+        gap = ref[:, 0].mean() - bound
+        share = f"{(ref[:, 0].mean() - res[:, 0].mean()) / gap:.1%}" if gap > 0 else ""
+        print(f"| {name} | {text or 'default'} | {res[:, 0].mean():.1f} | {d.mean():+.1f} ±{ci:.1f} ({d.mean() / ref[:, 0].mean():+.1%}) | "
+              f"{np.mean(res[:, 0] / ref[:, 1] - 1):.1%} | {share} | {res[:, 1].sum() / res[:, 2].sum():.1f} | "
+              f"{res[:, 1].sum() / max(res[:, 3].sum(), 1e-9):.1f} |", flush=True)
+    for text, runs in totals.items():
+        for (a, ta), (b, tb) in zip(runs, runs[1:]):
+            d = ta - tb
+            ci = 1.96 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+            print(f"{a} - {b} at {text or 'default'}: paired {d.mean():+.1f} ±{ci:.1f} s", flush=True)
 
 
 def main() -> None:
@@ -184,12 +254,20 @@ def main() -> None:
     ap.add_argument("--max-layouts", type=int, default=400,
                     help="--small-homes: layouts per home, else a sample (0: all)")
     ap.add_argument("--pomcp-layouts", type=int, default=150, help="--small-homes: the same for pomcp (0: all)")
+    ap.add_argument("--table", action="store_true", help="the held-out table: frontier, tour, pomcp, pomdppy (--first defaults to 50)")
+    ap.add_argument("--row", action="append", default=None, help="with --table: a row NAME:BUDGET (repeatable; default: "
+                                                                  + ", ".join(TABLE_ROWS) + ")")
     args = ap.parse_args()
     if args.speed:
         speed()
         return
     if args.small_homes:
         small_homes(args.homes, args.max_layouts, args.pomcp_layouts)
+        return
+    if args.table:
+        first = args.first or 50
+        scs = load_instances(SCENARIO, episodes=first + args.episodes)[first:]
+        table(scs, np.array(reference(scs, Path(args.cache))), args.row or list(TABLE_ROWS))
         return
     scs = load_instances(SCENARIO, episodes=args.first + args.episodes)[args.first:]
     ref = np.array(reference(scs, Path(args.cache)))
