@@ -184,7 +184,7 @@ def test_observe_refusal_names_the_planner_once(cmd, write_yaml, monkeypatch, tm
     p = write_yaml(OBSERVE)
     assert main([cmd[0], str(p), "-p", "greedy", *cmd[1:]]) == 2
     line = _one_line_error(capsys, "--planner: planner 'greedy' cannot act under partial observability",
-                           "use one of: coverage, frontier, frontier_ordering, po_vi, pomcp, tour")
+                           "use one of: coverage, frontier, frontier_ordering, po_vi, pomcp, pomdppy, tour")
     assert line.count("'greedy'") == 1
 
 
