@@ -98,7 +98,7 @@ class OrderEvaluator:
     def _plan(self, order, on_floor, start, carried, repair, quick=False, max_work=0):
         w = self.world
         order = np.asarray(order, dtype=np.int64)
-        cost, order, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off = self._run(
+        cost, order, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, walks = self._run(
             order, on_floor, start, carried, True, repair, quick, max_work)
         if cost < 0:
             return -1.0, order, None
@@ -111,7 +111,8 @@ class OrderEvaluator:
                 ends.append(PLACE)
         if not ends:  # nothing to do: no leg to backtrack
             return 0.0, order, []
-        cells, off = backtrack(w.n_cells, w.width, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, len(ends))
+        cells, off = backtrack(w.n_cells, w.width, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, walks,
+                               len(ends))
         st = w.start if start is None else int(start)
         if len(cells) == 0 or cells[0] != st:  # pragma: no cover - a kernel bug
             raise AssertionError("ordering: backtracking did not end at the start cell")

@@ -21,7 +21,13 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from tidyplan.model.paths import dial, flood, make_work, reset  # noqa: F401 (flood: re-exported)
+from tidyplan.model.paths import DX, DY, MOVE_LEN, dial, flood, make_work, octile, reset  # noqa: F401 (flood: re-exported)
+
+#: Cells beyond a target's ports that ``leg_box`` searches around it (its box has half-side reach + this).
+BOX_MARGIN = 2
+#: Relative tolerance of ``leg_box``'s test that its attained costs meet its lower bounds (floating
+#: sums of 1 and sqrt 2 in another order differ by far less; true differences by far more).
+BOX_TOL = 1e-9
 
 
 @nb.njit(cache=True)
@@ -94,6 +100,241 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
                 np.empty(0, dtype=np.int64), touched, np.empty((0, 0), dtype=np.int32), tcell, first)
 
 
+#: Octile-shortest walks ``leg_box`` tries per rim cell (``walk``'s modes).
+SHAPES = 3
+
+
+@nb.njit(cache=True)
+def walk(free, w, a, b, mode, out):
+    """A greedy octile-shortest walk from cell ``a`` to cell ``b``: every step is one of the two
+    moves that keep it octile-shortest (the diagonal and the straight one towards ``b``), the
+    preferred one where it is legal under ``free`` (no corner cutting), else the other (a
+    single object in the way costs no detour). ``mode`` 0 prefers straight moves, 1 diagonal
+    ones, 2 the one that keeps the walk nearest the straight line. Returns the number of cells
+    written to ``out`` (those after ``a``, ``b`` last), or -1 where both moves are blocked."""
+    x = a % w
+    y = a // w
+    bx = b % w
+    by = b // w
+    sx = 1 if bx > x else (-1 if bx < x else 0)
+    sy = 1 if by > y else (-1 if by < y else 0)
+    dx = abs(bx - x)
+    dy = abs(by - y)
+    nd = min(dx, dy)
+    ns = max(dx, dy) - nd
+    tx = sx if dx > dy else 0
+    ty = sy if dy > dx else 0
+    rd = nd
+    rs = ns
+    n = 0
+    while rd + rs > 0:
+        if rd == 0:
+            pref_diag = False
+        elif rs == 0:
+            pref_diag = True
+        elif mode == 0:
+            pref_diag = False
+        elif mode == 1:
+            pref_diag = True
+        else:
+            pref_diag = rd * ns >= rs * nd
+        moved = False
+        for attempt in range(2):
+            diag = pref_diag if attempt == 0 else not pref_diag
+            if (diag and rd == 0) or (not diag and rs == 0):
+                continue
+            mx = sx if diag else tx
+            my = sy if diag else ty
+            c = (y + my) * w + x + mx
+            if not free[c]:
+                continue
+            if diag and (not free[y * w + x + mx] or not free[(y + my) * w + x]):
+                continue
+            x += mx
+            y += my
+            out[n] = c
+            n += 1
+            if diag:
+                rd -= 1
+            else:
+                rs -= 1
+            moved = True
+            break
+        if not moved:
+            return -1
+    return n
+
+
+@nb.njit(cache=True)
+def _box_dijkstra(free, w, x0, y0, bw, bh, val, par, track, done):
+    """Dijkstra inside the box of ``bw`` x ``bh`` cells at (x0, y0) from the costs ``val`` (box
+    indexed, inf where not a seed), in place; with ``track`` each reached cell's parent (a grid cell)
+    goes to ``par``. A box is a few dozen cells: a linear scan beats a heap."""
+    S = bw * bh
+    for i in range(S):
+        done[i] = False
+    while True:
+        bi = -1
+        bv = np.inf
+        for i in range(S):
+            if not done[i] and val[i] < bv:
+                bv = val[i]
+                bi = i
+        if bi < 0:
+            break
+        done[bi] = True
+        bx = bi % bw
+        by = bi // bw
+        c = (y0 + by) * w + x0 + bx
+        for d in range(8):
+            dx = DX[d]
+            dy = DY[d]
+            nx = bx + dx
+            ny = by + dy
+            if nx < 0 or ny < 0 or nx >= bw or ny >= bh:
+                continue
+            j = ny * bw + nx
+            if done[j]:
+                continue
+            t = c + dy * w + dx
+            if not free[t]:
+                continue
+            if dx != 0 and dy != 0:
+                if not free[c + dx] or not free[c + dy * w]:
+                    continue
+            nd = bv + MOVE_LEN[d]
+            if nd < val[j]:
+                val[j] = nd
+                if track:
+                    par[j] = c
+
+
+@nb.njit(cache=True)
+def leg_box(free, w, h, reach, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dist, parent, touched, first,
+            lo_v, up_v, up_p, done, wbuf, record, walks, nw):
+    """``leg`` towards one item decided without a search where it can be: (touched cells, work), or
+    (-1, work) when undecided (the caller then runs ``leg_astar``).
+
+    Every path into the box around the item (half-side reach + ``BOX_MARGIN``) enters it through a
+    cell of its rim. A rim cell's cost is at least the least source cost plus octile distance (a
+    lower bound), and exactly that where an octile-shortest ``walk`` from a source attaining it is
+    legal. Two Dijkstras inside the box, one seeded with the bounds
+    and one with the attained costs (sources inside the box seed both), bound every port's cost
+    from below and from above by a real path; where they meet at every port (with ``first``: at the
+    cheapest port) the attained costs are the exact ones. Sparse clutter on a large open floor
+    leaves most legs decided this way, for a few hundred cell reads instead of an A* band.
+    Recorded like ``leg_astar`` (``touched``, ``dist``, ``parent``; ``reset`` afterwards); with
+    ``record`` the walk of each rim seed a port's path starts from is appended to ``walks`` at
+    ``nw`` as [source, length, cells] and the seed's parent is ``-3 - offset`` (``backtrack`` walks
+    it back). Returns (touched or -1, work, walks, nw)."""
+    R = reach + BOX_MARGIN
+    tx = tcell % w
+    ty = tcell // w
+    x0 = max(0, tx - R)
+    x1 = min(w - 1, tx + R)
+    y0 = max(0, ty - R)
+    y1 = min(h - 1, ty + R)
+    bw = x1 - x0 + 1
+    bh = y1 - y0 + 1
+    S = bw * bh
+    for i in range(S):
+        lo_v[i] = np.inf
+        up_v[i] = np.inf
+        up_p[i] = -2
+    for k in range(n_src):
+        c = src_c[k]
+        x = c % w
+        y = c // w
+        if x0 <= x <= x1 and y0 <= y <= y1:
+            i = (y - y0) * bw + (x - x0)
+            if src_v[k] < up_v[i]:
+                lo_v[i] = src_v[k]
+                up_v[i] = src_v[k]
+                up_p[i] = -1
+    work = 0
+    for y in range(y0, y1 + 1):
+        for x in range(x0, x1 + 1):
+            if not (x == x0 or x == x1 or y == y0 or y == y1):
+                continue
+            c = y * w + x
+            if not free[c]:
+                continue
+            i = (y - y0) * bw + (x - x0)
+            best = np.inf
+            for k in range(n_src):
+                v = src_v[k] + octile(w, src_c[k], c)
+                if v < best:
+                    best = v
+            if best < lo_v[i]:
+                lo_v[i] = best
+            if up_p[i] == -1:
+                continue
+            tol = BOX_TOL * (1.0 + best)
+            for k in range(n_src):
+                v = src_v[k] + octile(w, src_c[k], c)
+                if v > best + tol:
+                    continue
+                for mode in range(SHAPES):
+                    work += 1 + np.int64(v - src_v[k]) // 8
+                    if walk(free, w, src_c[k], c, mode, wbuf) >= 0:
+                        up_v[i] = v
+                        up_p[i] = -3 - (SHAPES * src_c[k] + mode)
+                        break
+                if up_p[i] != -2:
+                    break
+    _box_dijkstra(free, w, x0, y0, bw, bh, lo_v, up_p, False, done)
+    _box_dijkstra(free, w, x0, y0, bw, bh, up_v, up_p, True, done)
+    work += 2 * S
+    ok = True
+    lo_min = np.inf
+    up_min = np.inf
+    for i in range(n_ports):
+        p = ports[i]
+        j = (p // w - y0) * bw + (p % w - x0)
+        u = up_v[j]
+        lo = lo_v[j]
+        out_v[i] = u
+        lo_min = min(lo_min, lo)
+        up_min = min(up_min, u)
+        if u > lo + BOX_TOL * (1.0 + lo):
+            ok = False
+    if first:
+        ok = up_min <= lo_min + BOX_TOL * (1.0 + lo_min) and up_min < np.inf
+    if not ok:
+        return -1, work, walks, nw
+    if record:  # the walks of the rim seeds that some port's path starts with: [source, length, cells]
+        for i in range(S):
+            done[i] = False  # now: the seed's walk is stored
+        for i in range(n_ports):
+            p = ports[i]
+            j = (p // w - y0) * bw + (p % w - x0)
+            if up_v[j] == np.inf:
+                continue
+            while up_p[j] >= 0:
+                q = up_p[j]
+                j = (q // w - y0) * bw + (q % w - x0)
+            if up_p[j] <= -3 and not done[j]:
+                code = -3 - up_p[j]
+                src = code // SHAPES
+                if nw + 2 + len(wbuf) > len(walks):
+                    walks = _grown(walks, nw + 2 + len(wbuf))
+                walks[nw] = src
+                nk = walk(free, w, src, (y0 + j // bw) * w + x0 + j % bw, code % SHAPES, walks[nw + 2:])
+                walks[nw + 1] = nk
+                up_p[j] = -3 - nw
+                done[j] = True
+                nw += 2 + nk
+    nt = 0
+    for j in range(S):
+        if up_v[j] < np.inf:
+            c = (y0 + j // bw) * w + x0 + j % bw
+            dist[c] = up_v[j]
+            parent[c] = up_p[j]
+            touched[nt] = c
+            nt += 1
+    return nt, work, walks, nw
+
+
 @nb.njit(cache=True)
 def _record(rec_c, rec_p, nrec, touched, parent, nt):
     """Append a leg's touched cells and their parents to the record buffers (grown as needed)."""
@@ -118,7 +359,9 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     """Exact cost (cells of travel) of doing the jobs of ``order`` in turn from robot cell ``start``
     with objects ``on_floor`` blocking (and object ``carried`` in the gripper, placed first).
 
-    Returns (cost, order, rec_cells, rec_parent, leg_off, leg_ports, leg_vals, port_off). Cost is
+    Returns (cost, order, rec_cells, rec_parent, leg_off, leg_ports, leg_vals, port_off, walks, work)
+    (``walks``: ``leg_box``'s recorded walks, for ``backtrack``). Each leg is decided by ``leg_box``
+    where it can be, by ``leg_astar`` elsewhere (the same costs either way). Cost is
     inf when the order cannot be done. With ``repair``, a job that cannot be done when its turn
     comes is postponed: the first later job that can be done takes its place (the returned order
     is the one evaluated; with ``record`` too, the failed attempts' records are dropped). With ``record`` the touched cells of each leg and their parents are kept
@@ -145,6 +388,14 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     mid_v = np.empty(maxp + 1, dtype=np.float64)
     ports = np.empty(maxp, dtype=np.int64)
     vals = np.empty(maxp, dtype=np.float64)
+    box = (2 * (reach + BOX_MARGIN) + 1) ** 2
+    lo_v = np.empty(box)
+    up_v = np.empty(box)
+    up_p = np.empty(box, dtype=np.int64)
+    done = np.empty(box, dtype=np.bool_)
+    wbuf = np.empty(max(w, h) + 1, dtype=np.int64)
+    walks = np.empty(1024 if record else 1, dtype=np.int64)
+    nw = 0
     src_c[0] = start
     src_v[0] = 0.0
     n_src = 1
@@ -187,12 +438,16 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                 sv = src_v if part == 0 else mid_v
                 ns = n_src if part == 0 else n_mid
                 n_ports = ports_of(free, comp, w, h, reach, tcell, ports)
+                nt = 0
                 if n_ports > 0:
-                    nt = leg_astar(free, w, h, sc, sv, ns, ports, n_ports, tcell, vals, dist, settled, is_port,
-                                   parent, touched, quick)
-                else:
-                    nt = 0
-                work += nt
+                    nt, bwork, walks, nw = leg_box(free, w, h, reach, sc, sv, ns, ports, n_ports, tcell, vals, dist,
+                                                   parent, touched, quick, lo_v, up_v, up_p, done, wbuf, record,
+                                                   walks, nw)
+                    work += bwork
+                    if nt < 0:
+                        nt = leg_astar(free, w, h, sc, sv, ns, ports, n_ports, tcell, vals, dist, settled, is_port,
+                                       parent, touched, quick)
+                        work += nt
                 n_mid = 0
                 for i in range(n_ports):
                     if vals[i] < np.inf:
@@ -211,7 +466,7 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                 reset(dist, settled, parent, lastb, touched, nt)
                 if max_work > 0 and work > max_work:
                     return (-1.0, order, rec_c[:0], rec_p[:0], leg_off[:1], leg_ports[:0], leg_vals[:0],
-                            port_off[:1], work)
+                            port_off[:1], walks[:0], work)
                 if n_mid == 0:
                     break
                 if q >= 0 and part == 0:
@@ -232,7 +487,7 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                 nrec, nleg, npv = s_nrec, s_nleg, s_npv
                 if not repair or q < 0 or q + 1 >= n_jobs:
                     return (np.inf, order, rec_c[:nrec], rec_p[:nrec], leg_off[: nleg + 1], leg_ports[:npv],
-                            leg_vals[:npv], port_off[: nleg + 1], work)
+                            leg_vals[:npv], port_off[: nleg + 1], walks[:nw], work)
                 q += 1
         step += 1
     best = np.inf
@@ -240,11 +495,19 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
         if src_v[i] < best:
             best = src_v[i]
     return (best, order, rec_c[:nrec], rec_p[:nrec], leg_off[: nleg + 1], leg_ports[:npv], leg_vals[:npv],
-            port_off[: nleg + 1], work)
+            port_off[: nleg + 1], walks[:nw], work)
 
 
 @nb.njit(cache=True)
-def backtrack(C, w, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, n_legs):
+def _grown(a, need):
+    """``a`` copied into an array of at least ``need`` (and twice its) elements."""
+    b = np.empty(max(need, 2 * len(a)), dtype=a.dtype)
+    b[: len(a)] = a
+    return b
+
+
+@nb.njit(cache=True)
+def backtrack(C, w, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, walks, n_legs):
     """Cells driven by the recorded plan, leg by leg: returns (cells, cell_off), leg ``k`` being
     ``cells[cell_off[k]:cell_off[k+1]]`` from its source cell to its end cell."""
     a = port_off[n_legs - 1]
@@ -266,11 +529,26 @@ def backtrack(C, w, rec_c, rec_p, leg_off, leg_ports, leg_vals, port_off, n_legs
         m = 0
         c = cell
         while True:
+            if n + m + 1 > len(out):
+                out = _grown(out, n + m + 1)
             out[n + m] = c
             m += 1
-            if par[c] < 0:
-                break
-            c = par[c]
+            p = par[c]
+            if p >= 0:
+                c = p
+                continue
+            if p <= -3:  # a rim seed of ``leg_box``: its recorded walk from its source, walked back
+                o = -3 - p
+                nk = walks[o + 1]
+                if n + m + nk > len(out):
+                    out = _grown(out, n + m + nk)
+                for i in range(o + nk, o + 1, -1):  # the walk's cells before this one, then its source
+                    out[n + m] = walks[i]
+                    m += 1
+                c = walks[o]
+                out[n + m] = c
+                m += 1
+            break
         # reverse this leg in place
         for i in range(m // 2):
             out[n + i], out[n + m - 1 - i] = out[n + m - 1 - i], out[n + i]
