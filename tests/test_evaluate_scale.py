@@ -43,3 +43,119 @@ def test_costs_equal_full_dijkstra_legs_and_plans_replay(seed):
         res = tp.simulate(world, actions)
         assert res.valid
         assert res.t_total == pytest.approx(travel * world.s_per_cell + world.t_handling, rel=1e-12, abs=1e-6)
+
+
+# ----------------------------------------------------------------------------- greedy's plan is the floor
+def _cluttered(seed: int, size: int, n_obj: int) -> tp.World:
+    """tests/test_ordering.py's cluttered floor (60 furniture cells drawn at random)."""
+    rng = np.random.default_rng(seed)
+    obstacles = tuple((int(x), int(y)) for x, y in zip(rng.integers(0, size, 60), rng.integers(0, size, 60)))
+    data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "bin"],
+            "obstacles": [list(c) for c in sorted(set(obstacles))],
+            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": seed, "episodes": 1}}
+    (sc,) = tp.scenario_instances(tp.parse_scenario(data))
+    return tp.World.from_scenario(sc)
+
+
+@pytest.mark.parametrize("seed,size,n_obj", [(7, 40, 25), (35, 30, 14)])
+def test_ordering_never_returns_worse_than_greedy(seed, size, n_obj):
+    """Floors where one LNS iteration ends worse than greedy (before greedy's plan was the floor,
+    ordering returned 2253.65 s against greedy's 2247.81 on the first, 1229.71 against 1195.36 on
+    the second)."""
+    world = _cluttered(seed, size, n_obj)
+    mdp = tp.CleanupMDP(world)
+    greedy = tp.simulate(world, tp.make_planner("greedy").plan(mdp).actions).t_total
+    plan = tp.make_planner("ordering", exact_max_s=0.0, polish_evals=0, lower_bound=False).plan(
+        mdp, tp.Budget(iterations=1))
+    res = tp.simulate(world, plan.actions)
+    assert res.t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
+    assert res.t_total <= greedy + 1e-6
+    floor = plan.stats["greedy_floor"]
+    assert floor["won"] and plan.stats["plan"] == "greedy"
+    assert floor["t_total"] == pytest.approx(greedy, abs=1e-6)
+
+
+# ----------------------------------------------------------------------------- the budget contract at scale
+class FakeClock:
+    """A clock that advances ``step`` seconds on every read (as in tests/test_ordering_budget.py)."""
+
+    def __init__(self, step: float):
+        self.t = 0.0
+        self.step = step
+
+    def __call__(self) -> float:
+        self.t += self.step
+        return self.t
+
+
+def _scale_floor(size: int, n_obj: int) -> tp.World:
+    """benchmarks/bench_scale.py's floor: three wall segments, four receptacles, half the objects tossed."""
+    q = size // 4
+    walls = [[q, q, 3 * q, q], [q, 2 * q, q, 3 * q], [2 * q, 3 * q, 3 * q, 3 * q]]
+    data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
+            "obstacles": [{"rect": w} for w in walls],
+            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": 1, "episodes": 1}}
+    (sc,) = tp.scenario_instances(tp.parse_scenario(data))
+    return tp.World.from_scenario(sc)
+
+
+def _contract(world, name: str, seconds: float, step: float) -> None:
+    """``name`` under a fake-clock budget: used seconds within ``s + grace``, the plan replays to its
+    stats, and it is no worse than greedy's plan."""
+    from tidyplan.budget import grace_seconds
+
+    mdp = tp.CleanupMDP(world)
+    plan = tp.make_planner(name).plan(mdp, tp.Budget(seconds=seconds, clock=FakeClock(step)))
+    res = tp.simulate(world, plan.actions)
+    assert res.t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
+    assert plan.stats["budget"]["used_s"] <= seconds + grace_seconds(seconds)
+    assert "greedy_floor" in plan.stats, plan.stats["budget"]["cut"]
+    greedy = tp.simulate(world, tp.make_planner("greedy").plan(mdp).actions).t_total
+    assert res.t_total <= greedy + 1e-6
+
+
+@pytest.mark.parametrize("name", ["ordering", "lkh", "ortools"])
+def test_budget_contract_and_greedy_floor_on_the_large_floor_path(name, monkeypatch):
+    """The large-floor path (a fallback plan first, greedy's plan, the model if it fits) on a small floor."""
+    pytest.importorskip({"lkh": "elkai", "ortools": "ortools"}.get(name, "numpy"))
+    import tidyplan.search.budgeted as budgeted
+
+    monkeypatch.setattr(budgeted, "FALLBACK_WORK", 0.0)
+    _contract(_scale_floor(80, 30), name, 2.0, 0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ordering", "lkh", "ortools"])
+def test_budget_contract_and_greedy_floor_on_a_300x300_floor(name):
+    pytest.importorskip({"lkh": "elkai", "ortools": "ortools"}.get(name, "numpy"))
+    _contract(_scale_floor(300, 300), name, 2.0, 0.05)
+
+
+# ----------------------------------------------------------------------------- resumed evaluations
+@pytest.mark.parametrize("seed", range(3))
+def test_a_resumed_evaluation_equals_a_fresh_one(seed):
+    """Random moves (relocate, swap, reverse a window) on a random order: ``cost`` resumes at the
+    first changed position and equals a fresh evaluator's full evaluation of the same order."""
+    world = _floor(10 + seed, size=36, n_obj=14)
+    ev = OrderEvaluator(world)
+    rng = np.random.default_rng(seed)
+    order = [int(j) for j in rng.permutation(world.n_objects)]
+    n = len(order)
+    resumed = 0
+    for _ in range(25):
+        a, b = sorted(int(v) for v in rng.choice(n, 2, replace=False))
+        kind = rng.integers(3)
+        cand = list(order)
+        if kind == 0:
+            cand.insert(b, cand.pop(a))
+        elif kind == 1:
+            cand[a], cand[b] = cand[b], cand[a]
+        else:
+            cand[a: b + 1] = cand[a: b + 1][::-1]
+        c = ev.cost(cand)
+        fresh = OrderEvaluator(world).cost(cand)
+        assert (np.isinf(c) and np.isinf(fresh)) or c == pytest.approx(fresh, rel=1e-12, abs=1e-9)
+        resumed += ev.resumed_at > 0
+        if np.isfinite(c) and rng.random() < 0.5:
+            order = cand
+    assert resumed > 10  # the prefix was reused on most moves

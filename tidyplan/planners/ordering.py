@@ -16,8 +16,9 @@ a cheap fallback plan comes first on large floors (a geometric order, planned wi
 static port model is built only while it fits its share of the budget (else the search runs on
 octile distances), the search keeps a reserve for the final exact evaluation and the bound's
 second stage, and whatever was skipped is named in ``stats["budget"]["cut"]``. Every plan is the
-backtracked plan of its order; its replayed ``t_total`` equals ``stats["t_total"]``. See
-docs/ordering.md.
+backtracked plan of its order, or greedy's own plan where that is better (greedy's plan, where it
+fits its share of the budget, is the floor of the search: ``stats["greedy_floor"]``); its replayed
+``t_total`` equals ``stats["t_total"]``. See docs/ordering.md.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
 from tidyplan.search.lns import SearchState, neighbours, run_lns
-from tidyplan.search.budgeted import fallback, memory_estimate, try_plan
+from tidyplan.search.budgeted import fallback, floored, greedy_floor, memory_estimate, try_plan
 from tidyplan.search.budgeted import model as build_model
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
@@ -157,7 +158,7 @@ class OrderingPlanner(Planner):
         else:
             if dp_est <= self.exact_max_s:
                 meter.cut("exact DP (its estimate exceeds half the seconds budget)")
-            order, actions, lb = self._search(world, ev, meter, stats)
+            order, actions, lb = self._search(mdp, ev, meter, stats)
         if actions is None:
             travel, actions = ev.plan(order)
         else:
@@ -178,14 +179,17 @@ class OrderingPlanner(Planner):
         return Plan(np.asarray(actions, dtype=np.int64), planner=self.name, optimal=optimal, stats=stats)
 
     # -- many jobs --------------------------------------------------------------------------------
-    def _search(self, world, ev: OrderEvaluator, meter, stats: dict):
-        """(order, its actions, lower bound or None) of the LNS; stats["_travel"] = its travel."""
+    def _search(self, mdp: CleanupMDP, ev: OrderEvaluator, meter, stats: dict):
+        """(order, its actions, lower bound or None) of the LNS, or greedy's plan where that is
+        better; stats["_travel"] = its travel."""
+        world = mdp.world
         clock = meter.clock
         timed = meter.deadline is not None
         n = world.n_objects
         # 1. on a large floor, a plan in hand first (a geometric order planned with quick legs);
         # 2. the static port model, while it fits its share of the budget (else octile distances)
         inc, rate, reserve = fallback(world, ev, meter, stats)
+        floor = greedy_floor(mdp, meter, stats)  # 3. greedy's plan: none returned is worse
         model, ports = build_model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
         sm = model if ports else None
         if sm is not None:
@@ -219,7 +223,7 @@ class OrderingPlanner(Planner):
                     seen_best = state.best_cost
                     inc, _ = self._better(ev, state.best, inc, meter, stop, polish, rate)
 
-        # 3. the incumbent, exactly evaluated: at once on a floor without a fallback (it prices
+        # 4. the incumbent, exactly evaluated: at once on a floor without a fallback (it prices
         #    the reserve); on a large floor after a first slice of search, and only if it fits
         seen_best = state.best_cost
         t_search = clock()
@@ -235,11 +239,12 @@ class OrderingPlanner(Planner):
             search(0.6 * meter.remaining())
             t = clock()
             searched = t - t_search
-            if meter.remaining() > 3 * reserve:
+            t_eval = 0.0
+            if meter.deadline - t > 3 * reserve:  # (t: no second clock read for the test)
                 cand, aborted = self._better(ev, state.best, inc, meter, reserve, False, rate)
+                t_eval = clock() - t
             else:
                 aborted = True  # not even worth trying
-            t_eval = clock() - t
             if aborted:
                 meter.cut("exact evaluation (too slow for the budget on this floor): quick legs instead")
             else:
@@ -249,7 +254,7 @@ class OrderingPlanner(Planner):
         if exact_ok:
             reserve = 1.4 * t_eval + 0.01  # the final plan: one more evaluation, with records
         stats["exact_eval_s"] = t_eval
-        # 4. the bound's first stage, before the rest of the search (so its setup always fits)
+        # 5. the bound's first stage, before the rest of the search (so its setup always fits)
         bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, searched, stats)
         search(reserve + bound.keep)
         stats["search_s"] = clock() - t_search - bound.seconds
@@ -265,9 +270,9 @@ class OrderingPlanner(Planner):
                     meter.cut("exact evaluation of the search's last best order: quick legs instead")
                     inc, _ = self._better(ev, state.best, inc, meter, 0.0, False, rate, quick=True, slack=slack)
 
-        # 5. the final plan (polishing stops where the bound's second stage begins)
+        # 6. the final plan (polishing stops where the bound's second stage begins)
         final(bound.keep)
-        # 6. the bound's second stage: the rest of the port LP, branch-and-bound; then, if that left
+        # 7. the bound's second stage: the rest of the port LP, branch-and-bound; then, if that left
         #    time and proved nothing, more search and its final plan
         inc, lb = self._bound_last(bound, sm, ev, inc, meter, reserve, rate, exact_ok, stats)
         if timed and exact_ok and n >= 2 and meter.remaining() > 3 * reserve + 0.01 and \
@@ -276,6 +281,7 @@ class OrderingPlanner(Planner):
             search(reserve)
             final(0.0)
             stats["search_after_bound_s"] = clock() - t
+        inc = floored(inc, floor, stats)
         stats["plan"] = inc[3]
         stats.update(method="lns", iterations=state.iterations, surrogate_best=state.best_cost, polish=polish)
         stats["_travel"] = inc[0]

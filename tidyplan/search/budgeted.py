@@ -10,6 +10,9 @@ on the budget's meter (its clock is injectable) from what was measured on this f
   meter's clock, so a test's fake clock drives the sizing too);
 * ``model``: the static port model if it fits its share of the budget (and ``max_memory``), else
   octile distances (``static.octile_model``), the cut named in ``stats["budget"]``;
+* ``greedy_floor``: the SPEC baseline's own plan (``search.baseline``), where it fits its share of
+  the time left (sized from the fallback's measured seconds): the floor no plan returned is worse
+  than (``floored``);
 * ``try_plan``: the exact plan of an order if it beats the plan in hand, given up (the plan in hand
   kept) once it has touched as many cells as the time left allows at the measured speed.
 """
@@ -21,6 +24,9 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.budget import grace_seconds
+from tidyplan.errors import TidyplanError
+from tidyplan.model.paths import SQRT2
+from tidyplan.search.baseline import baseline_actions
 from tidyplan.search.construct import farthest_first, insertion
 from tidyplan.search.evaluate import OrderEvaluator
 from tidyplan.search.bounds.static import StaticModel, build_static, max_ports, octile_model, static_bytes
@@ -39,8 +45,61 @@ FALLBACK_FULL_S = 0.4
 #: per leg, a larger working set): the share of the measured speed a bound counts on.
 EXACT_SPEED = 0.5
 
+#: Greedy's seconds per second of the quick fallback plan on the same floor (measured 1.0-2.2 on
+#: the issue's floors, 300x300/300 to 1000x1000/40, loaded 2-core machine), with a margin.
+GREEDY_PER_QUICK = 2.5
+#: Without a fallback (a small floor): greedy's seconds per cell x job (measured 2e-8 on
+#: 300x300/300 on the loaded machine; greedy grows slower than that, so smaller floors are safe).
+GREEDY_S_PER_WORK = 3e-8
+#: Largest share of the time left that greedy's plan may take.
+GREEDY_SHARE = 0.5
+
 #: A plan in hand: (travel cells, order, primitive actions, how it was planned).
 PlanInHand = tuple
+
+
+def travel_cells(actions) -> float:
+    """Cells of travel of a plan's moves, as the simulator sums them (straight 1, diagonal sqrt 2)."""
+    a = np.asarray(actions, dtype=np.int64)
+    moves = a[a < 8]
+    diag = int(np.count_nonzero(moves % 2 == 1))
+    return float((len(moves) - diag) + diag * SQRT2)
+
+
+def greedy_floor(mdp, meter, stats: dict) -> Optional[PlanInHand]:
+    """Greedy's plan (the SPEC baseline from the start) as a plan in hand, or None where it would
+    not fit ``GREEDY_SHARE`` of the time left: estimated from the fallback's seconds on this floor
+    (``stats["fallback_s"]``), else from the floor's cells x jobs. ``stats["greedy_floor"]`` says
+    what it cost and its t_total (``floored`` adds whether it was returned)."""
+    world = mdp.world
+    if world.n_objects == 0:
+        return None
+    if meter.deadline is not None:  # one clock read before (a fake clock's step is a cost too)
+        t_quick = stats.get("fallback_s", 0.0)
+        est = GREEDY_PER_QUICK * t_quick if t_quick > 0 else GREEDY_S_PER_WORK * world.n_cells * world.n_objects
+        left = meter.remaining()
+        if est > GREEDY_SHARE * left:
+            meter.cut("greedy's plan as the floor (would not fit its share of the budget)")
+            return None
+        t = meter.deadline - left
+    else:
+        t = meter.clock()
+    try:
+        actions, order = baseline_actions(mdp)
+    except TidyplanError:  # pragma: no cover - an infeasible floor: the planner itself says so later
+        return None
+    travel = travel_cells(actions)
+    stats["greedy_floor"] = {"t_total": travel * world.s_per_cell + world.t_handling, "s": meter.clock() - t}
+    return travel, np.asarray(order, dtype=np.int64), actions, "greedy"
+
+
+def floored(plan: PlanInHand, floor: Optional[PlanInHand], stats: dict) -> PlanInHand:
+    """``plan``, or greedy's plan ``floor`` where that is better (``stats["greedy_floor"]["won"]``)."""
+    if floor is None:
+        return plan
+    won = floor[0] < plan[0] - 1e-9
+    stats["greedy_floor"]["won"] = won
+    return floor if won else plan
 
 
 def memory_estimate(world) -> tuple[int, int]:
@@ -156,7 +215,8 @@ def peer_plan(name: str, mdp, meter, k_near: int, max_memory: float, solve) -> t
     Refuses a floor whose exact evaluation alone exceeds ``max_memory``; then a plan in hand
     (``fallback``), a model that fits (``model``), the model's nearest-neighbour order exactly
     evaluated (``first_exact``), ``solve(sm, base, reserve, stats) -> order`` (with at least two
-    jobs; it keeps to ``meter`` itself), and the final plan (``final``)."""
+    jobs; it keeps to ``meter`` itself), and the final plan (``final``), or greedy's where that is
+    better (``greedy_floor``, ``floored``)."""
     from tidyplan.errors import PlannerRefusedError, TidyplanError
     from tidyplan.search.construct import nearest
     from tidyplan.search.evaluate import evaluator_for
@@ -170,11 +230,16 @@ def peer_plan(name: str, mdp, meter, k_near: int, max_memory: float, solve) -> t
     ev = evaluator_for(mdp)
     stats: dict = {"memory_estimate": floor_b + model_b}
     inc, rate, reserve = fallback(world, ev, meter, stats)
+    floor = greedy_floor(mdp, meter, stats)
     sm, _ = model(world, ev, meter, stats, k_near, reserve, rate, max_memory)
     base = [int(j) for j in nearest(*sm.arrays)] if world.n_objects else []
     inc, exact_ok, reserve, rate = first_exact(ev, base, inc, meter, reserve, rate, stats)
     order = solve(sm, base, reserve, stats) if world.n_objects >= 2 else base
-    travel, order, actions = final(ev, order, inc, meter, rate, exact_ok, stats)[:3]
+    plan = floored(final(ev, order, inc, meter, rate, exact_ok, stats), floor, stats)
+    travel, order, actions = plan[:3]
+    if plan is floor:
+        stats["plan"] = "greedy"
+
     if actions is None or not np.isfinite(travel):  # pragma: no cover - a bug, not an instance
         raise TidyplanError(f"{name}: the repaired order cannot be executed")
     stats.update(order=[int(j) for j in order], t_total=travel * world.s_per_cell + world.t_handling,

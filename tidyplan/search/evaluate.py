@@ -37,6 +37,8 @@ class OrderEvaluator:
         self.all_on_floor = np.ones(w.n_objects, dtype=np.bool_)
         self.n_evals = 0
         self.last_work = 0  # cells the last evaluation's legs touched (a measure of its speed)
+        self.resumed_at = 0  # the position the last ``cost`` from the initial state resumed at
+        self._last = None  # (order, sources before each position) of the last finite such ``cost``
 
     # -- costs ------------------------------------------------------------------------------------
     def _run(self, order, on_floor, start, carried, record, repair, quick=False, max_work=0):
@@ -50,9 +52,47 @@ class OrderEvaluator:
     def cost(self, order: Sequence[int], *, on_floor: Optional[np.ndarray] = None, start: Optional[int] = None,
              carried: int = -1, max_work: int = 0) -> float:
         """Travel (cells) of the cheapest plan doing ``order``; inf if the order cannot be done. With
-        ``max_work`` > 0 it gives up after touching that many cells: -1 (a budget's bounded call)."""
+        ``max_work`` > 0 it gives up after touching that many cells: -1 (a budget's bounded call).
+        From the initial state it resumes the last such evaluation where the orders first differ
+        (``resumed``): a change late in the order costs only the legs after it."""
         self.n_evals += 1
+        if on_floor is None and start is None and carried < 0:
+            return self._resumed(np.asarray(order, dtype=np.int64), max_work)
         return float(self._run(order, on_floor, start, carried, False, False, max_work=max_work)[0])
+
+    def _resumed(self, order: np.ndarray, max_work: int) -> float:
+        """``cost`` from the initial state: the legs of the prefix this order shares with the last
+        finite evaluation are not driven again (the floor and the robot's possible cells and costs
+        before the first differing job are those the last evaluation recorded there)."""
+        w = self.world
+        n = len(order)
+        width = (2 * w.reach + 1) ** 2 + 1
+        tr_c = np.empty((n + 1, width), dtype=np.int64)
+        tr_v = np.empty((n + 1, width), dtype=np.float64)
+        tr_n = np.zeros(n + 1, dtype=np.int64)
+        last = self._last
+        p = 0
+        if last is not None:
+            m = min(len(last[0]), n)
+            diff = np.flatnonzero(last[0][:m] != order[:m])
+            p = int(diff[0]) if len(diff) else m
+        if p > 0:
+            tr_c[: p + 1], tr_v[: p + 1], tr_n[: p + 1] = last[1][: p + 1], last[2][: p + 1], last[3][: p + 1]
+            k = int(last[3][p])
+            src_c, src_v = last[1][p, :k].copy(), last[2][p, :k].copy()
+            on_floor = np.ones(w.n_objects, dtype=np.bool_)
+            on_floor[order[:p]] = False
+        else:
+            src_c, src_v = np.array([w.start], dtype=np.int64), np.zeros(1)
+            on_floor = self.all_on_floor
+        res = chain(*self._args, on_floor, np.int64(w.start), np.int64(-1), order[p:].copy(), False, False, False,
+                    np.int64(max_work), src_c, src_v, tr_c[p:], tr_v[p:], tr_n[p:])
+        self.last_work = int(res[-1])
+        self.resumed_at = p
+        cost = float(res[0])
+        if 0 <= cost < math.inf:
+            self._last = (order.copy(), tr_c, tr_v, tr_n)
+        return cost
 
     def repaired(self, order: Sequence[int]) -> tuple[float, np.ndarray]:
         """(travel cells, order) after postponing each job that cannot be done in its turn (the first

@@ -355,7 +355,8 @@ def _record(rec_c, rec_p, nrec, touched, parent, nt):
 
 @nb.njit(cache=True)
 def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
-          on_floor, start, carried, order, record, repair, quick=False, max_work=0):
+          on_floor, start, carried, order, record, repair, quick=False, max_work=0, src0_c=None, src0_v=None,
+          tr_c=None, tr_v=None, tr_n=None):
     """Exact cost (cells of travel) of doing the jobs of ``order`` in turn from robot cell ``start``
     with objects ``on_floor`` blocking (and object ``carried`` in the gripper, placed first).
 
@@ -373,6 +374,12 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     ``work`` (the last value returned) counts the cells the legs touched: the caller's measure of
     speed. With ``max_work`` > 0 the evaluation gives up once that many cells were touched and
     returns cost -1 (a budget's way to bound a call it cannot interrupt).
+
+    Resuming (``OrderEvaluator.cost`` reuses the prefix an order shares with the last one): given
+    ``src0_c``/``src0_v`` the first leg starts from those cells and costs instead of ``start``;
+    given ``tr_c``/``tr_v``/``tr_n`` (rows for positions 0..len(order)) the sources before each job
+    are written there (row ``k``: the robot's possible cells and costs before job ``k``, the last
+    row after the last job).
     """
     C = w * h
     order = order.copy()
@@ -396,9 +403,14 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     wbuf = np.empty(max(w, h) + 1, dtype=np.int64)
     walks = np.empty(1024 if record else 1, dtype=np.int64)
     nw = 0
-    src_c[0] = start
-    src_v[0] = 0.0
-    n_src = 1
+    if src0_c is not None:
+        n_src = len(src0_c)
+        src_c[:n_src] = src0_c
+        src_v[:n_src] = src0_v
+    else:
+        src_c[0] = start
+        src_v[0] = 0.0
+        n_src = 1
     n_jobs = len(order)
     n_legs = n_jobs + 1
     for j in order:
@@ -416,6 +428,10 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     work = 0
     step = -1 if carried >= 0 else 0
     while step < n_jobs:
+        if tr_n is not None and step >= 0:
+            tr_n[step] = n_src
+            tr_c[step, :n_src] = src_c[:n_src]
+            tr_v[step, :n_src] = src_v[:n_src]
         q = step
         ok = False
         while not ok:
@@ -490,6 +506,10 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                             leg_vals[:npv], port_off[: nleg + 1], walks[:nw], work)
                 q += 1
         step += 1
+    if tr_n is not None:
+        tr_n[n_jobs] = n_src
+        tr_c[n_jobs, :n_src] = src_c[:n_src]
+        tr_v[n_jobs, :n_src] = src_v[:n_src]
     best = np.inf
     for i in range(n_src):
         if src_v[i] < best:
