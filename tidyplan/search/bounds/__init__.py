@@ -6,6 +6,8 @@
 * ``relaxations``: certified lower bounds on the travel left: assignment, arborescence and
   incoming arcs over the static job matrix (``lower_bound_cells``, ``job_matrix``), and Held-Karp
   over jobs (``relaxed_table``, the exact no-blocking optimum for few jobs).
+* ``lagrangian``: the port Lagrangian (``PortLagrangian``): the assignment bound with potentials on
+  every port node, raised by subgradient ascent, anytime; the port-level bound at a thousand jobs.
 * ``cost_to_go``: rtdp's admissible heuristics (``zero``, ``max_leg``, ``relaxed``) as numba
   tables over static distance fields from the ports, evaluated per state by ``h_eval``.
 
@@ -14,6 +16,8 @@ value is a lower bound of the same quantity on the real floor.
 """
 
 from tidyplan.search.bounds.relaxations import ARBORESCENCE_MAX_JOBS, job_matrix, lower_bound_cells
+from tidyplan.search.bounds.lagrangian import LagrangianResult, PortLagrangian, lagrangian_bound
 from tidyplan.search.bounds.static import StaticModel, build_static, octile_model
 
-__all__ = ["lower_bound_cells", "job_matrix", "ARBORESCENCE_MAX_JOBS", "StaticModel", "build_static", "octile_model"]
+__all__ = ["lower_bound_cells", "job_matrix", "ARBORESCENCE_MAX_JOBS", "PortLagrangian", "LagrangianResult",
+           "lagrangian_bound", "StaticModel", "build_static", "octile_model"]

@@ -1,0 +1,119 @@
+"""The port Lagrangian (search.bounds.lagrangian) never exceeds a proven optimum, for any
+potentials; it starts at the job-level assignment bound, rises, and keeps to its clock."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+import tidyplan as tp
+from conftest import GOLDEN, GOLDEN_FIGURES, golden_ids
+from strategies import feasible, tiny_scenarios
+from tidyplan.search.bounds import lower_bound_cells
+from tidyplan.search.bounds.lagrangian import PortLagrangian, lagrangian_bound
+from tidyplan.search.evaluate import OrderEvaluator
+from tidyplan.search.heldkarp import solve_exact
+from tidyplan.search.port_model import build_static
+from tidyplan.search.surrogate import tour_cost
+
+TOL = 1e-7
+
+
+class FakeClock:
+    """A clock that advances ``step`` seconds on every read."""
+
+    def __init__(self, step: float):
+        self.t = 0.0
+        self.step = step
+
+    def __call__(self) -> float:
+        self.t += self.step
+        return self.t
+
+
+def _setup(world):
+    ev = OrderEvaluator(world)
+    sm = build_static(world, ev.comp)
+    opt, order = solve_exact(world, ev)
+    return sm, opt, order
+
+
+def _ub(sm, order) -> float:
+    return float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
+
+
+@pytest.mark.parametrize("name", golden_ids())
+def test_golden_bound_below_the_proven_optimum(name):
+    (sc,) = tp.load_instances(GOLDEN / name)
+    world = tp.World.from_scenario(sc)
+    sm, opt, order = _setup(world)
+    fig = next(f for f in GOLDEN_FIGURES if f["file"] == name)
+    res = lagrangian_bound(sm, _ub(sm, order), max_iterations=60)
+    assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt)
+    t_lb = res.lower_bound * world.s_per_cell + world.t_handling
+    assert t_lb <= fig["exact_t_total"] + 1e-6  # the project's proven optimum of this floor
+    # it starts at the job-level assignment bound (zero potentials) and never goes below it
+    assert res.lower_bound >= lower_bound_cells(sm)[0] * (1 - 1e-9) - 1e-9
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(tiny_scenarios(max_objects=5, max_obstacles=8, reach=(1, 2)))
+def test_random_bound_below_the_dp_optimum(sc):
+    if not feasible(sc):
+        return
+    world = tp.World.from_scenario(sc)
+    sm, opt, order = _setup(world)
+    res = lagrangian_bound(sm, _ub(sm, order), max_iterations=40)
+    assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt)
+
+
+@pytest.mark.parametrize("name", golden_ids()[:6])
+def test_any_potentials_give_a_valid_bound(name):
+    """The subproblem's value is a bound for *any* potentials: what makes every iterate safe."""
+    (sc,) = tp.load_instances(GOLDEN / name)
+    world = tp.World.from_scenario(sc)
+    sm, opt, order = _setup(world)
+    lag = PortLagrangian(sm, _ub(sm, order))
+    rng = np.random.default_rng(0)
+    for scale in (1.0, 5.0, 50.0):
+        for _ in range(20):
+            lag.phi = rng.normal(0, scale, lag.phi.shape)
+            lag.chi = rng.normal(0, scale, lag.chi.shape)
+            got = lag.value()
+            assert got is not None and got[0] <= opt * (1 + TOL) + TOL
+
+
+def _open_world(size: int, n_obj: int, seed: int) -> tp.World:
+    data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
+            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": seed, "episodes": 1}}
+    (sc,) = tp.scenario_instances(tp.parse_scenario(data))
+    return tp.World.from_scenario(sc)
+
+
+def test_more_iterations_only_raise_it_and_a_resumed_run_is_the_same_run():
+    world = _open_world(40, 24, seed=2)
+    ev = OrderEvaluator(world)
+    sm = build_static(world, ev.comp)
+    ub = 1.1 * lower_bound_cells(sm)[0]
+    values = [lagrangian_bound(sm, ub, max_iterations=k).lower_bound for k in (1, 5, 20, 60)]
+    assert values == sorted(values)
+    assert values[-1] > values[0]  # the potentials close part of the port decoupling here
+    lag = PortLagrangian(sm, ub)
+    lag.run(max_iterations=20)
+    assert lag.run(max_iterations=40).lower_bound == values[-1]
+
+
+def test_the_clock_stops_it_before_an_iteration_that_would_not_fit():
+    world = _open_world(40, 24, seed=3)
+    ev = OrderEvaluator(world)
+    sm = build_static(world, ev.comp)
+    ub = 1.1 * lower_bound_cells(sm)[0]
+    clock = FakeClock(0.01)
+    lag = PortLagrangian(sm, ub, clock=clock)
+    t0 = clock.t
+    res = lag.run(seconds=1.0)
+    assert 1 <= res.iterations and not res.converged
+    # the next iteration (priced by the last) did not fit; an iteration that finds a new best
+    # reads the clock once more than the one it was priced by, and the run reads it once to end
+    assert clock.t - t0 <= 1.0 + 3 * clock.step
+    assert res.seconds <= 1.0 + 2 * clock.step
+    assert all(a <= b for (_, a), (_, b) in zip(res.history, res.history[1:]))

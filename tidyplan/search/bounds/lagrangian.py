@@ -1,0 +1,254 @@
+"""The port Lagrangian: a port-level lower bound that scales to a thousand jobs, anytime.
+
+The job-level assignment bound (``relaxations.lower_bound_cells``) lets a job be entered on one
+port and left from another (a toss job's entry and exit are the same cell; a place job's carry
+starts where it was entered): on large floors that decoupling is most of its gap. The port LP
+(``tidyplan.search.port_bound``) closes it but holds n^2 P^2 arcs and solves an LP per round,
+which stops scaling at a few hundred jobs.
+
+Here the port-level GTSP path (``port_lp``'s model) is relaxed by Lagrange multipliers on *flow
+conservation at every port node* only (the rows that tie a job's entry port to its exit port):
+
+* a toss job j: one potential phi[j, b] per port (in = out at b);
+* a place job j: phi[j, b] at entry port b (in = carry out), chi[j, q] at exit port q of its
+  receptacle (carry in = out).
+
+For any potentials the subproblem keeps every row a plan satisfies at the job level (each job
+entered once and left once, the start left once, the end entered once, each place job carried
+once): a job-level assignment on the cheapest *reduced* arc of each job pair
+(``C[i, j, a, b] - pout[i, a] + pin[j, b]``), plus each place job's cheapest reduced carry. Every
+plan's static travel is unchanged by the potentials (each port it uses is entered and left once),
+so the subproblem's value is a lower bound for *any* potentials: zero potentials give the job-level
+assignment bound, and subgradient ascent (Polyak steps against a known plan's cost) raises it
+towards the port-level assignment LP (no subtour cuts). Each iteration is one jitted pass over the
+model (n^2 P^2) and one SciPy assignment; the best value so far is kept, so the bound is anytime
+and can only rise.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numba as nb
+import numpy as np
+
+from tidyplan.search.bounds.static import StaticModel
+
+#: Relative safety margin subtracted from a bound's float sum.
+SAFETY = 1e-10
+#: The Polyak step's scale starts here and is halved after ``PATIENCE`` iterations without a new best.
+THETA0 = 1.0
+PATIENCE = 5
+#: Below this step scale the ascent has converged as far as it will.
+THETA_MIN = 1e-4
+
+
+@nb.njit(cache=True)
+def reduced_job_costs(obj_np, rec_np, SO, RO, OO, toss, rec, pin, pout, W, A, B):
+    """The assignment matrix of the potentials: W[1 + i, j] the cheapest reduced arc from job i's
+    exit ports to job j's entry ports (A, B: its exit and entry port), W[0, j] from the start,
+    W[1 + i, n] job i to the end (the cheapest -pout), W[0, n] = inf; W[1 + i, i] = inf."""
+    n = SO.shape[0]
+    for j in range(n):
+        best = np.inf
+        bb = 0
+        for b in range(obj_np[j]):
+            v = SO[j, b] + pin[j, b]
+            if v < best:
+                best = v
+                bb = b
+        W[0, j] = best
+        A[0, j] = 0
+        B[0, j] = bb
+    W[0, n] = np.inf
+    for i in range(n):
+        nx = obj_np[i] if toss[i] else rec_np[rec[i]]
+        best = np.inf
+        aa = 0
+        for a in range(nx):
+            if -pout[i, a] < best:
+                best = -pout[i, a]
+                aa = a
+        W[i + 1, n] = best
+        A[i + 1, n] = aa
+        B[i + 1, n] = 0
+        for j in range(n):
+            if j == i:
+                W[i + 1, j] = np.inf
+                continue
+            best = np.inf
+            aa = 0
+            bb = 0
+            for a in range(nx):
+                pa = pout[i, a]
+                for b in range(obj_np[j]):
+                    c = OO[i, j, a, b] if toss[i] else RO[rec[i], j, a, b]
+                    v = c - pa + pin[j, b]
+                    if v < best:
+                        best = v
+                        aa = a
+                        bb = b
+            W[i + 1, j] = best
+            A[i + 1, j] = aa
+            B[i + 1, j] = bb
+
+
+@nb.njit(cache=True)
+def reduced_carries(obj_np, rec_np, RO, toss, rec, pin, pout, cb, cq) -> float:
+    """Sum over place jobs of the cheapest reduced carry ``RO[r, j, q, b] - pin[j, b] + pout[j, q]``
+    (cb, cq: its entry and exit port)."""
+    total = 0.0
+    for j in range(len(obj_np)):
+        if toss[j]:
+            continue
+        r = rec[j]
+        best = np.inf
+        for b in range(obj_np[j]):
+            for q in range(rec_np[r]):
+                v = RO[r, j, q, b] - pin[j, b] + pout[j, q]
+                if v < best:
+                    best = v
+                    cb[j] = b
+                    cq[j] = q
+        total += best
+    return total
+
+
+def _assignment(W: np.ndarray) -> Optional[tuple[float, np.ndarray, np.ndarray]]:
+    """(value, rows, columns) of the least assignment of ``W`` (inf: no arc), None if none is finite."""
+    from scipy.optimize import linear_sum_assignment
+
+    fin = np.isfinite(W)
+    big = 1.0 + 4.0 * float(np.abs(W[fin]).sum()) if fin.any() else 1.0
+    r, c = linear_sum_assignment(np.where(fin, W, big))
+    if not fin[r, c].all():
+        return None
+    return float(W[r, c].sum()), r, c
+
+
+@dataclass
+class LagrangianResult:
+    """The port Lagrangian's best bound so far (cells) and how it got there."""
+
+    lower_bound: float = -math.inf
+    iterations: int = 0
+    seconds: float = 0.0
+    converged: bool = False              # the step scale fell below THETA_MIN, or the subgradient is 0
+    history: list = field(default_factory=list)  # (seconds since the start, best bound) per new best
+
+    @property
+    def method(self) -> str:
+        return f"port Lagrangian ({self.iterations} iterations{', converged' if self.converged else ''})"
+
+
+class PortLagrangian:
+    """Subgradient ascent on the port potentials of ``sm``, resumable: each ``run`` goes on from
+    where the last stopped. ``ub``: a plan's static travel (cells), the Polyak step's target
+    (any value above the bound works; a tighter one steps better), updatable with ``set_ub``."""
+
+    def __init__(self, sm: StaticModel, ub: float, *, clock: Callable[[], float] = time.perf_counter):
+        self.sm = sm
+        self.clock = clock
+        n, P = sm.SO.shape
+        self.n = n
+        self.phi = np.zeros((n, P))   # entry potentials (a toss job's port nodes)
+        self.chi = np.zeros((n, P))   # exit potentials of place jobs
+        self.ub = float(ub)
+        self.theta = THETA0
+        self._stale = 0
+        self._W = np.empty((n + 1, n + 1))
+        self._A = np.zeros((n + 1, n + 1), dtype=np.int64)
+        self._B = np.zeros((n + 1, n + 1), dtype=np.int64)
+        self._cb = np.zeros(n, dtype=np.int64)
+        self._cq = np.zeros(n, dtype=np.int64)
+        self.iter_s = 0.0  # the last iteration's seconds (the next one's price)
+        self.res = LagrangianResult(0.0 if n == 0 else -math.inf, converged=n == 0)
+
+    def set_ub(self, ub: float) -> None:
+        """A better plan's static travel: a tighter Polyak target."""
+        self.ub = min(self.ub, float(ub))
+
+    def value(self) -> Optional[tuple[float, np.ndarray, np.ndarray]]:
+        """(the subproblem's value at the current potentials, rows, columns of its assignment):
+        a lower bound on every plan's static travel, for any potentials."""
+        sm = self.sm
+        toss = np.asarray(sm.toss, dtype=bool)
+        pout = np.where(toss[:, None], self.phi, self.chi)
+        reduced_job_costs(sm.obj_np, sm.rec_np, sm.SO, sm.RO, sm.OO, toss, sm.rec, self.phi, pout,
+                          self._W, self._A, self._B)
+        carry = reduced_carries(sm.obj_np, sm.rec_np, sm.RO, toss, sm.rec, self.phi, pout, self._cb, self._cq)
+        ap = _assignment(self._W)
+        if ap is None or not math.isfinite(carry):
+            return None
+        return ap[0] + carry, ap[1], ap[2]
+
+    def _step(self, value: float, r: np.ndarray, c: np.ndarray) -> bool:
+        """One Polyak subgradient step (in minus out at every port node); False if the subgradient is 0."""
+        n = self.n
+        toss = np.asarray(self.sm.toss, dtype=bool)
+        g_in = np.zeros_like(self.phi)
+        g_out = np.zeros_like(self.chi)
+        into = c < n                                   # arcs into job c at its entry port B
+        np.add.at(g_in, (c[into], self._B[r[into], c[into]]), 1.0)
+        frm = r >= 1                                   # arcs out of job r - 1 at its exit port A
+        i, a = r[frm] - 1, self._A[r[frm], c[frm]]
+        t = toss[i]
+        np.add.at(g_in, (i[t], a[t]), -1.0)            # a toss job's exit port is its entry port
+        np.add.at(g_out, (i[~t], a[~t]), -1.0)
+        place = np.nonzero(~toss)[0]
+        np.add.at(g_in, (place, self._cb[place]), -1.0)  # the carry leaves the entry port...
+        np.add.at(g_out, (place, self._cq[place]), 1.0)  # ...and enters the exit port
+        norm = float((g_in ** 2).sum() + (g_out ** 2).sum())
+        if norm == 0.0:
+            return False
+        gap = max(self.ub - value, 1e-9 * max(1.0, abs(self.ub)))
+        s = self.theta * gap / norm
+        self.phi += s * g_in
+        self.chi += s * g_out
+        return True
+
+    def run(self, seconds: Optional[float] = None, max_iterations: int = 100000) -> LagrangianResult:
+        """More iterations, anytime: (the best bound so far). Stops after ``max_iterations``, once
+        converged, or when the next iteration (priced by the last) would not end within ``seconds``."""
+        res, clock = self.res, self.clock
+        if res.converged:
+            return res
+        t0 = clock()
+        base = res.seconds
+        for _ in range(max_iterations):
+            if seconds is not None and clock() - t0 + self.iter_s > seconds:
+                break
+            t = clock()
+            got = self.value()
+            if got is None:  # pragma: no cover - no finite assignment: the model has an unreachable job
+                res.converged = True
+                break
+            value, r, c = got
+            value -= SAFETY * abs(value)
+            res.iterations += 1
+            if value > res.lower_bound + 1e-9 * max(1.0, abs(value)):
+                res.lower_bound = value
+                res.history.append((base + clock() - t0, value))
+                self._stale = 0
+            else:
+                self._stale += 1
+                if self._stale >= PATIENCE:
+                    self.theta /= 2
+                    self._stale = 0
+            if value >= self.ub or self.theta < THETA_MIN or not self._step(value, r, c):
+                res.converged = True
+            self.iter_s = clock() - t
+            if res.converged:
+                break
+        res.seconds = base + clock() - t0
+        return res
+
+
+def lagrangian_bound(sm: StaticModel, ub: float, seconds: Optional[float] = None, *,
+                     clock: Callable[[], float] = time.perf_counter,
+                     max_iterations: int = 100000) -> LagrangianResult:
+    """The port Lagrangian of ``sm`` run once (``PortLagrangian``): its best bound in cells."""
+    return PortLagrangian(sm, ub, clock=clock).run(seconds, max_iterations)
