@@ -15,11 +15,21 @@ Floors (``benchmarks/_instances.py``, half toss, 4 receptacles): 50x50/15, 100x1
 at its default 2 s on 60x60/20, 100x100/40 and 200x200/150 (3 seeds): the certified gap, the plan
 against ``greedy``, ``plan_s``, whether the budget held (``used_s`` <= 2 s + grace) and the cuts.
 
+``--scale`` prints instead the certified gaps at scale (issue 20, item 4): ``ordering`` on the issue's
+floors (``bench_scale.floor_data``: 300x300/300, 500x500/500, 400x400/1000, 1000x1000/40 and
+1000x1000/1000 at 0.05 m) at 2, 10 and 60 s (``--seconds``): t_total, the bound, the certified gap,
+how the bound was reached, plan and CPU seconds, whether the budget held, and the 1-minute load.
+``--static`` adds, per floor, the bound on a static port model built without a budget (its build
+seconds shown), against the best static tour of ``--lns`` LNS iterations on it: the assignment bound,
+then the port Lagrangian after each of ``--seconds`` (what the bound gives once the model fits).
+
 Every t_total is the simulator's replay; the JIT (and highspy / SciPy) are warmed up first.
 
     python benchmarks/bench_bounds.py                    # full: about 30-40 minutes
     python benchmarks/bench_bounds.py --quick            # 1 seed, LP 5 s, prove 20 s
     python benchmarks/bench_bounds.py --defaults         # the default-budget table: about 1 minute
+    python benchmarks/bench_bounds.py --scale --floors 500/500,400/1000 --seconds 2 10
+    python benchmarks/bench_bounds.py --scale --static --floors 500/500  # + the bound on a full model
 """
 
 from __future__ import annotations
@@ -76,6 +86,65 @@ def defaults_table(seeds: int) -> None:
                   f"{'y' if rep['within'] else 'n':>4}  {'; '.join(rep['cut']) or '-'}", flush=True)
 
 
+def scale_table(floors: list[str], seconds: list[float]) -> None:
+    """``ordering`` at each budget on the issue-20 floors: certified gap, bound method, budget held."""
+    from bench_scale import floor_data
+
+    print(f"{'floor':>15} {'budget':>6} {'t_total':>10} {'lower b.':>10} {'cert. %':>8} {'plan_s':>6} {'cpu_s':>6} "
+          f"{'held':>4} {'load':>5}  bound / cut")
+    for spec in floors:
+        (sc,) = tp.scenario_instances(tp.parse_scenario(floor_data(spec), f"<{spec}>"), path=f"<{spec}>")
+        world = tp.World.from_scenario(sc)
+        for s in seconds:
+            load = os.getloadavg()[0]
+            c0 = time.process_time()
+            t, plan, wall = _plan(world, s)
+            cpu = time.process_time() - c0
+            st = plan.stats
+            lb = st.get("lower_bound")
+            cert = "-" if lb is None else f"{100 * (t - lb) / t:8.3f}"
+            print(f"{spec:>15} {s:6g} {t:10.1f} {'-' if lb is None else f'{lb:10.1f}':>10} {cert:>8} {wall:6.2f} "
+                  f"{cpu:6.2f} {'y' if st['budget']['within'] else 'n':>4} {load:5.1f}  "
+                  f"{st.get('lower_bound_method', '-')} / {'; '.join(st['budget']['cut']) or '-'}", flush=True)
+
+
+def static_table(floors: list[str], seconds: list[float], lns: int) -> None:
+    """The bound on an unbudgeted static port model, against the best static tour of ``lns`` iterations."""
+    from bench_scale import floor_data
+    from tidyplan.search.bounds import PortLagrangian, lower_bound_cells
+    from tidyplan.search.construct import farthest_first, insertion
+    from tidyplan.search.lns import SearchState, neighbours, run_lns
+    from tidyplan.search.surrogate import tour_cost
+
+    print(f"{'floor':>15} {'model s':>7} {'static tour':>11} {'assign. %':>9} "
+          + " ".join(f"{f'lagr. {s:g}s %':>12}" for s in seconds) + f" {'iters':>6} {'load':>5}  (gaps to the static tour)")
+    for spec in floors:
+        (sc,) = tp.scenario_instances(tp.parse_scenario(floor_data(spec), f"<{spec}>"), path=f"<{spec}>")
+        world = tp.World.from_scenario(sc)
+        load = os.getloadavg()[0]
+        t = time.perf_counter()
+        sm = build_static(world, evaluator_for(tp.CleanupMDP(world)).comp)
+        model_s = time.perf_counter() - t
+        A = sm.arrays
+        order = insertion(farthest_first(sm), *A)
+        st = SearchState.start(order, tour_cost(order, *A), 1)
+        near = neighbours(sm, 10)
+        n = world.n_objects
+        for _ in range(0, lns, 1000):
+            run_lns(st.cur, st.best, st.scal, st.rng, 1000, 2000, 0.05, 0.001, max(1, min(15, n // 3)), near, *A)
+        ub = float(st.best_cost)
+        ap = lower_bound_cells(sm)[0]
+        lag = PortLagrangian(sm, ub)
+        gaps, used = [], 0.0
+        for s in seconds:
+            res = lag.run(s - used)
+            used = s
+            gaps.append(100 * (ub - res.lower_bound) / ub)
+        print(f"{spec:>15} {model_s:7.1f} {ub:11.1f} {100 * (ub - ap) / ub:9.3f} "
+              + " ".join(f"{g:12.3f}" for g in gaps) + f" {lag.res.iterations:6d} {load:5.1f}", flush=True)
+        del sm, lag
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
@@ -83,10 +152,27 @@ def main() -> None:
     ap.add_argument("--lp-s", type=float, default=10.0)
     ap.add_argument("--prove-s", type=float, default=60.0)
     ap.add_argument("--prove-max", type=int, default=100)
-    ap.add_argument("--floors", type=str, default="", help="e.g. 0,1 (indices into the floor list)")
+    ap.add_argument("--floors", type=str, default="",
+                    help="e.g. 0,1 (indices into the floor list); with --scale e.g. 500/500,1000/40/0.05")
     ap.add_argument("--defaults", action="store_true",
                     help="the default-budget table (60x60/20, 100x100/40, 200x200/150 at 2 s) instead")
+    ap.add_argument("--scale", action="store_true", help="the issue-20 floors at --seconds (see above) instead")
+    ap.add_argument("--static", action="store_true", help="with --scale: the bound on an unbudgeted static model too")
+    ap.add_argument("--seconds", type=float, nargs="*", default=[2.0, 10.0, 60.0])
+    ap.add_argument("--lns", type=int, default=20000, help="with --static: LNS iterations for the static tour")
     a = ap.parse_args()
+    if a.scale:
+        from bench_scale import FLOORS as SCALE_FLOORS
+
+        floors = a.floors.split(",") if a.floors else SCALE_FLOORS  # SIZE/OBJECTS[/CELL_M], comma-separated
+        w_s = warm_up(["ordering"])
+        print(f"# bench_bounds --scale: ordering at {a.seconds} s; warm-up {w_s:.1f} s; load {os.getloadavg()[0]:.2f}; "
+              f"{os.cpu_count()} cores")
+        scale_table(floors, a.seconds)
+        if a.static:
+            static_table(floors, a.seconds, a.lns)
+        print(f"# load after: {os.getloadavg()[0]:.2f}")
+        return
     if a.defaults:
         w_s = warm_up(["ordering", "greedy"])
         print(f"# bench_bounds --defaults: ordering at its default budget, {a.seeds} seed(s); warm-up {w_s:.1f} s; "

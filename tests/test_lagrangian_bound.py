@@ -8,7 +8,8 @@ from hypothesis import HealthCheck, given, settings
 import tidyplan as tp
 from conftest import GOLDEN, GOLDEN_FIGURES, golden_ids
 from strategies import feasible, tiny_scenarios
-from tidyplan.search.bounds import lower_bound_cells
+from tidyplan.search.bounds import job_matrix, lower_bound_cells
+from tidyplan.search.bounds.relaxations import octile_job_model
 from tidyplan.search.bounds.lagrangian import PortLagrangian, lagrangian_bound
 from tidyplan.search.evaluate import OrderEvaluator
 from tidyplan.search.heldkarp import solve_exact
@@ -117,3 +118,78 @@ def test_the_clock_stops_it_before_an_iteration_that_would_not_fit():
     assert clock.t - t0 <= 1.0 + 3 * clock.step
     assert res.seconds <= 1.0 + 2 * clock.step
     assert all(a <= b for (_, a), (_, b) in zip(res.history, res.history[1:]))
+
+
+# ----------------------------------------------------------------------------- in ordering
+def _replayed(world, plan) -> float:
+    res = tp.simulate(world, plan.actions)
+    assert res.valid
+    assert res.t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
+    return res.t_total
+
+
+@pytest.mark.parametrize("name", golden_ids()[::3])
+def test_ordering_with_the_lagrangian_stays_below_the_golden_optimum(name):
+    (sc,) = tp.load_instances(GOLDEN / name)
+    world = tp.World.from_scenario(sc)
+    fig = next(f for f in GOLDEN_FIGURES if f["file"] == name)
+    plan = tp.make_planner("ordering", exact_max_s=0.0, bound="lagrangian").plan(
+        tp.CleanupMDP(world), tp.Budget(iterations=300))
+    t = _replayed(world, plan)
+    st = plan.stats
+    if world.n_objects >= 2:
+        assert "port Lagrangian" in st["lower_bound_method"]
+        assert st["port_bound"]["rounds"] >= 1
+    assert st["lower_bound"] <= fig["exact_t_total"] + 1e-6 <= t + 2e-6
+
+
+@pytest.mark.parametrize("seconds,step", [(2.0, 0.002), (1.0, 0.0005)])
+def test_ordering_above_the_port_lp_size_keeps_the_budget_with_the_lagrangian(seconds, step, monkeypatch):
+    """Above PORT_LP_MAX_JOBS the default port bound is the Lagrangian; under a fake clock the budget
+    (setup and bound included) holds, and the bound is below the replayed plan."""
+    import tidyplan.planners.ordering as ordering
+    from tidyplan.planners.base import grace_seconds
+
+    monkeypatch.setattr(ordering, "PORT_LP_MAX_JOBS", 10)
+    world = _open_world(40, 24, seed=4)
+    clock = FakeClock(step)
+    plan = tp.make_planner("ordering", exact_max_s=0.0).plan(tp.CleanupMDP(world),
+                                                             tp.Budget(seconds=seconds, clock=clock))
+    t = _replayed(world, plan)
+    st = plan.stats
+    assert st["model"] == "ports"
+    assert "port Lagrangian" in st["lower_bound_method"], st["budget"]["cut"]
+    assert st["lower_bound"] <= t + 1e-6 and 0.0 <= st["gap_to_lower_bound"] < 0.1
+    assert st["port_bound"]["rounds"] >= 1 and st["port_bound"]["cuts"] == 0
+    assert st["budget"]["used_s"] <= seconds + grace_seconds(seconds)
+    assert clock.t <= seconds + grace_seconds(seconds) + 2 * step
+
+
+# ----------------------------------------------------------------------------- without a static model
+@pytest.mark.parametrize("name", golden_ids())
+def test_the_octile_job_model_is_below_the_static_one_and_the_optimum(name):
+    (sc,) = tp.load_instances(GOLDEN / name)
+    world = tp.World.from_scenario(sc)
+    sm, opt, order = _setup(world)
+    om = octile_job_model(world, OrderEvaluator(world).comp)
+    for lo, hi in zip(job_matrix(om), job_matrix(sm)):
+        assert (lo <= hi + 1e-9).all()
+    assert lower_bound_cells(om)[0] <= opt * (1 + TOL) + TOL
+
+
+def test_a_budget_too_short_for_the_static_model_still_certifies_a_bound(monkeypatch):
+    """Issue 20: where the static port model does not fit the budget, ordering still reports a
+    certified bound (the assignment bound on octile port distances), within the budget."""
+    import tidyplan.search.budgeted as budgeted
+    from tidyplan.planners.base import grace_seconds
+
+    monkeypatch.setattr(budgeted, "FALLBACK_WORK", 0.0)  # the large-floor path on a small floor
+    world = _open_world(40, 24, seed=5)
+    clock = FakeClock(0.003)
+    plan = tp.make_planner("ordering", exact_max_s=0.0).plan(tp.CleanupMDP(world), tp.Budget(seconds=0.3, clock=clock))
+    t = _replayed(world, plan)
+    st = plan.stats
+    assert st["model"] == "octile"
+    assert "octile" in st["lower_bound_method"], st["budget"]["cut"]
+    assert st["lower_bound"] <= t + 1e-6 and 0.0 <= st["gap_to_lower_bound"] < 0.5
+    assert st["budget"]["used_s"] <= 0.3 + grace_seconds(0.3)

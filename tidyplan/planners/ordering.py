@@ -31,7 +31,8 @@ import numpy as np
 import tidyplan.model.limits as L
 import tidyplan.planners.params as P
 from tidyplan.errors import PlannerRefusedError, TidyplanError
-from tidyplan.search.bounds import lower_bound_cells
+from tidyplan.search.bounds import PortLagrangian, lower_bound_cells
+from tidyplan.search.bounds.relaxations import octile_job_model
 from tidyplan.search.port_bound import CutLoop, certify
 from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
@@ -54,11 +55,27 @@ EXACT_BB_MAX_JOBS = 40
 EXACT_BB_MAX_ORDERS = 1
 #: A plan is proven optimal when its t_total is within this relative gap of the certified bound.
 PROVEN_GAP = 1e-6
+#: Above this many jobs ``bound="port"`` runs the port Lagrangian (``search.bounds.lagrangian``)
+#: instead of the port LP: the LP holds n^2 P^2 arcs in several dense arrays and one of its rounds
+#: took seconds at 300 jobs (converged after 40 s), while the Lagrangian reached 0.25% of the best
+#: known static tour there in 2 s (20 iterations; dev machine, loaded).
+PORT_LP_MAX_JOBS = 200
 
 
 def _assignment_s(n: int) -> float:
     """Seconds the assignment bound takes (job matrix and SciPy's assignment): about 10 ms at n = 150."""
     return 2e-9 * n ** 3 + 0.01
+
+
+def _octile_s(n: int, world) -> float:
+    """Seconds of the octile job model (n^2 P^2 octile distances between the items' ports)."""
+    return 3e-9 * n * n * (2 * world.reach + 1) ** 4 + 0.002
+
+
+def _lagrangian_s(n: int, P: int) -> float:
+    """Seconds of one port Lagrangian iteration before one was measured (a pass over n^2 P^2 arcs and
+    a SciPy assignment): measured 0.07 s at n = 300 and 0.28 s at n = 500 (P = 8, loaded machine)."""
+    return 1.5e-8 * n * n * P * P + 4e-10 * n ** 3 + 0.005
 
 
 @dataclass
@@ -68,6 +85,7 @@ class _BoundStage:
 
     lb: Optional[float] = None
     loop: Optional[CutLoop] = None
+    lag: Optional[PortLagrangian] = None
     exact: bool = False
     left: float = 0.0
     keep: float = 0.0
@@ -92,8 +110,11 @@ class OrderingPlanner(Planner):
             (``bound="port"``) the port-level LP with subtour cuts (``search.port_bound``), started
             before the search, and once it converges branch-and-bound after it (up to 40 jobs
             outside ``prove``), for ``bound_share`` of the time left after the construction
-            (``bound_max_s`` without a seconds budget).
-        bound: "port" (the tight port-level LP) or "assignment" (the cheap job-level bound only).
+            (``bound_max_s`` without a seconds budget); above 200 jobs the port Lagrangian
+            (``search.bounds.lagrangian``) instead of the LP.
+        bound: "port" (the tight port-level bound: the LP, or the Lagrangian above 200 jobs),
+            "lagrangian" (the port Lagrangian at any size) or "assignment" (the cheap job-level
+            bound only).
         prove: exact mode: the search gets ``1 - prove_share`` of the budget, the port LP and
             branch-and-bound the rest; each order branch-and-bound finds is evaluated exactly and,
             unless it meets the bound, excluded, until one attains it (it is the plan, ``optimal``:
@@ -119,7 +140,7 @@ class OrderingPlanner(Planner):
     polish_window: int = P.integer(6, 1, L.MAX_OBJECTS)
     polish_max_work: float = P.number(1e5, 0)
     max_memory: float = P.number(2e9, 0, open_lo=True)
-    bound: str = P.choice("port", "port", "assignment")
+    bound: str = P.choice("port", "port", "assignment", "lagrangian")
     bound_share: float = P.number(0.3, 0, 1)
     bound_max_s: float = P.number(10.0, 0)
     prove: bool = P.flag(False)
@@ -250,7 +271,7 @@ class OrderingPlanner(Planner):
             reserve = 1.4 * t_eval + 0.01  # the final plan: one more evaluation, with records
         stats["exact_eval_s"] = t_eval
         # 4. the bound's first stage, before the rest of the search (so its setup always fits)
-        bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, searched, stats)
+        bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, searched, stats, ev=ev)
         search(reserve + bound.keep)
         stats["search_s"] = clock() - t_search - bound.seconds
         def final(polish_until: float) -> None:
@@ -284,23 +305,26 @@ class OrderingPlanner(Planner):
     def _bound_share(self, sm) -> float:
         """Share of the time for search and bound (after the construction and the exact evaluations)
         that the port bound keeps."""
-        if not self.lower_bound or sm is None or self.bound != "port":
+        if not self.lower_bound or sm is None or self.bound == "assignment":
             return 0.0
         return self.prove_share if self.prove else self.bound_share
 
-    def _bound_first(self, sm, order: list, meter, reserve: float, searched: float, stats: dict) -> "_BoundStage":
+    def _bound_first(self, sm, order: list, meter, reserve: float, searched: float, stats: dict,
+                     ev: Optional[OrderEvaluator] = None) -> "_BoundStage":
         """The bound's first stage, run before the (rest of the) search: the assignment bound, then the
         port LP's cut loop on the bound's share of the time left (``searched``: seconds the search
-        already had); what the LP leaves of that share is kept for branch-and-bound after the search."""
+        already had); what the LP leaves of that share is kept for branch-and-bound after the search.
+        Without a static port model: the assignment bound on octile distances (``ev``'s floor)."""
         stage = _BoundStage()
         if not self.lower_bound:
             return stage
         if sm is None:
-            meter.cut("lower bound (no static port model)")
-            return stage
+            return self._octile_first(ev, len(order), meter, reserve, stats)
         timed = meter.deadline is not None
         clock = meter.clock
         n = len(order)
+        if self._lagrangian(n):
+            return self._lagrangian_first(sm, order, meter, reserve, searched, stats)
         if not timed or meter.remaining() - reserve > _assignment_s(n):
             t = clock()
             stage.lb, how = lower_bound_cells(sm)
@@ -334,6 +358,70 @@ class OrderingPlanner(Planner):
                 stage.keep = stage.left + reserve
         return stage
 
+    def _octile_first(self, ev: Optional[OrderEvaluator], n: int, meter, reserve: float,
+                      stats: dict) -> "_BoundStage":
+        """The bound without a static port model: the assignment bound on the least octile distances
+        between the items' ports (``relaxations.octile_job_model``), if it fits before the deadline."""
+        stage = _BoundStage()
+        timed = meter.deadline is not None
+        if ev is None or (timed and meter.remaining() - reserve <= _octile_s(n, ev.world) + _assignment_s(n)):
+            meter.cut("lower bound (no static port model, no time for the octile bound)")
+            return stage
+        t = meter.clock()
+        stage.lb, how = lower_bound_cells(octile_job_model(ev.world, ev.comp))
+        stage.seconds = meter.clock() - t
+        stats.update(lower_bound_method=f"{how} on octile distances (no static port model)",
+                     lower_bound_s=stage.seconds)
+        return stage
+
+    def _lagrangian(self, n: int) -> bool:
+        """Whether the port bound is the port Lagrangian: asked for, or too many jobs for the port LP."""
+        return self.bound == "lagrangian" or (self.bound == "port" and n > PORT_LP_MAX_JOBS)
+
+    def _lagrangian_first(self, sm, order: list, meter, reserve: float, searched: float,
+                          stats: dict) -> "_BoundStage":
+        """The port Lagrangian's first stage, before the (rest of the) search: its first iteration is
+        the assignment bound (zero potentials), and it goes on for the bound's share of the time left.
+        An iteration starts only if it fits (priced by the last one, the first by ``_lagrangian_s``)."""
+        stage = _BoundStage()
+        timed = meter.deadline is not None
+        clock = meter.clock
+        n, P = sm.SO.shape
+        t = clock()
+        if timed:
+            avail = meter.remaining() - reserve
+            secs = min(avail, max(_lagrangian_s(n, P), self._bound_share(sm) * max(0.0, avail + searched)))
+        else:
+            secs = self.bound_max_s
+        stage.lag = PortLagrangian(sm, float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays)), clock=clock)
+        stage.lag.iter_s = _lagrangian_s(n, P)
+        res = stage.lag.run(max(0.0, secs - (clock() - t)))
+        stage.seconds = clock() - t
+        if res.iterations:
+            stage.lb = res.lower_bound
+            stats.update(lower_bound_method=res.method, lower_bound_s=stage.seconds)
+        return stage
+
+    def _lagrangian_last(self, stage: "_BoundStage", inc, meter, stats: dict) -> Optional[float]:
+        """The port Lagrangian's second stage, after the final plan: more iterations on the time left
+        (its Polyak target now the plan's travel, if lower); (the bound in cells, or None)."""
+        lag = stage.lag
+        timed = meter.deadline is not None
+        clock = meter.clock
+        t = clock()
+        lag.set_ub(float(inc[0]))
+        secs = 0.9 * meter.remaining() if timed else max(0.0, self.bound_max_s - lag.res.seconds)
+        res = lag.run(secs) if secs > 0 else lag.res
+        stats["port_bound"] = {"lower_bound_cells": res.lower_bound, "method": res.method, "rounds": res.iterations,
+                               "cuts": 0, "columns": 0, "converged": res.converged, "seconds": res.seconds,
+                               "last_stage_s": clock() - t, "static_optimum": None, "orders_evaluated": 0,
+                               "history": [[float(a), float(b)] for a, b in res.history]}
+        if not res.iterations:
+            meter.cut("lower bound (no time for the port Lagrangian's first iteration)")
+            return None
+        stats["lower_bound_method"] = res.method
+        return res.lower_bound
+
     def _bound_last(self, stage: "_BoundStage", sm, ev: OrderEvaluator, inc, meter, reserve: float, rate: float,
                     exact_ok: bool, stats: dict):
         """(plan in hand, bound in cells): the bound's second stage, after the final plan: the LP goes
@@ -343,6 +431,8 @@ class OrderingPlanner(Planner):
         lb = stage.lb
         if not self.lower_bound or sm is None:
             return inc, lb
+        if stage.lag is not None:
+            return inc, self._lagrangian_last(stage, inc, meter, stats)
         timed = meter.deadline is not None
         clock = meter.clock
         if lb is None:  # the assignment bound did not fit before the search

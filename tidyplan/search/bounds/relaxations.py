@@ -28,6 +28,10 @@ and the Hamiltonian path is bounded below by relaxations solved exactly:
 * always: the start's cheapest arc plus the n - 1 cheapest incoming arcs of the jobs.
 
 The bound is the largest of those computed, plus the handling time every plan owes.
+
+Without a static port model (a floor whose fields do not fit the budget), ``octile_job_model``
+gives the same job matrix from octile distances between the items' ports: the shortest path on an
+open floor, so a lower bound of every static leg (walls only lengthen it), at no field's cost.
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ import networkx as nx
 import numba as nb
 import numpy as np
 
+from tidyplan.model.paths import octile
+from tidyplan.search.bounds.ports import port_sets
 from tidyplan.search.bounds.static import StaticModel
 
 
@@ -53,6 +59,49 @@ def job_matrix(sm: StaticModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             carry[i] = sm.RO[sm.rec[i], i].min()
     np.fill_diagonal(d, np.inf)
     return start, d, carry
+
+
+@nb.njit(cache=True)
+def _octile_sets(w, a_cells, a_n, b_cells, b_n, out):
+    """out[i, j]: the least octile distance from a cell of set i of ``a`` to a cell of set j of ``b``
+    (sets: rows of ``*_cells``, their first ``*_n`` entries)."""
+    for i in range(a_cells.shape[0]):
+        for j in range(b_cells.shape[0]):
+            best = np.inf
+            for a in range(a_n[i]):
+                for b in range(b_n[j]):
+                    d = octile(w, a_cells[i, a], b_cells[j, b])
+                    if d < best:
+                        best = d
+            out[i, j] = best
+
+
+def _padded(sets: list) -> tuple[np.ndarray, np.ndarray]:
+    P = max(1, max((len(p) for p in sets), default=1))
+    cells = np.zeros((len(sets), P), dtype=np.int64)
+    for i, p in enumerate(sets):
+        cells[i, : len(p)] = p
+    return cells, np.array([len(p) for p in sets], dtype=np.int64)
+
+
+def octile_job_model(world, comp: np.ndarray) -> StaticModel:
+    """A one-port model whose entries are the least octile distances between the items' port sets
+    (start -> object, receptacle <-> object, object -> object): each a lower bound of the static
+    (and so of the real) leg, so ``lower_bound_cells`` on it is a certified bound. Memory n^2 + m n
+    floats; time one pass over the port pairs (n^2 P^2 octile distances)."""
+    n, m, w = world.n_objects, len(world.rec_cell), np.int64(world.width)
+    op, rp = port_sets(world, comp)
+    oc, on = _padded(op)
+    rc, rn = _padded(rp)
+    SO = np.empty((1, n))
+    _octile_sets(w, np.array([[world.start]], dtype=np.int64), np.ones(1, dtype=np.int64), oc, on, SO)
+    RO = np.empty((m, n))
+    _octile_sets(w, rc, rn, oc, on, RO)
+    OO = np.empty((n, n))
+    _octile_sets(w, oc, on, oc, on, OO)
+    one = np.ones(n, dtype=np.int64)
+    return StaticModel(oc[:, :1].copy(), one, rc[:, :1].copy(), np.ones(m, dtype=np.int64), SO.reshape(n, 1),
+                       RO.reshape(m, n, 1, 1), OO.reshape(n, n, 1, 1), world.obj_toss.copy(), world.obj_rec.copy(), 0)
 
 
 def _arborescence(n: int, start: np.ndarray, d: np.ndarray, reverse: bool = False) -> float:
