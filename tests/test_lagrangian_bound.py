@@ -193,3 +193,28 @@ def test_a_budget_too_short_for_the_static_model_still_certifies_a_bound(monkeyp
     assert "octile" in st["lower_bound_method"], st["budget"]["cut"]
     assert st["lower_bound"] <= t + 1e-6 and 0.0 <= st["gap_to_lower_bound"] < 0.5
     assert st["budget"]["used_s"] <= 0.3 + grace_seconds(0.3)
+
+
+def test_the_warm_assignment_is_scipys_optimum_from_any_start():
+    """``warm_assignment`` from any column potentials returns an optimal assignment and a dual bound
+    equal to its value (and never above it), with missing arcs (inf) as the bound's W has them."""
+    from scipy.optimize import linear_sum_assignment
+
+    from tidyplan.search.bounds.lagrangian import warm_assignment
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 30, 80):
+        W = rng.integers(0, 50, (n, n)).astype(float)  # ties, as on a grid
+        if n > 1:
+            W[rng.random((n, n)) < 0.2] = np.inf
+            W[np.arange(n), rng.permutation(n)] = rng.integers(0, 50, n)  # a finite assignment exists
+        fin = np.isfinite(W)
+        big = 1.0 + 4.0 * np.abs(W[fin]).sum()
+        r, c = linear_sum_assignment(np.where(fin, W, big))
+        opt = W[r, c].sum()
+        for v0 in (np.zeros(n), rng.normal(0, 30, n), rng.normal(0, 1e4, n)):
+            v = v0.copy()
+            col, bound = warm_assignment(W, big, v)
+            assert sorted(col) == list(range(n))
+            assert W[np.arange(n), col].sum() == pytest.approx(opt, abs=1e-6)
+            assert bound <= opt + 1e-6 and bound == pytest.approx(opt, abs=1e-6)

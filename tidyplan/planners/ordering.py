@@ -73,9 +73,10 @@ def _octile_s(n: int, world) -> float:
 
 
 def _lagrangian_s(n: int, P: int) -> float:
-    """Seconds of one port Lagrangian iteration before one was measured (a pass over n^2 P^2 arcs and
-    a SciPy assignment): measured 0.07 s at n = 300 and 0.28 s at n = 500 (P = 8, loaded machine)."""
-    return 1.5e-8 * n * n * P * P + 4e-10 * n ** 3 + 0.005
+    """Seconds of the first port Lagrangian iteration (a pass over n^2 P^2 arcs and a cold assignment;
+    later ones are priced by the last): at n = 1000, P = 8 measured 0.16 s for the pass and 0.8-1.9 s
+    for the cold assignment on the 2-core dev machine under load 9-10 (warm ones: 0.25-0.4 s)."""
+    return 4e-9 * n * n * P * P + 8e-10 * n ** 3 + 0.005
 
 
 @dataclass

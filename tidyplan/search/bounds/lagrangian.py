@@ -21,8 +21,9 @@ plan's static travel is unchanged by the potentials (each port it uses is entere
 so the subproblem's value is a lower bound for *any* potentials: zero potentials give the job-level
 assignment bound, and subgradient ascent (Polyak steps against a known plan's cost) raises it
 towards the port-level assignment LP (no subtour cuts). Each iteration is one jitted pass over the
-model (n^2 P^2) and one SciPy assignment; the best value so far is kept, so the bound is anytime
-and can only rise.
+model (n^2 P^2) and one assignment, warm-started from the last one's potentials
+(``warm_assignment``, whose dual bound is valid whatever its solver does); the best value so far is
+kept, so the bound is anytime and can only rise.
 """
 
 from __future__ import annotations
@@ -117,16 +118,93 @@ def reduced_carries(obj_np, rec_np, RO, toss, rec, pin, pout, cb, cq) -> float:
     return total
 
 
-def _assignment(W: np.ndarray) -> Optional[tuple[float, np.ndarray, np.ndarray]]:
-    """(value, rows, columns) of the least assignment of ``W`` (inf: no arc), None if none is finite."""
-    from scipy.optimize import linear_sum_assignment
+@nb.njit(cache=True)
+def warm_assignment(W, big, v):
+    """The least assignment of the square ``W`` (inf: no arc, priced ``big`` here) by shortest
+    augmenting paths (the Hungarian method with potentials), warm-started from the column
+    potentials ``v`` (updated in place: the next iteration's costs differ little, so most rows find
+    a tight free column at once; 5-8x faster than SciPy's cold solve at n = 1000). Returns (the
+    column of each row, the dual bound): the rows' least reduced finite arc plus sum(v), a lower
+    bound on every assignment over the finite arcs for *any* v, so the bound never rests on the
+    solver's exactness (at the optimum it is the assignment's value)."""
+    n = W.shape[0]
+    u = np.zeros(n + 1)
+    vv = np.zeros(n + 1)
+    vv[1:] = v
+    for i in range(n):  # row potentials that make (u, v) feasible
+        m = np.inf
+        for j in range(n):
+            c = W[i, j] if W[i, j] < np.inf else big
+            if c - vv[j + 1] < m:
+                m = c - vv[j + 1]
+        u[i + 1] = m
+    p = np.zeros(n + 1, dtype=np.int64)    # p[j]: the row (1-based) on column j; 0 none
+    way = np.zeros(n + 1, dtype=np.int64)
+    minv = np.empty(n + 1)
+    used = np.zeros(n + 1, dtype=np.bool_)
+    for i in range(1, n + 1):
+        p[0] = i
+        j0 = 0
+        minv[:] = np.inf
+        used[:] = False
+        while True:
+            used[j0] = True
+            i0 = p[j0]
+            delta = np.inf
+            j1 = 0
+            for j in range(1, n + 1):
+                if not used[j]:
+                    c = W[i0 - 1, j - 1]
+                    if c == np.inf:
+                        c = big
+                    cur = c - u[i0] - vv[j]
+                    if cur < minv[j]:
+                        minv[j] = cur
+                        way[j] = j0
+                    if minv[j] < delta:
+                        delta = minv[j]
+                        j1 = j
+            for j in range(n + 1):
+                if used[j]:
+                    u[p[j]] += delta
+                    vv[j] -= delta
+                else:
+                    minv[j] -= delta
+            j0 = j1
+            if p[j0] == 0:
+                break
+        while True:
+            j1 = way[j0]
+            p[j0] = p[j1]
+            j0 = j1
+            if j0 == 0:
+                break
+    col = np.empty(n, dtype=np.int64)
+    for j in range(1, n + 1):
+        col[p[j] - 1] = j - 1
+    v[:] = vv[1:]
+    total = 0.0
+    for j in range(n):
+        total += v[j]
+    for i in range(n):
+        m = np.inf
+        for j in range(n):
+            if W[i, j] < np.inf and W[i, j] - v[j] < m:
+                m = W[i, j] - v[j]
+        total += m
+    return col, total
 
+
+def _assignment(W: np.ndarray, v: np.ndarray) -> Optional[tuple[float, np.ndarray, np.ndarray]]:
+    """(a lower bound on the least assignment of ``W``, rows, columns of that assignment), warm-started
+    from (and updating) the column potentials ``v``; None if no assignment is finite."""
     fin = np.isfinite(W)
     big = 1.0 + 4.0 * float(np.abs(W[fin]).sum()) if fin.any() else 1.0
-    r, c = linear_sum_assignment(np.where(fin, W, big))
-    if not fin[r, c].all():
+    col, bound = warm_assignment(W, big, v)
+    rows = np.arange(W.shape[0])
+    if not fin[rows, col].all() or not math.isfinite(bound):
         return None
-    return float(W[r, c].sum()), r, c
+    return float(bound), rows, col
 
 
 @dataclass
@@ -164,6 +242,7 @@ class PortLagrangian:
         self._B = np.zeros((n + 1, n + 1), dtype=np.int64)
         self._cb = np.zeros(n, dtype=np.int64)
         self._cq = np.zeros(n, dtype=np.int64)
+        self._v = np.zeros(n + 1)  # the assignment's column potentials, carried to the next iteration
         self.iter_s = 0.0  # the last iteration's seconds (the next one's price)
         self.res = LagrangianResult(0.0 if n == 0 else -math.inf, converged=n == 0)
 
@@ -180,7 +259,7 @@ class PortLagrangian:
         reduced_job_costs(sm.obj_np, sm.rec_np, sm.SO, sm.RO, sm.OO, toss, sm.rec, self.phi, pout,
                           self._W, self._A, self._B)
         carry = reduced_carries(sm.obj_np, sm.rec_np, sm.RO, toss, sm.rec, self.phi, pout, self._cb, self._cq)
-        ap = _assignment(self._W)
+        ap = _assignment(self._W, self._v)
         if ap is None or not math.isfinite(carry):
             return None
         return ap[0] + carry, ap[1], ap[2]
