@@ -89,6 +89,7 @@ def defaults_table(seeds: int) -> None:
 def scale_table(floors: list[str], seconds: list[float]) -> None:
     """``ordering`` at each budget on the issue-20 floors: certified gap, bound method, budget held."""
     from bench_scale import floor_data
+    from tidyplan.budget import grace_seconds
 
     print(f"{'floor':>15} {'budget':>6} {'t_total':>10} {'lower b.':>10} {'cert. %':>8} {'plan_s':>6} {'cpu_s':>6} "
           f"{'held':>4} {'load':>5}  bound / cut")
@@ -104,7 +105,7 @@ def scale_table(floors: list[str], seconds: list[float]) -> None:
             lb = st.get("lower_bound")
             cert = "-" if lb is None else f"{100 * (t - lb) / t:8.3f}"
             print(f"{spec:>15} {s:6g} {t:10.1f} {'-' if lb is None else f'{lb:10.1f}':>10} {cert:>8} {wall:6.2f} "
-                  f"{cpu:6.2f} {'y' if st['budget']['within'] else 'n':>4} {load:5.1f}  "
+                  f"{cpu:6.2f} {'y' if st['budget']['used_s'] <= s + grace_seconds(s) else 'n':>4} {load:5.1f}  "
                   f"{st.get('lower_bound_method', '-')} / {'; '.join(st['budget']['cut']) or '-'}", flush=True)
 
 

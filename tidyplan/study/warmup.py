@@ -34,7 +34,9 @@ WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "greedy": ({},),
     "vi": ({},),
     "rtdp": ({},),
-    "ordering": ({}, {"exact_max_s": 0.0}, {"exact_max_s": 0.0, "prove": True}),
+    "ordering": ({}, {"exact_max_s": 0.0}, {"exact_max_s": 0.0, "prove": True},
+                 # the port Lagrangian (the bound above 200 jobs), and the octile bound (no static model)
+                 {"exact_max_s": 0.0, "bound": "lagrangian"}, {"exact_max_s": 0.0, "max_memory": 1e5}),
     "mcts": ({}, {"model": "static"}),
     "frontier": ({},),
     "frontier_ordering": ({}, {"exact_max_s": 0.0}),
