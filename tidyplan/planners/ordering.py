@@ -320,7 +320,7 @@ class OrderingPlanner(Planner):
         if not self.lower_bound:
             return stage
         if sm is None:
-            return self._octile_first(ev, len(order), meter, reserve, stats)
+            return self._octile_bound(ev, len(order), meter, reserve, stats, last=False)
         timed = meter.deadline is not None
         clock = meter.clock
         n = len(order)
@@ -359,14 +359,17 @@ class OrderingPlanner(Planner):
                 stage.keep = stage.left + reserve
         return stage
 
-    def _octile_first(self, ev: Optional[OrderEvaluator], n: int, meter, reserve: float,
-                      stats: dict) -> "_BoundStage":
+    def _octile_bound(self, ev: Optional[OrderEvaluator], n: int, meter, reserve: float, stats: dict,
+                      last: bool) -> "_BoundStage":
         """The bound without a static port model: the assignment bound on the least octile distances
-        between the items' ports (``relaxations.octile_job_model``), if it fits before the deadline."""
+        between the items' ports (``relaxations.octile_job_model``), if it ends ``reserve`` seconds
+        before the deadline; tried before the search's last part and, if it did not fit, once more
+        after the final plan (``last``: then a miss is a cut)."""
         stage = _BoundStage()
         timed = meter.deadline is not None
         if ev is None or (timed and meter.remaining() - reserve <= _octile_s(n, ev.world) + _assignment_s(n)):
-            meter.cut("lower bound (no static port model, no time for the octile bound)")
+            if last:
+                meter.cut("lower bound (no static port model, no time for the octile bound)")
             return stage
         t = meter.clock()
         stage.lb, how = lower_bound_cells(octile_job_model(ev.world, ev.comp))
@@ -430,7 +433,17 @@ class OrderingPlanner(Planner):
         evaluated exactly (when exact evaluations fit), so its bound is on the real plans and the
         order attaining it, if found, becomes the plan."""
         lb = stage.lb
-        if not self.lower_bound or sm is None:
+        if not self.lower_bound:
+            return inc, lb
+        if sm is None:
+            # the first stage did not fit: once the final plan is made, what it left of the time kept
+            # for it (1.5x a quick plan's, so about half a quick plan) is the bound's, if that can pay
+            # for it (not even the clock is read otherwise)
+            if lb is None and ev is not None and \
+                    0.25 * stats.get("fallback_s", 0.0) > _octile_s(len(inc[1]), ev.world) + _assignment_s(len(inc[1])):
+                lb = self._octile_bound(ev, len(inc[1]), meter, 0.0, stats, last=True).lb
+            elif lb is None:
+                meter.cut("lower bound (no static port model, no time for the octile bound)")
             return inc, lb
         if stage.lag is not None:
             return inc, self._lagrangian_last(stage, inc, meter, stats)
