@@ -19,7 +19,7 @@ against ``greedy``, ``plan_s``, whether the budget held (``used_s`` <= 2 s + gra
 floors (``bench_scale.floor_data``: 300x300/300, 500x500/500, 400x400/1000, 1000x1000/40 and
 1000x1000/1000 at 0.05 m) at 2, 10 and 60 s (``--seconds``): t_total, the bound, the certified gap,
 how the bound was reached, plan and CPU seconds, whether the budget held, and the 1-minute load.
-``--static`` adds, per floor, the bound on a static port model built without a budget (its build
+``--static`` shows instead, per floor, the bound on a static port model built without a budget (its build
 seconds shown), against the best static tour of ``--lns`` LNS iterations on it: the assignment bound,
 then the port Lagrangian after each of ``--seconds`` (what the bound gives once the model fits).
 
@@ -158,7 +158,7 @@ def main() -> None:
     ap.add_argument("--defaults", action="store_true",
                     help="the default-budget table (60x60/20, 100x100/40, 200x200/150 at 2 s) instead")
     ap.add_argument("--scale", action="store_true", help="the issue-20 floors at --seconds (see above) instead")
-    ap.add_argument("--static", action="store_true", help="with --scale: the bound on an unbudgeted static model too")
+    ap.add_argument("--static", action="store_true", help="with --scale: the bound on an unbudgeted static model instead")
     ap.add_argument("--seconds", type=float, nargs="*", default=[2.0, 10.0, 60.0])
     ap.add_argument("--lns", type=int, default=20000, help="with --static: LNS iterations for the static tour")
     a = ap.parse_args()
@@ -169,9 +169,10 @@ def main() -> None:
         w_s = warm_up(["ordering"])
         print(f"# bench_bounds --scale: ordering at {a.seconds} s; warm-up {w_s:.1f} s; load {os.getloadavg()[0]:.2f}; "
               f"{os.cpu_count()} cores")
-        scale_table(floors, a.seconds)
         if a.static:
             static_table(floors, a.seconds, a.lns)
+        else:
+            scale_table(floors, a.seconds)
         print(f"# load after: {os.getloadavg()[0]:.2f}")
         return
     if a.defaults:
