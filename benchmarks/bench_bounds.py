@@ -167,7 +167,8 @@ def main() -> None:
 
         floors = a.floors.split(",") if a.floors else SCALE_FLOORS  # SIZE/OBJECTS[/CELL_M], comma-separated
         w_s = warm_up(["ordering"])
-        print(f"# bench_bounds --scale: ordering at {a.seconds} s; warm-up {w_s:.1f} s; load {os.getloadavg()[0]:.2f}; "
+        what = "the bound on unbudgeted static models after" if a.static else "ordering at"
+        print(f"# bench_bounds --scale: {what} {a.seconds} s; warm-up {w_s:.1f} s; load {os.getloadavg()[0]:.2f}; "
               f"{os.cpu_count()} cores")
         if a.static:
             static_table(floors, a.seconds, a.lns)
