@@ -8,6 +8,7 @@ from hypothesis import HealthCheck, given, settings
 import tidyplan as tp
 from conftest import GOLDEN, GOLDEN_FIGURES, golden_ids
 from strategies import feasible, tiny_scenarios
+from test_ordering_budget import FakeClock, _open_world, _replayed
 from tidyplan.search.bounds import job_matrix, lower_bound_cells
 from tidyplan.search.bounds.relaxations import octile_job_model
 from tidyplan.search.bounds.lagrangian import PortLagrangian, lagrangian_bound
@@ -17,18 +18,6 @@ from tidyplan.search.port_model import build_static
 from tidyplan.search.surrogate import tour_cost
 
 TOL = 1e-7
-
-
-class FakeClock:
-    """A clock that advances ``step`` seconds on every read."""
-
-    def __init__(self, step: float):
-        self.t = 0.0
-        self.step = step
-
-    def __call__(self) -> float:
-        self.t += self.step
-        return self.t
 
 
 def _setup(world):
@@ -83,13 +72,6 @@ def test_any_potentials_give_a_valid_bound(name):
             assert got is not None and got[0] <= opt * (1 + TOL) + TOL
 
 
-def _open_world(size: int, n_obj: int, seed: int) -> tp.World:
-    data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
-            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": seed, "episodes": 1}}
-    (sc,) = tp.scenario_instances(tp.parse_scenario(data))
-    return tp.World.from_scenario(sc)
-
-
 def test_more_iterations_only_raise_it_and_a_resumed_run_is_the_same_run():
     world = _open_world(40, 24, seed=2)
     ev = OrderEvaluator(world)
@@ -121,13 +103,6 @@ def test_the_clock_stops_it_before_an_iteration_that_would_not_fit():
 
 
 # ----------------------------------------------------------------------------- in ordering
-def _replayed(world, plan) -> float:
-    res = tp.simulate(world, plan.actions)
-    assert res.valid
-    assert res.t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
-    return res.t_total
-
-
 @pytest.mark.parametrize("name", golden_ids()[::3])
 def test_ordering_with_the_lagrangian_stays_below_the_golden_optimum(name):
     (sc,) = tp.load_instances(GOLDEN / name)
