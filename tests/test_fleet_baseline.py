@@ -164,3 +164,21 @@ def test_a_robot_parked_in_a_corridor_is_a_deadlock_refused_with_a_reason():
     with pytest.raises(tp.PlannerRefusedError, match=r"robot 0 is blocked at \[0, 0\].*deadlock"):
         fleet_baseline(world("avoid"))
     assert judge(world("ignore"), fleet_baseline(world("ignore"))).valid
+
+
+def test_avoid_plans_on_random_floors_are_never_rejected_at_an_interval_boundary():
+    """120 random avoid floors (seed 8 held one the judge rejected as a diagonal crossing, one
+    nanosecond over a half-open boundary, when SIPP summed rounded step
+    durations): every plan the fleet greedy returns is judged valid."""
+    rng = np.random.default_rng(8)
+    rejected = []
+    for case in range(120):
+        try:
+            fw = _random_fleet(rng, "avoid")
+            plan = fleet_baseline(fw)
+        except (tp.ScenarioError, tp.PlannerRefusedError):
+            continue
+        res = judge(fw, plan, strict=False)
+        if not res.valid:
+            rejected.append((case, res.reason))
+    assert rejected == []

@@ -460,8 +460,10 @@ def test_judge_agrees_with_a_brute_force_reference_on_tiny_floors():
 
 def test_the_judge_imports_no_planner_or_simulator_code():
     """Independent of the planners' code (and of the MDP and ``simulate``): it imports only the
-    plan format, the fleet's world and the errors."""
+    plan format, the fleet's world, the errors and the shared clock (which imports nothing of
+    tidyplan: the one time rule the path layer plans with)."""
     from test_layers import imports_of
 
     assert {t for t, _ in imports_of("tidyplan.fleet.judge", type_checking=True)} == {
-        "tidyplan.errors", "tidyplan.fleet.plan", "tidyplan.fleet.world"}
+        "tidyplan.errors", "tidyplan.fleet.clock", "tidyplan.fleet.plan", "tidyplan.fleet.world"}
+    assert {t for t, _ in imports_of("tidyplan.fleet.clock", type_checking=True)} == set()

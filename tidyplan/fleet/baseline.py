@@ -33,7 +33,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, TidyplanError
-from tidyplan.fleet.judge import schedule
+from tidyplan.fleet.judge import clock_after, schedule
 from tidyplan.fleet.plan import FleetPlan, Place, Wait
 from tidyplan.fleet.sipp import FOREVER, earliest_leg, key as ns
 from tidyplan.fleet.world import FleetWorld
@@ -245,11 +245,12 @@ def _drive(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, target_cell: int) -
     world = rb.view.world
     ent = world.enterable(on_floor)
     goals = {int(c) for c in world.reach_cells(target_cell, ent)}
-    found = earliest_leg(ent, world.width, world.height, rb.cell, ns(rb.t), goals, _reserved(fw, rb), rb.s)
+    clock = clock_after(fw, rb.r, _own_schedule(fw, rb))
+    found = earliest_leg(ent, world.width, world.height, rb.cell, clock, goals, _reserved(fw, rb))
     if found is None:
         return None
     steps, end, _ = found
-    return [Wait(v / 1e9) if kind == "wait" else v for kind, v in steps], end
+    return [Wait(v) if kind == "wait" else v for kind, v in steps], end
 
 
 def _reserved(fw: FleetWorld, rb: _Robot) -> dict:
@@ -270,8 +271,13 @@ def _reserved(fw: FleetWorld, rb: _Robot) -> dict:
     return out
 
 
+def _own_schedule(fw: FleetWorld, rb: _Robot) -> tuple:
+    """Robot ``rb``'s actions so far, scheduled as the judge schedules them."""
+    plan = FleetPlan(tuple(tuple(rb.actions) if q == rb.r else () for q in range(fw.n_robots)))
+    return schedule(fw, plan)[rb.r]
+
+
 def _end_time(fw: FleetWorld, rb: _Robot) -> float:
     """When robot ``rb``'s actions so far end, timed as the judge times them."""
-    plan = FleetPlan(tuple(tuple(rb.actions) if q == rb.r else () for q in range(fw.n_robots)))
-    steps = schedule(fw, plan)[rb.r]
+    steps = _own_schedule(fw, rb)
     return steps[-1].t1 if steps else 0.0

@@ -30,21 +30,17 @@ from typing import Optional
 import numpy as np
 
 from tidyplan.errors import FleetPlanError
+from tidyplan.fleet.clock import SQRT2, RobotClock
+from tidyplan.fleet.clock import key as _key
 from tidyplan.fleet.plan import Action, FleetPlan, Place, Wait, action_label
 from tidyplan.fleet.world import FleetWorld
 
-SQRT2 = float(np.sqrt(2.0))
 # N NE E SE S SW W NW (SPEC 2: N is (0, +1), E is (+1, 0))
 _DX = (0, 1, 1, 1, 0, -1, -1, -1)
 _DY = (1, 1, 0, -1, -1, -1, 0, 1)
 _FOREVER = 1 << 62
 #: kinds of actions in a schedule
 MOVE, DIAG, TOSS, PICK, PLACE, WAIT, BAD = "move", "diagonal", "toss", "pick", "place", "wait", "bad"
-
-
-def _key(t: float) -> int:
-    """A time as integer nanoseconds: equal instants compare equal (SPEC 6's 1e-9 s rounding)."""
-    return round(t * 1e9)
 
 
 @dataclass(frozen=True)
@@ -99,27 +95,6 @@ class FleetResult:
         return str(self.violation) if self.violation is not None else ""
 
 
-class _Clock:
-    """A robot's elapsed seconds, kept as counts so that it is computed as ``simulate`` computes it."""
-
-    def __init__(self, s_per_cell: float, t_toss: float, t_pick: float):
-        self.s, self.t_toss, self.t_pick = s_per_cell, t_toss, t_pick
-        self.orth = self.diag = self.toss = self.handled = 0
-        self.wait = 0.0
-
-    @property
-    def travel(self) -> float:
-        return self.s * (self.orth + self.diag * SQRT2)
-
-    @property
-    def handling(self) -> float:
-        return self.toss * self.t_toss + self.handled * self.t_pick
-
-    @property
-    def now(self) -> float:
-        return self.travel + self.handling + self.wait
-
-
 def schedule(fw: FleetWorld, plan: FleetPlan) -> tuple[tuple[Step, ...], ...]:
     """Every robot's actions with their times and cells, from the plan alone. A list stops after an
     action whose effect cannot be known (a move off the grid, a pick of an object that does not
@@ -129,7 +104,7 @@ def schedule(fw: FleetWorld, plan: FleetPlan) -> tuple[tuple[Step, ...], ...]:
     n = fw.n_objects
     out = []
     for r, acts in enumerate(plan.robots):
-        clock = _Clock(float(fw.s_per_cell[r]), fw.world.t_toss, fw.world.t_pick)
+        clock = RobotClock(float(fw.s_per_cell[r]), fw.world.t_toss, fw.world.t_pick)
         cell = int(fw.starts[r])
         steps = []
         for k, a in enumerate(acts):
@@ -168,6 +143,23 @@ def schedule(fw: FleetWorld, plan: FleetPlan) -> tuple[tuple[Step, ...], ...]:
             cell = target
         out.append(tuple(steps))
     return tuple(out)
+
+
+def clock_after(fw: FleetWorld, r: int, steps: tuple) -> RobotClock:
+    """Robot ``r``'s clock after its scheduled ``steps`` (its counts and waits, in plan order)."""
+    clock = RobotClock(float(fw.s_per_cell[r]), fw.world.t_toss, fw.world.t_pick)
+    for st in steps:
+        if st.kind == WAIT:
+            clock.wait += st.action.seconds
+        elif st.kind == MOVE:
+            clock.orth += 1
+        elif st.kind == DIAG:
+            clock.diag += 1
+        elif st.kind == TOSS:
+            clock.toss += 1
+        else:
+            clock.handled += 1
+    return clock
 
 
 def _xy(fw: FleetWorld, c: int) -> list:
@@ -416,18 +408,7 @@ def _figures(fw: FleetWorld, plan: FleetPlan, steps: tuple, floor: _Floor) -> Fl
     reports = []
     cell_m = fw.scenario.cell_m
     for r, acts in enumerate(plan.robots):
-        clock = _Clock(float(fw.s_per_cell[r]), fw.world.t_toss, fw.world.t_pick)
-        for st in steps[r]:
-            if st.kind == WAIT:
-                clock.wait += st.action.seconds
-            elif st.kind == MOVE:
-                clock.orth += 1
-            elif st.kind == DIAG:
-                clock.diag += 1
-            elif st.kind == TOSS:
-                clock.toss += 1
-            else:
-                clock.handled += 1
+        clock = clock_after(fw, r, steps[r])
         reports.append(RobotReport(finish=clock.now, t_travel=clock.travel, t_handling=clock.handling, t_wait=clock.wait,
                                    path_length_m=(clock.orth + clock.diag * SQRT2) * cell_m,
                                    objects=int(floor.completed[r]), n_actions=len(acts)))

@@ -11,16 +11,20 @@ until the move ends, the target cell is safe over the whole move and after it, a
 two cells beside it are safe over the move. A leg ends on a cell reaching its target whose safe
 interval never ends, so the robot can act there and park.
 
-Times are integer nanoseconds (SPEC 6's 1e-9 s rounding) so that touching intervals tie exactly.
+Times are integer nanoseconds (SPEC 6's 1e-9 s rounding) so that touching intervals tie exactly,
+and every time is the judge's: the robot's ``RobotClock`` (``tidyplan.fleet.clock``) evaluated at the
+path's totals of moves and waits, never a sum of rounded step durations (that drifts by up to half a
+nanosecond per diagonal, and a move planned to touch another robot's interval then overlaps it).
 """
 
 from __future__ import annotations
 
 import heapq
-import math
 from typing import Optional
 
 import numpy as np
+
+from tidyplan.fleet.clock import RobotClock, key  # noqa: F401  (key: the ns rule, re-exported)
 
 FOREVER = 1 << 62
 _DX = (0, 1, 1, 1, 0, -1, -1, -1)
@@ -36,11 +40,6 @@ def _move(free: np.ndarray, w: int, h: int, c: int, m: int) -> int:
     if m % 2 and not (free[c // w * w + x] and free[y * w + c % w]):
         return -1
     return y * w + x
-
-
-def key(t: float) -> int:
-    """Seconds as integer nanoseconds."""
-    return round(t * 1e9)
 
 
 def safe_intervals(reserved: list) -> list[tuple[int, int]]:
@@ -68,13 +67,26 @@ def _clear_from(reserved: list, t: int, d: int) -> int:
     return t
 
 
-def earliest_leg(free: np.ndarray, w: int, h: int, start: int, t_start: int, goals: set, reserved: dict,
-                 s_per_cell: float) -> Optional[tuple[list, int, int]]:
-    """The earliest-arrival leg from ``start`` at ``t_start`` (ns) to a cell of ``goals`` whose safe
-    interval never ends, over the enterable cells ``free``, around ``reserved`` (cell -> list of
-    (k0, k1) ns intervals of the other robots). Returns ``(steps, end cell, arrival ns)`` with
-    steps ``("wait", ns)`` or ``("move", code)``, or None when no such leg exists."""
-    dur = (key(s_per_cell), key(s_per_cell * math.sqrt(2.0)))
+def _wait_until(clock: RobotClock, orth: int, diag: int, wait: float, t: int, want: int) -> tuple[float, int]:
+    """The wait (seconds) from ``t`` after which the judge's clock reads at least ``want`` ns, and
+    that reading."""
+    if want <= t:
+        return 0.0, t
+    pause = (want - t) / 1e9
+    dep = clock.key_at(orth, diag, wait + pause)
+    while dep < want:  # float sums may land a nanosecond short
+        pause += 1e-9
+        dep = clock.key_at(orth, diag, wait + pause)
+    return pause, dep
+
+
+def earliest_leg(free: np.ndarray, w: int, h: int, start: int, clock: RobotClock, goals: set,
+                 reserved: dict) -> Optional[tuple[list, int, int]]:
+    """The earliest-arrival leg from ``start``, for a robot whose actions so far end at ``clock``,
+    to a cell of ``goals`` whose safe interval never ends, over the enterable cells ``free``,
+    around ``reserved`` (cell -> list of (k0, k1) ns intervals of the other robots). Returns
+    ``(steps, end cell, arrival ns)`` with steps ``("wait", seconds)`` or ``("move", code)``, or
+    None when no such leg exists."""
     safe_of: dict = {}
 
     def safe(c: int) -> list:
@@ -83,10 +95,12 @@ def earliest_leg(free: np.ndarray, w: int, h: int, start: int, t_start: int, goa
             got = safe_of[c] = safe_intervals(reserved.get(c, ()))
         return got
 
+    t_start = clock.key_at(clock.orth, clock.diag, clock.wait)
     first = next((i for i, (lo, hi) in enumerate(safe(start)) if lo <= t_start < hi), None)
     if first is None:
         return None
     best = {(start, first): t_start}
+    totals = {(start, first): (clock.orth, clock.diag, clock.wait)}  # the path's moves and waits in all
     parent: dict = {(start, first): None}
     heap = [(t_start, 0, start, first)]
     count = 1
@@ -98,40 +112,46 @@ def earliest_leg(free: np.ndarray, w: int, h: int, start: int, t_start: int, goa
             steps = []
             node = (c, iv)
             while parent[node] is not None:
-                prev, wait, move = parent[node]
+                prev, pause, move = parent[node]
                 steps.append(("move", move))
-                if wait:
-                    steps.append(("wait", wait))
+                if pause:
+                    steps.append(("wait", pause))
                 node = prev
             return steps[::-1], c, t
         hi_here = safe(c)[iv][1]
+        orth, diag, wait = totals[(c, iv)]
         x, y = c % w, c // w
         for m in range(8):
             v = _move(free, w, h, c, m)
             if v < 0:
                 continue
-            d = dur[m % 2]
+            after = (orth, diag + 1) if m % 2 else (orth + 1, diag)
             beside = [y * w + x + _DX[m], (y + _DY[m]) * w + x] if m % 2 else []
             for j, (lo, hi) in enumerate(safe(v)):
                 if hi <= t:
                     continue
-                dep = max(t, lo)
+                want = max(t, lo)
                 while True:  # the earliest departure that clears the cells beside a diagonal
+                    if want >= min(hi_here, FOREVER - 1):
+                        arr = FOREVER + 1  # not safe here until then (or never clear): no such move
+                        break
+                    pause, dep = _wait_until(clock, orth, diag, wait, t, want)
+                    arr = clock.key_at(*after, wait + pause)
                     nxt = dep
                     for b in beside:
-                        nxt = _clear_from(reserved.get(b, ()), nxt, d)
+                        nxt = _clear_from(reserved.get(b, ()), nxt, arr - dep)
                     if nxt == dep:
                         break
-                    dep = nxt
-                if dep + d > hi_here or (hi != FOREVER and dep + d >= hi):
+                    want = nxt
+                if arr > min(hi_here, FOREVER - 1) or (hi != FOREVER and arr >= hi):
                     if lo >= hi_here:
                         break  # later intervals of v start after this cell's own interval ends
                     continue  # the move would outlast this cell's safety, or v's interval
-                arr = dep + d
                 node = (v, j)
                 if arr < best.get(node, FOREVER):
                     best[node] = arr
-                    parent[node] = ((c, iv), dep - t, m)
+                    totals[node] = (*after, wait + pause)
+                    parent[node] = ((c, iv), pause, m)
                     heapq.heappush(heap, (arr, count, v, j))
                     count += 1
     return None
