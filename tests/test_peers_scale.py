@@ -50,7 +50,10 @@ def test_peers_search_the_port_model_ordering_searches_and_are_evaluated_exactly
         got[name] = plan.stats
     assert {n: s["model"] for n, s in got.items()} == {"ordering": "ports", "lkh": "ports", "ortools": "ports"}
     assert got["lkh"]["solver_model"] == got["ortools"]["solver_model"] == "ports"
-    assert got["lkh"]["plan"] == got["ortools"]["plan"] == "exact"
+    for name in ("lkh", "ortools"):  # the solver's order was planned by the exact evaluation (and kept
+        # only if it beat the plan in hand: the quick-leg plan made first, or greedy's)
+        assert got[name]["exact_evals"] >= 2 and not any("exact evaluation" in c for c in got[name]["budget"]["cut"])
+        assert got[name]["plan"] in ("exact", "quick legs", "greedy")
 
 
 def _fake_lkh(clock: FakeClock, per_trial: float, calls: list, dearer: float = 1.0):
