@@ -161,3 +161,57 @@ def test_a_resumed_evaluation_equals_a_fresh_one(seed):
         if np.isfinite(c) and rng.random() < 0.5:
             order = cand
     assert resumed > 10  # the prefix was reused on most moves
+
+
+class WorkClock(FakeClock):
+    """A fake clock that also charges every order evaluation ``per_cell`` seconds per cell its legs
+    touched: an evaluation that cannot be interrupted then costs on the clock what it costs on a
+    large floor, so the test sees an uninterruptible step that was not priced before it started."""
+
+    def __init__(self, step: float, per_cell: float):
+        super().__init__(step)
+        self.per_cell = per_cell
+
+    def charge(self, ev) -> None:
+        self.t += self.per_cell * ev.last_work
+
+
+def _work_clocked(monkeypatch, per_cell: float) -> WorkClock:
+    """A ``WorkClock`` charged by every ``OrderEvaluator`` evaluation (fresh and resumed)."""
+    from tidyplan.search.evaluate import OrderEvaluator
+
+    clock = WorkClock(1e-4, per_cell)
+    run, resumed = OrderEvaluator._run, OrderEvaluator._resumed
+
+    def charged_run(self, *a, **k):
+        res = run(self, *a, **k)
+        clock.charge(self)
+        return res
+
+    def charged_resumed(self, *a, **k):
+        res = resumed(self, *a, **k)
+        clock.charge(self)
+        return res
+
+    monkeypatch.setattr(OrderEvaluator, "_run", charged_run)
+    monkeypatch.setattr(OrderEvaluator, "_resumed", charged_resumed)
+    return clock
+
+
+@pytest.mark.parametrize("name", ["ordering", "lkh", "ortools"])
+def test_no_unpriced_quick_plan_after_a_slow_fallback(name, monkeypatch):
+    """A floor just above the fallback threshold (120x120, 300 objects) whose quick fallback plan
+    takes 60% of a 2 s budget on the clock: the exact evaluation does not fit, and the final plan of
+    the search's (or the solver's) order with quick legs, bounded by their measured speed, must not
+    run past ``s + grace`` (it once ran unbounded: about one more fallback's seconds over)."""
+    pytest.importorskip({"lkh": "elkai", "ortools": "ortools"}.get(name, "numpy"))
+    from tidyplan.budget import grace_seconds
+
+    world = _scale_floor(120, 300)
+    assert world.n_cells * world.n_objects > 4e6  # the large-floor path
+    clock = _work_clocked(monkeypatch, 1.2 / 217225)  # 217225 cells: the quick fallback plan's legs
+    plan = tp.make_planner(name).plan(tp.CleanupMDP(world), tp.Budget(seconds=2.0, clock=clock))
+    res = tp.simulate(world, plan.actions)
+    assert res.valid and res.t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
+    assert plan.stats["fallback_s"] >= 1.2
+    assert plan.stats["budget"]["used_s"] <= 2.0 + grace_seconds(2.0), plan.stats["budget"]["cut"]

@@ -302,9 +302,14 @@ class OrderingPlanner(Planner):
                 slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
                 inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok,
                                             slack=slack, polish_until=polish_until)
-                if aborted:  # the exact plan did not fit: quick legs for the same order
+                if aborted and not exact_ok:  # quick legs already: the plan in hand is kept
+                    meter.cut("quick-leg plan of the search's last best order (would not end by the deadline)")
+                elif aborted:  # the exact plan did not fit: quick legs for the same order
                     meter.cut("exact evaluation of the search's last best order: quick legs instead")
-                    inc, _ = self._better(ev, state.best, inc, meter, 0.0, False, rate, quick=True, slack=slack)
+                    inc, aborted = self._better(ev, state.best, inc, meter, 0.0, False,
+                                                stats.get("quick_rate", rate), quick=True, slack=slack)
+                    if aborted:  # bounded by the quick legs' measured speed: the plan in hand is kept
+                        meter.cut("quick-leg plan of the search's last best order (would not end by the deadline)")
 
         # 6. the final plan (polishing stops where the bound's second stage begins)
         final(bound.keep)

@@ -123,6 +123,7 @@ def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[Pl
     c, o, a = ev.repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
     t_quick = max(meter.clock() - t, 1e-6)
     stats["fallback_s"] = t_quick
+    stats["quick_rate"] = ev.last_work / t_quick  # cells per second of quick legs: bounds a later quick plan
     # the exact evaluation touches cells more slowly than quick legs: its bound counts on EXACT_SPEED
     return (c, o, a, "quick legs"), EXACT_SPEED * ev.last_work / t_quick, 1.5 * t_quick + 0.01
 
@@ -207,7 +208,9 @@ def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: flo
         meter.cut("quick-leg plan of the solver's order (past the deadline): the plan in hand")
         stats["plan"] = inc[3]
         return inc
-    inc, _ = try_plan(ev, order, inc, meter, 0.0, 0.0, quick=True)
+    inc, aborted = try_plan(ev, order, inc, meter, 0.0, stats.get("quick_rate", 0.0), quick=True, slack=slack)
+    if aborted:  # bounded by the quick legs' measured speed: the plan in hand is kept
+        meter.cut("quick-leg plan of the solver's order (would not end by the deadline): the plan in hand")
     stats["plan"] = inc[3]
     return inc
 
