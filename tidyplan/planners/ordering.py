@@ -67,13 +67,15 @@ PORT_LP_MAX_JOBS = 200
 
 
 def _assignment_s(n: int) -> float:
-    """Seconds the assignment bound takes (job matrix and SciPy's assignment): about 10 ms at n = 150."""
-    return 2e-9 * n ** 3 + 0.01
+    """Seconds the assignment bound takes (job matrix and SciPy's assignment): about 10 ms at n = 150,
+    0.49 s at n = 1000 (400x400/1000, 2-core machine under load 3.5; priced with a 1.2x margin)."""
+    return 6e-10 * n ** 3 + 0.01
 
 
 def _octile_s(n: int, world) -> float:
-    """Seconds of the octile job model (n^2 P^2 octile distances between the items' ports)."""
-    return 3e-9 * n * n * (2 * world.reach + 1) ** 4 + 0.002
+    """Seconds of the octile job model (n^2 P^2 octile distances between the items' ports): 0.95 s at
+    n = 1000 on 400x400/1000 (2-core machine under load 3.5; priced with a 1.2x margin)."""
+    return 1.4e-8 * n * n * (2 * world.reach + 1) ** 4 + 0.002
 
 
 def _lagrangian_s(n: int, P: int) -> float:
@@ -265,6 +267,7 @@ class OrderingPlanner(Planner):
         t_search = clock()
         exact_ok = True
         searched = 0.0  # seconds of search before the bound's first stage
+        bound = None  # the bound's first stage, once run
         if inc is None:
             t = clock()
             inc, _ = self._better(ev, state.best, None, meter, 0.0, False, 0.0)
@@ -272,6 +275,9 @@ class OrderingPlanner(Planner):
             rate = ev.last_work / t_eval
         else:
             exact_ok = False
+            # the bound's first stage before the first slice of search (which, with the exact
+            # evaluation, would otherwise leave it nothing on a large floor)
+            bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, 0.0, stats, ev=ev)
             search(0.6 * meter.remaining())
             t = clock()
             searched = t - t_search
@@ -291,7 +297,8 @@ class OrderingPlanner(Planner):
             reserve = 1.4 * t_eval + 0.01  # the final plan: one more evaluation, with records
         stats["exact_eval_s"] = t_eval
         # 5. the bound's first stage, before the rest of the search (so its setup always fits)
-        bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, searched, stats, ev=ev)
+        if bound is None:
+            bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, searched, stats, ev=ev)
         search(reserve + bound.keep)
         stats["search_s"] = clock() - t_search - bound.seconds
         def final(polish_until: float) -> None:
