@@ -42,7 +42,7 @@ from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
 from tidyplan.search.lns import SearchState, neighbours, run_lns
-from tidyplan.search.budgeted import fallback, floored, greedy_floor, memory_estimate, try_plan
+from tidyplan.search.budgeted import fallback, floored, greedy_floor, memory_estimate, quick_too_slow, try_plan
 from tidyplan.search.budgeted import model as build_model
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
@@ -307,6 +307,9 @@ class OrderingPlanner(Planner):
             if state.best_cost < seen_best or not exact_ok:
                 seen_best = state.best_cost
                 slack = 0.5 * grace_seconds(meter.budget.seconds) if timed else 0.0
+                if not exact_ok and inc is not None and quick_too_slow(meter, stats, slack):
+                    meter.cut("quick-leg plan of the search's last best order (would not end by the deadline)")
+                    return
                 inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok,
                                             slack=slack, polish_until=polish_until)
                 if aborted and not exact_ok:  # quick legs already: the plan in hand is kept

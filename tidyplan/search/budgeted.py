@@ -192,6 +192,12 @@ def first_exact(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, res
     return cand, True, 1.4 * t_eval + 0.01, ev.last_work / max(t_eval, 1e-6)
 
 
+def quick_too_slow(meter, stats: dict, slack: float) -> bool:
+    """Whether a whole quick-leg plan, priced by the fallback's (``stats["fallback_s"]``), would not
+    end ``slack`` seconds after the deadline: then it is not started (it would be given up anyway)."""
+    return meter.deadline is not None and stats.get("fallback_s", 0.0) > meter.remaining() + slack
+
+
 def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: float, exact_ok: bool,
           stats: dict) -> PlanInHand:
     """The plan to return: ``order`` planned (exactly if that fits, else with quick legs) against
@@ -204,8 +210,8 @@ def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: flo
         else:
             stats["plan"] = inc[3]
             return inc
-    if inc is not None and meter.time_up():  # past the deadline with a plan in hand: keep it
-        meter.cut("quick-leg plan of the solver's order (past the deadline): the plan in hand")
+    if inc is not None and (meter.time_up() or quick_too_slow(meter, stats, slack)):  # keep the plan in hand
+        meter.cut("quick-leg plan of the solver's order (would not end by the deadline): the plan in hand")
         stats["plan"] = inc[3]
         return inc
     inc, aborted = try_plan(ev, order, inc, meter, 0.0, stats.get("quick_rate", 0.0), quick=True, slack=slack)
