@@ -23,7 +23,10 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from tidyplan.search.surrogate import backward, block_cost_at, forward, tour_cost, tour_work
+from tidyplan.search.surrogate import backward_tail, block_cost_from, forward_from, join, tour_work
+
+#: Half-width (positions) of the window of the order that one move rewrites and is priced on.
+SPAN = 50
 
 
 @nb.njit(cache=True, inline="always")
@@ -43,19 +46,6 @@ def _randint(st, n):
 
 
 @nb.njit(cache=True)
-def _best_insert(block, nb_, tour, n_t, F, E, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec):
-    """(position, total) of the cheapest place for ``block`` in ``tour[:n_t]``."""
-    best_p = 0
-    best = np.inf
-    for p in range(n_t + 1):
-        v = block_cost_at(p, block, nb_, tour, n_t, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec)
-        if v < best:
-            best = v
-            best_p = p
-    return best_p, best
-
-
-@nb.njit(cache=True)
 def _insert(tour, n_t, p, block, nb_):
     for i in range(n_t - 1, p - 1, -1):
         tour[i + nb_] = tour[i]
@@ -65,35 +55,77 @@ def _insert(tour, n_t, p, block, nb_):
 
 
 @nb.njit(cache=True)
-def _recreate(tour, n_t, removed, n_r, st, F, E, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec):
-    """Insert the removed jobs one by one (random order) at their cheapest positions."""
-    for k in range(n_r - 1, 0, -1):  # shuffle
-        q = _randint(st, k + 1)
-        removed[k], removed[q] = removed[q], removed[k]
-    one = np.empty(1, dtype=np.int64)
-    for k in range(n_r):
-        forward(tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
-        backward(tour, n_t, B, obj_np, rec_np, SO, RO, OO, toss, rec)
-        one[0] = removed[k]
-        p, _ = _best_insert(one, 1, tour, n_t, F, E, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec)
-        n_t = _insert(tour, n_t, p, one, 1)
-    return n_t
+def _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss, rec):
+    """Make the current order's exit costs valid before ``lo`` and its costs-to-go valid after
+    ``hi`` (valid today: F below ``fv``, B from ``bb`` on), extending only the rows missing; returns
+    the new (fv, bb)."""
+    if lo > fv:
+        last = cur[fv - 1] if fv > 0 else -1
+        vin = Fc[fv - 1] if fv > 0 else np.zeros(1)
+        forward_from(last, vin, cur[fv:lo], lo - fv, Fc[fv:], Ec[fv:], obj_np, rec_np, SO, RO, OO, toss, rec)
+        fv = lo
+    if hi + 1 < bb:
+        nxt = cur[bb] if bb < n else -1
+        Bn = Bc[bb] if bb < n else Bc[0]
+        backward_tail(cur[hi + 1: bb], bb - hi - 1, Bc[hi + 1:], nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
+        bb = hi + 1
+    return fv, bb
 
 
 @nb.njit(cache=True)
-def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_np, SO, RO, OO, toss, rec):
+def _window_insert(block, nb_, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
+                   obj_np, rec_np, SO, RO, OO, toss, rec):
+    """(position, total) of the cheapest place for ``block`` in the window ``sub[:n_s]`` of an order
+    (after job ``last`` with exit costs ``vin``, before job ``nxt`` with costs-to-go ``Bn``; -1: the
+    order's start or end), ``skip`` excluded: O(P^2) per position of the window, not of the order."""
+    forward_from(last, vin, sub, n_s, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
+    backward_tail(sub, n_s, B, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
+    n_ext = n_s
+    if nxt >= 0:  # the next job and its costs-to-go close the window, so block_cost_from joins them
+        sub[n_s] = nxt
+        B[n_s, :] = Bn
+        n_ext = n_s + 1
+    best_p = -1
+    best = np.inf
+    for p in range(n_s + 1):
+        if p == skip:
+            continue
+        v = block_cost_from(last, vin, p, block, nb_, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
+                            toss, rec)
+        if v < best:
+            best = v
+            best_p = p
+    return best_p, best
+
+
+@nb.njit(cache=True)
+def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_np, SO, RO, OO, toss, rec,
+            span=SPAN):
     """Run ``iters`` iterations on the search state in place.
 
     State: ``cur``/``best`` orders, ``scal`` = [cur_cost, best_cost, iteration], ``st`` = RNG state.
     Temperatures ``t0 -> t1`` are fractions of the mean cost per job. Returns the number of times
-    the best improved.
+    the best improved. Every move rewrites a window of at most ``2 span + max(kmax, 3)`` positions of the
+    order and is priced there, between the current order's exit costs before it and costs-to-go
+    after it (kept per position, extended lazily after an accepted move): the price of a move does
+    not grow with the order.
     """
     n = len(cur)
     P = SO.shape[1]
-    tour, F, E, B, e, x, x2 = tour_work(n, P)
+    Fc = np.empty((n + 1, P))
+    Ec = np.empty((n + 1, P))
+    Bc = np.empty((n + 1, P))
+    fv = 0  # Fc valid for positions < fv
+    bb = n  # Bc valid for positions >= bb
+    Wm = min(n, 2 * span + max(kmax, 3)) + 2  # the longest window (a string ruin's), its next job
+    sub, F, E, B, e, x, x2 = tour_work(Wm, P)
     removed = np.empty(n, dtype=np.int64)
+    blk = np.empty(3, dtype=np.int64)
+    one = np.empty(1, dtype=np.int64)
     flag = np.zeros(n, dtype=np.bool_)
     pos = np.empty(n, dtype=np.int64)
+    for q in range(n):
+        pos[cur[q]] = q
     n_better = 0
     K = near.shape[1]
     for _ in range(iters):
@@ -102,6 +134,10 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
         if it % epoch == 0 and it > 0:
             cur[:] = best  # restart each epoch from the best order
             scal[0] = scal[1]
+            for q in range(n):
+                pos[cur[q]] = q
+            fv = 0
+            bb = n
         scal[2] += 1
         if n < 2:
             break
@@ -109,13 +145,16 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
         T = mean * t0 * (t1 / t0) ** phase
         op = _rand(st)
         new_cost = np.inf
+        lo = 0
+        hi = -1
         if op < 0.6:
-            # ruin a cluster or a string, then recreate
+            # ruin a cluster or a string within a window of the order, then recreate there
             k = 1 + _randint(st, min(kmax, n - 1))
             n_r = 0
-            flag[:] = False
             if op < 0.4:
                 s = _randint(st, n)
+                lo = max(0, pos[s] - span)
+                hi = min(n - 1, pos[s] + span)
                 removed[0] = s
                 flag[s] = True
                 n_r = 1
@@ -123,67 +162,94 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                     if n_r >= k:
                         break
                     c = near[s, q]
-                    if c >= 0 and not flag[c] and _rand(st) < 0.8:
+                    if c >= 0 and lo <= pos[c] <= hi and not flag[c] and _rand(st) < 0.8:
                         flag[c] = True
                         removed[n_r] = c
                         n_r += 1
             else:
                 a = _randint(st, n - k + 1)
+                lo = max(0, a - span)
+                hi = min(n - 1, a + k - 1 + span)
                 for q in range(a, a + k):
                     flag[cur[q]] = True
                     removed[n_r] = cur[q]
                     n_r += 1
-            n_t = 0
-            for q in range(n):
+            fv, bb = _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss, rec)
+            n_s = 0
+            for q in range(lo, hi + 1):
                 if not flag[cur[q]]:
-                    tour[n_t] = cur[q]
-                    n_t += 1
-            n_t = _recreate(tour, n_t, removed, n_r, st, F, E, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec)
-            new_cost = tour_cost(tour, obj_np, rec_np, SO, RO, OO, toss, rec)
+                    sub[n_s] = cur[q]
+                    n_s += 1
+            for q in range(n_r):
+                flag[removed[q]] = False
+            for q in range(n_r - 1, 0, -1):  # shuffle
+                r = _randint(st, q + 1)
+                removed[q], removed[r] = removed[r], removed[q]
+            last = cur[lo - 1] if lo > 0 else -1
+            vin = Fc[lo - 1] if lo > 0 else np.zeros(1)
+            nxt = cur[hi + 1] if hi + 1 < n else -1
+            Bn = Bc[hi + 1] if hi + 1 < n else Bc[0]
+            for q in range(n_r):
+                one[0] = removed[q]
+                p, new_cost = _window_insert(one, 1, -1, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
+                                             obj_np, rec_np, SO, RO, OO, toss, rec)
+                n_s = _insert(sub, n_s, p, one, 1)
         elif op < 0.9:
-            # or-opt: move a block of 1..3 jobs (maybe reversed) to its cheapest other place
+            # or-opt: move a block of 1..3 jobs (maybe reversed) to its cheapest other place nearby
             L = 1 + _randint(st, min(3, n - 1))
             a = _randint(st, n - L + 1)
-            blk = cur[a: a + L].copy()
+            for q in range(L):
+                blk[q] = cur[a + q]
             if L > 1 and _rand(st) < 0.3:
-                blk = blk[::-1].copy()
-            n_t = 0
-            for q in range(n):
+                for q in range(L // 2):
+                    blk[q], blk[L - 1 - q] = blk[L - 1 - q], blk[q]
+            lo = max(0, a - span)
+            hi = min(n - 1, a + L - 1 + span)
+            fv, bb = _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss, rec)
+            n_s = 0
+            for q in range(lo, hi + 1):
                 if q < a or q >= a + L:
-                    tour[n_t] = cur[q]
-                    n_t += 1
-            forward(tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
-            backward(tour, n_t, B, obj_np, rec_np, SO, RO, OO, toss, rec)
-            bp = -1
-            bv = np.inf
-            for p in range(n_t + 1):
-                if p == a and blk[0] == cur[a]:
-                    continue  # the block's own place
-                v = block_cost_at(p, blk, L, tour, n_t, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO, toss, rec)
-                if v < bv:
-                    bv = v
-                    bp = p
-            if bp >= 0:
-                _insert(tour, n_t, bp, blk, L)
-                new_cost = bv
+                    sub[n_s] = cur[q]
+                    n_s += 1
+            last = cur[lo - 1] if lo > 0 else -1
+            vin = Fc[lo - 1] if lo > 0 else np.zeros(1)
+            nxt = cur[hi + 1] if hi + 1 < n else -1
+            Bn = Bc[hi + 1] if hi + 1 < n else Bc[0]
+            skip = a - lo if blk[0] == cur[a] else -1  # the block's own place
+            p, new_cost = _window_insert(blk, L, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
+                                         obj_np, rec_np, SO, RO, OO, toss, rec)
+            if p >= 0:
+                _insert(sub, n_s, p, blk, L)
         else:
-            # swap a job with one of its near neighbours
-            for q in range(n):
-                pos[cur[q]] = q
+            # swap a job with one of its near neighbours (within a window of the order)
             s = _randint(st, n)
             c = near[s, _randint(st, K)]
-            if c >= 0:
-                tour[:] = cur
-                tour[pos[s]], tour[pos[c]] = tour[pos[c]], tour[pos[s]]
-                new_cost = tour_cost(tour, obj_np, rec_np, SO, RO, OO, toss, rec)
+            if c >= 0 and abs(pos[s] - pos[c]) <= 2 * span + 2:
+                lo = min(pos[s], pos[c])
+                hi = max(pos[s], pos[c])
+                fv, bb = _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss, rec)
+                m = hi - lo + 1
+                sub[:m] = cur[lo: hi + 1]
+                sub[0], sub[m - 1] = sub[m - 1], sub[0]
+                last = cur[lo - 1] if lo > 0 else -1
+                vin = Fc[lo - 1] if lo > 0 else np.zeros(1)
+                forward_from(last, vin, sub, m, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
+                if hi + 1 < n:
+                    new_cost = join(sub[m - 1], F[m - 1], cur[hi + 1], Bc[hi + 1], obj_np, RO, OO, toss, rec)
+                else:
+                    new_cost = join(sub[m - 1], F[m - 1], -1, F[m - 1], obj_np, RO, OO, toss, rec)
         if new_cost == np.inf:
             continue
         d = new_cost - scal[0]
         if d <= 0.0 or _rand(st) < np.exp(-d / max(T, 1e-12)):
-            cur[:] = tour
+            for q in range(lo, hi + 1):
+                cur[q] = sub[q - lo]
+                pos[cur[q]] = q
+            fv = min(fv, lo)
+            bb = max(bb, hi + 1)
             scal[0] = new_cost
             if new_cost < scal[1] - 1e-9:
-                best[:] = tour
+                best[:] = cur
                 scal[1] = new_cost
                 n_better += 1
     return n_better

@@ -72,27 +72,63 @@ def forward(tour, n_t, F, E, obj_np, rec_np, SO, RO, OO, toss, rec):
 
 
 @nb.njit(cache=True)
+def pull(j, k, Bk, out, obj_np, rec_np, RO, OO, toss, rec):
+    """Cost to go from each entry port of job ``j`` (its own job included) into ``out``, given that
+    job ``k`` follows with entry costs-to-go ``Bk`` (k < 0: ``j`` is the last job)."""
+    P = out.shape[0]
+    x = np.empty(P)
+    nx = obj_np[j] if toss[j] else rec_np[rec[j]]
+    # x[q]: cost to go from exit port q of j
+    if k < 0:
+        x[:nx] = 0.0
+    else:
+        M = OO[j, k] if toss[j] else RO[rec[j], k]
+        _relax(Bk, obj_np[k], M.T, nx, x)
+    for b in range(P):
+        out[b] = np.inf
+    if toss[j]:
+        for b in range(obj_np[j]):
+            out[b] = x[b]
+    else:
+        _relax(x, nx, RO[rec[j], j], obj_np[j], out)
+
+
+@nb.njit(cache=True)
+def backward_tail(tour, n_t, B, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec):
+    """Fill B[p] for positions n_t-1..0 of ``tour[:n_t]`` followed by job ``nxt`` whose entry
+    costs-to-go are ``Bn`` (nxt < 0: nothing follows): a window of a longer order."""
+    for p in range(n_t - 1, -1, -1):
+        if p == n_t - 1:
+            pull(tour[p], nxt, Bn, B[p], obj_np, rec_np, RO, OO, toss, rec)
+        else:
+            pull(tour[p], tour[p + 1], B[p + 1], B[p], obj_np, rec_np, RO, OO, toss, rec)
+
+
+@nb.njit(cache=True)
 def backward(tour, n_t, B, obj_np, rec_np, SO, RO, OO, toss, rec):
     """Fill B[p, b] = cost to go from entry port b of the job at position p (its own job included)."""
-    P = B.shape[1]
-    x = np.empty(P)
-    for p in range(n_t - 1, -1, -1):
-        j = tour[p]
-        nx = obj_np[j] if toss[j] else rec_np[rec[j]]
-        # x[q]: cost to go from exit port q of j
-        if p == n_t - 1:
-            x[:nx] = 0.0
-        else:
-            k = tour[p + 1]
-            M = OO[j, k] if toss[j] else RO[rec[j], k]
-            _relax(B[p + 1], obj_np[k], M.T, nx, x)
-        for b in range(P):
-            B[p, b] = np.inf
-        if toss[j]:
-            for b in range(obj_np[j]):
-                B[p, b] = x[b]
-        else:
-            _relax(x, nx, RO[rec[j], j], obj_np[j], B[p])
+    backward_tail(tour, n_t, B, -1, B[0], obj_np, rec_np, SO, RO, OO, toss, rec)
+
+
+@nb.njit(cache=True)
+def join(j, x, k, Bk, obj_np, RO, OO, toss, rec):
+    """Total cost of an order split after job ``j`` (exit costs ``x``) and before job ``k`` (entry
+    costs-to-go ``Bk``; k < 0: ``j`` ends the order)."""
+    best = np.inf
+    if k < 0:
+        for q in range(len(x)):
+            if x[q] < best:
+                best = x[q]
+        return best
+    M = OO[j, k] if toss[j] else RO[rec[j], k]
+    for q in range(len(x)):  # ports past j's own are inf in x
+        if x[q] == np.inf:
+            continue
+        for b in range(obj_np[k]):
+            v = x[q] + M[q, b] + Bk[b]
+            if v < best:
+                best = v
+    return best
 
 
 @nb.njit(cache=True)
@@ -128,25 +164,9 @@ def block_cost_from(last, vin, p, block, nb_, tour, n_t, F, B, e, x, x2, obj_np,
             push(block[k - 1], x2, j, e, x, obj_np, rec_np, SO, RO, OO, toss, rec)
         if k < nb_ - 1:
             x2[:] = x
-    j = block[nb_ - 1]
-    nx = obj_np[j] if toss[j] else rec_np[rec[j]]
     if p == n_t:
-        best = np.inf
-        for q in range(nx):
-            if x[q] < best:
-                best = x[q]
-        return best
-    k = tour[p]
-    M = OO[j, k] if toss[j] else RO[rec[j], k]
-    best = np.inf
-    for q in range(nx):
-        if x[q] == np.inf:
-            continue
-        for b in range(obj_np[k]):
-            v = x[q] + M[q, b] + B[p, b]
-            if v < best:
-                best = v
-    return best
+        return join(block[nb_ - 1], x, -1, x, obj_np, RO, OO, toss, rec)
+    return join(block[nb_ - 1], x, tour[p], B[p], obj_np, RO, OO, toss, rec)
 
 
 @nb.njit(cache=True)
