@@ -49,7 +49,7 @@ def synthetic_model(n: int, seed: int = 0, n_rec: int = 4):
     return A, SimpleNamespace(obj_np=obj_np, toss=toss, OO=OO, RO=RO, rec=rec)
 
 
-def run(n: int, seconds: float, seed: int = 1) -> dict:
+def run(n: int, seconds: float, seed: int = 1, span: int | None = None) -> dict:
     A, sm = synthetic_model(n)
     order = nearest(*A)
     st = SearchState.start(order, tour_cost(order, *A), seed)
@@ -57,7 +57,10 @@ def run(n: int, seconds: float, seed: int = 1) -> dict:
     kmax = max(1, min(15, n // 3))
     w0, c0 = time.perf_counter(), time.process_time()
     while time.perf_counter() - w0 < seconds:
-        run_lns(st.cur, st.best, st.scal, st.rng, 50, 2000, 0.05, 0.001, kmax, near, *A)
+        if span is None:  # the checkout's default (a checkout before windows has no such argument)
+            run_lns(st.cur, st.best, st.scal, st.rng, 50, 2000, 0.05, 0.001, kmax, near, *A)
+        else:
+            run_lns(st.cur, st.best, st.scal, st.rng, 50, 2000, 0.05, 0.001, kmax, near, *A, span=span)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     full = tour_cost(st.best, *A)
     assert abs(full - st.best_cost) <= 1e-6 * max(1.0, full), (full, st.best_cost)
@@ -69,12 +72,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sizes", type=int, nargs="*", default=[150, 500, 1000])
     ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--span", type=int, default=None, help="run_lns's window half-width (default: its own)")
     a = ap.parse_args()
     t = time.perf_counter()
     run(30, 0.2)
     print(f"# bench_lns: JIT warm-up {time.perf_counter() - t:.1f} s; load {os.getloadavg()[0]:.2f}")
     for n in a.sizes:
-        r = run(n, a.seconds)
+        r = run(n, a.seconds, span=a.span)
         print(f"n={n:5d}  iterations {r['iters']:7d}  it/s wall {r['iters'] / r['wall']:9.0f}  "
               f"it/s cpu {r['iters'] / max(r['cpu'], 1e-9):9.0f}  start {r['start']:.1f}  best {r['best']:.1f} "
               f"({100 * (r['best'] / r['start'] - 1):+.2f}%)")

@@ -5,14 +5,20 @@ Metropolis rule at a temperature that falls geometrically over an *epoch* of ``e
 each epoch restarts from the best order found so far (a fixed, budget-independent schedule, so a
 run with more iterations replays a shorter run and goes on). Operators, drawn at random:
 
-* ruin a cluster (a random job and its nearest neighbours) and reinsert each removed job at its
-  cheapest position (SISR-style);
-* ruin a string of consecutive jobs, and reinsert;
-* or-opt / relocate: move a block of 1 to 3 consecutive jobs to its cheapest other position;
+* ruin a cluster (a random job and its nearest neighbours, wherever they are in the order) and
+  reinsert each removed job at its cheapest position in a window of ``span`` positions either side
+  of the seed's place (SISR-style);
+* ruin a string of consecutive jobs, and reinsert within its window;
+* or-opt / relocate: move a block of 1 to 3 consecutive jobs to its cheapest place in its window;
 * swap two neighbouring jobs (by distance).
 
-Every price is on the static port model (``surrogate``), where inserting anywhere costs O(P^2) per
-position. The random generator is a xorshift64* whose state lives in the search state, so a run is
+Every price is on the static port model (``surrogate``). The current order's exit costs (prefix)
+and costs-to-go (suffix) are kept per position, so a move is priced by pushing only the positions
+it rewrites, between the exit costs before them and the costs-to-go after them: O(P^2) per
+position of the window, not of the order (a cluster ruin or a swap also pushes once through the
+positions between its far members). After an accepted move the two tables are marked stale from
+the first and the last changed position and extended lazily, only as far as a later move reads.
+The random generator is a xorshift64* whose state lives in the search state, so a run is
 a pure function of (start order, seed, iterations).
 """
 
@@ -119,6 +125,9 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     bb = n  # Bc valid for positions >= bb
     Wm = min(n, 2 * span + max(kmax, 3)) + 2  # the longest window (a string ruin's), its next job
     sub, F, E, B, e, x, x2 = tour_work(Wm, P)
+    sub = np.empty(n + 1, dtype=np.int64)  # a cluster ruin's whole changed range
+    left, Fl, El, Bl, _, _, _ = tour_work(n, P)
+    right = np.empty(n, dtype=np.int64)
     removed = np.empty(n, dtype=np.int64)
     blk = np.empty(3, dtype=np.int64)
     one = np.empty(1, dtype=np.int64)
@@ -162,7 +171,7 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                     if n_r >= k:
                         break
                     c = near[s, q]
-                    if c >= 0 and lo <= pos[c] <= hi and not flag[c] and _rand(st) < 0.8:
+                    if c >= 0 and not flag[c] and _rand(st) < 0.8:
                         flag[c] = True
                         removed[n_r] = c
                         n_r += 1
@@ -174,26 +183,60 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                     flag[cur[q]] = True
                     removed[n_r] = cur[q]
                     n_r += 1
-            fv, bb = _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss, rec)
+            # the order changes from the first removed job (or the window) to the last: the jobs kept
+            # before the window are pushed through, those after it pulled back, once each
+            r_lo = lo
+            r_hi = hi
+            for q in range(n_r):
+                r_lo = min(r_lo, pos[removed[q]])
+                r_hi = max(r_hi, pos[removed[q]])
+            fv, bb = _ensure(cur, n, Fc, Ec, Bc, fv, bb, r_lo, r_hi, obj_np, rec_np, SO, RO, OO, toss, rec)
+            n_l = 0
+            for q in range(r_lo, lo):
+                if not flag[cur[q]]:
+                    left[n_l] = cur[q]
+                    n_l += 1
             n_s = 0
             for q in range(lo, hi + 1):
                 if not flag[cur[q]]:
                     sub[n_s] = cur[q]
                     n_s += 1
+            n_rt = 0
+            for q in range(hi + 1, r_hi + 1):
+                if not flag[cur[q]]:
+                    right[n_rt] = cur[q]
+                    n_rt += 1
             for q in range(n_r):
                 flag[removed[q]] = False
             for q in range(n_r - 1, 0, -1):  # shuffle
                 r = _randint(st, q + 1)
                 removed[q], removed[r] = removed[r], removed[q]
-            last = cur[lo - 1] if lo > 0 else -1
-            vin = Fc[lo - 1] if lo > 0 else np.zeros(1)
-            nxt = cur[hi + 1] if hi + 1 < n else -1
-            Bn = Bc[hi + 1] if hi + 1 < n else Bc[0]
+            last = cur[r_lo - 1] if r_lo > 0 else -1
+            vin = Fc[r_lo - 1] if r_lo > 0 else np.zeros(1)
+            if n_l > 0:
+                forward_from(last, vin, left, n_l, Fl, El, obj_np, rec_np, SO, RO, OO, toss, rec)
+                last = left[n_l - 1]
+                vin = Fl[n_l - 1]
+            nxt = cur[r_hi + 1] if r_hi + 1 < n else -1
+            Bn = Bc[r_hi + 1] if r_hi + 1 < n else Bc[0]
+            if n_rt > 0:
+                backward_tail(right, n_rt, Bl, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
+                nxt = right[0]
+                Bn = Bl[0]
             for q in range(n_r):
                 one[0] = removed[q]
                 p, new_cost = _window_insert(one, 1, -1, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
                                              obj_np, rec_np, SO, RO, OO, toss, rec)
                 n_s = _insert(sub, n_s, p, one, 1)
+            # the new content of cur[r_lo..r_hi]: left, the recreated window, right
+            for q in range(n_s - 1, -1, -1):
+                sub[n_l + q] = sub[q]
+            for q in range(n_l):
+                sub[q] = left[q]
+            for q in range(n_rt):
+                sub[n_l + n_s + q] = right[q]
+            lo = r_lo
+            hi = r_hi
         elif op < 0.9:
             # or-opt: move a block of 1..3 jobs (maybe reversed) to its cheapest other place nearby
             L = 1 + _randint(st, min(3, n - 1))
@@ -221,10 +264,10 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
             if p >= 0:
                 _insert(sub, n_s, p, blk, L)
         else:
-            # swap a job with one of its near neighbours (within a window of the order)
+            # swap a job with one of its near neighbours (priced over the positions between them)
             s = _randint(st, n)
             c = near[s, _randint(st, K)]
-            if c >= 0 and abs(pos[s] - pos[c]) <= 2 * span + 2:
+            if c >= 0:
                 lo = min(pos[s], pos[c])
                 hi = max(pos[s], pos[c])
                 fv, bb = _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss, rec)
@@ -233,11 +276,11 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                 sub[0], sub[m - 1] = sub[m - 1], sub[0]
                 last = cur[lo - 1] if lo > 0 else -1
                 vin = Fc[lo - 1] if lo > 0 else np.zeros(1)
-                forward_from(last, vin, sub, m, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
+                forward_from(last, vin, sub, m, Fl, El, obj_np, rec_np, SO, RO, OO, toss, rec)
                 if hi + 1 < n:
-                    new_cost = join(sub[m - 1], F[m - 1], cur[hi + 1], Bc[hi + 1], obj_np, RO, OO, toss, rec)
+                    new_cost = join(sub[m - 1], Fl[m - 1], cur[hi + 1], Bc[hi + 1], obj_np, RO, OO, toss, rec)
                 else:
-                    new_cost = join(sub[m - 1], F[m - 1], -1, F[m - 1], obj_np, RO, OO, toss, rec)
+                    new_cost = join(sub[m - 1], Fl[m - 1], -1, Fl[m - 1], obj_np, RO, OO, toss, rec)
         if new_cost == np.inf:
             continue
         d = new_cost - scal[0]

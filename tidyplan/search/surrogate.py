@@ -4,7 +4,9 @@ An order's cost is a layered shortest path over ports: a vector of arrival costs
 where the last job ended, pushed through each job with the port-to-port matrices. ``forward`` and
 ``backward`` keep those vectors for every position, so inserting a job (or a block of jobs)
 anywhere is priced exactly on this model in O(P^2) per position. The ``*_from`` kernels start
-after a given job and exit vector (a search node) instead of at the start.
+after a given job and exit vector (a search node) instead of at the start; ``backward_tail`` ends
+before a given job and its costs-to-go, and ``join`` closes the two halves: a window of a longer
+order is priced without touching the rest of it.
 """
 
 from __future__ import annotations
