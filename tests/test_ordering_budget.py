@@ -112,8 +112,11 @@ def test_ordering_with_time_searches_and_reports_what_it_did():
     assert st["model"] == "ports" and st["iterations"] > 0
     assert st["budget"]["iterations"] == st["iterations"]
     assert st["lower_bound"] <= t + 1e-6
-    short = tp.make_planner("ordering", exact_max_s=0.0).plan(tp.CleanupMDP(world), tp.Budget(iterations=50))
-    assert t <= _replayed(world, short) + 1e-6 or st["iterations"] < 50
+    # a longer search is never worse than a shorter one whose iterations are a multiple of the
+    # checkpoint (default 20 per job, at least 200): the longer one evaluates the same best order there
+    every = max(200, 20 * len(world.scenario.objects))
+    short = tp.make_planner("ordering", exact_max_s=0.0).plan(tp.CleanupMDP(world), tp.Budget(iterations=every))
+    assert t <= _replayed(world, short) + 1e-6 or st["iterations"] < every
 
 
 def _open_world(size: int, n_obj: int, seed: int) -> tp.World:
