@@ -227,6 +227,9 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                 one[0] = removed[q]
                 p, new_cost = _window_insert(one, 1, -1, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
                                              obj_np, rec_np, SO, RO, OO, toss, rec)
+                if p < 0:  # no finite place: the move is dropped
+                    new_cost = np.inf
+                    break
                 n_s = _insert(sub, n_s, p, one, 1)
             # the new content of cur[r_lo..r_hi]: left, the recreated window, right
             for q in range(n_s - 1, -1, -1):
