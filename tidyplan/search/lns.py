@@ -123,7 +123,7 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     Bc = np.empty((n + 1, P))
     fv = 0  # Fc valid for positions < fv
     bb = n  # Bc valid for positions >= bb
-    Wm = min(n, 2 * span + max(kmax, 3)) + 2  # the longest window (a string ruin's), its next job
+    Wm = n + 2  # a window (a far relocate's can span the order) and its next job
     sub, F, E, B, e, x, x2 = tour_work(Wm, P)
     sub = np.empty(n + 1, dtype=np.int64)  # a cluster ruin's whole changed range
     left, Fl, El, Bl, _, _, _ = tour_work(n, P)
@@ -251,6 +251,11 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                     blk[q], blk[L - 1 - q] = blk[L - 1 - q], blk[q]
             lo = max(0, a - span)
             hi = min(n - 1, a + L - 1 + span)
+            if _rand(st) < 0.5:  # or next to a near neighbour of its first job, wherever that is
+                c = near[blk[0], _randint(st, K)]
+                if c >= 0:
+                    lo = max(0, min(lo, pos[c] - 2))
+                    hi = min(n - 1, max(hi, pos[c] + 2))
             fv, bb = _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss, rec)
             n_s = 0
             for q in range(lo, hi + 1):
