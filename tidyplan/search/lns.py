@@ -9,7 +9,8 @@ run with more iterations replays a shorter run and goes on). Operators, drawn at
   reinsert each removed job at its cheapest position in a window of ``span`` positions either side
   of the seed's place (SISR-style);
 * ruin a string of consecutive jobs, and reinsert within its window;
-* or-opt / relocate: move a block of 1 to 3 consecutive jobs to its cheapest place in its window;
+* or-opt / relocate: move a block of 1 to 3 consecutive jobs to its cheapest place in its window
+  (half the time widened to reach a near neighbour of its first job, wherever that is);
 * swap two neighbouring jobs (by distance).
 
 Every price is on the static port model (``surrogate``). The current order's exit costs (prefix)
@@ -111,10 +112,10 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
 
     State: ``cur``/``best`` orders, ``scal`` = [cur_cost, best_cost, iteration], ``st`` = RNG state.
     Temperatures ``t0 -> t1`` are fractions of the mean cost per job. Returns the number of times
-    the best improved. Every move rewrites a window of at most ``2 span + max(kmax, 3)`` positions of the
-    order and is priced there, between the current order's exit costs before it and costs-to-go
-    after it (kept per position, extended lazily after an accepted move): the price of a move does
-    not grow with the order.
+    the best improved. Every move rewrites a window of the order (``span`` positions either side of
+    its place; a cluster ruin, a swap or a far relocate up to its far members) and is priced there,
+    between the current order's exit costs before it and costs-to-go after it (kept per position,
+    extended lazily after an accepted move): the price does not grow with the order.
     """
     n = len(cur)
     P = SO.shape[1]
