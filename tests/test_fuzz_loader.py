@@ -136,8 +136,9 @@ def check_case(tmp_path, text: str) -> None:
         try:
             sfs = load_scenarios(p)
             for sf in sfs:
-                big = max(sf.sweep.size) ** 2 if sf.sweep is not None else sf.size[0] * sf.size[1]
-                if big <= DRAW_CELLS and (sf.sweep is None or len(sf.sweep.size) * len(sf.sweep.objects) <= 16):
+                points = sf.sweep.points(sf.grid.cell_m) if sf.sweep is not None else []
+                big = max((q[0] ** 2 for q in points), default=0) if sf.sweep is not None else sf.size[0] * sf.size[1]
+                if big <= DRAW_CELLS and (sf.sweep is None or len(points) <= 16):
                     insts = scenario_instances(sf, episodes=EPISODE_CAP if sf.sweep is None else 1, path=str(p))
                     assert insts and all(isinstance(s, tp.Scenario) for s in insts)
         except tp.ScenarioError as e:
