@@ -37,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import tidyplan as tp  # noqa: E402
 from _instances import random_instances  # noqa: E402
 from tidyplan.planners.vi.planner import estimate_size  # noqa: E402
+from tidyplan.study.resources import reset_peak  # noqa: E402
 
 # (side, objects, toss); the last rung is over 2 GB and shows the refusal.
 LADDER = [(25, 5, 2), (50, 7, 3), (50, 9, 3), (100, 9, 3), (100, 11, 3), (150, 11, 3), (200, 11, 3)]
@@ -55,18 +56,9 @@ def _status_kb(key: str) -> int:
     raise KeyError(key)
 
 
-def _reset_hwm() -> bool:
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-        return True
-    except OSError:
-        return False
-
-
 def peak_mb(fn) -> tuple[float, str]:
     """Peak extra memory of ``fn()`` in MB (1e6 bytes, as the estimate) and how it was measured."""
-    if _reset_hwm():
+    if reset_peak():
         before = _status_kb("VmRSS")
         fn()
         return (_status_kb("VmHWM") - before) * 1024 / 1e6, "rss"

@@ -13,7 +13,8 @@ import time
 from typing import Optional
 
 
-def _reset_peak() -> bool:
+def reset_peak() -> bool:
+    """Reset this process's peak resident size to its current one (Linux); False where not possible."""
     try:
         with open("/proc/self/clear_refs", "w") as f:
             f.write("5")
@@ -39,7 +40,7 @@ class RunResources:
     be reset)."""
 
     def __enter__(self) -> "RunResources":
-        self._resettable = _reset_peak()
+        self._resettable = reset_peak()
         self._c0 = time.process_time()
         self.cpu_s: float = 0.0
         self.peak_mb: Optional[float] = None
