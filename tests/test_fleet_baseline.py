@@ -152,20 +152,6 @@ def test_avoid_legs_wait_for_a_crossing_robot():
     assert res.makespan > judge(world("ignore"), naive).makespan
 
 
-def test_a_robot_parked_in_a_corridor_is_a_deadlock_refused_with_a_reason():
-    """A one-cell corridor: robot 1 has nothing to claim and parks at (3, 0), the only way to the
-    bin robot 0 must reach with its object. Under ignore the plan is fine."""
-    def world(collisions):
-        sc = tp.Scenario(width=8, height=1, start=(0, 0), receptacles=(("bin", (7, 0)),),
-                         objects=(tp.ObjectSpec((1, 0), "place", "bin"),),
-                         fleet=tp.Fleet((tp.RobotSpec((0, 0)), tp.RobotSpec((3, 0))), collisions))
-        return FleetWorld.from_scenario(sc)
-
-    with pytest.raises(tp.PlannerRefusedError, match=r"robot 0 is blocked at \[0, 0\].*deadlock"):
-        fleet_baseline(world("avoid"))
-    assert judge(world("ignore"), fleet_baseline(world("ignore"))).valid
-
-
 def test_avoid_plans_on_random_floors_are_never_rejected_at_an_interval_boundary():
     """120 random avoid floors (seed 8 held one the judge rejected as a diagonal crossing, one
     nanosecond over a half-open boundary, when SIPP summed rounded step

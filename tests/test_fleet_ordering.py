@@ -36,7 +36,7 @@ def test_never_worse_than_the_fleet_greedy_and_judged_valid(collisions):
             fw = _random_fleet(rng, collisions)
             greedy = judge(fw, fleet_baseline(fw))
         except (tp.ScenarioError, tp.PlannerRefusedError):
-            continue  # a deadlock (repair is not built): no greedy floor to compare
+            continue  # a deadlock no repair resolves: no greedy floor to compare
         plan, stats = OrderingPlanner(seed=1).plan_fleet(fw, tp.Budget(iterations=300))
         res = judge(fw, plan)  # raises on an invalid plan
         assert res.t_total <= greedy.t_total + 1e-9 and stats["t_total"] == res.t_total

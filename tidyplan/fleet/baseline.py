@@ -20,8 +20,11 @@ Collisions: under ``collisions: ignore`` robots pass through each other. Under `
 more robots) each leg is the earliest arrival around the other robots' plans so far, waiting
 where needed (``tidyplan.fleet.sipp``); a robot's plan so far ends with it parked on its last
 cell, so later legs go around it. A robot that cannot act at its instant lets the others deciding
-at that instant go first. No repair yet: a robot parked for good in another's only way is a
-deadlock, refused (``PlannerRefusedError``) rather than returned as a plan the judge rejects.
+at that instant go first. Where a robot would wait for good (robots parked in its only way, or
+robots waiting on each other), ``tidyplan.fleet.repair`` repairs: the parked robots in its way
+drive to a wait spot off it, and failing that the plan is made again with the robots re-ranked.
+Only what neither repairs is a deadlock, refused (``Deadlock``, a ``PlannerRefusedError``) rather
+than returned as a plan the judge rejects.
 """
 
 from __future__ import annotations
@@ -32,9 +35,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from tidyplan.errors import PlannerRefusedError, TidyplanError
+from tidyplan.errors import TidyplanError
 from tidyplan.fleet.judge import clock_after, schedule
 from tidyplan.fleet.plan import FleetPlan, Place, Wait
+from tidyplan.fleet.repair import Deadlock, path_cells, wait_spot_leg, with_reprioritisation
 from tidyplan.fleet.sipp import FOREVER, earliest_leg, key as ns
 from tidyplan.fleet.world import FleetWorld
 from tidyplan.model.actions import pick
@@ -69,16 +73,28 @@ class _Robot:
         self.picked = 0
 
 
-def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequence[Sequence[Sequence[int]]]] = None
-                   ) -> FleetPlan:
+def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequence[Sequence[Sequence[int]]]] = None,
+                   ranking: Optional[Sequence[int]] = None) -> FleetPlan:
     """SPEC 9's fleet baseline on ``fw``: one action list per robot (judge it with
-    ``tidyplan.fleet.judge``). Raises ``PlannerRefusedError`` on a deadlock under ``collisions:
-    avoid`` and ``TidyplanError`` when objects are left that no robot can ever reach.
+    ``tidyplan.fleet.judge``). Under ``collisions: avoid`` a robot that would wait for good is
+    repaired (``tidyplan.fleet.repair``: parked robots make way, then the robots are re-ranked);
+    raises ``Deadlock`` (a ``PlannerRefusedError``) when neither repairs it, and ``TidyplanError``
+    when objects are left that no robot can ever reach.
 
     ``orders`` (the fleet ``ordering`` planner's hook): per robot its trips, each a list of object
     indices (at most its capacity); the robot then claims only the next object of its own list,
     delivers after each trip (nearest receptacle first), and waits while its next object is out of
-    reach; legs, waits and collisions are the baseline's."""
+    reach; legs, waits and collisions are the baseline's. ``ranking``: the robots in the order they
+    decide at equal instants (default: by index, SPEC 9's rule), with no re-ranking."""
+    if ranking is not None:
+        return _plan(fw, who, orders, tuple(ranking))
+    if fw.n_robots > 1 and fw.collisions == "avoid":
+        return with_reprioritisation(lambda rank: _plan(fw, who, orders, rank), fw.n_robots)
+    return _plan(fw, who, orders, None)
+
+
+def _plan(fw: FleetWorld, who: str, orders, ranking: Optional[tuple]) -> FleetPlan:
+    """The baseline's plan with the robots deciding at equal instants in ``ranking`` order."""
     world = fw.world
     n = fw.n_objects
     fields = FieldCache(world)
@@ -88,6 +104,8 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequenc
         rb.others = robots if avoid else None
     if orders is not None:
         _assign(robots, orders, n)
+    rank = {r: q for q, r in enumerate(ranking if ranking is not None else range(fw.n_robots))}
+    asides = 0  # robots moved out of another's way so far (bounded: no endless ping-pong)
     lifted_at = np.full(n, math.inf)  # when the pick that lifts an object ends
     claimed = np.zeros(n, dtype=bool)
     done = 0
@@ -98,7 +116,7 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequenc
         ready = [b for b in active if not b.blocked]
         if not ready:  # every robot waits for another at its instant: nobody can move (cannot happen
             ready = active  # without a later event; the check below then says why)
-        rb = min(ready, key=lambda b: (ns(b.t), b.r))
+        rb = min(ready, key=lambda b: (ns(b.t), rank[b.r]))
         now = ns(rb.t)
         on_floor = np.array([not (math.isfinite(t) and ns(t) <= now) for t in lifted_at], dtype=bool)
         mine = on_floor & ~claimed
@@ -134,10 +152,15 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequenc
         later = [t for t in lifted_at if math.isfinite(t) and ns(t) > now]
         later += [b.t for b in active if ns(b.t) > now]
         if not later:
+            if avoid and asides < 4 * fw.n_robots * (n + 1) and _make_way(robots, rb, fw, on_floor, mine):
+                asides += 1  # a robot parked in its way drove to a wait spot: try again
+                _changed(robots)
+                continue
             if avoid:
-                raise PlannerRefusedError(f"{who}: no collision-free plan found: robot {rb.r} is blocked at "
-                                          f"{list(world.xy(rb.cell))} for good by robots parked in its way (a "
-                                          f"deadlock; resolving it is not built yet); try collisions: ignore")
+                raise Deadlock(f"{who}: no collision-free plan found: robot {rb.r} is blocked at "
+                               f"{list(world.xy(rb.cell))} for good by robots parked in its way (a deadlock that "
+                               f"neither moving them aside nor re-ranking the robots resolves); try collisions: "
+                               f"ignore", rb.r, list(world.xy(rb.cell)))
             raise TidyplanError(f"{who}: no robot can reach the objects left; the scenario is infeasible")
         nxt = min(later)
         rb.actions.append(Wait(nxt - rb.t))
@@ -251,6 +274,47 @@ def _drive(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, target_cell: int) -
         return None
     steps, end, _ = found
     return [Wait(v) if kind == "wait" else v for kind, v in steps], end
+
+
+def _make_way(robots: list, rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, mine: np.ndarray) -> bool:
+    """Robot ``rb`` would wait for good: drive one robot parked on its shortest drive (robots
+    ignored) to a wait spot off that drive, from ``rb``'s instant on. False when no such robot can
+    move out of the way."""
+    world = rb.view.world
+    target = _next_target(rb, on_floor, mine)
+    leg = plan_leg(rb.view, on_floor, rb.cell, target) if target is not None else None
+    if leg is None:
+        return False
+    ent = world.enterable(on_floor)
+    want = path_cells(ent, world.width, rb.cell, leg.moves)
+    now = ns(rb.t)
+    for b in sorted((b for b in robots if b is not rb and b.cell in want), key=lambda b: b.r):
+        not_at = want | {o.cell for o in robots if o is not b}
+        clock = clock_after(fw, b.r, _own_schedule(fw, b))
+        found = wait_spot_leg(ent, world.width, world.height, b.cell, clock, not_at, _reserved(fw, b), now)
+        if found is None:
+            continue
+        steps, b.cell, _ = found
+        b.actions += [Wait(v) if kind == "wait" else v for kind, v in steps]
+        b.t = _end_time(fw, b)
+        return True
+    return False
+
+
+def _next_target(rb: _Robot, on_floor: np.ndarray, mine: np.ndarray) -> Optional[int]:
+    """The cell robot ``rb`` drives to next with the other robots ignored: the receptacle it
+    delivers to, or the nearest object it may claim (SPEC 6's order); None when there is none."""
+    world = rb.view.world
+    carried = rb.carried if rb.delivering or len(rb.carried) >= rb.capacity else []
+    cells = (world.rec_cell[np.array(sorted({int(world.obj_rec[i]) for i in carried}), dtype=np.int64)] if carried
+             else world.obj_cell[np.flatnonzero(mine)])
+    if not len(cells):
+        return None
+    dist, _ = rb.view.fields.get(on_floor, [rb.cell])
+    ds, rcs = nearest_reach_cells(dist, world.enterable(on_floor), cells, world.width, world.height, world.reach,
+                                  rb.s)
+    j = int(np.argsort(np.round(ds * rb.s, 9), kind="stable")[0])
+    return int(cells[j]) if rcs[j] >= 0 else None
 
 
 def _reserved(fw: FleetWorld, rb: _Robot) -> dict:
