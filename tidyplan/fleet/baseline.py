@@ -29,6 +29,7 @@ than returned as a plan the judge rejects.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
@@ -71,6 +72,8 @@ class _Robot:
         self.queue: Optional[list] = None  # with ``orders``: the objects still to pick, in order
         self.trip_ends: set = set()  # with ``orders``: deliver once this many of its objects are picked
         self.picked = 0
+        self.script: Optional[list] = None  # with ``Run(scripts=...)``: its jobs still to do, in order
+        self.finish = 0.0  # when its last action that is not a wait ends
 
 
 def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequence[Sequence[Sequence[int]]]] = None,
@@ -95,81 +98,182 @@ def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequenc
 
 def _plan(fw: FleetWorld, who: str, orders, ranking: Optional[tuple]) -> FleetPlan:
     """The baseline's plan with the robots deciding at equal instants in ``ranking`` order."""
-    world = fw.world
-    n = fw.n_objects
-    fields = FieldCache(world)
-    robots = [_Robot(r, fw, fields) for r in range(fw.n_robots)]
-    avoid = fw.n_robots > 1 and fw.collisions == "avoid"
-    for rb in robots:
-        rb.others = robots if avoid else None
-    if orders is not None:
-        _assign(robots, orders, n)
-    rank = {r: q for q, r in enumerate(ranking if ranking is not None else range(fw.n_robots))}
-    asides = 0  # robots moved out of another's way so far (bounded: no endless ping-pong)
-    lifted_at = np.full(n, math.inf)  # when the pick that lifts an object ends
-    claimed = np.zeros(n, dtype=bool)
-    done = 0
-    while True:
-        active = [rb for rb in robots if not rb.stopped]
-        if not active or (done == n and not any(rb.carried for rb in robots)):
-            break
-        ready = [b for b in active if not b.blocked]
-        if not ready:  # every robot waits for another at its instant: nobody can move (cannot happen
-            ready = active  # without a later event; the check below then says why)
-        rb = min(ready, key=lambda b: (ns(b.t), rank[b.r]))
-        now = ns(rb.t)
-        on_floor = np.array([not (math.isfinite(t) and ns(t) <= now) for t in lifted_at], dtype=bool)
-        mine = on_floor & ~claimed
-        if rb.queue is not None:
-            mine = np.zeros(n, dtype=bool)
-            mine[rb.queue[:1]] = True
-            mine &= on_floor & ~claimed
-        if (not rb.delivering and len(rb.carried) < rb.capacity
-                and _claim(rb, fw, mine, on_floor, claimed, lifted_at)):
-            i = rb.actions[-1] - 9
-            done += bool(world.obj_toss[i])
-            if rb.queue is not None:
-                rb.queue.pop(0)
-                rb.picked += 1
-                rb.delivering = rb.picked in rb.trip_ends and bool(rb.carried)
-            _changed(robots)
-            continue
-        if rb.carried:
-            rb.delivering = True
-            placed = _deliver(rb, fw, on_floor)
+    run = Run(fw, who, orders=orders, ranking=ranking)
+    run.advance()
+    return run.plan()
+
+
+class Run:
+    """One execution of the baseline, step by step: the robots' state, the objects on the floor and
+    the claims. ``scripts`` (per robot a list of steps: ``i >= 0`` picks object ``i``, ``-1 - m``
+    places every carried object of receptacle ``m``) replaces the claiming rule by the given jobs;
+    with ``open_ended`` a robot whose script is used up is a decision: ``advance`` returns its
+    index, the caller appends a step (``add``) or stops it (``stop``), ``clone`` copies the state
+    for another choice (the exact reference's tree, ``tidyplan.fleet.exact``)."""
+
+    def __init__(self, fw: FleetWorld, who: str = "greedy", orders=None, ranking: Optional[tuple] = None,
+                 scripts: Optional[Sequence[Sequence[int]]] = None, open_ended: bool = False):
+        self.fw, self.who = fw, who
+        n = fw.n_objects
+        fields = FieldCache(fw.world)
+        self.robots = [_Robot(r, fw, fields) for r in range(fw.n_robots)]
+        self.avoid = fw.n_robots > 1 and fw.collisions == "avoid"
+        for rb in self.robots:
+            rb.others = self.robots if self.avoid else None
+        if orders is not None:
+            _assign(self.robots, orders, n)
+        if scripts is not None or open_ended:
+            for rb in self.robots:
+                rb.script = list(scripts[rb.r]) if scripts is not None else []
+        self.open_ended = open_ended
+        self.rank = {r: q for q, r in enumerate(ranking if ranking is not None else range(fw.n_robots))}
+        self.asides = 0  # robots moved out of another's way so far (bounded: no endless ping-pong)
+        self.lifted_at = np.full(n, math.inf)  # when the pick that lifts an object ends
+        self.claimed = np.zeros(n, dtype=bool)
+        self.done = 0
+        self.done_t = 0.0  # when the last object done so far was done
+
+    def clone(self) -> "Run":
+        """An independent copy of this state (the floor's fields are shared: a cache)."""
+        out = copy.copy(self)
+        out.robots = [copy.copy(rb) for rb in self.robots]
+        for rb in out.robots:
+            rb.carried, rb.actions, rb.trip_ends = list(rb.carried), list(rb.actions), set(rb.trip_ends)
+            rb.queue = None if rb.queue is None else list(rb.queue)
+            rb.script = None if rb.script is None else list(rb.script)
+            rb.others = out.robots if self.avoid else None
+        out.lifted_at, out.claimed = self.lifted_at.copy(), self.claimed.copy()
+        return out
+
+    def add(self, r: int, step: int) -> None:
+        """Robot ``r``'s next job: pick object ``step`` (>= 0) or place at receptacle ``-1 - step``."""
+        self.robots[r].script.append(int(step))
+
+    def stop(self, r: int) -> None:
+        """Robot ``r`` does nothing more (it parks where it is)."""
+        self.robots[r].stopped = True
+
+    def scripted(self) -> set:
+        """The objects some robot's script picks next and that are not claimed yet."""
+        return {i for rb in self.robots if rb.script for i in rb.script if i >= 0}
+
+    def plan(self) -> FleetPlan:
+        """The plan so far, a wait that nothing follows dropped (it only delays a finish)."""
+        out = []
+        for rb in self.robots:
+            acts = list(rb.actions)
+            while acts and isinstance(acts[-1], Wait):
+                acts.pop()
+            out.append(tuple(acts))
+        return FleetPlan(tuple(out))
+
+    def advance(self) -> Optional[int]:
+        """Run until every object is done (None) or, ``open_ended``, until a robot needs its next
+        step (its index). Raises ``Deadlock`` or ``TidyplanError`` as ``fleet_baseline`` does."""
+        fw, world, robots, n = self.fw, self.fw.world, self.robots, self.fw.n_objects
+        lifted_at, claimed = self.lifted_at, self.claimed
+        while True:
+            active = [rb for rb in robots if not rb.stopped]
+            if not active or (self.done == n and not any(rb.carried for rb in robots)):
+                return None
+            ready = [b for b in active if not b.blocked]
+            if not ready:  # every robot waits for another at its instant: nobody can move (cannot happen
+                ready = active  # without a later event; the check below then says why)
+            rb = min(ready, key=lambda b: (ns(b.t), self.rank[b.r]))
+            now = ns(rb.t)
+            on_floor = np.array([not (math.isfinite(t) and ns(t) <= now) for t in lifted_at], dtype=bool)
+            if rb.script is not None:
+                if not rb.script and self.open_ended and (rb.carried or (on_floor & ~claimed).any()):
+                    return rb.r
+                mine = np.zeros(n, dtype=bool)
+                if rb.script and rb.script[0] >= 0:
+                    mine[rb.script[0]] = True
+                mine &= on_floor & ~claimed
+                acted = self._scripted_step(rb, mine, on_floor)
+                if acted:
+                    continue
+                if acted is None:
+                    rb.stopped = True  # its script is done: it parks
+                    continue
+            else:
+                mine = on_floor & ~claimed
+                if rb.queue is not None:
+                    mine = np.zeros(n, dtype=bool)
+                    mine[rb.queue[:1]] = True
+                    mine &= on_floor & ~claimed
+                if (not rb.delivering and len(rb.carried) < rb.capacity
+                        and _claim(rb, fw, mine, on_floor, claimed, lifted_at)):
+                    i = rb.actions[-1] - 9
+                    self._did(rb, bool(world.obj_toss[i]))
+                    if rb.queue is not None:
+                        rb.queue.pop(0)
+                        rb.picked += 1
+                        rb.delivering = rb.picked in rb.trip_ends and bool(rb.carried)
+                    continue
+                if rb.carried:
+                    rb.delivering = True
+                    placed = _deliver(rb, fw, on_floor)
+                    if placed is not None:
+                        self._did(rb, placed)
+                        rb.delivering = bool(rb.carried)
+                        continue
+                elif not (rb.queue if rb.queue is not None else (on_floor & ~claimed).any()):
+                    rb.stopped = True  # nothing left to claim: this robot's part is done
+                    continue
+            if any(b is not rb and not b.blocked and ns(b.t) == now for b in active):
+                rb.blocked = True  # another robot still decides at this instant: it may open the way
+                continue
+            # the next instant the floor may open: a pick ending, or another robot's next decision
+            later = [t for t in lifted_at if math.isfinite(t) and ns(t) > now]
+            later += [b.t for b in active if ns(b.t) > now]
+            if not later:
+                if (self.avoid and self.asides < 4 * fw.n_robots * (n + 1)
+                        and _make_way(robots, rb, fw, on_floor, mine)):
+                    self.asides += 1  # a robot parked in its way drove to a wait spot: try again
+                    _changed(robots)
+                    continue
+                if self.avoid:
+                    raise Deadlock(f"{self.who}: no collision-free plan found: robot {rb.r} is blocked at "
+                                   f"{list(world.xy(rb.cell))} for good by robots parked in its way (a deadlock "
+                                   f"that neither moving them aside nor re-ranking the robots resolves); try "
+                                   f"collisions: ignore", rb.r, list(world.xy(rb.cell)))
+                raise TidyplanError(f"{self.who}: no robot can reach the objects left; the scenario is infeasible")
+            nxt = min(later)
+            rb.actions.append(Wait(nxt - rb.t))
+            rb.t = _end_time(fw, rb)
+            rb.blocked = False
+
+    def _did(self, rb: _Robot, completed: int) -> None:
+        """Robot ``rb`` acted (``completed`` objects done by it): whoever waited tries again."""
+        self.done += completed
+        rb.finish = rb.t
+        if completed:
+            self.done_t = max(self.done_t, rb.t)
+        _changed(self.robots)
+
+    def _scripted_step(self, rb: _Robot, mine: np.ndarray, on_floor: np.ndarray) -> Optional[bool]:
+        """Robot ``rb``'s next scripted step now: True when done, False when it must wait, None when
+        its script is used up (what it still carries is delivered nearest receptacle first)."""
+        world = self.fw.world
+        if not rb.script:
+            if not rb.carried:
+                return None
+            placed = _deliver(rb, self.fw, on_floor)
+        elif rb.script[0] >= 0:
+            if len(rb.carried) >= rb.capacity or not _claim(rb, self.fw, mine, on_floor, self.claimed,
+                                                            self.lifted_at):
+                return False
+            rb.script.pop(0)
+            self._did(rb, bool(world.obj_toss[rb.actions[-1] - 9]))
+            return True
+        else:
+            placed = _deliver(rb, self.fw, on_floor, rec=-1 - rb.script[0])
             if placed is not None:
-                done += placed
-                rb.delivering = bool(rb.carried)
-                _changed(robots)
-                continue
-        elif not (rb.queue if rb.queue is not None else (on_floor & ~claimed).any()):
-            rb.stopped = True  # nothing left to claim: this robot's part is done
-            continue
-        if any(b is not rb and not b.blocked and ns(b.t) == now for b in active):
-            rb.blocked = True  # another robot still decides at this instant: it may open the way
-            continue
-        # the next instant the floor may open: a pick ending, or another robot's next decision
-        later = [t for t in lifted_at if math.isfinite(t) and ns(t) > now]
-        later += [b.t for b in active if ns(b.t) > now]
-        if not later:
-            if avoid and asides < 4 * fw.n_robots * (n + 1) and _make_way(robots, rb, fw, on_floor, mine):
-                asides += 1  # a robot parked in its way drove to a wait spot: try again
-                _changed(robots)
-                continue
-            if avoid:
-                raise Deadlock(f"{who}: no collision-free plan found: robot {rb.r} is blocked at "
-                               f"{list(world.xy(rb.cell))} for good by robots parked in its way (a deadlock that "
-                               f"neither moving them aside nor re-ranking the robots resolves); try collisions: "
-                               f"ignore", rb.r, list(world.xy(rb.cell)))
-            raise TidyplanError(f"{who}: no robot can reach the objects left; the scenario is infeasible")
-        nxt = min(later)
-        rb.actions.append(Wait(nxt - rb.t))
-        rb.t = _end_time(fw, rb)
-        rb.blocked = False
-    for rb in robots:  # a wait that nothing follows only delays the robot's finish (t_sum)
-        while rb.actions and isinstance(rb.actions[-1], Wait):
-            rb.actions.pop()
-    return FleetPlan(tuple(tuple(rb.actions) for rb in robots))
+                rb.script.pop(0)
+        if placed is None:
+            return False
+        self._did(rb, placed)
+        return True
 
 
 def _assign(robots: list, orders, n: int) -> None:
@@ -232,11 +336,11 @@ def _claim(rb: _Robot, fw: FleetWorld, claimable: np.ndarray, on_floor: np.ndarr
     return False
 
 
-def _deliver(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray) -> Optional[int]:
-    """Drive to the nearest receptacle of a carried object and place every carried object of it;
-    returns how many were placed (None: no collision-free leg there now)."""
+def _deliver(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, rec: Optional[int] = None) -> Optional[int]:
+    """Drive to the nearest receptacle of a carried object (or to ``rec``) and place every carried
+    object of it; returns how many were placed (None: no collision-free leg there now)."""
     world = rb.view.world
-    recs = sorted({int(world.obj_rec[i]) for i in rb.carried})
+    recs = sorted({int(world.obj_rec[i]) for i in rb.carried}) if rec is None else [int(rec)]
     dist, _ = rb.view.fields.get(on_floor, [rb.cell])
     ent = world.enterable(on_floor)
     ds, rcs = nearest_reach_cells(dist, ent, world.rec_cell[np.array(recs, dtype=np.int64)], world.width,
@@ -305,9 +409,11 @@ def _next_target(rb: _Robot, on_floor: np.ndarray, mine: np.ndarray) -> Optional
     """The cell robot ``rb`` drives to next with the other robots ignored: the receptacle it
     delivers to, or the nearest object it may claim (SPEC 6's order); None when there is none."""
     world = rb.view.world
-    carried = rb.carried if rb.delivering or len(rb.carried) >= rb.capacity else []
+    carried = rb.carried if rb.delivering or len(rb.carried) >= rb.capacity or rb.script == [] else []
     cells = (world.rec_cell[np.array(sorted({int(world.obj_rec[i]) for i in carried}), dtype=np.int64)] if carried
              else world.obj_cell[np.flatnonzero(mine)])
+    if rb.script and rb.script[0] < 0:  # its next scripted step places at that receptacle
+        cells = world.rec_cell[np.array([-1 - rb.script[0]], dtype=np.int64)]
     if not len(cells):
         return None
     dist, _ = rb.view.fields.get(on_floor, [rb.cell])
