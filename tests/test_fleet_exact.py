@@ -14,36 +14,7 @@ import tidyplan as tp
 from tidyplan.fleet.baseline import Run, fleet_baseline
 from tidyplan.fleet.exact import _Bound, fleet_exact, sequence_count
 from tidyplan.fleet.judge import judge
-from tidyplan.fleet.world import FleetWorld, check_fleet_feasible
-
-
-def tiny_fleet(rng, collisions, objective, n_max=4, size=(3, 6)):
-    """Two robots (baskets of 1 or 2), 1..n_max objects, a bin and a box, a few obstacles."""
-    w, h = int(rng.integers(*size)), int(rng.integers(*size))
-    n = int(rng.integers(1, n_max + 1))
-    cells = [(int(c) % w, int(c) // w) for c in rng.permutation(w * h)]
-    walls = cells[4 + n:4 + n + int(rng.integers(0, max(1, w * h // 6)))]
-    objs = tuple(tp.ObjectSpec(c, "toss" if rng.random() < 0.3 else "place", ["bin", "box"][int(rng.integers(2))])
-                 for c in cells[4:4 + n])
-    caps = [int(rng.integers(1, 3)) for _ in range(2)]
-    sc = tp.Scenario(width=w, height=h, start=cells[2], receptacles=(("bin", cells[0]), ("box", cells[1])),
-                     objects=objs, obstacles=tuple(walls), capacity=max(caps),
-                     fleet=tp.Fleet(tuple(tp.RobotSpec(cells[2 + r], capacity=caps[r]) for r in range(2)), collisions,
-                                    objective))
-    fw = FleetWorld.from_scenario(sc)
-    check_fleet_feasible(fw)
-    return fw
-
-
-def tiny_fleets(seed, count, **kw):
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        try:
-            out.append(tiny_fleet(rng, ["ignore", "avoid"][len(out) % 2], ["makespan", "sum"][len(out) // 2 % 2], **kw))
-        except tp.ScenarioError:
-            continue
-    return out
+from tidyplan.fleet.tiny import tiny_fleet, tiny_fleets
 
 
 def _scripts(fw, r, objs):

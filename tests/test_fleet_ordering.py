@@ -54,14 +54,15 @@ def test_deterministic_under_an_iterations_budget():
 
 
 def test_the_budget_contract_with_an_injected_clock():
-    """Every clock reading costs 1 ms: the meter's used seconds stay within s + grace."""
+    """Every clock reading costs 1 ms (10 ms under the 1 s budget, which keeps the test short):
+    the meter's used seconds stay within s + grace."""
     fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     greedy = judge(fw, fleet_baseline(fw)).t_total
-    for secs in (0.05, 1.0):
-        plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(1e-3)))
+    for secs, step in ((0.05, 1e-3), (1.0, 1e-2)):
+        plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(step)))
         assert stats["budget"]["used_s"] <= secs + grace_seconds(secs)
         assert judge(fw, plan).t_total <= greedy + 1e-9
-    assert stats["rounds"] >= 1 and stats["chosen"] == "search"
+    assert stats["rounds"] >= 1 and stats["chosen"] in ("search", "refine")
 
 
 def test_no_budget_left_after_the_greedy_floor_returns_greedy_with_a_cut():

@@ -6,7 +6,10 @@ capacity: pick them, then deliver nearest receptacle first), then improved by lo
 that relocate one object or swap two between robots, all priced on static distances (objects
 not blocking, collisions ignored: an estimate). The best order is then executed by the fleet
 baseline's machinery (``fleet_baseline(orders=...)``: the same legs, waits and SIPP paths) and
-judged; the fleet greedy plan is the floor, so the result is never worse than greedy's.
+judged; the fleet greedy plan is the floor, so the result is never worse than greedy's. That takes
+half of the budget left after greedy; the other half refines the best plan on the judged objective
+itself (``tidyplan.fleet.refine``: moves on the robots' job sequences, each candidate executed and
+judged).
 """
 
 from __future__ import annotations
@@ -20,7 +23,11 @@ from tidyplan.fleet.baseline import fleet_baseline
 from tidyplan.fleet.bound import StaticTables, static_tables
 from tidyplan.fleet.judge import FleetResult, judge
 from tidyplan.fleet.plan import FleetPlan
+from tidyplan.fleet.refine import Evaluator, refine, scripts_of
 from tidyplan.fleet.world import FleetWorld
+
+#: the share of the budget left after the greedy floor that the static search takes (refine: the rest)
+REFINE_SHARE = 0.5
 
 
 class _Pricer:
@@ -176,9 +183,10 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     exec_s = greedy_s  # what executing one order costs, about: greedy's own time at first
     rounds = 0
     tried: set = set()
+    half = _Reserve(meter, 0.0, share=REFINE_SHARE)  # the static search's part; refine has the rest
     while True:
         # keep one execution's share of the budget for executing the order found
-        routes, moves = improve(pr, routes, _Reserve(meter, 1.5 * exec_s + 0.01), rng)
+        routes, moves = improve(pr, routes, _Reserve(meter, 1.5 * exec_s + 0.01, until=half), rng)
         stats["moves"] += moves
         rounds += 1
         if meter.remaining() < 1.2 * exec_s:
@@ -193,12 +201,19 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
             if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
                 best_plan, best, stats["chosen"] = got[0], got[1], "search"
                 stats["estimate"] = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])[0]
-        if meter.exhausted() or fw.n_objects < 2:
+        if half.exhausted() or fw.n_objects < 2:
             break
         routes = _kick(routes, rng)
     stats.update(rounds=rounds, executed=len(tried))
     if best is None:
         raise floor_error
+    if fw.n_objects and not meter.exhausted():  # the rest: job sequences priced by the judge itself
+        ev = Evaluator(fw, who)
+        t = clock()
+        key, plan, res, _ = refine(fw, scripts_of(fw, best_plan), ev, _Reserve(meter, 1.2 * exec_s + 0.01), rng)
+        stats.update(refined=ev.evals, refine_s=clock() - t)
+        if res is not None and res.t_total < best.t_total - 1e-9:
+            best_plan, best, stats["chosen"] = plan, res, "refine"
     return best_plan, best, stats
 
 
@@ -226,16 +241,23 @@ def _kick(routes: list, rng: np.random.Generator) -> list:
 
 
 class _Reserve:
-    """A meter's view that ends ``reserve`` seconds before its deadline (iterations unchanged)."""
+    """A meter's view that ends ``reserve`` seconds before its deadline (iterations unchanged), or
+    with ``share`` at that share of what is left of both now, or when the view ``until`` ends."""
 
-    def __init__(self, meter: BudgetMeter, reserve: float):
-        self.meter, self.reserve = meter, reserve
+    def __init__(self, meter: BudgetMeter, reserve: float, share: float = 1.0, until=None):
+        self.meter, self.reserve, self.until = meter, reserve, until
+        b = meter.budget
+        self.last_iteration = (None if b.iterations is None
+                               else meter.iterations + share * (b.iterations - meter.iterations))
+        self.deadline = None if meter.deadline is None else meter.clock() + share * meter.remaining()
 
     def tick(self, n: int = 1) -> None:
         self.meter.tick(n)
 
     def exhausted(self) -> bool:
         m = self.meter
-        if m.budget.iterations is not None and m.iterations >= m.budget.iterations:
+        if self.until is not None and self.until.exhausted():
             return True
-        return m.deadline is not None and m.remaining() <= self.reserve
+        if self.last_iteration is not None and m.iterations >= self.last_iteration:
+            return True
+        return self.deadline is not None and self.deadline - m.clock() <= self.reserve
