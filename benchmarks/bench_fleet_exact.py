@@ -1,7 +1,7 @@
 """Fleet ``ordering`` against the exact reference on tiny fleets (issue 21's target: the optimum
 on at least 95% of 40 random floors).
 
-Run:  python benchmarks/bench_fleet_exact.py [--floors 40] [--seed 0] [--iterations 3000] [--seconds S]
+Run:  python benchmarks/bench_fleet_exact.py [--floors 40] [--seed 0] [--iterations 10000] [--seconds S]
 
 Each floor: 3-8 x 3-8 cells, a few obstacles, a bin and a box, 2-6 objects (30% toss), two
 robots with baskets of 1 or 2; the floors alternate ``collisions: ignore`` / ``avoid`` and
@@ -31,7 +31,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--floors", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--iterations", type=int, default=3000, help="ordering's iterations budget")
+    ap.add_argument("--iterations", type=int, default=10000, help="ordering's iterations budget")
     ap.add_argument("--seconds", type=float, default=None, help="ordering's seconds budget instead")
     a = ap.parse_args()
     budget = tp.Budget(seconds=a.seconds) if a.seconds else tp.Budget(iterations=a.iterations)

@@ -91,3 +91,18 @@ def test_run_planner_ordering_on_a_fleet_file(capsys):
     g, o = (next(r for r in recs if r["planner"] == p) for p in ("greedy", "ordering"))
     assert o["valid"] and o["t_total"] <= g["t_total"] and o["makespan"] == o["t_total"]
     assert o["lower_bound"] == g["lower_bound"] <= o["t_total"] and o["stats"]["budget"]["within"] is not None
+
+
+def test_reaches_the_exact_optimum_on_tiny_fleets():
+    """The first ten floors of at most three objects of benchmarks/bench_fleet_exact.py's 40 (both
+    modes, both objectives): ``ordering`` under 3000 iterations finds the exact reference's
+    optimum on every one. Before its refine step it missed it on two of these (by 19.4% and 19.7%)."""
+    from tidyplan.fleet.exact import fleet_exact
+    from tidyplan.fleet.tiny import tiny_fleets
+
+    floors = [fw for fw in tiny_fleets(0, 40, n_min=2, n_max=6, size=(3, 9)) if fw.n_objects <= 3][:10]
+    assert {(fw.collisions, fw.objective) for fw in floors} == {(c, o) for c in ("ignore", "avoid")
+                                                                for o in ("makespan", "sum")}
+    for fw in floors:
+        plan, _ = OrderingPlanner(seed=0).plan_fleet(fw, tp.Budget(iterations=3000))
+        assert judge(fw, plan).t_total == pytest.approx(fleet_exact(fw)[1].t_total, abs=1e-6)

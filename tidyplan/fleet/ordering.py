@@ -26,8 +26,24 @@ from tidyplan.fleet.plan import FleetPlan
 from tidyplan.fleet.refine import Evaluator, refine, scripts_of
 from tidyplan.fleet.world import FleetWorld
 
-#: the share of the budget left after the greedy floor that the static search takes (refine: the rest)
-REFINE_SHARE = 0.5
+#: the share of the budget left after the greedy floor that refine takes where one pass of its
+#: moves fits in it, and where it does not (the static search has the rest)
+REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.1
+
+
+def _refine_share(fw: FleetWorld, meter: BudgetMeter, exec_s: float) -> float:
+    """``REFINE_SHARE`` where one pass of refine's moves (about ``4 k n^2`` judged candidates, each
+    an execution of about ``exec_s`` seconds or ``n`` iterations) fits in that share of what is
+    left, else ``REFINE_SHARE_LARGE``: on larger floors the static search's cheap moves matter more."""
+    n, k = fw.n_objects, fw.n_robots
+    one_pass = 4 * k * n * n + 1
+    b = meter.budget
+    fits = True
+    if b.iterations is not None:
+        fits = one_pass * max(1, n) <= REFINE_SHARE * (b.iterations - meter.iterations)
+    if meter.deadline is not None:
+        fits = fits and one_pass * exec_s <= REFINE_SHARE * meter.remaining()
+    return REFINE_SHARE if fits else REFINE_SHARE_LARGE
 
 
 class _Pricer:
@@ -183,7 +199,7 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     exec_s = greedy_s  # what executing one order costs, about: greedy's own time at first
     rounds = 0
     tried: set = set()
-    half = _Reserve(meter, 0.0, share=REFINE_SHARE)  # the static search's part; refine has the rest
+    half = _Reserve(meter, 0.0, share=1.0 - _refine_share(fw, meter, greedy_s))  # refine has the rest
     while True:
         # keep one execution's share of the budget for executing the order found
         routes, moves = improve(pr, routes, _Reserve(meter, 1.5 * exec_s + 0.01, until=half), rng)
