@@ -400,7 +400,7 @@ def _make_way(robots: list, rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, mi
             continue
         steps, b.cell, _ = found
         b.actions += [Wait(v) if kind == "wait" else v for kind, v in steps]
-        b.t = _end_time(fw, b)
+        b.t = b.finish = _end_time(fw, b)
         return True
     return False
 
