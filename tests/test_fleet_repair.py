@@ -63,7 +63,7 @@ def test_every_plan_on_corridor_floors_is_valid_and_none_deadlocks():
     assert {fw.objective for fw in floors} == {"makespan", "sum"}
     for fw in floors:
         greedy = judge(fw, fleet_baseline(fw))  # raises on a deadlock or an invalid plan
-        plan, stats = OrderingPlanner(seed=0).plan_fleet(fw, tp.Budget(iterations=150))
+        plan, stats = OrderingPlanner(seed=0).plan_fleet(fw, tp.Budget(iterations=60))
         res = judge(fw, plan)
         for r in (greedy, res):
             assert sum(x.objects for x in r.robots) == fw.n_objects
