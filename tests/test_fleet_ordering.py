@@ -36,7 +36,7 @@ def test_never_worse_than_the_fleet_greedy_and_judged_valid(collisions):
             fw = _random_fleet(rng, collisions)
             greedy = judge(fw, fleet_baseline(fw))
         except (tp.ScenarioError, tp.PlannerRefusedError):
-            continue  # a deadlock (repair is not built): no greedy floor to compare
+            continue  # a deadlock no repair resolves: no greedy floor to compare
         plan, stats = OrderingPlanner(seed=1).plan_fleet(fw, tp.Budget(iterations=300))
         res = judge(fw, plan)  # raises on an invalid plan
         assert res.t_total <= greedy.t_total + 1e-9 and stats["t_total"] == res.t_total
@@ -54,14 +54,15 @@ def test_deterministic_under_an_iterations_budget():
 
 
 def test_the_budget_contract_with_an_injected_clock():
-    """Every clock reading costs 1 ms: the meter's used seconds stay within s + grace."""
+    """Every clock reading costs 1 ms (10 ms under the 1 s budget, which keeps the test short):
+    the meter's used seconds stay within s + grace."""
     fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     greedy = judge(fw, fleet_baseline(fw)).t_total
-    for secs in (0.05, 1.0):
-        plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(1e-3)))
+    for secs, step in ((0.05, 1e-3), (1.0, 1e-2)):
+        plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(step)))
         assert stats["budget"]["used_s"] <= secs + grace_seconds(secs)
         assert judge(fw, plan).t_total <= greedy + 1e-9
-    assert stats["rounds"] >= 1 and stats["chosen"] == "search"
+    assert stats["rounds"] >= 1 and stats["chosen"] in ("search", "refine")
 
 
 def test_no_budget_left_after_the_greedy_floor_returns_greedy_with_a_cut():
@@ -90,3 +91,18 @@ def test_run_planner_ordering_on_a_fleet_file(capsys):
     g, o = (next(r for r in recs if r["planner"] == p) for p in ("greedy", "ordering"))
     assert o["valid"] and o["t_total"] <= g["t_total"] and o["makespan"] == o["t_total"]
     assert o["lower_bound"] == g["lower_bound"] <= o["t_total"] and o["stats"]["budget"]["within"] is not None
+
+
+def test_reaches_the_exact_optimum_on_tiny_fleets():
+    """The first ten floors of at most three objects of benchmarks/bench_fleet_exact.py's 40 (both
+    modes, both objectives): ``ordering`` under 3000 iterations finds the exact reference's
+    optimum on every one. Before its refine step it missed it on two of these (by 19.4% and 19.7%)."""
+    from tidyplan.fleet.exact import fleet_exact
+    from tidyplan.fleet.tiny import tiny_fleets
+
+    floors = [fw for fw in tiny_fleets(0, 40, n_min=2, n_max=6, size=(3, 9)) if fw.n_objects <= 3][:10]
+    assert {(fw.collisions, fw.objective) for fw in floors} == {(c, o) for c in ("ignore", "avoid")
+                                                                for o in ("makespan", "sum")}
+    for fw in floors:
+        plan, _ = OrderingPlanner(seed=0).plan_fleet(fw, tp.Budget(iterations=3000))
+        assert judge(fw, plan).t_total == pytest.approx(fleet_exact(fw)[1].t_total, abs=1e-6)
