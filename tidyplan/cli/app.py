@@ -505,9 +505,12 @@ def _cmd_export(args, console: Console) -> int:
 
 
 def _write_run_plans(store, study, records) -> list:
-    """``run --out``: each new open-loop run's plan as ``plans/<scenario>-ep<k>-<label>-<budget>.json/.csv``."""
+    """``run --out``: each new open-loop run's plan as ``plans/<scenario>-ep<k>-<label>-<budget>.json/.csv``
+    (a fleet run's with every robot's steps: ``tidyplan.study.fleet_export``)."""
+    from tidyplan.fleet.world import FleetWorld
     from tidyplan.model.world import World
     from tidyplan.study.export import safe_stem, write_plan
+    from tidyplan.study.fleet_export import write_fleet_plan
 
     by_key = {t.key: t for t in study.tasks}
     files = []
@@ -518,9 +521,11 @@ def _write_run_plans(store, study, records) -> list:
             continue
         sc = task.scenario
         stem = safe_stem(sc.name, f"ep{sc.episode}", r.planner, r.budget_label)
-        files += write_plan(Path(store.dir) / "plans", stem, World.from_scenario(sc), actions,
-                            meta={"scenario": sc.name, "episode": sc.episode, "planner": r.planner,
-                                  "budget": r.budget_label})
+        meta = {"scenario": sc.name, "episode": sc.episode, "planner": r.planner, "budget": r.budget_label}
+        if sc.is_fleet:
+            files += write_fleet_plan(Path(store.dir) / "plans", stem, FleetWorld.from_scenario(sc), actions, meta)
+        else:
+            files += write_plan(Path(store.dir) / "plans", stem, World.from_scenario(sc), actions, meta=meta)
     return files
 
 

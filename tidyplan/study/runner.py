@@ -123,11 +123,7 @@ def _execute(task: RunTask, base: dict) -> Record:
     planner = make_planner(task.planner, **task.params)
     budget = budget_from_spec(task.budget)
     if sc.is_fleet:
-        if type(planner) is GreedyPlanner:  # the fleet baseline is greedy's rule (SPEC 9)
-            return _execute_fleet(task, base)
-        if callable(getattr(planner, "plan_fleet", None)):  # the hook of a fleet planner (ordering)
-            return _execute_fleet(task, base, planner, budget)
-        raise PlannerRefusedError(fleet_refusal(task.label))
+        return _execute_fleet(task, base, planner, budget)
     world = World.from_scenario(sc)
     if sc.observe is not None:
         return execute_observe(task, planner, budget, world, base)
@@ -156,36 +152,47 @@ def fleet_refusal(label: str) -> str:
             f"(docs/fleets.md)")
 
 
-def _execute_fleet(task: RunTask, base: dict, planner=None, budget: Optional[Budget] = None) -> Record:
+def plan_fleet_instance(planner, fw, budget: Optional[Budget], label: str) -> tuple:
+    """(fleet plan, stats) of ``planner`` on the fleet world ``fw``: greedy runs the fleet baseline
+    (SPEC 9's rule), a planner with the ``plan_fleet(fleet_world, budget)`` hook runs it, any other
+    planner refuses (``PlannerRefusedError``). The runner and ``tidyplan animate`` share it."""
+    from tidyplan.fleet.baseline import fleet_baseline
+
+    if type(planner) is GreedyPlanner:
+        return fleet_baseline(fw, who=label), {}
+    if callable(getattr(planner, "plan_fleet", None)):
+        return planner.plan_fleet(fw, budget)
+    raise PlannerRefusedError(fleet_refusal(label))
+
+
+def _execute_fleet(task: RunTask, base: dict, planner, budget: Optional[Budget] = None) -> Record:
     """A SPEC 9 instance with the fleet baseline (or ``planner.plan_fleet(fleet_world, budget)``,
     which returns a plan and its stats), judged by the fleet judge: ``t_total`` is the
     objective (makespan or t_sum); ``t_travel``, ``t_handling``, ``path_length_m`` and
     ``n_actions`` are summed over the robots; ``makespan``, ``t_sum`` and ``robots`` as judged;
     ``lower_bound`` and ``certified_gap`` from ``tidyplan.fleet.bound`` on the objective."""
-    from tidyplan.fleet.baseline import fleet_baseline
     from tidyplan.fleet.bound import fleet_lower_bound
     from tidyplan.fleet.judge import judge
     from tidyplan.fleet.world import FleetWorld
 
     fw = FleetWorld.from_scenario(task.scenario)
     t0 = time.perf_counter()
-    if planner is None:
-        plan, stats = fleet_baseline(fw, who=task.label), {}
-    else:
-        plan, stats = planner.plan_fleet(fw, budget)
+    plan, stats = plan_fleet_instance(planner, fw, budget, task.label)
     plan_s = time.perf_counter() - t0
-    if planner is not None:
+    if type(planner) is not GreedyPlanner:
         stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
     res = judge(fw, plan, planner=task.label)  # raises on an invalid plan: a planner bug
     bound = fleet_lower_bound(fw)
     cert = bound_fields(bound.for_objective(res.objective), res.t_total, bound.method)
     robots = [dict(finish=r.finish, t_travel=r.t_travel, t_handling=r.t_handling, t_wait=r.t_wait,
                    path_length_m=r.path_length_m, objects=r.objects, n_actions=r.n_actions) for r in res.robots]
-    return Record(**base, t_total=res.t_total, t_travel=sum(r.t_travel for r in res.robots),
-                  t_handling=sum(r.t_handling for r in res.robots), plan_s=plan_s, optimal=False, valid=True,
-                  path_length_m=sum(r.path_length_m for r in res.robots), n_actions=sum(r.n_actions for r in res.robots),
-                  stats=jsonable({**stats, "objective": res.objective, "collisions": fw.collisions}),
-                  makespan=res.makespan, t_sum=res.t_sum, robots=robots, **cert)
+    rec = Record(**base, t_total=res.t_total, t_travel=sum(r.t_travel for r in res.robots),
+                 t_handling=sum(r.t_handling for r in res.robots), plan_s=plan_s, optimal=False, valid=True,
+                 path_length_m=sum(r.path_length_m for r in res.robots), n_actions=sum(r.n_actions for r in res.robots),
+                 stats=jsonable({**stats, "objective": res.objective, "collisions": fw.collisions}),
+                 makespan=res.makespan, t_sum=res.t_sum, robots=robots, **cert)
+    rec.plan_actions = plan.to_json()  # not a record field: run --out writes it as a fleet plan file
+    return rec
 
 
 def certificate(plan, t_total: float) -> dict:
