@@ -62,8 +62,8 @@ def test_a_fleet_of_one_with_capacity_one_gives_todays_figure(write_yaml, capsys
 
 
 def test_single_robot_entry_points_refuse_a_fleet_instead_of_ignoring_it(capsys, tmp_path):
-    """The single-robot model (its planners, Gym, animate, export) refuses a SPEC 9 instance with
-    one line, rather than planning for robot 0 alone."""
+    """The single-robot model (its planners, Gym, export) refuses a SPEC 9 instance with one line,
+    rather than planning for robot 0 alone (animate draws fleets: tests/test_fleet_frontends.py)."""
     sc = tp.load_instances(FLEET_SMALL, episodes=1)[0]
     with pytest.raises(tp.PlannerRefusedError, match="SPEC 9"):
         tp.CleanupMDP(tp.World.from_scenario(sc))
@@ -73,8 +73,7 @@ def test_single_robot_entry_points_refuse_a_fleet_instead_of_ignoring_it(capsys,
 
     with pytest.raises(tp.PlannerRefusedError, match="SPEC 9"):
         gym.make("tidyplan/Cleanup-v0", scenario=str(FLEET_SMALL))
-    for argv in (["animate", str(FLEET_SMALL), "-p", "greedy", "--out", str(tmp_path / "a.gif")],
-                 ["export", str(FLEET_SMALL), "--planner", "greedy", "--format", "json"]):
+    for argv in (["export", str(FLEET_SMALL), "--planner", "greedy", "--format", "json"],):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert "SPEC 9" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -180,7 +180,9 @@ def _parser() -> argparse.ArgumentParser:
     an = sub.add_parser("animate", help="animate a planner cleaning one instance (GIF or MP4)",
                         description="Animate the cleaning of one instance: objects vanish as they are picked, the "
                                     "carried object rides on the robot, the trail and a clock in seconds are drawn. "
-                                    "--vs puts a second planner beside it on the same instance.")
+                                    "--vs puts a second planner beside it on the same instance. On a fleet file "
+                                    "(SPEC 9) every robot is drawn in its own colour with its basket, as the fleet "
+                                    "judge replays the plan.")
     an.add_argument("file", help="scenario YAML file")
     an.add_argument("--planner", "-p", required=True, metavar="NAME",
                     help="planner to animate: the file's planners: entry with this label, else the first of "
@@ -198,7 +200,8 @@ def _parser() -> argparse.ArgumentParser:
     _allow_import_arg(an)
 
     sh = sub.add_parser("show", help="draw one instance as a PNG",
-                        description="Draw one instance of a scenario file (obstacles, receptacles, objects, start).")
+                        description="Draw one instance of a scenario file (obstacles, receptacles, objects, start; "
+                                    "on a fleet file every robot on its start in its own colour).")
     sh.add_argument("file", help="scenario YAML file")
     sh.add_argument("--out", required=True, metavar="FILE", help="output PNG")
     sh.add_argument("--episode", type=EPISODE, default=0, metavar="K", help="which instance of the file (default 0)")
@@ -425,7 +428,13 @@ def _cmd_show(args, console: Console) -> int:
 
     sc, _ = _pick_instance(args)
     with _writing(args.out):
-        path = save_instance_png(World.from_scenario(sc), args.out)
+        if sc.is_fleet:  # every robot on its start, in its colour (tidyplan/viz/fleet.py)
+            from tidyplan.fleet.world import FleetWorld
+            from tidyplan.viz.fleet import save_fleet_png
+
+            path = save_fleet_png(FleetWorld.from_scenario(sc), args.out)
+        else:
+            path = save_instance_png(World.from_scenario(sc), args.out)
     console.print(f"wrote {path}", markup=False)
     return 0
 
@@ -442,8 +451,10 @@ def _cmd_animate(args, console: Console, err: Console) -> int:
 
     check_animation_path(args.out)  # a missing ffmpeg fails now, not after the planning
     sc, specs = _pick_instance(args)
-    world = World.from_scenario(sc)
     chosen = [choose(args.planner, specs)] + ([choose(args.vs, specs, "--vs")] if args.vs else [])
+    if sc.is_fleet:
+        return _animate_fleet(sc, chosen, args, console, err)
+    world = World.from_scenario(sc)
     if sc.observe is not None:
         check_observing_planners([c.spec for c in chosen], str(args.file),
                                  lambda i: "--planner" if i == 0 else "--vs")
@@ -467,6 +478,34 @@ def _cmd_animate(args, console: Console, err: Console) -> int:
         console.print(f"{label}: t_total {res.t_total:.2f} s", markup=False)
     with _writing(args.out):
         path = animate_plans(world, plans, args.out, fps=args.fps, max_frames=args.max_frames)
+    console.print(f"wrote {path}", markup=False)
+    return 0
+
+
+def _animate_fleet(sc, chosen, args, console: Console, err: Console) -> int:
+    """``animate`` on a fleet file (SPEC 9): each chosen planner's fleet plan (greedy's baseline or
+    a ``plan_fleet`` planner; any other refuses), judged, then drawn robot by robot."""
+    from tidyplan.fleet.judge import judge
+    from tidyplan.fleet.world import FleetWorld
+    from tidyplan.planners.base import make_planner
+    from tidyplan.study.runner import budget_from_spec, plan_fleet_instance
+    from tidyplan.viz.fleet import animate_fleet
+
+    entries = [(c.label, make_planner(c.spec.name, **c.spec.params),
+                budget_from_spec(None if c.budget is None else c.budget.model_dump())) for c in chosen]
+    for c in chosen:
+        if c.note:
+            err.print(c.note, markup=False, highlight=False)
+    fw = FleetWorld.from_scenario(sc)
+    plans = []
+    for label, planner, budget in entries:
+        plan, _ = plan_fleet_instance(planner, fw, budget, label)
+        res = judge(fw, plan, planner=label)
+        plans.append((label, plan))
+        console.print(f"{label}: makespan {res.makespan:.2f} s, t_sum {res.t_sum:.2f} s ({fw.n_robots} robots)",
+                      markup=False)
+    with _writing(args.out):
+        path = animate_fleet(fw, plans, args.out, fps=args.fps, max_frames=args.max_frames)
     console.print(f"wrote {path}", markup=False)
     return 0
 

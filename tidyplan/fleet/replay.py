@@ -38,12 +38,13 @@ class RobotTrack:
 
 @dataclass(frozen=True)
 class FleetReplay:
-    """A judged fleet plan: the result, one ``RobotTrack`` per robot and ``off_floor_t[i]``, when
-    object ``i`` leaves the floor (inf: never)."""
+    """A judged fleet plan: the result, one ``RobotTrack`` per robot, ``off_floor_t[i]`` when
+    object ``i`` leaves the floor and ``done_t[i]`` when it is done (its toss or place ends)."""
 
     result: FleetResult
     robots: tuple
     off_floor_t: np.ndarray
+    done_t: np.ndarray
 
     def on_floor(self, t: float) -> np.ndarray:
         """Which objects are still on the floor at time ``t``."""
@@ -56,6 +57,7 @@ def replay_fleet(fw: FleetWorld, plan) -> FleetReplay:
     plan = plan if isinstance(plan, FleetPlan) else FleetPlan(plan)
     res = judge(fw, plan)
     off = np.full(fw.n_objects, np.inf)
+    done = np.full(fw.n_objects, np.inf)
     tracks = []
     for r, steps in enumerate(res.schedule):
         basket: list[int] = []
@@ -67,12 +69,15 @@ def replay_fleet(fw: FleetWorld, plan) -> FleetReplay:
                 off[i] = st.t1
                 if st.kind == PICK:
                     basket.append(i)
+                else:
+                    done[i] = st.t1
             elif st.kind == PLACE:
                 i = st.action.obj if isinstance(st.action, Place) else basket[0]
                 basket.remove(i)
+                done[i] = st.t1
             objs.append(i)
             cells.append(int(st.target))
             baskets.append(tuple(basket))
         tracks.append(RobotTrack(np.array([st.t1 for st in steps], dtype=np.float64),
                                  np.array(cells, dtype=np.int64), tuple(baskets), np.array(objs, dtype=np.int64)))
-    return FleetReplay(res, tuple(tracks), off)
+    return FleetReplay(res, tuple(tracks), off, done)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from matplotlib import animation
@@ -23,7 +23,7 @@ from tidyplan.model.actions import N_MOVES, action_name
 from tidyplan.model.paths import MOVE_LEN, move_target
 from tidyplan.model.simulate import K_TOSS, REASONS, Result, simulate
 from tidyplan.model.world import World
-from tidyplan.viz.draw import InstanceView, add_legend, instance_figure
+from tidyplan.viz.draw import InstanceView, add_legend, instance_figure, legend_handles
 
 _EPS = 1e-9
 #: the simulator's reason code for an action after every object is done
@@ -259,16 +259,19 @@ def open_writer(caller: str, path: Path, fps: int):
     return _writer(path, fps)
 
 
-def stage(world: World, n_panels: int, note: str = "") -> tuple:
+def stage(world: World, n_panels: int, note: str = "", *, view=InstanceView, handles: Optional[list] = None,
+          ncol: int = 4) -> tuple:
     """(figure, axes, views) of an animation of ``world``: ``n_panels`` side by side under a heading
     that names the instance (then ``note``), sized to even pixels (h264 needs them), the static
-    parts baked into the background (``_bake_background``)."""
+    parts baked into the background (``_bake_background``). ``view(world, ax, labels=...)`` makes
+    a panel's view (a fleet's: ``tidyplan.viz.fleet``), ``handles`` and ``ncol`` the legend's."""
     sc = world.scenario
+    n_handles = len(legend_handles() if handles is None else handles)
     fig, axes = instance_figure(world, n_panels, panel_in=4.2 if n_panels > 1 else 5.0, title_lines=2,
-                                suptitle=True)
+                                suptitle=True, legend_rows=max(2, -(-n_handles // ncol)))
     # index labels are text, the costliest thing in a frame: only on floors with few objects
-    views = [InstanceView(world, ax, labels=world.n_objects <= 30) for ax in axes]
-    legend = add_legend(fig, ncol=4)
+    views = [view(world, ax, labels=world.n_objects <= 30) for ax in axes]
+    legend = add_legend(fig, ncol=ncol, handles=handles)
     title = fig.suptitle(f"{sc.name} (episode {sc.episode}): {world.width}x{world.height}, {world.n_objects} "
                          f"objects{note}", fontsize=11, y=1.0 - 0.12 / fig.get_figheight(), va="top")
     wpx, hpx = (2 * round(v * DPI / 2) for v in fig.get_size_inches())

@@ -122,7 +122,8 @@ class InstanceView:
                                        path_effects=_OUTLINE))
 
         sx, sy = world.xy(world.start)
-        self.static += ax.plot([sx], [sy], ls="", marker="x", ms=6, mew=1.5, color=ROBOT, zorder=2.5)
+        (self.start_marker,) = ax.plot([sx], [sy], ls="", marker="x", ms=6, mew=1.5, color=ROBOT, zorder=2.5)
+        self.static.append(self.start_marker)
 
         self.obj_patches, self.obj_texts = [], []
         label = world.n_objects <= 120 if labels is None else labels
@@ -223,9 +224,10 @@ def instance_figure(world: World, panels: int = 1, *, panel_in: float = 5.0, tit
     return fig, axes
 
 
-def add_legend(fig: Figure, ncol: int = 4):
-    """The symbol legend, centred at the bottom of the figure (returned)."""
-    return fig.legend(handles=legend_handles(), loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, fontsize=8,
+def add_legend(fig: Figure, ncol: int = 4, handles: Optional[list] = None):
+    """The symbol legend (``handles``, default ``legend_handles()``), centred at the bottom of the
+    figure (returned)."""
+    return fig.legend(handles=legend_handles() if handles is None else handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, fontsize=8,
                frameon=False, title="colour = receptacle", title_fontsize=8, handletextpad=0.3,
                columnspacing=1.0, borderaxespad=0.2)
 
@@ -257,7 +259,12 @@ def draw_instance(world: World, ax: Optional[Axes] = None, *, on_floor: Optional
 
 def save_instance_png(world: World, path) -> Path:
     """Draw the instance at its start and write it as a PNG (``tidyplan show FILE``)."""
+    return save_png(draw_instance(world), path)
+
+
+def save_png(fig: Figure, path) -> Path:
+    """Write ``fig`` as a PNG at 150 dpi (its folder made if needed)."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    draw_instance(world).savefig(p, dpi=150)
+    fig.savefig(p, dpi=150)
     return p
