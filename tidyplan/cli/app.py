@@ -261,7 +261,7 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
     from tidyplan.study.executors import make_executor
     from tidyplan.study.store import ResultStore
     from tidyplan.study.suite import prepare_study, run_study
-    from tidyplan.study.sweep import fit_growth, format_fit, load_sweep, sweep_rows
+    from tidyplan.study.sweep import fit_growth, fleet_point, format_fit, load_sweep, sweep_rows
 
     sfs, names = _with_budget(load_sweep(args.file, allow_import=args.allow_import), args.planner, args.budget)
     study = prepare_study(args.file, names, scenarios=sfs, allow_import=args.allow_import)
@@ -280,7 +280,7 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
 
             records = run_study(study, executor, out=store, on_record=tick)
         resumed.flush()
-        rows = sweep_rows(records, {sf.name: sf.grid.cell_m for sf in sfs})
+        rows = sweep_rows(records, {sf.name: sf.grid.cell_m for sf in sfs}, {sf.name: fleet_point(sf) for sf in sfs})
         print_table(console, _sweep_table(console, args.file, rows, len(records)))
         fits_t, fits_q = fit_growth(rows, "plan_s", GROWTH), fit_growth(rows, "t_total", GROWTH)
         fit_cells = [[p, format_fit(fits_t.get(p, {})), format_fit(fits_q.get(p, {}))]
@@ -309,17 +309,21 @@ def _sweep_table(console: Console, file: str, rows: list, n_records: int):
     """The sweep's table, one row per (planner, setting): planning wall and CPU seconds, peak MB,
     t_total, against greedy, certified gap (columns dropped, last first, where the console is narrow)."""
     per_cell = len({r["cell_m"] for r in rows}) > 1
-    cols = [Col("planner", "left"), Col("size"), Col("objects")] + ([Col("cell m")] if per_cell else []) + [
-        Col("runs", drop=4), Col("plan s"), Col("cpu s", drop=2), Col("peak MB", drop=3), Col("t_total s"),
-        Col("vs greedy", drop=1), Col("gap", drop=1)]
+    fleet = any(r["makespan"] is not None for r in rows)  # SPEC 9: robots, capacity and makespan per point
+    cols = [Col("planner", "left"), Col("size"), Col("objects")] + ([Col("cell m")] if per_cell else []) + (
+        [Col("robots"), Col("capacity")] if fleet else []) + [
+        Col("runs", drop=4), Col("plan s"), Col("cpu s", drop=2), Col("peak MB", drop=3)] + (
+        [Col("makespan s")] if fleet else []) + [Col("t_total s"), Col("vs greedy", drop=1), Col("gap", drop=1)]
     cells = []
     for r in rows:
         refused = ", ".join(f"{k} ({r['n_' + k]}/{r['runs']})" for k in ("refused", "failed") if r["n_" + k]) or None
         pct = (lambda x: "-" if x is None else f"{100 * x:+.2f}%")
-        cells.append([r["planner"], str(r["size"]), str(r["objects"])] + ([f"{r['cell_m']:g}"] if per_cell else []) + [
+        cells.append([r["planner"], str(r["size"]), str(r["objects"])] + ([f"{r['cell_m']:g}"] if per_cell else []) + (
+            [str(r["robots"]), str(r["capacity"])] if fleet else []) + [
             str(r["runs"]), refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
             "-" if r["cpu_s"] is None else _fmt(r["cpu_s"], ".3f"),
-            "-" if r["peak_mb"] is None else f"{r['peak_mb']:.0f}",
+            "-" if r["peak_mb"] is None else f"{r['peak_mb']:.0f}"] + (
+            [refused or "-" if r["makespan"] is None else _fmt(r["makespan"])] if fleet else []) + [
             refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else ""),
             pct(r["vs_greedy"]), "-" if r["gap"] is None else f"{100 * r['gap']:.2f}%"])
     table, hidden = fitted_table(console, cols, cells, title=f"{file}: scalability ({n_records} runs; means over "
@@ -667,6 +671,7 @@ def _cmd_validate(args, console: Console) -> int:
             pts = sw.points(sf.grid.cell_m)
             what = (f"sizes {sw.size} x objects {sw.objects}" if sw.settings is None else
                     "settings " + ", ".join(f"{s}/{n}" + (f"/{c:g}m" if c != sf.grid.cell_m else "") for s, n, c in pts))
+            what += "".join(f" x {key} {getattr(sw, key)}" for key in ("robots", "capacity") if getattr(sw, key))
             console.print(f"{ok} sweep of {len(pts)} "
                           f"setting(s), {escape(what)}, toss fraction {sw.toss_fraction:g}, "
                           f"{args.episodes or sw.seeds} seed(s) each from seed {sw.seed if args.seed is None else args.seed}: "

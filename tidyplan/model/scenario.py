@@ -315,6 +315,14 @@ class SweepModel(_Model):
     toss_fraction: Annotated[float, Float(0, 1)] = 0.5
     seeds: Annotated[int, Int(1, L.MAX_EPISODES)] = 3
     seed: Seed = 0
+    #: fleets (SPEC 9): robot counts and basket sizes, crossed with every setting above
+    robots: Optional[list[Annotated[int, Int(1, L.MAX_ROBOTS)]]] = Field(None, min_length=1, max_length=100)
+    capacity: Optional[list[Annotated[int, Int(1, L.MAX_CAPACITY)]]] = Field(None, min_length=1, max_length=100)
+
+    def fleet_points(self) -> list[tuple[Optional[int], Optional[int]]]:
+        """(robots, capacity) of every fleet point (robots outer), None where the sweep does not
+        vary it; ``[(None, None)]`` for a sweep that varies neither."""
+        return [(k, c) for k in self.robots or (None,) for c in self.capacity or (None,)]
 
     def points(self, cell_m: float) -> list[tuple[int, int, float]]:
         """(size, objects, cell_m) of every setting, in the file's order (the cross product: sizes
@@ -1056,6 +1064,7 @@ def check_semantics(sf: ScenarioFile, path: str) -> None:
             raise ScenarioError(path, "sweep", "a sweep draws its own random instances; remove objects: and random:")
         if not isinstance(sf.receptacles, list):
             raise ScenarioError(path, "receptacles", "a sweep changes the grid size; give receptacles as a list of names")
+        _check_sweep_fleet(sf, path)
         w, h = sf.size
         Layout(path, w, h).add_rects(sf.obstacles, lambda i: f"obstacles[{i}]")
         check_sweep_form(sf.sweep, path)
@@ -1112,12 +1121,30 @@ def check_semantics(sf: ScenarioFile, path: str) -> None:
                                                         f"items; use a larger grid.size or fewer objects")
 
 
+def _check_sweep_fleet(sf: ScenarioFile, path: str) -> None:
+    """A sweep draws every floor, starts included, and ``sweep.robots`` sets the robot count."""
+    fl = sf.fleet
+    if fl is None:
+        return
+    if fl.starts is not None:
+        raise ScenarioError(path, "fleet.starts", "a sweep changes the grid size and draws the robots' starts; "
+                                                  "remove fleet.starts")
+    if isinstance(fl.robots, list):
+        for r, rb in enumerate(fl.robots):
+            if rb.start is not None:
+                raise ScenarioError(path, f"fleet.robots[{r}].start", "a sweep changes the grid size and draws the "
+                                                                      "robots' starts; remove the start")
+    if sf.sweep.robots is not None and fl.robots is not None:
+        raise ScenarioError(path, "sweep.robots", "the robot count is also given by fleet.robots; give it once "
+                                                  "(remove fleet.robots, or sweep.robots)")
+
+
 def _check_fleet_modes(sf: ScenarioFile, path: str) -> None:
     """SPEC 9 is built for fully observed, noise-free, fixed-size floors so far: refuse the rest."""
     fld = "fleet" if sf.fleet is not None else "robot.capacity" if sf.robot.capacity != 1 else None
     if fld is None:
         return
-    for other, given in (("sweep", sf.sweep), ("observe", sf.observe), ("dynamics", sf.dynamics)):
+    for other, given in (("observe", sf.observe), ("dynamics", sf.dynamics)):
         if given is not None:
             raise ScenarioError(path, fld, f"{fld} (SPEC 9) with {other}: is not supported yet; remove {fld} or "
                                            f"{other}:")

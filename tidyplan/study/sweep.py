@@ -26,39 +26,52 @@ def expand_sweep(sf: ScenarioFile, path: str = "<sweep>") -> list[ScenarioFile]:
     if sw.seed + sw.seeds - 1 > L.MAX_SEED:  # checked here, in the sweep's words, not as the random.seed it becomes
         raise ScenarioError(path, "sweep.seed", f"seed + seeds - 1 must be at most {L.MAX_SEED}; use a smaller seed")
     n_obstacles = len(sf.obstacle_cells)
+    fleet_points = sw.fleet_points()
     out = []
-    for k, (size, n, cell_m) in enumerate(sw.points(sf.grid.cell_m)):
-        where = setting_field(sw, k)
-        free = size * size - n_obstacles - len(sf.receptacles) - 1
-        if n > free // 2:
-            raise ScenarioError(path, f"{where}.objects" if where else "sweep.objects",
-                                f"{n} objects on a {size}x{size} floor leave too little room; "
-                                f"use at most {max(0, free // 2)} there or drop that {'setting' if where else 'size'}")
-        data = sf.model_dump(exclude={"sweep", "name", "planners", "obstacles"}, exclude_none=True)
-        data["obstacles"] = [{"rect": list(r)} for r in sf.obstacles]
-        data["grid"] = {"size": [size, size], "cell_m": cell_m}
-        data["random"] = {"objects": n, "toss": int(round(sw.toss_fraction * n)), "seed": sw.seed,
-                          "episodes": sw.seeds}
-        sub = ScenarioFile.model_validate(data)
-        name = f"{sf.name}-{size}x{size}-{n}" + (f"-{cell_m:g}m" if cell_m != sf.grid.cell_m else "")
-        sub = sub.model_copy(update={"name": name, "planners": sf.planners})
-        try:
-            check_semantics(sub, path)
-        except ScenarioError as exc:
-            raise as_sweep_error(exc, sub, where) from None
-        out.append(sub)
+    for j, (size, n, cell_m) in enumerate(sw.points(sf.grid.cell_m)):
+        where = setting_field(sw, j * len(fleet_points))
+        for robots, capacity in fleet_points:
+            free = size * size - n_obstacles - len(sf.receptacles) - (robots or 1)
+            if n > free // 2:
+                raise ScenarioError(path, f"{where}.objects" if where else "sweep.objects",
+                                    f"{n} objects on a {size}x{size} floor" + (f" with {robots} robots" if robots else "")
+                                    + f" leave too little room; use at most {max(0, free // 2)} there or drop that "
+                                    + ('setting' if where else 'size'))
+            data = sf.model_dump(exclude={"sweep", "name", "planners", "obstacles"}, exclude_none=True)
+            data["obstacles"] = [{"rect": list(r)} for r in sf.obstacles]
+            data["grid"] = {"size": [size, size], "cell_m": cell_m}
+            data["random"] = {"objects": n, "toss": int(round(sw.toss_fraction * n)), "seed": sw.seed,
+                              "episodes": sw.seeds}
+            name = f"{sf.name}-{size}x{size}-{n}" + (f"-{cell_m:g}m" if cell_m != sf.grid.cell_m else "")
+            if robots is not None or capacity is not None:  # every point a fleet: one model, one judge (SPEC 9)
+                data["fleet"] = {**data.get("fleet", {}), "robots": robots or data.get("fleet", {}).get("robots", 1)}
+                data["robot"] = {**data.get("robot", {}), **({"capacity": capacity} if capacity else {})}
+                name += (f"-k{robots}" if robots else "") + (f"-c{capacity}" if capacity else "")
+            sub = ScenarioFile.model_validate(data)
+            sub = sub.model_copy(update={"name": name, "planners": sf.planners})
+            try:
+                check_semantics(sub, path)
+            except ScenarioError as exc:
+                raise as_sweep_error(exc, sub, where) from None
+            out.append(sub)
     names = [s.name for s in out] if sw.settings is not None else []
     for k, name in enumerate(names):
         if name in names[:k]:
-            raise ScenarioError(path, setting_field(sw, k) or "sweep", f"the same setting as settings[{names.index(name)}] "
-                                                                      f"({name}); remove one of them")
+            raise ScenarioError(path, setting_field(sw, k) or "sweep", f"the same setting as settings"
+                                f"[{names.index(name) // len(fleet_points)}] ({name}); remove one of them")
     return out
 
 
 def setting_field(sw, k: int) -> Optional[str]:
-    """The field of setting ``k`` of sweep ``sw`` as the file writes it (``sweep.settings[k]``), or
-    None for a cross product (whose settings are not written one by one)."""
-    return f"sweep.settings[{k}]" if sw.settings is not None else None
+    """The field of the setting that expanded scenario ``k`` of sweep ``sw`` comes from, as the
+    file writes it (``sweep.settings[j]``; each setting expands to one scenario per fleet point),
+    or None for a cross product (whose settings are not written one by one)."""
+    return f"sweep.settings[{k // len(sw.fleet_points())}]" if sw.settings is not None else None
+
+
+def fleet_point(sf: ScenarioFile) -> tuple[int, int]:
+    """(robots, capacity) of an expanded sweep setting (1 and ``robot.capacity`` without ``fleet:``)."""
+    return (sf.fleet.n_robots if sf.fleet is not None else 1), sf.robot.capacity
 
 
 #: the fields of a sweep setting (a random: file) as the sweep file names them
@@ -97,28 +110,32 @@ def load_sweep(path, *, allow_import: bool = False) -> list[ScenarioFile]:
     return out
 
 
-def sweep_rows(records: Sequence[Record], cell_m: Optional[dict] = None) -> list[dict]:
+def sweep_rows(records: Sequence[Record], cell_m: Optional[dict] = None, fleet: Optional[dict] = None) -> list[dict]:
     """Per (planner, setting): means over the seeds' valid runs; refusals and failures counted
     (``n_refused``, ``n_failed``), not dropped. ``cell_m`` maps a setting's scenario name to its
-    cell size (the sweep's ``settings`` may give one per setting; default 1.0).
+    cell size (the sweep's ``settings`` may give one per setting; default 1.0), ``fleet`` to its
+    (robots, capacity) (``fleet_point``; default (1, 1)).
 
     Per row: ``plan_s`` and ``cpu_s`` (the planner's wall and CPU seconds), ``peak_mb`` (its peak
     resident memory, where measured), ``t_total``, ``vs_greedy`` (mean of t_total / greedy's on
     the same instance - 1), ``gap`` (mean certified gap, over the runs that have a bound),
-    ``over_s`` (worst seconds past the requested budget), ``models`` (the static models searched)."""
-    cell_m = cell_m or {}
+    ``over_s`` (worst seconds past the requested budget), ``models`` (the static models searched),
+    ``robots`` and ``capacity``, ``makespan`` (the mean judged makespan of fleet runs, else None)."""
+    cell_m, fleet = cell_m or {}, fleet or {}
     greedy = {r.scenario_hash: r.t_total for r in records if r.planner == "greedy" and r.usable}
     groups: dict[tuple, list[Record]] = {}
     for r in records:
-        groups.setdefault((r.planner, r.budget_label, r.grid[0], r.n_objects, cell_m.get(r.scenario, 1.0)), []).append(r)
+        groups.setdefault((r.planner, r.budget_label, r.grid[0], r.n_objects, cell_m.get(r.scenario, 1.0))
+                          + tuple(fleet.get(r.scenario, (1, 1))), []).append(r)
     rows = []
-    for (planner, blabel, size, n, cm), rs in sorted(groups.items(), key=lambda kv: kv[0]):
+    for (planner, blabel, size, n, cm, k, cap), rs in sorted(groups.items(), key=lambda kv: kv[0]):
         ok = [r for r in rs if r.usable]
         refused = [r for r in rs if r.refused is not None]
         budgets = [(r.stats.get("budget") or {}) for r in ok]
         over = [b["used_s"] - b["requested_s"] for b in budgets if b.get("requested_s") is not None and "used_s" in b]
         rows.append(dict(planner=planner if blabel == "default" else f"{planner} [{blabel}]", size=size, objects=n,
-                         cell_m=cm, cells=size * size,
+                         cell_m=cm, cells=size * size, robots=k, capacity=cap,
+                         makespan=_mean([r.makespan for r in ok]),
                          runs=len(rs), refused=refused[0].refused if refused and not ok else None,
                          n_refused=len(refused), n_failed=len(rs) - len(ok) - len(refused),
                          plan_s=_mean([r.plan_s for r in ok]), t_total=_mean([r.t_total for r in ok]),
