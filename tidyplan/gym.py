@@ -315,4 +315,12 @@ if ENV_ID not in gym.registry:
 if "tidyplan/CleanupPO-v0" not in gym.registry:  # partial observability: tidyplan/gym_po.py
     gym.register(id="tidyplan/CleanupPO-v0", entry_point="tidyplan.gym_po:CleanupPOEnv")
 
-__all__ = ["CleanupEnv", "ENV_ID"]
+__all__ = ["CleanupEnv", "ENV_ID", "fleet_env"]
+
+
+def fleet_env(scenario, *, episode: int = 0):
+    """The PettingZoo ``AECEnv`` of a fleet (SPEC 9; ``tidyplan/gym_fleet.py``, docs/gym.md): one
+    agent per robot, macro actions (its next job, deliver, or wait). Needs ``tidyplan[marl]``."""
+    from tidyplan.gym_fleet import fleet_env as make
+
+    return make(scenario, episode=episode)
