@@ -110,3 +110,13 @@ def test_an_illegal_action_is_refused_naming_the_agent(write_yaml):
         fleet_env(3.5)
     with pytest.raises(ValueError, match=r"episode: expected an integer in 0\.\.0, got 1"):
         fleet_env(write_yaml(TINY, "tiny.yaml"), episode=1)
+
+
+def test_without_pettingzoo_the_env_says_how_to_install_it(monkeypatch):
+    import importlib
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pettingzoo", None)  # import pettingzoo now fails
+    monkeypatch.delitem(sys.modules, "tidyplan.gym_fleet", raising=False)
+    with pytest.raises(tp.TidyplanError, match=r"pip install 'tidyplan\[marl\]'"):
+        importlib.import_module("tidyplan.gym_fleet")

@@ -46,7 +46,7 @@ from tidyplan.errors import TidyplanError
 try:
     from gymnasium import spaces
     from pettingzoo import AECEnv
-except ImportError as exc:  # pragma: no cover - exercised without the extra installed
+except ImportError as exc:  # without the extra (tests/test_gym_fleet.py hides pettingzoo)
     raise TidyplanError("the fleet environment needs PettingZoo, which is not installed; install it with "
                         "pip install 'tidyplan[marl]'") from exc
 
