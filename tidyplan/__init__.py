@@ -59,6 +59,9 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("FleetPlan", "Place", "Wait"), "tidyplan.fleet.plan"),
     "FleetPlanError": "tidyplan.errors",
     **dict.fromkeys(("FleetResult", "judge"), "tidyplan.fleet.judge"),
+    # fleet front ends: the judged plan as states, plan files (docs/fleets.md)
+    **dict.fromkeys(("FleetReplay", "replay_fleet"), "tidyplan.fleet.replay"),
+    **dict.fromkeys(("read_fleet_plan", "write_fleet_plan"), "tidyplan.study.fleet_export"),
 }
 
 __all__ = [
@@ -80,6 +83,7 @@ __all__ = [
     "World", "check_feasible", "feasibility_report",
     "Fleet", "RobotSpec", "FleetWorld", "FleetPlan", "Place", "Wait", "FleetPlanError",
     "FleetResult", "judge",
+    "FleetReplay", "replay_fleet", "read_fleet_plan", "write_fleet_plan",
     "__version__",
 ]
 
@@ -144,3 +148,5 @@ if TYPE_CHECKING:  # static tools see the real names; nothing is imported at run
     from tidyplan.fleet.plan import FleetPlan, Place, Wait  # noqa: F401
     from tidyplan.errors import FleetPlanError  # noqa: F401
     from tidyplan.fleet.judge import FleetResult, judge  # noqa: F401
+    from tidyplan.fleet.replay import FleetReplay, replay_fleet  # noqa: F401
+    from tidyplan.study.fleet_export import read_fleet_plan, write_fleet_plan  # noqa: F401
