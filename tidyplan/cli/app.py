@@ -165,10 +165,12 @@ def _parser() -> argparse.ArgumentParser:
 
     sw = sub.add_parser("sweep", help="scalability study over floor sizes and object counts",
                         description=_wrap("Run a scalability sweep: every setting of the file's sweep: section (the "
-                                          "size x objects cross product, or its settings: list), K seeds each; "
-                                          "print planning wall and CPU seconds, peak memory, t_total, against "
-                                          "greedy and the certified gap per setting, with growth exponents "
-                                          "fitted on cells and objects, and plot them log-log."),
+                                          "size x objects cross product, or its settings: list; each crossed with "
+                                          "the robots: and capacity: lists of a fleet sweep), K seeds each; "
+                                          "print planning wall and CPU seconds, peak memory, t_total (and a "
+                                          "fleet's robots, capacity and makespan), against greedy and the "
+                                          "certified gap per setting, with growth exponents fitted on cells and "
+                                          "objects, and plot them log-log."),
                         epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     sw.add_argument("file", help="sweep YAML file (a scenario file with a sweep: section)")
     sw.add_argument("--out", metavar="DIR", required=True, help="write records, CSV and plots here; re-running resumes")
