@@ -165,10 +165,12 @@ def _parser() -> argparse.ArgumentParser:
 
     sw = sub.add_parser("sweep", help="scalability study over floor sizes and object counts",
                         description=_wrap("Run a scalability sweep: every setting of the file's sweep: section (the "
-                                          "size x objects cross product, or its settings: list), K seeds each; "
-                                          "print planning wall and CPU seconds, peak memory, t_total, against "
-                                          "greedy and the certified gap per setting, with growth exponents "
-                                          "fitted on cells and objects, and plot them log-log."),
+                                          "size x objects cross product, or its settings: list; each crossed with "
+                                          "the robots: and capacity: lists of a fleet sweep), K seeds each; "
+                                          "print planning wall and CPU seconds, peak memory, t_total (and a "
+                                          "fleet's robots, capacity and makespan), against greedy and the "
+                                          "certified gap per setting, with growth exponents fitted on cells and "
+                                          "objects, and plot them log-log."),
                         epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     sw.add_argument("file", help="sweep YAML file (a scenario file with a sweep: section)")
     sw.add_argument("--out", metavar="DIR", required=True, help="write records, CSV and plots here; re-running resumes")
@@ -180,7 +182,9 @@ def _parser() -> argparse.ArgumentParser:
     an = sub.add_parser("animate", help="animate a planner cleaning one instance (GIF or MP4)",
                         description="Animate the cleaning of one instance: objects vanish as they are picked, the "
                                     "carried object rides on the robot, the trail and a clock in seconds are drawn. "
-                                    "--vs puts a second planner beside it on the same instance.")
+                                    "--vs puts a second planner beside it on the same instance. On a fleet file "
+                                    "(SPEC 9) every robot is drawn in its own colour with its basket, as the fleet "
+                                    "judge replays the plan.")
     an.add_argument("file", help="scenario YAML file")
     an.add_argument("--planner", "-p", required=True, metavar="NAME",
                     help="planner to animate: the file's planners: entry with this label, else the first of "
@@ -198,7 +202,8 @@ def _parser() -> argparse.ArgumentParser:
     _allow_import_arg(an)
 
     sh = sub.add_parser("show", help="draw one instance as a PNG",
-                        description="Draw one instance of a scenario file (obstacles, receptacles, objects, start).")
+                        description="Draw one instance of a scenario file (obstacles, receptacles, objects, start; "
+                                    "on a fleet file every robot on its start in its own colour).")
     sh.add_argument("file", help="scenario YAML file")
     sh.add_argument("--out", required=True, metavar="FILE", help="output PNG")
     sh.add_argument("--episode", type=EPISODE, default=0, metavar="K", help="which instance of the file (default 0)")
@@ -258,7 +263,7 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
     from tidyplan.study.executors import make_executor
     from tidyplan.study.store import ResultStore
     from tidyplan.study.suite import prepare_study, run_study
-    from tidyplan.study.sweep import fit_growth, format_fit, load_sweep, sweep_rows
+    from tidyplan.study.sweep import fit_growth, fleet_point, format_fit, load_sweep, sweep_rows
 
     sfs, names = _with_budget(load_sweep(args.file, allow_import=args.allow_import), args.planner, args.budget)
     study = prepare_study(args.file, names, scenarios=sfs, allow_import=args.allow_import)
@@ -277,7 +282,7 @@ def _cmd_sweep(args, console: Console, err: Console) -> int:
 
             records = run_study(study, executor, out=store, on_record=tick)
         resumed.flush()
-        rows = sweep_rows(records, {sf.name: sf.grid.cell_m for sf in sfs})
+        rows = sweep_rows(records, {sf.name: sf.grid.cell_m for sf in sfs}, {sf.name: fleet_point(sf) for sf in sfs})
         print_table(console, _sweep_table(console, args.file, rows, len(records)))
         fits_t, fits_q = fit_growth(rows, "plan_s", GROWTH), fit_growth(rows, "t_total", GROWTH)
         fit_cells = [[p, format_fit(fits_t.get(p, {})), format_fit(fits_q.get(p, {}))]
@@ -306,17 +311,21 @@ def _sweep_table(console: Console, file: str, rows: list, n_records: int):
     """The sweep's table, one row per (planner, setting): planning wall and CPU seconds, peak MB,
     t_total, against greedy, certified gap (columns dropped, last first, where the console is narrow)."""
     per_cell = len({r["cell_m"] for r in rows}) > 1
-    cols = [Col("planner", "left"), Col("size"), Col("objects")] + ([Col("cell m")] if per_cell else []) + [
-        Col("runs", drop=4), Col("plan s"), Col("cpu s", drop=2), Col("peak MB", drop=3), Col("t_total s"),
-        Col("vs greedy", drop=1), Col("gap", drop=1)]
+    fleet = any(r["makespan"] is not None for r in rows)  # SPEC 9: robots, capacity and makespan per point
+    cols = [Col("planner", "left"), Col("size"), Col("objects")] + ([Col("cell m")] if per_cell else []) + (
+        [Col("robots"), Col("capacity")] if fleet else []) + [
+        Col("runs", drop=4), Col("plan s"), Col("cpu s", drop=2), Col("peak MB", drop=3)] + (
+        [Col("makespan s")] if fleet else []) + [Col("t_total s"), Col("vs greedy", drop=1), Col("gap", drop=1)]
     cells = []
     for r in rows:
         refused = ", ".join(f"{k} ({r['n_' + k]}/{r['runs']})" for k in ("refused", "failed") if r["n_" + k]) or None
         pct = (lambda x: "-" if x is None else f"{100 * x:+.2f}%")
-        cells.append([r["planner"], str(r["size"]), str(r["objects"])] + ([f"{r['cell_m']:g}"] if per_cell else []) + [
+        cells.append([r["planner"], str(r["size"]), str(r["objects"])] + ([f"{r['cell_m']:g}"] if per_cell else []) + (
+            [str(r["robots"]), str(r["capacity"])] if fleet else []) + [
             str(r["runs"]), refused if r["plan_s"] is None else _fmt(r["plan_s"], ".4f"),
             "-" if r["cpu_s"] is None else _fmt(r["cpu_s"], ".3f"),
-            "-" if r["peak_mb"] is None else f"{r['peak_mb']:.0f}",
+            "-" if r["peak_mb"] is None else f"{r['peak_mb']:.0f}"] + (
+            [refused or "-" if r["makespan"] is None else _fmt(r["makespan"])] if fleet else []) + [
             refused if r["t_total"] is None else _fmt(r["t_total"]) + (f" ({refused})" if refused else ""),
             pct(r["vs_greedy"]), "-" if r["gap"] is None else f"{100 * r['gap']:.2f}%"])
     table, hidden = fitted_table(console, cols, cells, title=f"{file}: scalability ({n_records} runs; means over "
@@ -425,7 +434,13 @@ def _cmd_show(args, console: Console) -> int:
 
     sc, _ = _pick_instance(args)
     with _writing(args.out):
-        path = save_instance_png(World.from_scenario(sc), args.out)
+        if sc.is_fleet:  # every robot on its start, in its colour (tidyplan/viz/fleet.py)
+            from tidyplan.fleet.world import FleetWorld
+            from tidyplan.viz.fleet import save_fleet_png
+
+            path = save_fleet_png(FleetWorld.from_scenario(sc), args.out)
+        else:
+            path = save_instance_png(World.from_scenario(sc), args.out)
     console.print(f"wrote {path}", markup=False)
     return 0
 
@@ -442,8 +457,10 @@ def _cmd_animate(args, console: Console, err: Console) -> int:
 
     check_animation_path(args.out)  # a missing ffmpeg fails now, not after the planning
     sc, specs = _pick_instance(args)
-    world = World.from_scenario(sc)
     chosen = [choose(args.planner, specs)] + ([choose(args.vs, specs, "--vs")] if args.vs else [])
+    if sc.is_fleet:
+        return _animate_fleet(sc, chosen, args, console, err)
+    world = World.from_scenario(sc)
     if sc.observe is not None:
         check_observing_planners([c.spec for c in chosen], str(args.file),
                                  lambda i: "--planner" if i == 0 else "--vs")
@@ -467,6 +484,34 @@ def _cmd_animate(args, console: Console, err: Console) -> int:
         console.print(f"{label}: t_total {res.t_total:.2f} s", markup=False)
     with _writing(args.out):
         path = animate_plans(world, plans, args.out, fps=args.fps, max_frames=args.max_frames)
+    console.print(f"wrote {path}", markup=False)
+    return 0
+
+
+def _animate_fleet(sc, chosen, args, console: Console, err: Console) -> int:
+    """``animate`` on a fleet file (SPEC 9): each chosen planner's fleet plan (greedy's baseline or
+    a ``plan_fleet`` planner; any other refuses), judged, then drawn robot by robot."""
+    from tidyplan.fleet.judge import judge
+    from tidyplan.fleet.world import FleetWorld
+    from tidyplan.planners.base import make_planner
+    from tidyplan.study.runner import budget_from_spec, plan_fleet_instance
+    from tidyplan.viz.fleet import animate_fleet
+
+    entries = [(c.label, make_planner(c.spec.name, **c.spec.params),
+                budget_from_spec(None if c.budget is None else c.budget.model_dump())) for c in chosen]
+    for c in chosen:
+        if c.note:
+            err.print(c.note, markup=False, highlight=False)
+    fw = FleetWorld.from_scenario(sc)
+    plans = []
+    for label, planner, budget in entries:
+        plan, _ = plan_fleet_instance(planner, fw, budget, label)
+        res = judge(fw, plan, planner=label)
+        plans.append((label, plan))
+        console.print(f"{label}: makespan {res.makespan:.2f} s, t_sum {res.t_sum:.2f} s ({fw.n_robots} robots)",
+                      markup=False)
+    with _writing(args.out):
+        path = animate_fleet(fw, plans, args.out, fps=args.fps, max_frames=args.max_frames)
     console.print(f"wrote {path}", markup=False)
     return 0
 
@@ -505,9 +550,12 @@ def _cmd_export(args, console: Console) -> int:
 
 
 def _write_run_plans(store, study, records) -> list:
-    """``run --out``: each new open-loop run's plan as ``plans/<scenario>-ep<k>-<label>-<budget>.json/.csv``."""
+    """``run --out``: each new open-loop run's plan as ``plans/<scenario>-ep<k>-<label>-<budget>.json/.csv``
+    (a fleet run's with every robot's steps: ``tidyplan.study.fleet_export``)."""
+    from tidyplan.fleet.world import FleetWorld
     from tidyplan.model.world import World
     from tidyplan.study.export import safe_stem, write_plan
+    from tidyplan.study.fleet_export import write_fleet_plan
 
     by_key = {t.key: t for t in study.tasks}
     files = []
@@ -518,9 +566,11 @@ def _write_run_plans(store, study, records) -> list:
             continue
         sc = task.scenario
         stem = safe_stem(sc.name, f"ep{sc.episode}", r.planner, r.budget_label)
-        files += write_plan(Path(store.dir) / "plans", stem, World.from_scenario(sc), actions,
-                            meta={"scenario": sc.name, "episode": sc.episode, "planner": r.planner,
-                                  "budget": r.budget_label})
+        meta = {"scenario": sc.name, "episode": sc.episode, "planner": r.planner, "budget": r.budget_label}
+        if sc.is_fleet:
+            files += write_fleet_plan(Path(store.dir) / "plans", stem, FleetWorld.from_scenario(sc), actions, meta)
+        else:
+            files += write_plan(Path(store.dir) / "plans", stem, World.from_scenario(sc), actions, meta=meta)
     return files
 
 
@@ -623,6 +673,7 @@ def _cmd_validate(args, console: Console) -> int:
             pts = sw.points(sf.grid.cell_m)
             what = (f"sizes {sw.size} x objects {sw.objects}" if sw.settings is None else
                     "settings " + ", ".join(f"{s}/{n}" + (f"/{c:g}m" if c != sf.grid.cell_m else "") for s, n, c in pts))
+            what += "".join(f" x {key} {getattr(sw, key)}" for key in ("robots", "capacity") if getattr(sw, key))
             console.print(f"{ok} sweep of {len(pts)} "
                           f"setting(s), {escape(what)}, toss fraction {sw.toss_fraction:g}, "
                           f"{args.episodes or sw.seeds} seed(s) each from seed {sw.seed if args.seed is None else args.seed}: "
