@@ -215,3 +215,25 @@ def test_no_unpriced_quick_plan_after_a_slow_fallback(name, monkeypatch):
     assert res.valid and res.t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
     assert plan.stats["fallback_s"] >= 1.2
     assert plan.stats["budget"]["used_s"] <= 2.0 + grace_seconds(2.0), plan.stats["budget"]["cut"]
+
+
+def test_the_searched_order_becomes_the_plan_when_only_quick_legs_fit(monkeypatch):
+    """120x120/300 at 3 s with a quick fallback plan of 0.5 s on the clock: no exact plan fits, so
+    the final plan is the searched order with quick legs, priced by the quick legs' own measured
+    speed (it was once priced at the exact evaluation's half speed, given up, and the first quick
+    plan returned), and it beats that first plan within the budget."""
+    from tidyplan.budget import grace_seconds
+    from tidyplan.search.bounds.static import octile_model
+    from tidyplan.search.construct import farthest_first, insertion
+
+    world = _scale_floor(120, 300)
+    om = octile_model(world)
+    first, _, _ = OrderEvaluator(world).repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
+    clock = _work_clocked(monkeypatch, 0.5 / 217225)  # 217225 cells: the quick fallback plan's legs
+    plan = tp.make_planner("ordering").plan(tp.CleanupMDP(world), tp.Budget(seconds=3.0, clock=clock))
+    st = plan.stats
+    res = tp.simulate(world, plan.actions)
+    assert res.valid and res.t_total == pytest.approx(st["t_total"], abs=1e-6)
+    assert st["budget"]["used_s"] <= 3.0 + grace_seconds(3.0), st["budget"]["cut"]
+    assert st["plan"] == "quick legs", st["budget"]["cut"]  # the searched order, not the first plan
+    assert res.t_total < first * world.s_per_cell + world.t_handling - 1e-6

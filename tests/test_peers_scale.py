@@ -53,7 +53,7 @@ def test_peers_search_the_port_model_ordering_searches_and_are_evaluated_exactly
     for name in ("lkh", "ortools"):  # the solver's order was planned by the exact evaluation (and kept
         # only if it beat the plan in hand: the quick-leg plan made first, or greedy's)
         assert got[name]["exact_evals"] >= 2 and not any("exact evaluation" in c for c in got[name]["budget"]["cut"])
-        assert got[name]["plan"] in ("exact", "quick legs", "greedy")
+        assert got[name]["plan"] in ("exact", "quick legs", "quick legs (first plan)", "greedy")
 
 
 def _fake_lkh(clock: FakeClock, per_trial: float, calls: list, dearer: float = 1.0):

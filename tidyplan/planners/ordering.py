@@ -42,7 +42,7 @@ from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
 from tidyplan.search.lns import SearchState, neighbours, run_lns
-from tidyplan.search.budgeted import fallback, floored, greedy_floor, memory_estimate, quick_too_slow, try_plan
+from tidyplan.search.budgeted import exact_estimate, fallback, floored, greedy_floor, memory_estimate, quick_too_slow, try_plan
 from tidyplan.search.budgeted import model as build_model
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
@@ -278,12 +278,18 @@ class OrderingPlanner(Planner):
             # the bound's first stage before the first slice of search (which, with the exact
             # evaluation, would otherwise leave it nothing on a large floor)
             bound = self._bound_first(sm, [int(j) for j in state.best], meter, reserve, 0.0, stats, ev=ev)
+            # priced before the search from the fallback's measured speed: an exact plan is tried
+            # only where it, a final one and as much search fit in the time left after the quick plan's
+            # reserve; else the search runs to that reserve and its best order gets quick legs
+            est = exact_estimate(stats, rate)
+            stats["exact_estimate_s"] = est
             search(0.6 * meter.remaining())
             t = clock()
             searched = t - t_search
             t_eval = 0.0
-            if meter.deadline - t > 3 * reserve:  # (t: no second clock read for the test)
-                cand, aborted = self._better(ev, state.best, inc, meter, reserve, False, rate)
+            if meter.deadline - t - reserve > 3 * est:  # (t: no second clock read for the test)
+                # given up once it costs 1.5x its estimate (the plan in hand is kept)
+                cand, aborted = self._better(ev, state.best, inc, meter, meter.deadline - t - 1.5 * est, False, rate)
                 t_eval = clock() - t
             else:
                 aborted = True  # not even worth trying
@@ -310,7 +316,8 @@ class OrderingPlanner(Planner):
                 if not exact_ok and inc is not None and quick_too_slow(meter, stats, slack):
                     meter.cut("quick-leg plan of the search's last best order (would not end by the deadline)")
                     return
-                inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish, rate, quick=not exact_ok,
+                inc, aborted = self._better(ev, state.best, inc, meter, 0.0, polish,
+                                            rate if exact_ok else stats.get("quick_rate", rate), quick=not exact_ok,
                                             slack=slack, polish_until=polish_until)
                 if aborted and not exact_ok:  # quick legs already: the plan in hand is kept
                     meter.cut("quick-leg plan of the search's last best order (would not end by the deadline)")

@@ -45,6 +45,12 @@ FALLBACK_FULL_S = 0.4
 #: The exact evaluation touches cells more slowly than the quick legs it is sized by (more cells
 #: per leg, a larger working set): the share of the measured speed a bound counts on.
 EXACT_SPEED = 0.5
+#: Cells an exact plan of an order touches per cell of its quick-leg plan (measured 1.36-1.41 on
+#: 400x400/1000 and 1000x1000/1000, with a margin).
+EXACT_WORK = 1.5
+#: Seconds kept for a final quick-leg plan per second the fallback's took: its order's legs touch
+#: about as many cells, and the margin covers a shared machine's swings in speed.
+QUICK_MARGIN = 1.5
 
 #: Greedy's seconds per second of the quick fallback plan on the same floor (measured 1.0-2.2 on
 #: the issue's floors, 300x300/300 to 1000x1000/40, loaded 2-core machine), with a margin.
@@ -123,9 +129,24 @@ def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[Pl
     c, o, a = ev.repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
     t_quick = max(meter.clock() - t, 1e-6)
     stats["fallback_s"] = t_quick
+    stats["fallback_work"] = ev.last_work
     stats["quick_rate"] = ev.last_work / t_quick  # cells per second of quick legs: bounds a later quick plan
     # the exact evaluation touches cells more slowly than quick legs: its bound counts on EXACT_SPEED
-    return (c, o, a, "quick legs"), EXACT_SPEED * ev.last_work / t_quick, 1.5 * t_quick + 0.01
+    return (c, o, a, "quick legs (first plan)"), EXACT_SPEED * ev.last_work / t_quick, quick_reserve(stats)
+
+
+def quick_reserve(stats: dict) -> float:
+    """Seconds kept for the final quick-leg plan of a searched order: the fallback's measured
+    seconds for a whole quick plan of this floor (``stats["fallback_s"]``) with ``QUICK_MARGIN``."""
+    return QUICK_MARGIN * stats.get("fallback_s", 0.0) + 0.01
+
+
+def exact_estimate(stats: dict, rate: float) -> float:
+    """Seconds one exact plan of a whole order should take, priced before any was run: the
+    fallback's cells (``stats["fallback_work"]``) times ``EXACT_WORK`` at ``rate`` (cells per
+    second of an exact evaluation); inf when nothing was measured."""
+    work = stats.get("fallback_work", 0)
+    return EXACT_WORK * work / rate if rate > 0 and work > 0 else float("inf")
 
 
 def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: float, rate: float,
