@@ -176,11 +176,11 @@ class WorkClock(FakeClock):
         self.t += self.per_cell * ev.last_work
 
 
-def _work_clocked(monkeypatch, per_cell: float) -> WorkClock:
+def _work_clocked(monkeypatch, per_cell: float, step: float = 1e-4) -> WorkClock:
     """A ``WorkClock`` charged by every ``OrderEvaluator`` evaluation (fresh and resumed)."""
     from tidyplan.search.evaluate import OrderEvaluator
 
-    clock = WorkClock(1e-4, per_cell)
+    clock = WorkClock(step, per_cell)
     run, resumed = OrderEvaluator._run, OrderEvaluator._resumed
 
     def charged_run(self, *a, **k):
@@ -229,7 +229,8 @@ def test_the_searched_order_becomes_the_plan_when_only_quick_legs_fit(monkeypatc
     world = _scale_floor(120, 300)
     om = octile_model(world)
     first, _, _ = OrderEvaluator(world).repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
-    clock = _work_clocked(monkeypatch, 0.5 / 217225)  # 217225 cells: the quick fallback plan's legs
+    # 217225 cells: the quick fallback plan's legs; 10 ms a clock read keeps the search short
+    clock = _work_clocked(monkeypatch, 0.5 / 217225, step=1e-2)
     plan = tp.make_planner("ordering").plan(tp.CleanupMDP(world), tp.Budget(seconds=3.0, clock=clock))
     st = plan.stats
     res = tp.simulate(world, plan.actions)
@@ -237,3 +238,30 @@ def test_the_searched_order_becomes_the_plan_when_only_quick_legs_fit(monkeypatc
     assert st["budget"]["used_s"] <= 3.0 + grace_seconds(3.0), st["budget"]["cut"]
     assert st["plan"] == "quick legs", st["budget"]["cut"]  # the searched order, not the first plan
     assert res.t_total < first * world.s_per_cell + world.t_handling - 1e-6
+
+
+@pytest.mark.parametrize("name", ["ordering", "lkh", "ortools"])
+def test_a_first_plan_over_the_whole_budget_is_returned_at_once_and_says_so(name, monkeypatch):
+    """The contract's one exception: on 120x120/300 the quick fallback plan, the cheapest valid plan,
+    takes 3 s of a 2 s budget on the clock. It is returned as soon as it is made, nothing else is
+    started (ordering once ran its octile bound after it, a step that cannot be interrupted: here
+    charged 0.5 s), and the record says so in a ``budget overrun`` cut."""
+    pytest.importorskip({"lkh": "elkai", "ortools": "ortools"}.get(name, "numpy"))
+    import tidyplan.planners.ordering as ordering
+
+    world = _scale_floor(120, 300)
+    clock = _work_clocked(monkeypatch, 3.0 / 217225)  # 217225 cells: the quick fallback plan's legs
+    bound = ordering.lower_bound_cells
+
+    def charged_bound(*a, **k):
+        clock.t += 0.5
+        return bound(*a, **k)
+
+    monkeypatch.setattr(ordering, "lower_bound_cells", charged_bound)
+    plan = tp.make_planner(name).plan(tp.CleanupMDP(world), tp.Budget(seconds=2.0, clock=clock))
+    st = plan.stats
+    res = tp.simulate(world, plan.actions)
+    assert res.valid and res.t_total == pytest.approx(st["t_total"], abs=1e-6)
+    assert st["fallback_s"] >= 3.0
+    assert st["budget"]["used_s"] <= st["fallback_s"] + 0.01, st["budget"]["cut"]
+    assert any(c.startswith("budget overrun: the first valid plan") for c in st["budget"]["cut"]), st["budget"]["cut"]

@@ -343,6 +343,25 @@ def _print_failures(err: Console, records) -> None:
                   f"or records.jsonl with --out)", markup=False, highlight=False, soft_wrap=True)
 
 
+def _print_overruns(err: Console, records) -> None:
+    """One stderr warning per run that returned after its seconds budget and grace (its record's
+    ``stats.budget.within`` is false), with the planner's own reason where it gave one (the
+    ``budget overrun`` cut: even its first valid plan cost more than the budget), the first
+    ``_MAX_FAILURE_LINES`` of them."""
+    over = [r for r in records if isinstance(r.stats, dict) and isinstance(r.stats.get("budget"), dict)
+            and r.stats["budget"].get("within") is False]
+    for r in over[:_MAX_FAILURE_LINES]:
+        b = r.stats["budget"]
+        why = next((c for c in b.get("cut", []) if c.startswith("budget overrun")), None)
+        err.print(f"warning: {r.planner} [{r.budget_label}] on {r.scenario} episode {r.episode} used "
+                  f"{b['used_s']:.2f} s of a {b['requested_s']:g} s budget"
+                  + (f": {why}" if why else " (past the grace of max(0.05 s, 5%))"),
+                  markup=False, highlight=False, soft_wrap=True)
+    if len(over) > _MAX_FAILURE_LINES:
+        err.print(f"... and {len(over) - _MAX_FAILURE_LINES} more runs over their budget (stats.budget.within)",
+                  markup=False, highlight=False, soft_wrap=True)
+
+
 class _Resumed:
     """Counts the runs a study found already done (``cached`` in run_study's callback) and says so
     once: "resumed: N of M runs already in DIR", as soon as the first new run completes (or at
@@ -797,6 +816,7 @@ def _cmd_run(args, console: Console, err: Console) -> int:
                     console.print(f"[yellow]refused[/yellow] {escape(f'{r.planner} on {r.scenario} episode {r.episode}: {r.refused}')}")
             _print_fleet_lines(console, records)
         _print_failures(err, records)
+        _print_overruns(err, records)
         if store is not None:
             from tidyplan.study.runner import enrich
             from tidyplan.viz import plot_budget_curves, plot_improvement

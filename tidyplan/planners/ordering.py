@@ -42,7 +42,7 @@ from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
 from tidyplan.search.lns import SearchState, neighbours, run_lns
-from tidyplan.search.budgeted import exact_estimate, fallback, floored, greedy_floor, memory_estimate, quick_too_slow, try_plan
+from tidyplan.search.budgeted import exact_estimate, fallback, first_plan_only, floored, greedy_floor, memory_estimate, quick_too_slow, try_plan
 from tidyplan.search.budgeted import model as build_model
 from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
@@ -227,6 +227,9 @@ class OrderingPlanner(Planner):
         # 1. on a large floor, a plan in hand first (a geometric order planned with quick legs);
         # 2. the static port model, while it fits its share of the budget (else octile distances)
         inc, rate, reserve = fallback(world, ev, meter, stats)
+        if first_plan_only(meter, inc, stats):  # it alone took the whole budget: returned at once
+            stats.update(method="first plan", iterations=0, _travel=inc[0])
+            return [int(j) for j in inc[1]], inc[2], None
         floor = greedy_floor(mdp, meter, stats)  # 3. greedy's plan: none returned is worse
         model, ports = build_model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
         sm = model if ports else None
@@ -321,12 +324,9 @@ class OrderingPlanner(Planner):
                                             slack=slack, polish_until=polish_until)
                 if aborted and not exact_ok:  # quick legs already: the plan in hand is kept
                     meter.cut("quick-leg plan of the search's last best order (would not end by the deadline)")
-                elif aborted:  # the exact plan did not fit: quick legs for the same order
-                    meter.cut("exact evaluation of the search's last best order: quick legs instead")
-                    inc, aborted = self._better(ev, state.best, inc, meter, 0.0, False,
-                                                stats.get("quick_rate", rate), quick=True, slack=slack)
-                    if aborted:  # bounded by the quick legs' measured speed: the plan in hand is kept
-                        meter.cut("quick-leg plan of the search's last best order (would not end by the deadline)")
+                elif aborted:  # it ran to the deadline (and half the grace): no time is left for quick legs
+                    meter.cut("exact evaluation of the search's last best order (would not end by the deadline): "
+                              "the plan in hand")
 
         # 6. the final plan (polishing stops where the bound's second stage begins)
         final(bound.keep)

@@ -135,6 +135,25 @@ def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[Pl
     return (c, o, a, "quick legs (first plan)"), EXACT_SPEED * ev.last_work / t_quick, quick_reserve(stats)
 
 
+def first_plan_only(meter, inc: Optional[PlanInHand], stats: dict) -> bool:
+    """Whether the first plan in hand (the fallback's) already ended at or past the deadline: then
+    it is returned as it is, nothing more is started, and a plan that cost more than the budget and
+    its grace says so in a ``budget overrun`` cut (the contract's one exception: no cheaper valid
+    plan of this floor exists; docs/ordering.md, "The budget")."""
+    secs = meter.budget.seconds
+    # (the fallback's own seconds first: no clock read where it clearly left time)
+    if inc is None or meter.deadline is None or stats.get("fallback_s", 0.0) < 0.9 * secs or meter.remaining() > 0:
+        return False
+    if stats.get("fallback_s", 0.0) > secs + grace_seconds(secs):
+        meter.cut(f"budget overrun: the first valid plan ({inc[3]}) took {stats['fallback_s']:.2f} s, more than the "
+                  f"{secs:g} s budget allows; no cheaper plan of this floor exists, so it is returned as it is "
+                  f"(raise the budget to search)")
+    else:
+        meter.cut("everything after the first plan (no time left)")
+    stats["plan"] = inc[3]
+    return True
+
+
 def quick_reserve(stats: dict) -> float:
     """Seconds kept for the final quick-leg plan of a searched order: the fallback's measured
     seconds for a whole quick plan of this floor (``stats["fallback_s"]``) with ``QUICK_MARGIN``."""
@@ -263,15 +282,18 @@ def peer_plan(name: str, mdp, meter, k_near: int, max_memory: float, solve) -> t
     ev = evaluator_for(mdp)
     stats: dict = {"memory_estimate": floor_b + model_b}
     inc, rate, reserve = fallback(world, ev, meter, stats)
-    floor = greedy_floor(mdp, meter, stats)
-    sm, _ = model(world, ev, meter, stats, k_near, reserve, rate, max_memory)
-    base = [int(j) for j in nearest(*sm.arrays)] if world.n_objects else []
-    inc, exact_ok, reserve, rate = first_exact(ev, base, inc, meter, reserve, rate, stats)
-    order = solve(sm, base, reserve, stats) if world.n_objects >= 2 else base
-    plan = floored(final(ev, order, inc, meter, rate, exact_ok, stats), floor, stats)
+    if first_plan_only(meter, inc, stats):
+        plan = inc
+    else:
+        floor = greedy_floor(mdp, meter, stats)
+        sm, _ = model(world, ev, meter, stats, k_near, reserve, rate, max_memory)
+        base = [int(j) for j in nearest(*sm.arrays)] if world.n_objects else []
+        inc, exact_ok, reserve, rate = first_exact(ev, base, inc, meter, reserve, rate, stats)
+        order = solve(sm, base, reserve, stats) if world.n_objects >= 2 else base
+        plan = floored(final(ev, order, inc, meter, rate, exact_ok, stats), floor, stats)
+        if plan is floor:
+            stats["plan"] = "greedy"
     travel, order, actions = plan[:3]
-    if plan is floor:
-        stats["plan"] = "greedy"
 
     if actions is None or not np.isfinite(travel):  # pragma: no cover - a bug, not an instance
         raise TidyplanError(f"{name}: the repaired order cannot be executed")

@@ -1,0 +1,29 @@
+"""The CLI's warning for a run that returned past its seconds budget and grace (``stats.budget.within``
+false), with the planner's ``budget overrun`` cut where it gave one."""
+
+from __future__ import annotations
+
+import io
+
+from rich.console import Console
+
+from tidyplan.cli.app import _print_overruns
+from tidyplan.study.records import Record
+
+
+def _record(within, cut, used_s=5.47):
+    return Record(scenario="scale-1000-1000", episode=0, planner="ordering", t_total=1.0, t_travel=0.5,
+                  t_handling=0.5, plan_s=used_s, optimal=False, valid=True, budget_label="2s",
+                  stats={"budget": {"requested_s": 2.0, "used_s": used_s, "within": within, "cut": cut}})
+
+
+def test_an_overrun_is_one_warning_line_with_the_planners_reason():
+    out = io.StringIO()
+    err = Console(file=out, width=400, highlight=False, emoji=False)
+    why = "budget overrun: the first valid plan (quick legs (first plan)) took 5.40 s, more than the 2 s budget allows"
+    _print_overruns(err, [_record(False, ["static port model", why]), _record(True, [], used_s=2.0),
+                          _record(False, [], used_s=2.3)])
+    lines = out.getvalue().splitlines()
+    assert lines == [f"warning: ordering [2s] on scale-1000-1000 episode 0 used 5.47 s of a 2 s budget: {why}",
+                     "warning: ordering [2s] on scale-1000-1000 episode 0 used 2.30 s of a 2 s budget "
+                     "(past the grace of max(0.05 s, 5%))"]
