@@ -11,7 +11,9 @@ Quality table: ``t_total`` (replayed, s), ``vs greedy`` (mean of t_total / greed
 same floors, %: negative is better), ``gap`` (certified gap from the planner's
 ``stats["lower_bound"]`` against the replayed t_total, %; ``-`` where it has no bound), ``model``
 (the static model it searched: ``ports`` or ``octile``; peers add the solver's model, ``ports`` or
-``jobs``, after a slash).
+``jobs``, after a slash). Each row's JSON (``--json``) also has ``plan``, the planner's
+``stats["plan"]``: ``quick legs (first plan)`` where the first plan stayed the plan, ``quick legs``
+or ``exact`` for the searched order, ``greedy``; and its ``cuts``.
 
 Cost table: ``plan s`` / ``cpu s`` (the planner's wall and CPU seconds after warm-up; CPU is the
 fairer figure on a shared machine), ``budget`` (requested seconds), ``over s`` (worst over the seeds
@@ -130,7 +132,7 @@ def measure(spec: str, label: str, old: bool = False, seed: int = 1, warm: bool 
     row = dict(floor=spec, planner=label, seed=seed, cells=world.n_cells, objects=world.n_objects, draw_s=draw_s,
                world_s=world_s, feas_s=feas_s, plan_s=plan_s, cpu_s=cpu_s, replay_s=replay_s, budget_s=seconds,
                n_actions=len(plan.actions), t_total=res.t_total, gap=cert.get("certified_gap"),
-               model=model_used(stats), cuts=list(stats.get("budget", {}).get("cut", []))[:6],
+               model=model_used(stats), plan=stats.get("plan"), cuts=list(stats.get("budget", {}).get("cut", []))[:6],
                rss_mb=rss0, peak_mb=_peak_mb())
     if old:
         sys.path.insert(0, str(ROOT / "tests"))

@@ -1,5 +1,6 @@
-"""The CLI's warning for a run that returned past its seconds budget and grace (``stats.budget.within``
-false), with the planner's ``budget overrun`` cut where it gave one."""
+"""Budgets on a shared machine: the CLI's warning for a run that returned past its seconds budget
+and grace (``stats.budget.within`` false), with the planner's ``budget overrun`` cut where it gave
+one; LKH-3's CPU-second limit scaled by the CPU share the process gets."""
 
 from __future__ import annotations
 
@@ -27,3 +28,23 @@ def test_an_overrun_is_one_warning_line_with_the_planners_reason():
     assert lines == [f"warning: ordering [2s] on scale-1000-1000 episode 0 used 5.47 s of a 2 s budget: {why}",
                      "warning: ordering [2s] on scale-1000-1000 episode 0 used 2.30 s of a 2 s budget "
                      "(past the grace of max(0.05 s, 5%))"]
+
+
+def test_lkh_time_limit_counts_the_cpu_share_a_shared_machine_gives():
+    """LKH-3's TIME_LIMIT counts CPU seconds: a process that got almost no CPU per wall second (here:
+    asleep) must not hand LKH the wall seconds left as CPU seconds (on a loaded 2-core machine a
+    CPU second took several wall seconds, and lkh@10 returned after 10.6-15 s). An injected clock
+    has no CPU seconds to compare with: its share is 1."""
+    import time
+
+    from tidyplan import Budget
+    from tidyplan.planners.peers.lkh_planner import lkh_time_limit
+
+    meter = Budget(seconds=10.0).start()
+    time.sleep(0.2)  # wall seconds without CPU seconds
+    assert meter.cpu_share() < 0.5
+    limit = float(lkh_time_limit(meter, 0.0).split("=")[1])
+    assert limit < 0.5 * 0.9 * meter.remaining()
+    fake = Budget(seconds=10.0, clock=lambda: 0.0).start()
+    assert fake.cpu_share() == 1.0
+    assert float(lkh_time_limit(fake, 1.0).split("=")[1]) == 0.9 * 9.0

@@ -128,9 +128,22 @@ class BudgetMeter:
         self.budget = budget
         self.clock = budget.clock
         self.t0 = budget.clock()
+        self.cpu0 = time.process_time()
         self.iterations = 0
         self.deadline: Optional[float] = None if budget.seconds is None else self.t0 + budget.seconds
         self.cuts: list[str] = []
+
+    def cpu_share(self) -> float:
+        """CPU seconds this process got per wall second since the meter started, in [0.05, 1]: how
+        far a solver's CPU-second limit (LKH-3's ``TIME_LIMIT``) stretches in wall seconds on a
+        shared machine. 1.0 unless the meter's clock is the wall clock (``time.perf_counter``): an
+        injected clock has no CPU seconds to compare with."""
+        if self.clock.raw is not time.perf_counter:
+            return 1.0
+        wall = self.elapsed
+        if wall < 0.05:
+            return 1.0
+        return min(1.0, max(0.05, (time.process_time() - self.cpu0) / wall))
 
     def tick(self, n: int = 1) -> None:
         self.iterations += n

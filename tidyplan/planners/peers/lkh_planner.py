@@ -110,10 +110,13 @@ TIME_LIMIT_SHARE = 0.9
 
 
 def lkh_time_limit(meter, reserve: float) -> str:
-    """LKH's ``TIME_LIMIT`` parameter line for a call under ``meter`` (nothing without a deadline)."""
+    """LKH's ``TIME_LIMIT`` parameter line for a call under ``meter`` (nothing without a deadline):
+    LKH counts CPU seconds, so the wall seconds left are scaled by the CPU share this process has
+    had (``BudgetMeter.cpu_share``; at load 2+ on 2 cores a CPU second took 1.5-3 wall seconds)."""
     if meter.deadline is None:
         return ""
-    return f"TIME_LIMIT = {max(0.01, TIME_LIMIT_SHARE * (meter.remaining() - reserve)):.3f}\n"
+    secs = TIME_LIMIT_SHARE * meter.cpu_share() * (meter.remaining() - reserve)
+    return f"TIME_LIMIT = {max(0.01, secs):.3f}\n"
 
 
 def noon_bean(g, sm, ub_cells: float) -> tuple[np.ndarray, float]:
