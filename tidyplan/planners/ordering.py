@@ -36,7 +36,7 @@ import tidyplan.model.limits as L
 import tidyplan.planners.params as P
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.search.bounds import PortLagrangian, lower_bound_cells
-from tidyplan.search.bounds.relaxations import octile_job_model
+from tidyplan.search.bounds.octile_bound import OctileBound, octile_bound_s
 from tidyplan.search.port_bound import CutLoop, certify
 from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
@@ -72,12 +72,6 @@ def _assignment_s(n: int) -> float:
     return 6e-10 * n ** 3 + 0.01
 
 
-def _octile_s(n: int, world) -> float:
-    """Seconds of the octile job model (n^2 P^2 octile distances between the items' ports): 0.95 s at
-    n = 1000 on 400x400/1000 (2-core machine under load 3.5; priced with a 1.2x margin)."""
-    return 1.4e-8 * n * n * (2 * world.reach + 1) ** 4 + 0.002
-
-
 def _lagrangian_s(n: int, P: int) -> float:
     """Seconds of the first port Lagrangian iteration (a pass over n^2 P^2 arcs and a cold assignment;
     later ones are priced by the last): at n = 1000, P = 8 measured 0.16 s for the pass and 0.8-1.9 s
@@ -93,6 +87,7 @@ class _BoundStage:
     lb: Optional[float] = None
     loop: Optional[CutLoop] = None
     lag: Optional[PortLagrangian] = None
+    octile: Optional[OctileBound] = None
     exact: bool = False
     left: float = 0.0
     keep: float = 0.0
@@ -355,7 +350,7 @@ class OrderingPlanner(Planner):
         if not self.lower_bound:
             return stage
         if sm is None:
-            return self._octile_bound(ev, len(order), meter, reserve, stats, last=False)
+            return self._octile_bound(ev, meter, reserve, stats)
         timed = meter.deadline is not None
         clock = meter.clock
         n = len(order)
@@ -394,23 +389,25 @@ class OrderingPlanner(Planner):
                 stage.keep = stage.left + reserve
         return stage
 
-    def _octile_bound(self, ev: Optional[OrderEvaluator], n: int, meter, reserve: float, stats: dict,
-                      last: bool) -> "_BoundStage":
-        """The bound without a static port model: the assignment bound on the least octile distances
-        between the items' ports (``relaxations.octile_job_model``), if it ends ``reserve`` seconds
-        before the deadline; tried before the search's last part and, if it did not fit, once more
-        after the final plan (``last``: then a miss is a cut)."""
+    def _octile_bound(self, ev: Optional[OrderEvaluator], meter, reserve: float, stats: dict) -> "_BoundStage":
+        """The bound's first stage without a static port model (``bounds.octile_bound``): its setup
+        (the box-octile job matrix and the reduced matrix's dual bound) always runs, priced by
+        ``octile_bound_s`` (tens of ms at a thousand jobs); then assignment rows on the bound's share
+        of the time left before ``reserve``. The second stage finishes the rows after the final plan."""
         stage = _BoundStage()
-        timed = meter.deadline is not None
-        if ev is None or (timed and meter.remaining() - reserve <= _octile_s(n, ev.world) + _assignment_s(n)):
-            if last:
-                meter.cut("lower bound (no static port model, no time for the octile bound)")
+        if ev is None:  # pragma: no cover - the search always passes its evaluator
             return stage
-        t = meter.clock()
-        stage.lb, how = lower_bound_cells(octile_job_model(ev.world, ev.comp))
-        stage.seconds = meter.clock() - t
-        stats.update(lower_bound_method=f"{how} on octile distances (no static port model)",
-                     lower_bound_s=stage.seconds)
+        clock = meter.clock
+        t = clock()
+        stage.octile = OctileBound(ev.world, ev.comp, clock=clock)
+        if meter.deadline is not None:  # the setup's price counts in the bound's share
+            avail = meter.deadline - t - reserve
+            stage.octile.run(max(0.0, self.bound_share * avail - octile_bound_s(ev.world.n_objects)))
+        else:
+            stage.octile.run(None)
+        stage.lb = stage.octile.lower_bound
+        stage.seconds = clock() - t
+        stats.update(lower_bound_method=stage.octile.method, lower_bound_s=stage.seconds)
         return stage
 
     def _lagrangian(self, n: int) -> bool:
@@ -470,16 +467,17 @@ class OrderingPlanner(Planner):
         lb = stage.lb
         if not self.lower_bound:
             return inc, lb
-        if sm is None:
-            # the first stage did not fit: once the final plan is made, what it left of the time kept
-            # for it (1.5x a quick plan's, so about half a quick plan) is the bound's, if that can pay
-            # for it (not even the clock is read otherwise)
-            if lb is None and ev is not None and \
-                    0.25 * stats.get("fallback_s", 0.0) > _octile_s(len(inc[1]), ev.world) + _assignment_s(len(inc[1])):
-                lb = self._octile_bound(ev, len(inc[1]), meter, 0.0, stats, last=True).lb
-            elif lb is None:
-                meter.cut("lower bound (no static port model, no time for the octile bound)")
-            return inc, lb
+        if stage.octile is not None:  # no static port model: the octile bound's remaining rows
+            ob = stage.octile
+            secs = 0.9 * meter.remaining() if meter.deadline is not None and not ob.asg.done else None
+            if not ob.asg.done and (secs is None or secs >= ob.row_s):
+                t = meter.clock()
+                ob.run(secs)
+                stats["lower_bound_s"] = stats.get("lower_bound_s", 0.0) + meter.clock() - t
+            if not ob.asg.done:
+                meter.cut("octile bound's assignment (not finished in the time left: its dual bound so far)")
+            stats["lower_bound_method"] = ob.method
+            return inc, ob.lower_bound
         if stage.lag is not None:
             return inc, self._lagrangian_last(stage, inc, meter, stats)
         timed = meter.deadline is not None

@@ -8,6 +8,10 @@
   over jobs (``relaxed_table``, the exact no-blocking optimum for few jobs).
 * ``lagrangian``: the port Lagrangian (``PortLagrangian``): the assignment bound with potentials on
   every port node, raised by subgradient ascent, anytime; the port-level bound at a thousand jobs.
+* ``octile_bound``: the bound without a static port model (``OctileBound``): box-octile legs and
+  an anytime assignment whose dual bound holds after any chunk of rows; cheap enough for every floor.
+* ``hungarian``: the assignment solver (``ChunkedAssignment``), resumable a chunk of rows at a time,
+  whose dual value is a bound at any point; the Lagrangian's and the octile bound's.
 * ``cost_to_go``: rtdp's admissible heuristics (``zero``, ``max_leg``, ``relaxed``) as numba
   tables over static distance fields from the ports, evaluated per state by ``h_eval``.
 
@@ -18,6 +22,7 @@ value is a lower bound of the same quantity on the real floor.
 from tidyplan.search.bounds.relaxations import ARBORESCENCE_MAX_JOBS, job_matrix, lower_bound_cells
 from tidyplan.search.bounds.lagrangian import LagrangianResult, PortLagrangian, lagrangian_bound
 from tidyplan.search.bounds.static import StaticModel, build_static, octile_model
+from tidyplan.search.bounds.octile_bound import OctileBound, octile_bound
 
 __all__ = ["lower_bound_cells", "job_matrix", "ARBORESCENCE_MAX_JOBS", "PortLagrangian", "LagrangianResult",
-           "lagrangian_bound", "StaticModel", "build_static", "octile_model"]
+           "lagrangian_bound", "StaticModel", "build_static", "octile_model", "OctileBound", "octile_bound"]

@@ -36,6 +36,7 @@ from typing import Callable, Optional
 import numba as nb
 import numpy as np
 
+from tidyplan.search.bounds.hungarian import assign_rows, dual_value, init_rows
 from tidyplan.search.bounds.static import StaticModel
 
 #: Relative safety margin subtracted from a bound's float sum.
@@ -121,78 +122,27 @@ def reduced_carries(obj_np, rec_np, RO, toss, rec, pin, pout, cb, cq) -> float:
 @nb.njit(cache=True)
 def warm_assignment(W, big, v):
     """The least assignment of the square ``W`` (inf: no arc, priced ``big`` here) by shortest
-    augmenting paths (the Hungarian method with potentials), warm-started from the column
-    potentials ``v`` (updated in place: the next iteration's costs differ little, so most rows find
-    a tight free column at once; 5-8x faster than SciPy's cold solve at n = 1000). Returns (the
-    column of each row, the dual bound): the rows' least reduced finite arc plus sum(v), a lower
-    bound on every assignment over the finite arcs for *any* v, so the bound never rests on the
-    solver's exactness (at the optimum it is the assignment's value)."""
+    augmenting paths (``hungarian``), warm-started from the column potentials ``v`` (updated in
+    place: the next iteration's costs differ little, so most rows find a tight free column at once;
+    5-8x faster than SciPy's cold solve at n = 1000). Returns (the column of each row, the dual
+    bound): ``hungarian.dual_value``, a lower bound on every assignment over the finite arcs for
+    *any* v, so the bound never rests on the solver's exactness (at the optimum it is the
+    assignment's value)."""
     n = W.shape[0]
     u = np.zeros(n + 1)
     vv = np.zeros(n + 1)
     vv[1:] = v
-    for i in range(n):  # row potentials that make (u, v) feasible
-        m = np.inf
-        for j in range(n):
-            c = W[i, j] if W[i, j] < np.inf else big
-            if c - vv[j + 1] < m:
-                m = c - vv[j + 1]
-        u[i + 1] = m
+    init_rows(W, big, u, vv)
     p = np.zeros(n + 1, dtype=np.int64)    # p[j]: the row (1-based) on column j; 0 none
     way = np.zeros(n + 1, dtype=np.int64)
     minv = np.empty(n + 1)
     used = np.zeros(n + 1, dtype=np.bool_)
-    for i in range(1, n + 1):
-        p[0] = i
-        j0 = 0
-        minv[:] = np.inf
-        used[:] = False
-        while True:
-            used[j0] = True
-            i0 = p[j0]
-            delta = np.inf
-            j1 = 0
-            for j in range(1, n + 1):
-                if not used[j]:
-                    c = W[i0 - 1, j - 1]
-                    if c == np.inf:
-                        c = big
-                    cur = c - u[i0] - vv[j]
-                    if cur < minv[j]:
-                        minv[j] = cur
-                        way[j] = j0
-                    if minv[j] < delta:
-                        delta = minv[j]
-                        j1 = j
-            for j in range(n + 1):
-                if used[j]:
-                    u[p[j]] += delta
-                    vv[j] -= delta
-                else:
-                    minv[j] -= delta
-            j0 = j1
-            if p[j0] == 0:
-                break
-        while True:
-            j1 = way[j0]
-            p[j0] = p[j1]
-            j0 = j1
-            if j0 == 0:
-                break
+    assign_rows(W, big, u, vv, p, way, minv, used, 1, n + 1)
     col = np.empty(n, dtype=np.int64)
     for j in range(1, n + 1):
         col[p[j] - 1] = j - 1
     v[:] = vv[1:]
-    total = 0.0
-    for j in range(n):
-        total += v[j]
-    for i in range(n):
-        m = np.inf
-        for j in range(n):
-            if W[i, j] < np.inf and W[i, j] - v[j] < m:
-                m = W[i, j] - v[j]
-        total += m
-    return col, total
+    return col, dual_value(W, v)
 
 
 def _assignment(W: np.ndarray, v: np.ndarray) -> Optional[tuple[float, np.ndarray, np.ndarray]]:
