@@ -64,7 +64,8 @@ def test_the_chunked_assignment_bound_never_exceeds_the_optimum_and_reaches_it()
         assert asg.bound() == pytest.approx(opt, abs=1e-6)
 
 
-@pytest.mark.parametrize("size,n,seed,furniture", [(30, 24, 1, True), (50, 40, 2, False), (36, 30, 3, True)])
+@pytest.mark.parametrize("size,n,seed,furniture", [(30, 24, 1, True), (50, 40, 2, False), (36, 30, 3, True),
+                                                   (120, 150, 4, False)])
 def test_the_octile_bound_is_below_every_replayed_plan_on_random_floors(size, n, seed, furniture):
     """At every number of assignment rows (none, some, all) the bound is at most the replayed t_total
     of greedy's and ordering's plans (cells to seconds, handling added)."""
