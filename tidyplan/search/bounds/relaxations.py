@@ -29,9 +29,10 @@ and the Hamiltonian path is bounded below by relaxations solved exactly:
 
 The bound is the largest of those computed, plus the handling time every plan owes.
 
-Without a static port model (a floor whose fields do not fit the budget), ``octile_job_model``
-gives the same job matrix from octile distances between the items' ports: the shortest path on an
-open floor, so a lower bound of every static leg (walls only lengthen it), at no field's cost.
+``octile_job_model`` gives the same job matrix from octile distances between the items' ports: the
+shortest path on an open floor, so a lower bound of every static leg (walls only lengthen it), at
+no field's cost (but n^2 P^2 octile distances); ordering's bound without a static port model uses
+the cheaper box-octile matrix of ``octile_bound`` instead.
 """
 
 from __future__ import annotations
