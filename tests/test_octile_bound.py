@@ -12,7 +12,7 @@ from test_ordering_budget import FakeClock, _open_world, _random_world, _replaye
 from tidyplan.planners.base import grace_seconds
 from tidyplan.search.bounds import job_matrix
 from tidyplan.search.bounds.hungarian import ChunkedAssignment
-from tidyplan.search.bounds.octile_bound import OctileBound, box_job_matrix, octile_bound
+from tidyplan.search.bounds.octile_bound import OctileBound, box_job_matrix, grouped_dual, octile_bound
 from tidyplan.search.bounds.relaxations import octile_job_model
 from tidyplan.search.evaluate import OrderEvaluator
 from tidyplan.search.heldkarp import solve_exact
@@ -62,6 +62,30 @@ def test_the_chunked_assignment_bound_never_exceeds_the_optimum_and_reaches_it()
                 break
             asg.run(int(rng.integers(1, 9)))
         assert asg.bound() == pytest.approx(opt, abs=1e-6)
+
+
+def test_the_grouped_dual_never_exceeds_the_optimum_for_any_rows_and_potentials():
+    """Groups of rows charged their distinct smallest entries: at most SciPy's optimum for random
+    (not identical) rows and random potentials, and at least the plain dual value."""
+    from scipy.optimize import linear_sum_assignment
+
+    from tidyplan.search.bounds.hungarian import dual_value
+
+    rng = np.random.default_rng(11)
+    for n in (3, 12, 60):
+        base = rng.integers(0, 40, n).astype(float)
+        W = base[None, :] + rng.integers(0, 5, (n, n))  # similar rows, as a receptacle's place jobs
+        W[rng.random((n, n)) < 0.1] = np.inf
+        W[np.arange(n), rng.permutation(n)] = rng.integers(0, 40, n)
+        r, c = linear_sum_assignment(np.where(np.isfinite(W), W, 1e9))
+        opt = W[r, c].sum()
+        perm = rng.permutation(n)
+        groups = [perm[: n // 2], perm[n // 2: n // 2 + max(1, n // 4)]]
+        for scale in (0.0, 5.0, 50.0):
+            v = rng.normal(0, scale, n) if scale else np.zeros(n)
+            gd = grouped_dual(W, v, groups)
+            assert gd <= opt + 1e-6
+            assert gd >= dual_value(W, v) - 1e-6
 
 
 @pytest.mark.parametrize("size,n,seed,furniture", [(30, 24, 1, True), (50, 40, 2, False), (36, 30, 3, True),

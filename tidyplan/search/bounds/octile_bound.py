@@ -92,6 +92,25 @@ def box_job_matrix(world, comp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     return start, d, carry
 
 
+def grouped_dual(W: np.ndarray, v: np.ndarray, groups: list) -> float:
+    """A lower bound on every assignment of ``W`` for any column potentials ``v``: the dual value
+    (sum v + each row's least reduced entry), except that each group of rows (disjoint index arrays:
+    the place jobs of one receptacle, whose rows are equal but for their own diagonal) is charged
+    the sum of its ``len(group)`` smallest entries of (the rows' elementwise minimum - v): a group's
+    rows take distinct columns in every assignment and each row is at least that minimum, so this
+    holds for any rows."""
+    single = np.ones(W.shape[0], dtype=bool)
+    for g in groups:
+        single[g] = False
+    total = float(v.sum())
+    if single.any():
+        total += float((W[single] - v[None, :]).min(axis=1).sum())
+    for g in groups:
+        common = W[g].min(axis=0) - v
+        total += float(np.partition(common, len(g) - 1)[: len(g)].sum())
+    return total
+
+
 class OctileBound:
     """The octile bound of ``world`` (module doc), anytime: ``run`` adds assignment rows while its
     time lasts; ``lower_bound`` is the carries plus the dual value so far (cells)."""
@@ -109,29 +128,15 @@ class OctileBound:
         toss = np.asarray(world.obj_toss, dtype=bool)
         self.groups = [np.nonzero(~toss & (np.asarray(world.obj_rec) == r))[0] for r in range(len(world.rec_cell))]
         self.groups = [g for g in self.groups if len(g) > 1]
-        self.single = np.ones(n + 1, dtype=bool)
-        for g in self.groups:
-            self.single[g] = False
         self.asg = ChunkedAssignment(W)
         self.row_s = row_s(n)  # the next row's price (then the last chunk's measured speed)
         self.lower_bound = self._value()
 
-    def grouped_dual(self) -> float:
-        """The dual value of the column potentials so far, with each group of identical rows (the place
-        jobs of one receptacle: rows equal but for their own diagonal) charged the sum of its
-        ``len(group)`` smallest reduced costs instead of its least one times its size: the group's
-        rows take distinct columns in every assignment, so this is still a lower bound on each."""
-        W, v = self.asg.W, self.asg.vv[1:]
-        total = float(v.sum())
-        R = W[self.single] - v[None, :]
-        total += float(R.min(axis=1).sum())
-        for g in self.groups:
-            common = W[g].min(axis=0) - v  # the rows' common entries (and, relaxed, their diagonal)
-            total += float(np.partition(common, len(g) - 1)[: len(g)].sum())
-        return total
-
     def _value(self) -> float:
-        total = self.carry + (self.asg.bound() if self.asg.done else max(self.asg.bound(), self.grouped_dual()))
+        dual = self.asg.bound()
+        if not self.asg.done:  # the groups' distinct columns, until the assignment itself is done
+            dual = max(dual, grouped_dual(self.asg.W, self.asg.vv[1:], self.groups))
+        total = self.carry + dual
         if not math.isfinite(total):
             return 0.0  # an item with no reachable port: the planner never gets here
         return max(0.0, total - SAFETY * abs(total))
