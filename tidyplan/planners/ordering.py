@@ -113,7 +113,8 @@ class OrderingPlanner(Planner):
             before the search, and once it converges branch-and-bound after it (up to 40 jobs
             outside ``prove``), for ``bound_share`` of the time left after the construction
             (``bound_max_s`` without a seconds budget); above 200 jobs the port Lagrangian
-            (``search.bounds.lagrangian``) instead of the LP.
+            (``search.bounds.lagrangian``) instead of the LP; without a static port model the
+            octile bound (``search.bounds.octile_bound``), whose setup always runs.
         bound: "port" (the tight port-level bound: the LP, or the Lagrangian above 200 jobs),
             "lagrangian" (the port Lagrangian at any size) or "assignment" (the cheap job-level
             bound only).
