@@ -22,6 +22,8 @@ how the bound was reached, plan and CPU seconds, whether the budget held, and th
 ``--static`` shows instead, per floor, the bound on a static port model built without a budget (its build
 seconds shown), against the best static tour of ``--lns`` LNS iterations on it: the assignment bound,
 then the port Lagrangian after each of ``--seconds`` (what the bound gives once the model fits).
+``--octile`` shows instead the octile bound (no static model) per floor: setup and assignment CPU
+seconds, and its value with no assignment row and with all rows, against greedy's plan.
 
 Every t_total is the simulator's replay; the JIT (and highspy / SciPy) are warmed up first.
 
@@ -30,6 +32,7 @@ Every t_total is the simulator's replay; the JIT (and highspy / SciPy) are warme
     python benchmarks/bench_bounds.py --defaults         # the default-budget table: about 1 minute
     python benchmarks/bench_bounds.py --scale --floors 500/500,400/1000 --seconds 2 10
     python benchmarks/bench_bounds.py --scale --static --floors 500/500  # + the bound on a full model
+    python benchmarks/bench_bounds.py --scale --octile                   # the bound without a model
 """
 
 from __future__ import annotations
@@ -146,6 +149,33 @@ def static_table(floors: list[str], seconds: list[float], lns: int) -> None:
         del sm, lag
 
 
+def octile_table(floors: list[str]) -> None:
+    """The octile bound (``search.bounds.octile_bound``, no static port model) per floor: its setup and
+    assignment CPU seconds, its value with no assignment row and with all of them, as certified
+    gaps against greedy's replayed plan (no budget: the bound's side, not the planner's)."""
+    from bench_scale import floor_data
+    from tidyplan.search.bounds.octile_bound import OctileBound
+
+    print(f"{'floor':>15} {'greedy':>10} {'setup cpu':>9} {'0 rows':>10} {'gap %':>7} {'rows cpu':>8} "
+          f"{'all rows':>10} {'gap %':>7} {'load':>5}")
+    for spec in floors:
+        (sc,) = tp.scenario_instances(tp.parse_scenario(floor_data(spec), f"<{spec}>"), path=f"<{spec}>")
+        world = tp.World.from_scenario(sc)
+        mdp = tp.CleanupMDP(world)
+        greedy = tp.simulate(world, tp.make_planner("greedy").plan(mdp).actions).t_total
+        comp = evaluator_for(mdp).comp
+        load = os.getloadavg()[0]
+        c0 = time.process_time()
+        ob = OctileBound(world, comp, clock=time.process_time)
+        setup = time.process_time() - c0
+        lb0 = ob.lower_bound * world.s_per_cell + world.t_handling
+        c0 = time.process_time()
+        lb = ob.run(None) * world.s_per_cell + world.t_handling
+        rows = time.process_time() - c0
+        print(f"{spec:>15} {greedy:10.1f} {setup:9.3f} {lb0:10.1f} {100 * (greedy - lb0) / greedy:7.2f} {rows:8.3f} "
+              f"{lb:10.1f} {100 * (greedy - lb) / greedy:7.2f} {load:5.1f}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
@@ -161,12 +191,19 @@ def main() -> None:
     ap.add_argument("--static", action="store_true", help="with --scale: the bound on an unbudgeted static model instead")
     ap.add_argument("--seconds", type=float, nargs="*", default=[2.0, 10.0, 60.0])
     ap.add_argument("--lns", type=int, default=20000, help="with --static: LNS iterations for the static tour")
+    ap.add_argument("--octile", action="store_true",
+                    help="with --scale: the octile bound (no static model) against greedy's plan instead")
     a = ap.parse_args()
     if a.scale:
         from bench_scale import FLOORS as SCALE_FLOORS
 
         floors = a.floors.split(",") if a.floors else SCALE_FLOORS  # SIZE/OBJECTS[/CELL_M], comma-separated
         w_s = warm_up(["ordering"])
+        if a.octile:
+            print(f"# bench_bounds --scale --octile; warm-up {w_s:.1f} s; load {os.getloadavg()[0]:.2f}")
+            octile_table(floors)
+            print(f"# load after: {os.getloadavg()[0]:.2f}")
+            return
         what = "the bound on unbudgeted static models after" if a.static else "ordering at"
         print(f"# bench_bounds --scale: {what} {a.seconds} s; warm-up {w_s:.1f} s; load {os.getloadavg()[0]:.2f}; "
               f"{os.cpu_count()} cores")

@@ -36,7 +36,7 @@ import tidyplan.model.limits as L
 import tidyplan.planners.params as P
 from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.search.bounds import PortLagrangian, lower_bound_cells
-from tidyplan.search.bounds.octile_bound import OctileBound, octile_bound_s
+from tidyplan.search.bounds.octile_bound import OctileBound, octile_bound_s, row_s
 from tidyplan.search.port_bound import CutLoop, certify
 from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
@@ -399,11 +399,14 @@ class OrderingPlanner(Planner):
         if ev is None:  # pragma: no cover - the search always passes its evaluator
             return stage
         clock = meter.clock
+        avail = meter.remaining() - reserve if meter.deadline is not None else math.inf
         t = clock()
         stage.octile = OctileBound(ev.world, ev.comp, clock=clock)
-        if meter.deadline is not None:  # the setup's price counts in the bound's share
-            avail = meter.deadline - t - reserve
-            stage.octile.run(max(0.0, self.bound_share * avail - octile_bound_s(ev.world.n_objects)))
+        n = ev.world.n_objects
+        if meter.deadline is not None and (n + 1) * row_s(n) > octile_bound_s(n):
+            # the setup's price counts in the bound's share (an assignment priced within the
+            # setup's own price, up to about 250 jobs, is part of the setup: it always runs)
+            stage.octile.run(max(0.0, self.bound_share * avail - octile_bound_s(n)))
         else:
             stage.octile.run(None)
         stage.lb = stage.octile.lower_bound
@@ -469,8 +472,12 @@ class OrderingPlanner(Planner):
         if not self.lower_bound:
             return inc, lb
         if stage.octile is not None:  # no static port model: the octile bound's remaining rows
+            # the time left, or what the final plan left of the time kept for it (1.5x a quick
+            # plan's, so about half a quick plan: budgeted.fallback's reserve)
             ob = stage.octile
-            secs = 0.9 * meter.remaining() if meter.deadline is not None and not ob.asg.done else None
+            secs = None
+            if meter.deadline is not None and not ob.asg.done:
+                secs = max(0.9 * meter.remaining(), 0.25 * stats.get("fallback_s", 0.0))
             if not ob.asg.done and (secs is None or secs >= ob.row_s):
                 t = meter.clock()
                 ob.run(secs)

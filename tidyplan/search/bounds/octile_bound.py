@@ -150,8 +150,12 @@ class OctileBound:
     def run(self, seconds: Optional[float] = None) -> float:
         """Assignment rows until all are done or the next chunk (priced by the last) would not end
         within ``seconds`` (None: all of them); returns the bound. One clock read per chunk, none
-        when not even one row fits."""
+        when not even one row fits or all are asked for."""
         if self.asg.done or (seconds is not None and seconds < self.row_s):
+            return self.lower_bound
+        if seconds is None:  # no clock read at all
+            self.asg.run(self.n + 1)
+            self.lower_bound = max(self.lower_bound, self._value())
             return self.lower_bound
         now = t0 = self.clock()
         while not self.asg.done:
