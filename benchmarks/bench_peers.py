@@ -3,7 +3,8 @@
 Floors (seed 0 unless ``--seeds``): 100x100/40, 100x100/60, 150x150/80 furnished, 200x200/100
 furnished, 200x200/150 (``_instances.random_instances``, half toss objects). Budgets 0.5, 2 and
 10 s. Per cell: t_total replayed by the simulator, % above the best known (the best replayed plan
-of every run in the row plus a 10 s ``ordering`` run with another seed), wall seconds, and the
+of every run in the row plus a ``--best-s`` (10 s) ``ordering`` run with another seed and an
+``lkh`` run of as many seconds, so a long run of either side counts), wall seconds, and the
 certified lower bound the record carries (``stats["lower_bound"]``; "-" when the planner reports
 none). ``lkh``/``ortools`` solve the port-level GTSP (``tidyplan.search.gtsp``) by default; the
 ``solver`` column letter says which model the peer ended on (p ports, j jobs). The JIT is warmed
@@ -51,6 +52,8 @@ def main(argv=None) -> None:
     ap.add_argument("--floors", type=int, default=len(FLOORS), help="first K floors only")
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--skip", type=int, default=0, help="skip the first K floors")
+    ap.add_argument("--best-s", type=float, default=10.0,
+                    help="seconds of the ordering (seed 1) and lkh runs that join the best known")
     a = ap.parse_args(argv)
     budgets = [float(b) for b in a.budgets.split(",")]
     w_s = warm_up(list(PLANNERS))
@@ -66,7 +69,7 @@ def main(argv=None) -> None:
             world = tp.World.from_scenario(sc)
             rows = {s: {p: _run(world, p, s) for p in PLANNERS} for s in budgets}
             best = min([r["t"] for row in rows.values() for r in row.values()]
-                       + [_run(world, "ordering", max(budgets), seed=1)["t"]])
+                       + [_run(world, "ordering", a.best_s, seed=1)["t"], _run(world, "lkh", a.best_s)["t"]])
             floor = f"{size}x{size}/{n}{'/f' if furn else ''}"
             for s in budgets:
                 cells = []
