@@ -23,6 +23,11 @@ import numpy as np
 
 from tidyplan.search.construct import nearest
 from tidyplan.search.lns import SearchState, neighbours, run_lns
+
+try:  # a checkout before the reinsertion bound has no job_distances
+    from tidyplan.search.lns import job_distances
+except ImportError:  # pragma: no cover
+    job_distances = None
 from tidyplan.search.surrogate import tour_cost
 
 P = 8
@@ -54,13 +59,14 @@ def run(n: int, seconds: float, seed: int = 1, span: int | None = None) -> dict:
     order = nearest(*A)
     st = SearchState.start(order, tour_cost(order, *A), seed)
     near = neighbours(sm, 10)
+    kw = {} if job_distances is None else {"dmin": job_distances(sm)}
     kmax = max(1, min(15, n // 3))
     w0, c0 = time.perf_counter(), time.process_time()
     while time.perf_counter() - w0 < seconds:
         if span is None:  # the checkout's default (a checkout before windows has no such argument)
-            run_lns(st.cur, st.best, st.scal, st.rng, 50, 2000, 0.05, 0.001, kmax, near, *A)
+            run_lns(st.cur, st.best, st.scal, st.rng, 50, 2000, 0.05, 0.001, kmax, near, *A, **kw)
         else:
-            run_lns(st.cur, st.best, st.scal, st.rng, 50, 2000, 0.05, 0.001, kmax, near, *A, span=span)
+            run_lns(st.cur, st.best, st.scal, st.rng, 50, 2000, 0.05, 0.001, kmax, near, *A, span=span, **kw)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     full = tour_cost(st.best, *A)
     assert abs(full - st.best_cost) <= 1e-6 * max(1.0, full), (full, st.best_cost)

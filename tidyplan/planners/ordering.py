@@ -41,7 +41,7 @@ from tidyplan.search.port_bound import CutLoop, certify
 from tidyplan.search.construct import farthest_first, insertion, nearest
 from tidyplan.search.evaluate import OrderEvaluator, evaluator_for
 from tidyplan.search.heldkarp import MAX_DP_OBJECTS, estimate_seconds, solve_exact
-from tidyplan.search.lns import SearchState, neighbours, run_lns
+from tidyplan.search.lns import SearchState, job_distances, neighbours, run_lns
 from tidyplan.search.budgeted import fallback, floored, greedy_floor, memory_estimate, quick_too_slow, try_plan
 from tidyplan.search.budgeted import model as build_model
 from tidyplan.search.surrogate import tour_cost
@@ -239,7 +239,8 @@ class OrderingPlanner(Planner):
         state = SearchState.start(cands[k], costs[k], self.seed)
         stats["construction"] = ["nearest", "insertion"][k]
         stats["surrogate_start"] = float(costs[k])
-        near = neighbours(model, 10)
+        dmin = job_distances(model)  # the LNS prices its reinsertions against it
+        near = neighbours(model, 10, dmin)
         kmax = max(1, min(self.ruin_max, n // 3))
         polish = sm is not None and self.polish_evals > 0 and n * world.n_cells <= self.polish_max_work
         every = self.checkpoint if self.checkpoint > 0 else max(200, 20 * n)
@@ -254,7 +255,7 @@ class OrderingPlanner(Planner):
                 if meter.budget.iterations is not None:
                     it = min(it, meter.budget.iterations - meter.iterations)
                 run_lns(state.cur, state.best, state.scal, state.rng, it, self.epoch, self.t0, self.t1, kmax,
-                        near, *A)
+                        near, *A, dmin=dmin)
                 meter.tick(it)
                 if exact_ok and state.iterations % every == 0 and state.best_cost < seen_best and \
                         meter.remaining() > stop + 2 * reserve:

@@ -106,8 +106,71 @@ def _window_insert(block, nb_, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x
 
 
 @nb.njit(cache=True)
+def _row_min(v):
+    m = np.inf
+    for q in range(len(v)):
+        if v[q] < m:
+            m = v[q]
+    return m
+
+
+@nb.njit(cache=True)
+def _reinsert(j, sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2, one, D, lb,
+              obj_np, rec_np, SO, RO, OO, toss, rec):
+    """(position, total) of the cheapest place for job ``j`` in the window ``sub[:n_s]`` (as
+    ``_window_insert`` with no skip: the same place and total, bit for bit), for a ruin's
+    reinsertions: the window's exit costs ``F`` are still valid below row ``fw`` and its costs-to-go
+    ``B`` from row ``bw`` (the previous reinsertion left them so), and only the rest is pushed; a
+    place is priced only where its lower bound (best exit cost before it, ``D`` job distances in,
+    the carry, out, best cost-to-go after it) is not above the best price so far."""
+    if fw < n_s:
+        l2 = sub[fw - 1] if fw > 0 else last
+        v2 = F[fw - 1] if fw > 0 else vin
+        forward_from(l2, v2, sub[fw:], n_s - fw, F[fw:], E[fw:], obj_np, rec_np, SO, RO, OO, toss, rec)
+    if bw > 0:
+        n2 = sub[bw] if bw < n_s else nxt
+        B2 = B[bw] if bw < n_s else Bn
+        backward_tail(sub, bw, B, n2, B2, obj_np, rec_np, SO, RO, OO, toss, rec)
+    n_ext = n_s
+    if nxt >= 0:  # the next job and its costs-to-go close the window, so block_cost_from joins them
+        sub[n_s] = nxt
+        B[n_s, :] = Bn
+        n_ext = n_s + 1
+    one[0] = j
+    carry = 0.0
+    if not toss[j]:
+        carry = _row_min(RO[rec[j], j].ravel())
+    p0 = 0
+    for p in range(n_s + 1):  # lower bounds, summed in the order the price is
+        if p == 0 and last < 0:
+            v = vin[0] + _row_min(SO[j])
+        elif p == 0:
+            v = _row_min(vin) + D[last, j]
+        else:
+            v = _row_min(F[p - 1]) + D[sub[p - 1], j]
+        v = v + carry
+        if p < n_ext:
+            v = v + D[j, sub[p]] + _row_min(B[p])
+        lb[p] = v
+        if v < lb[p0]:
+            p0 = p
+    best = block_cost_from(last, vin, p0, one, 1, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
+                           toss, rec)
+    best_p = p0 if best < np.inf else -1
+    for p in range(n_s + 1):
+        if p == p0 or lb[p] > best:
+            continue
+        v = block_cost_from(last, vin, p, one, 1, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
+                            toss, rec)
+        if v < best or (v == best and p < best_p):
+            best = v
+            best_p = p
+    return best_p, best
+
+
+@nb.njit(cache=True)
 def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_np, SO, RO, OO, toss, rec,
-            span=SPAN):
+            span=SPAN, dmin=None):
     """Run ``iters`` iterations on the search state in place.
 
     State: ``cur``/``best`` orders, ``scal`` = [cur_cost, best_cost, iteration], ``st`` = RNG state.
@@ -115,7 +178,9 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     the best improved. Every move rewrites a window of the order (``span`` positions either side of
     its place; a cluster ruin, a swap or a far relocate up to its far members) and is priced there,
     between the current order's exit costs before it and costs-to-go after it (kept per position,
-    extended lazily after an accepted move): the price does not grow with the order.
+    extended lazily after an accepted move): the price does not grow with the order. ``dmin``
+    (``job_distances``) lets a ruin's reinsertion skip the places its lower bound rules out
+    (without it the bound is weaker, the result the same).
     """
     n = len(cur)
     P = SO.shape[1]
@@ -136,6 +201,11 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     pos = np.empty(n, dtype=np.int64)
     for q in range(n):
         pos[cur[q]] = q
+    if dmin is None:
+        D = np.zeros((n, n))
+    else:
+        D = dmin
+    lb = np.empty(n + 2)
     n_better = 0
     K = near.shape[1]
     for _ in range(iters):
@@ -224,14 +294,20 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                 backward_tail(right, n_rt, Bl, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
                 nxt = right[0]
                 Bn = Bl[0]
+            fw = 0  # the window's tables: F valid below fw, B from bw (none yet)
+            bw = n_s
             for q in range(n_r):
-                one[0] = removed[q]
-                p, new_cost = _window_insert(one, 1, -1, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
-                                             obj_np, rec_np, SO, RO, OO, toss, rec)
+                p, new_cost = _reinsert(removed[q], sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2,
+                                        one, D, lb, obj_np, rec_np, SO, RO, OO, toss, rec)
                 if p < 0:  # no finite place: the move is dropped
                     new_cost = np.inf
                     break
                 n_s = _insert(sub, n_s, p, one, 1)
+                # rows before p keep their exit costs, rows after it their costs-to-go (one row on)
+                for r in range(n_s - 1, p, -1):
+                    B[r, :] = B[r - 1, :]
+                fw = p
+                bw = p + 1
             # the new content of cur[r_lo..r_hi]: left, the recreated window, right
             for q in range(n_s - 1, -1, -1):
                 sub[n_l + q] = sub[q]
@@ -307,18 +383,23 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     return n_better
 
 
-def neighbours(sm, k: int) -> np.ndarray:
-    """int64[n, k]: for each job, the jobs whose object is nearest to where it ends (static model)."""
+def job_distances(sm) -> np.ndarray:
+    """f8[n, n]: the least port-to-port cost from where job i ends to object j (static model; the
+    diagonal is i's own block): a lower bound on any leg i -> j, which ``run_lns`` prices against."""
+    n = len(sm.obj_np)
+    d = np.empty((n, n))
+    for i in range(n):
+        d[i] = (sm.OO[i] if sm.toss[i] else sm.RO[sm.rec[i]]).min(axis=(1, 2))
+    return d
+
+
+def neighbours(sm, k: int, dmin: np.ndarray | None = None) -> np.ndarray:
+    """int64[n, k]: for each job, the jobs whose object is nearest to where it ends (static model;
+    ``dmin``: its ``job_distances``, when already at hand)."""
     n = len(sm.obj_np)
     k = max(1, min(k, n - 1))
-    d = np.full((n, n), np.inf)
-    for i in range(n):
-        if sm.toss[i]:
-            m = sm.OO[i].min(axis=(1, 2))
-        else:
-            m = sm.RO[sm.rec[i]].min(axis=(1, 2))
-        d[i] = m
-        d[i, i] = np.inf
+    d = (job_distances(sm) if dmin is None else dmin).copy()
+    d[np.arange(n), np.arange(n)] = np.inf
     return np.argsort(d, axis=1, kind="stable")[:, :k].astype(np.int64)
 
 
