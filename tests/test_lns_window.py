@@ -10,7 +10,7 @@ import pytest
 
 from tidyplan.search.construct import nearest
 from tidyplan.search.lns import SearchState, _reinsert, _window_insert, job_distances, neighbours, run_lns
-from tidyplan.search.surrogate import backward_tail, forward_from, tour_cost, tour_work
+from tidyplan.search.surrogate import backward_tail, block_cost_from, forward_from, tour_cost, tour_work
 
 _spec = importlib.util.spec_from_file_location(
     "bench_lns", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_lns.py")
@@ -73,22 +73,46 @@ def _tables(A, sub, n_s, last, vin, nxt, Bn, P):
     return F, E, B
 
 
+def _every_place(A, block, skip, sub, n_s, last, vin, nxt, Bn, P):
+    """The reference: price every place of the window (fresh tables), the first cheapest wins."""
+    sub = np.concatenate([sub[:n_s], [max(nxt, 0)]]).astype(np.int64)
+    F, _, B = _tables(A, sub, n_s, last, vin, nxt, Bn, P)
+    n_ext = n_s
+    if nxt >= 0:
+        B[n_s] = Bn
+        n_ext = n_s + 1
+    best_p, best = -1, np.inf
+    e, x, x2 = np.empty(P), np.empty(P), np.empty(P)
+    for p in range(n_s + 1):
+        if p == skip:
+            continue
+        v = block_cost_from(last, vin, p, block, len(block), sub, n_ext, F, B, e, x, x2, *A)
+        if v < best:
+            best_p, best = p, v
+    return best_p, best
+
+
+def _ends(A, sm, perm, P):
+    """(last, vin, nxt, Bn) for a window at the order's start and end, after a job, before a job."""
+    for last, nxt in [(-1, -1), (int(perm[0]), -1), (-1, int(perm[-1])), (int(perm[0]), int(perm[-1]))]:
+        vin = np.zeros(1) if last < 0 else _tables(A, np.array([last]), 1, -1, np.zeros(1), -1, np.zeros(P), P)[0][0]
+        Bn = np.zeros(P) if nxt < 0 else _tables(A, np.array([nxt]), 1, -1, np.zeros(1), -1, np.zeros(P), P)[2][0]
+        yield last, vin, nxt, Bn
+
+
 @pytest.mark.parametrize("seed", range(6))
-def test_a_ruins_reinsertion_picks_the_place_and_price_of_a_full_window_scan(seed):
+def test_a_ruins_reinsertion_picks_the_place_and_price_of_pricing_every_place(seed):
     """``_reinsert`` (tables pushed only past the rows a previous reinsertion left valid, places its
-    lower bound rules out skipped) returns the same place and total, bit for bit, as a fresh
-    ``_window_insert`` scan of the window, with or without the job distances, at the order's start,
-    end or middle; and the rows it left valid equal freshly pushed ones."""
+    lower bound rules out skipped) returns the same place and total, bit for bit, as pricing every
+    place of the window afresh, with the job distances or a weaker bound (zeros), at the order's
+    start, end or middle; and the rows it leaves valid equal freshly pushed ones."""
     n = 30
     A, sm = bench_lns.synthetic_model(n, seed=seed)
     P = sm.OO.shape[2]
-    rng = np.random.default_rng(seed)
-    perm = rng.permutation(n).astype(np.int64)
+    perm = np.random.default_rng(seed).permutation(n).astype(np.int64)
     D = job_distances(sm)
-    for last, nxt in [(-1, -1), (int(perm[0]), -1), (-1, int(perm[-1])), (int(perm[0]), int(perm[-1]))]:
+    for last, vin, nxt, Bn in _ends(A, sm, perm, P):
         inner = [int(j) for j in perm if j not in (last, nxt)]
-        vin = np.zeros(1) if last < 0 else _tables(A, np.array([last]), 1, -1, np.zeros(1), -1, np.zeros(P), P)[0][0]
-        Bn = np.zeros(P) if nxt < 0 else _tables(A, np.array([nxt]), 1, -1, np.zeros(1), -1, np.zeros(P), P)[2][0]
         for dm in (D, np.zeros((n, n))):
             sub = np.empty(n + 2, dtype=np.int64)
             n_s = 8
@@ -96,14 +120,11 @@ def test_a_ruins_reinsertion_picks_the_place_and_price_of_a_full_window_scan(see
             _, F, E, B, e, x, x2 = tour_work(n + 2, P)
             fw, bw = 0, n_s
             for j in inner[n_s: n_s + 10]:
-                ref_sub = sub.copy()
-                _, Fr, Er, Br, er, xr, x2r = tour_work(n + 2, P)
-                want = _window_insert(np.array([j]), 1, -1, ref_sub, n_s, last, vin, nxt, Bn, Fr, Er, Br, er, xr, x2r,
-                                      *A)
-                one = np.empty(1, dtype=np.int64)
-                got = _reinsert(j, sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2, one, dm,
-                                np.empty(n + 2), *A)
+                want = _every_place(A, np.array([j]), -1, sub, n_s, last, vin, nxt, Bn, P)
+                got = _reinsert(j, sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2, np.empty(1, dtype=np.int64),
+                                dm, np.empty(n + 2), *A)
                 assert got == want
+                Fr, _, Br = _tables(A, sub, n_s, last, vin, nxt, Bn, P)
                 assert np.array_equal(F[:n_s], Fr[:n_s]) and np.array_equal(B[:n_s], Br[:n_s])
                 p = got[0]
                 sub[p + 1: n_s + 1] = sub[p: n_s].copy()
@@ -111,6 +132,31 @@ def test_a_ruins_reinsertion_picks_the_place_and_price_of_a_full_window_scan(see
                 n_s += 1
                 B[p + 1: n_s] = B[p: n_s - 1].copy()
                 fw, bw = p, p + 1
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_blocks_best_place_is_that_of_pricing_every_place(seed):
+    """``_window_insert`` of a block of 1-3 jobs, its own place skipped, returns what pricing every
+    place returns, bit for bit, with the job distances' bound."""
+    n = 24
+    A, sm = bench_lns.synthetic_model(n, seed=seed)
+    P = sm.OO.shape[2]
+    rng = np.random.default_rng(seed)
+    perm = rng.permutation(n).astype(np.int64)
+    D = job_distances(sm)
+    for last, vin, nxt, Bn in _ends(A, sm, perm, P):
+        inner = np.array([j for j in perm if j not in (last, nxt)], dtype=np.int64)
+        for L in (1, 2, 3):
+            for _ in range(4):
+                block = rng.choice(inner, L, replace=False).astype(np.int64)
+                rest = np.array([j for j in inner if j not in block], dtype=np.int64)
+                skip = int(rng.integers(-1, len(rest) + 1))
+                want = _every_place(A, block, skip, rest, len(rest), last, vin, nxt, Bn, P)
+                sub = np.concatenate([rest, [0, 0]]).astype(np.int64)
+                _, F, E, B, e, x, x2 = tour_work(n + 2, P)
+                got = _window_insert(block, L, skip, sub, len(rest), last, vin, nxt, Bn, F, E, B, e, x, x2, D,
+                                     np.empty(n + 2), *A)
+                assert got == want
 
 
 def test_the_job_distances_change_the_speed_not_the_search():

@@ -80,32 +80,6 @@ def _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss
 
 
 @nb.njit(cache=True)
-def _window_insert(block, nb_, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
-                   obj_np, rec_np, SO, RO, OO, toss, rec):
-    """(position, total) of the cheapest place for ``block`` in the window ``sub[:n_s]`` of an order
-    (after job ``last`` with exit costs ``vin``, before job ``nxt`` with costs-to-go ``Bn``; -1: the
-    order's start or end), ``skip`` excluded: O(P^2) per position of the window, not of the order."""
-    forward_from(last, vin, sub, n_s, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
-    backward_tail(sub, n_s, B, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
-    n_ext = n_s
-    if nxt >= 0:  # the next job and its costs-to-go close the window, so block_cost_from joins them
-        sub[n_s] = nxt
-        B[n_s, :] = Bn
-        n_ext = n_s + 1
-    best_p = -1
-    best = np.inf
-    for p in range(n_s + 1):
-        if p == skip:
-            continue
-        v = block_cost_from(last, vin, p, block, nb_, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
-                            toss, rec)
-        if v < best:
-            best = v
-            best_p = p
-    return best_p, best
-
-
-@nb.njit(cache=True)
 def _row_min(v):
     m = np.inf
     for q in range(len(v)):
@@ -115,14 +89,84 @@ def _row_min(v):
 
 
 @nb.njit(cache=True)
+def _best_place(block, nb_, skip, sub, n_s, n_ext, last, vin, F, B, e, x, x2, D, lb,
+                obj_np, rec_np, SO, RO, OO, toss, rec):
+    """(position, total) of the cheapest place for ``block`` in ``sub[:n_s]`` (F, B: its tables;
+    ``n_ext = n_s + 1`` when ``sub[n_s]``/``B[n_s]`` hold the next job), ``skip`` excluded, ties to
+    the first place: the result of pricing every place, but a place is priced only where its lower
+    bound is not above the best price so far. The bound sums, in the order the price does, the
+    least exit cost before the place, the ``D`` job distances (``job_distances``) into, through and
+    out of the block, its carries, and the least cost-to-go after it, so it is never above the price."""
+    carry = np.zeros(nb_)  # each block job's least carry (0 for a toss)
+    for k in range(nb_):
+        j = block[k]
+        if not toss[j]:
+            carry[k] = _row_min(RO[rec[j], j].ravel())
+    j0 = block[0]
+    jl = block[nb_ - 1]
+    p0 = -1
+    for p in range(n_s + 1):
+        if p == 0 and last < 0:
+            v = vin[0] + _row_min(SO[j0])
+        elif p == 0:
+            v = _row_min(vin) + D[last, j0]
+        else:
+            v = _row_min(F[p - 1]) + D[sub[p - 1], j0]
+        for k in range(nb_):
+            if k > 0:
+                v = v + D[block[k - 1], block[k]]
+            v = v + carry[k]
+        if p < n_ext:
+            v = v + D[jl, sub[p]] + _row_min(B[p])
+        lb[p] = v
+        if p != skip and (p0 < 0 or v < lb[p0]):
+            p0 = p
+    if p0 < 0:
+        return -1, np.inf
+    best = block_cost_from(last, vin, p0, block, nb_, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
+                           toss, rec)
+    best_p = p0 if best < np.inf else -1
+    for p in range(n_s + 1):
+        if p == p0 or p == skip or lb[p] > best:
+            continue
+        v = block_cost_from(last, vin, p, block, nb_, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
+                            toss, rec)
+        if v < best or (v == best and p < best_p):
+            best = v
+            best_p = p
+    return best_p, best
+
+
+@nb.njit(cache=True)
+def _close(sub, n_s, B, nxt, Bn):
+    """Put the next job and its costs-to-go after the window (so block_cost_from joins them);
+    returns the window's extended length."""
+    if nxt < 0:
+        return n_s
+    sub[n_s] = nxt
+    B[n_s, :] = Bn
+    return n_s + 1
+
+
+@nb.njit(cache=True)
+def _window_insert(block, nb_, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2, D, lb,
+                   obj_np, rec_np, SO, RO, OO, toss, rec):
+    """(position, total) of the cheapest place for ``block`` in the window ``sub[:n_s]`` of an order
+    (after job ``last`` with exit costs ``vin``, before job ``nxt`` with costs-to-go ``Bn``; -1: the
+    order's start or end), ``skip`` excluded: O(P^2) per position of the window, not of the order."""
+    forward_from(last, vin, sub, n_s, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
+    backward_tail(sub, n_s, B, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
+    n_ext = _close(sub, n_s, B, nxt, Bn)
+    return _best_place(block, nb_, skip, sub, n_s, n_ext, last, vin, F, B, e, x, x2, D, lb,
+                       obj_np, rec_np, SO, RO, OO, toss, rec)
+
+
+@nb.njit(cache=True)
 def _reinsert(j, sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2, one, D, lb,
               obj_np, rec_np, SO, RO, OO, toss, rec):
-    """(position, total) of the cheapest place for job ``j`` in the window ``sub[:n_s]`` (as
-    ``_window_insert`` with no skip: the same place and total, bit for bit), for a ruin's
-    reinsertions: the window's exit costs ``F`` are still valid below row ``fw`` and its costs-to-go
-    ``B`` from row ``bw`` (the previous reinsertion left them so), and only the rest is pushed; a
-    place is priced only where its lower bound (best exit cost before it, ``D`` job distances in,
-    the carry, out, best cost-to-go after it) is not above the best price so far."""
+    """``_window_insert`` of job ``j`` (no skip) for a ruin's reinsertions: the window's exit costs
+    ``F`` are still valid below row ``fw`` and its costs-to-go ``B`` from row ``bw`` (the previous
+    reinsertion left them so), and only the rest is pushed. Same place and total, bit for bit."""
     if fw < n_s:
         l2 = sub[fw - 1] if fw > 0 else last
         v2 = F[fw - 1] if fw > 0 else vin
@@ -131,41 +175,10 @@ def _reinsert(j, sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2, one, D
         n2 = sub[bw] if bw < n_s else nxt
         B2 = B[bw] if bw < n_s else Bn
         backward_tail(sub, bw, B, n2, B2, obj_np, rec_np, SO, RO, OO, toss, rec)
-    n_ext = n_s
-    if nxt >= 0:  # the next job and its costs-to-go close the window, so block_cost_from joins them
-        sub[n_s] = nxt
-        B[n_s, :] = Bn
-        n_ext = n_s + 1
+    n_ext = _close(sub, n_s, B, nxt, Bn)
     one[0] = j
-    carry = 0.0
-    if not toss[j]:
-        carry = _row_min(RO[rec[j], j].ravel())
-    p0 = 0
-    for p in range(n_s + 1):  # lower bounds, summed in the order the price is
-        if p == 0 and last < 0:
-            v = vin[0] + _row_min(SO[j])
-        elif p == 0:
-            v = _row_min(vin) + D[last, j]
-        else:
-            v = _row_min(F[p - 1]) + D[sub[p - 1], j]
-        v = v + carry
-        if p < n_ext:
-            v = v + D[j, sub[p]] + _row_min(B[p])
-        lb[p] = v
-        if v < lb[p0]:
-            p0 = p
-    best = block_cost_from(last, vin, p0, one, 1, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
-                           toss, rec)
-    best_p = p0 if best < np.inf else -1
-    for p in range(n_s + 1):
-        if p == p0 or lb[p] > best:
-            continue
-        v = block_cost_from(last, vin, p, one, 1, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
-                            toss, rec)
-        if v < best or (v == best and p < best_p):
-            best = v
-            best_p = p
-    return best_p, best
+    return _best_place(one, 1, -1, sub, n_s, n_ext, last, vin, F, B, e, x, x2, D, lb,
+                       obj_np, rec_np, SO, RO, OO, toss, rec)
 
 
 @nb.njit(cache=True)
@@ -344,7 +357,7 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
             nxt = cur[hi + 1] if hi + 1 < n else -1
             Bn = Bc[hi + 1] if hi + 1 < n else Bc[0]
             skip = a - lo if blk[0] == cur[a] else -1  # the block's own place
-            p, new_cost = _window_insert(blk, L, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
+            p, new_cost = _window_insert(blk, L, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2, D, lb,
                                          obj_np, rec_np, SO, RO, OO, toss, rec)
             if p >= 0:
                 _insert(sub, n_s, p, blk, L)
