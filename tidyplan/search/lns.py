@@ -19,7 +19,11 @@ it rewrites, between the exit costs before them and the costs-to-go after them: 
 position of the window, not of the order (a cluster ruin or a swap also pushes once through the
 positions between its far members). After an accepted move the two tables are marked stale from
 the first and the last changed position and extended lazily, only as far as a later move reads.
-The random generator is a xorshift64* whose state lives in the search state, so a run is
+A reinsertion prices only the places whose lower bound (``job_distances``: the least port cost of
+each leg, summed with the best exit cost before the place and cost-to-go after it) is not above
+the best price found, and a ruin's later reinsertions push only the table rows the previous one
+changed: the chosen place and total are those of pricing every place, bit for bit, in about a
+third of the CPU time. The random generator is a xorshift64* whose state lives in the search state, so a run is
 a pure function of (start order, seed, iterations).
 """
 
