@@ -85,6 +85,7 @@ def _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss
 
 @nb.njit(cache=True)
 def _row_min(v):
+    """The least entry of a port vector (inf when empty)."""
     m = np.inf
     for q in range(len(v)):
         if v[q] < m:
