@@ -19,7 +19,11 @@ it rewrites, between the exit costs before them and the costs-to-go after them: 
 position of the window, not of the order (a cluster ruin or a swap also pushes once through the
 positions between its far members). After an accepted move the two tables are marked stale from
 the first and the last changed position and extended lazily, only as far as a later move reads.
-The random generator is a xorshift64* whose state lives in the search state, so a run is
+A reinsertion prices only the places whose lower bound (``job_distances``: the least port cost of
+each leg, summed with the best exit cost before the place and cost-to-go after it) is not above
+the best price found, and a ruin's later reinsertions push only the table rows the previous one
+changed: the chosen place and total are those of pricing every place, bit for bit, in about a
+third of the CPU time. The random generator is a xorshift64* whose state lives in the search state, so a run is
 a pure function of (start order, seed, iterations).
 """
 
@@ -80,34 +84,111 @@ def _ensure(cur, n, Fc, Ec, Bc, fv, bb, lo, hi, obj_np, rec_np, SO, RO, OO, toss
 
 
 @nb.njit(cache=True)
-def _window_insert(block, nb_, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
-                   obj_np, rec_np, SO, RO, OO, toss, rec):
-    """(position, total) of the cheapest place for ``block`` in the window ``sub[:n_s]`` of an order
-    (after job ``last`` with exit costs ``vin``, before job ``nxt`` with costs-to-go ``Bn``; -1: the
-    order's start or end), ``skip`` excluded: O(P^2) per position of the window, not of the order."""
-    forward_from(last, vin, sub, n_s, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
-    backward_tail(sub, n_s, B, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
-    n_ext = n_s
-    if nxt >= 0:  # the next job and its costs-to-go close the window, so block_cost_from joins them
-        sub[n_s] = nxt
-        B[n_s, :] = Bn
-        n_ext = n_s + 1
-    best_p = -1
-    best = np.inf
+def _row_min(v):
+    """The least entry of a port vector (inf when empty)."""
+    m = np.inf
+    for q in range(len(v)):
+        if v[q] < m:
+            m = v[q]
+    return m
+
+
+@nb.njit(cache=True)
+def _best_place(block, nb_, skip, sub, n_s, n_ext, last, vin, F, B, e, x, x2, D, lb,
+                obj_np, rec_np, SO, RO, OO, toss, rec):
+    """(position, total) of the cheapest place for ``block`` in ``sub[:n_s]`` (F, B: its tables;
+    ``n_ext = n_s + 1`` when ``sub[n_s]``/``B[n_s]`` hold the next job), ``skip`` excluded, ties to
+    the first place: the result of pricing every place, but a place is priced only where its lower
+    bound is not above the best price so far. The bound sums, in the order the price does, the
+    least exit cost before the place, the ``D`` job distances (``job_distances``) into, through and
+    out of the block, its carries, and the least cost-to-go after it, so it is never above the price."""
+    carry = np.zeros(nb_)  # each block job's least carry (0 for a toss)
+    for k in range(nb_):
+        j = block[k]
+        if not toss[j]:
+            carry[k] = _row_min(RO[rec[j], j].ravel())
+    j0 = block[0]
+    jl = block[nb_ - 1]
+    p0 = -1
     for p in range(n_s + 1):
-        if p == skip:
+        if p == 0 and last < 0:
+            v = vin[0] + _row_min(SO[j0])
+        elif p == 0:
+            v = _row_min(vin) + D[last, j0]
+        else:
+            v = _row_min(F[p - 1]) + D[sub[p - 1], j0]
+        for k in range(nb_):
+            if k > 0:
+                v = v + D[block[k - 1], block[k]]
+            v = v + carry[k]
+        if p < n_ext:
+            v = v + D[jl, sub[p]] + _row_min(B[p])
+        lb[p] = v
+        if p != skip and (p0 < 0 or v < lb[p0]):
+            p0 = p
+    if p0 < 0:
+        return -1, np.inf
+    best = block_cost_from(last, vin, p0, block, nb_, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
+                           toss, rec)
+    best_p = p0 if best < np.inf else -1
+    for p in range(n_s + 1):
+        if p == p0 or p == skip or lb[p] > best:
             continue
         v = block_cost_from(last, vin, p, block, nb_, sub, n_ext, F, B, e, x, x2, obj_np, rec_np, SO, RO, OO,
                             toss, rec)
-        if v < best:
+        if v < best or (v == best and p < best_p):
             best = v
             best_p = p
     return best_p, best
 
 
 @nb.njit(cache=True)
+def _close(sub, n_s, B, nxt, Bn):
+    """Put the next job and its costs-to-go after the window (so block_cost_from joins them);
+    returns the window's extended length."""
+    if nxt < 0:
+        return n_s
+    sub[n_s] = nxt
+    B[n_s, :] = Bn
+    return n_s + 1
+
+
+@nb.njit(cache=True)
+def _window_insert(block, nb_, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2, D, lb,
+                   obj_np, rec_np, SO, RO, OO, toss, rec):
+    """(position, total) of the cheapest place for ``block`` in the window ``sub[:n_s]`` of an order
+    (after job ``last`` with exit costs ``vin``, before job ``nxt`` with costs-to-go ``Bn``; -1: the
+    order's start or end), ``skip`` excluded: O(P^2) per position of the window, not of the order."""
+    forward_from(last, vin, sub, n_s, F, E, obj_np, rec_np, SO, RO, OO, toss, rec)
+    backward_tail(sub, n_s, B, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
+    n_ext = _close(sub, n_s, B, nxt, Bn)
+    return _best_place(block, nb_, skip, sub, n_s, n_ext, last, vin, F, B, e, x, x2, D, lb,
+                       obj_np, rec_np, SO, RO, OO, toss, rec)
+
+
+@nb.njit(cache=True)
+def _reinsert(j, sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2, one, D, lb,
+              obj_np, rec_np, SO, RO, OO, toss, rec):
+    """``_window_insert`` of job ``j`` (no skip) for a ruin's reinsertions: the window's exit costs
+    ``F`` are still valid below row ``fw`` and its costs-to-go ``B`` from row ``bw`` (the previous
+    reinsertion left them so), and only the rest is pushed. Same place and total, bit for bit."""
+    if fw < n_s:
+        l2 = sub[fw - 1] if fw > 0 else last
+        v2 = F[fw - 1] if fw > 0 else vin
+        forward_from(l2, v2, sub[fw:], n_s - fw, F[fw:], E[fw:], obj_np, rec_np, SO, RO, OO, toss, rec)
+    if bw > 0:
+        n2 = sub[bw] if bw < n_s else nxt
+        B2 = B[bw] if bw < n_s else Bn
+        backward_tail(sub, bw, B, n2, B2, obj_np, rec_np, SO, RO, OO, toss, rec)
+    n_ext = _close(sub, n_s, B, nxt, Bn)
+    one[0] = j
+    return _best_place(one, 1, -1, sub, n_s, n_ext, last, vin, F, B, e, x, x2, D, lb,
+                       obj_np, rec_np, SO, RO, OO, toss, rec)
+
+
+@nb.njit(cache=True)
 def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_np, SO, RO, OO, toss, rec,
-            span=SPAN):
+            span=SPAN, dmin=None):
     """Run ``iters`` iterations on the search state in place.
 
     State: ``cur``/``best`` orders, ``scal`` = [cur_cost, best_cost, iteration], ``st`` = RNG state.
@@ -115,7 +196,9 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     the best improved. Every move rewrites a window of the order (``span`` positions either side of
     its place; a cluster ruin, a swap or a far relocate up to its far members) and is priced there,
     between the current order's exit costs before it and costs-to-go after it (kept per position,
-    extended lazily after an accepted move): the price does not grow with the order.
+    extended lazily after an accepted move): the price does not grow with the order. ``dmin``
+    (``job_distances``) lets a ruin's reinsertion skip the places its lower bound rules out
+    (without it the bound is weaker, the result the same).
     """
     n = len(cur)
     P = SO.shape[1]
@@ -136,6 +219,11 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     pos = np.empty(n, dtype=np.int64)
     for q in range(n):
         pos[cur[q]] = q
+    if dmin is None:
+        D = np.zeros((n, n))
+    else:
+        D = dmin
+    lb = np.empty(n + 2)
     n_better = 0
     K = near.shape[1]
     for _ in range(iters):
@@ -224,14 +312,20 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
                 backward_tail(right, n_rt, Bl, nxt, Bn, obj_np, rec_np, SO, RO, OO, toss, rec)
                 nxt = right[0]
                 Bn = Bl[0]
+            fw = 0  # the window's tables: F valid below fw, B from bw (none yet)
+            bw = n_s
             for q in range(n_r):
-                one[0] = removed[q]
-                p, new_cost = _window_insert(one, 1, -1, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
-                                             obj_np, rec_np, SO, RO, OO, toss, rec)
+                p, new_cost = _reinsert(removed[q], sub, n_s, fw, bw, last, vin, nxt, Bn, F, E, B, e, x, x2,
+                                        one, D, lb, obj_np, rec_np, SO, RO, OO, toss, rec)
                 if p < 0:  # no finite place: the move is dropped
                     new_cost = np.inf
                     break
                 n_s = _insert(sub, n_s, p, one, 1)
+                # rows before p keep their exit costs, rows after it their costs-to-go (one row on)
+                for r in range(n_s - 1, p, -1):
+                    B[r, :] = B[r - 1, :]
+                fw = p
+                bw = p + 1
             # the new content of cur[r_lo..r_hi]: left, the recreated window, right
             for q in range(n_s - 1, -1, -1):
                 sub[n_l + q] = sub[q]
@@ -268,7 +362,7 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
             nxt = cur[hi + 1] if hi + 1 < n else -1
             Bn = Bc[hi + 1] if hi + 1 < n else Bc[0]
             skip = a - lo if blk[0] == cur[a] else -1  # the block's own place
-            p, new_cost = _window_insert(blk, L, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2,
+            p, new_cost = _window_insert(blk, L, skip, sub, n_s, last, vin, nxt, Bn, F, E, B, e, x, x2, D, lb,
                                          obj_np, rec_np, SO, RO, OO, toss, rec)
             if p >= 0:
                 _insert(sub, n_s, p, blk, L)
@@ -307,18 +401,23 @@ def run_lns(cur, best, scal, st, iters, epoch, t0, t1, kmax, near, obj_np, rec_n
     return n_better
 
 
-def neighbours(sm, k: int) -> np.ndarray:
-    """int64[n, k]: for each job, the jobs whose object is nearest to where it ends (static model)."""
+def job_distances(sm) -> np.ndarray:
+    """f8[n, n]: the least port-to-port cost from where job i ends to object j (static model; the
+    diagonal is i's own block): a lower bound on any leg i -> j, which ``run_lns`` prices against."""
+    n = len(sm.obj_np)
+    d = np.empty((n, n))
+    for i in range(n):
+        d[i] = (sm.OO[i] if sm.toss[i] else sm.RO[sm.rec[i]]).min(axis=(1, 2))
+    return d
+
+
+def neighbours(sm, k: int, dmin: np.ndarray | None = None) -> np.ndarray:
+    """int64[n, k]: for each job, the jobs whose object is nearest to where it ends (static model;
+    ``dmin``: its ``job_distances``, when already at hand)."""
     n = len(sm.obj_np)
     k = max(1, min(k, n - 1))
-    d = np.full((n, n), np.inf)
-    for i in range(n):
-        if sm.toss[i]:
-            m = sm.OO[i].min(axis=(1, 2))
-        else:
-            m = sm.RO[sm.rec[i]].min(axis=(1, 2))
-        d[i] = m
-        d[i, i] = np.inf
+    d = (job_distances(sm) if dmin is None else dmin).copy()
+    d[np.arange(n), np.arange(n)] = np.inf
     return np.argsort(d, axis=1, kind="stable")[:, :k].astype(np.int64)
 
 
