@@ -8,6 +8,7 @@ import tidyplan.planners.mcts.planner as mcts  # noqa: F401
 from tidyplan.planners import ordering  # noqa: F401
 import tidyplan.planners.peers.ortools_planner as ortools_planner  # noqa: F401  (OR-Tools is imported only when it plans)
 import tidyplan.planners.peers.lkh_planner as lkh_planner  # noqa: F401  (elkai is imported only when it plans)
+import tidyplan.planners.peers.pyvrp_planner as pyvrp_planner  # noqa: F401  (PyVRP is imported only when it plans)
 import tidyplan.planners.peers.pomdppy_planner as pomdppy_planner  # noqa: F401  (pomdp-py is imported only when it plans)
 import tidyplan.planners.rtdp.planner as rtdp  # noqa: F401
 from tidyplan.planners.explore import planners as explore_planners  # noqa: F401

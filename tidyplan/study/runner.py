@@ -125,7 +125,7 @@ def _execute(task: RunTask, base: dict) -> Record:
     if sc.is_fleet:
         if type(planner) is GreedyPlanner:  # the fleet baseline is greedy's rule (SPEC 9)
             return _execute_fleet(task, base)
-        if callable(getattr(planner, "plan_fleet", None)):  # the hook of a fleet planner (ordering)
+        if callable(getattr(planner, "plan_fleet", None)):  # the hook of a fleet planner (ordering, ortools, pyvrp)
             return _execute_fleet(task, base, planner, budget)
         raise PlannerRefusedError(fleet_refusal(task.label))
     world = World.from_scenario(sc)
@@ -152,7 +152,7 @@ def _execute(task: RunTask, base: dict) -> Record:
 def fleet_refusal(label: str) -> str:
     """Why a single-robot planner does not run a SPEC 9 instance (fleet: or robot.capacity)."""
     return (f"planner {label!r} plans for one robot carrying one object; this instance has fleet: or "
-            f"robot.capacity > 1 (SPEC 9), which only greedy (the fleet baseline) and ordering support so far "
+            f"robot.capacity > 1 (SPEC 9), which only greedy (the fleet baseline), ordering and the peers ortools and pyvrp support so far "
             f"(docs/fleets.md)")
 
 

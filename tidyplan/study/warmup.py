@@ -45,12 +45,13 @@ WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "pomcp": ({},),
     "po_vi": ({},),  # pure Python over the warmed sight kernels; refuses the 9x9 floor (a refused record)
     "ortools": ({},),
-    "lkh": ({"max_trials": 5},),  # 49 runs of the warm-up's 50 iterations: keep them short
+    "lkh": ({"max_trials": 5},),
+    "pyvrp": ({},),  # refuses single-robot floors (a refused record); fleets only  # 49 runs of the warm-up's 50 iterations: keep them short
     "pomdppy": ({},),
 }
 #: Built-in planners warmed only when named: they load an optional library (and compile nothing
 #: of their own, or, for pomdppy, only pomcp's model kernels).
-OPTIONAL = ("ortools", "lkh", "pomdppy")
+OPTIONAL = ("ortools", "lkh", "pomdppy", "pyvrp")
 #: The modes a run can be in; ``planner_modes`` says which of them a planner acts in.
 MODES = ("plain", "noise", "observe", "observe+noise")
 #: Planners whose kernels do not change with the floor's size: no warm-up on the many-object floor

@@ -25,6 +25,7 @@ Install with ``pip install ortools`` (``tidyplan[ortools]``).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable, ClassVar, Optional
 
@@ -41,6 +42,8 @@ from tidyplan.planners.base import Budget, Plan, register_planner
 import tidyplan.model.limits as L
 import tidyplan.planners.params as P
 from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes
+from tidyplan.planners.peers.fleet_ortools import solve_fleet_ortools
+from tidyplan.planners.peers.fleet_routes import plan_fleet_routes
 
 SCALE = 1000  # milli-cells: OR-Tools wants integer arc costs
 BIG = 10**9
@@ -344,3 +347,11 @@ class OrToolsPlanner(PeerPlanner):
 
         actions, stats = budgeted.peer_plan("ortools", mdp, meter, self.k_near, self.max_memory, solve)
         return Plan(actions, planner=self.name, optimal=False, stats=stats)
+
+    def plan_fleet(self, fw, budget: Optional[Budget] = None) -> tuple:
+        """A SPEC 9 fleet plan: OR-Tools' k-vehicle routing on the fleet routing model
+        (``tidyplan.planners.peers.fleet_ortools``), executed by the fleet path layer. Returns
+        ``(FleetPlan, stats)``; the runner judges it."""
+        _import_ortools()  # the install hint before any work
+        solve = functools.partial(solve_fleet_ortools, tools=(_import_ortools, _search_params, _solve_in_time))
+        return plan_fleet_routes(self.name, fw, self.resolve_budget(budget), solve)
