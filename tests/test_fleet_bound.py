@@ -2,6 +2,7 @@
 forced here, independently of tidyplan's path code), never above the fleet baseline's judged
 makespan or t_sum on random floors, and exact on a corridor worked by hand."""
 
+import dataclasses
 import itertools
 import math
 
@@ -186,3 +187,36 @@ def test_fleet_records_carry_the_bound_and_the_certified_gap(capsys):
     for r in run_json(capsys, FLEET_SMALL, "--episodes", "1"):
         assert 0 < r["lower_bound"] <= r["t_total"] and "fleet bound" in r["bound_method"]
         assert r["certified_gap"] == pytest.approx((r["t_total"] - r["lower_bound"]) / r["t_total"])
+
+
+def test_the_route_lp_counts_the_way_back_from_a_receptacle():
+    """One robot at (0, 0), two place objects beside it at (1, 0) and (1, 1), a bin at (9, 1);
+    1 s a cell, t_pick 2 s. Capacity 1: carry one (x=2 -> x=8: 6 cells), come back for the other
+    (6 cells), carry it (6 cells): 18 cells + 4 x 2 s = 26 s (the optimum drives 20 cells: the
+    first carry starts at x=0; the bound lets a robot leave a reach set from any of its cells).
+    The capacity term alone gives 12 + 8 = 20 s; with a basket of 2, one carry: 6 + 8 = 14 s."""
+    objs = [((1, 0), "place", "bin"), ((1, 1), "place", "bin")]
+    one = fleet_lower_bound(corridor([(0, 0)], objs, capacity=1, recs=(("bin", (9, 1)),)))
+    two = fleet_lower_bound(corridor([(0, 0)], objs, capacity=2, recs=(("bin", (9, 1)),)))
+    assert one.routes == pytest.approx(26.0) and one.makespan == pytest.approx(26.0) and one.capacity < 26.0 - 1
+    assert "route LP" in one.method
+    assert two.routes == pytest.approx(14.0) and two.makespan == pytest.approx(14.0)
+
+
+def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of_one():
+    """The route LP's full-basket rule (a place pick is followed by its own receptacle) on
+    tiny fleets where every basket holds one."""
+    rng = np.random.default_rng(33)
+    n_ok, tighter = 0, 0
+    while n_ok < 8:
+        try:
+            fw = _tiny_fleet(rng)
+        except tp.ScenarioError:
+            continue
+        fw = dataclasses.replace(fw, capacity=np.ones(2, dtype=np.int64))
+        b = fleet_lower_bound(fw)
+        mk, sm = _relaxed_optimum(fw)
+        assert b.makespan <= mk + 1e-9 and b.t_sum <= sm + 1e-9, (b, mk, sm)
+        tighter += b.routes > max(b.longest_job, b.forest, b.capacity) + 1e-9
+        n_ok += 1
+    assert tighter >= 1

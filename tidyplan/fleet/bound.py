@@ -14,7 +14,18 @@ under ``avoid`` and ``ignore`` alike. Three relaxations, the bound is the larges
   handling, so ``k * makespan >= MST * s_min + t_handling``;
 - **capacity**: place object ``i`` is carried at least the distance between its reaching cells
   and its receptacle's; a step carries at most ``capacity`` objects at once, so the travel is at
-  least ``sum(carry) / max capacity``: ``k * makespan >= carry / c_max * s_min + t_handling``.
+  least ``sum(carry) / max capacity``: ``k * makespan >= carry / c_max * s_min + t_handling``;
+- **routes** (an assignment LP, ``route_lp``): read every robot's walk as its picks in time order.
+  Between two consecutive picks ``i -> j`` it drives either directly (at least the set-to-set
+  distance) or via a receptacle (at least ``i``'s way to some receptacle plus that receptacle's way
+  to ``j``: the way back that the terms above never count); after its last pick it stops (a toss
+  only: a place object must still be delivered) or drives to a receptacle; its first pick comes
+  from its start. So every object has one predecessor and one successor, each start at most one
+  successor, and a run of direct steps holds at most ``c_max`` place picks (the basket), so at
+  least ``ceil(n_place / c_max)`` steps go via a receptacle (with ``c_max = 1`` every step out of a
+  place pick does). The LP's optimum (subtours allowed) is at most the cells of any plan's walks:
+  ``k * makespan >= LP * s_min + t_handling``. Solved above ``ROUTE_LP_MAX_OBJECTS`` objects it
+  would be large: the term is then left out (0).
 
 For ``objective: sum`` the same work is not divided by ``k`` (the sum of the robots' finish times
 is at least the work of all of them, and at least the longest job).
@@ -40,6 +51,7 @@ class FleetBound:
     longest_job: float
     forest: float
     capacity: float
+    routes: float = 0.0
 
     def for_objective(self, objective: str) -> float:
         """The bound on the record's ``t_total`` (``makespan`` or ``sum``)."""
@@ -47,7 +59,8 @@ class FleetBound:
 
     @property
     def method(self) -> str:
-        parts = {"longest job": self.longest_job, "path forest / k": self.forest, "capacity / k": self.capacity}
+        parts = {"longest job": self.longest_job, "path forest / k": self.forest, "capacity / k": self.capacity,
+                 "route LP / k": self.routes}
         return "fleet bound (" + max(parts, key=parts.get) + ", static floor, collisions relaxed)"
 
 
@@ -116,8 +129,95 @@ def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None) -> Fle
     work = mst * s_min + world.t_handling
     carried = float(carry.sum()) / int(fw.capacity.max()) * s_min + world.t_handling
     forest, capacity = work / k, carried / k
-    return FleetBound(makespan=max(longest, forest, capacity), t_sum=max(longest, work, carried),
-                      longest_job=longest, forest=forest, capacity=capacity)
+    lp = route_lp(fw, tab)
+    routed = lp * s_min + world.t_handling if lp is not None else 0.0
+    return FleetBound(makespan=max(longest, forest, capacity, routed / k), t_sum=max(longest, work, carried, routed),
+                      longest_job=longest, forest=forest, capacity=capacity, routes=routed / k)
+
+
+#: Objects above which ``route_lp`` is not solved (its LP has about 2 n^2 columns).
+ROUTE_LP_MAX_OBJECTS = 300
+
+
+def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
+    """The routes term's LP optimum in cells (see the module docstring); None above
+    ``ROUTE_LP_MAX_OBJECTS`` objects or when the LP solver fails (the term is then left out).
+
+    Nodes: a pick per object, and per place object a copy of its receptacle (a delivery visit:
+    each delivers at least one object, so ``n_m`` copies of receptacle ``m`` suffice). Arcs: start
+    -> pick; pick -> pick; pick -> visit; visit -> pick; visit -> visit (two receptacles); pick
+    (a toss) or visit -> the end; costs the set-to-set static cells (a walk between two nodes is a
+    path between their cell sets). Every pick has one arc in and one out; a visit as many in as
+    out, at most one; each start at most one out. A visit delivers at most ``c_max`` objects, so
+    receptacle ``m`` has at least ``ceil(n_m / c_max)`` visits; a run of picks holds at most
+    ``c_max`` place objects, so at least ``ceil(n_place / c_max)`` arcs go pick -> visit; with
+    ``c_max = 1`` a place pick's arc out goes to a visit of its own receptacle."""
+    from scipy.optimize import linprog
+    from scipy.sparse import coo_matrix
+
+    world = fw.world
+    n, k = fw.n_objects, fw.n_robots
+    if n == 0 or n > ROUTE_LP_MAX_OBJECTS:
+        return None
+    toss = np.asarray(world.obj_toss, dtype=bool)
+    place = np.flatnonzero(~toss)
+    c_max = int(fw.capacity.max())
+    q_rec = np.asarray(world.obj_rec, dtype=np.int64)[place]  # visit q is a copy of receptacle q_rec[q]
+    nq = len(place)
+    big = 1e12
+
+    def fin(a):
+        return np.where(np.isfinite(a), a, big)
+
+    # arc blocks: (tail kind, tail ids, head kind, head ids, costs [tails, heads], allowed mask)
+    P, Q = np.arange(n), np.arange(nq)
+    blocks = [("s", np.arange(k), "p", P, fin(tab.start_obj), None),
+              ("p", P, "p", P, fin(tab.obj_obj), ~np.eye(n, dtype=bool)),
+              ("p", P, "q", Q, fin(tab.obj_rec[:, q_rec]), None),
+              ("q", Q, "p", P, fin(tab.rec_obj[q_rec, :]), None),
+              ("q", Q, "q", Q, fin(tab.rec_rec[np.ix_(q_rec, q_rec)]), q_rec[:, None] != q_rec[None, :]),
+              ("p", P, "e", np.zeros(1, dtype=np.int64), np.zeros((n, 1)), toss[:, None]),
+              ("q", Q, "e", np.zeros(1, dtype=np.int64), np.zeros((nq, 1)), None)]
+    if c_max == 1 and nq:
+        own = np.ones((n, nq), dtype=bool)
+        own[place, :] = q_rec[None, :] == np.asarray(world.obj_rec)[place][:, None]
+        blocks[2] = blocks[2][:5] + (own,)
+        mask = np.ones((n, n), dtype=bool)
+        mask[place, :] = False  # a full basket: a place pick is followed by a delivery visit
+        blocks[1] = blocks[1][:5] + (~np.eye(n, dtype=bool) & mask,)
+    tail_kind, tail_id, head_kind, head_id, cost = [], [], [], [], []
+    for tk, ti, hk, hi, c, allowed in blocks:
+        ok = (c < big) if allowed is None else (allowed & (c < big))
+        a, b = np.nonzero(ok)
+        tail_kind.append(np.full(len(a), tk)), tail_id.append(ti[a])
+        head_kind.append(np.full(len(a), hk)), head_id.append(hi[b]), cost.append(c[a, b])
+    tk, ti = np.concatenate(tail_kind), np.concatenate(tail_id)
+    hk, hi = np.concatenate(head_kind), np.concatenate(head_id)
+    cost = np.concatenate(cost)
+    ncol = len(cost)
+    cols = np.arange(ncol)
+    # equalities: pick in = 1 (rows 0..n-1), pick out = 1 (n..2n-1), visit in - out = 0 (2n..2n+nq-1)
+    r_eq = [hi[hk == "p"], n + ti[tk == "p"], 2 * n + hi[hk == "q"], 2 * n + ti[tk == "q"]]
+    c_eq = [cols[hk == "p"], cols[tk == "p"], cols[hk == "q"], cols[tk == "q"]]
+    v_eq = [np.ones(len(r_eq[0])), np.ones(len(r_eq[1])), np.ones(len(r_eq[2])), -np.ones(len(r_eq[3]))]
+    A_eq = coo_matrix((np.concatenate(v_eq), (np.concatenate(r_eq), np.concatenate(c_eq))),
+                      shape=(2 * n + nq, ncol)).tocsr()
+    b_eq = np.concatenate([np.ones(2 * n), np.zeros(nq)])
+    # at most: visit in <= 1 (rows 0..nq-1), start out <= 1 (nq..nq+k-1); at least (as -x <= -b):
+    # visits of each receptacle (nq+k+m), pick -> visit arcs (last row)
+    recs = sorted(set(q_rec.tolist()))
+    r_ub = [hi[hk == "q"], nq + ti[tk == "s"], nq + k + np.searchsorted(recs, q_rec[hi[hk == "q"]]),
+            np.full(int(np.sum((tk == "p") & (hk == "q"))), nq + k + len(recs))]
+    c_ub = [cols[hk == "q"], cols[tk == "s"], cols[hk == "q"], cols[(tk == "p") & (hk == "q")]]
+    v_ub = [np.ones(len(r_ub[0])), np.ones(len(r_ub[1])), -np.ones(len(r_ub[2])), -np.ones(len(r_ub[3]))]
+    A_ub = coo_matrix((np.concatenate(v_ub), (np.concatenate(r_ub), np.concatenate(c_ub))),
+                      shape=(nq + k + len(recs) + 1, ncol)).tocsr()
+    n_m = [int(np.sum(q_rec == m)) for m in recs]
+    b_ub = np.concatenate([np.ones(nq + k), [-math.ceil(x / c_max) for x in n_m], [-math.ceil(nq / c_max)]])
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(0, 1), method="highs")
+    if res.status != 0:
+        return None
+    return max(0.0, float(res.fun) - 1e-7)  # the solver's tolerance: never above the optimum
 
 
 def _prim(root: np.ndarray, edges: np.ndarray) -> float:
