@@ -7,7 +7,9 @@ drive seconds plus the handling at the node left (milliseconds, no slack); for `
 makespan`` a global span cost on it (the longest route's end, which is what OR-Tools offers for a
 makespan) beside the arc costs, for ``sum`` the arc costs alone; a place object is a
 pickup-and-delivery pair (same vehicle, pickup first) on a capacity dimension of the robots'
-baskets, and a toss needs a free slot. Parallel cheapest insertion, then guided local search for
+baskets, and a toss needs a free slot. Routes are trips, as the path layer executes them
+(``fleet_routes.route_trips``): after a delivery comes another delivery or an empty basket, and a
+trip's picks and tosses fit the basket (the path layer counts a toss in its trip). Parallel cheapest insertion, then guided local search for
 the time the frame leaves (an iterations budget is its solution limit).
 """
 
@@ -88,6 +90,19 @@ def solve_fleet_ortools(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
             routing.AddPickupAndDelivery(p, idx)
             solver.Add(routing.VehicleVar(p) == routing.VehicleVar(idx))
             solver.Add(time_dim.CumulVar(p) <= time_dim.CumulVar(idx))
+    # the path layer counts a toss in its trip: picks and tosses since the basket was last empty
+    # <= capacity (a delivery may reset the count; after one, only deliveries or an empty basket)
+    c_max = int(model.capacity.max())
+    trip = [0] * k + [-c_max if kind == "delivery" else 1 for kind, _ in steps] + [0]
+    trip_cb = routing.RegisterUnaryTransitVector(trip)
+    routing.AddDimensionWithVehicleCapacity(trip_cb, c_max, [int(c) for c in model.capacity], True, "trip")
+    # trips as the path layer executes them: after a delivery, either another delivery or an empty basket
+    deliveries = [manager.NodeToIndex(k + a) for a, (kind, _) in enumerate(steps) if kind == "delivery"]
+    ends = [routing.End(r) for r in range(k)]
+    for d in deliveries:
+        then_delivers = solver.IsMemberVar(routing.NextVar(d), deliveries + ends)
+        empties = solver.IsEqualCstVar(load.CumulVar(d), 1)
+        solver.Add(then_delivers + empties >= 1)
     stats["routing_nodes"] = N
     params = _search_params(pywrapcp, enums, None, meter.budget.iterations)
     sol, searched = _solve_in_time(routing, params, time_left if meter.budget.seconds is not None else None)

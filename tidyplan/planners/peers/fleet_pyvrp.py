@@ -4,7 +4,7 @@ routing model (``tidyplan.planners.peers.fleet_routes``).
 One vehicle type per robot (one vehicle, its start as both start and end depot: edges into a depot
 are free, so routes are open), its basket as the capacity; a toss object is a client (service
 ``t_toss``), a place object a shipment from its object to its receptacle (service ``t_pick`` at
-both, amount 1). Durations are milliseconds of the robot's own drive (a profile per distinct
+both, amount 1). Durations are tenths of seconds of the robot's own drive (a profile per distinct
 speed). PyVRP minimises a sum (here of the routes' durations, ``objective: sum``'s figure); for
 ``makespan`` it is bisected on the shift duration: a first solve without a limit gives an upper
 end, each probe with ``shift_duration = T`` either finds a feasible solution (its longest route
@@ -24,10 +24,14 @@ from tidyplan.fleet.bound import fleet_lower_bound
 from tidyplan.fleet.world import FleetWorld
 from tidyplan.planners.peers.fleet_routes import RoutingModel, Step
 
-MS = 1000  # PyVRP wants integers: milliseconds
-#: Solves the makespan bisection plans for (the first, unlimited one included): each gets an equal
-#: slice of the search time.
+MS = 10  # PyVRP wants integers: tenths of seconds (in milliseconds its load penalty stayed too weak: the
+#      60-object fleet.yaml had no feasible solution within 6 s; in tenths it has)
+#: Solves the makespan bisection plans for (the first, unlimited one included).
 PROBES = 6
+#: Share of the search time the first (unlimited) solve gets; the probes share the rest equally
+#: (the first solve must find a feasible solution: with a sixth of 10 s on the 60-object fleet.yaml
+#: it found none).
+FIRST_SHARE = 0.4
 #: The bisection stops once its interval is this share of the upper end.
 BISECT_TOL = 0.005
 
@@ -115,7 +119,8 @@ def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
 
     t_search0 = meter.clock()
     m, clients, shipments = build_model(pyvrp, model)
-    res = m.solve(stop(None if first is None else first / slices), seed=seed, display=False)
+    res = m.solve(stop(None if first is None else (FIRST_SHARE * first if bisect else first)), seed=seed,
+                  display=False)
     meter.tick(int(res.num_iterations))
     if not res.is_feasible():
         return None
@@ -124,7 +129,7 @@ def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
     if bisect:
         lo = int(fleet_lower_bound(fw).makespan * MS * 0.999)  # the bound: no shorter shift is feasible
         hi = _longest(best)
-        per = None if first is None else first / slices
+        per = None if first is None else (1 - FIRST_SHARE) * first / (PROBES - 1)
         while hi - lo > BISECT_TOL * hi and len(probes) < PROBES:
             if iters is not None and meter.iterations >= iters:
                 break
