@@ -32,6 +32,10 @@ PROBES = 6
 #: (the first solve must find a feasible solution: with a sixth of 10 s on the 60-object fleet.yaml
 #: it found none).
 FIRST_SHARE = 0.4
+#: Seconds per routing location squared PyVRP takes before its time limit counts (its first local
+#: search: 1.4-1.5 s at 72 locations and 60 objects under a 0.1 s limit, a 2-core machine at load 6).
+#: When the time left is below it, the frame's fallback routes are used instead (a cut).
+SETUP_S_PER_LOC2 = 3e-4
 #: The bisection stops once its interval is this share of the upper end.
 BISECT_TOL = 0.005
 
@@ -118,6 +122,13 @@ def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
         return MaxRuntime(max(0.005, secs))
 
     t_search0 = meter.clock()
+    setup = SETUP_S_PER_LOC2 * model.dist.shape[0] ** 2
+    stats["pyvrp_setup_guess_s"] = setup
+    if first is not None and first < setup:
+        meter.cut("pyvrp (its setup would not fit the time left)")
+        return None
+    if first is not None:
+        first -= setup
     m, clients, shipments = build_model(pyvrp, model)
     res = m.solve(stop(None if first is None else (FIRST_SHARE * first if bisect else first)), seed=seed,
                   display=False)

@@ -36,10 +36,10 @@ from tidyplan.fleet.world import FleetWorld
 Step = tuple[str, int]
 
 #: Seconds per floor cell per leg the path layer takes (measured on the 100x100 fleet.yaml floor,
-#: a loaded 2-core machine: 0.58 s a leg under ``avoid``, the safe-interval search; 5 ms a leg
-#: under ``ignore``, one distance field), for the reserve kept for executing the routes.
+#: a 2-core machine at load 5-7: 0.58 s a leg under ``avoid``, the safe-interval search; 5-17 ms a
+#: leg under ``ignore``, one distance field), for the reserve kept for executing the routes.
 AVOID_S_PER_CELL_LEG = 6e-5
-IGNORE_S_PER_CELL_LEG = 6e-7
+IGNORE_S_PER_CELL_LEG = 2e-6
 #: Cells standing for "no way" in the model (solvers want finite integers).
 UNREACHABLE = 1e7
 #: Share of the time left for the solver that its time limit takes (the rest: its overshoot and
