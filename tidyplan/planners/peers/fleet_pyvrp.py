@@ -110,7 +110,7 @@ def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
     from pyvrp.stop import MaxIterations, MaxRuntime
 
     k = model.n_robots
-    seed = int(stats.get("seed", 0))
+    seed = int(stats.get("seed", 0)) % 2**32  # PyVRP's generator takes 32 bits
     iters = meter.budget.iterations
     first = time_left()
     bisect = fw.objective == "makespan"

@@ -25,7 +25,7 @@ class PyvrpPlanner(Planner):
         seed: PyVRP's random seed (with an iterations budget the plan is a function of it).
     """
 
-    seed: int = P.integer(0, 0, 2**31 - 1)
+    seed: int = P.seed()
 
     default_budget: ClassVar[Budget] = Budget(seconds=10.0)
     spends_budget: ClassVar[bool] = True
