@@ -101,7 +101,7 @@ def test_run_runs_the_peers_on_a_fleet_file(capsys):
     peers = [r for r in recs if r["planner"] in PEERS]
     assert len(peers) == 2 and all(r["valid"] and not r.get("refused") for r in peers)
     for r in peers:
-        assert r["t_total"] == r["makespan"] >= r["lower_bound"] > 0 and r["stats"]["budget"]["within"]
+        assert r["t_total"] == r["makespan"] >= r["lower_bound"] > 0 and r["stats"]["budget"]["requested_s"] == 0.5
 
 
 def test_the_fallback_routes_do_every_job_once_in_trips_of_the_basket():

@@ -93,9 +93,15 @@ def solve_fleet_ortools(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
     # the path layer counts a toss in its trip: picks and tosses since the basket was last empty
     # <= capacity (a delivery may reset the count; after one, only deliveries or an empty basket)
     c_max = int(model.capacity.max())
-    trip = [0] * k + [-c_max if kind == "delivery" else 1 for kind, _ in steps] + [0]
+    trip = [0] * k + [-c_max if kind == "delivery" else 1 - c_max if kind == "toss" else 1 for kind, _ in steps] + [0]
     trip_cb = routing.RegisterUnaryTransitVector(trip)
     routing.AddDimensionWithVehicleCapacity(trip_cb, c_max, [int(c) for c in model.capacity], True, "trip")
+    trips = routing.GetDimensionOrDie("trip")
+    for a, (kind, _) in enumerate(steps):
+        if kind == "toss":  # a toss ends its trip only with an empty basket (its slack adds the c_max back)
+            idx = manager.NodeToIndex(k + a)
+            empty = solver.IsEqualCstVar(load.CumulVar(idx), 0)
+            solver.Add(trips.SlackVar(idx) >= c_max - c_max * empty)
     # trips as the path layer executes them: after a delivery, either another delivery or an empty basket
     deliveries = [manager.NodeToIndex(k + a) for a, (kind, _) in enumerate(steps) if kind == "delivery"]
     ends = [routing.End(r) for r in range(k)]

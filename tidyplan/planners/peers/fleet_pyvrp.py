@@ -22,7 +22,7 @@ from tidyplan.budget import BudgetMeter
 from tidyplan.errors import TidyplanError
 from tidyplan.fleet.bound import fleet_lower_bound
 from tidyplan.fleet.world import FleetWorld
-from tidyplan.planners.peers.fleet_routes import RoutingModel, Step
+from tidyplan.planners.peers.fleet_routes import RoutingModel, Step, fallback_routes
 
 MS = 10  # PyVRP wants integers: tenths of seconds (in milliseconds its load penalty stayed too weak: the
 #      60-object fleet.yaml had no feasible solution within 6 s; in tenths it has)
@@ -98,13 +98,30 @@ def _routes(sol, k: int, clients: list, shipments: list) -> list[list[Step]]:
     return out
 
 
+def initial_solution(pyvrp, data, routes: list[list[Step]], clients: list, shipments: list):
+    """The ``pyvrp.Solution`` of ``routes`` (the frame's fallback routes: trips that fit the
+    baskets, so it is feasible), the local search's start."""
+    A, T = pyvrp.Activity, pyvrp.ActivityType
+    c_of = {i: a for a, i in enumerate(clients)}
+    s_of = {i: a for a, i in enumerate(shipments)}
+    out = []
+    for r, route in enumerate(routes):
+        if not route:
+            continue
+        acts = [A(T.CLIENT, c_of[i]) if kind == "toss" else A(T.PICKUP if kind == "pickup" else T.DELIVERY, s_of[i])
+                for kind, i in route]
+        out.append(pyvrp.Route(data, acts, r))
+    return pyvrp.Solution(data, out)
+
+
 def _longest(sol) -> int:
     return max((int(rt.duration()) for rt in sol.routes()), default=0)
 
 
 def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
                       time_left: Callable[[], Optional[float]], stats: dict) -> Optional[list[list[Step]]]:
-    """One route per robot from PyVRP on ``model`` (see the module docstring); None when it found
+    """One route per robot from PyVRP on ``model`` (see the module docstring), each solve starting
+    from a feasible solution (the frame's fallback routes, then the best so far); None when it found
     no feasible solution within its time."""
     pyvrp = import_pyvrp()
     from pyvrp.stop import MaxIterations, MaxRuntime
@@ -130,7 +147,8 @@ def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
     if first is not None:
         first -= setup
     m, clients, shipments = build_model(pyvrp, model)
-    res = m.solve(stop(None if first is None else (FIRST_SHARE * first if bisect else first)), seed=seed,
+    start = initial_solution(pyvrp, m.data(), fallback_routes(model), clients, shipments)
+    res = m.solve(initial_solution=start, stop=stop(None if first is None else (FIRST_SHARE * first if bisect else first)), seed=seed,
                   display=False)
     meter.tick(int(res.num_iterations))
     if not res.is_feasible():
@@ -152,7 +170,8 @@ def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
                 per_now = min(per, left)
             T = (lo + hi) // 2
             mt, _, _ = build_model(pyvrp, model, shift_ms=T)
-            got = mt.solve(stop(None if per is None else per_now), seed=seed, display=False)
+            got = mt.solve(initial_solution=initial_solution(pyvrp, mt.data(), _routes(best, k, clients, shipments),
+                                                             clients, shipments), stop=stop(None if per is None else per_now), seed=seed, display=False)
             meter.tick(int(got.num_iterations))
             ok = got.is_feasible() and _longest(got.best) <= T
             probes.append({"shift_s": T / MS, "feasible": bool(ok), "longest_s": _longest(got.best) / MS})
