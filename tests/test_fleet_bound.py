@@ -203,9 +203,10 @@ def test_the_route_lp_counts_the_way_back_from_a_receptacle():
     assert two.routes == pytest.approx(14.0) and two.makespan == pytest.approx(14.0)
 
 
-def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of_one():
-    """The route LP's full-basket rule (a place pick is followed by its own receptacle) on
-    tiny fleets where every basket holds one."""
+@pytest.mark.parametrize("basket", [1, 2])
+def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of(basket):
+    """The route LP's full-basket rule (baskets of one: a place pick is followed by its own
+    receptacle) and its carried load (baskets of two) on tiny fleets, against brute force."""
     rng = np.random.default_rng(33)
     n_ok, tighter = 0, 0
     while n_ok < 8:
@@ -213,10 +214,25 @@ def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of_one():
             fw = _tiny_fleet(rng)
         except tp.ScenarioError:
             continue
-        fw = dataclasses.replace(fw, capacity=np.ones(2, dtype=np.int64))
+        fw = dataclasses.replace(fw, capacity=np.full(2, basket, dtype=np.int64))
         b = fleet_lower_bound(fw)
         mk, sm = _relaxed_optimum(fw)
         assert b.makespan <= mk + 1e-9 and b.t_sum <= sm + 1e-9, (b, mk, sm)
         tighter += b.routes > max(b.longest_job, b.forest, b.capacity) + 1e-9
         n_ok += 1
-    assert tighter >= 1
+    assert tighter >= 1 or basket > 1  # baskets of two: the tightening is shown on fleet-small (below)
+
+
+def test_the_carried_load_tightens_the_route_lp_for_baskets(monkeypatch):
+    """fleet-small (3 robots, baskets of 2): carrying each object to its own receptacle raises the
+    route LP above what it gives without the carried load, and above the path-forest and capacity
+    terms (the longest job still decides its makespan bound; t_sum rises)."""
+    import tidyplan.fleet.bound as bound
+    from test_fleet_run import FLEET_SMALL
+
+    fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    with_load = fleet_lower_bound(fw)
+    monkeypatch.setattr(bound, "CARRIED_LOAD_MAX_OBJECTS", 0)
+    without = fleet_lower_bound(fw)
+    assert with_load.routes > without.routes + 1.0
+    assert with_load.routes > max(with_load.capacity, with_load.forest) and with_load.t_sum > without.t_sum

@@ -25,7 +25,9 @@ under ``avoid`` and ``ignore`` alike. Three relaxations, the bound is the larges
   least ``ceil(n_place / c_max)`` steps go via a receptacle (with ``c_max = 1`` every step out of a
   place pick does). The LP's optimum (subtours allowed) is at most the cells of any plan's walks:
   ``k * makespan >= LP * s_min + t_handling``. Solved above ``ROUTE_LP_MAX_OBJECTS`` objects it
-  would be large: the term is then left out (0).
+  would be large: the term is then left out (0). With baskets above one (up to
+  ``CARRIED_LOAD_MAX_OBJECTS`` objects) the LP also carries the load: per receptacle a flow of its
+  objects from their picks to its visits along the arcs, at most ``c_max`` times each arc's use.
 
 For ``objective: sum`` the same work is not divided by ``k`` (the sum of the robots' finish times
 is at least the work of all of them, and at least the longest job).
@@ -137,6 +139,10 @@ def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None) -> Fle
 
 #: Objects above which ``route_lp`` is not solved (its LP has about 2 n^2 columns).
 ROUTE_LP_MAX_OBJECTS = 300
+#: Objects above which the carried load (baskets above one) is left out of ``route_lp``: its LP has
+#: one flow per receptacle on every arc (at 60 objects, 4 receptacles: about 50,000 columns; HiGHS'
+#: interior point took 14 s on a 2-core machine at load 12, its simplex 228 s).
+CARRIED_LOAD_MAX_OBJECTS = 80
 
 
 def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
@@ -214,10 +220,64 @@ def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
                       shape=(nq + k + len(recs) + 1, ncol)).tocsr()
     n_m = [int(np.sum(q_rec == m)) for m in recs]
     b_ub = np.concatenate([np.ones(nq + k), [-math.ceil(x / c_max) for x in n_m], [-math.ceil(nq / c_max)]])
-    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(0, 1), method="highs")
+    method = "highs"
+    if c_max > 1 and nq and n <= CARRIED_LOAD_MAX_OBJECTS:
+        method = "highs-ipm"
+        A_eq, b_eq, A_ub, b_ub, cost = _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq,
+                                                          c_max, q_rec, np.asarray(world.obj_rec), toss, recs)
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(0, 1), method=method)
     if res.status != 0:
         return None
-    return max(0.0, float(res.fun) - 1e-7)  # the solver's tolerance: never above the optimum
+    return max(0.0, float(res.fun) * (1 - 1e-7) - 1e-6)  # the solver's tolerance: never above the optimum
+
+
+def _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq, c_max, q_rec, obj_rec, toss, recs):
+    """``route_lp``'s LP with the carried load (baskets above one): per receptacle ``m`` a flow of
+    its objects, one unit leaving each of their picks, carried along the arcs between picks and
+    visits and absorbed only at visits of ``m``; on every arc the flows together are at most
+    ``c_max`` times the arc's use (a basket). Robots start and end empty: no flow on start or end
+    arcs. A real walk carries each object from its pick to its delivery visit, so it is a solution."""
+    from scipy.sparse import coo_matrix, hstack, vstack
+
+    inner = np.flatnonzero(np.isin(tk, ("p", "q")) & np.isin(hk, ("p", "q")))
+    a_n = len(inner)
+    tail = np.where(tk[inner] == "p", ti[inner], n + ti[inner])
+    head = np.where(hk[inner] == "p", hi[inner], n + hi[inner])
+    nodes = n + nq
+    B = coo_matrix((np.concatenate([np.ones(a_n), -np.ones(a_n)]),
+                    (np.concatenate([head, tail]), np.concatenate([np.arange(a_n), np.arange(a_n)]))),
+                   shape=(nodes, a_n)).tocsr()  # (B f)[v] = flow in - flow out
+    M = len(recs)
+    eq_blocks, eq_rhs, ub_blocks = [], [], []
+    for mi, m in enumerate(recs):
+        sink = np.zeros(nodes, dtype=bool)
+        sink[n + np.flatnonzero(q_rec == m)] = True
+        supply = np.zeros(nodes)
+        supply[np.flatnonzero(~toss & (obj_rec == m))] = 1.0
+        keep, absorb = np.flatnonzero(~sink), np.flatnonzero(sink)
+        place_m = [coo_matrix((a_n, a_n)) if j != mi else None for j in range(M)]
+        eq_blocks.append((B[keep], mi))
+        eq_rhs.append(-supply[keep])
+        ub_blocks.append((-B[absorb], mi))
+        del place_m
+
+    def spread(block, mi):
+        parts = [coo_matrix((block.shape[0], a_n)) if j != mi else block for j in range(M)]
+        return hstack(parts)
+
+    n_x = len(cost)
+    eq_f = vstack([spread(b, mi) for b, mi in eq_blocks])
+    ub_f = vstack([spread(b, mi) for b, mi in ub_blocks])
+    x_cols = coo_matrix((-c_max * np.ones(a_n), (np.arange(a_n), inner)), shape=(a_n, n_x))
+    couple_f = hstack([coo_matrix((np.ones(a_n), (np.arange(a_n), np.arange(a_n))), shape=(a_n, a_n))] * M)
+    A_eq2 = vstack([hstack([A_eq, coo_matrix((A_eq.shape[0], M * a_n))]),
+                    hstack([coo_matrix((eq_f.shape[0], n_x)), eq_f])]).tocsr()
+    A_ub2 = vstack([hstack([A_ub, coo_matrix((A_ub.shape[0], M * a_n))]),
+                    hstack([coo_matrix((ub_f.shape[0], n_x)), ub_f]),
+                    hstack([x_cols, couple_f])]).tocsr()
+    b_eq2 = np.concatenate([b_eq, *eq_rhs])
+    b_ub2 = np.concatenate([b_ub, np.zeros(ub_f.shape[0]), np.zeros(a_n)])
+    return A_eq2, b_eq2, A_ub2, b_ub2, np.concatenate([cost, np.zeros(M * a_n)])
 
 
 def _prim(root: np.ndarray, edges: np.ndarray) -> float:
