@@ -15,7 +15,9 @@ judge's, on the same path layer as every other fleet planner.
 
 **The budget** is the one contract, ``s + max(0.05 s, 5% of s)``, setup and path layer included:
 the solver's time limit is what is left after building the model, less the path layer's guessed
-time (``execution_estimate_s``) and a margin for the solver overshooting its limit.
+time (``execution_estimate_s``) and a margin for the solver overshooting its limit. Where that guess
+alone exceeds the time left (``avoid`` on a large floor: the contract cannot be kept), the solver
+gets half of what is left, and the cut says so.
 """
 
 from __future__ import annotations
@@ -47,6 +49,10 @@ UNREACHABLE = 1e7
 SOLVER_SHARE = 0.9
 #: The least seconds a solver is given, even when the path layer's guess leaves less.
 MIN_SOLVER_S = 0.02
+#: Share of the time left the solver gets when the path layer's guess alone exceeds it (under
+#: ``avoid`` on large floors): the budget is overrun either way, and a route from no search at all
+#: (the fallback) was 28-40% worse than greedy on fleet.yaml.
+OVERRUN_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -182,9 +188,10 @@ def plan_fleet_routes(name: str, fw: FleetWorld, budget: Budget, solve: Solver) 
         if budget.seconds is None:
             return None
         left = SOLVER_SHARE * (meter.remaining() - reserve)
-        if left < MIN_SOLVER_S:
-            meter.cut(f"{name}'s search (the path layer's reserve leaves it no time): its first solution only")
-            left = MIN_SOLVER_S
+        if left < MIN_SOLVER_S:  # the path layer alone would overrun: the contract cannot be kept
+            left = max(MIN_SOLVER_S, OVERRUN_SHARE * SOLVER_SHARE * meter.remaining())
+            meter.cut(f"{name}'s search (the path layer's guessed {reserve:.1f} s exceed the time left): "
+                      f"{left:.2f} s for the solver")
         return left
 
     t = meter.clock()
