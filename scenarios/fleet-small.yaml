@@ -1,5 +1,5 @@
 # Three robots with baskets of two on a small furnished floor (SPEC 9, docs/fleets.md); their legs
-# wait around each other (collisions: avoid). greedy (the fleet baseline) and ordering run fleets.
+# wait around each other (collisions: avoid). greedy (the fleet baseline), ordering, ortools and pyvrp run fleets.
 # `tidyplan run scenarios/fleet-small.yaml` (a few seconds; `--planner ordering` adds the fleet ordering)
 name: fleet-small
 grid: {size: [16, 12]}
