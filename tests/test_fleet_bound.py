@@ -233,6 +233,17 @@ def test_the_carried_load_tightens_the_route_lp_for_baskets(monkeypatch):
     fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     with_load = fleet_lower_bound(fw)
     monkeypatch.setattr(bound, "CARRIED_LOAD_MAX_OBJECTS", 0)
+    monkeypatch.setattr(bound, "_CACHE", {})  # not the remembered bound of the same instance
     without = fleet_lower_bound(fw)
     assert with_load.routes > without.routes + 1.0
     assert with_load.routes > max(with_load.capacity, with_load.forest) and with_load.t_sum > without.t_sum
+
+
+def test_the_bound_is_remembered_per_instance_not_per_object():
+    """Two FleetWorlds of one instance share the computed bound; another basket size does not."""
+    from test_fleet_run import FLEET_SMALL
+
+    a = fleet_lower_bound(FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0]))
+    fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    assert fleet_lower_bound(fw) is a
+    assert fleet_lower_bound(dataclasses.replace(fw, capacity=np.ones(3, dtype=np.int64))).routes != a.routes

@@ -110,8 +110,41 @@ def static_tables(fw: FleetWorld) -> StaticTables:
                         job=job)
 
 
+#: The last bounds computed, by ``_key`` (the runner asks once per record: every planner's record
+#: of one instance then shares one route LP, seconds at 60 objects with baskets).
+_CACHE: dict = {}
+_CACHE_SIZE = 16
+
+
+def _key(fw: FleetWorld) -> bytes:
+    """A digest of everything the bound reads (floor, objects, receptacles, robots, handling)."""
+    import hashlib
+
+    wd = fw.world
+    h = hashlib.sha256()
+    for a in (wd.static_free, wd.obj_cell, wd.obj_toss, wd.obj_rec, wd.rec_cell, fw.starts, fw.reach, fw.capacity,
+              fw.s_per_cell):
+        h.update(np.ascontiguousarray(a).tobytes())
+        h.update(b"|")
+    h.update(repr((wd.width, wd.height, float(wd.t_toss), float(wd.t_pick), float(wd.t_handling))).encode())
+    return h.digest()
+
+
 def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None) -> FleetBound:
-    """The bound of this module's docstring on ``fw`` (static distances; valid for both collision modes)."""
+    """The bound of this module's docstring on ``fw`` (static distances; valid for both collision
+    modes). Remembered for the last instances (the same floor and fleet give the same bound)."""
+    key = _key(fw) if tables is None else None
+    if key is not None and key in _CACHE:
+        return _CACHE[key]
+    got = _fleet_lower_bound(fw, tables)
+    if key is not None:
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = got
+    return got
+
+
+def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBound:
     world = fw.world
     n, k = fw.n_objects, fw.n_robots
     if n == 0:
