@@ -121,6 +121,7 @@ class MCTSPlanner(Planner):
     spends_budget: ClassVar[bool] = True
     needs_limit: ClassVar[bool] = True
     static_budget: ClassVar[Budget] = Budget(seconds=2.0)
+    fleet_budget: ClassVar[Budget] = Budget(iterations=2_000)
 
     # -- public API ------------------------------------------------------------------------------
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
@@ -161,6 +162,20 @@ class MCTSPlanner(Planner):
         stats.update(search.counters(), wall_s=time.perf_counter() - t0, budget=meter.report(), t_total=cost,
                      mode=self.mode, rollout=rollout.label)
         return Plan(np.array(actions, dtype=np.int64), planner=self.name, optimal=False, stats=stats)
+
+    def plan_fleet(self, fw, budget: Optional[Budget] = None) -> tuple:
+        """A SPEC 9 fleet plan (``tidyplan.planners.mcts.fleet``: UCT over the event-driven joint
+        tree where the next robot to become idle chooses its next job, fleet-greedy rollouts, never
+        worse than the fleet greedy) and its stats, under the one budget contract. ``budget=None``
+        means ``fleet_budget``; ``Budget.iterations`` counts UCT iterations for the whole plan.
+        Returns ``(FleetPlan, stats)``; the runner judges it."""
+        from tidyplan.planners.mcts.fleet import fleet_mcts
+
+        budget = self.checked_budget(budget)
+        meter = (type(self).fleet_budget if budget is None else budget).start()
+        plan, res, stats = fleet_mcts(fw, meter, c=self.c, who=self.name)
+        stats.update(seed=self.seed, t_total=res.t_total, budget=meter.report())
+        return plan, stats
 
     def controller(self, mdp, budget: Optional[Budget] = None):
         """The closed-loop controller for one episode on ``mdp`` (``tidyplan.planners.policy``);
