@@ -15,7 +15,9 @@ rollout's order (its choice first); the jitted hooks only say which nodes are te
 
 Every rollout is a complete plan, judged; the best one seen is the result, and the fleet greedy's
 own plan (SPEC 9's baseline, re-ranked where it deadlocks) is the floor. One iteration is one UCT
-iteration (descent, one execution step, one rollout, its judgement, the back-up).
+iteration that executes something (descent, one execution step, one rollout, its judgement, the
+back-up); descents that end on a complete plan already valued are backed up too but not counted
+(at most ``REVISITS`` per iteration).
 """
 
 from __future__ import annotations
@@ -37,6 +39,11 @@ from tidyplan.fleet.sipp import key as ns
 from tidyplan.fleet.world import FleetWorld
 from tidyplan.model.paths import nearest_reach_cells
 from tidyplan.search.tree import Tree, descend, finish, leaf_model, set_candidates, start
+
+
+#: descents per iteration that may end on a terminal leaf already valued (a complete plan: no
+#: execution, no judgement) before the iteration gives up
+REVISITS = 256
 
 
 class FleetModel(NamedTuple):
@@ -126,6 +133,7 @@ class FleetSearch:
         self.model = FleetModel(np.zeros(self.tree.capacity, np.int64))
         self.states: dict = {}
         self.values: dict = {}  # a terminal node's value (its execution's judged objective)
+        self.solved: dict = {}  # per node, its solved children (detached from the tree)
         self.best_plan: Optional[FleetPlan] = None
         self.best: Optional[FleetResult] = None
         self.penalty = math.inf  # the value of an execution that fails (set from the floor)
@@ -188,8 +196,9 @@ class FleetSearch:
             return None
         return self.offer(run.plan())
 
-    def iterate(self) -> None:
-        """One UCT iteration on the engine: descend, execute the new edge, roll out, back up."""
+    def iterate(self) -> bool:
+        """One UCT iteration on the engine: descend, execute the new edge, roll out, back up.
+        False when every descent ended on a complete plan already valued (nothing executed)."""
         tree = self.tree
         tree.ensure_free(2)
         if len(self.model.term) < tree.capacity:
@@ -197,15 +206,22 @@ class FleetSearch:
             term[:len(self.model.term)] = self.model.term
             self.model = FleetModel(term)
         T, M = tree.T, self.model
-        start(T, M)
         scale = max(self.scale, 1e-9)
-        leaf, _, dead = descend(T, M, self.root, self.c, scale, self.max_depth, self.esamp)
-        leaf = int(leaf)
-        if dead:
-            value = None
-        elif M.term[leaf] == 1:
-            value = self.values.get(leaf)
-        elif leaf in self.states:  # the root before its first visit, or a node cut by max_depth
+        for _ in range(REVISITS):  # descents that end on a terminal leaf already valued cost no execution
+            start(T, M)
+            leaf, _, dead = descend(T, M, self.root, self.c, scale, self.max_depth, self.esamp)
+            leaf = int(leaf)
+            if not (dead or M.term[leaf] == 1):
+                break
+            value = None if dead else self.values.get(leaf)
+            finish(T, M, leaf, self.penalty if value is None else float(value), self.root, self.esamp)
+            if dead:
+                M.term[leaf] = 1
+                self.values[leaf] = None
+            self._solved_above(leaf)
+        else:
+            return False
+        if leaf in self.states:  # the root before its first visit, or a node cut by max_depth
             value = self.rollout(leaf)
         else:  # a fresh child: execute its edge, then roll out from its decision
             parent = int(T.parent[leaf])
@@ -216,13 +232,34 @@ class FleetSearch:
             if M.term[leaf] != 1:
                 value = self.rollout(leaf)
         finish(T, M, leaf, self.penalty if value is None else float(value), self.root, self.esamp)
+        if M.term[leaf] == 1:
+            self._solved_above(leaf)
+        return True
+
+    def _solved_above(self, v: int) -> None:
+        """Node ``v`` is solved (terminal): each ancestor whose candidates are all expanded and
+        solved becomes terminal too, valued at its children's best (MCTS-Solver's rule for a
+        deterministic single-agent tree). A solved child is detached from its parent's slots, so
+        no descent enters a subtree searched to the end (its best plan is kept by ``offer``)."""
+        T, term = self.tree.T, self.model.term
+        while v != self.root:
+            p = int(T.parent[v])
+            for j in range(int(T.nexp[p])):  # detach it: UCT no longer selects it (the best plan is kept)
+                if T.children[p, T.order[p, j]] == v:
+                    T.children[p, T.order[p, j]] = -1
+            self.solved.setdefault(p, []).append(v)
+            if T.nexp[p] < T.norder[p] or len(self.solved[p]) < T.norder[p]:
+                return
+            kids = self.solved[p]
+            got = [self.values[u] for u in kids if self.values.get(u) is not None]
+            term[p] = 1
+            self.values[p] = min(got) if got else None
+            v = p
 
     @property
     def exhausted(self) -> bool:
-        """Every leaf of the tree is terminal and visited (the whole tree is searched)."""
-        T, m = self.tree.T, self.tree.size
-        nexp = T.nexp[:m]
-        return bool(np.all((self.model.term[:m] == 1) | ((nexp >= 0) & (nexp >= T.norder[:m]))))
+        """The root is solved: the whole tree is searched."""
+        return bool(self.model.term[self.root] == 1)
 
 
 def fleet_mcts(fw: FleetWorld, meter: BudgetMeter, c: float = 1.0, who: str = "mcts"
@@ -249,9 +286,10 @@ def fleet_mcts(fw: FleetWorld, meter: BudgetMeter, c: float = 1.0, who: str = "m
         stats["greedy_t_total"] = got
     top = search.best.t_total if search.best is not None else None
     lb = fleet_lower_bound(fw).for_objective(fw.objective)
-    # values are judged objectives; UCT compares them on the scale of what search can gain
-    search.scale = (top - lb) if top is not None and top > lb else max(abs(lb), 1.0)
-    search.penalty = 2.0 * (top if top is not None else max(lb, 1.0))
+    # values are judged objectives, normalised by the floor's (as the single-robot tree divides by
+    # the root's estimated cost to go)
+    search.scale = top if top is not None and top > 0 else max(lb, 1.0)
+    search.penalty = (top if top is not None else max(lb, 1.0)) + search.scale  # a failed execution
     it_s = greedy_s  # one iteration's seconds, about (its rollout is an execution like greedy's)
     if fw.n_objects and (meter.exhausted() or meter.remaining() < 1.3 * greedy_s):
         meter.cut("the search (the greedy floor used the budget)")
@@ -261,10 +299,10 @@ def fleet_mcts(fw: FleetWorld, meter: BudgetMeter, c: float = 1.0, who: str = "m
                 meter.cut("the rest of the search (one more iteration would not fit)")
                 break
             t = clock()
-            search.iterate()
+            executed = search.iterate()
             it_s = max(it_s, clock() - t) if meter.deadline is not None else it_s
             meter.tick()
-            if meter.iterations % 32 == 0 and search.exhausted:
+            if search.exhausted:
                 stats["searched_whole_tree"] = True
                 break
     if search.best is None:
