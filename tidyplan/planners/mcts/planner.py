@@ -18,6 +18,10 @@ what the macro actions buy. This module holds the parameters and the wiring only
 ``porttree`` (static) and ``stochastic`` (noise), driven by ``exact.ExactSearch`` and
 ``scale.PortSearch`` (both ``search.SearchDriver``). See docs/mcts.md.
 
+Fleets (SPEC 9): ``plan_fleet`` runs the fleet leaf model ``tidyplan.planners.mcts.fleet`` (UCT over
+the event-driven joint tree, fleet-greedy rollouts; docs/fleets.md); ``plan`` itself stays the
+single-robot planner.
+
 Example::
 
     planner = MCTSPlanner(seed=1)
