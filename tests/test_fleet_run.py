@@ -39,8 +39,8 @@ def test_the_text_output_names_makespan_and_t_sum(capsys):
 
 
 def test_other_planners_refuse_fleets(capsys):
-    recs = run_json(capsys, FLEET_SMALL, "--planner", "mcts", "--episodes", "1")
-    (r,) = [r for r in recs if r["planner"] == "mcts"]
+    recs = run_json(capsys, FLEET_SMALL, "--planner", "vi", "--episodes", "1")
+    (r,) = [r for r in recs if r["planner"] == "vi"]
     assert r["refused"] and "only greedy" in r["refused"] and r["t_total"] is None
 
 

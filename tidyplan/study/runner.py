@@ -152,7 +152,7 @@ def _execute(task: RunTask, base: dict) -> Record:
 def fleet_refusal(label: str) -> str:
     """Why a single-robot planner does not run a SPEC 9 instance (fleet: or robot.capacity)."""
     return (f"planner {label!r} plans for one robot carrying one object; this instance has fleet: or "
-            f"robot.capacity > 1 (SPEC 9), which only greedy (the fleet baseline) and ordering support so far "
+            f"robot.capacity > 1 (SPEC 9), which only greedy (the fleet baseline), ordering and mcts support so far "
             f"(docs/fleets.md)")
 
 
