@@ -100,6 +100,16 @@ def _tiny(n_objects: int, size: int, dynamics: Dynamics = DETERMINISTIC) -> Scen
                     dynamics=dynamics, mc_episodes=1 if dynamics.deterministic else 2)
 
 
+def _tiny_fleet() -> Scenario:
+    """The small floor with two robots with baskets of two (SPEC 9): the fleet planners' kernels
+    (``plan_fleet``, e.g. fleet ``mcts``'s leaf model on the search engine)."""
+    from tidyplan.model.scenario import Fleet, RobotSpec
+
+    sc = _tiny(3, 9)
+    return replace(sc, capacity=2, fleet=Fleet((RobotSpec((0, 0), capacity=2), RobotSpec((8, 8), capacity=2)),
+                                                "avoid", "makespan"))
+
+
 def _floors(mode: str) -> dict[str, Scenario]:
     """The tiny floors of one mode, by name: fully observed ones also on a floor with many objects
     (the at-scale paths)."""
@@ -107,7 +117,7 @@ def _floors(mode: str) -> dict[str, Scenario]:
 
     noise = Dynamics(slip=0.1, grasp_fail=0.1, toss_miss=0.0)
     if mode == "plain":
-        return {"small": _tiny(3, 9), "many": _tiny(18, 16)}
+        return {"small": _tiny(3, 9), "many": _tiny(18, 16), "fleet": _tiny_fleet()}
     if mode == "noise":
         return {"small": _tiny(3, 9, noise)}
     dynamics = noise if mode == "observe+noise" else DETERMINISTIC
@@ -130,9 +140,18 @@ def warmup_tasks(planners: Optional[Iterable[str]] = None) -> list[WarmupTask]:
                 for floor, sc in floors[mode].items():
                     if floor == "many" and name in _ONE_SIZE:
                         continue
+                    if floor == "fleet" and (params is not WARMUP_PARAMS.get(name, ({},))[0] or not _plans_fleets(name)):
+                        continue  # fleet hooks take no planner parameters of these: one run each
                     key = (name, repr(sorted(params.items())), mode, floor)
                     out.append(WarmupTask(key, RunTask(sc, name, name, dict(params), dict(_BUDGET), "warmup")))
     return out
+
+
+def _plans_fleets(name: str) -> bool:
+    """Whether the built-in planner ``name`` plans SPEC 9 instances (greedy, or a ``plan_fleet`` hook)."""
+    from tidyplan.planners.base import resolve_planner
+
+    return name == "greedy" or callable(getattr(resolve_planner(name), "plan_fleet", None))
 
 
 def warm_up(planners: Optional[Iterable[str]] = None) -> float:
