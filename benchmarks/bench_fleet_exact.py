@@ -70,8 +70,8 @@ def main() -> None:
               flush=True)
     n = len(gaps)
     for who, h, g in (("ordering", hits, gaps), ("mcts", m_hits, m_gaps)):
-        print(f"{'' if who == 'mcts' else chr(10)}{who} reaches the exact optimum on {h}/{n} floors ({100 * h / n:.1f}%); "
-              f"worst gap {max(g):.2f}%, mean gap {float(np.mean(g)):.2f}%")
+        print(f"{'' if who == 'mcts' else chr(10)}{who} reaches the exact optimum on {h}/{n} floors "
+              f"({100 * h / n:.1f}%); worst gap {max(g):.2f}%, mean gap {float(np.mean(g)):.2f}%")
     print(f"budget: ordering {budget.seconds and f'{budget.seconds} s' or f'{budget.iterations} iterations'}, mcts "
           f"{m_budget.seconds and f'{m_budget.seconds} s' or f'{m_budget.iterations} iterations'}; wall seconds: "
           f"ordering {t_ord:.1f}, mcts {t_mcts:.1f}, exact {t_ex:.1f}; load average {os.getloadavg()[0]:.1f}")

@@ -140,8 +140,9 @@ def warmup_tasks(planners: Optional[Iterable[str]] = None) -> list[WarmupTask]:
                 for floor, sc in floors[mode].items():
                     if floor == "many" and name in _ONE_SIZE:
                         continue
-                    if floor == "fleet" and (params is not WARMUP_PARAMS.get(name, ({},))[0] or not _plans_fleets(name)):
-                        continue  # fleet hooks take no planner parameters of these: one run each
+                    first = params is WARMUP_PARAMS.get(name, ({},))[0]
+                    if floor == "fleet" and not (first and _plans_fleets(name)):
+                        continue  # fleet hooks take none of these parameters: one run each
                     key = (name, repr(sorted(params.items())), mode, floor)
                     out.append(WarmupTask(key, RunTask(sc, name, name, dict(params), dict(_BUDGET), "warmup")))
     return out

@@ -29,7 +29,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.budget import BudgetMeter
-from tidyplan.errors import FleetPlanError, PlannerRefusedError, TidyplanError
+from tidyplan.errors import PlannerRefusedError, TidyplanError
 from tidyplan.fleet.baseline import Run, fleet_baseline
 from tidyplan.fleet.bound import fleet_lower_bound
 from tidyplan.fleet.exact import choices
@@ -104,13 +104,15 @@ def ranked_choices(run: Run, r: int) -> list[Optional[int]]:
         ds, rcs = nearest_reach_cells(dist, ent, cells, wd.width, wd.height, wd.reach, rb.s)
         return np.where(rcs >= 0, np.round(ds * rb.s, 9), np.inf)
 
+    reachable = False
     if objs:
         k = by_time(wd.obj_cell[np.array(objs, dtype=np.int64)])
         objs = [objs[j] for j in np.lexsort((np.array(objs), k))]
+        reachable = bool(np.isfinite(k).any())
     if recs:
         k = by_time(wd.rec_cell[np.array([-1 - s for s in recs], dtype=np.int64)])
         recs = [recs[j] for j in np.argsort(k, kind="stable")]
-    first = recs + objs if rb.carried and (_delivering(rb) or not objs) else objs + recs
+    first = recs + objs if rb.carried and (_delivering(rb) or not reachable) else objs + recs
     return first + [None] * (None in opts)
 
 
@@ -136,7 +138,8 @@ class FleetSearch:
         self.solved: dict = {}  # per node, its solved children (detached from the tree)
         self.best_plan: Optional[FleetPlan] = None
         self.best: Optional[FleetResult] = None
-        self.penalty = math.inf  # the value of an execution that fails (set from the floor)
+        self.scale = 1.0  # UCT's cost scale (``fleet_mcts`` sets the floor's objective)
+        self.penalty = math.inf  # the value of an execution that fails (``fleet_mcts`` sets it from the floor)
         self.max_depth = 4 * (fw.n_objects + fw.n_robots) + 8
         self.esamp = np.zeros(self.max_depth + 1)
         self.rollouts = 0
