@@ -120,7 +120,7 @@ class MCTSPlanner(Planner):
     bound_max_s: float = P.number(2.0, 0)
 
     iteration_means: ClassVar[str] = ("one UCT iteration (select, expand, leaf value, back-up); "
-                                      "Budget.iterations is per decision")
+                                      "Budget.iterations is per decision (per fleet plan for fleets)")
     default_budget: ClassVar[Budget] = Budget(iterations=20_000)
     spends_budget: ClassVar[bool] = True
     needs_limit: ClassVar[bool] = True
