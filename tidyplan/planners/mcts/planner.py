@@ -125,7 +125,7 @@ class MCTSPlanner(Planner):
     spends_budget: ClassVar[bool] = True
     needs_limit: ClassVar[bool] = True
     static_budget: ClassVar[Budget] = Budget(seconds=2.0)
-    fleet_budget: ClassVar[Budget] = Budget(iterations=2_000)
+    fleet_budget: ClassVar[Budget] = Budget(seconds=2.0, iterations=2_000)  # whichever ends first
 
     # -- public API ------------------------------------------------------------------------------
     def plan(self, mdp, budget: Optional[Budget] = None) -> Plan:
