@@ -90,9 +90,14 @@ def heap_pop(hk, hv, n):
     top_k = hk[0]
     top_v = hv[0]
     n -= 1
-    k = hk[n]
-    v = hv[n]
-    i = 0
+    if n > 0:
+        sift_down(hk, hv, n, 0, hk[n], hv[n])
+    return top_k, top_v, n
+
+
+@nb.njit(cache=True)
+def sift_down(hk, hv, n, i, k, v):
+    """Put (k, v) at slot ``i`` of the min-heap ``hk/hv[:n]`` and sift it down to its place."""
     while True:
         l = 2 * i + 1
         if l >= n:
@@ -104,10 +109,50 @@ def heap_pop(hk, hv, n):
         hk[i] = hk[m]
         hv[i] = hv[m]
         i = m
-    if n > 0:
-        hk[i] = k
-        hv[i] = v
-    return top_k, top_v, n
+    hk[i] = k
+    hv[i] = v
+
+
+@nb.njit(cache=True)
+def heapify(hk, hv, n):
+    """Restore the min-heap order of ``hk/hv[:n]`` after its keys changed (bottom-up sift-down)."""
+    for i in range((n >> 1) - 1, -1, -1):
+        sift_down(hk, hv, n, i, hk[i], hv[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _listed(a, n, x):
+    """Whether ``x`` is among ``a[:n]``."""
+    for i in range(n):
+        if a[i] == x:
+            return True
+    return False
+
+
+@nb.njit(cache=True)
+def port_ranges(lm, rp, n, lo, hi):
+    """Each landmark's least (``lo``) and greatest (``hi``) static distance to the ports ``rp[:n]``."""
+    for j in range(lm.shape[1]):
+        lo[j] = np.inf
+        hi[j] = -np.inf
+        for i in range(n):
+            v = lm[rp[i], j]
+            lo[j] = min(lo[j], v)
+            hi[j] = max(hi[j], v)
+
+
+@nb.njit(cache=True, inline="always")
+def port_bound(lm, w, t, rp, n, lo, hi):
+    """A lower bound of the drive from cell ``t`` to the nearest of the ports ``rp[:n]`` (n > 0):
+    the larger of the least octile distance to one and the landmark bound from ``port_ranges``
+    (``landmarks`` says why). Consistent: a minimum, then a maximum, of consistent bounds."""
+    hv = np.inf
+    for i in range(n):
+        hv = min(hv, octile(w, t, rp[i]))
+    for j in range(lm.shape[1]):
+        v = lm[t, j]
+        hv = max(hv, lo[j] - v, v - hi[j])
+    return hv
 
 
 @nb.njit(cache=True)
@@ -137,7 +182,7 @@ def reset(dist, settled, parent, lastb, touched, nt):
 
 @nb.njit(cache=True)
 def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, parent, lastb, touched, buckets,
-         tcell=None, first=False):
+         tcell=None, first=False, lm=None):
     """The project's one Dijkstra kernel: multi-source, sources ``sc[:ns]`` with initial costs
     ``sv`` in ascending order (finite), under mask ``free``, stopped once every port
     ``ports[:n_ports]`` is settled (all reachable cells when ``n_ports`` is 0). Writes the port costs
@@ -156,6 +201,12 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
     (``order_kernels.leg_astar`` says why it is exact): the sources in any order, the queue a
     binary heap keyed by ``g + h (1 + TIE)``, h = max(0, octile(cell, tcell) - r), r the largest
     octile distance from the item to a port; with ``first`` it stops at the first port settled.
+    Given ``lm`` too with L > 0 columns (float64[C, L]: static distances from L landmarks,
+    ``tidyplan.search.landmarks``), h is ``port_bound`` over the ports not settled yet (the
+    least octile distance to one, or the landmark bound where larger), and each settled port
+    is dropped from it, the queue re-keyed (``heapify``): every settled cell still has its
+    exact distance (the bound stays consistent, and a re-keyed queue is A* from the settled
+    set), and the search aims at the ports still open.
     Both searches are one loop because its settle-and-relax body is the hot part: a helper
     function taking the arrays, even inlined, pays reference counting per call (2.5-4x here). The
     ``tcell is None`` tests are decided when numba compiles (dead-branch pruning on the argument's
@@ -174,6 +225,21 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
             remaining += 1
         if tcell is not None:
             r = max(r, octile(w, p, tcell))
+    L = 0
+    if lm is not None:
+        L = lm.shape[1]
+    alt = L > 0  # landmarks given: aim at the ports not settled yet (else the plain octile bound)
+    rp = np.empty(remaining if alt else 0, dtype=np.int64)  # the ports not settled yet
+    lo = np.empty(L)
+    hi = np.empty(L)
+    if lm is not None and alt:
+        k = 0
+        for i in range(n_ports):
+            p = ports[i]
+            if is_port[p] and k < remaining and not _listed(rp, k, p):
+                rp[k] = p
+                k += 1
+        port_ranges(lm, rp, len(rp), lo, hi)
     hk = np.empty(0 if tcell is None else 1024, dtype=np.float64)
     hc = np.empty(0 if tcell is None else 1024, dtype=np.int64)
     nh = 0
@@ -227,7 +293,11 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
                 dist[t] = nd
                 parent[t] = c
                 if tcell is not None:
-                    hk, hc, nh = heap_push(hk, hc, nh, nd + max(octile(w, t, tcell) - r, 0.0) * (1.0 + TIE), t)
+                    if lm is not None and alt:
+                        hv = port_bound(lm, w, t, rp, remaining, lo, hi)
+                    else:
+                        hv = max(octile(w, t, tcell) - r, 0.0)
+                    hk, hc, nh = heap_push(hk, hc, nh, nd + hv * (1.0 + TIE), t)
                 else:
                     b = np.int64(nd)  # cb for a source, cb + 1 or cb + 2 after a move
                     if lastb[t] != b:
@@ -270,6 +340,15 @@ def dial(free, w, h, sc, sv, ns, ports, n_ports, out_v, dist, settled, is_port, 
             remaining -= 1
             if remaining == 0 or first:
                 break
+            if lm is not None and alt:  # aim at the ports left: drop this one, re-key the queue
+                for i in range(remaining + 1):
+                    if rp[i] == c:
+                        rp[i] = rp[remaining]
+                        break
+                port_ranges(lm, rp, remaining, lo, hi)
+                for i in range(nh):
+                    hk[i] = dist[hc[i]] + port_bound(lm, w, hc[i], rp, remaining, lo, hi) * (1.0 + TIE)
+                heapify(hk, hc, nh)
     for i in range(n_ports):
         p = ports[i]
         out_v[i] = dist[p] if settled[p] else np.inf

@@ -22,13 +22,18 @@ import numpy as np
 from tidyplan.model.actions import PLACE, pick
 from tidyplan.model.paths import DX, DY, dijkstra, flood
 from tidyplan.model.world import World
+from tidyplan.search.landmarks import LANDMARK_CELLS, landmark_fields
 from tidyplan.search.order_kernels import backtrack, chain
 
 
 class OrderEvaluator:
-    """Exact order costs for one world (cells of travel; ``seconds`` converts)."""
+    """Exact order costs for one world (cells of travel; ``seconds`` converts).
 
-    def __init__(self, world: World):
+    ``landmarks``: whether the A* legs use landmark fields (``landmarks.landmark_fields``, built at
+    the first evaluation); default on floors of ``landmarks.LANDMARK_CELLS`` cells or more. The
+    costs are the same either way; only the cells the legs touch change."""
+
+    def __init__(self, world: World, landmarks: Optional[bool] = None):
         self.world = world
         w = world
         self.comp = flood(w.static_free, np.int64(w.width), np.int64(w.height), np.int64(w.start))
@@ -39,13 +44,27 @@ class OrderEvaluator:
         self.last_work = 0  # cells the last evaluation's legs touched (a measure of its speed)
         self.resumed_at = 0  # the position the last ``cost`` from the initial state resumed at
         self._last = None  # (order, sources before each position) of the last finite such ``cost``
+        # the A* legs' landmark fields (``landmarks``): on floors of LANDMARK_CELLS cells or more by
+        # default, built at the first evaluation (None: not yet)
+        self.use_landmarks = w.n_cells >= LANDMARK_CELLS if landmarks is None else bool(landmarks)
+        self._lm: Optional[np.ndarray] = None
+
+    @property
+    def landmarks(self) -> np.ndarray:
+        """float64[C, L] landmark fields of the A* legs (``landmarks.landmark_fields``); L = 0 where
+        not used (one compiled ``chain`` and landmark kernel either way)."""
+        if self._lm is None:
+            w = self.world
+            self._lm = landmark_fields(w.static_free, self.comp, w.width, w.height, w.reach, w.rec_cell,
+                                       self.use_landmarks)
+        return self._lm
 
     # -- costs ------------------------------------------------------------------------------------
     def _run(self, order, on_floor, start, carried, record, repair, quick=False, max_work=0):
         fl = self.all_on_floor if on_floor is None else np.asarray(on_floor, dtype=np.bool_)
         st = self.world.start if start is None else int(start)
         res = chain(*self._args, fl, np.int64(st), np.int64(carried), np.asarray(order, dtype=np.int64),
-                    record, repair, quick, np.int64(max_work))
+                    record, repair, quick, np.int64(max_work), lm=self.landmarks)
         self.last_work = int(res[-1])
         return res[:-1]
 
@@ -86,7 +105,7 @@ class OrderEvaluator:
             src_c, src_v = np.array([w.start], dtype=np.int64), np.zeros(1)
             on_floor = self.all_on_floor
         res = chain(*self._args, on_floor, np.int64(w.start), np.int64(-1), order[p:].copy(), False, False, False,
-                    np.int64(max_work), src_c, src_v, tr_c[p:], tr_v[p:], tr_n[p:])
+                    np.int64(max_work), src_c, src_v, tr_c[p:], tr_v[p:], tr_n[p:], self.landmarks)
         self.last_work = int(res[-1])
         self.resumed_at = p
         cost = float(res[0])

@@ -12,7 +12,9 @@ workspace of which it resets only the cells it touched. On a 200x200 floor a
 whole order of 150 jobs evaluates in a few tens of milliseconds instead of about a second. The
 exact evaluation (``chain``) drives its legs with ``leg_astar`` (A* towards the one target item,
 same results, far fewer cells on large floors: ``paths.dial`` in its A* mode); the static model
-and the DP keep ``leg``, whose fields serve many targets at once. Tests check these kernels
+and the DP keep ``leg``, whose fields serve many targets at once. On large floors its A* bound
+also takes landmark fields (``landmarks``: static distances from the receptacles' ports and a
+few far cells), which know the walls the octile bound ignores. Tests check these kernels
 against a chain of ``tidyplan.model.paths.dijkstra`` legs (``evaluate.reference_cost``).
 """
 
@@ -73,7 +75,7 @@ def leg(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, i
 
 @nb.njit(cache=True)
 def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dist, settled, is_port, parent,
-              touched, first=False):
+              touched, first=False, lm=None):
     """``leg`` towards one item (cell ``tcell``, ports ``ports[:n_ports]``, n_ports > 0), as A*.
 
     The heuristic ``max(0, octile(x, tcell) - r)``, r the largest octile distance from the item to
@@ -90,6 +92,12 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
     and sqrt 2 along paths of up to 10^4 cells differ by more than 2e-5), so the order by f, and
     with it exactness, is kept.
 
+    With ``lm`` (landmark fields, ``landmarks.landmark_fields``; ``chain`` always passes them, with
+    no column on small floors, where the bound stays the octile one) the bound is
+    ``paths.port_bound`` instead: the least octile distance
+    to a port not settled yet, or the landmark bound where larger; each settled port is dropped
+    from it (the queue is re-keyed), so the search aims at the ports still open.
+
     With ``first`` the leg stops at the first port settled (only it gets a finite cost): the
     cheapest way to *some* port, not the costs at all of them, for a quick plan (``chain``'s
     ``quick``) that is valid but chooses approach cells greedily. Settling every port is what
@@ -97,7 +105,7 @@ def leg_astar(free, w, h, src_c, src_v, n_src, ports, n_ports, tcell, out_v, dis
     parallelogram towards it is cheaper.
     """
     return dial(free, w, h, src_c, src_v, n_src, ports, n_ports, out_v, dist, settled, is_port, parent,
-                np.empty(0, dtype=np.int64), touched, np.empty((0, 0), dtype=np.int32), tcell, first)
+                np.empty(0, dtype=np.int64), touched, np.empty((0, 0), dtype=np.int32), tcell, first, lm)
 
 
 #: Octile-shortest walks ``leg_box`` tries per rim cell (``walk``'s modes).
@@ -356,7 +364,7 @@ def _record(rec_c, rec_p, nrec, touched, parent, nt):
 @nb.njit(cache=True)
 def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
           on_floor, start, carried, order, record, repair, quick=False, max_work=0, src0_c=None, src0_v=None,
-          tr_c=None, tr_v=None, tr_n=None):
+          tr_c=None, tr_v=None, tr_n=None, lm=None):
     """Exact cost (cells of travel) of doing the jobs of ``order`` in turn from robot cell ``start``
     with objects ``on_floor`` blocking (and object ``carried`` in the gripper, placed first).
 
@@ -370,6 +378,8 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
     backtrack the plan; otherwise those arrays are empty. With ``quick`` every leg ends at the
     first port it settles (``leg_astar``'s ``first``): a valid plan for the order, fast on any
     floor, but not the cheapest one (its cost is an upper bound of the exact one).
+
+    ``lm``: the A* legs' landmark fields (``leg_astar``), float64[C, L] with L = 0 for none.
 
     ``work`` (the last value returned) counts the cells the legs touched: the caller's measure of
     speed. With ``max_work`` > 0 the evaluation gives up once that many cells were touched and
@@ -462,7 +472,7 @@ def chain(static_free, comp, obj_cell, obj_toss, obj_rec, rec_cell, w, h, reach,
                     work += bwork
                     if nt < 0:
                         nt = leg_astar(free, w, h, sc, sv, ns, ports, n_ports, tcell, vals, dist, settled, is_port,
-                                       parent, touched, quick)
+                                       parent, touched, quick, lm)
                         work += nt
                 n_mid = 0
                 for i in range(n_ports):
