@@ -51,6 +51,20 @@ def decision_bytes(rows: int, unseen: int, place_fields: int, n_cells: int) -> i
     return int(rows) * (int(unseen) * PARTICLE_OBJECT_BYTES + PARTICLE_BYTES) + int(place_fields) * int(n_cells) * 4
 
 
+#: ``c_explore``'s default (None): this share of the seconds to cross the floor's longer side
+#: (80 s on explore.yaml's 50x50 floor, where 80 was tuned; 8 s on a 5x5 home).
+EXPLORE_SIDE_SHARE = 0.36
+
+
+def explore_seconds(c_explore: Optional[float], m: World) -> float:
+    """The leaf's seconds per still-unseen object: ``c_explore``, or where None the map's scale
+    (``EXPLORE_SIDE_SHARE`` of the longer side's travel), since what finding an object costs beyond
+    driving to it grows with the floor."""
+    if c_explore is not None:
+        return float(c_explore)
+    return EXPLORE_SIDE_SHARE * max(m.width, m.height) * float(m.s_per_cell)
+
+
 class ParticleSet:
     """One decision's paired particle set, drawn in order from the controller's stream as rows are
     asked for (``grow``): a set of ``cap`` rows costs memory and time only for the rows used."""
@@ -127,10 +141,15 @@ class PomcpController:
         bx = math.ceil(m.width / tile)
         self.block = (ys // tile) * bx + xs // tile
         self.B = int(bx * math.ceil(m.height / tile))
+        if len(stand) <= getattr(params, "cell_looks", 0):  # a small floor: every stand cell is its own look region
+            self.block = np.maximum(self.row, 0)
+            self.B = len(stand)
         self.views = np.zeros(0, np.int64)
-        if params.looks == "cover":  # the viewpoints of a greedy cover of the wanted cells, fixed for the episode
+        if params.looks == "cover" or params.leaf == "tour":  # a greedy cover of the wanted cells, fixed for the episode
             self.views = np.array(greedy_cover(b.table, self.want0, stand, m.width), dtype=np.int64)
+        if params.looks == "cover":
             self.B = len(self.views)
+        self.c_explore = explore_seconds(params.c_explore, m)
         self.rng = np.array([(params.seed * 7919 + 12345) % (1 << 64)], dtype=np.uint64)
         self.tree: Optional[Tree] = None
         self.n_slots = -1
@@ -280,7 +299,8 @@ class PomcpController:
             hcell=np.zeros(u, np.int64), htoss=np.zeros(u, np.bool_), hrec=np.zeros(u, np.int64),
             hfound=np.zeros(u, np.bool_), hat=np.full(m.n_cells, -1, np.int64), path_k=int(p.path_k),
             c_tour=float(p.c_tour), tacts=np.zeros(self.B, np.int64), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
-            c_explore=float(p.c_explore), rollout=p.leaf == "rollout", acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng,
+            c_explore=self.c_explore, rollout=p.leaf == "rollout", tour_leaf=p.leaf == "tour",
+            cover=self.views if len(self.views) else np.zeros(1, np.int64), acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng,
             paired=p.paired > 0, pcell=pcell, ptoss=ptoss, prec=prec, control=p.paired > 0 and p.control,
             pbase=np.zeros(len(pcell)), pn=np.full(1, len(pcell), np.int64), pidx=np.full(1, -1, np.int64),
             lfield=lfield, lrow=lrow)
@@ -419,4 +439,4 @@ class PomcpController:
         return True
 
 
-__all__ = ["PomcpController", "ParticleSet", "decision_bytes", "followable"]
+__all__ = ["PomcpController", "ParticleSet", "explore_seconds", "decision_bytes", "followable"]

@@ -88,6 +88,8 @@ class BeliefMacros(NamedTuple):
     rmax: int
     c_explore: float
     rollout: bool  # leaf value: the base policy's rollout (True) or leaf_estimate alone
+    tour_leaf: bool  # leaf value: the tour rollout (``leaf_tour``; over ``rollout``)
+    cover: np.ndarray  # int64[V]: the episode's cover viewpoints (``leaf_tour``'s looks)
     acts: np.ndarray  # scratch int64[K]
     keys: np.ndarray  # scratch f8[K]
     rng: np.ndarray
@@ -621,8 +623,57 @@ def _base_macro(M):
 
 
 @nb.njit(cache=True)
+def _cover_look(M):
+    """Drive to the nearest cover viewpoint that still sees a wanted unseen cell on this particle
+    (ties: the first listed); its travel seconds, -1 where none is left."""
+    best = np.inf
+    bv = -1
+    D, row, p = M.D, M.row, M.cur[0]
+    for v in M.cover:
+        if _sees(M.soff, M.sdata, M.srow, M.want0, M.seen, M.has_sight, M.w, M.h, M.radius, v) > 0:
+            dd = _pair(D, row, M.w, M.s, M.hasD, p, v)
+            if dd < best:
+                best = dd
+                bv = v
+    if bv < 0:
+        return -1.0
+    _walk(M, p, bv)
+    M.cur[0] = bv
+    return best
+
+
+@nb.njit(cache=True)
+def leaf_tour(M):
+    """The tour-like base policy on the particle: the nearest known job, else (while some object is
+    unrevealed) the nearest cover viewpoint still seeing a wanted unseen cell, until nothing is
+    left; what no viewpoint reveals is costed by ``leaf_estimate``. Unlike the per-cell greedy look
+    of ``leaf_rollout``, it sweeps the cover's viewpoints and so prices the corners a search leaves
+    behind."""
+    total = 0.0
+    while True:
+        k = _nearest_job(M)
+        if k >= 0:
+            total += _job(M, k)
+            continue
+        if M.cur[1] >= M.u:
+            break
+        c = _cover_look(M)
+        if c < 0:
+            break
+        total += c
+    return total + leaf_estimate(M)
+
+
+@nb.njit(cache=True)
+def _leaf_value(M):
+    if M.tour_leaf:
+        return leaf_tour(M)
+    return leaf_rollout(M) if M.rollout else leaf_estimate(M)
+
+
+@nb.njit(cache=True)
 def _leaf(M, T, v, d):
-    g = leaf_rollout(M) if M.rollout else leaf_estimate(M)
+    g = _leaf_value(M)
     if M.control and M.pidx[0] >= 0:  # the control variate: how much harder than the set's mean
         g -= M.pbase[M.pidx[0]]
     return g
@@ -648,7 +699,7 @@ def root_estimate(M, n_particles):
     s = 0.0
     for _ in range(n_particles):
         _begin(M, None)
-        s += leaf_rollout(M) if M.rollout else leaf_estimate(M)
+        s += _leaf_value(M)
     return s / max(n_particles, 1)
 
 
@@ -697,4 +748,4 @@ def macro_candidates(M, k, cell, seen, st, found, n_found, cands):
     cands[:m] = M.acts[:m]
     return m
 
-__all__ = ["BeliefMacros", "leaf_estimate", "baselines", "root_estimate", "sample_rows", "load_state", "macro_transition", "macro_candidates"]
+__all__ = ["BeliefMacros", "leaf_estimate", "leaf_tour", "baselines", "root_estimate", "sample_rows", "load_state", "macro_transition", "macro_candidates"]

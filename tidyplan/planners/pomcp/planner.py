@@ -28,17 +28,22 @@ class PomcpPlanner(Planner):
 
     Parameters:
         c_uct: UCT exploration constant (costs scaled by the root's estimated cost to go).
-        c_explore: seconds per still-unseen object added to the leaf estimate.
+        c_explore: seconds per still-unseen object added to the leaf estimate (None: 0.36 x the
+            seconds to cross the floor's longer side: 80 s on explore.yaml's 50x50, where 80 was
+            tuned, and 8 s on a 5x5 home, where 80 made the search leave cells behind).
         regions: looks listed per node (the best by seconds per wanted cell).
         tiles: the floor is cut into about tiles x tiles look regions (each at least 2 radius + 1
             wide).
+        cell_looks: on a floor of at most this many stand cells every stand cell is its own look
+            region instead (tiles at least 2 radius + 1 wide leave a small home one to four looks).
         max_depth: macros per simulation in the tree.
         max_nodes: tree memory cap (nodes).
         reuse_nodes: most nodes kept when the taken child's subtree is reused.
         seed: particle stream, and the endgame ordering's seed.
         exact_max_s: the endgame ordering's exact-DP threshold (seconds).
         leaf: estimate (nearest-neighbour completion plus c_explore) or rollout (the base policy on
-            the particle, then the estimate; slower and measured worse).
+            the particle, then the estimate; slower and measured worse) or tour (the same with looks
+            at the nearest cover viewpoint still seeing a wanted cell; measured worse on h1).
         path_k: sight simulated every path_k cells along a macro's path (0: end points only; 1: the
             whole path, step by step; measured no better at the default budget).
         c_tour: weight of the leaf's nearest-neighbour tour over the regions that still hold wanted
@@ -55,7 +60,7 @@ class PomcpPlanner(Planner):
     """
 
     c_uct: float = P.number(0.1, 0)
-    c_explore: float = P.number(80.0, 0)
+    c_explore: Optional[float] = P.number(None, 0, none=True)
     regions: int = P.integer(3, 1, L.MAX_OBJECTS)
     tiles: int = P.integer(5, 1, L.MAX_SIDE)
     max_depth: int = P.integer(6, 1, P.MAX_DEPTH)
@@ -63,10 +68,11 @@ class PomcpPlanner(Planner):
     reuse_nodes: int = P.integer(10_000, 1)
     seed: int = P.seed()
     exact_max_s: float = P.number(0.02, 0)
-    leaf: str = P.choice("estimate", "estimate", "rollout")
+    leaf: str = P.choice("estimate", "estimate", "rollout", "tour")
     path_k: int = P.integer(0, 0, L.MAX_SIDE)
     c_tour: float = P.number(0.0, 0)
     looks: str = P.choice("tiles", "tiles", "cover")
+    cell_looks: int = P.integer(100, 0)
     paired: int = P.integer(300, 0, MAX_PAIRED)
     control: bool = P.flag(True)
 
