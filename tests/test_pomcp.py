@@ -406,14 +406,15 @@ SMALL_HOMES = __import__("pathlib").Path(__file__).parents[1] / "scenarios" / "s
 
 def test_small_floor_looks_are_per_cell_and_the_explore_weight_scales_with_the_floor():
     """On a floor of at most ``cell_looks`` stand cells every stand cell is a look region (a
-    5x5 home had 4 tiles of 3x3); ``c_explore``'s default is 0.36 x the longer side's travel:
+    5x5 home had 4 tiles of 3x3), ``cell_regions`` of them listed per node; ``c_explore``'s default is 0.36 x the longer side's travel:
     80 s on explore.yaml's 50x50 floor (as before), 8 s on a 5x5 home."""
     from tidyplan.planners.pomcp.controller import explore_seconds
 
     sc = tp.load_instances(SMALL_HOMES / "h1-5x5-r1.yaml")[0]
     ctl = controller(sc)
     assert ctl.B == len(ctl.base.stand) == 24  # the bin takes a cell
-    assert controller(sc, cell_looks=0).B == 4
+    assert ctl.rmax == 12 and controller(sc, cell_regions=2).rmax == 3  # at least regions
+    assert controller(sc, cell_looks=0).B == 4 and controller(sc, cell_looks=0).rmax == 3
     assert explore_seconds(None, map_world(sc)) == pytest.approx(8.0)
     big = tp.load_instances(SMALL_HOMES.parent / "explore.yaml", episodes=1)[0]
     assert explore_seconds(None, map_world(big)) == 80.0
@@ -425,7 +426,7 @@ def test_pomcp_is_near_the_bayes_optimum_on_the_5x5_home():
     """Issue 23: on h1 (5x5, radius 1, two toss objects) pomcp was 27% above the Bayes optimum,
     its four 3x3 look tiles and an 80 s explore weight (tuned on a 50x50 floor) leaving cells
     behind that it later drove back for. On every 12th layout (22) it is now within 8% of po_vi
-    (2.6% measured); with the old settings (cell_looks 0, c_explore 80) it is 21% above. Slow: the
+    (2.1% measured); with the old settings (cell_looks 0, c_explore 80) it is 21% above. Slow: the
     exact DP and 66 episodes take some 8 CPU seconds."""
     from tidyplan.study.po_exact import expected_t_total, prior_layouts
 

@@ -141,9 +141,11 @@ class PomcpController:
         bx = math.ceil(m.width / tile)
         self.block = (ys // tile) * bx + xs // tile
         self.B = int(bx * math.ceil(m.height / tile))
+        self.rmax = int(params.regions)
         if len(stand) <= getattr(params, "cell_looks", 0):  # a small floor: every stand cell is its own look region
             self.block = np.maximum(self.row, 0)
             self.B = len(stand)
+            self.rmax = max(self.rmax, int(params.cell_regions))  # neighbouring cells: list more of them
         self.views = np.zeros(0, np.int64)
         if params.looks == "cover" or params.leaf == "tour":  # a greedy cover of the wanted cells, fixed for the episode
             self.views = np.array(greedy_cover(b.table, self.want0, stand, m.width), dtype=np.int64)
@@ -298,7 +300,7 @@ class PomcpController:
             rec_cell=m.rec_cell, st0=st0, st=st0.copy(), scell=scell, stoss=stoss, srec=srec,
             hcell=np.zeros(u, np.int64), htoss=np.zeros(u, np.bool_), hrec=np.zeros(u, np.int64),
             hfound=np.zeros(u, np.bool_), hat=np.full(m.n_cells, -1, np.int64), path_k=int(p.path_k),
-            c_tour=float(p.c_tour), tacts=np.zeros(self.B, np.int64), cur=np.zeros(2, np.int64), rep=rep, rmax=int(p.regions),
+            c_tour=float(p.c_tour), tacts=np.zeros(self.B, np.int64), cur=np.zeros(2, np.int64), rep=rep, rmax=self.rmax,
             c_explore=self.c_explore, rollout=p.leaf == "rollout", tour_leaf=p.leaf == "tour",
             cover=self.views if len(self.views) else np.zeros(1, np.int64), acts=np.zeros(K + u, np.int64), keys=np.zeros(K + u), rng=self.rng,
             paired=p.paired > 0, pcell=pcell, ptoss=ptoss, prec=prec, control=p.paired > 0 and p.control,

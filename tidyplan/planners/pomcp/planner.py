@@ -36,6 +36,8 @@ class PomcpPlanner(Planner):
             wide).
         cell_looks: on a floor of at most this many stand cells every stand cell is its own look
             region instead (tiles at least 2 radius + 1 wide leave a small home one to four looks).
+        cell_regions: looks listed per node on such a floor (at least regions): neighbouring cells
+            see nearly the same, so the 3 best are nearly one look.
         max_depth: macros per simulation in the tree.
         max_nodes: tree memory cap (nodes).
         reuse_nodes: most nodes kept when the taken child's subtree is reused.
@@ -73,6 +75,7 @@ class PomcpPlanner(Planner):
     c_tour: float = P.number(0.0, 0)
     looks: str = P.choice("tiles", "tiles", "cover")
     cell_looks: int = P.integer(100, 0)
+    cell_regions: int = P.integer(12, 1, L.MAX_OBJECTS)
     paired: int = P.integer(300, 0, MAX_PAIRED)
     control: bool = P.flag(True)
 
