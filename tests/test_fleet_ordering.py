@@ -106,3 +106,20 @@ def test_reaches_the_exact_optimum_on_tiny_fleets():
     for fw in floors:
         plan, _ = OrderingPlanner(seed=0).plan_fleet(fw, tp.Budget(iterations=3000))
         assert judge(fw, plan).t_total == pytest.approx(fleet_exact(fw)[1].t_total, abs=1e-6)
+
+
+def test_the_static_pricer_prices_each_route_once():
+    """Local search prices the same routes again and again (every rescan after a move, every
+    round after a kick): ``_Pricer`` memoises a robot's route estimate, and the memo gives what
+    pricing afresh gives. (Before the memo each call priced the route again.)"""
+    from tidyplan.fleet import ordering as fo
+
+    fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    pr = fo._Pricer(fw, fo.static_tables(fw))
+    calls = []
+    fresh = pr._robot
+    pr._robot = lambda r, objs: calls.append((r, tuple(objs))) or fresh(r, objs)
+    route = list(range(fw.n_objects))
+    first = pr.robot(0, route)
+    assert pr.robot(0, list(route)) == first == fresh(0, route) and calls == [(0, tuple(route))]
+    assert pr.robot(1, route) == fresh(1, route) and len(calls) == 2

@@ -29,6 +29,8 @@ from tidyplan.fleet.world import FleetWorld
 #: the share of the budget left after the greedy floor that refine takes where one pass of its
 #: moves fits in it, and where it does not (the static search has the rest)
 REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.1
+#: the routes whose estimates ``_Pricer`` keeps (about 100 MB at most on a 60-object floor)
+MEMO_SIZE = 200_000
 
 
 def _refine_share(fw: FleetWorld, meter: BudgetMeter, exec_s: float) -> float:
@@ -55,13 +57,24 @@ class _Pricer:
         self.toss = wd.obj_toss
         self.rec = wd.obj_rec
         self.handling = np.where(wd.obj_toss, wd.t_toss, wd.t_pick)
+        self.memo: dict = {}  # (robot, route) -> its estimate: local search prices a route many times
 
     def trips(self, r: int, objs: list) -> list:
         c = int(self.fw.capacity[r])
         return [objs[a:a + c] for a in range(0, len(objs), c)]
 
     def robot(self, r: int, objs: list) -> float:
-        """Robot ``r``'s estimated time to complete ``objs`` in order, trips of its capacity."""
+        """Robot ``r``'s estimated time to complete ``objs`` in order, trips of its capacity
+        (memoised, at most ``MEMO_SIZE`` routes kept)."""
+        key = (r, tuple(objs))
+        got = self.memo.get(key)
+        if got is None:
+            if len(self.memo) >= MEMO_SIZE:
+                self.memo.clear()
+            got = self.memo[key] = self._robot(r, objs)
+        return got
+
+    def _robot(self, r: int, objs: list) -> float:
         tab, s = self.tab, float(self.fw.s_per_cell[r])
         t, at = 0.0, None  # at: ("o", i) or ("m", rec), None = its start
         for trip in self.trips(r, objs):
@@ -141,32 +154,33 @@ def _neighbours(routes: list, a: int, pos: int):
 
 def improve(pr: _Pricer, routes: list, meter: BudgetMeter, rng: np.random.Generator) -> tuple[list, int]:
     """Relocate and swap moves between (and within) robots, first improvement on the estimate,
-    until none improves or the budget is spent; returns the routes and the moves priced."""
+    until none improves or the budget is spent; returns the routes and the moves priced. The scan
+    goes on from the object after the one just moved (it does not restart from the first object:
+    that rescanned every move already priced, and left a 60-object floor one or two local optima
+    in 10 s); it ends after a whole pass over the objects with no improvement."""
     k = len(routes)
     times = [pr.robot(r, routes[r]) for r in range(k)]
     cur = pr.objective(times)
     moves = 0
-    improved = True
-    while improved and not meter.exhausted():
-        improved = False
-        for a in rng.permutation(k):
-            for pos in range(len(routes[a])):
-                for change in _neighbours(routes, int(a), pos):
-                    if meter.exhausted():
-                        return routes, moves
-                    nt = list(times)
-                    for r, route in change.items():
-                        nt[r] = pr.robot(r, route)
-                    meter.tick()
-                    moves += 1
-                    v = pr.objective(nt)
-                    if v < tuple(x - 1e-9 for x in cur):
-                        routes = [change.get(r, routes[r]) for r in range(k)]
-                        times, cur, improved = nt, v, True
-                        break
-                if improved:
-                    break
-            if improved:
+    objs = [int(i) for i in rng.permutation(sum(len(r) for r in routes))]
+    quiet, j = 0, 0
+    while quiet < len(objs) and not meter.exhausted():
+        i = objs[j % len(objs)]
+        j += 1
+        quiet += 1
+        a = next(r for r in range(k) if i in routes[r])
+        for change in _neighbours(routes, a, routes[a].index(i)):
+            if meter.exhausted():
+                return routes, moves
+            nt = list(times)
+            for r, route in change.items():
+                nt[r] = pr.robot(r, route)
+            meter.tick()
+            moves += 1
+            v = pr.objective(nt)
+            if v < tuple(x - 1e-9 for x in cur):
+                routes = [change.get(r, routes[r]) for r in range(k)]
+                times, cur, quiet = nt, v, 0
                 break
     return routes, moves
 
