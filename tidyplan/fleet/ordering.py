@@ -31,6 +31,9 @@ from tidyplan.fleet.world import FleetWorld
 REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.1
 #: the routes whose estimates ``_Pricer`` keeps (about 100 MB at most on a 60-object floor)
 MEMO_SIZE = 200_000
+#: a local optimum is executed and judged only where its estimate is within this share of the
+#: best estimate so far (an execution costs as much as thousands of priced moves)
+EXECUTE_SLACK = 0.02
 
 
 def _refine_share(fw: FleetWorld, meter: BudgetMeter, exec_s: float) -> float:
@@ -213,6 +216,7 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     exec_s = greedy_s  # what executing one order costs, about: greedy's own time at first
     rounds = 0
     tried: set = set()
+    best_est, best_routes = None, routes
     half = _Reserve(meter, 0.0, share=1.0 - _refine_share(fw, meter, greedy_s))  # refine has the rest
     while True:
         # keep one execution's share of the budget for executing the order found
@@ -222,18 +226,21 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
         if meter.remaining() < 1.2 * exec_s:
             meter.cut("executing a searched order (no budget left for its legs)")
             break
+        est = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])
+        if best_est is None or est < best_est:
+            best_est, best_routes = est, routes
         key = tuple(tuple(r) for r in routes)
-        if key not in tried:
+        if key not in tried and (best is None or est[0] <= best_est[0] * (1.0 + EXECUTE_SLACK) + 1e-9):
             tried.add(key)
             t = clock()
             got = _execute(fw, pr, routes, who, stats)
             exec_s = max(exec_s, clock() - t)
             if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
                 best_plan, best, stats["chosen"] = got[0], got[1], "search"
-                stats["estimate"] = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])[0]
+                stats["estimate"] = est[0]
         if half.exhausted() or fw.n_objects < 2:
             break
-        routes = _kick(routes, rng)
+        routes = _kick(best_routes, rng)
     stats.update(rounds=rounds, executed=len(tried))
     if best is None:
         raise floor_error
