@@ -232,7 +232,10 @@ class OrderingPlanner(Planner):
         if sm is not None:
             stats["k_near"] = sm.k_near
         A = model.arrays
-        cands = [nearest(*A), insertion(farthest_first(model), *A)]
+        # on the octile model the fallback's plan is already its insertion order (repaired): reused,
+        # not rebuilt (an insertion of 1000 jobs took 0.6 s of a 2 s budget on 400x400/1000)
+        reuse = inc is not None and not ports
+        cands = [nearest(*A), np.asarray(inc[1], dtype=np.int64) if reuse else insertion(farthest_first(model), *A)]
         costs = [tour_cost(c, *A) for c in cands]
         k = int(np.argmin(costs))
         state = SearchState.start(cands[k], costs[k], self.seed)

@@ -7,7 +7,9 @@ on the budget's meter (its clock is injectable) from what was measured on this f
 
 * ``fallback``: on a large floor, a geometric order (octile insertion) planned at once with quick
   legs, which also measures how fast this floor's legs are (cells touched per second of the
-  meter's clock, so a test's fake clock drives the sizing too);
+  meter's clock, so a test's fake clock drives the sizing too); the order and the landmark fields
+  are made before the legs are timed (``stats["fallback_s"]`` is the legs' seconds, what a later
+  quick plan repeats; ``stats["first_plan_s"]`` the whole first plan);
 * ``model``: the static port model if it fits its share of the budget (and ``max_memory``), with
   ``k_near`` shrunk rather than the model dropped (``static.build_static`` times its pieces),
   else octile distances (``static.octile_model``), the cut named in ``stats["budget"]``;
@@ -55,6 +57,11 @@ QUICK_MARGIN = 1.5
 #: Greedy's seconds per second of the quick fallback plan on the same floor (measured 1.0-2.2 on
 #: the issue's floors, 300x300/300 to 1000x1000/40, loaded 2-core machine), with a margin.
 GREEDY_PER_QUICK = 2.5
+#: Greedy's CPU seconds per cell x job, the floor of its price (since the quick legs got landmark
+#: bounds greedy no longer scales with them: 0.89 s against a 0.18 s quick plan on 400x400/1000;
+#: measured 5.2e-9 there, 6.2e-9 on 1000x1000/1000, 5.4e-9 on 500x500/500, loaded 2-core machine),
+#: with a margin; in wall seconds it is divided by the meter's ``cpu_share``.
+GREEDY_CPU_S_PER_WORK = 9e-9
 #: Without a fallback (a small floor): greedy's seconds per cell x job (measured 2e-8 on
 #: 300x300/300 on the loaded machine; greedy grows slower than that, so smaller floors are safe).
 GREEDY_S_PER_WORK = 3e-8
@@ -76,14 +83,17 @@ def travel_cells(actions) -> float:
 def greedy_floor(mdp, meter, stats: dict) -> Optional[PlanInHand]:
     """Greedy's plan (the SPEC baseline from the start) as a plan in hand, or None where it would
     not fit ``GREEDY_SHARE`` of the time left: estimated from the fallback's seconds on this floor
-    (``stats["fallback_s"]``), else from the floor's cells x jobs. ``stats["greedy_floor"]`` says
+    (``stats["fallback_s"]``) and at least its cells x jobs at the machine's CPU share, else from
+    the floor's cells x jobs. ``stats["greedy_floor"]`` says
     what it cost and its t_total (``floored`` adds whether it was returned)."""
     world = mdp.world
     if world.n_objects == 0:
         return None
     if meter.deadline is not None:  # one clock read before (a fake clock's step is a cost too)
         t_quick = stats.get("fallback_s", 0.0)
-        est = GREEDY_PER_QUICK * t_quick if t_quick > 0 else GREEDY_S_PER_WORK * world.n_cells * world.n_objects
+        work = world.n_cells * world.n_objects
+        est = max(GREEDY_PER_QUICK * t_quick, GREEDY_CPU_S_PER_WORK * work / meter.cpu_share()) if t_quick > 0 \
+            else GREEDY_S_PER_WORK * work
         left = meter.remaining()
         if est > GREEDY_SHARE * left:
             meter.cut("greedy's plan as the floor (would not fit its share of the budget)")
@@ -124,11 +134,18 @@ def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[Pl
         return None, 0.0, 0.0
     if world.n_cells * n <= FALLBACK_WORK * min(1.0, meter.budget.seconds / FALLBACK_FULL_S):
         return None, 0.0, 0.0
+    # the order and the A* legs' landmark fields are made once, before the quick plan is timed: a
+    # later quick plan repeats only the legs, so only they price it (on 400x400/1000 the insertion
+    # and the fields were 70% of the first plan's seconds, and every later stage was refused)
     om = octile_model(world)
+    order = insertion(farthest_first(om), *om.arrays)
+    ev.landmarks  # noqa: B018 - built here, not inside the timed quick plan
     t = meter.clock()
-    c, o, a = ev.repaired_plan(insertion(farthest_first(om), *om.arrays), quick=True)
-    t_quick = max(meter.clock() - t, 1e-6)
+    c, o, a = ev.repaired_plan(order, quick=True)
+    t1 = meter.clock()
+    t_quick = max(t1 - t, 1e-6)
     stats["fallback_s"] = t_quick
+    stats["first_plan_s"] = t1 - meter.t0  # the whole first plan since the budget began (setup, legs)
     stats["fallback_work"] = ev.last_work
     stats["quick_rate"] = ev.last_work / t_quick  # cells per second of quick legs: bounds a later quick plan
     # the exact evaluation touches cells more slowly than quick legs: its bound counts on EXACT_SPEED
@@ -141,11 +158,12 @@ def first_plan_only(meter, inc: Optional[PlanInHand], stats: dict) -> bool:
     its grace says so in a ``budget overrun`` cut (the contract's one exception: no cheaper valid
     plan of this floor exists; docs/ordering.md, "The budget")."""
     secs = meter.budget.seconds
-    # (the fallback's own seconds first: no clock read where it clearly left time)
-    if inc is None or meter.deadline is None or stats.get("fallback_s", 0.0) < 0.9 * secs or meter.remaining() > 0:
+    first_s = stats.get("first_plan_s", stats.get("fallback_s", 0.0))
+    # (the first plan's own seconds first: no clock read where it clearly left time)
+    if inc is None or meter.deadline is None or first_s < 0.9 * secs or meter.remaining() > 0:
         return False
-    if stats.get("fallback_s", 0.0) > secs + grace_seconds(secs):
-        meter.cut(f"budget overrun: the first valid plan ({inc[3]}) took {stats['fallback_s']:.2f} s, more than the "
+    if first_s > secs + grace_seconds(secs):
+        meter.cut(f"budget overrun: the first valid plan ({inc[3]}) took {first_s:.2f} s, more than the "
                   f"{secs:g} s budget allows; no cheaper plan of this floor exists, so it is returned as it is "
                   f"(raise the budget to search)")
     else:

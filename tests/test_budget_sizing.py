@@ -1,0 +1,75 @@
+"""Budget sizing after the quick legs got cheap (issue 20): each stage is priced by what it repeats.
+
+Fake clocks only (tests/test_evaluate_scale.py's ``WorkClock``): a step that cannot be interrupted
+is charged on the clock, so the sizing rules are checked without timing anything."""
+
+from __future__ import annotations
+
+import pytest
+
+import tidyplan as tp
+import tidyplan.search.budgeted as budgeted
+from tidyplan.search.evaluate import evaluator_for
+from test_evaluate_scale import FakeClock, _scale_floor, _work_clocked
+
+#: Cells the quick fallback plan's legs touch on the 120x120/300 floor.
+QUICK_CELLS = 217225
+
+
+def test_the_quick_plans_price_is_its_legs_not_the_first_plans_setup(monkeypatch):
+    """The insertion order (1.0 s here on the clock) is made once; only the quick legs (0.2 s) are
+    repeated by a later quick plan, so only they price it (``fallback_s``, the final plan's reserve).
+    Before, the setup was timed with the legs and every later stage was over-priced 5x."""
+    world = _scale_floor(120, 300)
+    clock = _work_clocked(monkeypatch, 0.2 / QUICK_CELLS)
+    insertion = budgeted.insertion
+
+    def charged_insertion(*a, **k):
+        clock.t += 1.0
+        return insertion(*a, **k)
+
+    monkeypatch.setattr(budgeted, "insertion", charged_insertion)
+    ev = evaluator_for(tp.CleanupMDP(world))
+    meter = tp.Budget(seconds=10.0, clock=clock).start()
+    stats: dict = {}
+    inc, _, reserve = budgeted.fallback(world, ev, meter, stats)
+    assert inc is not None
+    assert 0.2 <= stats["fallback_s"] < 0.3, stats
+    assert stats["first_plan_s"] >= 1.2, stats
+    assert reserve < 0.5, reserve
+
+
+def test_greedy_is_priced_by_its_cells_times_jobs_not_only_by_the_quick_legs(monkeypatch):
+    """A quick plan of 1 ms no longer says greedy is cheap (greedy scales with cells x jobs: 0.89 s
+    against a 0.18 s quick plan on 400x400/1000). At 9e-9 s per cell x job greedy costs 0.039 s on
+    120x120/300, over half of a 0.05 s budget: refused (before: priced 2.5 ms and run)."""
+    world = _scale_floor(120, 300)
+    ran = []
+    monkeypatch.setattr(budgeted, "baseline_actions", lambda mdp: ran.append(1))
+    meter = tp.Budget(seconds=0.05, clock=FakeClock(1e-6)).start()
+    stats = {"fallback_s": 0.001}
+    assert budgeted.greedy_floor(tp.CleanupMDP(world), meter, stats) is None
+    assert not ran and "greedy_floor" not in stats
+    assert any(c.startswith("greedy's plan as the floor") for c in meter.cuts), meter.cuts
+
+
+def test_the_octile_search_reuses_the_fallbacks_insertion_order(monkeypatch):
+    """On the octile model the fallback's plan is already the insertion order: the search starts
+    from it instead of rebuilding it (a thousand-job insertion took 0.6 s of a 2 s budget)."""
+    import tidyplan.planners.ordering as ordering
+
+    world = _scale_floor(120, 300)
+    clock = _work_clocked(monkeypatch, 0.2 / QUICK_CELLS)
+    calls = []
+    insertion = ordering.insertion
+
+    def counted(*a, **k):
+        calls.append(1)
+        return insertion(*a, **k)
+
+    monkeypatch.setattr(ordering, "insertion", counted)
+    planner = tp.make_planner("ordering", max_memory=2e6)  # the static model does not fit: octile
+    plan = planner.plan(tp.CleanupMDP(world), tp.Budget(seconds=3.0, clock=clock))
+    assert plan.stats["model"] == "octile"
+    assert not calls
+    assert tp.simulate(world, plan.actions).t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
