@@ -59,7 +59,7 @@ def test_the_octile_search_reuses_the_fallbacks_insertion_order(monkeypatch):
     import tidyplan.planners.ordering as ordering
 
     world = _scale_floor(120, 300)
-    clock = _work_clocked(monkeypatch, 0.2 / QUICK_CELLS)
+    clock = _work_clocked(monkeypatch, 0.2 / QUICK_CELLS, step=1e-2)  # 10 ms a read keeps the search short
     calls = []
     insertion = ordering.insertion
 
