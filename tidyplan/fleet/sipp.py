@@ -22,9 +22,10 @@ from __future__ import annotations
 import heapq
 from typing import Optional
 
+import numba as nb
 import numpy as np
 
-from tidyplan.fleet.clock import RobotClock, key  # noqa: F401  (key: the ns rule, re-exported)
+from tidyplan.fleet.clock import SQRT2, RobotClock, key  # noqa: F401  (key: the ns rule, re-exported)
 
 FOREVER = 1 << 62
 _DX = (0, 1, 1, 1, 0, -1, -1, -1)
@@ -80,78 +81,175 @@ def _wait_until(clock: RobotClock, orth: int, diag: int, wait: float, t: int, wa
     return pause, dep
 
 
+@nb.njit(cache=True)
+def _key(t: float) -> int:
+    """``key`` inside the kernel: round half to even, as Python's ``round``."""
+    return np.int64(np.rint(t * 1e9))
+
+
+@nb.njit(cache=True)
+def _wait_key(s: float, hand: float, orth: int, diag: int, wait: float, t: int, want: int):
+    """``_wait_until`` inside the kernel (the clock as ``s`` and handling seconds ``hand``)."""
+    if want <= t:
+        return 0.0, t
+    pause = (want - t) / 1e9
+    dep = _key(s * (orth + diag * SQRT2) + hand + (wait + pause))
+    while dep < want:
+        pause += 1e-9
+        dep = _key(s * (orth + diag * SQRT2) + hand + (wait + pause))
+    return pause, dep
+
+
+@nb.njit(cache=True)
+def _clear_csr(r_off, r_a, r_b, c: int, t: int, d: int) -> int:
+    """``_clear_from`` of cell ``c``'s reservations in CSR form."""
+    moved = True
+    while moved:
+        moved = False
+        for q in range(r_off[c], r_off[c + 1]):
+            if r_a[q] < t + d and t < r_b[q]:
+                t = r_b[q]
+                moved = True
+    return t
+
+
+@nb.njit(cache=True)
+def _sipp_kernel(free, w: int, h: int, start: int, s: float, hand: float, orth0: int, diag0: int, wait0: float,
+                 goals, s_off, s_lo, s_hi, r_off, r_a, r_b):
+    """The search of ``earliest_leg`` over (cell, safe interval) nodes ``s_off[c] + j``; returns
+    (end node or -1, arrival ns, per node its parent, move and pause)."""
+    n_nodes = s_hi.shape[0]
+    best = np.full(n_nodes, FOREVER, dtype=np.int64)
+    tor = np.zeros(n_nodes, dtype=np.int64)
+    tdi = np.zeros(n_nodes, dtype=np.int64)
+    twa = np.zeros(n_nodes, dtype=np.float64)
+    par = np.full(n_nodes, -1, dtype=np.int64)
+    pmove = np.zeros(n_nodes, dtype=np.int64)
+    ppause = np.zeros(n_nodes, dtype=np.float64)
+    dx = np.array([0, 1, 1, 1, 0, -1, -1, -1])
+    dy = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+    t_start = _key(s * (orth0 + diag0 * SQRT2) + hand + wait0)
+    first = -1
+    for q in range(s_off[start], s_off[start + 1]):
+        if s_lo[q] <= t_start < s_hi[q]:
+            first = q
+            break
+    if first < 0:
+        return -2, 0, par, pmove, ppause
+    best[first] = t_start
+    tor[first], tdi[first], twa[first] = orth0, diag0, wait0
+    heap = [(t_start, 0, start, first)]
+    count = 1
+    while len(heap):
+        t, _, c, node = heapq.heappop(heap)
+        if best[node] != t:
+            continue
+        hi_here = s_hi[node]
+        if goals[c] and hi_here == FOREVER:
+            return node, t, par, pmove, ppause
+        orth, diag, wait = tor[node], tdi[node], twa[node]
+        x, y = c % w, c // w
+        cap = min(hi_here, FOREVER - 1)
+        for m in range(8):
+            vx, vy = x + dx[m], y + dy[m]
+            if not (0 <= vx < w and 0 <= vy < h) or not free[vy * w + vx]:
+                continue
+            if m % 2 and not (free[y * w + vx] and free[vy * w + x]):
+                continue
+            v = vy * w + vx
+            o2, d2 = (orth, diag + 1) if m % 2 else (orth + 1, diag)
+            for j in range(s_off[v], s_off[v + 1]):
+                lo, hi = s_lo[j], s_hi[j]
+                if hi <= t:
+                    continue
+                want = max(t, lo)
+                pause = 0.0
+                while True:
+                    if want >= cap:
+                        arr = FOREVER + 1
+                        break
+                    pause, dep = _wait_key(s, hand, orth, diag, wait, t, want)
+                    arr = _key(s * (o2 + d2 * SQRT2) + hand + (wait + pause))
+                    nxt = dep
+                    if m % 2:
+                        nxt = _clear_csr(r_off, r_a, r_b, y * w + vx, nxt, arr - dep)
+                        nxt = _clear_csr(r_off, r_a, r_b, vy * w + x, nxt, arr - dep)
+                    if nxt == dep:
+                        break
+                    want = nxt
+                if arr > cap or (hi != FOREVER and arr >= hi):
+                    if lo >= hi_here:
+                        break
+                    continue
+                if arr < best[j]:
+                    best[j] = arr
+                    tor[j], tdi[j], twa[j] = o2, d2, wait + pause
+                    par[j], pmove[j], ppause[j] = node, m, pause
+                    heapq.heappush(heap, (arr, count, v, j))
+                    count += 1
+    return -1, 0, par, pmove, ppause
+
+
+def _csr(reserved: dict, n: int) -> tuple:
+    """Per cell its safe intervals and its reservations, as CSR arrays for the kernel."""
+    counts = np.ones(n, dtype=np.int64)
+    safes = {}
+    for c, res in reserved.items():
+        safes[c] = safe_intervals(res)
+        counts[c] = len(safes[c])
+    s_off = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=s_off[1:])
+    s_lo = np.zeros(int(s_off[-1]), dtype=np.int64)
+    s_hi = np.full(int(s_off[-1]), FOREVER, dtype=np.int64)
+    r_cnt = np.zeros(n, dtype=np.int64)
+    for c, res in reserved.items():
+        got = safes[c]
+        k = int(s_off[c])
+        s_lo[k:k + len(got)] = [lo for lo, _ in got]
+        s_hi[k:k + len(got)] = [hi for _, hi in got]
+        r_cnt[c] = len(res)
+    r_off = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(r_cnt, out=r_off[1:])
+    r_a = np.zeros(int(r_off[-1]), dtype=np.int64)
+    r_b = np.zeros(int(r_off[-1]), dtype=np.int64)
+    for c, res in reserved.items():
+        k = int(r_off[c])
+        r_a[k:k + len(res)] = [a for a, _ in res]
+        r_b[k:k + len(res)] = [b for _, b in res]
+    return s_off, s_lo, s_hi, r_off, r_a, r_b
+
+
 def earliest_leg(free: np.ndarray, w: int, h: int, start: int, clock: RobotClock, goals: set,
                  reserved: dict) -> Optional[tuple[list, int, int]]:
     """The earliest-arrival leg from ``start``, for a robot whose actions so far end at ``clock``,
     to a cell of ``goals`` whose safe interval never ends, over the enterable cells ``free``,
     around ``reserved`` (cell -> list of (k0, k1) ns intervals of the other robots). Returns
     ``(steps, end cell, arrival ns)`` with steps ``("wait", seconds)`` or ``("move", code)``, or
-    None when no such leg exists."""
-    safe_of: dict = {}
-
-    def safe(c: int) -> list:
-        got = safe_of.get(c)
-        if got is None:
-            got = safe_of[c] = safe_intervals(reserved.get(c, ()))
-        return got
-
-    t_start = clock.key_at(clock.orth, clock.diag, clock.wait)
-    first = next((i for i, (lo, hi) in enumerate(safe(start)) if lo <= t_start < hi), None)
-    if first is None:
+    None when no such leg exists. The search is a numba kernel (``_sipp_kernel``) over per-cell
+    CSR arrays of safe intervals; tests/reference_sipp.py keeps the pure-Python search it
+    reproduces leg for leg."""
+    n = w * h
+    goal_mask = np.zeros(n, dtype=np.bool_)
+    goal_mask[list(goals)] = True
+    s_off, s_lo, s_hi, r_off, r_a, r_b = _csr(reserved, n)
+    end, t, par, pmove, ppause = _sipp_kernel(
+        np.ascontiguousarray(free, dtype=np.bool_), w, h, int(start), float(clock.s), float(clock.handling),
+        int(clock.orth), int(clock.diag), float(clock.wait), goal_mask, s_off, s_lo, s_hi, r_off, r_a, r_b)
+    if end < 0:
         return None
-    best = {(start, first): t_start}
-    totals = {(start, first): (clock.orth, clock.diag, clock.wait)}  # the path's moves and waits in all
-    parent: dict = {(start, first): None}
-    heap = [(t_start, 0, start, first)]
-    count = 1
-    while heap:
-        t, _, c, iv = heapq.heappop(heap)
-        if best.get((c, iv)) != t:
-            continue
-        if c in goals and safe(c)[iv][1] == FOREVER:
-            steps = []
-            node = (c, iv)
-            while parent[node] is not None:
-                prev, pause, move = parent[node]
-                steps.append(("move", move))
-                if pause:
-                    steps.append(("wait", pause))
-                node = prev
-            return steps[::-1], c, t
-        hi_here = safe(c)[iv][1]
-        orth, diag, wait = totals[(c, iv)]
-        x, y = c % w, c // w
-        for m in range(8):
-            v = _move(free, w, h, c, m)
-            if v < 0:
-                continue
-            after = (orth, diag + 1) if m % 2 else (orth + 1, diag)
-            beside = [y * w + x + _DX[m], (y + _DY[m]) * w + x] if m % 2 else []
-            for j, (lo, hi) in enumerate(safe(v)):
-                if hi <= t:
-                    continue
-                want = max(t, lo)
-                while True:  # the earliest departure that clears the cells beside a diagonal
-                    if want >= min(hi_here, FOREVER - 1):
-                        arr = FOREVER + 1  # not safe here until then (or never clear): no such move
-                        break
-                    pause, dep = _wait_until(clock, orth, diag, wait, t, want)
-                    arr = clock.key_at(*after, wait + pause)
-                    nxt = dep
-                    for b in beside:
-                        nxt = _clear_from(reserved.get(b, ()), nxt, arr - dep)
-                    if nxt == dep:
-                        break
-                    want = nxt
-                if arr > min(hi_here, FOREVER - 1) or (hi != FOREVER and arr >= hi):
-                    if lo >= hi_here:
-                        break  # later intervals of v start after this cell's own interval ends
-                    continue  # the move would outlast this cell's safety, or v's interval
-                node = (v, j)
-                if arr < best.get(node, FOREVER):
-                    best[node] = arr
-                    totals[node] = (*after, wait + pause)
-                    parent[node] = ((c, iv), pause, m)
-                    heapq.heappush(heap, (arr, count, v, j))
-                    count += 1
-    return None
+    steps = []
+    node = int(end)
+    while par[node] >= 0:
+        steps.append(("move", int(pmove[node])))
+        if ppause[node]:
+            steps.append(("wait", float(ppause[node])))
+        node = int(par[node])
+    cell = int(np.searchsorted(s_off, end, side="right") - 1)
+    return steps[::-1], cell, int(t)
+
+
+def warm_up_kernel() -> None:
+    """Compile or load the search kernel (``tidyplan.study.warmup`` calls this): one leg on a 2 x 2
+    floor that waits for a reserved cell and weighs a diagonal."""
+    free = np.ones(4, dtype=np.bool_)
+    earliest_leg(free, 2, 2, 0, RobotClock(1.0, 0.0, 0.0), {3}, {1: [(0, 5 * 10**9)], 2: [(0, 5 * 10**9)]})

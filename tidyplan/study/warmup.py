@@ -145,6 +145,11 @@ def warm_up(planners: Optional[Iterable[str]] = None) -> float:
     from tidyplan.study.runner import execute
 
     t0 = time.perf_counter()
+    if ("fleet", "sipp") not in _done:  # the fleet path layer's kernel (collisions: avoid legs)
+        from tidyplan.fleet.sipp import warm_up_kernel
+
+        warm_up_kernel()
+        _done.add(("fleet", "sipp"))
     for wt in warmup_tasks(planners):
         if wt.key in _done:
             continue
