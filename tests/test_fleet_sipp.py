@@ -93,8 +93,44 @@ def test_fleet_greedy_plans_equal_those_of_the_pure_python_search(monkeypatch):
                 out.append(type(exc).__name__)
         return out
 
+    def reference(free, w, h, start, clock, goals, reserved):
+        if not isinstance(reserved, dict):  # the baseline's reservation arrays, as the dict it passed
+            cells, k0, k1 = reserved
+            as_dict: dict = {}
+            for c, a, b in zip(cells.tolist(), k0.tolist(), k1.tolist()):
+                as_dict.setdefault(c, []).append((a, b))
+            reserved = as_dict
+        return reference_leg(free, w, h, start, clock, goals, reserved)
+
     new = plans(np.random.default_rng(5))
-    monkeypatch.setattr(baseline, "earliest_leg", reference_leg)
-    monkeypatch.setattr(repair, "earliest_leg", reference_leg)
+    monkeypatch.setattr(baseline, "earliest_leg", reference)
+    monkeypatch.setattr(repair, "earliest_leg", reference)
     assert new == plans(np.random.default_rng(5))
     assert sum(not isinstance(p, str) for p in new) >= 20
+
+
+def test_cached_schedules_plan_what_scheduling_every_robot_anew_plans(monkeypatch):
+    """The baseline schedules a robot again only when its actions changed (``_timed``'s cache):
+    on 30 random avoid fleets its plans equal those made re-scheduling every robot for every leg."""
+    import tidyplan as tp
+    from test_fleet_baseline import _random_fleet
+    from tidyplan.fleet import baseline
+
+    def plans(rng):
+        out = []
+        for _ in range(30):
+            try:
+                out.append(baseline.fleet_baseline(_random_fleet(rng, "avoid")).robots)
+            except (tp.ScenarioError, tp.PlannerRefusedError) as exc:
+                out.append(type(exc).__name__)
+        return out
+
+    cached = plans(np.random.default_rng(6))
+    timed = baseline._timed
+
+    def anew(fw, rb):
+        rb.timed = None
+        return timed(fw, rb)
+
+    monkeypatch.setattr(baseline, "_timed", anew)
+    assert cached == plans(np.random.default_rng(6))

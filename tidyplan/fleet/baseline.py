@@ -40,6 +40,7 @@ from tidyplan.errors import TidyplanError
 from tidyplan.fleet.judge import clock_after, schedule
 from tidyplan.fleet.plan import FleetPlan, Place, Wait
 from tidyplan.fleet.repair import Deadlock, path_cells, wait_spot_leg, with_reprioritisation
+from tidyplan.fleet.clock import RobotClock
 from tidyplan.fleet.sipp import FOREVER, earliest_leg, key as ns
 from tidyplan.fleet.world import FleetWorld
 from tidyplan.model.actions import pick
@@ -74,6 +75,7 @@ class _Robot:
         self.picked = 0
         self.script: Optional[list] = None  # with ``Run(scripts=...)``: its jobs still to do, in order
         self.finish = 0.0  # when its last action that is not a wait ends
+        self.timed: Optional[_Timed] = None  # its actions as last scheduled (``_timed``)
 
 
 def fleet_baseline(fw: FleetWorld, who: str = "greedy", orders: Optional[Sequence[Sequence[Sequence[int]]]] = None,
@@ -372,7 +374,7 @@ def _drive(rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, target_cell: int) -
     world = rb.view.world
     ent = world.enterable(on_floor)
     goals = {int(c) for c in world.reach_cells(target_cell, ent)}
-    clock = clock_after(fw, rb.r, _own_schedule(fw, rb))
+    clock = _clock(fw, rb)
     found = earliest_leg(ent, world.width, world.height, rb.cell, clock, goals, _reserved(fw, rb))
     if found is None:
         return None
@@ -394,7 +396,7 @@ def _make_way(robots: list, rb: _Robot, fw: FleetWorld, on_floor: np.ndarray, mi
     now = ns(rb.t)
     for b in sorted((b for b in robots if b is not rb and b.cell in want), key=lambda b: b.r):
         not_at = want | {o.cell for o in robots if o is not b}
-        clock = clock_after(fw, b.r, _own_schedule(fw, b))
+        clock = _clock(fw, b)
         found = wait_spot_leg(ent, world.width, world.height, b.cell, clock, not_at, _reserved(fw, b), now)
         if found is None:
             continue
@@ -423,28 +425,66 @@ def _next_target(rb: _Robot, on_floor: np.ndarray, mine: np.ndarray) -> Optional
     return int(cells[j]) if rcs[j] >= 0 else None
 
 
-def _reserved(fw: FleetWorld, rb: _Robot) -> dict:
-    """Every other robot's occupancy so far, by cell, as ns intervals; each parked for good on its
-    last cell from the end of its actions (whoever plans later goes around it)."""
-    out: dict = {}
-    plan = FleetPlan(tuple(tuple(b.actions) if b is not rb else () for b in rb.others))
-    for b, steps in zip(rb.others, schedule(fw, plan)):
-        if b is rb:
-            continue
-        for st in steps:
-            a, z = ns(st.t0), ns(st.t1)
-            if z > a:
-                for c in {st.cell, st.target, *st.beside}:
-                    out.setdefault(c, []).append((a, z))
-        last = steps[-1].target if steps else int(fw.starts[b.r])
-        out.setdefault(last, []).append((ns(steps[-1].t1) if steps else 0, FOREVER))
-    return out
+@dataclass(frozen=True)
+class _Timed:
+    """A robot's actions scheduled as the judge schedules them, with what legs around it need:
+    its clock after them and the ns intervals it occupies each cell (cells, k0, k1 arrays), its
+    last cell and when it parks there. Valid while its action list is ``actions`` of length ``n``
+    (actions are only ever appended), so each leg schedules only the robots that acted since."""
+
+    actions: list
+    n: int
+    steps: tuple
+    clock: RobotClock
+    occupied: tuple
+    last: int
+    parked_from: int
+
+
+def _timed(fw: FleetWorld, rb: _Robot) -> _Timed:
+    """Robot ``rb``'s actions so far scheduled (cached on it until it acts again)."""
+    got = rb.timed
+    if got is not None and got.actions is rb.actions and got.n == len(rb.actions):
+        return got
+    plan = FleetPlan(tuple(tuple(rb.actions) if q == rb.r else () for q in range(fw.n_robots)))
+    steps = schedule(fw, plan)[rb.r]
+    cells, k0, k1 = [], [], []
+    for st in steps:
+        a, z = ns(st.t0), ns(st.t1)
+        if z > a:
+            for c in {st.cell, st.target, *st.beside}:
+                cells.append(c)
+                k0.append(a)
+                k1.append(z)
+    occupied = tuple(np.array(v, dtype=np.int64) for v in (cells, k0, k1))
+    last = steps[-1].target if steps else int(fw.starts[rb.r])
+    rb.timed = _Timed(rb.actions, len(rb.actions), steps, clock_after(fw, rb.r, steps), occupied, last,
+                      ns(steps[-1].t1) if steps else 0)
+    return rb.timed
+
+
+def _clock(fw: FleetWorld, rb: _Robot) -> RobotClock:
+    """Robot ``rb``'s clock after its actions so far (a copy: legs may advance it)."""
+    return copy.copy(_timed(fw, rb).clock)
+
+
+def _reserved(fw: FleetWorld, rb: _Robot) -> tuple:
+    """Every other robot's occupancy so far as ``reservation_arrays`` (cells, k0, k1 in ns); each
+    parked for good on its last cell from the end of its actions (whoever plans later goes around
+    it)."""
+    parts = []
+    for b in rb.others:
+        if b is not rb:
+            got = _timed(fw, b)
+            parts.append(got.occupied)
+            parts.append(tuple(np.array([v], dtype=np.int64) for v in (got.last, got.parked_from, FOREVER)))
+    return tuple(np.concatenate([p[q] for p in parts]) if parts else np.zeros(0, dtype=np.int64)
+                 for q in range(3))
 
 
 def _own_schedule(fw: FleetWorld, rb: _Robot) -> tuple:
     """Robot ``rb``'s actions so far, scheduled as the judge schedules them."""
-    plan = FleetPlan(tuple(tuple(rb.actions) if q == rb.r else () for q in range(fw.n_robots)))
-    return schedule(fw, plan)[rb.r]
+    return _timed(fw, rb).steps
 
 
 def _end_time(fw: FleetWorld, rb: _Robot) -> float:

@@ -190,40 +190,55 @@ def _sipp_kernel(free, w: int, h: int, start: int, s: float, hand: float, orth0:
     return -1, 0, par, pmove, ppause
 
 
-def _csr(reserved: dict, n: int) -> tuple:
-    """Per cell its safe intervals and its reservations, as CSR arrays for the kernel."""
-    counts = np.ones(n, dtype=np.int64)
-    safes = {}
-    for c, res in reserved.items():
-        safes[c] = safe_intervals(res)
-        counts[c] = len(safes[c])
-    s_off = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=s_off[1:])
-    s_lo = np.zeros(int(s_off[-1]), dtype=np.int64)
-    s_hi = np.full(int(s_off[-1]), FOREVER, dtype=np.int64)
-    r_cnt = np.zeros(n, dtype=np.int64)
-    for c, res in reserved.items():
-        got = safes[c]
-        k = int(s_off[c])
-        s_lo[k:k + len(got)] = [lo for lo, _ in got]
-        s_hi[k:k + len(got)] = [hi for _, hi in got]
-        r_cnt[c] = len(res)
+def reservation_arrays(reserved: dict) -> tuple:
+    """``reserved`` (cell -> list of (k0, k1) ns intervals) as three int64 arrays: cells, k0, k1."""
+    cells = [c for c, res in reserved.items() for _ in res]
+    pairs = [iv for res in reserved.values() for iv in res]
+    return (np.array(cells, dtype=np.int64), np.array([p[0] for p in pairs], dtype=np.int64),
+            np.array([p[1] for p in pairs], dtype=np.int64))
+
+
+@nb.njit(cache=True)
+def _csr(n: int, cells, k0, k1):
+    """Per cell its reservations and its safe intervals (``safe_intervals``), as CSR arrays."""
     r_off = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(r_cnt, out=r_off[1:])
-    r_a = np.zeros(int(r_off[-1]), dtype=np.int64)
-    r_b = np.zeros(int(r_off[-1]), dtype=np.int64)
-    for c, res in reserved.items():
-        k = int(r_off[c])
-        r_a[k:k + len(res)] = [a for a, _ in res]
-        r_b[k:k + len(res)] = [b for _, b in res]
-    return s_off, s_lo, s_hi, r_off, r_a, r_b
+    for c in cells:
+        r_off[c + 1] += 1
+    for c in range(n):
+        r_off[c + 1] += r_off[c]
+    fill = r_off[:-1].copy()
+    r_a = np.empty(cells.shape[0], dtype=np.int64)
+    r_b = np.empty(cells.shape[0], dtype=np.int64)
+    for q in range(cells.shape[0]):
+        c = cells[q]
+        r_a[fill[c]], r_b[fill[c]] = k0[q], k1[q]
+        fill[c] += 1
+    s_lo = np.empty(cells.shape[0] + n, dtype=np.int64)  # at most one gap per reservation, plus one
+    s_hi = np.empty(cells.shape[0] + n, dtype=np.int64)
+    s_off = np.zeros(n + 1, dtype=np.int64)
+    k = 0
+    for c in range(n):
+        order = np.argsort(r_a[r_off[c]:r_off[c + 1]])  # equal starts: the gaps do not depend on order
+        lo = 0
+        for q in order:
+            a, b = r_a[r_off[c] + q], r_b[r_off[c] + q]
+            if a > lo:
+                s_lo[k], s_hi[k] = lo, a
+                k += 1
+            lo = max(lo, b)
+        if lo < FOREVER:
+            s_lo[k], s_hi[k] = lo, FOREVER
+            k += 1
+        s_off[c + 1] = k
+    return s_off, s_lo[:k].copy(), s_hi[:k].copy(), r_off, r_a, r_b
 
 
 def earliest_leg(free: np.ndarray, w: int, h: int, start: int, clock: RobotClock, goals: set,
-                 reserved: dict) -> Optional[tuple[list, int, int]]:
+                 reserved) -> Optional[tuple[list, int, int]]:
     """The earliest-arrival leg from ``start``, for a robot whose actions so far end at ``clock``,
     to a cell of ``goals`` whose safe interval never ends, over the enterable cells ``free``,
-    around ``reserved`` (cell -> list of (k0, k1) ns intervals of the other robots). Returns
+    around ``reserved`` (cell -> list of (k0, k1) ns intervals of the other robots, or those as
+    ``reservation_arrays``). Returns
     ``(steps, end cell, arrival ns)`` with steps ``("wait", seconds)`` or ``("move", code)``, or
     None when no such leg exists. The search is a numba kernel (``_sipp_kernel``) over per-cell
     CSR arrays of safe intervals; tests/reference_sipp.py keeps the pure-Python search it
@@ -231,7 +246,9 @@ def earliest_leg(free: np.ndarray, w: int, h: int, start: int, clock: RobotClock
     n = w * h
     goal_mask = np.zeros(n, dtype=np.bool_)
     goal_mask[list(goals)] = True
-    s_off, s_lo, s_hi, r_off, r_a, r_b = _csr(reserved, n)
+    if isinstance(reserved, dict):
+        reserved = reservation_arrays(reserved)
+    s_off, s_lo, s_hi, r_off, r_a, r_b = _csr(n, *reserved)
     end, t, par, pmove, ppause = _sipp_kernel(
         np.ascontiguousarray(free, dtype=np.bool_), w, h, int(start), float(clock.s), float(clock.handling),
         int(clock.orth), int(clock.diag), float(clock.wait), goal_mask, s_off, s_lo, s_hi, r_off, r_a, r_b)
