@@ -1,7 +1,7 @@
 # A fleet in a furnished home (SPEC 9, docs/fleets.md): 100x100 floor with furniture, 60 objects
 # (20 toss), 3 robots with baskets of 3, their legs waiting around each other (collisions: avoid).
 #   tidyplan run scenarios/fleet.yaml
-# prints makespan, t_sum, gap and certified gap per planner (about a minute on a shared
+# prints makespan, t_sum, gap and certified gap per planner (about 25 s on a shared
 # 2-core machine). The peers need their extras: add `--planner ortools` (tidyplan[ortools]) or
 # `--planner pyvrp` (tidyplan[pyvrp]). benchmarks/bench_fleet.py sweeps robots and baskets.
 name: fleet

@@ -38,9 +38,10 @@ from tidyplan.fleet.world import FleetWorld
 Step = tuple[str, int]
 
 #: Seconds per floor cell per leg the path layer takes (measured on the 100x100 fleet.yaml floor,
-#: a 2-core machine at load 5-7: 0.58 s a leg under ``avoid``, the safe-interval search; 5-17 ms a
-#: leg under ``ignore``, one distance field), for the reserve kept for executing the routes.
-AVOID_S_PER_CELL_LEG = 6e-5
+#: a 2-core machine at load 3-7: 3-6 ms a leg under ``avoid``, the numba safe-interval search, and
+#: 5-17 ms under ``ignore``, one distance field; both kept at the larger), for the reserve kept for
+#: executing the routes.
+AVOID_S_PER_CELL_LEG = 2e-6
 IGNORE_S_PER_CELL_LEG = 2e-6
 #: Cells standing for "no way" in the model (solvers want finite integers).
 UNREACHABLE = 1e7
