@@ -15,6 +15,8 @@ Times are integer nanoseconds (SPEC 6's 1e-9 s rounding) so that touching interv
 and every time is the judge's: the robot's ``RobotClock`` (``tidyplan.fleet.clock``) evaluated at the
 path's totals of moves and waits, never a sum of rounded step durations (that drifts by up to half a
 nanosecond per diagonal, and a move planned to touch another robot's interval then overlaps it).
+The search is a numba kernel (``_sipp_kernel``) over per-cell CSR arrays of safe intervals and
+reservations (``_csr``); tests/reference_sipp.py keeps the pure-Python search it reproduces.
 """
 
 from __future__ import annotations
@@ -32,19 +34,9 @@ _DX = (0, 1, 1, 1, 0, -1, -1, -1)
 _DY = (1, 1, 0, -1, -1, -1, 0, 1)
 
 
-def _move(free: np.ndarray, w: int, h: int, c: int, m: int) -> int:
-    """The cell move ``m`` leads to from ``c``, or -1 off the grid, into a blocked cell or cutting
-    a corner (SPEC 2)."""
-    x, y = c % w + _DX[m], c // w + _DY[m]
-    if not (0 <= x < w and 0 <= y < h) or not free[y * w + x]:
-        return -1
-    if m % 2 and not (free[c // w * w + x] and free[y * w + c % w]):
-        return -1
-    return y * w + x
-
-
 def safe_intervals(reserved: list) -> list[tuple[int, int]]:
-    """The gaps of a cell's reserved ``(k0, k1)`` intervals, from 0 on, in order."""
+    """The gaps of a cell's reserved ``(k0, k1)`` intervals, from 0 on, in order (the rule ``_csr``
+    applies per cell)."""
     out = []
     lo = 0
     for a, b in sorted(reserved):
@@ -56,31 +48,6 @@ def safe_intervals(reserved: list) -> list[tuple[int, int]]:
     return out
 
 
-def _clear_from(reserved: list, t: int, d: int) -> int:
-    """The earliest ``t' >= t`` at which ``[t', t' + d)`` overlaps none of ``reserved``."""
-    moved = True
-    while moved:
-        moved = False
-        for a, b in reserved:
-            if a < t + d and t < b:
-                t = b
-                moved = True
-    return t
-
-
-def _wait_until(clock: RobotClock, orth: int, diag: int, wait: float, t: int, want: int) -> tuple[float, int]:
-    """The wait (seconds) from ``t`` after which the judge's clock reads at least ``want`` ns, and
-    that reading."""
-    if want <= t:
-        return 0.0, t
-    pause = (want - t) / 1e9
-    dep = clock.key_at(orth, diag, wait + pause)
-    while dep < want:  # float sums may land a nanosecond short
-        pause += 1e-9
-        dep = clock.key_at(orth, diag, wait + pause)
-    return pause, dep
-
-
 @nb.njit(cache=True)
 def _key(t: float) -> int:
     """``key`` inside the kernel: round half to even, as Python's ``round``."""
@@ -89,7 +56,8 @@ def _key(t: float) -> int:
 
 @nb.njit(cache=True)
 def _wait_key(s: float, hand: float, orth: int, diag: int, wait: float, t: int, want: int):
-    """``_wait_until`` inside the kernel (the clock as ``s`` and handling seconds ``hand``)."""
+    """The wait (seconds) from ``t`` after which the judge's clock reads at least ``want`` ns, and that
+    reading (the clock as ``s`` per cell and handling seconds ``hand``)."""
     if want <= t:
         return 0.0, t
     pause = (want - t) / 1e9
@@ -102,7 +70,7 @@ def _wait_key(s: float, hand: float, orth: int, diag: int, wait: float, t: int, 
 
 @nb.njit(cache=True)
 def _clear_csr(r_off, r_a, r_b, c: int, t: int, d: int) -> int:
-    """``_clear_from`` of cell ``c``'s reservations in CSR form."""
+    """The earliest ``t' >= t`` at which ``[t', t' + d)`` overlaps none of cell ``c``'s reservations."""
     moved = True
     while moved:
         moved = False
