@@ -186,7 +186,14 @@ def _csr(n: int, cells, k0, k1):
     s_off = np.zeros(n + 1, dtype=np.int64)
     k = 0
     for c in range(n):
-        order = np.argsort(r_a[r_off[c]:r_off[c + 1]])  # equal starts: the gaps do not depend on order
+        m = r_off[c + 1] - r_off[c]
+        if m == 0:  # most cells: safe for ever
+            s_lo[k], s_hi[k] = 0, FOREVER
+            k += 1
+            s_off[c + 1] = k
+            continue
+        # by start (equal starts: the gaps do not depend on their order)
+        order = np.argsort(r_a[r_off[c]:r_off[c + 1]]) if m > 1 else np.zeros(1, dtype=np.int64)
         lo = 0
         for q in order:
             a, b = r_a[r_off[c] + q], r_b[r_off[c] + q]
