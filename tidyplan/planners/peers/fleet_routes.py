@@ -38,7 +38,7 @@ from tidyplan.fleet.world import FleetWorld
 Step = tuple[str, int]
 
 #: Seconds per floor cell per leg the path layer takes (measured on the 100x100 fleet.yaml floor,
-#: a 2-core machine at load 3-7: 3-6 ms a leg under ``avoid``, the numba safe-interval search, and
+#: a 2-core machine at load 3-7: 2-6 ms a leg under ``avoid``, the numba safe-interval search, and
 #: 5-17 ms under ``ignore``, one distance field; both kept at the larger), for the reserve kept for
 #: executing the routes.
 AVOID_S_PER_CELL_LEG = 2e-6
