@@ -127,3 +127,21 @@ def test_ordering_certifies_a_bound_when_the_model_and_the_octile_pass_do_not_fi
     assert "box-octile" in st["lower_bound_method"]
     assert st["lower_bound"] <= t + 1e-6 and 0.0 <= st["gap_to_lower_bound"] < 1.0
     assert st["budget"]["used_s"] <= 0.08 + grace_seconds(0.08)
+
+
+def test_a_port_lagrangian_that_cannot_start_leaves_the_octile_bound(monkeypatch):
+    """Issue 20: on 1000x1000/1000 at 10 s, once the static model fitted, the bound was the port
+    Lagrangian, whose first iteration (priced at about 1 s) never fitted: the run ended with no
+    bound at all. The octile bound, whose setup always fits, now keeps such a run certified."""
+    import tidyplan.planners.ordering as ordering
+
+    monkeypatch.setattr(ordering, "_lagrangian_s", lambda n, P: 1e9)  # no iteration ever fits
+    world = _open_world(40, 24, seed=5)
+    planner = tp.make_planner("ordering", bound="lagrangian", exact_max_s=0.0)
+    plan = planner.plan(tp.CleanupMDP(world), tp.Budget(iterations=200))
+    st = plan.stats
+    assert st["model"] == "ports"
+    assert "lower_bound" in st, st["budget"]["cut"]
+    assert "box-octile" in st["lower_bound_method"]
+    assert any("port Lagrangian (no time for its first iteration)" in c for c in st["budget"]["cut"])
+    assert st["lower_bound"] <= _replayed(world, plan) + 1e-6

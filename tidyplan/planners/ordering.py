@@ -367,7 +367,14 @@ class OrderingPlanner(Planner):
         clock = meter.clock
         n = len(order)
         if self._lagrangian(n):
-            return self._lagrangian_first(sm, order, meter, reserve, searched, stats)
+            stage = self._lagrangian_first(sm, order, meter, reserve, searched, stats)
+            if stage.lb is None and ev is not None:
+                # its first iteration did not fit (1000 jobs at 10 s on 1000x1000): the octile bound,
+                # whose setup always fits, keeps the run certified; the Lagrangian may still start
+                # after the final plan, and the larger bound is kept
+                stage.octile = self._octile_bound(ev, meter, reserve, stats).octile
+                stage.lb = stage.octile.lower_bound
+            return stage
         if not timed or meter.remaining() - reserve > _assignment_s(n):
             t = clock()
             stage.lb, how = lower_bound_cells(sm)
@@ -468,7 +475,8 @@ class OrderingPlanner(Planner):
                                "last_stage_s": clock() - t, "static_optimum": None, "orders_evaluated": 0,
                                "history": [[float(a), float(b)] for a, b in res.history]}
         if not res.iterations:
-            meter.cut("lower bound (no time for the port Lagrangian's first iteration)")
+            meter.cut("lower bound (no time for the port Lagrangian's first iteration)" if stage.octile is None
+                      else "port Lagrangian (no time for its first iteration): the octile bound")
             return None
         stats["lower_bound_method"] = res.method
         return res.lower_bound
@@ -482,7 +490,12 @@ class OrderingPlanner(Planner):
         lb = stage.lb
         if not self.lower_bound:
             return inc, lb
-        if stage.octile is not None:  # no static port model: the octile bound's remaining rows
+        lag_lb = None
+        if stage.lag is not None:
+            lag_lb = self._lagrangian_last(stage, inc, meter, stats)
+            if stage.octile is None or lag_lb is not None and lag_lb >= stage.octile.lower_bound:
+                return inc, lag_lb
+        if stage.octile is not None:  # no static port model (or no Lagrangian): the octile bound's rows
             # the time left, or what the final plan left of the time kept for it (1.5x a quick
             # plan's, so about half a quick plan: budgeted.fallback's reserve)
             ob = stage.octile
@@ -495,10 +508,10 @@ class OrderingPlanner(Planner):
                 stats["lower_bound_s"] = stats.get("lower_bound_s", 0.0) + meter.clock() - t
             if not ob.asg.done:
                 meter.cut("octile bound's assignment (not finished in the time left: its dual bound so far)")
+            if lag_lb is not None and lag_lb >= ob.lower_bound:
+                return inc, lag_lb
             stats["lower_bound_method"] = ob.method
             return inc, ob.lower_bound
-        if stage.lag is not None:
-            return inc, self._lagrangian_last(stage, inc, meter, stats)
         timed = meter.deadline is not None
         clock = meter.clock
         if lb is None:  # the assignment bound did not fit before the search
