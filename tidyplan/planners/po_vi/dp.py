@@ -22,7 +22,6 @@ judged on the truth.
 
 from __future__ import annotations
 
-import heapq
 from math import comb
 from typing import Optional
 
@@ -33,6 +32,7 @@ from tidyplan.model.belief import reachable_support
 from tidyplan.model.observe import Observe, map_sight
 from tidyplan.model.paths import DX, DY, MOVE_LEN, reachable_mask
 from tidyplan.model.world import World
+from tidyplan.planners.po_vi.field import quiet_field_kernel
 
 #: States the DP may memoise before it refuses (each holds a key, a value and a decision).
 MAX_STATES = 2_000_000
@@ -88,6 +88,9 @@ class BeliefDP:
             self.sight[int(c)] = bits
         self.near = [self._within_reach(c) for c in range(self.C)]
         self.adj = self._adjacency()
+        self.adj_np = self._adjacency_arrays()
+        self.sight_np = np.array(self.sight, dtype=np.int64)
+        self.all_bits = (1 << self.N) - 1
         self.memo: dict = {}
         self.looks: dict = {}
         self._fields: dict = {}  # quiet fields once every object is known, by (cell, floor)
@@ -198,49 +201,42 @@ class BeliefDP:
             out.append(row)
         return out
 
+    def _adjacency_arrays(self) -> tuple:
+        """``adj`` as the arrays of ``quiet_field_kernel``: targets, lengths, cells that must be
+        free (-1 padded) and the count per cell."""
+        n = np.array([len(row) for row in self.adj], dtype=np.int64)
+        to = np.full((self.C, 8), -1, np.int64)
+        ln = np.zeros((self.C, 8))
+        need = np.full((self.C, 8, 3), -1, np.int64)
+        for c, row in enumerate(self.adj):
+            for j, (v, length, cells) in enumerate(row):
+                to[c, j], ln[c, j] = v, length
+                need[c, j, :len(cells)] = cells
+        return to, ln, need, n
+
     def quiet_field(self, c: int, seen: int, known: tuple):
-        """Dijkstra from ``c`` through quiet cells (cells: distance, parent), and per cell that
-        first shows an unseen candidate cell its least cost and the quiet cell it is entered from.
-        Known objects on the floor block (unseen cells are never entered: sight covers reach)."""
-        blocked = {o[0] for o in known if o[3] == 0}
+        """Dijkstra from ``c`` through quiet cells: per cell its distance (list, inf where not
+        reached) and parent (list, -1), and a dict of each cell that first shows an unseen
+        candidate cell to (its least cost, the quiet cell it is entered from). Known objects on
+        the floor block (unseen cells are never entered: sight covers reach). The numba
+        ``quiet_field_kernel`` does the search."""
+        blocked = sorted(o[0] for o in known if o[3] == 0)
         hunting = self.n - len(known) > 0
         if not hunting:  # every object known: the field depends only on the cell and the floor
-            key = (c, frozenset(blocked))
+            key = (c, tuple(blocked))
             hit = self._fields.get(key)
             if hit is not None:
                 return hit
-        sight, adj = self.sight, self.adj
-        unseen = ~seen
-        dist = {c: 0.0}
-        parent = {c: -1}
-        edge: dict[int, tuple[float, int]] = {}
-        heap = [(0.0, c)]
-        done = set()
-        push, pop = heapq.heappush, heapq.heappop
-        while heap:
-            d, u = pop(heap)
-            if u in done:
-                continue
-            done.add(u)
-            for v, ln, need in adj[u]:
-                if blocked and not blocked.isdisjoint(need):
-                    continue
-                nd = d + ln
-                if hunting and sight[v] & unseen:
-                    old = edge.get(v)
-                    if old is None or nd < old[0] - 1e-12:
-                        edge[v] = (nd, u)
-                    continue
-                old = dist.get(v)
-                if old is None or nd < old - 1e-12:
-                    dist[v] = nd
-                    parent[v] = u
-                    push(heap, (nd, v))
+        dist, parent, edge_d, edge_q = quiet_field_kernel(
+            np.int64(c), self.sight_np, np.int64(~seen & self.all_bits), hunting, np.array(blocked, dtype=np.int64),
+            *self.adj_np)
+        edge = {int(e): (float(edge_d[e]), int(edge_q[e])) for e in np.flatnonzero(edge_d < np.inf)} if hunting else {}
+        out = (dist.tolist(), parent.tolist(), edge)
         if not hunting:
             if len(self._fields) >= MAX_FIELDS:
                 self._fields.clear()
-            self._fields[key] = (dist, parent, edge)
-        return dist, parent, edge
+            self._fields[key] = out
+        return out
 
     # -- the recursion -------------------------------------------------------------------------
     def value(self, c: int, seen: int, known: tuple) -> float:
@@ -262,14 +258,15 @@ class BeliefDP:
         if len(self.memo) >= self.max_states:
             raise PlannerRefusedError(self._too_big(f"more than {self.max_states:,}"))
         dist, _parent, edge = self.quiet_field(c, seen, known)
-        best, arg = np.inf, None
+        inf = np.inf
+        best, arg = inf, None
         carried = [k for k, o in enumerate(known) if o[3] == 1]
         if carried:
             k = carried[0]
             rec = self.rec_cell[known[k][2]]
             nxt = _with_status(known, k, 2)
             for r in self.near[rec]:
-                if r in dist:
+                if dist[r] < inf:
                     v = dist[r] * self.spc + self.t_pick + self._solve(r, seen, nxt)[0]
                     if v < best - TIE:
                         best, arg = v, ("place", r)
@@ -280,7 +277,7 @@ class BeliefDP:
                 nxt = _with_status(known, k, 2 if toss else 1)
                 cost = self.t_toss if toss else self.t_pick
                 for r in self.near[cell]:
-                    if r in dist:
+                    if dist[r] < inf:
                         v = dist[r] * self.spc + cost + self._solve(r, seen, nxt)[0]
                         if v < best - TIE:
                             best, arg = v, ("pick", cell, r)
