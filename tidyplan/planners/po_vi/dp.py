@@ -38,7 +38,7 @@ from tidyplan.planners.po_vi.field import quiet_field_kernel
 MAX_STATES = 2_000_000
 #: Bytes per memoised state (the key tuple, the float, the decision tuple, the dict slot).
 STATE_BYTES = 400
-#: Most quiet fields kept for the all-known phase (each a few dicts of at most the floor's cells).
+#: Most quiet fields kept (each two lists of the floor's cells and a small dict).
 MAX_FIELDS = 100_000
 #: Most layouts with place objects checked for feasibility (once per map) before the DP refuses.
 MAX_FEASIBILITY_CHECKS = 20_000
@@ -93,7 +93,7 @@ class BeliefDP:
         self.all_bits = (1 << self.N) - 1
         self.memo: dict = {}
         self.looks: dict = {}
-        self._fields: dict = {}  # quiet fields once every object is known, by (cell, floor)
+        self._fields: dict = {}  # quiet fields by (cell, seen or -1, blocked cells): quiet_field
         self._check_size()
         self.infeasible = self._infeasible(m)
 
@@ -219,23 +219,21 @@ class BeliefDP:
         reached) and parent (list, -1), and a dict of each cell that first shows an unseen
         candidate cell to (its least cost, the quiet cell it is entered from). Known objects on
         the floor block (unseen cells are never entered: sight covers reach). The numba
-        ``quiet_field_kernel`` does the search."""
-        blocked = sorted(o[0] for o in known if o[3] == 0)
+        ``quiet_field_kernel`` does the search; fields are memoised by (cell, seen mask while
+        objects are unseen, blocked cells), at most ``MAX_FIELDS``. The edge dict is ascending."""
+        blocked = tuple(sorted(o[0] for o in known if o[3] == 0))
         hunting = self.n - len(known) > 0
-        if not hunting:  # every object known: the field depends only on the cell and the floor
-            key = (c, tuple(blocked))
-            hit = self._fields.get(key)
-            if hit is not None:
-                return hit
-        dist, parent, edge_d, edge_q = quiet_field_kernel(
-            np.int64(c), self.sight_np, np.int64(~seen & self.all_bits), hunting, np.array(blocked, dtype=np.int64),
-            *self.adj_np)
-        edge = {int(e): (float(edge_d[e]), int(edge_q[e])) for e in np.flatnonzero(edge_d < np.inf)} if hunting else {}
-        out = (dist.tolist(), parent.tolist(), edge)
-        if not hunting:
-            if len(self._fields) >= MAX_FIELDS:
-                self._fields.clear()
-            self._fields[key] = out
+        key = (c, seen if hunting else -1, blocked)
+        hit = self._fields.get(key)
+        if hit is not None:
+            return hit
+        b = blocked + (-1,) * (MAX_OBJECTS - len(blocked))
+        dist, parent, cells, edge_d, edge_q = quiet_field_kernel(
+            c, self.sight_np, ~seen & self.all_bits, hunting, b[0], b[1], b[2], b[3], *self.adj_np)
+        out = (dist.tolist(), parent.tolist(), dict(zip(cells.tolist(), zip(edge_d.tolist(), edge_q.tolist()))))
+        if len(self._fields) >= MAX_FIELDS:
+            self._fields.clear()
+        self._fields[key] = out
         return out
 
     # -- the recursion -------------------------------------------------------------------------
@@ -283,7 +281,7 @@ class BeliefDP:
                             best, arg = v, ("pick", cell, r)
         if m:
             rest = self.handling_left(known)  # every look still leaves this much handling: a bound
-            for e in sorted(edge):
+            for e in edge:  # ascending cells
                 d, _q = edge[e]
                 v = d * self.spc
                 if v + rest >= best - TIE:

@@ -12,11 +12,11 @@ import numpy as np
 
 
 @nb.njit(cache=True)
-def quiet_field_kernel(c, sight, unseen, hunting, blocked, adj_to, adj_len, adj_need, adj_n):
-    """float64[C] distance (inf: not reached), int64[C] parent (-1), float64[C] least cost of
-    each cell that first shows an unseen candidate cell (inf: none) and int64[C] the quiet cell
-    it is entered from. ``blocked``: cells of known objects on the floor (none is entered or
-    cut across); ``hunting``: whether unseen objects remain (else no cell stops the field)."""
+def quiet_field_kernel(c, sight, unseen, hunting, b0, b1, b2, b3, adj_to, adj_len, adj_need, adj_n):
+    """float64[C] distance (inf: not reached), int64[C] parent (-1), and the cells that first
+    show an unseen candidate cell (ascending), each one's least cost and the quiet cell it is
+    entered from. ``b0..b3``: cells of known objects on the floor, -1 for none (none is entered
+    or cut across); ``hunting``: whether unseen objects remain (else no cell stops the field)."""
     C = adj_n.shape[0]
     dist = np.full(C, np.inf)
     parent = np.full(C, -1, np.int64)
@@ -24,8 +24,9 @@ def quiet_field_kernel(c, sight, unseen, hunting, blocked, adj_to, adj_len, adj_
     edge_q = np.full(C, -1, np.int64)
     done = np.zeros(C, np.bool_)
     block = np.zeros(C, np.bool_)
-    for b in blocked:
-        block[b] = True
+    for b in (b0, b1, b2, b3):
+        if b >= 0:
+            block[b] = True
     dist[c] = 0.0
     while True:
         u, d = -1, np.inf
@@ -53,4 +54,5 @@ def quiet_field_kernel(c, sight, unseen, hunting, blocked, adj_to, adj_len, adj_
             if nd < dist[v] - 1e-12:
                 dist[v] = nd
                 parent[v] = u
-    return dist, parent, edge_d, edge_q
+    cells = np.flatnonzero(edge_d < np.inf)
+    return dist, parent, cells, edge_d[cells], edge_q[cells]
