@@ -43,7 +43,7 @@ WARMUP_PARAMS: dict[str, tuple[dict, ...]] = {
     "coverage": ({}, {"exact_max_s": 0.0}),
     "tour": ({}, {"exact_max_s": 0.0}),
     "pomcp": ({},),
-    "po_vi": ({},),  # pure Python over the warmed sight kernels; refuses the 9x9 floor (a refused record)
+    "po_vi": ({},),  # its quiet-field kernel on the small floors; refuses the 9x9 floor (a refused record)
     "ortools": ({},),
     "lkh": ({"max_trials": 5},),
     "pyvrp": ({},),  # refuses single-robot floors (a refused record); fleets only  # 49 runs of the warm-up's 50 iterations: keep them short
