@@ -32,7 +32,7 @@ from tidyplan.model.belief import reachable_support
 from tidyplan.model.observe import Observe, map_sight
 from tidyplan.model.paths import DX, DY, MOVE_LEN, reachable_mask
 from tidyplan.model.world import World
-from tidyplan.planners.po_vi.field import quiet_field_kernel
+from tidyplan.planners.po_vi.field import quiet_field_kernel, warm_quiet_field
 
 #: States the DP may memoise before it refuses (each holds a key, a value and a decision).
 MAX_STATES = 2_000_000
@@ -60,6 +60,7 @@ class BeliefDP:
                  max_states: int = MAX_STATES, name: str = "po_vi"):
         m = map_world
         self.name = name
+        warm_quiet_field()  # before any refusal: the warm-up's floors are refused
         if not observe.count_known:
             raise PlannerRefusedError(f"{name}: needs observe.count_known: true (SPEC 8 gives no prior over the "
                                       f"count otherwise); use 'pomcp' or 'frontier'")

@@ -56,3 +56,12 @@ def quiet_field_kernel(c, sight, unseen, hunting, b0, b1, b2, b3, adj_to, adj_le
                 parent[v] = u
     cells = np.flatnonzero(edge_d < np.inf)
     return dist, parent, cells, edge_d[cells], edge_q[cells]
+
+
+def warm_quiet_field() -> None:
+    """Compile or load ``quiet_field_kernel`` on a one-cell floor (the argument types of every
+    real call): ``BeliefDP`` calls it first, so the warm-up reaches it even where the DP refuses
+    its tiny floor."""
+    one = np.zeros(1, np.int64)
+    quiet_field_kernel(0, one, 0, True, -1, -1, -1, -1, np.full((1, 8), -1, np.int64), np.zeros((1, 8)),
+                       np.full((1, 8, 3), -1, np.int64), one)
