@@ -109,6 +109,52 @@ def test_po_vi_is_the_optimum_over_every_policy(sc, depth):
     assert e.mean == pytest.approx(opt, abs=1e-9)
 
 
+def _heap_quiet_field(dp: BeliefDP, c: int, seen: int, known: tuple):
+    """The quiet field by a plain heap Dijkstra over ``dp.adj`` (the pure-Python field the numba
+    kernel replaced): dicts of the reached cells' distance and parent, and of the cells that
+    first show an unseen candidate cell (least cost, entered from)."""
+    import heapq
+
+    blocked = {o[0] for o in known if o[3] == 0}
+    hunting = dp.n - len(known) > 0
+    dist, parent, edge, heap, done = {c: 0.0}, {c: -1}, {}, [(0.0, c)], set()
+    while heap:
+        d, u = heapq.heappop(heap)
+        if u in done:
+            continue
+        done.add(u)
+        for v, ln, need in dp.adj[u]:
+            if blocked & set(need):
+                continue
+            nd = d + ln
+            if hunting and dp.sight[v] & ~seen:
+                if v not in edge or nd < edge[v][0] - 1e-12:
+                    edge[v] = (nd, u)
+                continue
+            if v not in dist or nd < dist[v] - 1e-12:
+                dist[v], parent[v] = nd, u
+                heapq.heappush(heap, (nd, v))
+    return dist, parent, edge
+
+
+def test_quiet_field_kernel_equals_a_heap_dijkstra_on_every_state():
+    """The kernel's field (distances, parents, looks in ascending cells) is the heap Dijkstra's
+    at every state the DP solves, on a 5x4 home with a table (diagonals cut) and two objects."""
+    sc = home(5, 4, (0, 0), (("bin", (4, 3)),), obstacles=((2, 1), (2, 2)),
+              objects=(("toss", "bin"), ("place", "bin")), observe=Observe(radius=1, occlusion=True))
+    dp = BeliefDP(map_world(sc), sc.observe, 2, 1)
+    dp.root_value()
+    states = [k for k, v in dp.memo.items() if v[1] is not None]
+    assert len(states) > 100 and any(k[2] for k in states)  # known objects block some fields
+    inf = float("inf")
+    for c, seen, known in states:
+        dist, parent, edge = dp.quiet_field(c, seen, known)
+        d_ref, p_ref, e_ref = _heap_quiet_field(dp, c, seen, known)
+        assert {v: d for v, d in enumerate(dist) if d < inf} == d_ref
+        assert {v: parent[v] for v in d_ref} == p_ref
+        assert edge == e_ref and list(edge) == sorted(edge)
+
+
 def test_outcomes_are_a_distribution_over_feasible_layouts():
     """Each look's outcome probabilities sum to 1, and the infeasible layouts (a place object
     walled in by the toss object behind the door) are conditioned away."""
