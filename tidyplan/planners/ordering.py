@@ -496,12 +496,13 @@ class OrderingPlanner(Planner):
             if stage.octile is None or lag_lb is not None and lag_lb >= stage.octile.lower_bound:
                 return inc, lag_lb
         if stage.octile is not None:  # no static port model (or no Lagrangian): the octile bound's rows
-            # the time left, or what the final plan left of the time kept for it (1.5x a quick
-            # plan's, so about half a quick plan: budgeted.fallback's reserve)
+            # on the time left only (it includes what the final plan left of the time kept for
+            # it): the setup's dual bound is valid as it stands, so no row runs past the deadline
+            # (the old floor of a quarter of the fallback's seconds could run past it)
             ob = stage.octile
             secs = None
             if meter.deadline is not None and not ob.asg.done:
-                secs = max(0.9 * meter.remaining(), 0.25 * stats.get("fallback_s", 0.0))
+                secs = 0.9 * meter.remaining()
             if not ob.asg.done and (secs is None or secs >= ob.row_s):
                 t = meter.clock()
                 ob.run(secs)
