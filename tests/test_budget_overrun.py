@@ -48,3 +48,13 @@ def test_lkh_time_limit_counts_the_cpu_share_a_shared_machine_gives():
     fake = Budget(seconds=10.0, clock=lambda: 0.0).start()
     assert fake.cpu_share() == 1.0
     assert float(lkh_time_limit(fake, 1.0).split("=")[1]) == 0.9 * 9.0
+
+
+def test_lkh_time_limit_is_split_among_the_runs_of_a_call():
+    """LKH-3's TIME_LIMIT holds for each run: a call of 4 runs at main's limit (the whole share
+    each) took 18.4 s of a 10 s budget on 500x500/500 (timing run cheap, the sized call not)."""
+    from tidyplan import Budget
+    from tidyplan.planners.peers.lkh_planner import lkh_time_limit
+
+    fake = Budget(seconds=10.0, clock=lambda: 0.0).start()
+    assert float(lkh_time_limit(fake, 1.0, runs=4).split("=")[1]) == 0.9 * 9.0 / 4

@@ -109,13 +109,15 @@ CALL_SHARE = 0.5
 TIME_LIMIT_SHARE = 0.9
 
 
-def lkh_time_limit(meter, reserve: float) -> str:
-    """LKH's ``TIME_LIMIT`` parameter line for a call under ``meter`` (nothing without a deadline):
-    LKH counts CPU seconds, so the wall seconds left are scaled by the CPU share this process has
-    had (``BudgetMeter.cpu_share``; at load 2+ on 2 cores a CPU second took 1.5-3 wall seconds)."""
+def lkh_time_limit(meter, reserve: float, runs: int = 1) -> str:
+    """LKH's ``TIME_LIMIT`` parameter line for a call of ``runs`` runs under ``meter`` (nothing
+    without a deadline): LKH counts CPU seconds, so the wall seconds left are scaled by the CPU
+    share this process has had (``BudgetMeter.cpu_share``; at load 2+ on 2 cores a CPU second took
+    1.5-3 wall seconds), and the limit holds for each run, so the call's share is split among them
+    (a call of 4 runs sized on a cheap timing run took 18.4 s of a 10 s budget at 500x500/500)."""
     if meter.deadline is None:
         return ""
-    secs = TIME_LIMIT_SHARE * meter.cpu_share() * (meter.remaining() - reserve)
+    secs = TIME_LIMIT_SHARE * meter.cpu_share() * (meter.remaining() - reserve) / max(1, int(runs))
     return f"TIME_LIMIT = {max(0.01, secs):.3f}\n"
 
 
@@ -302,7 +304,7 @@ class LkhPlanner(PeerPlanner):
 
         def call(k, trials, seed):
             nonlocal best, best_c, proper
-            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve)))
+            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve, k)))
             c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
             if c < best_c:
                 best, best_c, proper = order, c, ok
@@ -351,7 +353,7 @@ class LkhPlanner(PeerPlanner):
 
         def call(k, trials, seed):
             nonlocal best, best_c
-            o = tour_order(_solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve)))
+            o = tour_order(_solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve, k)))
             c = path_cost(M, o)
             if c < best_c:
                 best, best_c = o, c
