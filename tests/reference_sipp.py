@@ -1,23 +1,8 @@
 """The pure-Python safe-interval search (SIPP) that ``tidyplan.fleet.sipp`` had before its numba
 kernel: a test reference only (tests/test_fleet_sipp.py checks the kernel's legs against it).
 
-Earliest-arrival legs around other robots' reservations: safe-interval path planning (SIPP).
-
-SPEC 9 under ``collisions: avoid``: a robot occupies its cell while it stands or acts, and a move
-from ``a`` to ``b`` occupies both (a diagonal move also the two cells beside it) over its
-half-open interval. The other robots' plans so far are reservations: per cell, the intervals they
-occupy it, and from the end of a robot's plan its last cell for ever (it parks there until it
-plans again, and whoever plans later goes around it). A cell's *safe intervals* are the gaps
-between reservations. The search runs over (cell, safe interval) with the earliest arrival time
-(Phillips and Likhachev 2011): a move may wait on its cell first, as long as that cell stays safe
-until the move ends, the target cell is safe over the whole move and after it, and a diagonal's
-two cells beside it are safe over the move. A leg ends on a cell reaching its target whose safe
-interval never ends, so the robot can act there and park.
-
-Times are integer nanoseconds (SPEC 6's 1e-9 s rounding) so that touching intervals tie exactly,
-and every time is the judge's: the robot's ``RobotClock`` (``tidyplan.fleet.clock``) evaluated at the
-path's totals of moves and waits, never a sum of rounded step durations (that drifts by up to half a
-nanosecond per diagonal, and a move planned to touch another robot's interval then overlaps it).
+The rules it searches under (SPEC 9, integer nanoseconds, the judge's clock) are in that module's
+docstring.
 """
 
 from __future__ import annotations

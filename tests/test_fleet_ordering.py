@@ -14,17 +14,8 @@ from tidyplan.planners.ordering import OrderingPlanner
 
 from test_fleet_baseline import _random_fleet, corridor
 from test_fleet_run import FLEET_SMALL, run_json
+from test_ordering_budget import FakeClock
 
-
-class StepClock:
-    """A clock that advances ``step`` seconds at every reading."""
-
-    def __init__(self, step):
-        self.t, self.step = 0.0, step
-
-    def __call__(self):
-        self.t += self.step
-        return self.t
 
 
 @pytest.mark.parametrize("collisions", ["ignore", "avoid"])
@@ -59,7 +50,7 @@ def test_the_budget_contract_with_an_injected_clock():
     fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     greedy = judge(fw, fleet_baseline(fw)).t_total
     for secs, step in ((0.05, 1e-3), (1.0, 1e-2)):
-        plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(step)))
+        plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=FakeClock(step)))
         assert stats["budget"]["used_s"] <= secs + grace_seconds(secs)
         assert judge(fw, plan).t_total <= greedy + 1e-9
     assert stats["rounds"] >= 1 and stats["chosen"] in ("search", "refine")
@@ -67,7 +58,7 @@ def test_the_budget_contract_with_an_injected_clock():
 
 def test_no_budget_left_after_the_greedy_floor_returns_greedy_with_a_cut():
     fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
-    plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=1.0, clock=StepClock(10.0)))
+    plan, stats = OrderingPlanner().plan_fleet(fw, tp.Budget(seconds=1.0, clock=FakeClock(10.0)))
     assert plan == fleet_baseline(fw) and stats["chosen"] == "greedy"
     assert any("search" in c for c in stats["budget"]["cut"])
 
