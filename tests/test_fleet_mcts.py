@@ -13,7 +13,7 @@ from tidyplan.fleet.judge import judge
 from tidyplan.planners.mcts.planner import MCTSPlanner
 
 from test_fleet_baseline import _random_fleet
-from test_fleet_ordering import StepClock
+from test_ordering_budget import FakeClock
 from test_fleet_run import FLEET_SMALL, run_json
 
 
@@ -69,7 +69,7 @@ def test_the_budget_contract_with_an_injected_clock():
     fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     greedy = judge(fw, fleet_baseline(fw)).t_total
     for secs, step in ((0.05, 1e-3), (1.0, 2e-2)):
-        plan, stats = MCTSPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(step)))
+        plan, stats = MCTSPlanner().plan_fleet(fw, tp.Budget(seconds=secs, clock=FakeClock(step)))
         assert stats["budget"]["used_s"] <= secs + grace_seconds(secs)
         assert judge(fw, plan).t_total <= greedy + 1e-9
     assert stats["iterations"] >= 1 and stats["budget"]["cut"]
@@ -77,7 +77,7 @@ def test_the_budget_contract_with_an_injected_clock():
 
 def test_no_budget_left_after_the_greedy_floor_returns_greedy_with_a_cut():
     fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
-    plan, stats = MCTSPlanner().plan_fleet(fw, tp.Budget(seconds=1.0, clock=StepClock(10.0)))
+    plan, stats = MCTSPlanner().plan_fleet(fw, tp.Budget(seconds=1.0, clock=FakeClock(10.0)))
     assert plan == fleet_baseline(fw) and stats["chosen"] == "greedy" and stats["iterations"] == 0
     assert any("search" in c for c in stats["budget"]["cut"])
 

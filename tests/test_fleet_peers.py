@@ -13,7 +13,7 @@ from tidyplan.fleet.judge import judge
 from tidyplan.planners.peers.fleet_routes import route_trips, routing_model
 
 from test_fleet_baseline import _random_fleet
-from test_fleet_ordering import StepClock
+from test_ordering_budget import FakeClock
 from test_fleet_run import FLEET_SMALL, run_json
 
 PEERS = ["ortools", "pyvrp"]
@@ -64,7 +64,7 @@ def test_peers_keep_the_budget_contract_with_an_injected_clock(name):
     pytest.importorskip(MODULE[name])
     fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     for secs in (0.05, 0.3):
-        plan, stats = tp.make_planner(name).plan_fleet(fw, tp.Budget(seconds=secs, clock=StepClock(1e-3)))
+        plan, stats = tp.make_planner(name).plan_fleet(fw, tp.Budget(seconds=secs, clock=FakeClock(1e-3)))
         assert stats["budget"]["used_s"] <= secs + grace_seconds(secs)
         judge(fw, plan)
 
