@@ -44,19 +44,19 @@ One iteration (``start`` + ``descend`` + the leaf's value + ``finish``, or ``run
 ``scale > 0`` normalises costs by a fixed figure (the root's estimated cost to go); ``scale <= 0``
 uses the root's running mean return (1 before any), as the open-loop search does.
 
-Leaf models. A model is a ``typing.NamedTuple`` class (its fields: the model's arrays and constants,
-mutable scratch included) whose seven hooks are registered with ``leaf_model(cls, ...)``; the
-kernels dispatch on the class at compile time (numba ``overload``), so the engine is compiled once
-per model and cached, and a new model needs no edit here. Models today (``tidyplan.planners.mcts``):
-``tree.ExactModel`` (exact job tables per done mask: cell, done mask, carried in ``ipay``),
-``porttree.PortLeaves`` (job-order prefixes on the static port model: the exit vector in
-``fpay``, the done flags marked along the path in scratch) and ``stochastic.SampledModel``
-(open-loop job prefixes under noise: every edge is sampled on a per-iteration copy of the floor and
-its seconds go to ``esum``). A belief-particle model (POMCP) plugs in the same way: ``begin``
-samples a particle from the root belief into the model's scratch, ``step`` samples the edge's
-transition (and observation) on that particle and returns its cost, ``is_terminal`` /
-``leaf_value`` read the particle, ``end`` does nothing; node payloads stay what the model needs to
-list candidates (e.g. nothing for open-loop action sequences, an observation key for a history tree).
+Leaf models. A model is a ``typing.NamedTuple`` class (its fields: the model's arrays and
+constants, mutable scratch included) whose seven hooks are registered with ``leaf_model(cls,
+...)``; the kernels dispatch on the class at compile time (numba ``overload``), so the engine is
+compiled once per model and cached, and a new model needs no edit here. Models today: in
+``tidyplan.planners.mcts``, ``tree.ExactModel`` and ``tree.ExactOrderingModel`` (exact job tables
+per done mask: cell, done mask, carried in ``ipay``), ``porttree.PortLeaves`` (job-order prefixes
+on the static port model: the exit vector in ``fpay``, the done flags marked along the path in
+scratch), ``stochastic.SampledModel`` (open-loop job prefixes under noise: every edge is sampled on
+a per-iteration copy of the floor and its seconds go to ``esum``) and ``fleet.FleetModel`` (the
+fleet's event-driven joint tree, SPEC 9); in ``tidyplan.planners.pomcp``, ``model.BeliefMacros``
+(POMCP, SPEC 8: ``begin`` samples a particle from the root belief into the model's scratch,
+``step`` samples the macro's transition and observation on that particle and returns its cost,
+``is_terminal`` / ``leaf_value`` read the particle).
 ``tidyplan.search.bandit`` is the smallest model (``tests/test_search_tree.py`` runs it). Define
 models in importable modules: the engine's numba cache records the model classes it was compiled
 for and imports them when it loads.
