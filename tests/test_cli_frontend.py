@@ -152,6 +152,15 @@ def test_planner_detail_shows_budget_and_iteration_meaning(capsys, monkeypatch):
     assert "unknown planner 'nosuch'" in capsys.readouterr().err
 
 
+def test_planner_detail_shows_a_fleet_default_budget_where_it_differs(capsys):
+    assert main(["planners", "mcts"]) == 0
+    out = capsys.readouterr().out
+    assert "default budget: 20000 iterations" in out
+    assert "default budget for fleets: 2000 iterations, 2 s" in out
+    assert main(["planners", "ordering"]) == 0
+    assert "for fleets" not in capsys.readouterr().out
+
+
 # ----------------------------------------------------------------------------- --budget
 def test_parse_budget():
     assert parse_budget("2s") == BudgetModel(seconds=2.0)

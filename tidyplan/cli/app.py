@@ -660,6 +660,9 @@ def _cmd_planner_detail(name: str, console: Console) -> int:
     how = ("anytime: it searches until the budget is spent" if getattr(cls, "spends_budget", False)
            else "the budget is a cap: it stops as soon as it is done")
     console.print(f"default budget: {budget_text(default)} ({how})", markup=False, highlight=False)
+    fleet = getattr(cls, "fleet_budget", None)
+    if fleet is not None:  # a planner whose fleet plans (SPEC 9) have a default of their own
+        console.print(f"default budget for fleets: {budget_text(fleet)}", markup=False, highlight=False)
     means = getattr(cls, "iteration_means", None)
     if means:
         console.print(f"one iteration: {means}", markup=False, highlight=False)

@@ -65,8 +65,9 @@ class MCTSPlanner(Planner):
        ``f(mdp, state) -> seconds`` | an object with ``estimate_value(mdp, state)``; "auto" =
        "greedy" on the exact model, "ordering" on the static one.
     seed: RNG seed (random rollouts); a fixed seed gives the same plan.
-    reuse_tree / reuse_max_nodes: keep the chosen child's subtree between decisions, at most that
-       many nodes (breadth first).
+    reuse_tree: keep the chosen child's subtree between decisions (the next decision starts from
+       its statistics instead of an empty tree).
+    reuse_max_nodes: with reuse_tree, the most nodes kept of that subtree (breadth first).
     mode: "jobs" (macro actions) or "primitive" (moves + pick/place; small grids).
     model: "exact" (job tables per done mask), "static" (the ordering module's port model, then an
        exact evaluation of the committed order) or "auto" (exact while ``2**n * n * cells`` is at
