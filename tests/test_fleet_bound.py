@@ -203,7 +203,7 @@ def test_the_route_lp_counts_the_way_back_from_a_receptacle():
     assert two.routes == pytest.approx(14.0) and two.makespan == pytest.approx(14.0)
 
 
-@pytest.mark.parametrize("basket", [1, 2])
+@pytest.mark.parametrize("basket", [1, 2, 3])
 def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of(basket):
     """The route LP's full-basket rule (baskets of one: a place pick is followed by its own
     receptacle) and its carried load (baskets of two) on tiny fleets, against brute force."""
@@ -231,6 +231,8 @@ def test_the_carried_load_tightens_the_route_lp_for_baskets(monkeypatch):
     from test_fleet_run import FLEET_SMALL
 
     fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    monkeypatch.setattr(bound, "CUT_ROUNDS", 0)  # the LP alone: cuts (used where the load is left out) make up most of it
+    monkeypatch.setattr(bound, "_CACHE", {})
     with_load = fleet_lower_bound(fw)
     monkeypatch.setattr(bound, "CARRIED_LOAD_MAX_OBJECTS", 0)
     monkeypatch.setattr(bound, "_CACHE", {})  # not the remembered bound of the same instance
@@ -247,3 +249,75 @@ def test_the_bound_is_remembered_per_instance_not_per_object():
     fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     assert fleet_lower_bound(fw) is a
     assert fleet_lower_bound(dataclasses.replace(fw, capacity=np.ones(3, dtype=np.int64))).routes != a.routes
+
+
+def test_two_jobs_of_one_robot_bind_where_two_robots_meet_three_objects():
+    """Robots at x=4 and x=6 of the corridor (bin at (5, 1)), tosses at (0, 0), (0, 1) and (10, 0).
+    Each object alone: 3 cells + 1 s = 4 s (longest job); path forest and route LP: 6 cells + 3
+    tosses over 2 robots = 4.5 s. But one robot does two of the three: the two at x=0 from x=1
+    (3 cells + 2 tosses = 5 s), any other pair 11 cells + 2 s. So the bound is 5 s, the optimum
+    too (main's bound: 4.5 s)."""
+    fw = corridor([(4, 0), (6, 0)], [((0, 0), "toss", "bin"), ((0, 1), "toss", "bin"), ((10, 0), "toss", "bin")])
+    b = fleet_lower_bound(fw)
+    assert b.longest_job == pytest.approx(4.0) and b.forest == pytest.approx(4.5) and b.routes < 4.5 + 1e-6
+    assert b.two_jobs == pytest.approx(5.0) and b.makespan == pytest.approx(5.0)
+    assert judge(fw, fleet_baseline(fw)).makespan == pytest.approx(5.0) and "two jobs" in b.method
+    assert _relaxed_optimum(fw)[0] == pytest.approx(5.0)
+
+
+def test_the_two_jobs_term_needs_a_basket_for_interleaved_orders():
+    """One robot (a fleet of one: any two objects are its pair) at (0, 0), place objects at (1, 0)
+    and (1, 1), a bin at (9, 1): with a basket of one it carries, comes back, carries (18 cells +
+    4 x 2 s = 26 s); with two it picks both and carries once (6 cells + 8 s = 14 s). Never above
+    the brute-forced optimum."""
+    objs = [((1, 0), "place", "bin"), ((1, 1), "place", "bin")]
+    got = {}
+    for cap in (1, 2):
+        fw = corridor([(0, 0)], objs, capacity=cap, recs=(("bin", (9, 1)),))
+        got[cap] = fleet_lower_bound(fw).two_jobs
+        assert got[cap] <= _relaxed_optimum(fw)[0] + 1e-9
+    assert got == {1: pytest.approx(26.0), 2: pytest.approx(14.0)}
+
+
+@pytest.mark.parametrize("basket", [2, 3])
+def test_the_route_lp_with_cuts_instead_of_the_carried_load(monkeypatch, basket):
+    """Where the carried load is left out (many objects; forced here), cuts (connectivity,
+    rounded capacity, delivery) tighten the route LP: never above the brute-forced optimum of tiny
+    fleets, and above the LP without them on fleet-small."""
+    import tidyplan.fleet.bound as bound
+    from test_fleet_run import FLEET_SMALL
+
+    monkeypatch.setattr(bound, "CARRIED_LOAD_MAX_OBJECTS", 0)
+    monkeypatch.setattr(bound, "_CACHE", {})
+    rng = np.random.default_rng(8 + basket)
+    n_ok = 0
+    while n_ok < 6:
+        try:
+            fw = _tiny_fleet(rng)
+        except tp.ScenarioError:
+            continue
+        fw = dataclasses.replace(fw, capacity=np.full(2, basket, dtype=np.int64))
+        b = fleet_lower_bound(fw)
+        mk, sm = _relaxed_optimum(fw)
+        assert b.makespan <= mk + 1e-9 and b.t_sum <= sm + 1e-9, (b, mk, sm)
+        n_ok += 1
+    fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    fw = dataclasses.replace(fw, capacity=np.full(fw.n_robots, basket, dtype=np.int64))
+    tab = bound.static_tables(fw)
+    assert bound.route_lp(fw, tab) > bound.route_lp(fw, tab, cut_rounds=0) + 1.0
+
+
+def test_a_cycle_of_picks_no_robot_reaches_is_cut():
+    """Two picks joined in a 2-cycle, the start's arc unused: the connectivity cut (enter them and the
+    visit, which no flow from the start reaches either) and the rounded capacity cut (two place objects, a basket of one: leave them twice)."""
+    from tidyplan.fleet.bound_cuts import violated_cuts
+
+    # nodes: picks 0, 1; visit 2 (receptacle 0); start 3; end 4
+    tail = np.array([0, 1, 3, 0, 2, 2])
+    head = np.array([1, 0, 0, 2, 0, 4])
+    x = np.array([1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    cuts = violated_cuts(x, tail, head, 5, np.array([0, 1]), np.array([3]), 4, np.array([0, 0, -1, -1, -1]),
+                         np.array([-1, -1, 0, -1, -1]), 1)
+    got = {(tuple(sorted(c.tolist())), rhs) for c, rhs in cuts}
+    assert ((2,), 1.0) in got  # into {0, 1, the visit}, which nothing reaches: only the start's arc
+    assert ((3,), 2.0) in got  # out of {0, 1}: only the arc to the visit

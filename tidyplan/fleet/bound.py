@@ -2,7 +2,7 @@
 
 Collisions are ignored and objects do not block (the static floor: only obstacles and
 receptacles do), so every distance is at most the one any real plan drives and the bound holds
-under ``avoid`` and ``ignore`` alike. Three relaxations, the bound is the largest:
+under ``avoid`` and ``ignore`` alike. Five relaxations, the bound is the largest:
 
 - **longest job**: object ``i`` is done no sooner than the quickest robot's drive from its start
   to a cell reaching ``i`` (+ the carry on to a cell reaching its receptacle, for a place object)
@@ -27,7 +27,12 @@ under ``avoid`` and ``ignore`` alike. Three relaxations, the bound is the larges
   ``k * makespan >= LP * s_min + t_handling``. Solved above ``ROUTE_LP_MAX_OBJECTS`` objects it
   would be large: the term is then left out (0). With baskets above one (up to
   ``CARRIED_LOAD_MAX_OBJECTS`` objects) the LP also carries the load: per receptacle a flow of its
-  objects from their picks to its visits along the arcs, at most ``c_max`` times each arc's use.
+  objects from their picks to its visits along the arcs, at most ``c_max`` times each arc's use
+  (and each flow at most ``c_max`` on an arc, not 1: a walk may carry several objects of one
+  receptacle along one arc). Above that size, cuts (``tidyplan.fleet.bound_cuts``: connectivity,
+  rounded capacity, delivery) are added for ``CUT_ROUNDS`` rounds instead;
+- **two jobs** (``tidyplan.fleet.bound_pairs``): among any ``k + 1`` objects one robot does two,
+  so the makespan is at least the least time one robot completes some pair of a chosen set.
 
 For ``objective: sum`` the same work is not divided by ``k`` (the sum of the robots' finish times
 is at least the work of all of them, and at least the longest job).
@@ -40,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tidyplan.fleet.bound_pairs import two_jobs_bound
 from tidyplan.fleet.world import FleetWorld
 from tidyplan.model.paths import distance_field
 
@@ -54,6 +60,7 @@ class FleetBound:
     forest: float
     capacity: float
     routes: float = 0.0
+    two_jobs: float = 0.0
 
     def for_objective(self, objective: str) -> float:
         """The bound on the record's ``t_total`` (``makespan`` or ``sum``)."""
@@ -62,8 +69,10 @@ class FleetBound:
     @property
     def method(self) -> str:
         parts = {"longest job": self.longest_job, "path forest / k": self.forest, "capacity / k": self.capacity,
-                 "route LP / k": self.routes}
-        return "fleet bound (" + max(parts, key=parts.get) + ", static floor, collisions relaxed)"
+                 "route LP / k": self.routes, "two jobs of one robot": self.two_jobs}
+        top = max(parts.values())  # ties (within the LP's tolerance) go to the first term named
+        name = next(p for p, v in parts.items() if v >= top - 1e-5 * max(1.0, top))
+        return "fleet bound (" + name + ", static floor, collisions relaxed)"
 
 
 @dataclass(frozen=True)
@@ -166,8 +175,10 @@ def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBoun
     forest, capacity = work / k, carried / k
     lp = route_lp(fw, tab)
     routed = lp * s_min + world.t_handling if lp is not None else 0.0
-    return FleetBound(makespan=max(longest, forest, capacity, routed / k), t_sum=max(longest, work, carried, routed),
-                      longest_job=longest, forest=forest, capacity=capacity, routes=routed / k)
+    pairs = two_jobs_bound(fw, tab)
+    return FleetBound(makespan=max(longest, forest, capacity, routed / k, pairs),
+                      t_sum=max(longest, work, carried, routed, pairs), longest_job=longest, forest=forest,
+                      capacity=capacity, routes=routed / k, two_jobs=pairs)
 
 
 #: Objects above which ``route_lp`` is not solved (its LP has about 2 n^2 columns).
@@ -176,9 +187,16 @@ ROUTE_LP_MAX_OBJECTS = 300
 #: one flow per receptacle on every arc (at 60 objects, 4 receptacles: about 50,000 columns; HiGHS'
 #: interior point took 14 s on a 2-core machine at load 12, its simplex 228 s).
 CARRIED_LOAD_MAX_OBJECTS = 80
+#: Rounds of cuts (``tidyplan.fleet.bound_cuts``) added to the route LP at most, by default only
+#: where baskets above one meet more than ``CARRIED_LOAD_MAX_OBJECTS`` objects: there they recover
+#: part of what the carried load would give (fleet.yaml's floor with 150 objects, baskets of 3:
+#: 1880 -> 2195 s in 3 rounds, 2.3 s of CPU; 10 rounds 2542 s but 24 s). With the carried load
+#: they add under 1% (fleet.yaml, baskets of 3: 6382 -> 6437 s) for several seconds of CPU a
+#: round, and planners (pyvrp's bisection, fleet mcts) ask for the bound inside their budget.
+CUT_ROUNDS = 3
 
 
-def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
+def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None) -> float | None:
     """The routes term's LP optimum in cells (see the module docstring); None above
     ``ROUTE_LP_MAX_OBJECTS`` objects or when the LP solver fails (the term is then left out).
 
@@ -192,7 +210,9 @@ def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
     ``c_max`` place objects, so at least ``ceil(n_place / c_max)`` arcs go pick -> visit; with
     ``c_max = 1`` a place pick's arc out goes to a visit of its own receptacle."""
     from scipy.optimize import linprog
-    from scipy.sparse import coo_matrix
+    from scipy.sparse import coo_matrix, vstack
+
+    from tidyplan.fleet.bound_cuts import violated_cuts
 
     world = fw.world
     n, k = fw.n_objects, fw.n_robots
@@ -254,14 +274,41 @@ def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
     n_m = [int(np.sum(q_rec == m)) for m in recs]
     b_ub = np.concatenate([np.ones(nq + k), [-math.ceil(x / c_max) for x in n_m], [-math.ceil(nq / c_max)]])
     method = "highs"
+    if cut_rounds is None:  # cuts where the carried load is left out (baskets, many objects): see CUT_ROUNDS
+        cut_rounds = CUT_ROUNDS if c_max > 1 and nq and n > CARRIED_LOAD_MAX_OBJECTS else 0
     if c_max > 1 and nq and n <= CARRIED_LOAD_MAX_OBJECTS:
         method = "highs-ipm"
         A_eq, b_eq, A_ub, b_ub, cost = _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq,
                                                           c_max, q_rec, np.asarray(world.obj_rec), toss, recs)
-    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(0, 1), method=method)
-    if res.status != 0:
+    node = {"p": 0, "q": n, "s": n + nq, "e": n + nq + k}
+    tail = np.array([node[a] for a in tk]) + ti
+    head = np.array([node[a] for a in hk]) + hi
+    n_nodes = n + nq + k + 1
+    place_rec = np.full(n_nodes, -1)
+    place_rec[place] = np.asarray(world.obj_rec)[place]
+    visit_rec = np.full(n_nodes, -1)
+    visit_rec[n:n + nq] = q_rec
+    # an arc is used at most once; a receptacle's flow on it is at most a basket (not 1: a walk may
+    # carry several objects of one receptacle along one arc)
+    bounds = np.column_stack([np.zeros(len(cost)), np.where(np.arange(len(cost)) < ncol, 1.0, float(c_max))])
+    best = None
+    for _ in range(cut_rounds + 1):
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method=method)
+        if res.status != 0:
+            break
+        best = float(res.fun)  # every round's LP is a relaxation: its optimum is a bound
+        cuts = violated_cuts(res.x[:ncol], tail, head, n_nodes, np.arange(n), np.arange(n + nq, n + nq + k),
+                             n + nq + k, place_rec, visit_rec, c_max)
+        if not cuts:
+            break
+        rows = coo_matrix((-np.ones(sum(len(c) for c, _ in cuts)),
+                           (np.concatenate([np.full(len(c), j) for j, (c, _) in enumerate(cuts)]),
+                            np.concatenate([c for c, _ in cuts]))), shape=(len(cuts), A_ub.shape[1]))
+        A_ub = vstack([A_ub, rows]).tocsr()
+        b_ub = np.concatenate([b_ub, [-rhs for _, rhs in cuts]])
+    if best is None:
         return None
-    return max(0.0, float(res.fun) * (1 - 1e-7) - 1e-6)  # the solver's tolerance: never above the optimum
+    return max(0.0, best * (1 - 1e-7) - 1e-6)  # the solver's tolerance: never above the optimum
 
 
 def _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq, c_max, q_rec, obj_rec, toss, recs):
