@@ -191,14 +191,18 @@ def test_fleet_records_carry_the_bound_and_the_certified_gap(capsys):
 
 def test_the_route_lp_counts_the_way_back_from_a_receptacle():
     """One robot at (0, 0), two place objects beside it at (1, 0) and (1, 1), a bin at (9, 1);
-    1 s a cell, t_pick 2 s. Capacity 1: carry one (x=2 -> x=8: 6 cells), come back for the other
-    (6 cells), carry it (6 cells): 18 cells + 4 x 2 s = 26 s (the optimum drives 20 cells: the
-    first carry starts at x=0; the bound lets a robot leave a reach set from any of its cells).
-    The capacity term alone gives 12 + 8 = 20 s; with a basket of 2, one carry: 6 + 8 = 14 s."""
+    1 s a cell, t_pick 2 s. Capacity 1: the robot picks the first from x=0 (it reaches both from
+    there) and carries it to x=8 (8 cells), comes back to x=2 (6 cells), carries the other
+    (6 cells): 20 cells + 4 x 2 s = 28 s, the optimum. Main's LP gave 26 s: it let the first
+    carry leave the objects' reach cells from x=2 while the walk arrived at x=0; a place pick's
+    arc in is now priced through the one cell it picks from. The capacity term alone gives
+    12 + 8 = 20 s; with a basket of 2, one carry: 6 + 8 = 14 s."""
     objs = [((1, 0), "place", "bin"), ((1, 1), "place", "bin")]
-    one = fleet_lower_bound(corridor([(0, 0)], objs, capacity=1, recs=(("bin", (9, 1)),)))
+    fw = corridor([(0, 0)], objs, capacity=1, recs=(("bin", (9, 1)),))
+    one = fleet_lower_bound(fw)
     two = fleet_lower_bound(corridor([(0, 0)], objs, capacity=2, recs=(("bin", (9, 1)),)))
-    assert one.routes == pytest.approx(26.0) and one.makespan == pytest.approx(26.0) and one.capacity < 26.0 - 1
+    assert one.routes == pytest.approx(28.0) and one.makespan == pytest.approx(28.0) and one.capacity < 26.0 - 1
+    assert _relaxed_optimum(fw)[0] == pytest.approx(28.0)
     assert "route LP" in one.method
     assert two.routes == pytest.approx(14.0) and two.makespan == pytest.approx(14.0)
 

@@ -23,7 +23,7 @@ under ``avoid`` and ``ignore`` alike. Five relaxations, the bound is the largest
   from its start. So every object has one predecessor and one successor, each start at most one
   successor, and a run of direct steps holds at most ``c_max`` place picks (the basket), so at
   least ``ceil(n_place / c_max)`` steps go via a receptacle (with ``c_max = 1`` every step out of a
-  place pick does). The LP's optimum (subtours allowed) is at most the cells of any plan's walks:
+  place pick does, so the step in is priced through the cell the pick is made from). The LP's optimum (subtours allowed) is at most the cells of any plan's walks:
   ``k * makespan >= LP * s_min + t_handling``. Solved above ``ROUTE_LP_MAX_OBJECTS`` objects it
   would be large: the term is then left out (0). With baskets above one (up to
   ``CARRIED_LOAD_MAX_OBJECTS`` objects) the LP also carries the load: per receptacle a flow of its
@@ -91,11 +91,22 @@ class StaticTables:
     job: np.ndarray
 
 
-def static_tables(fw: FleetWorld) -> StaticTables:
-    """The ``StaticTables`` of ``fw``: one Dijkstra field per start, object and receptacle on the
-    static floor, reach sets of the widest reach (a superset of every robot's)."""
+@dataclass(frozen=True)
+class StaticFields:
+    """The reach sets (cells, widest reach) of every object and receptacle, and one static Dijkstra
+    field (cells) from each object's set (``obj``), receptacle's set (``rec``) and start (``start``)."""
+
+    obj_sets: list
+    rec_sets: list
+    obj: list
+    rec: list
+    start: list
+
+
+def static_fields(fw: FleetWorld) -> StaticFields:
+    """The ``StaticFields`` of ``fw`` on the static floor (objects not blocking)."""
     world = fw.world
-    w, h, n, k = world.width, world.height, fw.n_objects, fw.n_robots
+    w, h = world.width, world.height
     free = world.static_free
     wide = fw.robot_world(int(np.argmax(fw.reach)))
     obj_sets = [wide.reach_cells(int(c), free) for c in world.obj_cell]
@@ -104,11 +115,23 @@ def static_tables(fw: FleetWorld) -> StaticTables:
     def field(cells) -> np.ndarray:
         return distance_field(free, w, h, np.asarray(cells, dtype=np.int64))[0]
 
+    return StaticFields(obj_sets, rec_sets, [field(s) for s in obj_sets], [field(s) for s in rec_sets],
+                        [field([c]) for c in fw.starts])
+
+
+def static_tables(fw: FleetWorld, fields: StaticFields | None = None) -> StaticTables:
+    """The ``StaticTables`` of ``fw``: one Dijkstra field per start, object and receptacle on the
+    static floor, reach sets of the widest reach (a superset of every robot's)."""
+    world = fw.world
+    n, k = fw.n_objects, fw.n_robots
+    fl = fields if fields is not None else static_fields(fw)
+    obj_sets, rec_sets = fl.obj_sets, fl.rec_sets
+
     def table(fields, sets) -> np.ndarray:
         return np.array([[float(np.min(f[s])) if len(s) else math.inf for s in sets] for f in fields]).reshape(
             len(fields), len(sets))
 
-    of, rf, sf = [field(s) for s in obj_sets], [field(s) for s in rec_sets], [field([c]) for c in fw.starts]
+    of, rf, sf = fl.obj, fl.rec, fl.start
     job = np.zeros((k, n))
     for i in range(n):
         via = 0.0 if world.obj_toss[i] else rf[int(world.obj_rec[i])][obj_sets[i]]
@@ -158,7 +181,8 @@ def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBoun
     n, k = fw.n_objects, fw.n_robots
     if n == 0:
         return FleetBound(0.0, 0.0, 0.0, 0.0, 0.0)
-    tab = tables if tables is not None else static_tables(fw)
+    fields = static_fields(fw) if tables is None or int(fw.capacity.max()) == 1 else None
+    tab = tables if tables is not None else static_tables(fw, fields)
     place = np.flatnonzero(~world.obj_toss)
     recs = sorted({int(world.obj_rec[i]) for i in place})
     handling = np.where(world.obj_toss, world.t_toss, 2 * world.t_pick)
@@ -173,7 +197,7 @@ def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBoun
     work = mst * s_min + world.t_handling
     carried = float(carry.sum()) / int(fw.capacity.max()) * s_min + world.t_handling
     forest, capacity = work / k, carried / k
-    lp = route_lp(fw, tab)
+    lp = route_lp(fw, tab, fields=fields)
     routed = lp * s_min + world.t_handling if lp is not None else 0.0
     pairs = two_jobs_bound(fw, tab)
     return FleetBound(makespan=max(longest, forest, capacity, routed / k, pairs),
@@ -196,7 +220,8 @@ CARRIED_LOAD_MAX_OBJECTS = 80
 CUT_ROUNDS = 3
 
 
-def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None) -> float | None:
+def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None,
+             fields: StaticFields | None = None) -> float | None:
     """The routes term's LP optimum in cells (see the module docstring); None above
     ``ROUTE_LP_MAX_OBJECTS`` objects or when the LP solver fails (the term is then left out).
 
@@ -208,7 +233,8 @@ def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None) -
     out, at most one; each start at most one out. A visit delivers at most ``c_max`` objects, so
     receptacle ``m`` has at least ``ceil(n_m / c_max)`` visits; a run of picks holds at most
     ``c_max`` place objects, so at least ``ceil(n_place / c_max)`` arcs go pick -> visit; with
-    ``c_max = 1`` a place pick's arc out goes to a visit of its own receptacle."""
+    ``c_max = 1`` a place pick's arc out goes to a visit of its own receptacle, so its arcs in are
+    priced through the cell it picks from (``_through_place_costs``)."""
     from scipy.optimize import linprog
     from scipy.sparse import coo_matrix, vstack
 
@@ -238,6 +264,11 @@ def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None) -
               ("p", P, "e", np.zeros(1, dtype=np.int64), np.zeros((n, 1)), toss[:, None]),
               ("q", Q, "e", np.zeros(1, dtype=np.int64), np.zeros((nq, 1)), None)]
     if c_max == 1 and nq:
+        fl = fields if fields is not None else static_fields(fw)
+        into = _through_place_costs(fw, tab, fl)
+        blocks[0] = blocks[0][:4] + (fin(into[0]),) + blocks[0][5:]
+        blocks[1] = blocks[1][:4] + (fin(into[1]),) + blocks[1][5:]
+        blocks[3] = blocks[3][:4] + (fin(into[2][q_rec, :]),) + blocks[3][5:]
         own = np.ones((n, nq), dtype=bool)
         own[place, :] = q_rec[None, :] == np.asarray(world.obj_rec)[place][:, None]
         blocks[2] = blocks[2][:5] + (own,)
@@ -309,6 +340,33 @@ def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None) -
     if best is None:
         return None
     return max(0.0, best * (1 - 1e-7) - 1e-6)  # the solver's tolerance: never above the optimum
+
+
+def _through_place_costs(fw: FleetWorld, tab: StaticTables, fl: StaticFields) -> tuple:
+    """Baskets of one: the costs of the arcs into each place pick ``i`` (from each start, object
+    and receptacle; ``[k, n]``, ``[n, n]``, ``[M, n]``) counting the way through the one cell ``c``
+    it picks from: a walk from the tail's set reaches ``c`` in ``R_i`` and drives on from ``c`` to
+    its own receptacle (the pick's only arc out), so the two arcs cost at least
+    ``min over c in R_i of (d(tail, c) + d(c, own))``; the arc in is priced that minus the arc
+    out's ``obj_rec[i, own]`` (never below the set-to-set cost; set-to-set alone lets the walk
+    arrive at one cell of ``R_i`` and leave from another). Toss picks keep the set-to-set costs."""
+    world = fw.world
+    into_s, into_o, into_r = tab.start_obj.copy(), tab.obj_obj.copy(), tab.rec_obj.copy()
+    for i in np.flatnonzero(~np.asarray(world.obj_toss, dtype=bool)):
+        cells = fl.obj_sets[i]
+        if not len(cells):
+            continue
+        m = int(world.obj_rec[i])
+        on = fl.rec[m][cells]
+        out = tab.obj_rec[i, m]
+
+        def via(f):
+            return float(np.min(f[cells] + on)) - out
+
+        into_s[:, i] = np.maximum(into_s[:, i], [via(f) for f in fl.start])
+        into_o[:, i] = np.maximum(into_o[:, i], [via(f) for f in fl.obj])
+        into_r[:, i] = np.maximum(into_r[:, i], [via(f) for f in fl.rec])
+    return into_s, into_o, into_r
 
 
 def _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq, c_max, q_rec, obj_rec, toss, recs):
