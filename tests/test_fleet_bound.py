@@ -325,3 +325,22 @@ def test_a_cycle_of_picks_no_robot_reaches_is_cut():
     got = {(tuple(sorted(c.tolist())), rhs) for c, rhs in cuts}
     assert ((2,), 1.0) in got  # into {0, 1, the visit}, which nothing reaches: only the start's arc
     assert ((3,), 2.0) in got  # out of {0, 1}: only the arc to the visit
+
+
+@pytest.mark.parametrize("basket", [2, 3])
+def test_basket_levels_tighten_the_route_lp(basket):
+    """fleet-small (10 objects, 3 robots) with baskets of 2 and 3: tracking how full the basket is
+    on every arc (bound_levels) raises the route LP above the carried load alone (baskets of 2:
+    18.0 -> 25.0 cells); the brute-force tests above hold it below the optimum. ``quick`` (for
+    planners inside their budget) leaves the levels out and is never above the full bound."""
+    import tidyplan.fleet.bound as bound
+    from test_fleet_run import FLEET_SMALL
+
+    fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    fw = dataclasses.replace(fw, capacity=np.full(fw.n_robots, basket, dtype=np.int64))
+    tab = bound.static_tables(fw)
+    assert bound.route_lp(fw, tab) > bound.route_lp(fw, tab, levels=False) + 1.0
+    bound._CACHE.clear()
+    quick, full = fleet_lower_bound(fw, quick=True), fleet_lower_bound(fw)
+    assert quick.routes < full.routes - 1e-6 and quick.makespan <= full.makespan
+    assert fleet_lower_bound(fw, quick=True) is full  # the full bound, once remembered

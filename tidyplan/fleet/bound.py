@@ -29,7 +29,10 @@ under ``avoid`` and ``ignore`` alike. Five relaxations, the bound is the largest
   ``CARRIED_LOAD_MAX_OBJECTS`` objects) the LP also carries the load: per receptacle a flow of its
   objects from their picks to its visits along the arcs, at most ``c_max`` times each arc's use
   (and each flow at most ``c_max`` on an arc, not 1: a walk may carry several objects of one
-  receptacle along one arc). Above that size, cuts (``tidyplan.fleet.bound_cuts``: connectivity,
+  receptacle along one arc), and (``tidyplan.fleet.bound_levels``, up to ``LEVELS_MAX_OBJECTS``)
+  how full the basket is on every arc: a place pick raises the level by one, a visit lowers it by
+  what it delivers, walks start and end empty, and the flows on an arc equal its level's load.
+  Above that size, cuts (``tidyplan.fleet.bound_cuts``: connectivity,
   rounded capacity, delivery) are added for ``CUT_ROUNDS`` rounds instead;
 - **two jobs** (``tidyplan.fleet.bound_pairs``): among any ``k + 1`` objects one robot does two,
   so the makespan is at least the least time one robot completes some pair of a chosen set.
@@ -162,13 +165,19 @@ def _key(fw: FleetWorld) -> bytes:
     return h.digest()
 
 
-def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None) -> FleetBound:
+def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None, quick: bool = False) -> FleetBound:
     """The bound of this module's docstring on ``fw`` (static distances; valid for both collision
-    modes). Remembered for the last instances (the same floor and fleet give the same bound)."""
+    modes). Remembered for the last instances (the same floor and fleet give the same bound).
+    ``quick``: without the basket levels and the cuts (a weaker bound in a fraction of the time, for
+    planners that ask inside their budget; the full bound, when remembered, is returned instead)."""
     key = _key(fw) if tables is None else None
     if key is not None and key in _CACHE:
         return _CACHE[key]
-    got = _fleet_lower_bound(fw, tables)
+    if quick and key is not None and key + b"quick" in _CACHE:
+        return _CACHE[key + b"quick"]
+    got = _fleet_lower_bound(fw, tables, quick)
+    if key is not None and quick:
+        key += b"quick"
     if key is not None:
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
@@ -176,7 +185,7 @@ def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None) -> Fle
     return got
 
 
-def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBound:
+def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None, quick: bool = False) -> FleetBound:
     world = fw.world
     n, k = fw.n_objects, fw.n_robots
     if n == 0:
@@ -197,7 +206,7 @@ def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBoun
     work = mst * s_min + world.t_handling
     carried = float(carry.sum()) / int(fw.capacity.max()) * s_min + world.t_handling
     forest, capacity = work / k, carried / k
-    lp = route_lp(fw, tab, fields=fields)
+    lp = route_lp(fw, tab, cut_rounds=0 if quick else None, fields=fields, levels=not quick)
     routed = lp * s_min + world.t_handling if lp is not None else 0.0
     pairs = two_jobs_bound(fw, tab)
     return FleetBound(makespan=max(longest, forest, capacity, routed / k, pairs),
@@ -211,6 +220,9 @@ ROUTE_LP_MAX_OBJECTS = 300
 #: one flow per receptacle on every arc (at 60 objects, 4 receptacles: about 50,000 columns; HiGHS'
 #: interior point took 14 s on a 2-core machine at load 12, its simplex 228 s).
 CARRIED_LOAD_MAX_OBJECTS = 80
+#: Objects up to which the carried load also tracks the basket's level on every arc
+#: (``tidyplan.fleet.bound_levels``).
+LEVELS_MAX_OBJECTS = 80
 #: Rounds of cuts (``tidyplan.fleet.bound_cuts``) added to the route LP at most, by default only
 #: where baskets above one meet more than ``CARRIED_LOAD_MAX_OBJECTS`` objects: there they recover
 #: part of what the carried load would give (fleet.yaml's floor with 150 objects, baskets of 3:
@@ -221,7 +233,7 @@ CUT_ROUNDS = 3
 
 
 def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None,
-             fields: StaticFields | None = None) -> float | None:
+             fields: StaticFields | None = None, levels: bool = True) -> float | None:
     """The routes term's LP optimum in cells (see the module docstring); None above
     ``ROUTE_LP_MAX_OBJECTS`` objects or when the LP solver fails (the term is then left out).
 
@@ -239,6 +251,7 @@ def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None,
     from scipy.sparse import coo_matrix, vstack
 
     from tidyplan.fleet.bound_cuts import violated_cuts
+    from tidyplan.fleet.bound_levels import with_basket_levels
 
     world = fw.world
     n, k = fw.n_objects, fw.n_robots
@@ -307,13 +320,17 @@ def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None,
     method = "highs"
     if cut_rounds is None:  # cuts where the carried load is left out (baskets, many objects): see CUT_ROUNDS
         cut_rounds = CUT_ROUNDS if c_max > 1 and nq and n > CARRIED_LOAD_MAX_OBJECTS else 0
+    node = {"p": 0, "q": n, "s": n + nq, "e": n + nq + k}
+    tail = np.array([node[a] for a in tk]) + ti
+    head = np.array([node[a] for a in hk]) + hi
     if c_max > 1 and nq and n <= CARRIED_LOAD_MAX_OBJECTS:
         method = "highs-ipm"
         A_eq, b_eq, A_ub, b_ub, cost = _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq,
                                                           c_max, q_rec, np.asarray(world.obj_rec), toss, recs)
-    node = {"p": 0, "q": n, "s": n + nq, "e": n + nq + k}
-    tail = np.array([node[a] for a in tk]) + ti
-    head = np.array([node[a] for a in hk]) + hi
+        if levels and n <= LEVELS_MAX_OBJECTS:
+            inner = np.flatnonzero((tail < n + nq) & (head < n + nq))
+            A_eq, b_eq, A_ub, b_ub, cost = with_basket_levels(A_eq, b_eq, A_ub, b_ub, cost, tail, head, n, nq, k,
+                                                              c_max, toss, q_rec, inner, len(recs))
     n_nodes = n + nq + k + 1
     place_rec = np.full(n_nodes, -1)
     place_rec[place] = np.asarray(world.obj_rec)[place]

@@ -288,7 +288,7 @@ def fleet_mcts(fw: FleetWorld, meter: BudgetMeter, c: float = 1.0, who: str = "m
             floor_error = judge(fw, floor_plan, planner=who, strict=False).violation
         stats["greedy_t_total"] = got
     top = search.best.t_total if search.best is not None else None
-    lb = fleet_lower_bound(fw).for_objective(fw.objective)
+    lb = fleet_lower_bound(fw, quick=True).for_objective(fw.objective)
     # values are judged objectives, normalised by the floor's (as the single-robot tree divides by
     # the root's estimated cost to go)
     search.scale = top if top is not None and top > 0 else max(lb, 1.0)

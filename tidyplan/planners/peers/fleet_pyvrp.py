@@ -156,7 +156,7 @@ def solve_fleet_pyvrp(model: RoutingModel, fw: FleetWorld, meter: BudgetMeter,
     best = res.best
     probes = [{"shift_s": None, "feasible": True, "longest_s": _longest(best) / MS}]
     if bisect:
-        lo = int(fleet_lower_bound(fw).makespan * MS * 0.999)  # the bound: no shorter shift is feasible
+        lo = int(fleet_lower_bound(fw, quick=True).makespan * MS * 0.999)  # the bound: no shorter shift is feasible
         hi = _longest(best)
         per = None if first is None else (1 - FIRST_SHARE) * first / (PROBES - 1)
         while hi - lo > BISECT_TOL * hi and len(probes) < PROBES:
