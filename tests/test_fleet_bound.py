@@ -207,13 +207,11 @@ def test_the_route_lp_counts_the_way_back_from_a_receptacle():
     assert two.routes == pytest.approx(14.0) and two.makespan == pytest.approx(14.0)
 
 
-@pytest.mark.parametrize("basket", [1, 2, 3])
-def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of(basket):
-    """The route LP's full-basket rule (baskets of one: a place pick is followed by its own
-    receptacle) and its carried load (baskets of two) on tiny fleets, against brute force."""
-    rng = np.random.default_rng(33)
-    n_ok, tighter = 0, 0
-    while n_ok < 8:
+def _below_brute_force(rng, basket: int, count: int) -> list:
+    """The bounds of ``count`` tiny fleets (``_tiny_fleet``, both baskets ``basket``), each checked
+    never above the brute-forced optimum (makespan and t_sum)."""
+    out = []
+    while len(out) < count:
         try:
             fw = _tiny_fleet(rng)
         except tp.ScenarioError:
@@ -222,8 +220,16 @@ def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of(basket):
         b = fleet_lower_bound(fw)
         mk, sm = _relaxed_optimum(fw)
         assert b.makespan <= mk + 1e-9 and b.t_sum <= sm + 1e-9, (b, mk, sm)
-        tighter += b.routes > max(b.longest_job, b.forest, b.capacity) + 1e-9
-        n_ok += 1
+        out.append(b)
+    return out
+
+
+@pytest.mark.parametrize("basket", [1, 2, 3])
+def test_never_above_the_exact_optimum_of_tiny_fleets_with_baskets_of(basket):
+    """The route LP's full-basket rule (baskets of one: a place pick is followed by its own
+    receptacle) and its carried load (baskets of two) on tiny fleets, against brute force."""
+    got = _below_brute_force(np.random.default_rng(33), basket, 8)
+    tighter = sum(b.routes > max(b.longest_job, b.forest, b.capacity) + 1e-9 for b in got)
     assert tighter >= 1 or basket > 1  # baskets of two: the tightening is shown on fleet-small (below)
 
 
@@ -293,18 +299,7 @@ def test_the_route_lp_with_cuts_instead_of_the_carried_load(monkeypatch, basket)
 
     monkeypatch.setattr(bound, "CARRIED_LOAD_MAX_OBJECTS", 0)
     monkeypatch.setattr(bound, "_CACHE", {})
-    rng = np.random.default_rng(8 + basket)
-    n_ok = 0
-    while n_ok < 6:
-        try:
-            fw = _tiny_fleet(rng)
-        except tp.ScenarioError:
-            continue
-        fw = dataclasses.replace(fw, capacity=np.full(2, basket, dtype=np.int64))
-        b = fleet_lower_bound(fw)
-        mk, sm = _relaxed_optimum(fw)
-        assert b.makespan <= mk + 1e-9 and b.t_sum <= sm + 1e-9, (b, mk, sm)
-        n_ok += 1
+    _below_brute_force(np.random.default_rng(8 + basket), basket, 6)
     fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
     fw = dataclasses.replace(fw, capacity=np.full(fw.n_robots, basket, dtype=np.int64))
     tab = bound.static_tables(fw)
