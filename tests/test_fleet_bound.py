@@ -339,3 +339,23 @@ def test_basket_levels_tighten_the_route_lp(basket):
     quick, full = fleet_lower_bound(fw, quick=True), fleet_lower_bound(fw)
     assert quick.routes < full.routes - 1e-6 and quick.makespan <= full.makespan
     assert fleet_lower_bound(fw, quick=True) is full  # the full bound, once remembered
+
+
+def test_a_failed_levels_lp_falls_back_to_the_carried_load(monkeypatch):
+    """If HiGHS fails on the basket levels' LP (made infeasible here), the route term is the LP
+    without them, not left out."""
+    import tidyplan.fleet.bound_levels as levels
+    import tidyplan.fleet.bound as bound
+    from test_fleet_run import FLEET_SMALL
+
+    fw = FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    tab = bound.static_tables(fw)
+    plain = bound.route_lp(fw, tab, levels=False)
+    real = levels.with_basket_levels
+
+    def infeasible(*a):
+        A_eq, b_eq, A_ub, b_ub, cost = real(*a)
+        return A_eq, b_eq + 1e3, A_ub, b_ub, cost
+
+    monkeypatch.setattr(levels, "with_basket_levels", infeasible)
+    assert bound.route_lp(fw, tab) == pytest.approx(plain)

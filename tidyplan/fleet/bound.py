@@ -355,6 +355,8 @@ def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None,
         A_ub = vstack([A_ub, rows]).tocsr()
         b_ub = np.concatenate([b_ub, [-rhs for _, rhs in cuts]])
     if best is None:
+        if levels and c_max > 1 and nq and n <= min(CARRIED_LOAD_MAX_OBJECTS, LEVELS_MAX_OBJECTS):
+            return route_lp(fw, tab, cut_rounds, fields, levels=False)  # the solver failed on the levels
         return None
     return max(0.0, best * (1 - 1e-7) - 1e-6)  # the solver's tolerance: never above the optimum
 
