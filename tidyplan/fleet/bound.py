@@ -2,7 +2,7 @@
 
 Collisions are ignored and objects do not block (the static floor: only obstacles and
 receptacles do), so every distance is at most the one any real plan drives and the bound holds
-under ``avoid`` and ``ignore`` alike. Three relaxations, the bound is the largest:
+under ``avoid`` and ``ignore`` alike. Five relaxations, the bound is the largest:
 
 - **longest job**: object ``i`` is done no sooner than the quickest robot's drive from its start
   to a cell reaching ``i`` (+ the carry on to a cell reaching its receptacle, for a place object)
@@ -23,11 +23,19 @@ under ``avoid`` and ``ignore`` alike. Three relaxations, the bound is the larges
   from its start. So every object has one predecessor and one successor, each start at most one
   successor, and a run of direct steps holds at most ``c_max`` place picks (the basket), so at
   least ``ceil(n_place / c_max)`` steps go via a receptacle (with ``c_max = 1`` every step out of a
-  place pick does). The LP's optimum (subtours allowed) is at most the cells of any plan's walks:
+  place pick does, so the step in is priced through the cell the pick is made from). The LP's optimum (subtours allowed) is at most the cells of any plan's walks:
   ``k * makespan >= LP * s_min + t_handling``. Solved above ``ROUTE_LP_MAX_OBJECTS`` objects it
   would be large: the term is then left out (0). With baskets above one (up to
   ``CARRIED_LOAD_MAX_OBJECTS`` objects) the LP also carries the load: per receptacle a flow of its
-  objects from their picks to its visits along the arcs, at most ``c_max`` times each arc's use.
+  objects from their picks to its visits along the arcs, at most ``c_max`` times each arc's use
+  (and each flow at most ``c_max`` on an arc, not 1: a walk may carry several objects of one
+  receptacle along one arc), and (``tidyplan.fleet.bound_levels``, up to ``LEVELS_MAX_OBJECTS``)
+  how full the basket is on every arc: a place pick raises the level by one, a visit lowers it by
+  what it delivers, walks start and end empty, and the flows on an arc equal its level's load.
+  Above that size, cuts (``tidyplan.fleet.bound_cuts``: connectivity,
+  rounded capacity, delivery) are added for ``CUT_ROUNDS`` rounds instead;
+- **two jobs** (``tidyplan.fleet.bound_pairs``): among any ``k + 1`` objects one robot does two,
+  so the makespan is at least the least time one robot completes some pair of a chosen set.
 
 For ``objective: sum`` the same work is not divided by ``k`` (the sum of the robots' finish times
 is at least the work of all of them, and at least the longest job).
@@ -40,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tidyplan.fleet.bound_pairs import two_jobs_bound
 from tidyplan.fleet.world import FleetWorld
 from tidyplan.model.paths import distance_field
 
@@ -54,6 +63,7 @@ class FleetBound:
     forest: float
     capacity: float
     routes: float = 0.0
+    two_jobs: float = 0.0
 
     def for_objective(self, objective: str) -> float:
         """The bound on the record's ``t_total`` (``makespan`` or ``sum``)."""
@@ -62,8 +72,10 @@ class FleetBound:
     @property
     def method(self) -> str:
         parts = {"longest job": self.longest_job, "path forest / k": self.forest, "capacity / k": self.capacity,
-                 "route LP / k": self.routes}
-        return "fleet bound (" + max(parts, key=parts.get) + ", static floor, collisions relaxed)"
+                 "route LP / k": self.routes, "two jobs of one robot": self.two_jobs}
+        top = max(parts.values())  # ties (within the LP's tolerance) go to the first term named
+        name = next(p for p, v in parts.items() if v >= top - 1e-5 * max(1.0, top))
+        return "fleet bound (" + name + ", static floor, collisions relaxed)"
 
 
 @dataclass(frozen=True)
@@ -82,11 +94,22 @@ class StaticTables:
     job: np.ndarray
 
 
-def static_tables(fw: FleetWorld) -> StaticTables:
-    """The ``StaticTables`` of ``fw``: one Dijkstra field per start, object and receptacle on the
-    static floor, reach sets of the widest reach (a superset of every robot's)."""
+@dataclass(frozen=True)
+class StaticFields:
+    """The reach sets (cells, widest reach) of every object and receptacle, and one static Dijkstra
+    field (cells) from each object's set (``obj``), receptacle's set (``rec``) and start (``start``)."""
+
+    obj_sets: list
+    rec_sets: list
+    obj: list
+    rec: list
+    start: list
+
+
+def static_fields(fw: FleetWorld) -> StaticFields:
+    """The ``StaticFields`` of ``fw`` on the static floor (objects not blocking)."""
     world = fw.world
-    w, h, n, k = world.width, world.height, fw.n_objects, fw.n_robots
+    w, h = world.width, world.height
     free = world.static_free
     wide = fw.robot_world(int(np.argmax(fw.reach)))
     obj_sets = [wide.reach_cells(int(c), free) for c in world.obj_cell]
@@ -95,11 +118,23 @@ def static_tables(fw: FleetWorld) -> StaticTables:
     def field(cells) -> np.ndarray:
         return distance_field(free, w, h, np.asarray(cells, dtype=np.int64))[0]
 
+    return StaticFields(obj_sets, rec_sets, [field(s) for s in obj_sets], [field(s) for s in rec_sets],
+                        [field([c]) for c in fw.starts])
+
+
+def static_tables(fw: FleetWorld, fields: StaticFields | None = None) -> StaticTables:
+    """The ``StaticTables`` of ``fw``: one Dijkstra field per start, object and receptacle on the
+    static floor, reach sets of the widest reach (a superset of every robot's)."""
+    world = fw.world
+    n, k = fw.n_objects, fw.n_robots
+    fl = fields if fields is not None else static_fields(fw)
+    obj_sets, rec_sets = fl.obj_sets, fl.rec_sets
+
     def table(fields, sets) -> np.ndarray:
         return np.array([[float(np.min(f[s])) if len(s) else math.inf for s in sets] for f in fields]).reshape(
             len(fields), len(sets))
 
-    of, rf, sf = [field(s) for s in obj_sets], [field(s) for s in rec_sets], [field([c]) for c in fw.starts]
+    of, rf, sf = fl.obj, fl.rec, fl.start
     job = np.zeros((k, n))
     for i in range(n):
         via = 0.0 if world.obj_toss[i] else rf[int(world.obj_rec[i])][obj_sets[i]]
@@ -130,13 +165,19 @@ def _key(fw: FleetWorld) -> bytes:
     return h.digest()
 
 
-def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None) -> FleetBound:
+def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None, quick: bool = False) -> FleetBound:
     """The bound of this module's docstring on ``fw`` (static distances; valid for both collision
-    modes). Remembered for the last instances (the same floor and fleet give the same bound)."""
+    modes). Remembered for the last instances (the same floor and fleet give the same bound).
+    ``quick``: without the basket levels and the cuts (a weaker bound in a fraction of the time, for
+    planners that ask inside their budget; the full bound, when remembered, is returned instead)."""
     key = _key(fw) if tables is None else None
     if key is not None and key in _CACHE:
         return _CACHE[key]
-    got = _fleet_lower_bound(fw, tables)
+    if quick and key is not None and key + b"quick" in _CACHE:
+        return _CACHE[key + b"quick"]
+    got = _fleet_lower_bound(fw, tables, quick)
+    if key is not None and quick:
+        key += b"quick"
     if key is not None:
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
@@ -144,12 +185,13 @@ def fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None = None) -> Fle
     return got
 
 
-def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBound:
+def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None, quick: bool = False) -> FleetBound:
     world = fw.world
     n, k = fw.n_objects, fw.n_robots
     if n == 0:
         return FleetBound(0.0, 0.0, 0.0, 0.0, 0.0)
-    tab = tables if tables is not None else static_tables(fw)
+    fields = static_fields(fw) if tables is None or int(fw.capacity.max()) == 1 else None
+    tab = tables if tables is not None else static_tables(fw, fields)
     place = np.flatnonzero(~world.obj_toss)
     recs = sorted({int(world.obj_rec[i]) for i in place})
     handling = np.where(world.obj_toss, world.t_toss, 2 * world.t_pick)
@@ -164,10 +206,12 @@ def _fleet_lower_bound(fw: FleetWorld, tables: StaticTables | None) -> FleetBoun
     work = mst * s_min + world.t_handling
     carried = float(carry.sum()) / int(fw.capacity.max()) * s_min + world.t_handling
     forest, capacity = work / k, carried / k
-    lp = route_lp(fw, tab)
+    lp = route_lp(fw, tab, cut_rounds=0 if quick else None, fields=fields, levels=not quick)
     routed = lp * s_min + world.t_handling if lp is not None else 0.0
-    return FleetBound(makespan=max(longest, forest, capacity, routed / k), t_sum=max(longest, work, carried, routed),
-                      longest_job=longest, forest=forest, capacity=capacity, routes=routed / k)
+    pairs = two_jobs_bound(fw, tab)
+    return FleetBound(makespan=max(longest, forest, capacity, routed / k, pairs),
+                      t_sum=max(longest, work, carried, routed, pairs), longest_job=longest, forest=forest,
+                      capacity=capacity, routes=routed / k, two_jobs=pairs)
 
 
 #: Objects above which ``route_lp`` is not solved (its LP has about 2 n^2 columns).
@@ -176,9 +220,20 @@ ROUTE_LP_MAX_OBJECTS = 300
 #: one flow per receptacle on every arc (at 60 objects, 4 receptacles: about 50,000 columns; HiGHS'
 #: interior point took 14 s on a 2-core machine at load 12, its simplex 228 s).
 CARRIED_LOAD_MAX_OBJECTS = 80
+#: Objects up to which the carried load also tracks the basket's level on every arc
+#: (``tidyplan.fleet.bound_levels``).
+LEVELS_MAX_OBJECTS = 80
+#: Rounds of cuts (``tidyplan.fleet.bound_cuts``) added to the route LP at most, by default only
+#: where baskets above one meet more than ``CARRIED_LOAD_MAX_OBJECTS`` objects: there they recover
+#: part of what the carried load would give (fleet.yaml's floor with 150 objects, baskets of 3:
+#: 1880 -> 2195 s in 3 rounds, 2.3 s of CPU; 10 rounds 2542 s but 24 s). With the carried load
+#: they add under 1% (fleet.yaml, baskets of 3: 6382 -> 6437 s) for several seconds of CPU a
+#: round, and planners (pyvrp's bisection, fleet mcts) ask for the bound inside their budget.
+CUT_ROUNDS = 3
 
 
-def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
+def route_lp(fw: FleetWorld, tab: StaticTables, cut_rounds: int | None = None,
+             fields: StaticFields | None = None, levels: bool = True) -> float | None:
     """The routes term's LP optimum in cells (see the module docstring); None above
     ``ROUTE_LP_MAX_OBJECTS`` objects or when the LP solver fails (the term is then left out).
 
@@ -190,9 +245,13 @@ def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
     out, at most one; each start at most one out. A visit delivers at most ``c_max`` objects, so
     receptacle ``m`` has at least ``ceil(n_m / c_max)`` visits; a run of picks holds at most
     ``c_max`` place objects, so at least ``ceil(n_place / c_max)`` arcs go pick -> visit; with
-    ``c_max = 1`` a place pick's arc out goes to a visit of its own receptacle."""
+    ``c_max = 1`` a place pick's arc out goes to a visit of its own receptacle, so its arcs in are
+    priced through the cell it picks from (``_through_place_costs``)."""
     from scipy.optimize import linprog
-    from scipy.sparse import coo_matrix
+    from scipy.sparse import coo_matrix, vstack
+
+    from tidyplan.fleet.bound_cuts import violated_cuts
+    from tidyplan.fleet.bound_levels import with_basket_levels
 
     world = fw.world
     n, k = fw.n_objects, fw.n_robots
@@ -218,6 +277,11 @@ def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
               ("p", P, "e", np.zeros(1, dtype=np.int64), np.zeros((n, 1)), toss[:, None]),
               ("q", Q, "e", np.zeros(1, dtype=np.int64), np.zeros((nq, 1)), None)]
     if c_max == 1 and nq:
+        fl = fields if fields is not None else static_fields(fw)
+        into = _through_place_costs(fw, tab, fl)
+        blocks[0] = blocks[0][:4] + (fin(into[0]),) + blocks[0][5:]
+        blocks[1] = blocks[1][:4] + (fin(into[1]),) + blocks[1][5:]
+        blocks[3] = blocks[3][:4] + (fin(into[2][q_rec, :]),) + blocks[3][5:]
         own = np.ones((n, nq), dtype=bool)
         own[place, :] = q_rec[None, :] == np.asarray(world.obj_rec)[place][:, None]
         blocks[2] = blocks[2][:5] + (own,)
@@ -254,14 +318,74 @@ def route_lp(fw: FleetWorld, tab: StaticTables) -> float | None:
     n_m = [int(np.sum(q_rec == m)) for m in recs]
     b_ub = np.concatenate([np.ones(nq + k), [-math.ceil(x / c_max) for x in n_m], [-math.ceil(nq / c_max)]])
     method = "highs"
+    if cut_rounds is None:  # cuts where the carried load is left out (baskets, many objects): see CUT_ROUNDS
+        cut_rounds = CUT_ROUNDS if c_max > 1 and nq and n > CARRIED_LOAD_MAX_OBJECTS else 0
+    node = {"p": 0, "q": n, "s": n + nq, "e": n + nq + k}
+    tail = np.array([node[a] for a in tk]) + ti
+    head = np.array([node[a] for a in hk]) + hi
     if c_max > 1 and nq and n <= CARRIED_LOAD_MAX_OBJECTS:
         method = "highs-ipm"
         A_eq, b_eq, A_ub, b_ub, cost = _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq,
                                                           c_max, q_rec, np.asarray(world.obj_rec), toss, recs)
-    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(0, 1), method=method)
-    if res.status != 0:
+        if levels and n <= LEVELS_MAX_OBJECTS:
+            inner = np.flatnonzero((tail < n + nq) & (head < n + nq))
+            A_eq, b_eq, A_ub, b_ub, cost = with_basket_levels(A_eq, b_eq, A_ub, b_ub, cost, tail, head, n, nq, k,
+                                                              c_max, toss, q_rec, inner, len(recs))
+    n_nodes = n + nq + k + 1
+    place_rec = np.full(n_nodes, -1)
+    place_rec[place] = np.asarray(world.obj_rec)[place]
+    visit_rec = np.full(n_nodes, -1)
+    visit_rec[n:n + nq] = q_rec
+    # an arc is used at most once; a receptacle's flow on it is at most a basket (not 1: a walk may
+    # carry several objects of one receptacle along one arc)
+    bounds = np.column_stack([np.zeros(len(cost)), np.where(np.arange(len(cost)) < ncol, 1.0, float(c_max))])
+    best = None
+    for _ in range(cut_rounds + 1):
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method=method)
+        if res.status != 0:
+            break
+        best = float(res.fun)  # every round's LP is a relaxation: its optimum is a bound
+        cuts = violated_cuts(res.x[:ncol], tail, head, n_nodes, np.arange(n), np.arange(n + nq, n + nq + k),
+                             n + nq + k, place_rec, visit_rec, c_max)
+        if not cuts:
+            break
+        rows = coo_matrix((-np.ones(sum(len(c) for c, _ in cuts)),
+                           (np.concatenate([np.full(len(c), j) for j, (c, _) in enumerate(cuts)]),
+                            np.concatenate([c for c, _ in cuts]))), shape=(len(cuts), A_ub.shape[1]))
+        A_ub = vstack([A_ub, rows]).tocsr()
+        b_ub = np.concatenate([b_ub, [-rhs for _, rhs in cuts]])
+    if best is None:
+        if levels and c_max > 1 and nq and n <= min(CARRIED_LOAD_MAX_OBJECTS, LEVELS_MAX_OBJECTS):
+            return route_lp(fw, tab, cut_rounds, fields, levels=False)  # the solver failed on the levels
         return None
-    return max(0.0, float(res.fun) * (1 - 1e-7) - 1e-6)  # the solver's tolerance: never above the optimum
+    return max(0.0, best * (1 - 1e-7) - 1e-6)  # the solver's tolerance: never above the optimum
+
+
+def _through_place_costs(fw: FleetWorld, tab: StaticTables, fl: StaticFields) -> tuple:
+    """Baskets of one: the costs of the arcs into each place pick ``i`` (from each start, object
+    and receptacle; ``[k, n]``, ``[n, n]``, ``[M, n]``) counting the way through the one cell ``c``
+    it picks from: a walk from the tail's set reaches ``c`` in ``R_i`` and drives on from ``c`` to
+    its own receptacle (the pick's only arc out), so the two arcs cost at least
+    ``min over c in R_i of (d(tail, c) + d(c, own))``; the arc in is priced that minus the arc
+    out's ``obj_rec[i, own]`` (never below the set-to-set cost; set-to-set alone lets the walk
+    arrive at one cell of ``R_i`` and leave from another). Toss picks keep the set-to-set costs."""
+    world = fw.world
+    into_s, into_o, into_r = tab.start_obj.copy(), tab.obj_obj.copy(), tab.rec_obj.copy()
+    for i in np.flatnonzero(~np.asarray(world.obj_toss, dtype=bool)):
+        cells = fl.obj_sets[i]
+        if not len(cells):
+            continue
+        m = int(world.obj_rec[i])
+        on = fl.rec[m][cells]
+        out = tab.obj_rec[i, m]
+
+        def via(f):
+            return float(np.min(f[cells] + on)) - out
+
+        into_s[:, i] = np.maximum(into_s[:, i], [via(f) for f in fl.start])
+        into_o[:, i] = np.maximum(into_o[:, i], [via(f) for f in fl.obj])
+        into_r[:, i] = np.maximum(into_r[:, i], [via(f) for f in fl.rec])
+    return into_s, into_o, into_r
 
 
 def _with_carried_load(A_eq, b_eq, A_ub, b_ub, cost, tk, ti, hk, hi, n, nq, c_max, q_rec, obj_rec, toss, recs):
