@@ -20,7 +20,15 @@ once): a job-level assignment on the cheapest *reduced* arc of each job pair
 plan's static travel is unchanged by the potentials (each port it uses is entered and left once),
 so the subproblem's value is a lower bound for *any* potentials: zero potentials give the job-level
 assignment bound, and subgradient ascent (Polyak steps against a known plan's cost) raises it
-towards the port-level assignment LP (no subtour cuts). Each iteration is one jitted pass over the
+towards the port-level assignment LP.
+
+Subtour cuts are dualized too (``PortLagrangian(cuts=True)``, the default): every plan enters each
+job set S at least once (from the start or a job outside S), so for a multiplier lam_S >= 0 every
+arc entering S may be lowered by lam_S if lam_S is added to the value; the subproblem stays one
+assignment, and its value stays a bound for any potentials and any lam >= 0. The sets are the
+cycles of the iterations' assignments (the jobs the start's path misses), and lam rises on the
+same subgradient steps as the potentials (1 minus the arcs entering S), so the ascent heads for
+the port LP with those cuts (the LP's optimum over them, ``port_bound``, is its limit). Each iteration is one jitted pass over the
 model (n^2 P^2) and one assignment, warm-started from the last one's potentials
 (``warm_assignment``, whose dual bound is valid whatever its solver does); the best value so far is
 kept, so the bound is anytime and can only rise.
@@ -46,6 +54,8 @@ THETA0 = 1.0
 PATIENCE = 5
 #: Below this step scale the ascent has converged as far as it will.
 THETA_MIN = 1e-4
+#: A cut whose multiplier has stayed 0 for this many iterations is dropped (a later cycle may add it again).
+CUT_IDLE = 10
 
 
 @nb.njit(cache=True)
@@ -172,16 +182,54 @@ class LagrangianResult:
         return f"port Lagrangian ({self.iterations} iterations{', converged' if self.converged else ''})"
 
 
+def subtours(col: np.ndarray, n: int) -> list[np.ndarray]:
+    """The job sets of the assignment's cycles (row r -> column ``col[r]``; row 0 the start, row
+    1 + i job i, column j < n job j, column n the end): the jobs the start's path to the end misses.
+    Each set is entered by no arc of the assignment, so its subtour cut is violated there."""
+    succ = np.asarray(col)
+    seen = np.zeros(n, dtype=bool)
+    j = int(succ[0])
+    while j < n and not seen[j]:  # the path from the start
+        seen[j] = True
+        j = int(succ[1 + j])
+    out = []
+    for j0 in range(n):
+        if seen[j0]:
+            continue
+        cyc = []
+        j = j0
+        while not seen[j]:
+            seen[j] = True
+            cyc.append(j)
+            j = int(succ[1 + j])
+        out.append(np.array(sorted(cyc), dtype=np.int64))
+    return out
+
+
 class PortLagrangian:
     """Subgradient ascent on the port potentials of ``sm``, resumable: each ``run`` goes on from
     where the last stopped. ``ub``: a plan's static travel (cells), the Polyak step's target
-    (any value above the bound works; a tighter one steps better), updatable with ``set_ub``."""
+    (any value above the bound works; a tighter one steps better), updatable with ``set_ub``.
 
-    def __init__(self, sm: StaticModel, ub: float, *, clock: Callable[[], float] = time.perf_counter):
+    With ``cuts`` (the default) subtour cuts are dualized too: for a job set S, "S is entered at
+    least once" (from the start or a job outside S) holds on every plan, so a multiplier
+    ``lam_S >= 0`` may lower every arc entering S by ``lam_S`` if ``lam_S`` is added to the value.
+    The sets are the cycles of each iteration's assignment (``subtours``); a cut whose multiplier
+    stays 0 for ``CUT_IDLE`` iterations is dropped, and at most ``max_cuts`` are kept."""
+
+    def __init__(self, sm: StaticModel, ub: float, *, clock: Callable[[], float] = time.perf_counter,
+                 cuts: bool = True, max_cuts: int = 0):
         self.sm = sm
         self.clock = clock
         n, P = sm.SO.shape
         self.n = n
+        self.cuts = cuts
+        self.max_cuts = max_cuts or max(16, n // 2)
+        self._sets = np.zeros((self.max_cuts, n))  # rows 0..k-1: the cuts (1.0 on each one's jobs)
+        self._lam = np.zeros(self.max_cuts)
+        self._idle = np.zeros(self.max_cuts, dtype=np.int64)  # iterations each multiplier has been 0
+        self._k = 0
+        self._keys: list[bytes] = []
         self.phi = np.zeros((n, P))   # entry potentials (a toss job's port nodes)
         self.chi = np.zeros((n, P))   # exit potentials of place jobs
         self.ub = float(ub)
@@ -209,10 +257,77 @@ class PortLagrangian:
         reduced_job_costs(sm.obj_np, sm.rec_np, sm.SO, sm.RO, sm.OO, toss, sm.rec, self.phi, pout,
                           self._W, self._A, self._B)
         carry = reduced_carries(sm.obj_np, sm.rec_np, sm.RO, toss, sm.rec, self.phi, pout, self._cb, self._cq)
+        lam_value = self._apply_cuts(self._W)
         ap = _assignment(self._W, self._v)
         if ap is None or not math.isfinite(carry):
             return None
-        return ap[0] + carry, ap[1], ap[2]
+        return ap[0] + carry + lam_value, ap[1], ap[2]
+
+    @property
+    def cut_sets(self) -> np.ndarray:
+        """The dualized subtour cuts, one row per job set (1.0 on its jobs)."""
+        return self._sets[: self._k]
+
+    @property
+    def lam(self) -> np.ndarray:
+        """The cuts' multipliers (>= 0), one per row of ``cut_sets``."""
+        return self._lam[: self._k]
+
+    def _apply_cuts(self, W: np.ndarray) -> float:
+        """Lower every arc entering a cut's set by its multiplier (in place); the multipliers' sum.
+        Arc i -> j enters S when j is in S and i (the start: row 0) is not."""
+        total = 0.0
+        for k in np.nonzero(self.lam > 0)[0]:
+            lam = float(self._lam[k])
+            S = np.frombuffer(self._keys[k], dtype=np.int64)  # the set's jobs (its key)
+            W[:, S] -= lam                       # every arc into S...
+            W[np.ix_(1 + S, S)] += lam           # ...but those from inside S
+            total += lam
+        return total
+
+    def _add_cuts(self, c: np.ndarray) -> None:
+        """Add the cycles of the assignment (column ``c`` of each row) as cuts (multiplier 0), after
+        dropping the cuts idle for ``CUT_IDLE`` iterations; none beyond ``max_cuts``."""
+        k = self._k
+        keep = (self._lam[:k] > 0) | (self._idle[:k] < CUT_IDLE)
+        if not keep.all():
+            idx = np.nonzero(keep)[0]
+            self._sets[: len(idx)] = self._sets[idx]
+            self._lam[: len(idx)] = self._lam[idx]
+            self._idle[: len(idx)] = self._idle[idx]
+            self._keys = [self._keys[i] for i in idx]
+            k = self._k = len(idx)
+        known = set(self._keys)
+        for S in subtours(c, self.n):
+            if k >= self.max_cuts:
+                break
+            key = S.tobytes()
+            if key in known:
+                continue
+            known.add(key)
+            self._sets[k] = 0.0
+            self._sets[k, S] = 1.0
+            self._lam[k] = 0.0
+            self._idle[k] = 0
+            self._keys.append(key)
+            k += 1
+        self._k = k
+
+    def _cut_step(self, r: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float]:
+        """The cuts' subgradient at the assignment (row r -> column c; new cuts, its cycles, added
+        first): 1 minus the number of its arcs entering each set; and its squared norm over the cuts
+        that can move (a positive multiplier, or a positive subgradient)."""
+        n = self.n
+        self._add_cuts(c[np.argsort(r)])
+        if not self._k:
+            return np.zeros(0), 0.0
+        jobs = c < n                           # the arcs into a job (not the end)
+        src, dst = r[jobs], c[jobs]
+        Sm = self.cut_sets
+        from_in = np.where(src[None, :] == 0, 0.0, Sm[:, np.maximum(src - 1, 0)])  # the start is in no set
+        g = 1.0 - ((1.0 - from_in) * Sm[:, dst]).sum(axis=1)
+        movable = (self.lam > 0) | (g > 0)
+        return g, float((g[movable] ** 2).sum())
 
     def _step(self, value: float, r: np.ndarray, c: np.ndarray) -> bool:
         """One Polyak subgradient step (in minus out at every port node); False if the subgradient is 0."""
@@ -231,12 +346,20 @@ class PortLagrangian:
         np.add.at(g_in, (place, self._cb[place]), -1.0)  # the carry leaves the entry port...
         np.add.at(g_out, (place, self._cq[place]), 1.0)  # ...and enters the exit port
         norm = float((g_in ** 2).sum() + (g_out ** 2).sum())
+        g_cut = None
+        if self.cuts:
+            g_cut, cut_norm = self._cut_step(r, c)
+            norm += cut_norm
         if norm == 0.0:
             return False
         gap = max(self.ub - value, 1e-9 * max(1.0, abs(self.ub)))
         s = self.theta * gap / norm
         self.phi += s * g_in
         self.chi += s * g_out
+        if g_cut is not None and len(g_cut):
+            k = self._k
+            self._lam[:k] = np.maximum(0.0, self._lam[:k] + s * g_cut)
+            self._idle[:k] = np.where(self._lam[:k] > 0, 0, self._idle[:k] + 1)
         return True
 
     def run(self, seconds: Optional[float] = None, max_iterations: int = 100000) -> LagrangianResult:
