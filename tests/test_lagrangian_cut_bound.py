@@ -94,7 +94,7 @@ def test_the_cuts_close_the_gap_the_port_potentials_leave(name):
     sm, opt, order = _setup(world)
     plain = PortLagrangian(sm, _ub(sm, order), cuts=False).run(max_iterations=80).lower_bound
     lag = PortLagrangian(sm, _ub(sm, order), cuts=True)
-    cut = lag.run(max_iterations=80).lower_bound
+    cut = lag.run(max_iterations=300).lower_bound
     assert plain < opt - 0.5
     assert opt * (1 - 1e-3) <= cut <= opt * (1 + TOL) + TOL  # within 0.1% of it
     assert (lag.lam > 0).any()

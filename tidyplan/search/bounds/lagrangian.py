@@ -54,6 +54,10 @@ THETA0 = 1.0
 PATIENCE = 5
 #: Below this step scale the ascent has converged as far as it will.
 THETA_MIN = 1e-4
+#: Cuts join once the step scale has been halved (below this share of ``THETA0``: the potentials near
+#: their plateau first: on 1000 jobs cuts from the first step slowed the early ascent), or at once
+#: when the potentials' subgradient is 0 (a port-consistent assignment with subtours).
+CUTS_AFTER = 0.6
 #: A cut whose multiplier has stayed 0 for this many iterations is dropped (a later cycle may add it again).
 CUT_IDLE = 10
 
@@ -347,7 +351,7 @@ class PortLagrangian:
         np.add.at(g_out, (place, self._cq[place]), 1.0)  # ...and enters the exit port
         norm = float((g_in ** 2).sum() + (g_out ** 2).sum())
         g_cut = None
-        if self.cuts:
+        if self.cuts and (self.theta < THETA0 * CUTS_AFTER or norm == 0.0):  # (0: the potentials are done)
             g_cut, cut_norm = self._cut_step(r, c)
             norm += cut_norm
         if norm == 0.0:
