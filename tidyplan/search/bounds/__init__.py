@@ -7,7 +7,8 @@
   incoming arcs over the static job matrix (``lower_bound_cells``, ``job_matrix``), and Held-Karp
   over jobs (``relaxed_table``, the exact no-blocking optimum for few jobs).
 * ``lagrangian``: the port Lagrangian (``PortLagrangian``): the assignment bound with potentials on
-  every port node, raised by subgradient ascent, anytime; the port-level bound at a thousand jobs.
+  every port node and multipliers on subtour cuts (the assignment's cycles), raised by subgradient
+  ascent, anytime; the port-level bound at a thousand jobs.
 * ``octile_bound``: the bound without a static port model (``OctileBound``): box-octile legs and
   an anytime assignment whose dual bound holds after any chunk of rows; cheap enough for every floor.
 * ``hungarian``: the assignment solver (``ChunkedAssignment``), resumable a chunk of rows at a time,
