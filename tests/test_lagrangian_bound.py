@@ -31,13 +31,15 @@ def _ub(sm, order) -> float:
     return float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
 
 
+@pytest.mark.parametrize("cuts,iterations", [(False, 60), (True, 300)])
 @pytest.mark.parametrize("name", golden_ids())
-def test_golden_bound_below_the_proven_optimum(name):
+def test_golden_bound_below_the_proven_optimum(name, cuts, iterations):
+    """With and without the dualized subtour cuts (``tests/test_lagrangian_cut_bound.py``)."""
     (sc,) = tp.load_instances(GOLDEN / name)
     world = tp.World.from_scenario(sc)
     sm, opt, order = _setup(world)
     fig = next(f for f in GOLDEN_FIGURES if f["file"] == name)
-    res = lagrangian_bound(sm, _ub(sm, order), max_iterations=60)
+    res = lagrangian_bound(sm, _ub(sm, order), max_iterations=iterations, cuts=cuts)
     assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt)
     t_lb = res.lower_bound * world.s_per_cell + world.t_handling
     assert t_lb <= fig["exact_t_total"] + 1e-6  # the project's proven optimum of this floor
@@ -47,12 +49,14 @@ def test_golden_bound_below_the_proven_optimum(name):
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(tiny_scenarios(max_objects=5, max_obstacles=8, reach=(1, 2)))
-def test_random_bound_below_the_dp_optimum(sc):
+@pytest.mark.parametrize("cuts", [False, True])
+def test_random_bound_below_the_dp_optimum(cuts, sc):
+    """With and without the dualized subtour cuts (``tests/test_lagrangian_cut_bound.py``)."""
     if not feasible(sc):
         return
     world = tp.World.from_scenario(sc)
     sm, opt, order = _setup(world)
-    res = lagrangian_bound(sm, _ub(sm, order), max_iterations=40)
+    res = lagrangian_bound(sm, _ub(sm, order), max_iterations=40, cuts=cuts)
     assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt)
 
 

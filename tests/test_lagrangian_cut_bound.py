@@ -1,14 +1,14 @@
 """The port Lagrangian with dualized subtour cuts (search.bounds.lagrangian, ``cuts=True``): never
 above a proven optimum or a replayed plan, for any potentials and any multipliers >= 0; anytime
-under an injected clock; its cut sets are the assignment's cycles."""
+under an injected clock; its cut sets are the assignment's cycles. (Tiny random floors against the
+DP optimum and the golden set against its proven optima: ``test_lagrangian_bound.py``'s
+``test_random_bound_below_the_dp_optimum`` and ``test_golden_bound_below_the_proven_optimum``, ``cuts=True``.)"""
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
 
 import tidyplan as tp
-from conftest import GOLDEN, GOLDEN_FIGURES, golden_ids
-from strategies import feasible, tiny_scenarios
+from conftest import GOLDEN, golden_ids
 from test_lagrangian_bound import TOL, _setup, _ub
 from test_ordering_budget import FakeClock, _open_world, _random_world
 from tidyplan.search.bounds.lagrangian import PortLagrangian, subtours
@@ -33,18 +33,6 @@ def test_subtours_are_the_cycles_the_start_path_misses():
         path[1 + j] = j + 1
     path[n] = n
     assert subtours(path, n) == []
-
-
-@pytest.mark.parametrize("name", golden_ids())
-def test_golden_cut_bound_below_the_proven_optimum(name):
-    (sc,) = tp.load_instances(GOLDEN / name)
-    world = tp.World.from_scenario(sc)
-    sm, opt, order = _setup(world)
-    fig = next(f for f in GOLDEN_FIGURES if f["file"] == name)
-    lag = PortLagrangian(sm, _ub(sm, order), cuts=True)
-    res = lag.run(max_iterations=80)
-    assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt)
-    assert res.lower_bound * world.s_per_cell + world.t_handling <= fig["exact_t_total"] + 1e-6
 
 
 def _cut_floors():
@@ -98,17 +86,6 @@ def test_the_cuts_close_the_gap_the_port_potentials_leave(name):
     assert plain < opt - 0.5
     assert opt * (1 - 1e-3) <= cut <= opt * (1 + TOL) + TOL  # within 0.1% of it
     assert (lag.lam > 0).any()
-
-
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
-@given(tiny_scenarios(max_objects=5, max_obstacles=8, reach=(1, 2)))
-def test_random_cut_bound_below_the_dp_optimum(sc):
-    if not feasible(sc):
-        return
-    world = tp.World.from_scenario(sc)
-    sm, opt, order = _setup(world)
-    res = PortLagrangian(sm, _ub(sm, order), cuts=True).run(max_iterations=40)
-    assert res.lower_bound <= opt * (1 + TOL) + TOL, (res.lower_bound, opt)
 
 
 @pytest.mark.parametrize("size,n,seed,furniture", [(30, 24, 1, True), (50, 40, 2, False), (120, 150, 4, False)])

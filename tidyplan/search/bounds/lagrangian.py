@@ -405,6 +405,6 @@ class PortLagrangian:
 
 def lagrangian_bound(sm: StaticModel, ub: float, seconds: Optional[float] = None, *,
                      clock: Callable[[], float] = time.perf_counter,
-                     max_iterations: int = 100000) -> LagrangianResult:
+                     max_iterations: int = 100000, cuts: bool = True) -> LagrangianResult:
     """The port Lagrangian of ``sm`` run once (``PortLagrangian``): its best bound in cells."""
-    return PortLagrangian(sm, ub, clock=clock).run(seconds, max_iterations)
+    return PortLagrangian(sm, ub, clock=clock, cuts=cuts).run(seconds, max_iterations)
