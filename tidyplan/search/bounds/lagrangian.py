@@ -28,10 +28,11 @@ arc entering S may be lowered by lam_S if lam_S is added to the value; the subpr
 assignment, and its value stays a bound for any potentials and any lam >= 0. The sets are the
 cycles of the iterations' assignments (the jobs the start's path misses), and lam rises on the
 same subgradient steps as the potentials (1 minus the arcs entering S), so the ascent heads for
-the port LP with those cuts (the LP's optimum over them, ``port_bound``, is its limit). Each iteration is one jitted pass over the
-model (n^2 P^2) and one assignment, warm-started from the last one's potentials
-(``warm_assignment``, whose dual bound is valid whatever its solver does); the best value so far is
-kept, so the bound is anytime and can only rise.
+the port LP with those cuts (the LP's optimum over them, ``port_bound``, is its limit).
+
+Each iteration is one jitted pass over the model (n^2 P^2) and one assignment, warm-started from
+the last one's potentials (``warm_assignment``, whose dual bound is valid whatever its solver
+does); the best value so far is kept, so the bound is anytime and can only rise.
 """
 
 from __future__ import annotations
