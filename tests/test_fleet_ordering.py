@@ -2,6 +2,8 @@
 fleet greedy's, it follows the one budget contract (an injected clock), the baseline's ``orders``
 hook executes a given assignment, and ``tidyplan run --planner ordering`` runs a fleet file."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -114,3 +116,158 @@ def test_the_static_pricer_prices_each_route_once():
     first = pr.robot(0, route)
     assert pr.robot(0, list(route)) == first == fresh(0, route) and calls == [(0, tuple(route))]
     assert pr.robot(1, route) == fresh(1, route) and len(calls) == 2
+
+
+# -- the compiled route search (tidyplan.fleet.route_search) ------------------------------------
+def _py_price(fw, tab, r, objs):
+    """The route estimate written out in Python (the rule of ``_Pricer`` before it was compiled):
+    trips of the robot's capacity, picks in order, then deliveries nearest receptacle first."""
+    wd = fw.world
+    s, c = float(fw.s_per_cell[r]), int(fw.capacity[r])
+    t, at = 0.0, None
+    for a in range(0, len(objs), c):
+        trip = objs[a:a + c]
+        for i in trip:
+            d = tab.start_obj[r, i] if at is None else (tab.obj_obj[at[1], i] if at[0] == "o" else tab.rec_obj[at[1], i])
+            t += s * d + (wd.t_toss if wd.obj_toss[i] else wd.t_pick)
+            at = ("o", i)
+        todo = sorted({int(wd.obj_rec[i]) for i in trip if not wd.obj_toss[i]})
+        while todo:
+            ds = [tab.obj_rec[at[1], m] if at[0] == "o" else tab.rec_rec[at[1], m] for m in todo]
+            j = int(np.argmin(ds))
+            m = todo.pop(j)
+            t += s * ds[j] + sum(1 for i in trip if not wd.obj_toss[i] and wd.obj_rec[i] == m) * wd.t_pick
+            at = ("m", m)
+    return t
+
+
+def _py_objective(fw, tab, routes):
+    times = [_py_price(fw, tab, r, routes[r]) for r in range(len(routes))]
+    mx, tot = max(times), sum(times)
+    return (mx, tot) if fw.objective == "makespan" else (tot, mx)
+
+
+def _static_fleets(n_floors, seed=5):
+    from tidyplan.fleet.bound import static_tables
+
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n_floors:
+        try:
+            fw = _random_fleet(rng, "ignore")
+        except tp.ScenarioError:
+            continue
+        if fw.n_objects >= 3:
+            out.append((fw, static_tables(fw)))
+    return out
+
+
+def _brute_neighbours(routes):
+    """Every relocate, swap, 2-opt and 2-opt* candidate of ``routes``, written out plainly."""
+    k = len(routes)
+    for a in range(k):
+        for p, i in enumerate(routes[a]):
+            base = routes[a][:p] + routes[a][p + 1:]
+            for b in range(k):
+                src = base if b == a else routes[b]
+                for q in range(len(src) + 1):
+                    yield [(base if r == a else routes[r]) if r != b else src[:q] + [i] + src[q:] for r in range(k)]
+                if b != a:
+                    for q, j in enumerate(routes[b]):
+                        new = [list(x) for x in routes]
+                        new[a][p], new[b][q] = j, i
+                        yield new
+                        if b > a:
+                            new = [list(x) for x in routes]
+                            new[a], new[b] = routes[a][:p] + routes[b][q:], routes[b][:q] + routes[a][p:]
+                            yield new
+            for q in range(p + 2, len(routes[a]) + 1):
+                yield [routes[r] if r != a else routes[a][:p] + routes[a][p:q][::-1] + routes[a][q:] for r in range(k)]
+
+
+class _Iterations:
+    """A budget view of ``n`` iterations (what ``descend`` reads)."""
+
+    def __init__(self, n):
+        self.n, self.used = n, 0
+
+    def tick(self, m=1):
+        self.used += m
+
+    def exhausted(self):
+        return self.used >= self.n
+
+    def iterations_left(self):
+        return self.n - self.used
+
+
+def test_the_compiled_pricer_gives_the_python_rule():
+    """``RouteTables.price`` (numba) equals the route estimate written out in Python on random
+    routes of random fleets with baskets of 1-3."""
+    from tidyplan.fleet.route_search import RouteTables
+
+    rng = np.random.default_rng(2)
+    for fw, tab in _static_fleets(12):
+        rt = RouteTables(fw, tab)
+        for _ in range(5):
+            r = int(rng.integers(fw.n_robots))
+            objs = [int(i) for i in rng.permutation(fw.n_objects)[:int(rng.integers(0, fw.n_objects + 1))]]
+            assert rt.price(r, objs) == pytest.approx(_py_price(fw, tab, r, objs), abs=1e-9)
+
+
+def test_the_descent_ends_at_a_local_optimum_and_never_worsens_the_estimate():
+    """On random fleets (both objectives), ``descend`` from a random assignment returns routes
+    whose estimate (priced in Python) is no worse than the start's, holding every object once,
+    where no relocate, swap, 2-opt or 2-opt* candidate (enumerated in Python) is better."""
+    from tidyplan.fleet.route_search import RouteTables, descend
+
+    rng = np.random.default_rng(4)
+    checked = improved = 0
+    for fw, tab in _static_fleets(14):
+        for objective in ("makespan", "sum"):
+            fw2 = dataclasses.replace(fw, objective=objective)
+            start = [[] for _ in range(fw2.n_robots)]
+            for i in rng.permutation(fw2.n_objects):
+                start[int(rng.integers(fw2.n_robots))].append(int(i))
+            got, priced = descend(RouteTables(fw2, tab), start, _Iterations(10**7), rng)
+            assert sorted(i for r in got for i in r) == list(range(fw2.n_objects)) and priced > 0
+            before, after = _py_objective(fw2, tab, start), _py_objective(fw2, tab, got)
+            assert after <= tuple(x + 1e-9 for x in before)
+            improved += after < tuple(x - 1e-9 for x in before)
+            for cand in _brute_neighbours(got):
+                v = _py_objective(fw2, tab, cand)
+                assert not (v[0] < after[0] - 1e-6 or (v[0] <= after[0] + 1e-6 and v[1] < after[1] - 1e-6)), cand
+            checked += 1
+    assert checked == 28 and improved >= 10
+
+
+def test_the_descent_stops_at_its_iterations():
+    """``descend`` prices no more candidates than its view allows (a budget of 7 ends it early)."""
+    from tidyplan.fleet.route_search import RouteTables, descend
+
+    fw, tab = _static_fleets(1, seed=11)[0]
+    routes = [list(range(fw.n_objects))] + [[] for _ in range(fw.n_robots - 1)]
+    view = _Iterations(7)
+    _, priced = descend(RouteTables(fw, tab), routes, view, np.random.default_rng(0), chunk=3)
+    assert priced == view.used and 7 <= priced < 7 + 3 * 2 * fw.n_objects * fw.n_robots
+
+
+def test_the_split_of_a_tour_is_optimal_against_brute_force():
+    """``split_tour`` (dynamic programming over cut points) gives the best estimate of every way to
+    cut the tour into one consecutive segment per robot (robots in index order), enumerated."""
+    import itertools
+
+    from tidyplan.fleet import ordering as fo
+
+    rng = np.random.default_rng(6)
+    for fw, tab in _static_fleets(10, seed=9):
+        for objective in ("makespan", "sum"):
+            fw2 = dataclasses.replace(fw, objective=objective)
+            pr = fo._Pricer(fw2, tab)
+            tour = [int(i) for i in rng.permutation(fw2.n_objects)]
+            k, n = fw2.n_robots, len(tour)
+            best = min(_py_objective(fw2, tab, [tour[a:b] for a, b in zip((0,) + cuts, cuts + (n,))])
+                       for cuts in itertools.combinations_with_replacement(range(n + 1), k - 1))
+            got = fo.split_tour(pr, tour)
+            assert [i for seg in got for i in seg] == tour and len(got) == k
+            assert _py_objective(fw2, tab, got)[0] == pytest.approx(best[0], abs=1e-9)

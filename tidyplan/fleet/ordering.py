@@ -24,6 +24,7 @@ from tidyplan.fleet.bound import StaticTables, static_tables
 from tidyplan.fleet.judge import FleetResult, judge
 from tidyplan.fleet.plan import FleetPlan
 from tidyplan.fleet.refine import Evaluator, refine, scripts_of
+from tidyplan.fleet.route_search import RouteTables, descend
 from tidyplan.fleet.world import FleetWorld
 
 #: the share of the budget left after the greedy floor that refine takes where one pass of its
@@ -31,8 +32,11 @@ from tidyplan.fleet.world import FleetWorld
 REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.1
 #: the routes whose estimates ``_Pricer`` keeps (about 100 MB at most on a 60-object floor)
 MEMO_SIZE = 200_000
+#: the best local optima (distinct, by estimate) executed and judged after the static search, at
+#: most: the estimate ignores objects in the way, so the best estimate is not always the best plan
+EXECUTIONS = 4
 #: a local optimum is executed and judged only where its estimate is within this share of the
-#: best estimate so far (an execution costs as much as thousands of priced moves)
+#: best estimate (an execution costs as much as millions of priced moves)
 EXECUTE_SLACK = 0.02
 
 
@@ -55,11 +59,8 @@ class _Pricer:
     """Static-distance estimate of each robot's completion time for a list of objects."""
 
     def __init__(self, fw: FleetWorld, tab: StaticTables):
-        wd = fw.world
         self.fw, self.tab = fw, tab
-        self.toss = wd.obj_toss
-        self.rec = wd.obj_rec
-        self.handling = np.where(wd.obj_toss, wd.t_toss, wd.t_pick)
+        self.rt = RouteTables(fw, tab)  # the compiled pricer's arrays (``tidyplan.fleet.route_search``)
         self.memo: dict = {}  # (robot, route) -> its estimate: local search prices a route many times
 
     def trips(self, r: int, objs: list) -> list:
@@ -78,23 +79,7 @@ class _Pricer:
         return got
 
     def _robot(self, r: int, objs: list) -> float:
-        tab, s = self.tab, float(self.fw.s_per_cell[r])
-        t, at = 0.0, None  # at: ("o", i) or ("m", rec), None = its start
-        for trip in self.trips(r, objs):
-            for i in trip:
-                d = tab.start_obj[r, i] if at is None else (tab.obj_obj[at[1], i] if at[0] == "o"
-                                                            else tab.rec_obj[at[1], i])
-                t += s * d + self.handling[i]
-                at = ("o", i)
-            todo = sorted({int(self.rec[i]) for i in trip if not self.toss[i]})
-            while todo:
-                ds = [tab.obj_rec[at[1], m] if at[0] == "o" else tab.rec_rec[at[1], m] for m in todo]
-                j = int(np.argmin(ds))
-                m = todo.pop(j)
-                placed = sum(1 for i in trip if not self.toss[i] and self.rec[i] == m)
-                t += s * ds[j] + placed * self.fw.world.t_pick
-                at = ("m", m)
-        return t
+        return self.rt.price(r, objs)
 
     def objective(self, times: list) -> tuple:
         total = float(sum(times))
@@ -140,54 +125,6 @@ def nearest_tour(tab: StaticTables) -> list:
     return tour
 
 
-def _neighbours(routes: list, a: int, pos: int):
-    """The changed routes ({robot: route}) of every move of robot ``a``'s object at ``pos``:
-    relocated to any place of any robot, or swapped with any object of another robot."""
-    i = routes[a][pos]
-    base = routes[a][:pos] + routes[a][pos + 1:]
-    for b in range(len(routes)):
-        src = base if b == a else routes[b]
-        for q in range(len(src) + 1):
-            yield {a: base, b: src[:q] + [i] + src[q:]}  # b == a: the one key keeps the relocation
-    for b in range(len(routes)):
-        if b != a:
-            for q, j in enumerate(routes[b]):
-                yield {a: routes[a][:pos] + [j] + routes[a][pos + 1:], b: routes[b][:q] + [i] + routes[b][q + 1:]}
-
-
-def improve(pr: _Pricer, routes: list, meter: BudgetMeter, rng: np.random.Generator) -> tuple[list, int]:
-    """Relocate and swap moves between (and within) robots, first improvement on the estimate,
-    until none improves or the budget is spent; returns the routes and the moves priced. The scan
-    goes on from the object after the one just moved (it does not restart from the first object:
-    that rescanned every move already priced, and left a 60-object floor one or two local optima
-    in 10 s); it ends after a whole pass over the objects with no improvement."""
-    k = len(routes)
-    times = [pr.robot(r, routes[r]) for r in range(k)]
-    cur = pr.objective(times)
-    moves = 0
-    objs = [int(i) for i in rng.permutation(sum(len(r) for r in routes))]
-    quiet, j = 0, 0
-    while quiet < len(objs) and not meter.exhausted():
-        i = objs[j % len(objs)]
-        j += 1
-        quiet += 1
-        a = next(r for r in range(k) if i in routes[r])
-        for change in _neighbours(routes, a, routes[a].index(i)):
-            if meter.exhausted():
-                return routes, moves
-            nt = list(times)
-            for r, route in change.items():
-                nt[r] = pr.robot(r, route)
-            meter.tick()
-            moves += 1
-            v = pr.objective(nt)
-            if v < tuple(x - 1e-9 for x in cur):
-                routes = [change.get(r, routes[r]) for r in range(k)]
-                times, cur, quiet = nt, v, 0
-                break
-    return routes, moves
-
-
 def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str = "ordering"
                    ) -> tuple[FleetPlan, FleetResult, dict]:
     """The fleet ordering plan of ``fw`` (see the module docstring), its judged result and stats.
@@ -215,33 +152,41 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     routes = split_tour(pr, nearest_tour(tab))
     exec_s = greedy_s  # what executing one order costs, about: greedy's own time at first
     rounds = 0
-    tried: set = set()
+    pool: dict = {}  # every local optimum reached: its routes' key -> (estimate, routes)
     best_est, best_routes = None, routes
-    half = _Reserve(meter, 0.0, share=1.0 - _refine_share(fw, meter, greedy_s))  # refine has the rest
+    share = 1.0 - _refine_share(fw, meter, greedy_s)  # refine has the rest
+    half = _Reserve(meter, 0.0, share=share)
+    # the static search keeps the share of ``EXECUTIONS`` executions for executing its best orders
+    search = _Reserve(meter, EXECUTIONS * 1.5 * exec_s + 0.01, share=share)
     while True:
-        # keep one execution's share of the budget for executing the order found
-        routes, moves = improve(pr, routes, _Reserve(meter, 1.5 * exec_s + 0.01, until=half), rng)
-        stats["moves"] += moves
+        routes, priced = descend(pr.rt, routes, search, rng)
+        stats["moves"] += priced
         rounds += 1
+        est = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])
+        pool.setdefault(tuple(tuple(r) for r in routes), (est, routes))
+        if best_est is None or est < best_est:
+            best_est, best_routes = est, routes
+        if search.exhausted() or fw.n_objects < 2:
+            break
+        routes = _kick(best_routes, rng)
+    stats["search_s"] = clock() - t - greedy_s
+    tried = 0
+    for est, routes in sorted(pool.values(), key=lambda v: v[0])[:EXECUTIONS]:
+        if est[0] > best_est[0] * (1.0 + EXECUTE_SLACK) + 1e-9 or (tried and meter.deadline is not None
+                                                                    and half.exhausted()):
+            break
         if meter.remaining() < 1.2 * exec_s:
             meter.cut("executing a searched order (no budget left for its legs)")
             break
-        est = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])
-        if best_est is None or est < best_est:
-            best_est, best_routes = est, routes
-        key = tuple(tuple(r) for r in routes)
-        if key not in tried and (best is None or est[0] <= best_est[0] * (1.0 + EXECUTE_SLACK) + 1e-9):
-            tried.add(key)
-            t = clock()
-            got = _execute(fw, pr, routes, who, stats)
-            exec_s = max(exec_s, clock() - t)
-            if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
-                best_plan, best, stats["chosen"] = got[0], got[1], "search"
-                stats["estimate"] = est[0]
-        if half.exhausted() or fw.n_objects < 2:
-            break
-        routes = _kick(best_routes, rng)
-    stats.update(rounds=rounds, executed=len(tried))
+        tried += 1
+        t = clock()
+        got = _execute(fw, pr, routes, who, stats)
+        exec_s = max(exec_s, clock() - t)
+        stats.setdefault("executions", []).append((round(est[0], 1), None if got is None else round(got[1].t_total, 1)))
+        if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
+            best_plan, best, stats["chosen"] = got[0], got[1], "search"
+            stats["estimate"] = est[0]
+    stats.update(rounds=rounds, executed=tried, execute_s=exec_s, greedy_s=greedy_s)
     if best is None:
         raise floor_error
     if fw.n_objects and not meter.exhausted():  # the rest: job sequences priced by the judge itself
@@ -290,6 +235,14 @@ class _Reserve:
 
     def tick(self, n: int = 1) -> None:
         self.meter.tick(n)
+
+    def iterations_left(self):
+        """Iterations before this view ends (None without an iterations budget)."""
+        left = None if self.last_iteration is None else self.last_iteration - self.meter.iterations
+        if self.until is not None:
+            other = self.until.iterations_left()
+            left = other if left is None else (left if other is None else min(left, other))
+        return left
 
     def exhausted(self) -> bool:
         m = self.meter
