@@ -147,18 +147,30 @@ def _py_objective(fw, tab, routes):
     return (mx, tot) if fw.objective == "makespan" else (tot, mx)
 
 
-def _static_fleets(n_floors, seed=5):
+def _static_fleets(n_floors, seed=5, n_objects=(3, 9)):
+    """Random ignore-mode fleets (``_random_fleet``'s kind, 2-4 robots, baskets of 1-3) with
+    objects in ``n_objects`` and their static tables."""
     from tidyplan.fleet.bound import static_tables
+    from tidyplan.fleet.world import FleetWorld, check_fleet_feasible
 
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n_floors:
+        w, h = int(rng.integers(6, 14)), int(rng.integers(5, 12))
+        k, n = int(rng.integers(2, 5)), int(rng.integers(*n_objects))
+        cells = [(int(c) % w, int(c) // w) for c in rng.permutation(w * h)[:2 + k + n]]
+        objs = tuple(tp.ObjectSpec(c, "toss" if rng.random() < 0.4 else "place", ["bin", "box"][int(rng.integers(2))])
+                     for c in cells[2 + k:])
+        cap = int(rng.integers(1, 4))
+        sc = tp.Scenario(width=w, height=h, start=cells[2], receptacles=(("bin", cells[0]), ("box", cells[1])),
+                         objects=objs, capacity=cap,
+                         fleet=tp.Fleet(tuple(tp.RobotSpec(c, capacity=cap) for c in cells[2:2 + k]), "ignore"))
         try:
-            fw = _random_fleet(rng, "ignore")
+            fw = FleetWorld.from_scenario(sc)
+            check_fleet_feasible(fw)
         except tp.ScenarioError:
             continue
-        if fw.n_objects >= 3:
-            out.append((fw, static_tables(fw)))
+        out.append((fw, static_tables(fw)))
     return out
 
 
@@ -216,14 +228,15 @@ def test_the_compiled_pricer_gives_the_python_rule():
 
 
 def test_the_descent_ends_at_a_local_optimum_and_never_worsens_the_estimate():
-    """On random fleets (both objectives), ``descend`` from a random assignment returns routes
-    whose estimate (priced in Python) is no worse than the start's, holding every object once,
-    where no relocate, swap, 2-opt or 2-opt* candidate (enumerated in Python) is better."""
+    """On random fleets of 8-14 objects (both objectives), ``descend`` from a random assignment
+    returns routes whose estimate (priced in Python) is no worse than the start's, holding every
+    object once, where no relocate, swap, 2-opt or 2-opt* candidate (enumerated in Python) is
+    better. (Without its 2-opt* move the kernel fails this.)"""
     from tidyplan.fleet.route_search import RouteTables, descend
 
     rng = np.random.default_rng(4)
     checked = improved = 0
-    for fw, tab in _static_fleets(14):
+    for fw, tab in _static_fleets(14, n_objects=(8, 15)):
         for objective in ("makespan", "sum"):
             fw2 = dataclasses.replace(fw, objective=objective)
             start = [[] for _ in range(fw2.n_robots)]
@@ -234,8 +247,10 @@ def test_the_descent_ends_at_a_local_optimum_and_never_worsens_the_estimate():
             before, after = _py_objective(fw2, tab, start), _py_objective(fw2, tab, got)
             assert after <= tuple(x + 1e-9 for x in before)
             improved += after < tuple(x - 1e-9 for x in before)
+            rt = RouteTables(fw2, tab)  # the compiled pricer (the test above checks it) keeps this fast
             for cand in _brute_neighbours(got):
-                v = _py_objective(fw2, tab, cand)
+                times = [rt.price(r, cand[r]) for r in range(fw2.n_robots)]
+                v = (max(times), sum(times)) if objective == "makespan" else (sum(times), max(times))
                 assert not (v[0] < after[0] - 1e-6 or (v[0] <= after[0] + 1e-6 and v[1] < after[1] - 1e-6)), cand
             checked += 1
     assert checked == 28 and improved >= 10
