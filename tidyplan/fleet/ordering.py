@@ -28,13 +28,17 @@ from tidyplan.fleet.route_search import RouteTables, descend
 from tidyplan.fleet.world import FleetWorld
 
 #: the share of the budget left after the greedy floor that refine takes where one pass of its
-#: moves fits in it, and where it does not (the static search has the rest)
-REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.1
+#: moves fits in it, and where it does not (the static search has the rest; on fleet.yaml's floor
+#: refine judged 1-7 candidates in its 10% of 10 s and never improved on the search's plan)
+REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.0
 #: the routes whose estimates ``_Pricer`` keeps (about 100 MB at most on a 60-object floor)
 MEMO_SIZE = 200_000
 #: the best local optima (distinct, by estimate) executed and judged after the static search, at
 #: most: the estimate ignores objects in the way, so the best estimate is not always the best plan
-EXECUTIONS = 4
+EXECUTIONS = 12
+#: the share of the search's time kept for those executions (at least one execution's time): on
+#: fleet.yaml's floor the judged makespans of estimates within 0.5% of each other differ by 2-4%
+EXECUTE_SHARE = 0.3
 #: a local optimum is executed and judged only where its estimate is within this share of the
 #: best estimate (an execution costs as much as millions of priced moves)
 EXECUTE_SLACK = 0.02
@@ -156,8 +160,10 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     best_est, best_routes = None, routes
     share = 1.0 - _refine_share(fw, meter, greedy_s)  # refine has the rest
     half = _Reserve(meter, 0.0, share=share)
-    # the static search keeps the share of ``EXECUTIONS`` executions for executing its best orders
-    search = _Reserve(meter, EXECUTIONS * 1.5 * exec_s + 0.01, share=share)
+    # the static search keeps ``EXECUTE_SHARE`` of its time for executing its best orders
+    left = share * meter.remaining()
+    reserve = 1.5 * exec_s if math.isinf(left) else max(1.5 * exec_s, EXECUTE_SHARE * left)
+    search = _Reserve(meter, reserve + 0.01, share=share)
     while True:
         routes, priced = descend(pr.rt, routes, search, rng)
         stats["moves"] += priced
@@ -176,7 +182,8 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
                                                                     and half.exhausted()):
             break
         if meter.remaining() < 1.2 * exec_s:
-            meter.cut("executing a searched order (no budget left for its legs)")
+            if not tried:
+                meter.cut("executing a searched order (no budget left for its legs)")
             break
         tried += 1
         t = clock()
@@ -189,7 +196,9 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     stats.update(rounds=rounds, executed=tried, execute_s=exec_s, greedy_s=greedy_s)
     if best is None:
         raise floor_error
-    if fw.n_objects and not meter.exhausted():  # the rest: job sequences priced by the judge itself
+    # the rest: job sequences priced by the judge itself (its first candidate is a whole execution:
+    # not started where that would not fit)
+    if fw.n_objects and not meter.exhausted() and meter.remaining() > 2.5 * exec_s:
         ev = Evaluator(fw, who)
         t = clock()
         key, plan, res, _ = refine(fw, scripts_of(fw, best_plan), ev, _Reserve(meter, 1.2 * exec_s + 0.01), rng)
