@@ -66,6 +66,16 @@ class _Pricer:
         self.fw, self.tab = fw, tab
         self.rt = RouteTables(fw, tab)  # the compiled pricer's arrays (``tidyplan.fleet.route_search``)
         self.memo: dict = {}  # (robot, route) -> its estimate: local search prices a route many times
+        self.base_handling = self.rt.handling.copy()
+        self.per_object = 0.0
+
+    def calibrate(self, per_object: float) -> None:
+        """Add ``per_object`` seconds to every object's handling in the estimate (what executing
+        costs beyond the set-to-set distances, per object: the robot cannot stand on the nearest
+        reaching cell for both its way in and its way out); forgets the memo."""
+        self.per_object = per_object
+        self.rt.handling = self.base_handling + per_object
+        self.memo.clear()
 
     def trips(self, r: int, objs: list) -> list:
         c = int(self.fw.capacity[r])
@@ -155,44 +165,55 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     rng = np.random.default_rng(seed)
     routes = split_tour(pr, nearest_tour(tab))
     exec_s = greedy_s  # what executing one order costs, about: greedy's own time at first
-    rounds = 0
-    pool: dict = {}  # every local optimum reached: its routes' key -> (estimate, routes)
-    best_est, best_routes = None, routes
     share = 1.0 - _refine_share(fw, meter, greedy_s)  # refine has the rest
     half = _Reserve(meter, 0.0, share=share)
     # the static search keeps ``EXECUTE_SHARE`` of its time for executing its best orders
     left = share * meter.remaining()
     reserve = 1.5 * exec_s if math.isinf(left) else max(1.5 * exec_s, EXECUTE_SHARE * left)
     search = _Reserve(meter, reserve + 0.01, share=share)
-    while True:
-        routes, priced = descend(pr.rt, routes, search, rng)
-        stats["moves"] += priced
-        rounds += 1
-        est = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])
-        pool.setdefault(tuple(tuple(r) for r in routes), (est, routes))
-        if best_est is None or est < best_est:
-            best_est, best_routes = est, routes
-        if search.exhausted() or fw.n_objects < 2:
-            break
-        routes = _kick(best_routes, rng)
-    stats["search_s"] = clock() - t - greedy_s
-    tried = 0
-    for est, routes in sorted(pool.values(), key=lambda v: v[0])[:EXECUTIONS]:
-        if est[0] > best_est[0] * (1.0 + EXECUTE_SLACK) + 1e-9 or (tried and meter.deadline is not None
-                                                                    and half.exhausted()):
-            break
-        if meter.remaining() < 1.2 * exec_s:
-            if not tried:
-                meter.cut("executing a searched order (no budget left for its legs)")
-            break
-        tried += 1
+    # its first half, after which the best order is executed and the estimate calibrated on it
+    first = (search if math.isinf(left) or fw.n_objects < 2
+             else _Reserve(meter, reserve + 0.5 * max(0.0, left - reserve) + 0.01, share=share))
+    rs = _Search(pr, rng, stats, clock)
+    rs.run(routes, first)
+    executed: dict = {}  # routes' key -> the judged t_total (None where the path layer failed)
+
+    def execute(key, est, routes, calibrate: bool = False) -> None:
+        nonlocal best_plan, best, exec_s
         t = clock()
         got = _execute(fw, pr, routes, who, stats)
         exec_s = max(exec_s, clock() - t)
+        executed[key] = None if got is None else got[1].t_total
         stats.setdefault("executions", []).append((round(est[0], 1), None if got is None else round(got[1].t_total, 1)))
         if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
             best_plan, best, stats["chosen"] = got[0], got[1], "search"
             stats["estimate"] = est[0]
+        if calibrate and got is not None and fw.n_objects:
+            done = [pr.robot(r, routes[r]) for r in range(fw.n_robots)]
+            over = sum(max(0.0, x.finish - e) for x, e in zip(got[1].robots, done))
+            pr.calibrate(over / fw.n_objects)
+            stats["per_object_s"] = pr.per_object
+            rs.reprice()
+
+    if first is not search and not search.exhausted() and meter.remaining() >= 1.2 * exec_s:
+        key, est, routes = rs.best()
+        execute(key, est, routes, calibrate=True)
+        rs.run(rs.best()[2], search)
+    tried = 0
+    for key, est, routes in rs.ranked(EXECUTIONS):
+        if key in executed:
+            continue
+        if est[0] > rs.best()[1][0] * (1.0 + EXECUTE_SLACK) + 1e-9 or (executed and meter.deadline is not None
+                                                                        and half.exhausted()):
+            break
+        if meter.remaining() < 1.2 * exec_s:
+            if not executed:
+                meter.cut("executing a searched order (no budget left for its legs)")
+            break
+        execute(key, est, routes)
+    tried = len(executed)
+    stats["search_s"] = rs.seconds
+    rounds = rs.rounds
     stats.update(rounds=rounds, executed=tried, execute_s=exec_s, greedy_s=greedy_s)
     if best is None:
         raise floor_error
@@ -206,6 +227,44 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
         if res is not None and res.t_total < best.t_total - 1e-9:
             best_plan, best, stats["chosen"] = plan, res, "refine"
     return best_plan, best, stats
+
+
+class _Search:
+    """The static search: descents (``route_search.descend``) from kicks of the best routes, every
+    local optimum kept with its estimate (``pool``), resumable under another budget view."""
+
+    def __init__(self, pr: _Pricer, rng: np.random.Generator, stats: dict, clock):
+        self.pr, self.rng, self.stats, self.clock = pr, rng, stats, clock
+        self.pool: dict = {}  # routes' key -> (estimate, routes)
+        self.rounds, self.seconds = 0, 0.0
+
+    def _estimate(self, routes: list) -> tuple:
+        return self.pr.objective([self.pr.robot(r, routes[r]) for r in range(self.pr.fw.n_robots)])
+
+    def run(self, routes: list, view) -> None:
+        """Descend from ``routes``, then from kicks of the best, until ``view`` ends (one descent at least)."""
+        t = self.clock()
+        while True:
+            routes, priced = descend(self.pr.rt, routes, view, self.rng)
+            self.stats["moves"] += priced
+            self.rounds += 1
+            self.pool.setdefault(tuple(tuple(r) for r in routes), (self._estimate(routes), routes))
+            if view.exhausted() or self.pr.fw.n_objects < 2:
+                break
+            routes = _kick(self.best()[2], self.rng)
+        self.seconds += self.clock() - t
+
+    def reprice(self) -> None:
+        """Every kept local optimum priced again (after ``_Pricer.calibrate``)."""
+        self.pool = {key: (self._estimate(routes), routes) for key, (_, routes) in self.pool.items()}
+
+    def ranked(self, n: int) -> list:
+        """The ``n`` best kept local optima, ``(key, estimate, routes)``, best first."""
+        got = sorted(self.pool.items(), key=lambda kv: kv[1][0])[:n]
+        return [(key, est, routes) for key, (est, routes) in got]
+
+    def best(self) -> tuple:
+        return self.ranked(1)[0]
 
 
 def _execute(fw: FleetWorld, pr: _Pricer, routes: list, who: str, stats: dict):
