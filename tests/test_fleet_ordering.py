@@ -56,6 +56,7 @@ def test_the_budget_contract_with_an_injected_clock():
         assert stats["budget"]["used_s"] <= secs + grace_seconds(secs)
         assert judge(fw, plan).t_total <= greedy + 1e-9
     assert stats["rounds"] >= 1 and stats["chosen"] in ("search", "refine")
+    assert stats["per_object_s"] > 0 and len(stats["executions"]) >= 2  # calibrated halfway, then executed
 
 
 def test_no_budget_left_after_the_greedy_floor_returns_greedy_with_a_cut():
@@ -286,3 +287,18 @@ def test_the_split_of_a_tour_is_optimal_against_brute_force():
             got = fo.split_tour(pr, tour)
             assert [i for seg in got for i in seg] == tour and len(got) == k
             assert _py_objective(fw2, tab, got)[0] == pytest.approx(best[0], abs=1e-9)
+
+
+def test_the_calibrated_estimate_adds_its_seconds_per_object():
+    """``_Pricer.calibrate(d)`` adds ``d`` seconds per object to a route's estimate, also for a
+    route priced (and memoised) before it, and ``calibrate(0)`` gives the static estimate back."""
+    from tidyplan.fleet import ordering as fo
+
+    fw = tp.FleetWorld.from_scenario(tp.load_instances(FLEET_SMALL)[0])
+    pr = fo._Pricer(fw, fo.static_tables(fw))
+    route = list(range(fw.n_objects))[::2]
+    plain = pr.robot(1, route)
+    pr.calibrate(7.5)
+    assert pr.robot(1, route) == pytest.approx(plain + 7.5 * len(route), abs=1e-9)
+    pr.calibrate(0.0)
+    assert pr.robot(1, route) == pytest.approx(plain, abs=1e-9)

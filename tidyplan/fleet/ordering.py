@@ -2,14 +2,16 @@
 
 A giant tour (nearest neighbour on static set-to-set distances from robot 0's start) is split
 among the robots by dynamic programming (consecutive segments, each cut into trips of its robot's
-capacity: pick them, then deliver nearest receptacle first), then improved by local search moves
-that relocate one object or swap two between robots, all priced on static distances (objects
-not blocking, collisions ignored: an estimate). The best order is then executed by the fleet
-baseline's machinery (``fleet_baseline(orders=...)``: the same legs, waits and SIPP paths) and
-judged; the fleet greedy plan is the floor, so the result is never worse than greedy's. That takes
-half of the budget left after greedy; the other half refines the best plan on the judged objective
-itself (``tidyplan.fleet.refine``: moves on the robots' job sequences, each candidate executed and
-judged).
+capacity: pick them, then deliver nearest receptacle first), then improved by an iterated local
+search on static distances (objects not blocking, collisions ignored: an estimate), compiled in
+``tidyplan.fleet.route_search`` (relocate, swap, 2-opt, 2-opt*; kicks of the best routes).
+Halfway, the best routes are executed by the fleet baseline's machinery
+(``fleet_baseline(orders=...)``: the same legs, waits and SIPP paths) and judged, and the estimate
+is calibrated on that execution (seconds per object); at the end the best distinct local optima
+are executed and judged. The fleet greedy plan is the floor, so the result is never worse than
+greedy's. Where one pass of its moves fits, half of the budget left after greedy refines the best
+plan on the judged objective itself (``tidyplan.fleet.refine``: moves on the robots' job
+sequences, each candidate executed and judged).
 """
 
 from __future__ import annotations
