@@ -93,9 +93,9 @@ def test_a_robot_blocked_at_an_instant_lets_the_others_decide_first():
     assert judge(fw, plan).robots[1].objects == 1
 
 
-def _random_fleet(rng, collisions):
-    w, h = int(rng.integers(4, 12)), int(rng.integers(3, 10))
-    k, n = int(rng.integers(2, 5)), int(rng.integers(1, 9))
+def _random_fleet(rng, collisions, n_objects=(1, 9), size=((4, 12), (3, 10))):
+    w, h = int(rng.integers(*size[0])), int(rng.integers(*size[1]))
+    k, n = int(rng.integers(2, 5)), int(rng.integers(*n_objects))
     cells = [(int(c) % w, int(c) // w) for c in rng.permutation(w * h)[:2 + k + n]]
     objs = tuple(tp.ObjectSpec(c, "toss" if rng.random() < 0.4 else "place", ["bin", "box"][int(rng.integers(2))])
                  for c in cells[2 + k:])

@@ -149,29 +149,19 @@ def _py_objective(fw, tab, routes):
 
 
 def _static_fleets(n_floors, seed=5, n_objects=(3, 9)):
-    """Random ignore-mode fleets (``_random_fleet``'s kind, 2-4 robots, baskets of 1-3) with
-    objects in ``n_objects`` and their static tables."""
+    """``_random_fleet``'s ignore-mode fleets (2-4 robots, baskets of 1-3) with objects in
+    ``n_objects`` (at least three), and their static tables."""
     from tidyplan.fleet.bound import static_tables
-    from tidyplan.fleet.world import FleetWorld, check_fleet_feasible
 
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n_floors:
-        w, h = int(rng.integers(6, 14)), int(rng.integers(5, 12))
-        k, n = int(rng.integers(2, 5)), int(rng.integers(*n_objects))
-        cells = [(int(c) % w, int(c) // w) for c in rng.permutation(w * h)[:2 + k + n]]
-        objs = tuple(tp.ObjectSpec(c, "toss" if rng.random() < 0.4 else "place", ["bin", "box"][int(rng.integers(2))])
-                     for c in cells[2 + k:])
-        cap = int(rng.integers(1, 4))
-        sc = tp.Scenario(width=w, height=h, start=cells[2], receptacles=(("bin", cells[0]), ("box", cells[1])),
-                         objects=objs, capacity=cap,
-                         fleet=tp.Fleet(tuple(tp.RobotSpec(c, capacity=cap) for c in cells[2:2 + k]), "ignore"))
         try:
-            fw = FleetWorld.from_scenario(sc)
-            check_fleet_feasible(fw)
+            fw = _random_fleet(rng, "ignore", n_objects=n_objects, size=((6, 14), (5, 12)))
         except tp.ScenarioError:
             continue
-        out.append((fw, static_tables(fw)))
+        if fw.n_objects >= 3:
+            out.append((fw, static_tables(fw)))
     return out
 
 
