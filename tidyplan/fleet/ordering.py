@@ -201,7 +201,6 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
         key, est, routes = rs.best()
         execute(key, est, routes, calibrate=True)
         rs.run(rs.best()[2], search)
-    tried = 0
     for key, est, routes in rs.ranked(EXECUTIONS):
         if key in executed:
             continue
@@ -213,10 +212,7 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
                 meter.cut("executing a searched order (no budget left for its legs)")
             break
         execute(key, est, routes)
-    tried = len(executed)
-    stats["search_s"] = rs.seconds
-    rounds = rs.rounds
-    stats.update(rounds=rounds, executed=tried, execute_s=exec_s, greedy_s=greedy_s)
+    stats.update(rounds=rs.rounds, executed=len(executed), search_s=rs.seconds, execute_s=exec_s, greedy_s=greedy_s)
     if best is None:
         raise floor_error
     # the rest: job sequences priced by the judge itself (its first candidate is a whole execution:
