@@ -2,14 +2,16 @@
 
 A giant tour (nearest neighbour on static set-to-set distances from robot 0's start) is split
 among the robots by dynamic programming (consecutive segments, each cut into trips of its robot's
-capacity: pick them, then deliver nearest receptacle first), then improved by local search moves
-that relocate one object or swap two between robots, all priced on static distances (objects
-not blocking, collisions ignored: an estimate). The best order is then executed by the fleet
-baseline's machinery (``fleet_baseline(orders=...)``: the same legs, waits and SIPP paths) and
-judged; the fleet greedy plan is the floor, so the result is never worse than greedy's. That takes
-half of the budget left after greedy; the other half refines the best plan on the judged objective
-itself (``tidyplan.fleet.refine``: moves on the robots' job sequences, each candidate executed and
-judged).
+capacity: pick them, then deliver nearest receptacle first), then improved by an iterated local
+search on static distances (objects not blocking, collisions ignored: an estimate), compiled in
+``tidyplan.fleet.route_search`` (relocate, swap, 2-opt, 2-opt*; kicks of the best routes).
+Halfway, the best routes are executed by the fleet baseline's machinery
+(``fleet_baseline(orders=...)``: the same legs, waits and SIPP paths) and judged, and the estimate
+is calibrated on that execution (seconds per object); at the end the best distinct local optima
+are executed and judged. The fleet greedy plan is the floor, so the result is never worse than
+greedy's. Where one pass of its moves fits, half of the budget left after greedy refines the best
+plan on the judged objective itself (``tidyplan.fleet.refine``: moves on the robots' job
+sequences, each candidate executed and judged).
 """
 
 from __future__ import annotations
@@ -24,15 +26,23 @@ from tidyplan.fleet.bound import StaticTables, static_tables
 from tidyplan.fleet.judge import FleetResult, judge
 from tidyplan.fleet.plan import FleetPlan
 from tidyplan.fleet.refine import Evaluator, refine, scripts_of
+from tidyplan.fleet.route_search import RouteTables, descend
 from tidyplan.fleet.world import FleetWorld
 
 #: the share of the budget left after the greedy floor that refine takes where one pass of its
-#: moves fits in it, and where it does not (the static search has the rest)
-REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.1
+#: moves fits in it, and where it does not (the static search has the rest; on fleet.yaml's floor
+#: refine judged 1-7 candidates in its 10% of 10 s and never improved on the search's plan)
+REFINE_SHARE, REFINE_SHARE_LARGE = 0.5, 0.0
 #: the routes whose estimates ``_Pricer`` keeps (about 100 MB at most on a 60-object floor)
 MEMO_SIZE = 200_000
+#: the best local optima (distinct, by estimate) executed and judged after the static search, at
+#: most: the estimate ignores objects in the way, so the best estimate is not always the best plan
+EXECUTIONS = 12
+#: the share of the search's time kept for those executions (at least one execution's time): on
+#: fleet.yaml's floor the judged makespans of estimates within 0.5% of each other differ by 2-4%
+EXECUTE_SHARE = 0.3
 #: a local optimum is executed and judged only where its estimate is within this share of the
-#: best estimate so far (an execution costs as much as thousands of priced moves)
+#: best estimate (an execution costs as much as millions of priced moves)
 EXECUTE_SLACK = 0.02
 
 
@@ -55,12 +65,19 @@ class _Pricer:
     """Static-distance estimate of each robot's completion time for a list of objects."""
 
     def __init__(self, fw: FleetWorld, tab: StaticTables):
-        wd = fw.world
         self.fw, self.tab = fw, tab
-        self.toss = wd.obj_toss
-        self.rec = wd.obj_rec
-        self.handling = np.where(wd.obj_toss, wd.t_toss, wd.t_pick)
+        self.rt = RouteTables(fw, tab)  # the compiled pricer's arrays (``tidyplan.fleet.route_search``)
         self.memo: dict = {}  # (robot, route) -> its estimate: local search prices a route many times
+        self.base_handling = self.rt.handling.copy()
+        self.per_object = 0.0
+
+    def calibrate(self, per_object: float) -> None:
+        """Add ``per_object`` seconds to every object's handling in the estimate (what executing
+        costs beyond the set-to-set distances, per object: the robot cannot stand on the nearest
+        reaching cell for both its way in and its way out); forgets the memo."""
+        self.per_object = per_object
+        self.rt.handling = self.base_handling + per_object
+        self.memo.clear()
 
     def trips(self, r: int, objs: list) -> list:
         c = int(self.fw.capacity[r])
@@ -78,23 +95,7 @@ class _Pricer:
         return got
 
     def _robot(self, r: int, objs: list) -> float:
-        tab, s = self.tab, float(self.fw.s_per_cell[r])
-        t, at = 0.0, None  # at: ("o", i) or ("m", rec), None = its start
-        for trip in self.trips(r, objs):
-            for i in trip:
-                d = tab.start_obj[r, i] if at is None else (tab.obj_obj[at[1], i] if at[0] == "o"
-                                                            else tab.rec_obj[at[1], i])
-                t += s * d + self.handling[i]
-                at = ("o", i)
-            todo = sorted({int(self.rec[i]) for i in trip if not self.toss[i]})
-            while todo:
-                ds = [tab.obj_rec[at[1], m] if at[0] == "o" else tab.rec_rec[at[1], m] for m in todo]
-                j = int(np.argmin(ds))
-                m = todo.pop(j)
-                placed = sum(1 for i in trip if not self.toss[i] and self.rec[i] == m)
-                t += s * ds[j] + placed * self.fw.world.t_pick
-                at = ("m", m)
-        return t
+        return self.rt.price(r, objs)
 
     def objective(self, times: list) -> tuple:
         total = float(sum(times))
@@ -140,54 +141,6 @@ def nearest_tour(tab: StaticTables) -> list:
     return tour
 
 
-def _neighbours(routes: list, a: int, pos: int):
-    """The changed routes ({robot: route}) of every move of robot ``a``'s object at ``pos``:
-    relocated to any place of any robot, or swapped with any object of another robot."""
-    i = routes[a][pos]
-    base = routes[a][:pos] + routes[a][pos + 1:]
-    for b in range(len(routes)):
-        src = base if b == a else routes[b]
-        for q in range(len(src) + 1):
-            yield {a: base, b: src[:q] + [i] + src[q:]}  # b == a: the one key keeps the relocation
-    for b in range(len(routes)):
-        if b != a:
-            for q, j in enumerate(routes[b]):
-                yield {a: routes[a][:pos] + [j] + routes[a][pos + 1:], b: routes[b][:q] + [i] + routes[b][q + 1:]}
-
-
-def improve(pr: _Pricer, routes: list, meter: BudgetMeter, rng: np.random.Generator) -> tuple[list, int]:
-    """Relocate and swap moves between (and within) robots, first improvement on the estimate,
-    until none improves or the budget is spent; returns the routes and the moves priced. The scan
-    goes on from the object after the one just moved (it does not restart from the first object:
-    that rescanned every move already priced, and left a 60-object floor one or two local optima
-    in 10 s); it ends after a whole pass over the objects with no improvement."""
-    k = len(routes)
-    times = [pr.robot(r, routes[r]) for r in range(k)]
-    cur = pr.objective(times)
-    moves = 0
-    objs = [int(i) for i in rng.permutation(sum(len(r) for r in routes))]
-    quiet, j = 0, 0
-    while quiet < len(objs) and not meter.exhausted():
-        i = objs[j % len(objs)]
-        j += 1
-        quiet += 1
-        a = next(r for r in range(k) if i in routes[r])
-        for change in _neighbours(routes, a, routes[a].index(i)):
-            if meter.exhausted():
-                return routes, moves
-            nt = list(times)
-            for r, route in change.items():
-                nt[r] = pr.robot(r, route)
-            meter.tick()
-            moves += 1
-            v = pr.objective(nt)
-            if v < tuple(x - 1e-9 for x in cur):
-                routes = [change.get(r, routes[r]) for r in range(k)]
-                times, cur, quiet = nt, v, 0
-                break
-    return routes, moves
-
-
 def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str = "ordering"
                    ) -> tuple[FleetPlan, FleetResult, dict]:
     """The fleet ordering plan of ``fw`` (see the module docstring), its judged result and stats.
@@ -214,37 +167,57 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
     rng = np.random.default_rng(seed)
     routes = split_tour(pr, nearest_tour(tab))
     exec_s = greedy_s  # what executing one order costs, about: greedy's own time at first
-    rounds = 0
-    tried: set = set()
-    best_est, best_routes = None, routes
-    half = _Reserve(meter, 0.0, share=1.0 - _refine_share(fw, meter, greedy_s))  # refine has the rest
-    while True:
-        # keep one execution's share of the budget for executing the order found
-        routes, moves = improve(pr, routes, _Reserve(meter, 1.5 * exec_s + 0.01, until=half), rng)
-        stats["moves"] += moves
-        rounds += 1
+    share = 1.0 - _refine_share(fw, meter, greedy_s)  # refine has the rest
+    half = _Reserve(meter, 0.0, share=share)
+    # the static search keeps ``EXECUTE_SHARE`` of its time for executing its best orders
+    left = share * meter.remaining()
+    reserve = 1.5 * exec_s if math.isinf(left) else max(1.5 * exec_s, EXECUTE_SHARE * left)
+    search = _Reserve(meter, reserve + 0.01, share=share)
+    # its first half, after which the best order is executed and the estimate calibrated on it
+    first = (search if math.isinf(left) or fw.n_objects < 2
+             else _Reserve(meter, reserve + 0.5 * max(0.0, left - reserve) + 0.01, share=share))
+    rs = _Search(pr, rng, stats, clock)
+    rs.run(routes, first)
+    executed: dict = {}  # routes' key -> the judged t_total (None where the path layer failed)
+
+    def execute(key, est, routes, calibrate: bool = False) -> None:
+        nonlocal best_plan, best, exec_s
+        t = clock()
+        got = _execute(fw, pr, routes, who, stats)
+        exec_s = max(exec_s, clock() - t)
+        executed[key] = None if got is None else got[1].t_total
+        stats.setdefault("executions", []).append((round(est[0], 1), None if got is None else round(got[1].t_total, 1)))
+        if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
+            best_plan, best, stats["chosen"] = got[0], got[1], "search"
+            stats["estimate"] = est[0]
+        if calibrate and got is not None and fw.n_objects:
+            done = [pr.robot(r, routes[r]) for r in range(fw.n_robots)]
+            over = sum(max(0.0, x.finish - e) for x, e in zip(got[1].robots, done))
+            pr.calibrate(over / fw.n_objects)
+            stats["per_object_s"] = pr.per_object
+            rs.reprice()
+
+    if first is not search and not search.exhausted() and meter.remaining() >= 1.2 * exec_s:
+        key, est, routes = rs.best()
+        execute(key, est, routes, calibrate=True)
+        rs.run(rs.best()[2], search)
+    for key, est, routes in rs.ranked(EXECUTIONS):
+        if key in executed:
+            continue
+        if est[0] > rs.best()[1][0] * (1.0 + EXECUTE_SLACK) + 1e-9 or (executed and meter.deadline is not None
+                                                                        and half.exhausted()):
+            break
         if meter.remaining() < 1.2 * exec_s:
-            meter.cut("executing a searched order (no budget left for its legs)")
+            if not executed:
+                meter.cut("executing a searched order (no budget left for its legs)")
             break
-        est = pr.objective([pr.robot(r, routes[r]) for r in range(fw.n_robots)])
-        if best_est is None or est < best_est:
-            best_est, best_routes = est, routes
-        key = tuple(tuple(r) for r in routes)
-        if key not in tried and (best is None or est[0] <= best_est[0] * (1.0 + EXECUTE_SLACK) + 1e-9):
-            tried.add(key)
-            t = clock()
-            got = _execute(fw, pr, routes, who, stats)
-            exec_s = max(exec_s, clock() - t)
-            if got is not None and (best is None or got[1].t_total < best.t_total - 1e-9):
-                best_plan, best, stats["chosen"] = got[0], got[1], "search"
-                stats["estimate"] = est[0]
-        if half.exhausted() or fw.n_objects < 2:
-            break
-        routes = _kick(best_routes, rng)
-    stats.update(rounds=rounds, executed=len(tried))
+        execute(key, est, routes)
+    stats.update(rounds=rs.rounds, executed=len(executed), search_s=rs.seconds, execute_s=exec_s, greedy_s=greedy_s)
     if best is None:
         raise floor_error
-    if fw.n_objects and not meter.exhausted():  # the rest: job sequences priced by the judge itself
+    # the rest: job sequences priced by the judge itself (its first candidate is a whole execution:
+    # not started where that would not fit)
+    if fw.n_objects and not meter.exhausted() and meter.remaining() > 2.5 * exec_s:
         ev = Evaluator(fw, who)
         t = clock()
         key, plan, res, _ = refine(fw, scripts_of(fw, best_plan), ev, _Reserve(meter, 1.2 * exec_s + 0.01), rng)
@@ -252,6 +225,44 @@ def fleet_ordering(fw: FleetWorld, meter: BudgetMeter, seed: int = 0, who: str =
         if res is not None and res.t_total < best.t_total - 1e-9:
             best_plan, best, stats["chosen"] = plan, res, "refine"
     return best_plan, best, stats
+
+
+class _Search:
+    """The static search: descents (``route_search.descend``) from kicks of the best routes, every
+    local optimum kept with its estimate (``pool``), resumable under another budget view."""
+
+    def __init__(self, pr: _Pricer, rng: np.random.Generator, stats: dict, clock):
+        self.pr, self.rng, self.stats, self.clock = pr, rng, stats, clock
+        self.pool: dict = {}  # routes' key -> (estimate, routes)
+        self.rounds, self.seconds = 0, 0.0
+
+    def _estimate(self, routes: list) -> tuple:
+        return self.pr.objective([self.pr.robot(r, routes[r]) for r in range(self.pr.fw.n_robots)])
+
+    def run(self, routes: list, view) -> None:
+        """Descend from ``routes``, then from kicks of the best, until ``view`` ends (one descent at least)."""
+        t = self.clock()
+        while True:
+            routes, priced = descend(self.pr.rt, routes, view, self.rng)
+            self.stats["moves"] += priced
+            self.rounds += 1
+            self.pool.setdefault(tuple(tuple(r) for r in routes), (self._estimate(routes), routes))
+            if view.exhausted() or self.pr.fw.n_objects < 2:
+                break
+            routes = _kick(self.best()[2], self.rng)
+        self.seconds += self.clock() - t
+
+    def reprice(self) -> None:
+        """Every kept local optimum priced again (after ``_Pricer.calibrate``)."""
+        self.pool = {key: (self._estimate(routes), routes) for key, (_, routes) in self.pool.items()}
+
+    def ranked(self, n: int) -> list:
+        """The ``n`` best kept local optima, ``(key, estimate, routes)``, best first."""
+        got = sorted(self.pool.items(), key=lambda kv: kv[1][0])[:n]
+        return [(key, est, routes) for key, (est, routes) in got]
+
+    def best(self) -> tuple:
+        return self.ranked(1)[0]
 
 
 def _execute(fw: FleetWorld, pr: _Pricer, routes: list, who: str, stats: dict):
@@ -290,6 +301,14 @@ class _Reserve:
 
     def tick(self, n: int = 1) -> None:
         self.meter.tick(n)
+
+    def iterations_left(self):
+        """Iterations before this view ends (None without an iterations budget)."""
+        left = None if self.last_iteration is None else self.last_iteration - self.meter.iterations
+        if self.until is not None:
+            other = self.until.iterations_left()
+            left = other if left is None else (left if other is None else min(left, other))
+        return left
 
     def exhausted(self) -> bool:
         m = self.meter
