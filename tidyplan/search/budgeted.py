@@ -279,16 +279,64 @@ def final(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, rate: flo
     return inc
 
 
+def start_order(sm: StaticModel, ports: bool, inc: Optional[PlanInHand], stats: dict) -> list[int]:
+    """The order a peer starts from, as ``ordering`` starts: the better on the model of its
+    nearest-neighbour order and its farthest-first insertion; on the octile model with a fallback
+    plan in hand, the fallback's order (already that insertion, repaired: not built again).
+    ``stats["solver_start"]`` names it and ``stats["start_cost"]`` is its model cost (cells)."""
+    from tidyplan.search.construct import nearest
+    from tidyplan.search.surrogate import tour_cost
+
+    if len(sm.obj_np) == 0:
+        return []
+    A = sm.arrays
+    cands = {"nearest": np.asarray(nearest(*A), dtype=np.int64)}
+    if inc is not None and not ports:
+        cands["fallback's insertion"] = np.asarray(inc[1], dtype=np.int64)
+    else:
+        cands["insertion"] = np.asarray(insertion(farthest_first(sm), *A), dtype=np.int64)
+    costs = {k: float(tour_cost(o, *A)) for k, o in cands.items()}
+    name = min(costs, key=costs.get)
+    stats.update(solver_start=name, start_cost=costs[name])
+    return [int(j) for j in cands[name]]
+
+
+#: A peer's order gets an exact final plan on the large-floor path only where this many of its
+#: estimates fit in the time left (beside the quick plan's reserve), and keeps ``PEER_EXACT_KEEP``
+#: of them: the estimate comes from the quick legs' speed, and at load 8 an exact plan took 1.5 times
+#: it (ortools at 500x500/500: 10.56 s of a 10 s budget). A quick-leg plan of the same order cost
+#: 0.015% more there.
+PEER_EXACT_ROOM = 6.0
+PEER_EXACT_KEEP = 2.0
+
+
+def final_reserve(meter, stats: dict, rate: float, quick: float) -> tuple[bool, float]:
+    """(whether the solver's order gets an exact plan, seconds kept for the final plan) on the
+    large-floor path, decided before the solver runs from the estimate ``exact_estimate``
+    (``PEER_EXACT_ROOM``, ``PEER_EXACT_KEEP``); else a quick-leg plan and its reserve ``quick``."""
+    est = exact_estimate(stats, rate)
+    stats["exact_estimate_s"] = est
+    if meter.deadline is None:
+        return True, 0.0
+    if meter.remaining() - quick > PEER_EXACT_ROOM * est:
+        return True, PEER_EXACT_KEEP * est + 0.01
+    meter.cut("exact evaluation (too slow for the budget on this floor): quick legs instead")
+    return False, quick
+
+
 def peer_plan(name: str, mdp, meter, k_near: int, max_memory: float, solve) -> tuple[np.ndarray, dict]:
     """The frame of an external order solver (``ortools``, ``lkh``): (primitive actions, stats).
 
     Refuses a floor whose exact evaluation alone exceeds ``max_memory``; then a plan in hand
-    (``fallback``), a model that fits (``model``), the model's nearest-neighbour order exactly
-    evaluated (``first_exact``), ``solve(sm, base, reserve, stats) -> order`` (with at least two
-    jobs; it keeps to ``meter`` itself), and the final plan (``final``), or greedy's where that is
-    better (``greedy_floor``, ``floored``)."""
+    (``fallback``), a model that fits (``model``), the start order ``ordering`` starts from
+    (``start_order``), ``solve(sm, base, reserve, stats) -> order`` (with at least two jobs; it
+    keeps to ``meter`` itself and may start from ``base``), and the final plan (``final``), or
+    greedy's where that is better (``greedy_floor``, ``floored``). On a small floor (no fallback)
+    ``base`` is exactly evaluated first (``first_exact``: the plan in hand, and the price of the
+    final plan); on a large one the final plan is priced from the fallback's measured speed
+    (``final_reserve``), as ``ordering`` prices it: an exact evaluation of the start order there
+    took 1.4-3.3 s of a 10 s budget, all of it taken from the solver."""
     from tidyplan.errors import PlannerRefusedError, TidyplanError
-    from tidyplan.search.construct import nearest
     from tidyplan.search.evaluate import evaluator_for
 
     world = mdp.world
@@ -304,9 +352,12 @@ def peer_plan(name: str, mdp, meter, k_near: int, max_memory: float, solve) -> t
         plan = inc
     else:
         floor = greedy_floor(mdp, meter, stats)
-        sm, _ = model(world, ev, meter, stats, k_near, reserve, rate, max_memory)
-        base = [int(j) for j in nearest(*sm.arrays)] if world.n_objects else []
-        inc, exact_ok, reserve, rate = first_exact(ev, base, inc, meter, reserve, rate, stats)
+        sm, ports = model(world, ev, meter, stats, k_near, reserve, rate, max_memory)
+        base = start_order(sm, ports, inc, stats)
+        if inc is None:
+            inc, exact_ok, reserve, rate = first_exact(ev, base, inc, meter, reserve, rate, stats)
+        else:
+            exact_ok, reserve = final_reserve(meter, stats, rate, reserve)
         order = solve(sm, base, reserve, stats) if world.n_objects >= 2 else base
         plan = floored(final(ev, order, inc, meter, rate, exact_ok, stats), floor, stats)
         if plan is floor:

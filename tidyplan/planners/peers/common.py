@@ -5,9 +5,12 @@ from __future__ import annotations
 
 from typing import Callable, ClassVar, Optional
 
+import numpy as np
+
 from tidyplan.errors import TidyplanError
 import tidyplan.search.budgeted as budgeted
 from tidyplan.search import gtsp
+from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, Planner
 
@@ -46,3 +49,16 @@ def port_nodes(sm) -> int:
     """Nodes of the port-level GTSP of ``sm`` (``gtsp.build``): every object port, and every
     receptacle port once per place job (what sizes a solver's dense matrix)."""
     return int(sm.obj_np.sum()) + int(sum(sm.rec_np[sm.rec[j]] for j in range(len(sm.obj_np)) if not sm.toss[j]))
+
+
+def searched(stats: dict, sm, order) -> list[int]:
+    """``order``, the solver's, as ``solve`` returns it, with what it searched in the record:
+    ``solver_cost`` (its cost on the model, cells: ports chosen jointly, as ``ordering``'s
+    search prices an order) and ``solver_improved`` (whether it beats the start order the
+    frame gave the solver, ``stats["start_cost"]``; if not, the plan is the start order's or
+    the plan in hand, never a worse one)."""
+    order = [int(j) for j in order]
+    cost = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays)) if order else 0.0
+    stats["solver_cost"] = cost
+    stats["solver_improved"] = cost < stats.get("start_cost", float("inf")) - 1e-9
+    return order

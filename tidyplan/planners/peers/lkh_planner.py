@@ -35,6 +35,8 @@ seconds, so it bounds the search but not the wall clock; the sizing does that). 
 
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass
 from typing import ClassVar, Optional
 
@@ -50,7 +52,7 @@ from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, register_planner
 import tidyplan.model.limits as L
 import tidyplan.planners.params as P
-from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes
+from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes, searched
 
 SCALE = 100  # hundredths of a cell: LKH wants integer arc costs
 BIG = 10**7  # an arc no order may use (unreachable on the static floor)
@@ -180,6 +182,32 @@ def gtsp_order(g, sm, tour) -> tuple[list[int], list[int], bool]:
         return order, gtsp.best_ports(g, sm, order)[1], False
 
 
+def job_tour(order) -> list[int]:
+    """The ATSP tour (0-based nodes, ``atsp_matrix``'s numbering) of a job order."""
+    return [0] + [int(j) + 1 for j in order]
+
+
+def noon_bean_tour(g, path) -> list[int]:
+    """The Noon-Bean ATSP tour (0-based nodes, ``noon_bean``'s numbering) of a GTSP path: each
+    cluster entered at its path node and run round its cycle (``gtsp_path`` reads it back)."""
+    tour = [0]
+    for v in path:
+        mem = [int(u) for u in g.members[int(g.cluster[int(v)])]]
+        k = mem.index(int(v))
+        tour += [u + 1 for u in mem[k:] + mem[:k]]
+    return tour
+
+
+def initial_tour(path: str, tour) -> str:
+    """Write ``tour`` (0-based nodes) as an LKH tour file at ``path``; returns the parameter line
+    that makes it the initial tour of every run: with the ascent off, LKH's own first tours on
+    the job-level ATSP of 500 jobs were worse than nearest neighbour (sm cost 118.0k after 50
+    trials against the insertion's 109.7k; from the insertion, 108.1k)."""
+    with open(path, "w") as f:
+        f.write("TOUR_SECTION\n" + "\n".join(str(int(t) + 1) for t in tour) + "\n-1\nEOF\n")
+    return f"INITIAL_TOUR_FILE = {path}\n"
+
+
 def _solve(problem: str, runs: int, trials: Optional[int], seed: int, extra: str = "") -> list[int]:
     lib = _import_elkai()
     params = f"RUNS = {int(runs)}\nSEED = {int(seed)}\nPROBLEM_FILE = :stdin:\n" + extra
@@ -238,6 +266,8 @@ class LkhPlanner(PeerPlanner):
         seed: LKH's random seed.
         subgradient: LKH's subgradient ascent for the candidate sets, on either model (better
             candidates, seconds of preprocessing on large floors).
+        from_start: every LKH call starts from the best order so far (``INITIAL_TOUR_FILE``),
+            the first from the start order ``ordering`` starts from; off: LKH's own first tours.
         max_memory: as for ``ordering`` (bytes of per-cell arrays and the static port model).
     """
 
@@ -248,6 +278,7 @@ class LkhPlanner(PeerPlanner):
     max_trials: int = P.integer(0, 0)
     seed: int = P.seed(1)
     subgradient: bool = P.flag(False)
+    from_start: bool = P.flag(True)
     max_memory: float = P.number(2e9, 0, open_lo=True)
 
     default_budget: ClassVar[Budget] = Budget(seconds=2.0)
@@ -259,20 +290,23 @@ class LkhPlanner(PeerPlanner):
 
         def solve(sm, base, reserve, stats):
             if self._ports_fit(sm, mdp.world, meter, "LKH-3 on the job-level ATSP"):
-                got = self._lkh_ports(sm, base, meter, reserve, stats)
+                got = self._lkh_ports(sm, base, meter, reserve, stats, tour_file)
                 if got is not None:
                     stats["solver_model"] = "ports"
                     order, runs[0] = got
-                    return order
+                    return searched(stats, sm, order)
             stats["solver_model"] = "jobs"
-            order, runs[0] = self._lkh(sm, base, meter, reserve, stats)
-            return order
+            order, runs[0] = self._lkh(sm, base, meter, reserve, stats, tour_file)
+            return searched(stats, sm, order)
 
-        actions, stats = budgeted.peer_plan("lkh", mdp, meter, self.k_near, self.max_memory, solve)
+        with tempfile.TemporaryDirectory(prefix="tidyplan-lkh-") as tmp:
+            tour_file = os.path.join(tmp, "start.tour")
+            actions, stats = budgeted.peer_plan("lkh", mdp, meter, self.k_near, self.max_memory, solve)
         stats["runs"] = runs[0]
         return Plan(actions, planner=self.name, optimal=False, stats=stats)
 
-    def _lkh_ports(self, sm, base: list[int], meter, reserve: float, stats: dict) -> Optional[tuple[list[int], int]]:
+    def _lkh_ports(self, sm, base: list[int], meter, reserve: float, stats: dict,
+                   tour_file: str) -> Optional[tuple[list[int], int]]:
         """(LKH's best order on the port-level GTSP, runs) within the budget; None (and a cut) when
         not even a timing run of ``first_trials`` trials fits (then the job-level ATSP is tried)."""
         timed = meter.deadline is not None
@@ -293,21 +327,28 @@ class LkhPlanner(PeerPlanner):
         # the ascent costs seconds at this size; without it the candidate sets are weaker
         extra = "" if self.subgradient else "SUBGRADIENT = NO\n"
         best, best_c, proper = base, ub, True
+        best_path = gtsp.best_ports(g, sm, base)[1]
+
+        def start() -> str:
+            return initial_tour(tour_file, noon_bean_tour(g, best_path)) if self.from_start else ""
+
         t = meter.clock()
-        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve)))
+        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed,
+                                                   extra + start() + lkh_time_limit(meter, reserve)))
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
         if c < best_c:
-            best, best_c, proper = order, c, ok
+            best, best_c, proper, best_path = order, c, ok, path
         per_trial = t_first / (first + FIXED_TRIALS)
 
         def call(k, trials, seed):
-            nonlocal best, best_c, proper
-            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve, k)))
+            nonlocal best, best_c, proper, best_path
+            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed,
+                                                       extra + start() + lkh_time_limit(meter, reserve, k)))
             c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
             if c < best_c:
-                best, best_c, proper = order, c, ok
+                best, best_c, proper, best_path = order, c, ok, path
 
         if timed and it_budget is None:
             more, trials = self._timed_calls(call, per_trial, n_nodes + 1, first, meter, reserve, self.max_trials)
@@ -324,14 +365,23 @@ class LkhPlanner(PeerPlanner):
                      gtsp_nodes=n_nodes, gtsp_cost=best_c, gtsp_tour_proper=proper)
         return best, runs
 
-    def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict) -> tuple[list[int], int]:
+    def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict, tour_file: str) -> tuple[list[int], int]:
         """(LKH's best order, runs made) within the budget; ``base`` if no run fits.
 
         A timing run of ``first_trials`` trials prices a trial on this instance (as on the port
-        level), then ``_timed_calls`` spends what is left."""
+        level), then ``_timed_calls`` spends what is left. Orders are compared on the model's own
+        cost (``tour_cost``: ports chosen jointly), not the ATSP's relaxation of it."""
         n = len(base)
         M = atsp_matrix(sm)
-        best, best_c = base, path_cost(M, base)
+        A = sm.arrays
+
+        def cost(o) -> float:
+            return float(tour_cost(np.asarray(o, dtype=np.int64), *A))
+
+        def start() -> str:
+            return initial_tour(tour_file, job_tour(best)) if self.from_start else ""
+
+        best, best_c = base, cost(base)
         timed = meter.deadline is not None
         it_budget = meter.budget.iterations
         extra = "" if self.subgradient else "SUBGRADIENT = NO\n"
@@ -339,22 +389,22 @@ class LkhPlanner(PeerPlanner):
         first = self.first_trials if self.first_trials > 0 else n + 1
         trial_s = TRIAL_S_PER_NODE2 * (n + 1) ** 2
         if timed and meter.remaining() - reserve < 2.0 * (first + FIXED_TRIALS) * trial_s:
-            meter.cut("LKH-3 (no run fits the budget): the model's nearest-neighbour order")
+            meter.cut("LKH-3 (no run fits the budget): the start order")
             return best, runs
         t = meter.clock()
         problem = atsp_problem(M)
-        tour = _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve))
+        tour = _solve(problem, 1, first, self.seed, extra + start() + lkh_time_limit(meter, reserve))
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         o = tour_order(tour)
-        if path_cost(M, o) < best_c:
-            best, best_c = o, path_cost(M, o)
+        if cost(o) < best_c:
+            best, best_c = o, cost(o)
         per_trial = t_first / (first + FIXED_TRIALS)
 
         def call(k, trials, seed):
             nonlocal best, best_c
-            o = tour_order(_solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve, k)))
-            c = path_cost(M, o)
+            o = tour_order(_solve(problem, k, trials, seed, extra + start() + lkh_time_limit(meter, reserve, k)))
+            c = cost(o)
             if c < best_c:
                 best, best_c = o, c
 
@@ -370,7 +420,7 @@ class LkhPlanner(PeerPlanner):
                 call(k, None, self.seed + 1)
                 runs += k
                 meter.tick(k)
-        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=trials, atsp_cost=best_c / SCALE)
+        stats.update(lkh_first_s=t_first, lkh_runs=runs, lkh_trials=trials, atsp_cost=path_cost(M, best) / SCALE)
         return best, runs
 
     def _timed_calls(self, call, per_trial: float, full: int, first: int, meter, reserve: float,

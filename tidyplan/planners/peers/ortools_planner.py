@@ -35,13 +35,11 @@ from tidyplan.errors import TidyplanError
 import tidyplan.search.budgeted as budgeted
 from tidyplan.search import gtsp
 from tidyplan.search.bounds import job_matrix
-from tidyplan.search.construct import farthest_first, insertion
-from tidyplan.search.surrogate import tour_cost
 from tidyplan.model.mdp import CleanupMDP
 from tidyplan.planners.base import Budget, Plan, register_planner
 import tidyplan.model.limits as L
 import tidyplan.planners.params as P
-from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes
+from tidyplan.planners.peers.common import MODELS, PeerPlanner, port_nodes, searched
 from tidyplan.planners.peers.fleet_ortools import solve_fleet_ortools
 from tidyplan.planners.peers.fleet_routes import plan_fleet_routes
 
@@ -306,8 +304,8 @@ class OrToolsPlanner(PeerPlanner):
             time_left = None
             if budget.seconds is not None:
                 if meter.remaining() - reserve - _overhead_s(n_nodes) < 0.01:
-                    meter.cut("OR-Tools (no time left for it): the model's nearest-neighbour order")
-                    return base
+                    meter.cut("OR-Tools (no time left for it): the start order")
+                    return searched(stats, sm, base)
 
                 def time_left():  # asked once the model is built: its setup is counted
                     left = meter.remaining() - reserve
@@ -320,17 +318,16 @@ class OrToolsPlanner(PeerPlanner):
                 except TidyplanError:  # no route within a short time limit
                     order = []
                 if not order and len(base):
-                    meter.cut("OR-Tools (no route within its time): the model's nearest-neighbour order")
+                    meter.cut("OR-Tools (no route within its time): the start order")
                     order = base
             else:
                 hint = None
                 secs = None if time_left is None else meter.remaining() - reserve - _overhead_s(n_nodes)
                 if n_nodes > PCI_MAX_NODES or (secs is not None and secs < PCI_S_PER_NODE2 * n_nodes ** 2):
-                    # too large (or too little time) for a first solution: the model's construction
-                    seq = insertion(farthest_first(sm), *sm.arrays)
-                    hint = gtsp.best_ports(g, sm, seq if tour_cost(seq, *sm.arrays) < tour_cost(
-                        np.asarray(base, dtype=np.int64), *sm.arrays) else base)[1]
-                    stats["ortools_start"] = "hint (port model's insertion or nearest-neighbour order)"
+                    # too large (or too little time) for a first solution: the frame's start order
+                    # (the better of the model's insertion and nearest-neighbour orders)
+                    hint = gtsp.best_ports(g, sm, base)[1]
+                    stats["ortools_start"] = f"hint ({stats.get('solver_start', 'start order')})"
                 nodes, info = solve_gtsp(g, sm, None, budget.iterations, hint, time_left)
                 stats.update(routing_nodes=info["routing_nodes"], gtsp_cost=info.get("objective"))
                 try:
@@ -339,11 +336,11 @@ class OrToolsPlanner(PeerPlanner):
                     order, entry, exit_ = gtsp.read_path(g, nodes)
                     stats["ports"] = {"entry": entry, "exit": exit_}
                 except ValueError:  # no complete route within the time (penalised, dropped jobs)
-                    meter.cut("OR-Tools (no complete route within its time): the model's nearest-neighbour order")
+                    meter.cut("OR-Tools (no complete route within its time): the start order")
                     order = base
             stats["solver_s"] = meter.clock() - t
             meter.tick(1)
-            return order
+            return searched(stats, sm, order)
 
         actions, stats = budgeted.peer_plan("ortools", mdp, meter, self.k_near, self.max_memory, solve)
         return Plan(actions, planner=self.name, optimal=False, stats=stats)
