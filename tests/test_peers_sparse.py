@@ -113,3 +113,22 @@ def _model(world):
     from tidyplan.search.bounds.static import build_static
 
     return build_static(world, OrderEvaluator(world).comp, 12)
+
+
+def test_lkh_and_ortools_solve_the_same_job_level_model():
+    """Where the port level does not fit, both peers solve one job-level ATSP: OR-Tools' routing
+    nodes are the jobs (no pickup-and-delivery pairs, no load dimension) and its arcs are LKH's,
+    in milli-cells instead of hundredths (rounding apart)."""
+    pytest.importorskip("ortools")
+    import tidyplan.planners.peers.lkh_planner as lkh
+    import tidyplan.planners.peers.ortools_planner as ort
+
+    world = _world(40, 20, seed=3)
+    sm = _model(world)
+    L, O = lkh.atsp_matrix(sm), ort.build_matrix(sm)
+    n = world.n_objects
+    assert O.shape == (n + 2, n + 2)
+    real = L[1:, 1:] < lkh.BIG
+    assert np.all(np.abs(O[2:, 2:][real] - 10 * L[1:, 1:][real]) <= 10)
+    assert np.all(np.abs(O[0, 2:] - 10 * L[0, 1:]) <= 10)
+    assert np.all(O[2:, 1] == 0)  # the path ends anywhere, as LKH's free arcs back to the start

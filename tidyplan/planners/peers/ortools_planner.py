@@ -8,17 +8,17 @@ distances (milli-cells, a full matrix: not sparsified). Parallel cheapest insert
 route up to ``PCI_MAX_NODES`` routing nodes; beyond, the route starts from the port model's
 construction (a hint), then guided local search.
 
-``model="jobs"`` (the older relaxation): one vehicle, capacity 1, starting at the robot and ending at a dummy node (free arcs into it: the
-path is open). A toss object is one node that must be reached with an empty gripper; a place
-object is a pickup node (its object) paired with a delivery node (its receptacle), on the same
-vehicle, pickup first. Arc costs are the static set-to-set distances of
-``tidyplan.search.bounds.job_matrix`` (integers, milli-cells). OR-Tools searches with its
-parallel cheapest insertion and guided local search for what is left of the budget's seconds
-after the model and a reserve for the final exact evaluation (an iterations budget becomes its
-solution limit); the order it returns is then evaluated exactly, like any other order, and
-backtracked into primitive actions. The frame (a quick fallback plan on large floors, the model
-only if it fits, octile distances otherwise, the final evaluation bounded) is
-``tidyplan.search.budgeted``'s, shared with ``ordering`` and ``lkh``.
+``model="jobs"`` (what it solves where the port level does not fit, from 500x500/500 up): the
+job-level ATSP LKH-3 solves (``build_matrix``): one vehicle from the robot to a dummy end node
+(free arcs into it: the path is open), a node per job, arc costs the static model's set-to-set
+distances of ``tidyplan.search.bounds.job_matrix`` (integers, milli-cells; a place job's carry
+leg, the same in every order, left out). Guided local search starts from the frame's start order
+(the one ``ordering`` starts from) for what is left of the budget's seconds after the model and a
+reserve for the final plan (an iterations budget becomes its solution limit); the order it
+returns is then planned on the real floor (exactly where that fits, else with quick legs), like
+any other order, and backtracked into primitive actions. The frame (a quick fallback plan on
+large floors, the model only if it fits, octile distances otherwise, the final plan bounded) is
+``tidyplan.search.budgeted``'s, shared with ``lkh``.
 
 Install with ``pip install ortools`` (``tidyplan[ortools]``).
 """
@@ -80,46 +80,28 @@ def _search_params(pywrapcp, enums, seconds: Optional[float], solution_limit: Op
     return params
 
 
-def build_matrix(sm) -> tuple[np.ndarray, list[tuple[str, int]]]:
-    """Integer arc costs between the routing nodes and what each node is.
-
-    Nodes: 0 the start, 1 the dummy end, then per object a ``("toss", j)`` node, or a
-    ``("pickup", j)`` and a ``("delivery", j)`` node. Built with whole-array operations (a loop
-    over the node pairs took seconds at a thousand objects, uncounted by the budget).
-    """
-    start, d, carry = job_matrix(sm)
+def build_matrix(sm) -> np.ndarray:
+    """Integer arc costs (milli-cells) of the job-level routing model: node 0 the start, node 1 the
+    dummy end (free arcs into it: the path is open), node 2 + j job j. The arcs are those of LKH's
+    job-level ATSP (``lkh_planner.atsp_matrix``, the static model's set-to-set distances of
+    ``tidyplan.search.bounds.job_matrix``): from where job i ends to object j's ports; a place job's
+    carry leg is the same in every order and left out. One node per job and no load dimension:
+    at 500x500/500 guided local search from the start order gained 2.3% on the model in 1 CPU s,
+    against 0.05% on the older pickup-and-delivery model (a node per pickup and per delivery)."""
+    start, d, _ = job_matrix(sm)
     n = len(start)
-    kinds: list[tuple[str, int]] = [("start", -1), ("end", -1)]
-    for j in range(n):
-        if sm.toss[j]:
-            kinds.append(("toss", j))
-        else:
-            kinds += [("pickup", j), ("delivery", j)]
-    N = len(kinds)
-    code = np.array([_KIND_CODE[k] for k, _ in kinds], dtype=np.int64)
-    job = np.array([j for _, j in kinds], dtype=np.int64)
-    rec_to_obj = sm.RO.min(axis=(2, 3))  # [m, n]: leaving a delivery is leaving its receptacle
 
     def cost(x):
         x = np.asarray(x, dtype=float)
         return np.where(np.isfinite(x), np.round(np.where(np.isfinite(x), x, 0) * SCALE), BIG).astype(np.int64)
 
-    M = np.full((N, N), BIG, dtype=np.int64)
-    into = np.flatnonzero((code == _TOSS) | (code == _PICKUP))  # reached with an empty gripper
-    M[0, into] = cost(start[job[into]])
-    toss = np.flatnonzero(code == _TOSS)  # leaving a toss (or a pickup's object: only its delivery follows)
-    M[np.ix_(toss, into)] = cost(d[np.ix_(job[toss], job[into])])
-    deliv = np.flatnonzero(code == _DELIVERY)
-    M[np.ix_(deliv, into)] = cost(rec_to_obj[np.ix_(np.asarray(sm.rec)[job[deliv]], job[into])])
-    M[deliv - 1, deliv] = cost(carry[job[deliv]])  # a pickup's node is just before its delivery's
-    M[np.arange(N) != 1, 1] = 0  # into the dummy end: free
-    M[np.arange(N), np.arange(N)] = BIG
+    M = np.full((n + 2, n + 2), BIG, dtype=np.int64)
+    M[0, 2:] = cost(start)
+    M[2:, 2:] = cost(d)
+    M[2:, 1] = 0
     M[0, 1] = 0 if n == 0 else BIG
-    return M, kinds
-
-
-_KIND_CODE = {"start": 0, "end": 1, "toss": 2, "pickup": 3, "delivery": 4}
-_TOSS, _PICKUP, _DELIVERY = 2, 3, 4
+    np.fill_diagonal(M, 0)
+    return M
 
 
 def _solve_in_time(routing, params, time_left: Optional[Callable[[], float]], hint=None):
@@ -141,47 +123,24 @@ def _solve_in_time(routing, params, time_left: Optional[Callable[[], float]], hi
 
 def solve_order(sm, seconds: Optional[float], solution_limit: Optional[int],
                 time_left: Optional[Callable[[], float]] = None, initial=None) -> Optional[list[int]]:
-    """The job order of OR-Tools' best route; with ``time_left`` (see ``_solve_in_time``) None
-    when no time is left once the model is built. With ``initial`` (a job order) the local
-    search starts from it (so a short time limit still ends with a route: at 300 jobs on a
-    busy machine parallel cheapest insertion found none in 2 s)."""
+    """The job order of OR-Tools' best route on the job-level model (``build_matrix``); with
+    ``time_left`` (see ``_solve_in_time``) None when no time is left once the model is built.
+    With ``initial`` (a job order) the local search starts from it (so a short time limit still
+    ends with a route: at 300 jobs on a busy machine parallel cheapest insertion found none in 2 s)."""
     pywrapcp, enums = _import_ortools()
-    M, kinds = build_matrix(sm)
-    manager, routing, cb = _routing_model(pywrapcp, M)
-    routing.AddDimension(cb, 0, BIG, True, "dist")
-    dist = routing.GetDimensionOrDie("dist")
-    demand = [1 if k == "pickup" else -1 if k == "delivery" else 0 for k, _ in kinds]
-    dem = routing.RegisterUnaryTransitVector(demand)
-    routing.AddDimensionWithVehicleCapacity(dem, 0, [1], True, "load")
-    load = routing.GetDimensionOrDie("load")
-    solver = routing.solver()
-    pick_of = {j: a for a, (k, j) in enumerate(kinds) if k == "pickup"}
-    for b, (k, j) in enumerate(kinds):
-        idx = manager.NodeToIndex(b) if k != "end" else routing.End(0)
-        if k in ("toss", "pickup", "end"):
-            load.CumulVar(idx).SetRange(0, 0)  # arrive with an empty gripper
-        if k == "delivery":
-            p = manager.NodeToIndex(pick_of[j])
-            routing.AddPickupAndDelivery(p, idx)
-            solver.Add(routing.VehicleVar(p) == routing.VehicleVar(idx))
-            solver.Add(dist.CumulVar(p) <= dist.CumulVar(idx))
+    manager, routing, _ = _routing_model(pywrapcp, build_matrix(sm))
     hint = None
     if initial is not None:
-        node_of = {(k, j): a for a, (k, j) in enumerate(kinds)}
-        route = [node_of[("toss", j)] if sm.toss[j] else node_of[("pickup", j)] for j in initial]
-        route = [x for a in route for x in ((a,) if kinds[a][0] == "toss" else (a, a + 1))]
-        hint = lambda: routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(a) for a in route]], True)  # noqa: E731
+        hint = lambda: routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(int(j) + 2) for j in initial]], True)  # noqa: E731
     sol, searched = _solve_in_time(routing, _search_params(pywrapcp, enums, seconds, solution_limit), time_left, hint)
     if not searched:
         return None
     if sol is None:
         raise TidyplanError("ortools: OR-Tools found no route")
     order = []
-    idx = routing.Start(0)
+    idx = sol.Value(routing.NextVar(routing.Start(0)))
     while not routing.IsEnd(idx):
-        k, j = kinds[manager.IndexToNode(idx)]
-        if k in ("toss", "pickup"):
-            order.append(j)
+        order.append(manager.IndexToNode(idx) - 2)
         idx = sol.Value(routing.NextVar(idx))
     return order
 
@@ -300,7 +259,7 @@ class OrToolsPlanner(PeerPlanner):
             stats["solver_model"] = "ports" if ports else "jobs"
             t = meter.clock()
             g = gtsp.build(sm) if ports else None
-            n_nodes = g.n_nodes + 2 if ports else 2 + len(base) + int((~sm.toss).sum())
+            n_nodes = g.n_nodes + 2 if ports else 2 + len(base)
             time_left = None
             if budget.seconds is not None:
                 if meter.remaining() - reserve - _overhead_s(n_nodes) < 0.01:
