@@ -132,3 +132,28 @@ def test_lkh_and_ortools_solve_the_same_job_level_model():
     assert np.all(np.abs(O[2:, 2:][real] - 10 * L[1:, 1:][real]) <= 10)
     assert np.all(np.abs(O[0, 2:] - 10 * L[0, 1:]) <= 10)
     assert np.all(O[2:, 1] == 0)  # the path ends anywhere, as LKH's free arcs back to the start
+
+
+@pytest.mark.parametrize("name,module,hint", [
+    ("lkh", "elkai", r"the lkh planner needs elkai \(LKH-3\): pip install elkai \(or tidyplan\[lkh\]\)"),
+    ("ortools", "ortools", r"the ortools planner needs OR-Tools: pip install ortools \(or tidyplan\[ortools\]\)")])
+def test_a_missing_solver_is_named_with_its_install_hint_before_any_work(name, module, hint, monkeypatch):
+    """Without the solver's package the planner fails at once with its one-line install hint
+    (as before this change), before the fallback plan or the static model is built."""
+    import builtins
+
+    real = builtins.__import__
+
+    def missing(mod, *a, **k):
+        if mod == module or mod.startswith(module + "."):
+            raise ImportError(f"no {module}")
+        return real(mod, *a, **k)
+
+    def no_work(*a, **k):
+        raise AssertionError("work started before the install hint")
+
+    monkeypatch.setattr(builtins, "__import__", missing)
+    monkeypatch.setattr(budgeted, "fallback", no_work)
+    monkeypatch.setattr(budgeted, "FALLBACK_WORK", 0.0)
+    with pytest.raises(tp.TidyplanError, match=hint):
+        tp.make_planner(name).plan(tp.CleanupMDP(_world(40, 12, seed=1)), tp.Budget(seconds=2.0))
