@@ -26,7 +26,10 @@ Budget: elkai cannot be interrupted, so the planner sizes its calls from measure
 models alike. It first makes a timing run of ``first_trials`` trials (skipped, with a cut, when a
 guess from the node count says not even that fits); its measured time prices a trial, and further
 calls each get the trials that fit half the time left (as ``RUNS`` of a full run's trials, or one
-shorter run), each call re-pricing a trial from its own time, until too little is left. Every call also gets LKH's own ``TIME_LIMIT`` as a backstop (LKH counts CPU
+shorter run), each call re-pricing a trial from its own time, until too little is left. Every call
+starts from the best order so far (``INITIAL_TOUR_FILE``; the first from the frame's start order,
+the one ``ordering`` starts from), and orders are compared on the port model's cost
+(``surrogate.tour_cost``), not on the ATSP's relaxation of it. Every call also gets LKH's own ``TIME_LIMIT`` as a backstop (LKH counts CPU
 seconds, so it bounds the search but not the wall clock; the sizing does that). The ascent
 (``SUBGRADIENT``) is off unless ``subgradient`` (seconds of preprocessing on large instances:
 15 s of a 10 s budget on a 300-job ATSP before issue 20). With an iterations budget,
