@@ -157,3 +157,19 @@ def test_a_missing_solver_is_named_with_its_install_hint_before_any_work(name, m
     monkeypatch.setattr(budgeted, "FALLBACK_WORK", 0.0)
     with pytest.raises(tp.TidyplanError, match=hint):
         tp.make_planner(name).plan(tp.CleanupMDP(_world(40, 12, seed=1)), tp.Budget(seconds=2.0))
+
+
+def test_above_the_port_level_cap_both_peers_solve_the_job_level_atsp(monkeypatch):
+    """Past ``PORT_MAX_NODES`` GTSP nodes both peers solve the job-level ATSP (before, at
+    300x300/300 one seed had lkh on the job level and ortools on the port level), and say so."""
+    pytest.importorskip("elkai")
+    pytest.importorskip("ortools")
+    import tidyplan.planners.peers.common as common
+
+    world = _world(40, 18, seed=2)
+    monkeypatch.setattr(common, "PORT_MAX_NODES", 50)
+    for name in ("lkh", "ortools"):
+        plan = tp.make_planner(name).plan(tp.CleanupMDP(world), tp.Budget(seconds=2.0, iterations=2, clock=FakeClock(1e-4)))
+        _replayed(world, plan)
+        assert plan.stats["model"] == "ports" and plan.stats["solver_model"] == "jobs"
+        assert any("over 50" in c for c in plan.stats["budget"]["cut"])

@@ -16,6 +16,11 @@ from tidyplan.planners.base import Budget, Planner
 
 #: The solver models a peer planner offers: the port-level GTSP and the job-level relaxation.
 MODELS = ("ports", "jobs")
+#: Most port-level GTSP nodes either peer solves; above, both solve the job-level ATSP, so that
+#: side by side they solve the same problem. 200x200/150 has 1791; from 300x300/300 (about 3600)
+#: up, LKH's timing run did not fit 10 s and OR-Tools' guided local search from a hint on the port
+#: level either barely moved or returned no complete route (300x300/300 seed 3, load 7).
+PORT_MAX_NODES = 2500
 
 
 class PeerPlanner(Planner):
@@ -35,9 +40,14 @@ class PeerPlanner(Planner):
 
     def _ports_fit(self, sm, world: World, meter, instead: str) -> bool:
         """Whether to solve the port-level GTSP: ``model="ports"`` on a port model (the octile
-        model has no ports to choose) whose dense matrices (three of ``gtsp.dense_bytes``) fit
-        ``max_memory`` beside the floor's arrays; over it the meter records the cut and ``instead``."""
+        model has no ports to choose) of at most ``PORT_MAX_NODES`` GTSP nodes whose dense
+        matrices (three of ``gtsp.dense_bytes``) fit ``max_memory`` beside the floor's arrays;
+        otherwise the meter records the cut and ``instead``."""
         if self.model != "ports" or sm.k_near <= 0:
+            return False
+        n_nodes = port_nodes(sm)
+        if n_nodes > PORT_MAX_NODES:
+            meter.cut(f"port-level GTSP ({n_nodes} nodes, over {PORT_MAX_NODES}): {instead}")
             return False
         if 3 * gtsp.dense_bytes(sm) > self.max_memory - budgeted.memory_estimate(world)[0]:
             meter.cut(f"port-level GTSP (over max_memory): {instead}")
