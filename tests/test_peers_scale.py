@@ -62,7 +62,7 @@ def _fake_lkh(clock: FakeClock, per_trial: float, calls: list, dearer: float = 1
     a fixed part of 14 trials, as measured on the real one; each call ``dearer`` times the last
     (a machine getting busier). Returns the identity tour."""
 
-    def solve(problem, runs, trials, seed, extra=""):
+    def solve(problem, runs, trials, seed, extra="", tour=None):
         n = int(re.search(r"DIMENSION : (\d+)", problem)[1])
         calls.append((runs, trials))
         clock.t += (14 + runs * (trials if trials is not None else n)) * per_trial * dearer ** (len(calls) - 1)

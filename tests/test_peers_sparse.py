@@ -91,21 +91,34 @@ def test_lkh_runs_start_from_the_best_order_so_far(monkeypatch):
     seen = []
     real = lkh._solve
 
-    def spy(problem, runs, trials, seed, extra=""):
-        line = [x for x in extra.splitlines() if x.startswith("INITIAL_TOUR_FILE")]
-        assert line, extra
-        with open(line[0].split("=", 1)[1].strip()) as f:
-            seen.append([int(x) for x in f.read().split()[1:-2]])
-        return real(problem, runs, trials, seed, extra)
+    def spy(problem, runs, trials, seed, extra="", tour=None):
+        seen.append(tour)
+        return real(problem, runs, trials, seed, extra, tour=tour)
 
     monkeypatch.setattr(lkh, "_solve", spy)
     plan = tp.make_planner("lkh", model="jobs", max_trials=20).plan(tp.CleanupMDP(world), tp.Budget(iterations=3))
     _replayed(world, plan)
-    assert len(seen) == 2  # the timing run and one more call
-    # the first initial tour is the start order (node 1 the robot's start, job j node j + 2)
-    assert seen[0][0] == 1 and sorted(seen[0][1:]) == list(range(2, world.n_objects + 2))
-    start = [t - 2 for t in seen[0][1:]]
+    assert len(seen) == 2 and all(t is not None for t in seen)  # the timing run and one more call
+    # the first initial tour is the start order (node 0 the robot's start, job j node j + 1)
+    assert seen[0][0] == 0 and sorted(seen[0][1:]) == list(range(1, world.n_objects + 1))
+    start = [t - 1 for t in seen[0][1:]]
     assert plan.stats["start_cost"] == pytest.approx(float(tour_cost(np.asarray(start), *_model(world).arrays)))
+
+
+def test_an_lkh_call_without_a_start_does_not_read_the_last_calls_tour_file():
+    """elkai's LKH keeps its initial-tour parameters from one call to the next: a call without a
+    start after one with a start (whose file is gone) failed with "Cannot open tour file", and
+    one after a start-less call would ignore its start. Each call now sets both."""
+    pytest.importorskip("elkai")
+    import tidyplan.planners.peers.lkh_planner as lkh
+
+    world = _world(40, 20, seed=1)
+    for from_start in (True, False, True):
+        plan = tp.make_planner("lkh", model="jobs", max_trials=20, from_start=from_start).plan(
+            tp.CleanupMDP(world), tp.Budget(iterations=2))
+        _replayed(world, plan)
+    M = lkh.atsp_matrix(_model(world))
+    assert sorted(lkh.solve_atsp(M, 1, 20)) == list(range(len(M)))
 
 
 def _model(world):

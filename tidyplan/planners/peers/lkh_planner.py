@@ -39,6 +39,7 @@ seconds, so it bounds the search but not the wall clock; the sizing does that). 
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from typing import ClassVar, Optional
@@ -201,22 +202,33 @@ def noon_bean_tour(g, path) -> list[int]:
     return tour
 
 
-def initial_tour(path: str, tour) -> str:
-    """Write ``tour`` (0-based nodes) as an LKH tour file at ``path``; returns the parameter line
-    that makes it the initial tour of every run: with the ascent off, LKH's own first tours on
-    the job-level ATSP of 500 jobs were worse than nearest neighbour (sm cost 118.0k after 50
-    trials against the insertion's 109.7k; from the insertion, 108.1k)."""
+def _tour_params(path: str, tour, dimension: int) -> str:
+    """The initial-tour parameter lines of one LKH call, the tour file written at ``path``.
+
+    elkai's LKH keeps ``INITIAL_TOUR_FILE`` and ``INITIAL_TOUR_FRACTION`` from one call to the next
+    (its parameter reader does not reset them: a call after one with a tour file, since deleted,
+    failed with "Cannot open tour file"), so every call sets both: ``tour`` (0-based nodes) as the
+    initial tour, or without one a placeholder (the identity) whose edges are not used (fraction 0:
+    LKH builds its own first tour, as without a file; at 500 jobs 50 trials ended 0.2% apart)."""
+    nodes = [int(t) for t in tour] if tour is not None else list(range(dimension))
     with open(path, "w") as f:
-        f.write("TOUR_SECTION\n" + "\n".join(str(int(t) + 1) for t in tour) + "\n-1\nEOF\n")
-    return f"INITIAL_TOUR_FILE = {path}\n"
+        f.write("TOUR_SECTION\n" + "\n".join(str(t + 1) for t in nodes) + "\n-1\nEOF\n")
+    return f"INITIAL_TOUR_FILE = {path}\nINITIAL_TOUR_FRACTION = {1 if tour is not None else 0}\n"
 
 
-def _solve(problem: str, runs: int, trials: Optional[int], seed: int, extra: str = "") -> list[int]:
+def _solve(problem: str, runs: int, trials: Optional[int], seed: int, extra: str = "", tour=None) -> list[int]:
+    """LKH-3's tour (0-based nodes) of the TSPLIB ``problem``, starting from ``tour`` (0-based
+    nodes) where given: with the ascent off, LKH's own first tours on the job-level ATSP of 500
+    jobs were worse than nearest neighbour (50 trials: 118.0k model cells against the start
+    order's 109.7k; from the start order, 108.1k)."""
     lib = _import_elkai()
-    params = f"RUNS = {int(runs)}\nSEED = {int(seed)}\nPROBLEM_FILE = :stdin:\n" + extra
-    if trials is not None:
-        params += f"MAX_TRIALS = {int(trials)}\n"
-    return [i - 1 for i in lib.solve_problem(params, problem)]
+    dimension = int(re.search(r"DIMENSION : (\d+)", problem[:200])[1])
+    with tempfile.TemporaryDirectory(prefix="tidyplan-lkh-") as tmp:
+        params = (f"RUNS = {int(runs)}\nSEED = {int(seed)}\nPROBLEM_FILE = :stdin:\n" + extra
+                  + _tour_params(os.path.join(tmp, "initial.tour"), tour, dimension))
+        if trials is not None:
+            params += f"MAX_TRIALS = {int(trials)}\n"
+        return [i - 1 for i in lib.solve_problem(params, problem)]
 
 
 def atsp_problem(M: np.ndarray) -> str:
@@ -293,23 +305,20 @@ class LkhPlanner(PeerPlanner):
 
         def solve(sm, base, reserve, stats):
             if self._ports_fit(sm, mdp.world, meter, "LKH-3 on the job-level ATSP"):
-                got = self._lkh_ports(sm, base, meter, reserve, stats, tour_file)
+                got = self._lkh_ports(sm, base, meter, reserve, stats)
                 if got is not None:
                     stats["solver_model"] = "ports"
                     order, runs[0] = got
                     return searched(stats, sm, order)
             stats["solver_model"] = "jobs"
-            order, runs[0] = self._lkh(sm, base, meter, reserve, stats, tour_file)
+            order, runs[0] = self._lkh(sm, base, meter, reserve, stats)
             return searched(stats, sm, order)
 
-        with tempfile.TemporaryDirectory(prefix="tidyplan-lkh-") as tmp:
-            tour_file = os.path.join(tmp, "start.tour")
-            actions, stats = budgeted.peer_plan("lkh", mdp, meter, self.k_near, self.max_memory, solve)
+        actions, stats = budgeted.peer_plan("lkh", mdp, meter, self.k_near, self.max_memory, solve)
         stats["runs"] = runs[0]
         return Plan(actions, planner=self.name, optimal=False, stats=stats)
 
-    def _lkh_ports(self, sm, base: list[int], meter, reserve: float, stats: dict,
-                   tour_file: str) -> Optional[tuple[list[int], int]]:
+    def _lkh_ports(self, sm, base: list[int], meter, reserve: float, stats: dict) -> Optional[tuple[list[int], int]]:
         """(LKH's best order on the port-level GTSP, runs) within the budget; None (and a cut) when
         not even a timing run of ``first_trials`` trials fits (then the job-level ATSP is tried)."""
         timed = meter.deadline is not None
@@ -332,12 +341,12 @@ class LkhPlanner(PeerPlanner):
         best, best_c, proper = base, ub, True
         best_path = gtsp.best_ports(g, sm, base)[1]
 
-        def start() -> str:
-            return initial_tour(tour_file, noon_bean_tour(g, best_path)) if self.from_start else ""
+        def start():
+            return noon_bean_tour(g, best_path) if self.from_start else None
 
         t = meter.clock()
-        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed,
-                                                   extra + start() + lkh_time_limit(meter, reserve)))
+        order, path, ok = gtsp_order(g, sm, _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve),
+                                                   tour=start()))
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
@@ -347,8 +356,8 @@ class LkhPlanner(PeerPlanner):
 
         def call(k, trials, seed):
             nonlocal best, best_c, proper, best_path
-            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed,
-                                                       extra + start() + lkh_time_limit(meter, reserve, k)))
+            order, path, ok = gtsp_order(g, sm, _solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve, k),
+                                                       tour=start()))
             c = float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays))
             if c < best_c:
                 best, best_c, proper, best_path = order, c, ok, path
@@ -368,7 +377,7 @@ class LkhPlanner(PeerPlanner):
                      gtsp_nodes=n_nodes, gtsp_cost=best_c, gtsp_tour_proper=proper)
         return best, runs
 
-    def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict, tour_file: str) -> tuple[list[int], int]:
+    def _lkh(self, sm, base: list[int], meter, reserve: float, stats: dict) -> tuple[list[int], int]:
         """(LKH's best order, runs made) within the budget; ``base`` if no run fits.
 
         A timing run of ``first_trials`` trials prices a trial on this instance (as on the port
@@ -381,8 +390,8 @@ class LkhPlanner(PeerPlanner):
         def cost(o) -> float:
             return float(tour_cost(np.asarray(o, dtype=np.int64), *A))
 
-        def start() -> str:
-            return initial_tour(tour_file, job_tour(best)) if self.from_start else ""
+        def start():
+            return job_tour(best) if self.from_start else None
 
         best, best_c = base, cost(base)
         timed = meter.deadline is not None
@@ -396,7 +405,7 @@ class LkhPlanner(PeerPlanner):
             return best, runs
         t = meter.clock()
         problem = atsp_problem(M)
-        tour = _solve(problem, 1, first, self.seed, extra + start() + lkh_time_limit(meter, reserve))
+        tour = _solve(problem, 1, first, self.seed, extra + lkh_time_limit(meter, reserve), tour=start())
         t_first = max(meter.clock() - t, 1e-6)
         runs, meter.iterations = 1, 1
         o = tour_order(tour)
@@ -406,7 +415,7 @@ class LkhPlanner(PeerPlanner):
 
         def call(k, trials, seed):
             nonlocal best, best_c
-            o = tour_order(_solve(problem, k, trials, seed, extra + start() + lkh_time_limit(meter, reserve, k)))
+            o = tour_order(_solve(problem, k, trials, seed, extra + lkh_time_limit(meter, reserve, k), tour=start()))
             c = cost(o)
             if c < best_c:
                 best, best_c = o, c
