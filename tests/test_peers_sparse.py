@@ -70,7 +70,7 @@ def test_peer_plans_on_a_mid_size_floor_come_from_the_static_port_model(name):
     pytest.importorskip(NEEDS[name])
     world = _world(60, 24, seed=2)
     kw = {"max_trials": 50} if name == "lkh" else {}
-    plan = tp.make_planner(name, **kw).plan(tp.CleanupMDP(world), tp.Budget(seconds=5.0, iterations=3))
+    plan = tp.make_planner(name, **kw).plan(tp.CleanupMDP(world), tp.Budget(iterations=3))  # deterministic
     _replayed(world, plan)
     st = plan.stats
     assert st["model"] == "ports" and st["solver_model"] in ("ports", "jobs")
