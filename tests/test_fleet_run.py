@@ -77,22 +77,3 @@ def test_single_robot_entry_points_refuse_a_fleet_instead_of_ignoring_it(capsys,
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert "SPEC 9" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-
-
-def test_every_planner_of_one_instance_shares_its_fleet_bound(capsys, monkeypatch):
-    """The bound (a route LP, seconds with baskets) is computed once per instance, not per planner
-    (the run's warm-up instance is one more)."""
-    import tidyplan.fleet.bound as fb
-    from tidyplan.study import runner
-
-    floors = []
-    real = fb.fleet_lower_bound
-    monkeypatch.setattr(fb, "fleet_lower_bound",
-                        lambda fw, *a, **k: floors.append(fw.world.obj_cell.tobytes()) or real(fw, *a, **k))
-    monkeypatch.setattr(runner, "_FLEET_BOUNDS", type(runner._FLEET_BOUNDS)())
-    recs = run_json(capsys, FLEET_SMALL, "-p", "ordering", "--budget", "0.2s", "--workers", "1")
-    instances = {(r["scenario"], r["episode"]) for r in recs}
-    assert {r["planner"] for r in recs} == {"greedy", "ordering"} and len(recs) == 2 * len(instances)
-    assert len(floors) == len(set(floors)) >= len(instances)
-    for inst in instances:
-        assert len({r["lower_bound"] for r in recs if (r["scenario"], r["episode"]) == inst}) == 1

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Iterable, Optional, Sequence
 
@@ -166,32 +165,13 @@ def plan_fleet_instance(planner, fw, budget: Optional[Budget], label: str) -> tu
     raise PlannerRefusedError(fleet_refusal(label))
 
 
-#: The fleet bound of the last few scenarios: every planner's record of one instance shares it (the
-#: route LP with basket levels costs seconds; a scenario is a frozen, hashable value).
-_FLEET_BOUNDS: OrderedDict = OrderedDict()
-_FLEET_BOUNDS_KEPT = 4
-
-
-def _fleet_bound(scenario, fw):
-    """``fleet_lower_bound(fw)``, computed once per scenario in this process."""
-    from tidyplan.fleet.bound import fleet_lower_bound
-
-    try:
-        bound = _FLEET_BOUNDS.pop(scenario)
-    except KeyError:
-        bound = fleet_lower_bound(fw)
-    _FLEET_BOUNDS[scenario] = bound
-    while len(_FLEET_BOUNDS) > _FLEET_BOUNDS_KEPT:
-        _FLEET_BOUNDS.popitem(last=False)
-    return bound
-
-
 def _execute_fleet(task: RunTask, base: dict, planner, budget: Optional[Budget] = None) -> Record:
     """A SPEC 9 instance with the fleet baseline (or ``planner.plan_fleet(fleet_world, budget)``,
     which returns a plan and its stats), judged by the fleet judge: ``t_total`` is the
     objective (makespan or t_sum); ``t_travel``, ``t_handling``, ``path_length_m`` and
     ``n_actions`` are summed over the robots; ``makespan``, ``t_sum`` and ``robots`` as judged;
     ``lower_bound`` and ``certified_gap`` from ``tidyplan.fleet.bound`` on the objective."""
+    from tidyplan.fleet.bound import fleet_lower_bound
     from tidyplan.fleet.judge import judge
     from tidyplan.fleet.world import FleetWorld
 
@@ -202,7 +182,7 @@ def _execute_fleet(task: RunTask, base: dict, planner, budget: Optional[Budget] 
     if type(planner) is not GreedyPlanner:
         stats["budget"] = budget_report(planner, budget, plan_s, stats.get("budget"))
     res = judge(fw, plan, planner=task.label)  # raises on an invalid plan: a planner bug
-    bound = _fleet_bound(task.scenario, fw)
+    bound = fleet_lower_bound(fw)
     cert = bound_fields(bound.for_objective(res.objective), res.t_total, bound.method)
     robots = [dict(finish=r.finish, t_travel=r.t_travel, t_handling=r.t_handling, t_wait=r.t_wait,
                    path_length_m=r.path_length_m, objects=r.objects, n_actions=r.n_actions) for r in res.robots]
