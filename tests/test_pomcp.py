@@ -329,6 +329,12 @@ def test_place_legs_are_priced_and_checked_on_the_known_floor():
     view = Judge(w).view(0)
     assert [o.cell for o in view.objects] == [w.cell(2, 1), w.cell(5, 1)]  # the far toss object is unseen
     M = ctl._model(view, ctl.base._wanted(view), np.full(ctl.B, -1, dtype=np.int64))
+    assert M.st0[0] == 3  # the unseen object could lie at (6, 5), the lower way's one door: not sure yet
+    seen = view.seen.copy()
+    seen[:] = True
+    seen[w.cell(9, 6)] = False  # every cell seen but the unseen object's: no unseen object can block the lower way
+    view = replace(view, seen=seen)
+    M = ctl._model(view, ctl.base._wanted(view), np.full(ctl.B, -1, dtype=np.int64))
     assert M.st0[0] == 1 and M.lrow[0] >= 0
     known = w.static_free.copy()
     known[w.cell(5, 1)] = False
@@ -437,3 +443,46 @@ def test_pomcp_is_near_the_bayes_optimum_on_the_5x5_home():
     assert got <= 1.08 * best
     old = expected_t_total(make_planner("pomcp", cell_looks=0, c_explore=80.0), lays).mean
     assert old > 1.15 * best
+
+
+def _h2_layout(toss_xy, place_xy) -> tp.Scenario:
+    """h2 (6x4, a wall at x = 3 with the only way past it at (3, 3), radius 2) with its toss and
+    place object at the given cells."""
+    sc = tp.load_instances(SMALL_HOMES / "h2-6x4-wall-r2.yaml")[0]
+    return replace(sc, objects=(tp.ObjectSpec(toss_xy, "toss", "drawer", "t"), tp.ObjectSpec(place_xy, "place", "drawer", "p")))
+
+
+@pytest.mark.parametrize("toss_xy,place_xy", [((3, 3), (2, 0)), ((4, 3), (2, 2)), ((2, 3), (1, 1))])
+def test_pomcp_never_lifts_a_place_object_an_unseen_one_may_strand(toss_xy, place_xy):
+    """Issue 23: on h2 pomcp stranded on 8 of its 150 layouts: it lifted the place object while the
+    toss object, not yet seen, lay on the one way past the wall, and then could neither reach the
+    drawer nor put the object down. A place object is now a job only when ``n_unseen + 1`` ways
+    to its receptacle share no unseen cell that could hold an object (``place_leg_sure``), so it
+    finishes these layouts (main's pomcp raises StrandedError on each)."""
+    sc = _h2_layout(toss_xy, place_xy)
+    ctl = controller(sc, budget=Budget(iterations=300))
+    r = run_po_episode(World.from_scenario(sc), ctl, np.random.default_rng(0), planner="pomcp")
+    replay = simulate(World.from_scenario(sc), r.actions)
+    assert replay.valid and replay.t_total == pytest.approx(r.t_total, abs=1e-9)
+
+
+def test_place_leg_sure_counts_the_unseen_objects_against_the_ways():
+    """The guarantee behind the stranding fix: past h2's wall there is one way (through (3, 3)),
+    so with one object unseen and (3, 3) unseen a place object is not sure, with it seen it is,
+    and a toss object always is."""
+    sc = _h2_layout((4, 3), (2, 0))
+    w = World.from_scenario(sc)
+    j = Judge(w)
+    ctl = controller(sc)
+    b = ctl.base
+    j.cell = w.cell(2, 1)  # sees the place object (2, 0), not (3, 3) behind the wall's end
+    view = j.view(0)
+    k = next(i for i, o in enumerate(view.objects) if not o.toss)
+    ent = b._enterable(view)
+    seen = view.seen.copy()
+    seen[w.cell(3, 3)] = False
+    blind = replace(view, seen=seen)
+    assert not b.place_leg_sure(blind, k, ent, 1)
+    assert b.place_leg_sure(blind, k, ent, 0)  # nothing left unseen: no object can block
+    seen[:] = True
+    assert b.place_leg_sure(replace(view, seen=seen), k, ent, 1)

@@ -34,6 +34,7 @@ from tidyplan.model.paths import (dial, distance_field, make_work, moves_along, 
 from tidyplan.model.scenario import ObjectSpec, Scenario
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
+from tidyplan.planners.explore.ways import ways_needed_hold
 
 
 #: Chebyshev distance around the robot where the frontier search looks for its first frontier
@@ -330,6 +331,25 @@ class ExploreController:
         lifted[o.cell] = True
         comp = reachable_mask(lifted, m.width, m.height, view.cell)
         return bool(comp[m.reach_cells(rec, lifted)].any())
+
+    def place_leg_sure(self, view, k: int, ent: np.ndarray, n_unseen: int) -> bool:
+        """Can known object ``k``, once lifted, be carried to its receptacle whatever the
+        ``n_unseen`` objects not seen yet turn out to be? A toss always. A place object when its
+        cell has ``n_unseen + 1`` ways on the known floor ``ent`` to the receptacle's reach cells
+        that share no unseen cell that could hold an object (``ways.disjoint_ways``): each unseen
+        object closes at most one. Lifting a place object without that guarantee may strand the
+        episode (objects seen later close every way, and it can only be put down there)."""
+        o = view.objects[k]
+        if o.toss:
+            return True
+        m = self.map
+        floor = ent.copy()
+        floor[o.cell] = True
+        sinks = m.reach_cells(int(m.rec_cell[o.receptacle]), floor)
+        if not len(sinks):
+            return False
+        risky = self.could_hold & ~view.seen  # where an unseen object may lie
+        return ways_needed_hold(floor, risky, m.width, m.height, int(o.cell), sinks, n_unseen)
 
     def _carry(self, view) -> None:
         m = self.map

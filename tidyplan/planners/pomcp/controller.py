@@ -279,11 +279,11 @@ class PomcpController:
         lrow = np.full(n, -1, dtype=np.int64)
         rows = []
         for k, f in legs.items():
-            if np.isfinite(f[view.cell]):
+            if np.isfinite(f[view.cell]) and self.base.place_leg_sure(view, k, ent, belief.n_unseen):
                 lrow[k] = len(rows)
                 rows.append(f)
-            else:  # lifted here, it could not be put down: not a macro until the known floor changes
-                st0[k] = 3
+            else:  # lifted now, it could not be put down (or objects not seen yet might block every way
+                st0[k] = 3  # to its receptacle): not a macro until the known floor or the seen cells change
         lfield = np.stack(rows) if rows else np.zeros((1, 1), np.float32)
         u = belief.n_unseen
         K = n + self.B
