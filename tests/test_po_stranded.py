@@ -24,7 +24,7 @@ BUDGET = Budget(iterations=30)
 KNOWN_ILLEGAL = (("tour", 10), ("tour", 83), ("pomcp", 10), ("pomcp", 83), ("pomcp", 85), ("pomcp", 131),
                  ("pomcp", 236))
 #: layouts where the truth strands the first place object lifted (an unseen object blocks its only way)
-TRUE_STRANDS = (("frontier", 3), ("frontier_ordering", 3), ("tour", 179), ("pomcp", 3))
+TRUE_STRANDS = (("frontier", 3), ("frontier_ordering", 3), ("tour", 179))
 
 
 def leg_exists(m: World, free: np.ndarray, robot: int, cell: int, rec: int) -> bool:
@@ -95,6 +95,15 @@ def test_a_floor_that_truly_strands_the_robot_is_a_clear_stranded_error(name, se
                                             r"objects seen after it was lifted block every way"):
         run()
     assert spy.view.carried >= 0 and spy.truly_stranded()  # the claim is true of the truth
+
+
+def test_pomcp_finishes_the_floor_that_strands_the_planners_that_lift_at_once():
+    """Issue 23: pomcp lifted the place object of dense floor 3 while an unseen object could (and
+    did) close its only way, and stranded like frontier; it now lifts a place object only where the
+    unseen objects cannot close every way, or only at a small chance (``strand_risk``)."""
+    spy, run = episode("pomcp", 3)
+    res = run()
+    assert res.t_total > 0 and spy.picks > 0
 
 
 @pytest.mark.slow

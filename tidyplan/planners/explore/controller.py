@@ -34,7 +34,7 @@ from tidyplan.model.paths import (dial, distance_field, make_work, moves_along, 
 from tidyplan.model.scenario import ObjectSpec, Scenario
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget
-from tidyplan.planners.explore.ways import ways_needed_hold
+from tidyplan.planners.explore.ways import ways_between
 
 
 #: Chebyshev distance around the robot where the frontier search looks for its first frontier
@@ -332,13 +332,17 @@ class ExploreController:
         comp = reachable_mask(lifted, m.width, m.height, view.cell)
         return bool(comp[m.reach_cells(rec, lifted)].any())
 
-    def place_leg_sure(self, view, k: int, ent: np.ndarray, n_unseen: int) -> bool:
-        """Can known object ``k``, once lifted, be carried to its receptacle whatever the
-        ``n_unseen`` objects not seen yet turn out to be? A toss always. A place object when its
-        cell has ``n_unseen + 1`` ways on the known floor ``ent`` to the receptacle's reach cells
-        that share no unseen cell that could hold an object (``ways.disjoint_ways``): each unseen
-        object closes at most one. Lifting a place object without that guarantee may strand the
-        episode (objects seen later close every way, and it can only be put down there)."""
+    def place_leg_sure(self, view, k: int, ent: np.ndarray, n_unseen: int, risk: float = 0.0) -> bool:
+        """May known object ``k`` be lifted: can it then be carried to its receptacle whatever the
+        ``n_unseen`` objects not seen yet turn out to be (or nearly so)? A toss always. A place
+        object when its cell has ``n_unseen + 1`` ways on the known floor ``ent`` to the
+        receptacle's reach cells that share no unseen cell that could hold an object
+        (``ways.disjoint_ways``): each unseen object closes at most one, so nothing seen later can
+        strand it. With fewer, ``f`` such ways (the smallest cut of unseen cells has ``f`` cells),
+        the chance that the unseen objects, uniform on the ``N`` unseen cells that could hold one,
+        fill one such cut is ``prod_i<f (n_unseen - i) / (N - i)``; the lift is allowed where that
+        is at most ``risk`` (0: never; one cut's chance, so an estimate, not a bound). Lifting
+        without either may strand the episode: it can only be put down at its receptacle."""
         o = view.objects[k]
         if o.toss:
             return True
@@ -349,7 +353,15 @@ class ExploreController:
         if not len(sinks):
             return False
         risky = self.could_hold & ~view.seen  # where an unseen object may lie
-        return ways_needed_hold(floor, risky, m.width, m.height, int(o.cell), sinks, n_unseen)
+        f = ways_between(floor, risky, m.width, m.height, int(o.cell), sinks, int(n_unseen) + 1)
+        if f > n_unseen:
+            return True
+        if f == 0 or risk <= 0:
+            return False
+        n, chance = int(risky.sum()), 1.0
+        for i in range(f):
+            chance *= (n_unseen - i) / max(n - i, 1)
+        return chance <= risk
 
     def _carry(self, view) -> None:
         m = self.map

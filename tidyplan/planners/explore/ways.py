@@ -92,14 +92,14 @@ def disjoint_ways(free, risky, w, h, src, sink, need):
     return flow
 
 
-def ways_needed_hold(free: np.ndarray, risky: np.ndarray, w: int, h: int, src: int, sinks: np.ndarray,
-                     n_unseen: int) -> bool:
-    """Whether ``n_unseen`` objects on ``risky`` cells can never close every way from ``src`` to
-    the cells ``sinks`` (there are ``n_unseen + 1`` ways sharing no risky cell)."""
+def ways_between(free: np.ndarray, risky: np.ndarray, w: int, h: int, src: int, sinks: np.ndarray, need: int) -> int:
+    """Up to ``need``: ways from ``src`` to the cells ``sinks`` sharing no risky cell
+    (``disjoint_ways``; ``need`` 0 or less: 0)."""
+    if need <= 0:
+        return 0
     sink = np.zeros(w * h, dtype=np.bool_)
     sink[np.asarray(sinks, dtype=np.int64)] = True
-    need = int(n_unseen) + 1
-    return int(disjoint_ways(free, risky, np.int64(w), np.int64(h), np.int64(src), sink, np.int64(need))) >= need
+    return int(disjoint_ways(free, risky, np.int64(w), np.int64(h), np.int64(src), sink, np.int64(need)))
 
 
-__all__ = ["disjoint_ways", "ways_needed_hold"]
+__all__ = ["disjoint_ways", "ways_between"]

@@ -279,7 +279,7 @@ class PomcpController:
         lrow = np.full(n, -1, dtype=np.int64)
         rows = []
         for k, f in legs.items():
-            if np.isfinite(f[view.cell]) and self.base.place_leg_sure(view, k, ent, belief.n_unseen):
+            if np.isfinite(f[view.cell]) and self.base.place_leg_sure(view, k, ent, belief.n_unseen, self.p.strand_risk):
                 lrow[k] = len(rows)
                 rows.append(f)
             else:  # lifted now, it could not be put down (or objects not seen yet might block every way

@@ -59,6 +59,12 @@ class PomcpPlanner(Planner):
         control: with paired, a control variate: each simulation's return is lowered by its
             particle's root estimate, less the mean root estimate over the set in use (how much
             harder that layout is than the set's average).
+        strand_risk: a known place object is a job only when no layout of the unseen objects could
+            close every way to its receptacle once it is lifted, or when the chance that they fill
+            the smallest such cut is at most this (0: never lift at any risk; 0.01 keeps the
+            large floors' place jobs, where three unseen objects filling a door is a one in a
+            million chance, and defers the lift on a small home whose one door an unseen object
+            may hold). Lifting at risk may strand the episode (``StrandedError``).
     """
 
     c_uct: float = P.number(0.1, 0)
@@ -78,6 +84,7 @@ class PomcpPlanner(Planner):
     cell_regions: int = P.integer(12, 1, L.MAX_OBJECTS)
     paired: int = P.integer(300, 0, MAX_PAIRED)
     control: bool = P.flag(True)
+    strand_risk: float = P.number(0.01, 0, 1)
 
     default_budget: ClassVar[Budget] = Budget(iterations=300)
     spends_budget: ClassVar[bool] = True
