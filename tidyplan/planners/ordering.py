@@ -236,10 +236,14 @@ class OrderingPlanner(Planner):
         # not rebuilt (an insertion of 1000 jobs took 0.6 s of a 2 s budget on 400x400/1000)
         reuse = inc is not None and not ports
         cands = [nearest(*A), np.asarray(inc[1], dtype=np.int64) if reuse else insertion(farthest_first(model), *A)]
+        names = ["nearest", "insertion"]
+        if inc is not None and ports:  # the fallback's order, which a smaller budget searches from
+            cands.append(np.asarray(inc[1], dtype=np.int64))
+            names.append("fallback")
         costs = [tour_cost(c, *A) for c in cands]
         k = int(np.argmin(costs))
         state = SearchState.start(cands[k], costs[k], self.seed)
-        stats["construction"] = ["nearest", "insertion"][k]
+        stats["construction"] = names[k]
         stats["surrogate_start"] = float(costs[k])
         dmin = job_distances(model)  # the LNS prices its reinsertions against it
         near = neighbours(model, 10, dmin)

@@ -12,7 +12,9 @@ on the budget's meter (its clock is injectable) from what was measured on this f
   quick plan repeats; ``stats["first_plan_s"]`` the whole first plan);
 * ``model``: the static port model if it fits its share of the budget (and ``max_memory``), with
   ``k_near`` shrunk rather than the model dropped (``static.build_static`` times its pieces),
-  else octile distances (``static.octile_model``), the cut named in ``stats["budget"]``;
+  else octile distances (``static.octile_model``), the cut named in ``stats["budget"]``; either
+  model's far object-to-object legs raised by the landmark fields (``landmark_legs``, walls the
+  model did not see: ``search.tighten``);
 * ``greedy_floor``: the SPEC baseline's own plan (``search.baseline``), where it fits its share of
   the time left (sized from the fallback's measured seconds): the floor no plan returned is worse
   than (``floored``);
@@ -33,6 +35,7 @@ from tidyplan.search.baseline import baseline_actions
 from tidyplan.search.construct import farthest_first, insertion
 from tidyplan.search.evaluate import OrderEvaluator
 from tidyplan.search.bounds.static import StaticModel, build_static, max_ports, octile_model, static_bytes
+from tidyplan.search.tighten import tighten, tighten_s
 
 #: Bytes per floor cell the exact evaluation holds (workspace, recorded legs, the floor masks).
 CELL_BYTES = 80
@@ -211,7 +214,28 @@ def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: f
         stats["static_exact_share"] = sm.exact_share
     if sm is not None and sm.k_near < k_near:
         meter.cut(f"static port model's k_near ({k_near} -> {sm.k_near}: more far pairs are bounds)")
-    return (sm if sm is not None else octile_model(world)), sm is not None
+    chosen = sm if sm is not None else octile_model(world)
+    landmark_legs(chosen, ev, meter, stats, reserve)
+    return chosen, sm is not None
+
+
+def landmark_legs(model: StaticModel, ev: OrderEvaluator, meter, stats: dict, reserve: float) -> None:
+    """Raise ``model``'s far object-to-object legs with the evaluator's landmark fields
+    (``search.tighten``: walls the model did not see), where that fits half the time left before
+    ``reserve``; ``stats["landmark_legs"]`` says how many entries it raised and its seconds. Floors
+    without landmarks (below ``landmarks.LANDMARK_CELLS`` cells) are left as they are."""
+    lm = ev.landmarks
+    if lm.shape[1] == 0:
+        tighten(model, lm, ev.comp)  # nothing to raise (one compiled kernel for the warm-up)
+        return
+    if meter.deadline is not None:
+        est = tighten_s(model, lm.shape[1]) / meter.cpu_share()
+        if est > 0.5 * (meter.remaining() - reserve):
+            meter.cut("landmark bounds of the model's far legs (would not fit the budget)")
+            return
+    t = meter.clock()
+    raised = tighten(model, lm, ev.comp)
+    stats["landmark_legs"] = {"raised": raised, "s": meter.clock() - t}
 
 
 def try_plan(ev: OrderEvaluator, order, inc: Optional[PlanInHand], meter, reserve: float, rate: float,
