@@ -12,11 +12,16 @@ up before anything is timed.
 
     python benchmarks/bench_peers.py            # about 5 minutes
     python benchmarks/bench_peers.py --budgets 2 --floors 2
+    python benchmarks/bench_peers.py --budgets 2 --seeds 3 --planners ordering --best-json best.json
+
+``--best-json FILE`` keeps each floor's best known there (computed and written where missing, read
+where present; a row's own plans still join it), so runs before and after a change share one.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -54,26 +59,35 @@ def main(argv=None) -> None:
     ap.add_argument("--skip", type=int, default=0, help="skip the first K floors")
     ap.add_argument("--best-s", type=float, default=10.0,
                     help="seconds of the ordering (seed 1) and lkh runs that join the best known")
+    ap.add_argument("--planners", nargs="+", choices=PLANNERS, default=list(PLANNERS), help="columns (default: all)")
+    ap.add_argument("--best-json", type=Path, default=None,
+                    help="each floor's best known: read from here where present, else computed and written")
     a = ap.parse_args(argv)
+    planners = tuple(a.planners)
+    known = json.loads(a.best_json.read_text()) if a.best_json is not None and a.best_json.exists() else {}
     budgets = [float(b) for b in a.budgets.split(",")]
-    w_s = warm_up(list(PLANNERS))
+    w_s = warm_up(list(set(planners) | {"ordering", "lkh"}))
     la = os.getloadavg()
     print(f"# bench_peers: budgets {budgets} s, {a.seeds} seed(s); JIT warm-up {w_s:.1f} s; "
           f"load {la[0]:.2f} on {os.cpu_count()} CPUs (shared machine)")
     print(f"{'floor':<14}{'seed':>4}{'s':>5}{'best':>10} | " + " | ".join(
-        f"{p:>8} {'gap%':>6} {'wall':>5}{'':>2}" for p in PLANNERS) + f" | {'LB(ord)':>9}")
-    gaps = {p: [] for p in PLANNERS}
+        f"{p:>8} {'gap%':>6} {'wall':>5}{'':>2}" for p in planners) + f" | {'LB(ord)':>9}")
+    gaps = {p: [] for p in planners}
     for size, n, furn in FLOORS[a.skip: a.floors]:
         for seed in range(a.seeds):
             (sc,) = random_instances(size, n, n // 2, seed=seed, furniture=furn)
             world = tp.World.from_scenario(sc)
-            rows = {s: {p: _run(world, p, s) for p in PLANNERS} for s in budgets}
-            best = min([r["t"] for row in rows.values() for r in row.values()]
-                       + [_run(world, "ordering", a.best_s, seed=1)["t"], _run(world, "lkh", a.best_s)["t"]])
+            rows = {s: {p: _run(world, p, s) for p in planners} for s in budgets}
             floor = f"{size}x{size}/{n}{'/f' if furn else ''}"
+            key = f"{floor} seed {seed} best_s {a.best_s:g}"
+            if key not in known:
+                known[key] = min(_run(world, "ordering", a.best_s, seed=1)["t"], _run(world, "lkh", a.best_s)["t"])
+                if a.best_json is not None:
+                    a.best_json.write_text(json.dumps(known, indent=1))
+            best = min([r["t"] for row in rows.values() for r in row.values()] + [known[key]])
             for s in budgets:
                 cells = []
-                for p in PLANNERS:
+                for p in planners:
                     r = rows[s][p]
                     g = 100 * (r["t"] / best - 1)
                     gaps[p].append(g)
