@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import tidyplan as tp
+from test_peers_scale import _world as _walled  # bench_scale's floor: three wall segments
 from test_static_scale import TOL, _check_model, _floor
 from tidyplan.search.bounds import static
 from tidyplan.search.evaluate import OrderEvaluator
@@ -38,16 +39,6 @@ def test_raised_entries_stay_lower_bounds_and_reach_the_landmark_bound(size, n_o
                 for b in range(sm.obj_np[j]):
                     bound = np.abs(lm[sm.obj_ports[i, a]] - lm[sm.obj_ports[j, b]]).max()
                     assert sm.OO[i, j, a, b] >= bound - TOL
-
-
-def _walled(size: int, n_obj: int, seed: int) -> tp.World:
-    """``benchmarks/bench_scale.py``'s floor: three wall segments, four receptacles, half the objects tossed."""
-    q = size // 4
-    data = {"grid": {"size": size}, "receptacles": ["drawer", "closet", "recycling_bin", "storage_box"],
-            "obstacles": [{"rect": r} for r in ([q, q, 3 * q, q], [q, 2 * q, q, 3 * q], [2 * q, 3 * q, 3 * q, 3 * q])],
-            "random": {"objects": n_obj, "toss": n_obj // 2, "seed": seed}}
-    (sc,) = tp.scenario_instances(tp.parse_scenario(data))
-    return tp.World.from_scenario(sc)
 
 
 def test_the_searched_order_is_priced_close_to_its_real_plan_on_a_walled_floor():
