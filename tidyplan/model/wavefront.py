@@ -282,3 +282,98 @@ def append_path_moves(parent, W, end, out, n):
         i -= 1
         c = p
     return out, n + k
+
+
+#: Columns of a checkpoint row (``wave_checkpoint``): the state after a bucket, and where its
+#: queued cells start in the frontier log.
+CK_CB, CK_LAST, CK_DONE, CK_NT, CK_HITS, CK_FR, CK_N0, CK_N1 = range(8)
+
+
+@nb.njit(cache=True)
+def wave_checkpoint(dist, parent, buckets, st, ck, nck, frc, frd, frp, nfr, nhits):
+    """Record the wave's state after a bucket so that ``wave_restore`` can go back to it: the
+    queued entries of the next two buckets, in order, with their cells' tentative distances and
+    parents (appended to the frontier log ``frc``/``frd``/``frp`` from ``nfr``), the counters, and
+    ``nhits`` (the caller's hit log length). Cells settled by then never change again, and every
+    reached cell not settled is queued, so this is all a later search needs to resume here.
+    Returns (ck, nck, frc, frd, frp, nfr), grown when full."""
+    n0 = st[BN0]
+    n1 = st[BN1]
+    q0 = st[CB] % 3
+    q1 = (st[CB] + 1) % 3
+    need = nfr + n0 + n1
+    if need > len(frc):
+        m = max(2 * len(frc), need)
+        frc2 = np.empty(m, dtype=frc.dtype)
+        frd2 = np.empty(m, dtype=frd.dtype)
+        frp2 = np.empty(m, dtype=frp.dtype)
+        frc2[:nfr] = frc[:nfr]
+        frd2[:nfr] = frd[:nfr]
+        frp2[:nfr] = frp[:nfr]
+        frc, frd, frp = frc2, frd2, frp2
+    if nck >= ck.shape[0]:
+        ck2 = np.empty((2 * ck.shape[0] + 4, ck.shape[1]), dtype=ck.dtype)
+        ck2[:nck] = ck[:nck]
+        ck = ck2
+    ck[nck, CK_CB] = st[CB]
+    ck[nck, CK_LAST] = st[LAST]
+    ck[nck, CK_DONE] = st[DONE]
+    ck[nck, CK_NT] = st[NT]
+    ck[nck, CK_HITS] = nhits
+    ck[nck, CK_FR] = nfr
+    ck[nck, CK_N0] = n0
+    ck[nck, CK_N1] = n1
+    for i in range(n0):
+        c = buckets[q0, i]
+        frc[nfr] = c
+        frd[nfr] = dist[c]
+        frp[nfr] = parent[c]
+        nfr += 1
+    for i in range(n1):
+        c = buckets[q1, i]
+        frc[nfr] = c
+        frd[nfr] = dist[c]
+        frp[nfr] = parent[c]
+        nfr += 1
+    return ck, nck + 1, frc, frd, frp, nfr
+
+
+@nb.njit(cache=True)
+def wave_restore(dist, parent, touched, buckets, st, ck, i, frc, frd, frp):
+    """Put the wave back to checkpoint ``ck[i]`` (taken by ``wave_checkpoint`` on this wave, with
+    no ``wave_start`` since): the cells reached after it are cleared, the queued ones get their
+    distances and parents of then, and the queue its entries of then, in order. Returns buckets
+    (grown if needed)."""
+    nt = ck[i, CK_NT]
+    for j in range(nt, st[NT]):
+        c = touched[j]
+        dist[c] = np.inf
+        parent[c] = -2
+    n0 = ck[i, CK_N0]
+    n1 = ck[i, CK_N1]
+    buckets = _with_room_rows(buckets, max(n0, n1), len(dist))
+    cb = ck[i, CK_CB]
+    q0 = cb % 3
+    q1 = (cb + 1) % 3
+    f = ck[i, CK_FR]
+    for j in range(n0):
+        c = frc[f]
+        buckets[q0, j] = c
+        dist[c] = frd[f]
+        parent[c] = frp[f]
+        f += 1
+    for j in range(n1):
+        c = frc[f]
+        buckets[q1, j] = c
+        dist[c] = frd[f]
+        parent[c] = frp[f]
+        f += 1
+    st[CB] = cb
+    st[BN0] = n0
+    st[BN1] = n1
+    st[BN2] = 0
+    st[NT] = nt
+    st[DONE] = ck[i, CK_DONE]
+    st[LAST] = ck[i, CK_LAST]
+    st[PRUNED] = 0
+    return buckets

@@ -22,6 +22,12 @@ from tidyplan.search.baseline_kernels import STUCK, baseline_kernel
 #: Memory for the receptacles' static lengths (4 bytes a cell each), which start each leg's search
 #: near its true length: 64 MiB holds 16 receptacles on a 1000x1000 floor, and one is always kept.
 LOWER_BYTES = 64 * 2**20
+#: Memory for the robot's kept searches (16 bytes a cell each: distances, parents, reached cells),
+#: one per receptacle reaching cell the robot last searched from after a place (least recently
+#: used dropped): 384 MiB keeps 24 on a 1000x1000 floor, 6 on 2000x2000.
+KEEP_BYTES = 384 * 2**20
+#: At most this many kept searches (a floor has this few reaching cells of receptacles in use).
+MAX_KEEP = 32
 
 
 def baseline_actions(mdp, on_floor: Optional[np.ndarray] = None, cell: Optional[int] = None,
@@ -39,7 +45,8 @@ def baseline_actions(mdp, on_floor: Optional[np.ndarray] = None, cell: Optional[
     actions, na, order, no, status = baseline_kernel(
         pad(world.enterable(on_floor), w, h), pad(world.static_free, w, h), np.int64(w), np.int64(h),
         np.int64(world.reach), float(world.s_per_cell), world.obj_cell, world.obj_toss, world.obj_rec,
-        world.rec_cell, on_floor, np.int64(cell), np.int64(max(1, LOWER_BYTES // (4 * (w + 2) * (h + 2)))))
+        world.rec_cell, on_floor, np.int64(cell), np.int64(max(1, LOWER_BYTES // (4 * (w + 2) * (h + 2)))),
+        np.int64(min(MAX_KEEP, KEEP_BYTES // (16 * (w + 2) * (h + 2)))))
     if status == STUCK:
         raise TidyplanError(f"{who}: no object can be reached; the scenario is infeasible")
     return actions[:na].tolist(), order[:no].tolist()

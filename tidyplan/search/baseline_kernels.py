@@ -31,8 +31,11 @@ import numba as nb
 import numpy as np
 
 from tidyplan.model.actions import PICK0, PLACE
-from tidyplan.model.wavefront import (DONE, LAST, NT, PRUNED, SQRT2, append_path_moves, make_wave, pad_cell,
-                                     wave_add_source, wave_bucket, wave_start)
+from numba.typed import List
+
+from tidyplan.model.wavefront import (CK_FR, CK_HITS, CK_LAST, CK_N0, CK_N1, DONE, LAST, NT, PRUNED, SQRT2,
+                                     append_path_moves, make_wave, pad_cell, wave_add_source, wave_bucket,
+                                     wave_checkpoint, wave_restore, wave_start)
 
 #: ``baseline_kernel`` status: every object done / no object can be reached.
 OK, STUCK = 0, 1
@@ -148,9 +151,97 @@ def _receptacle_leg(free, W, w, h, reach, s, rcell, source, lower, dist, parent,
         slack *= 2
 
 
+#: A kept search checkpoints after every ``CK_EVERY`` buckets (and where it stops): a resumed
+#: search redoes at most this many buckets more than it must.
+CK_EVERY = 8
+#: Columns of a kept search's bookkeeping: checkpoints, frontier log and hit log lengths, how many
+#: objects had been lifted when it last stopped, its source cell, when it was last used.
+_NCK, _NFR, _NHIT, _LIFTED, _SRC, _USED = range(6)
+
+
+@nb.njit(cache=True)
+def _scan_hits(hits, nh, free, dist, W, w, h, reach, s, obj_at, on_floor, seen, seen_list, n_seen, pending, n_pend,
+               bkey, bx, by, bc):
+    """Update the best reaching cell of every object on the floor within reach of the settled
+    cells ``hits[:nh]``; objects seen for the first time join ``pending``. Returns (n_seen, n_pend)."""
+    for i in range(nh):
+        c = np.int64(hits[i])
+        if not free[c]:
+            continue
+        key = np.round(dist[c] * s, 9)
+        x = c % W
+        y = c // W
+        for oy in range(max(1, y - reach), min(h, y + reach) + 1):
+            for ox in range(max(1, x - reach), min(w, x + reach) + 1):
+                j = obj_at[oy * W + ox]
+                if j < 0 or not on_floor[j]:
+                    continue
+                if not seen[j]:
+                    seen[j] = True
+                    seen_list[n_seen] = j
+                    n_seen += 1
+                    pending[n_pend] = j
+                    n_pend += 1
+                elif not _before(key, x, y, bkey[j], bx[j], by[j]):
+                    continue
+                bkey[j] = key
+                bx[j] = x
+                by[j] = y
+                bc[j] = c
+    return n_seen, n_pend
+
+
+@nb.njit(cache=True)
+def _resume(dist, parent, touched, st, ck, mt, order, no, ocell, W):
+    """Whether the kept search (``dist`` ... ``st`` as it stopped, checkpoints ``ck``, bookkeeping
+    ``mt``) can resume at one of its checkpoints on today's floor; if so ``mt`` is cut back to the
+    latest usable one (the caller restores it).
+
+    The floor differs from the kept search's only by the objects lifted since (``order[mt[_LIFTED]:no]``):
+    their cells are open now. A cell's move is relaxed differently only if the cell lies next to an
+    opened one (the move's target or a corner it cuts is that cell), so a search from scratch does
+    everything the kept one did up to the first bucket ``B0`` where it settles such a cell; the
+    kept search settled it in the same bucket (the two agree until then). Every checkpoint after
+    a bucket below ``B0`` is a state of the search from scratch."""
+    nck = mt[_NCK]
+    if nck == 0:
+        return False
+    b0 = st[LAST] + 1
+    for i in range(mt[_LIFTED], no):
+        o = ocell[order[i]]
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                d = dist[o + dy * W + dx]
+                if d < np.inf:
+                    b0 = min(b0, np.int64(d))
+    i = nck - 1
+    while i >= 0 and ck[i, CK_LAST] > b0 - 1:
+        i -= 1
+    if i < 0:
+        return False
+    mt[_NCK] = i + 1
+    mt[_NFR] = ck[i, CK_FR] + ck[i, CK_N0] + ck[i, CK_N1]
+    mt[_NHIT] = ck[i, CK_HITS]
+    return True
+
+
+@nb.njit(cache=True)
+def _keep_checkpoint(dist, parent, buckets, st, ck_l, frc_l, frd_l, frp_l, meta, k):
+    """Append a checkpoint of kept search ``k`` (``wavefront.wave_checkpoint``) to its logs."""
+    ck, nck, frc, frd, frp, nfr = wave_checkpoint(dist, parent, buckets, st, ck_l[k], meta[k, _NCK], frc_l[k],
+                                                  frd_l[k], frp_l[k], meta[k, _NFR], meta[k, _NHIT])
+    ck_l[k] = ck
+    frc_l[k] = frc
+    frd_l[k] = frd
+    frp_l[k] = frp
+    meta[k, _NCK] = nck
+    meta[k, _NFR] = nfr
+
+
+
 @nb.njit(cache=True)
 def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_rec, rec_cell, on_floor, cell,
-                    n_lower):
+                    n_lower, n_keep):
     """The baseline from ``cell`` with the objects of ``on_floor`` left and the gripper empty;
     ``free_grid`` is the padded enterable mask under ``on_floor`` and ``static`` the one with no
     object (``wavefront.pad``), cells are grid indices. ``free_grid`` and ``on_floor`` are updated
@@ -171,7 +262,8 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
     rcell = np.empty(len(rec_cell), dtype=np.int64)
     for i in range(len(rec_cell)):
         rcell[i] = pad_cell(rec_cell[i], w)
-    adist, aparent, atouched, abuckets, ahits, ast = make_wave(C)  # from the robot
+    abuckets = np.empty((3, min(C, 4096)), dtype=np.int32)  # the robot's searches' queue and hits
+    ahits = np.empty(min(C, 4096), dtype=np.int32)
     bdist, bparent, btouched, bbuckets, bhits, bst = make_wave(C)  # to a receptacle
     m = len(rec_cell)
     n_lower = max(1, min(m, n_lower))
@@ -199,38 +291,80 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
     order = np.empty(n_left, dtype=np.int64)
     no = 0
     cur = pad_cell(cell, w)
+    # the robot's searches: slot k < n_keep keeps the last search from one cell (a receptacle's
+    # reaching cell, where the robot is after a place) with its checkpoints; slot n_keep is scratch
+    K = n_keep
+    sdist = np.full((K + 1, C), np.inf)
+    sparent = np.full((K + 1, C), -2, dtype=np.int32)
+    stouched = np.empty((K + 1, C), dtype=np.int32)
+    sst = np.zeros((K + 1, 8), dtype=np.int64)
+    ck_l = List()
+    frc_l = List()
+    frd_l = List()
+    frp_l = List()
+    hit_l = List()
+    for k in range(K + 1):  # (one more than used: the lists' type)
+        ck_l.append(np.empty((16, 8), dtype=np.int64))
+        frc_l.append(np.empty(1024, dtype=np.int32))
+        frd_l.append(np.empty(1024, dtype=np.float64))
+        frp_l.append(np.empty(1024, dtype=np.int32))
+        hit_l.append(np.empty(1024, dtype=np.int32))
+    meta = np.zeros((K, 6), dtype=np.int64)  # _NCK, _NFR, _NHIT, _LIFTED, _SRC, _USED
+    meta[:, _SRC] = -1
+    keep = False  # whether the robot stands where a kept search may start (after a place)
     while n_left > 0:
-        wave_start(adist, aparent, atouched, abuckets, ast, cur)
+        k = K
+        resumed = False
+        if keep:
+            k = -1
+            for q in range(K):
+                if meta[q, _SRC] == cur:
+                    k = q
+            if k < 0:
+                k = np.argmin(meta[:, _USED])
+                meta[k, _SRC] = cur
+            else:
+                resumed = _resume(sdist[k], sparent[k], stouched[k], sst[k], ck_l[k], meta[k], order, no, ocell, W)
+            meta[k, _USED] = no + 1
+        adist = sdist[k]
+        aparent = sparent[k]
+        atouched = stouched[k]
+        ast = sst[k]
+        if resumed:
+            abuckets = wave_restore(adist, aparent, atouched, abuckets, ast, ck_l[k], meta[k, _NCK] - 1, frc_l[k],
+                                    frd_l[k], frp_l[k])
+        else:
+            wave_start(adist, aparent, atouched, abuckets, ast, cur)
+            if k < K:
+                meta[k, _NCK] = 0
+                meta[k, _NHIT] = 0
+                meta[k, _NFR] = 0
         n_seen = 0
         n_pend = 0
         chosen = -1
         rec_end = -1
         while chosen < 0:
-            nh, atouched, abuckets, ahits = wave_bucket(free, W, adist, aparent, atouched, abuckets, ahits, ast, near)
-            for i in range(nh):
-                c = np.int64(ahits[i])
-                if not free[c]:
-                    continue
-                key = np.round(adist[c] * s, 9)
-                x = c % W
-                y = c // W
-                for oy in range(max(1, y - reach), min(h, y + reach) + 1):
-                    for ox in range(max(1, x - reach), min(w, x + reach) + 1):
-                        j = obj_at[oy * W + ox]
-                        if j < 0 or not on_floor[j]:
-                            continue
-                        if not seen[j]:
-                            seen[j] = True
-                            seen_list[n_seen] = j
-                            n_seen += 1
-                            pending[n_pend] = j
-                            n_pend += 1
-                        elif not _before(key, x, y, bkey[j], bx[j], by[j]):
-                            continue
-                        bkey[j] = key
-                        bx[j] = x
-                        by[j] = y
-                        bc[j] = c
+            if resumed:  # the hits up to the checkpoint, as if found again
+                hl = hit_l[k]
+                n_seen, n_pend = _scan_hits(hl, meta[k, _NHIT], free, adist, W, w, h, reach, s, obj_at, on_floor, seen,
+                                            seen_list, n_seen, pending, n_pend, bkey, bx, by, bc)
+                resumed = False
+            else:
+                nh, atouched, abuckets, ahits = wave_bucket(free, W, adist, aparent, atouched, abuckets, ahits, ast, near)
+                n_seen, n_pend = _scan_hits(ahits, nh, free, adist, W, w, h, reach, s, obj_at, on_floor, seen,
+                                            seen_list, n_seen, pending, n_pend, bkey, bx, by, bc)
+                if k < K:
+                    hl = hit_l[k]
+                    nhit = meta[k, _NHIT]
+                    if nhit + nh > len(hl):
+                        h2 = np.empty(max(2 * len(hl), nhit + nh), dtype=np.int32)
+                        h2[:nhit] = hl[:nhit]
+                        hl = h2
+                        hit_l[k] = hl
+                    hl[nhit:nhit + nh] = ahits[:nh]
+                    meta[k, _NHIT] = nhit + nh
+                    if ast[LAST] % CK_EVERY == CK_EVERY - 1 or ast[DONE] != 0:
+                        _keep_checkpoint(adist, aparent, abuckets, ast, ck_l, frc_l, frd_l, frp_l, meta, k)
             done = ast[DONE] != 0
             limit = _final_below(ast, s)
             # the objects now final, in (key, index) order; the rest wait for the next bucket
@@ -247,8 +381,8 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
             n_pend = kept
             if n_ready > 0:
                 rj = np.sort(ready[:n_ready])
-                for k in np.argsort(bkey[rj], kind="mergesort"):
-                    j = rj[k]
+                for r in np.argsort(bkey[rj], kind="mergesort"):
+                    j = rj[r]
                     if obj_toss[j]:
                         chosen = j
                         break
@@ -273,6 +407,10 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
                     free[oc] = False  # its receptacle is out of reach even once it is lifted: later
             if chosen < 0 and done:
                 return actions, na, order, no, STUCK
+        if k < K:
+            if meta[k, _NCK] == 0 or ck_l[k][meta[k, _NCK] - 1, CK_LAST] != ast[LAST]:
+                _keep_checkpoint(adist, aparent, abuckets, ast, ck_l, frc_l, frd_l, frp_l, meta, k)
+            meta[k, _LIFTED] = no
         for i in range(n_seen):
             seen[seen_list[i]] = False
             bkey[seen_list[i]] = np.inf
@@ -290,4 +428,5 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
             actions, na = append_path_moves(bparent, W, rec_end, actions, na)
             actions, na = _push(actions, na, PLACE)
             cur = rec_end
+        keep = K > 0 and not obj_toss[chosen]
     return actions, na, order, no, OK
