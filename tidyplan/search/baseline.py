@@ -31,22 +31,25 @@ MAX_KEEP = 32
 
 
 def baseline_actions(mdp, on_floor: Optional[np.ndarray] = None, cell: Optional[int] = None,
-                     who: str = "greedy") -> tuple[list[int], list[int]]:
+                     who: str = "greedy", counts: Optional[dict] = None) -> tuple[list[int], list[int]]:
     """(actions, order of the objects picked) of the baseline from robot cell ``cell`` (default the
     start) with the objects of ``on_floor`` (default all) still to do and the gripper empty.
     Raises ``TidyplanError`` (prefixed ``who``) when an object left can never be reached.
 
     Each decision searches only as far as it must (``baseline_kernels``), with the same
-    decisions and paths as one full distance field per decision."""
+    decisions and paths as one full distance field per decision. ``counts``, when given, gets
+    ``resumed``: how many of the robot's searches resumed a kept one."""
     world = mdp.world
     on_floor = np.ones(world.n_objects, dtype=np.bool_) if on_floor is None else np.array(on_floor, dtype=np.bool_)
     cell = world.start if cell is None else int(cell)
     w, h = world.width, world.height
-    actions, na, order, no, status = baseline_kernel(
+    actions, na, order, no, status, resumed = baseline_kernel(
         pad(world.enterable(on_floor), w, h), pad(world.static_free, w, h), np.int64(w), np.int64(h),
         np.int64(world.reach), float(world.s_per_cell), world.obj_cell, world.obj_toss, world.obj_rec,
         world.rec_cell, on_floor, np.int64(cell), np.int64(max(1, LOWER_BYTES // (4 * (w + 2) * (h + 2)))),
         np.int64(min(MAX_KEEP, KEEP_BYTES // (16 * (w + 2) * (h + 2)))))
+    if counts is not None:
+        counts["resumed"] = counts.get("resumed", 0) + int(resumed)
     if status == STUCK:
         raise TidyplanError(f"{who}: no object can be reached; the scenario is infeasible")
     return actions[:na].tolist(), order[:no].tolist()

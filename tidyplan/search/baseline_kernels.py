@@ -248,8 +248,13 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
     as it goes. The static lengths to at most ``n_lower`` receptacles are kept at a time (4 bytes
     a cell each; the least recently used is dropped).
 
-    Returns (actions, n_actions, order, n_order, status): status ``STUCK`` when no object left
-    can be reached (the actions so far are then incomplete)."""
+    The robot's search from a receptacle's reaching cell (after a place) is kept for the next
+    search from there, in ``n_keep`` slots (the least recently used is dropped), which resumes it
+    at its last checkpoint that the objects lifted since cannot have changed (``_resume``).
+
+    Returns (actions, n_actions, order, n_order, status, n_resumed): status ``STUCK`` when no
+    object left can be reached (the actions so far are then incomplete); ``n_resumed`` counts the
+    searches that resumed a kept one."""
     W = w + 2
     free = free_grid
     C = len(free)
@@ -311,6 +316,7 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
         hit_l.append(np.empty(1024, dtype=np.int32))
     meta = np.zeros((K, 6), dtype=np.int64)  # _NCK, _NFR, _NHIT, _LIFTED, _SRC, _USED
     meta[:, _SRC] = -1
+    n_resumed = 0
     keep = False  # whether the robot stands where a kept search may start (after a place)
     while n_left > 0:
         k = K
@@ -331,6 +337,7 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
         atouched = stouched[k]
         ast = sst[k]
         if resumed:
+            n_resumed += 1
             abuckets = wave_restore(adist, aparent, atouched, abuckets, ast, ck_l[k], meta[k, _NCK] - 1, frc_l[k],
                                     frd_l[k], frp_l[k])
         else:
@@ -406,7 +413,7 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
                         break
                     free[oc] = False  # its receptacle is out of reach even once it is lifted: later
             if chosen < 0 and done:
-                return actions, na, order, no, STUCK
+                return actions, na, order, no, STUCK, n_resumed
         if k < K:
             if meta[k, _NCK] == 0 or ck_l[k][meta[k, _NCK] - 1, CK_LAST] != ast[LAST]:
                 _keep_checkpoint(adist, aparent, abuckets, ast, ck_l, frc_l, frd_l, frp_l, meta, k)
@@ -429,4 +436,4 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
             actions, na = _push(actions, na, PLACE)
             cur = rec_end
         keep = K > 0 and not obj_toss[chosen]
-    return actions, na, order, no, OK
+    return actions, na, order, no, OK, n_resumed
