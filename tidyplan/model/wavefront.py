@@ -22,6 +22,11 @@ further than the cell being expanded, and every move is at least one cell long).
 its distances, parents and lists, and the mask it searches may change between searches (an
 object lifted) with nothing to update. The workspace is allocated once per floor
 (``make_wave``) and reused: ``wave_start`` undoes only the cells the previous search touched.
+
+A wave can also be taken back to an earlier bucket (``wave_checkpoint``, ``wave_restore``): a
+checkpoint keeps only the queue of then with its cells' tentative distances and parents, since
+settled cells never change again. The baseline resumes the robot's search from a receptacle
+there, once objects lifted since have opened cells it had not yet come near.
 """
 
 from __future__ import annotations

@@ -16,10 +16,16 @@ time and stops as soon as the nearest object is decided, instead of a full dista
 
 Both searches settle cells exactly as a full ``paths.dial`` field from the same source would
 (``wavefront`` says why), so every decision, every reaching cell and every path is the one the
-full-field baseline (one field per decision) picks. What a large plan's time is made of: the
-object searches that start at a receptacle, whose surroundings the earlier decisions have
-cleared (on 500x500 with 500 objects each settles about a quarter of the floor, one after a toss
-about 1,600 cells), then the legs. Both grow linearly with the number of objects.
+full-field baseline (one field per decision) picks.
+
+After a place the robot stands on a receptacle's reaching cell, whose surroundings the earlier
+decisions have cleared, so a fresh search from there settles a disc that grows with every
+object done (on 1000x1000 with 1000 objects 126 floors' worth of cells in all). The last search
+from each such cell is kept (``_resume``) and the next one from there resumes it at its last
+checkpoint that no object lifted since can have changed: the objects lifted lie at the edge of
+the old disc, so only the ring beyond is searched again (12 floors' worth). What is left of a
+large plan's time is the legs to the receptacles (50 floors' worth there): the cone of a
+diagonal leg is wide (Chebyshev distances), and no narrower region keeps ``dial``'s order.
 
 Everything here is in ``wavefront.pad``'s padded coordinates (``W = w + 2``); only move codes and
 object indices leave the kernel.
