@@ -22,10 +22,11 @@ from tidyplan.search.baseline_kernels import STUCK, baseline_kernel
 #: Memory for the receptacles' static lengths (4 bytes a cell each), which start each leg's search
 #: near its true length: 64 MiB holds 16 receptacles on a 1000x1000 floor, and one is always kept.
 LOWER_BYTES = 64 * 2**20
-#: Memory for the robot's kept searches (16 bytes a cell each: distances, parents, reached cells),
-#: one per receptacle reaching cell the robot last searched from after a place (least recently
-#: used dropped): 384 MiB keeps 24 on a 1000x1000 floor, 6 on 2000x2000.
-KEEP_BYTES = 384 * 2**20
+#: Most memory for the robot's kept searches (16 bytes a cell each: distances, parents, reached
+#: cells, allocated as used), one per receptacle reaching cell the robot last searched from after
+#: a place (least recently used dropped): 768 MiB keeps 12 on a 2000x2000 floor (the benchmark's
+#: floor there uses about 20; on 1000x1000 18, 288 MiB).
+KEEP_BYTES = 768 * 2**20
 #: At most this many kept searches (a floor has this few reaching cells of receptacles in use).
 MAX_KEEP = 32
 

@@ -305,9 +305,17 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
     # the robot's searches: slot k < n_keep keeps the last search from one cell (a receptacle's
     # reaching cell, where the robot is after a place) with its checkpoints; slot n_keep is scratch
     K = n_keep
-    sdist = np.full((K + 1, C), np.inf)
-    sparent = np.full((K + 1, C), -2, dtype=np.int32)
-    stouched = np.empty((K + 1, C), dtype=np.int32)
+    # (a slot's 16 bytes a cell are allocated when it is first used)
+    sdist = List()
+    sparent = List()
+    stouched = List()
+    for k in range(K + 1):
+        sdist.append(np.full(1, np.inf))
+        sparent.append(np.full(1, -2, dtype=np.int32))
+        stouched.append(np.empty(1, dtype=np.int32))
+    sdist[K] = np.full(C, np.inf)
+    sparent[K] = np.full(C, -2, dtype=np.int32)
+    stouched[K] = np.empty(C, dtype=np.int32)
     sst = np.zeros((K + 1, 8), dtype=np.int64)
     ck_l = List()
     frc_l = List()
@@ -335,6 +343,10 @@ def baseline_kernel(free_grid, static, w, h, reach, s, obj_cell, obj_toss, obj_r
             if k < 0:
                 k = np.argmin(meta[:, _USED])
                 meta[k, _SRC] = cur
+                if len(sdist[k]) < C:
+                    sdist[k] = np.full(C, np.inf)
+                    sparent[k] = np.full(C, -2, dtype=np.int32)
+                    stouched[k] = np.empty(C, dtype=np.int32)
             else:
                 resumed = _resume(sdist[k], sparent[k], stouched[k], sst[k], ck_l[k], meta[k], order, no, ocell, W)
             meta[k, _USED] = no + 1
