@@ -328,18 +328,14 @@ def wave_checkpoint(dist, parent, buckets, st, ck, nck, frc, frd, frp, nfr, nhit
     ck[nck, CK_FR] = nfr
     ck[nck, CK_N0] = n0
     ck[nck, CK_N1] = n1
-    for i in range(n0):
-        c = buckets[q0, i]
-        frc[nfr] = c
-        frd[nfr] = dist[c]
-        frp[nfr] = parent[c]
-        nfr += 1
-    for i in range(n1):
-        c = buckets[q1, i]
-        frc[nfr] = c
-        frd[nfr] = dist[c]
-        frp[nfr] = parent[c]
-        nfr += 1
+    for r in range(2):
+        q = q0 if r == 0 else q1
+        for i in range(n0 if r == 0 else n1):
+            c = buckets[q, i]
+            frc[nfr] = c
+            frd[nfr] = dist[c]
+            frp[nfr] = parent[c]
+            nfr += 1
     return ck, nck + 1, frc, frd, frp, nfr
 
 
@@ -361,18 +357,14 @@ def wave_restore(dist, parent, touched, buckets, st, ck, i, frc, frd, frp):
     q0 = cb % 3
     q1 = (cb + 1) % 3
     f = ck[i, CK_FR]
-    for j in range(n0):
-        c = frc[f]
-        buckets[q0, j] = c
-        dist[c] = frd[f]
-        parent[c] = frp[f]
-        f += 1
-    for j in range(n1):
-        c = frc[f]
-        buckets[q1, j] = c
-        dist[c] = frd[f]
-        parent[c] = frp[f]
-        f += 1
+    for r in range(2):
+        q = q0 if r == 0 else q1
+        for j in range(n0 if r == 0 else n1):
+            c = frc[f]
+            buckets[q, j] = c
+            dist[c] = frd[f]
+            parent[c] = frp[f]
+            f += 1
     st[CB] = cb
     st[BN0] = n0
     st[BN1] = n1
