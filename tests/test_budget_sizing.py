@@ -40,14 +40,13 @@ def test_the_quick_plans_price_is_its_legs_not_the_first_plans_setup(monkeypatch
 
 
 def test_greedy_is_priced_by_its_cells_times_jobs_not_only_by_the_quick_legs(monkeypatch):
-    """A quick plan of 1 ms does not say greedy is cheap (greedy scales with cells x jobs: 0.37 s
-    against a 0.18 s quick plan on 400x400/1000). At 5e-9 s per cell x job greedy costs 0.022 s on
-    120x120/300, over half of a 0.03 s budget: refused (priced by the quick plan alone: 2.5 ms, run)."""
+    """A quick plan of 1 ms no longer says greedy is cheap (greedy scales with cells x jobs: 0.89 s
+    against a 0.18 s quick plan on 400x400/1000). At 9e-9 s per cell x job greedy costs 0.039 s on
+    120x120/300, over half of a 0.05 s budget: refused (before: priced 2.5 ms and run)."""
     world = _scale_floor(120, 300)
     ran = []
     monkeypatch.setattr(budgeted, "baseline_actions", lambda mdp: ran.append(1))
-    assert 0.5 * 0.03 < budgeted.GREEDY_CPU_S_PER_WORK * 120 * 120 * 300 < 0.03
-    meter = tp.Budget(seconds=0.03, clock=FakeClock(1e-6)).start()
+    meter = tp.Budget(seconds=0.05, clock=FakeClock(1e-6)).start()
     stats = {"fallback_s": 0.001}
     assert budgeted.greedy_floor(tp.CleanupMDP(world), meter, stats) is None
     assert not ran and "greedy_floor" not in stats

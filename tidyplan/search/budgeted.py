@@ -60,12 +60,11 @@ QUICK_MARGIN = 1.5
 #: Greedy's seconds per second of the quick fallback plan on the same floor (measured 1.0-2.2 on
 #: the issue's floors, 300x300/300 to 1000x1000/40, loaded 2-core machine), with a margin.
 GREEDY_PER_QUICK = 2.5
-#: Greedy's CPU seconds per cell x job, the floor of its price (greedy does not scale with the
-#: quick legs: 0.37 s against a 0.18 s quick plan on 400x400/1000). Since its searches after a
-#: place resume (``baseline_kernels``): 3.9e-9 on 300x300/300, 2.9e-9 on 500x500/500, 2.3e-9 on
-#: 400x400/1000, 2.4e-9 on 1000x1000/1000 at 5 cm (seed 1, load 1.7, 2-core machine), with a
-#: margin; in wall seconds it is divided by the meter's ``cpu_share``.
-GREEDY_CPU_S_PER_WORK = 5e-9
+#: Greedy's CPU seconds per cell x job, the floor of its price (since the quick legs got landmark
+#: bounds greedy no longer scales with them: 0.89 s against a 0.18 s quick plan on 400x400/1000;
+#: measured 5.2e-9 there, 6.2e-9 on 1000x1000/1000, 5.4e-9 on 500x500/500, loaded 2-core machine),
+#: with a margin; in wall seconds it is divided by the meter's ``cpu_share``.
+GREEDY_CPU_S_PER_WORK = 9e-9
 #: Without a fallback (a small floor): greedy's seconds per cell x job (measured 2e-8 on
 #: 300x300/300 on the loaded machine; greedy grows slower than that, so smaller floors are safe).
 GREEDY_S_PER_WORK = 3e-8
