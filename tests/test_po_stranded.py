@@ -7,15 +7,19 @@ known object in the way; pomcp priced its place legs on the object-free map), an
 could be stranded by an object seen only after the lift, with a bare ``TidyplanError``.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from tidyplan.errors import StrandedError
 from tidyplan.model.actions import PICK0
+from tidyplan.model.instances import load_instances
 from tidyplan.model.paths import reachable_mask
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, make_planner
 from tidyplan.study.po_episode import map_world, run_po_episode
+from tidyplan.study.po_exact import prior_layouts
 from tests.strategies import dense_floor, feasible
 
 PLANNERS = ("frontier", "frontier_ordering", "coverage", "tour", "pomcp")
@@ -23,8 +27,13 @@ BUDGET = Budget(iterations=30)
 #: layouts where the old code picked a place object its known floor could not carry to the receptacle
 KNOWN_ILLEGAL = (("tour", 10), ("tour", 83), ("pomcp", 10), ("pomcp", 83), ("pomcp", 85), ("pomcp", 131),
                  ("pomcp", 236))
-#: layouts where the truth strands the first place object lifted (an unseen object blocks its only way)
-TRUE_STRANDS = (("frontier", 3), ("frontier_ordering", 3), ("tour", 179))
+#: layouts where the truth strands the first place object lifted (an unseen object blocks its only way;
+#: since issue 23 the tidy step lifts at a chance of at most ``STRAND_RISK``, and these are such lifts)
+TRUE_STRANDS = (("frontier", 392), ("frontier_ordering", 392), ("coverage", 392))
+#: layouts that stranded these planners before issue 23's check in their tidy step (they lifted a
+#: place object whose only way an unseen object could close): dense floors, and h2's layout 270
+LIFTED_AT_ONCE = (("frontier", 3), ("frontier_ordering", 3), ("tour", 179))
+H2 = Path(__file__).parents[1] / "scenarios" / "small-homes" / "h2-6x4-wall-r2.yaml"
 
 
 def leg_exists(m: World, free: np.ndarray, robot: int, cell: int, rec: int) -> bool:
@@ -104,6 +113,27 @@ def test_pomcp_finishes_the_floor_that_strands_the_planners_that_lift_at_once():
     spy, run = episode("pomcp", 3)
     res = run()
     assert res.t_total > 0 and spy.picks > 0
+
+
+@pytest.mark.parametrize("name,seed", LIFTED_AT_ONCE)
+def test_the_tidy_step_waits_to_lift_a_place_object_the_unseen_objects_could_strand(name, seed):
+    """Issue 23: frontier's and tour's tidy step (``ExploreController.safe_jobs``) now keeps
+    exploring while the unseen objects could close a place object's every way; these floors
+    stranded them before (``StrandedError``)."""
+    spy, run = episode(name, seed)
+    res = run()
+    assert res.t_total > 0 and spy.picks > 0
+
+
+@pytest.mark.parametrize("name", ("frontier", "tour"))
+def test_frontier_and_tour_finish_the_small_home_layout_that_stranded_them(name):
+    """Issue 23: on h2 (6x4, a wall, radius 2) layout 270 the place object's only way past the wall
+    runs by cells an unseen object could hold; before the check both planners lifted it, an
+    object seen later closed that way, and the episode stranded."""
+    lay = prior_layouts(load_instances(H2)[0])[270]
+    ctl = make_planner(name).observing_controller(map_world(lay), lay.observe, None)
+    res = run_po_episode(World.from_scenario(lay), ctl, np.random.default_rng(0), planner=name)
+    assert res.t_total > 0
 
 
 @pytest.mark.slow

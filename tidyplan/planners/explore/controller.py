@@ -25,6 +25,7 @@ import numba as nb
 import numpy as np
 
 from tidyplan.errors import PlannerRefusedError, StrandedError, TidyplanError
+from tidyplan.model.belief import ParticleBelief
 from tidyplan.model.actions import PICK0, PLACE
 from tidyplan.model.mdp import CleanupMDP
 from tidyplan.model.limits import human_bytes, memory_limit
@@ -45,6 +46,10 @@ FRONTIER_PROBE = 16.0
 #: controller's (sight counts, stand cells, masks, its Dijkstra workspace, the known floor and one
 #: distance field with parents), plus a re-plan's World and fields on the known floor.
 PO_BYTES_PER_CELL = 320
+#: The tidy step lifts a place object only when the unseen objects cannot close every way to its
+#: receptacle, or fill the smallest cut at most at this chance (``place_leg_sure``; pomcp's
+#: ``strand_risk`` default): issue 23, the strandings of frontier and tour on small homes.
+STRAND_RISK = 0.01
 
 
 def po_memory_problem(map_world: World, table: SightTable) -> Optional[str]:
@@ -151,8 +156,9 @@ class ExploreController:
     explore only when nothing known is left on the floor (``frontier``, ``frontier_ordering``)."""
 
     def __init__(self, map_world: World, observe: Observe, tidy, budget=None, *, coverage: bool = False,
-                 name: str = ""):
+                 name: str = "", strand_risk: float = STRAND_RISK):
         self.map = map_world
+        self.strand_risk = strand_risk
         self.observe = observe
         self.tidy = tidy
         self.budget = budget
@@ -312,6 +318,8 @@ class ExploreController:
             return
         if need and self._explore(view, None, sweep=self.coverage):
             return
+        if floor and self._tidy(view, floor, budget, safe=False):  # nothing safe is left: lift at the risk
+            return
         raise TidyplanError(f"{self.name}: nothing known can be tidied and nothing left to see is reachable "
                             f"(robot at {list(self.map.xy(view.cell))})")
 
@@ -363,6 +371,28 @@ class ExploreController:
             chance *= (n_unseen - i) / max(n - i, 1)
         return chance <= risk
 
+    def n_unseen(self, view) -> int:
+        """Objects not seen yet that a later sighting could still show: none when nothing is
+        wanted, else the known count's rest (``view.n_objects``) or the belief's estimate."""
+        if not self.wants_any(view):
+            return 0
+        return ParticleBelief.from_view(self.could_hold, view.seen, view.objects, view.n_objects, 1).n_unseen
+
+    def safe_jobs(self, view, floor: list[int], ent: Optional[np.ndarray] = None) -> list[int]:
+        """The known objects of ``floor`` that may be lifted now (``place_leg_sure`` at
+        ``strand_risk``, on the known floor ``ent``) that the robot can reach now: every toss, and
+        the place objects whose way to the receptacle the unseen objects cannot close (or only at
+        a small chance). With nothing left unseen, all of ``floor``: the fully observed planner
+        orders them (one lift may open another's way), as it would on the full floor."""
+        u = self.n_unseen(view)
+        if u == 0:
+            return list(floor)
+        m = self.map
+        ent = self._enterable(view) if ent is None else ent
+        here = reachable_mask(ent, m.width, m.height, view.cell)
+        return [k for k in floor if here[m.reach_cells(int(view.objects[k].cell), ent)].any()
+                and self.place_leg_sure(view, k, ent, u, self.strand_risk)]
+
     def _carry(self, view) -> None:
         m = self.map
         ent = self._enterable(view)
@@ -379,15 +409,25 @@ class ExploreController:
                 f"no policy can finish this episode")
         self.kind, self.queue = "carry", moves_along(path_to(parent, end), m.width) + [PLACE]
 
-    def _tidy(self, view, floor: list[int], budget) -> bool:
-        """Plan the known objects on the floor with the fully observed planner; False if it cannot."""
+    def _tidy(self, view, floor: list[int], budget, safe: bool = True) -> bool:
+        """Plan the known objects on the floor with the fully observed planner; False if it cannot.
+        ``safe``: only those ``safe_jobs`` allows (the others stay on the floor as obstacles), so a
+        place object that the unseen objects could strand waits until more is seen."""
         m = self.map
         sc = m.scenario
+        held: list[int] = []
+        if safe:
+            ok = set(self.safe_jobs(view, floor))
+            held = [k for k in floor if k not in ok]
+            floor = [k for k in floor if k in ok]
+            if not floor:
+                return False
         names = [r for r, _ in sc.receptacles]
         objs = tuple(ObjectSpec(m.xy(view.objects[k].cell), "toss" if view.objects[k].toss else "place",
                                 names[view.objects[k].receptacle], f"known{k}") for k in floor)
         res = Scenario(width=sc.width, height=sc.height, start=m.xy(view.cell), receptacles=sc.receptacles,
-                       objects=objs, obstacles=sc.obstacles, cell_m=sc.cell_m, v_peak=sc.v_peak, t_toss=sc.t_toss,
+                       objects=objs, obstacles=tuple(sc.obstacles) + tuple(m.xy(view.objects[k].cell) for k in held),
+                       cell_m=sc.cell_m, v_peak=sc.v_peak, t_toss=sc.t_toss,
                        t_pick=sc.t_pick, reach=sc.reach, name=sc.name, episode=sc.episode, seed=sc.seed)
         try:
             plan = self.tidy.plan(CleanupMDP(World.from_scenario(res)), budget)

@@ -192,11 +192,12 @@ class TourController:
         self.tours += 1
         self.last = [keys[i] for i in best]
         dist, parent = distance_field(ent, m.width, m.height, [view.cell])
+        safe = set(self.base.safe_jobs(view, floor, ent))  # a place object the unseen objects could strand waits
         for i in best:  # the first node the known floor lets the robot do now (a place job: and finish)
             key = keys[i]
             if key >= 0:
                 _, end = nearest_reach_cell(m, dist, int(view.objects[key].cell), ent)
-                if end is not None and self.base.place_leg_ok(view, key, ent, dist):
+                if end is not None and key in safe and self.base.place_leg_ok(view, key, ent, dist):
                     self.kind, self.queue = "job", moves_along(path_to(parent, end), m.width) + [PICK0 + key]
                     return True
             elif np.isfinite(dist[-1 - key]) and -1 - key != view.cell:
