@@ -465,4 +465,5 @@ class ExploreController:
         return bool(self.queue)
 
 
-__all__ = ["ExploreController", "drop_stale", "greedy_cover", "rest_budget", "po_memory_problem", "PO_BYTES_PER_CELL"]
+__all__ = ["ExploreController", "drop_stale", "greedy_cover", "rest_budget", "po_memory_problem", "PO_BYTES_PER_CELL",
+           "STRAND_RISK"]
