@@ -31,6 +31,7 @@ from tidyplan.errors import TidyplanError
 from tidyplan.model.observe import Observe
 from tidyplan.model.world import World
 from tidyplan.planners.base import Budget, Plan, Planner, register_planner
+from tidyplan.planners.explore.controller import STRAND_RISK
 from tidyplan.planners.ordering import OrderingPlanner
 
 def import_pomdp_py():
@@ -76,6 +77,7 @@ class PomdpPyPlanner(Planner):
     leaf: ClassVar[str] = "rollout"
     paired: ClassVar[int] = 0
     control: ClassVar[bool] = False
+    strand_risk: ClassVar[float] = STRAND_RISK  # the macros' rule for lifting a place object, as pomcp's
 
     default_budget: ClassVar[Budget] = Budget(iterations=300)
     spends_budget: ClassVar[bool] = True
