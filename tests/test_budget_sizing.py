@@ -73,3 +73,39 @@ def test_the_octile_search_reuses_the_fallbacks_insertion_order(monkeypatch):
     assert plan.stats["model"] == "octile"
     assert not calls
     assert tp.simulate(world, plan.actions).t_total == pytest.approx(plan.stats["t_total"], abs=1e-6)
+
+
+def test_the_port_lagrangians_first_iteration_fits_where_its_price_does(monkeypatch):
+    """Issue 20 at 1000x1000/1000, 10 s: 2.8 s were left before the search, the first port
+    Lagrangian iteration was priced 1.06 s and its share was 0.83 s, so it got exactly its price,
+    less the setup's milliseconds, and never started (the octile bound instead). Here the
+    iteration is priced (and charged on the clock) 4 s of a 10 s budget, over the bound's share but
+    well within the time left: it must run, be the bound, and the contract must hold."""
+    import tidyplan.planners.ordering as ordering
+    from tidyplan.budget import grace_seconds
+    from tidyplan.search.bounds.lagrangian import PortLagrangian
+
+    price = 4.0
+    monkeypatch.setattr(budgeted, "FALLBACK_WORK", 0.0)  # the large-floor path: the bound before the search
+    monkeypatch.setattr(ordering, "_lagrangian_s", lambda n, P: price)
+    clock = FakeClock(1e-2)  # 10 ms a read keeps the search short
+    value = PortLagrangian.value
+
+    def charged_value(self):
+        clock.t += price
+        return value(self)
+
+    monkeypatch.setattr(PortLagrangian, "value", charged_value)
+    world = _scale_floor(80, 30)
+    planner = tp.make_planner("ordering", bound="lagrangian", exact_max_s=0.0)
+    plan = planner.plan(tp.CleanupMDP(world), tp.Budget(seconds=10.0, clock=clock))
+    st = plan.stats
+    cuts = st["budget"]["cut"]
+    assert st["model"] == "ports", cuts
+    assert not any("first iteration" in c for c in cuts), cuts
+    assert st["lower_bound_method"].startswith("port Lagrangian"), st["lower_bound_method"]
+    assert st["port_bound"]["rounds"] >= 1
+    res = tp.simulate(world, plan.actions)
+    assert res.t_total == pytest.approx(st["t_total"], abs=1e-6)
+    assert st["lower_bound"] <= res.t_total + 1e-6
+    assert st["budget"]["used_s"] <= 10.0 + grace_seconds(10.0), cuts

@@ -79,6 +79,13 @@ def _lagrangian_s(n: int, P: int) -> float:
     return 4e-9 * n * n * P * P + 8e-10 * n ** 3 + 0.005
 
 
+def _first_iteration_s(price: float) -> float:
+    """Seconds to give the port Lagrangian so that its first iteration, priced ``price``, starts:
+    the price, 2% and 20 ms more (its check reads the clock before the iteration, and on a
+    stepped test clock each read costs a step)."""
+    return 1.02 * price + 0.02
+
+
 @dataclass
 class _BoundStage:
     """What the bound's first stage leaves to its second: the assignment bound (cells), the port LP's
@@ -450,14 +457,18 @@ class OrderingPlanner(Planner):
         clock = meter.clock
         n, P = sm.SO.shape
         t = clock()
-        if timed:
-            avail = meter.remaining() - reserve
-            secs = min(avail, max(_lagrangian_s(n, P), self._bound_share(sm) * max(0.0, avail + searched)))
-        else:
-            secs = self.bound_max_s
         stage.lag = PortLagrangian(sm, float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays)), clock=clock)
         stage.lag.iter_s = _lagrangian_s(n, P)
-        res = stage.lag.run(max(0.0, secs - (clock() - t)))
+        if timed:
+            # sized after the setup, with the first iteration's price and a margin as its floor: a
+            # floor of the bare price, less the setup's milliseconds, never fitted it (1000 jobs at
+            # 10 s on 1000x1000: 2.8 s left, priced 1.06 s, the octile bound instead)
+            avail = meter.remaining() - reserve
+            first = _first_iteration_s(stage.lag.iter_s)
+            secs = min(avail, max(first, self._bound_share(sm) * max(0.0, avail + searched)))
+        else:
+            secs = max(0.0, self.bound_max_s - (clock() - t))
+        res = stage.lag.run(max(0.0, secs))
         stage.seconds = clock() - t
         if res.iterations:
             stage.lb = res.lower_bound
