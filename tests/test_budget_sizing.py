@@ -109,3 +109,18 @@ def test_the_port_lagrangians_first_iteration_fits_where_its_price_does(monkeypa
     assert res.t_total == pytest.approx(st["t_total"], abs=1e-6)
     assert st["lower_bound"] <= res.t_total + 1e-6
     assert st["budget"]["used_s"] <= 10.0 + grace_seconds(10.0), cuts
+
+
+def test_a_static_model_over_max_memory_says_what_it_needs_and_what_it_may_have():
+    """At 2000x2000/2000 the static model's cut said only "over max_memory". Its dense table needs
+    9 n^2 P^2 bytes (2.30 GB at n = 2000, P = 8), whatever ``k_near``; the cut now names the need
+    and the room (max_memory less the exact evaluation's bytes), so a user knows what to raise."""
+    world = _scale_floor(80, 30)
+    floor_b, model_b = budgeted.memory_estimate(world)
+    limit = floor_b + model_b - 1  # one byte short
+    planner = tp.make_planner("ordering", max_memory=limit)
+    plan = planner.plan(tp.CleanupMDP(world), tp.Budget(seconds=2.0, clock=FakeClock(1e-2)))
+    cuts = plan.stats["budget"]["cut"]
+    assert plan.stats["model"] == "octile"
+    want = f"needs {model_b / 1e9:.3g} GB, {(limit - floor_b) / 1e9:.3g} GB left of max_memory={limit:.3g}"
+    assert any(want in c for c in cuts), cuts

@@ -189,6 +189,14 @@ def exact_estimate(stats: dict, rate: float) -> float:
     return EXACT_WORK * work / rate if rate > 0 and work > 0 else float("inf")
 
 
+def over_memory_cut(model_b: float, floor_b: float, max_memory: float) -> str:
+    """The cut of a static port model over its memory: what it needs, what it may have (``max_memory``
+    less the exact evaluation's bytes). Its dense object-to-object table (9 n^2 P^2 bytes: 2.3 GB at
+    2000 objects of 8 ports) does not shrink with ``k_near``, which only decides which entries are exact."""
+    return (f"static port model (over max_memory: needs {model_b / 1e9:.3g} GB, {(max_memory - floor_b) / 1e9:.3g} GB "
+            f"left of max_memory={max_memory:.3g} beside the exact evaluation): searched on octile distances")
+
+
 def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: float, rate: float,
           max_memory: float) -> tuple[StaticModel, bool]:
     """(the model to search on, whether it is the static port model), within budget and memory."""
@@ -197,7 +205,7 @@ def model(world, ev: OrderEvaluator, meter, stats: dict, k_near: int, reserve: f
     t = meter.clock()
     sm = None
     if model_b > max_memory - floor_b:
-        meter.cut("static port model (over max_memory): searched on octile distances")
+        meter.cut(over_memory_cut(model_b, floor_b, max_memory))
     else:
         # a gross early check from the measured speed (a Dial field settles cells faster than A*
         # legs; the model then times its own first field and decides)
