@@ -124,3 +124,40 @@ def test_a_static_model_over_max_memory_says_what_it_needs_and_what_it_may_have(
     assert plan.stats["model"] == "octile"
     want = f"needs {model_b / 1e9:.3g} GB, {(limit - floor_b) / 1e9:.3g} GB left of max_memory={limit:.3g}"
     assert any(want in c for c in cuts), cuts
+
+
+@pytest.mark.parametrize("name", ["ordering", "lkh"])
+def test_a_first_plan_that_leaves_no_time_for_another_is_returned_with_its_octile_bound(name, monkeypatch):
+    """2000x2000/2000 at 10 s: the first plan (setup and quick legs) ended at 9.9 s and left 0.1 s,
+    less than one more quick plan (2.9 s). The run went on to greedy's price, the model, the
+    search's setup and the octile bound, and ended at 11.2 s, over the contract, with the first
+    plan. Here the first plan's setup (1.6 s) and legs (0.3 s) leave 0.1 s of 2 s: nothing else is
+    started (no model), the plan is the first one within the contract, and ``ordering`` still
+    certifies it with the octile bound, whose setup fits the time left and the grace."""
+    pytest.importorskip({"lkh": "elkai"}.get(name, "numpy"))
+    from tidyplan.budget import grace_seconds
+
+    world = _scale_floor(120, 300)
+    clock = _work_clocked(monkeypatch, 0.3 / QUICK_CELLS)
+    insertion = budgeted.insertion
+
+    def charged_insertion(*a, **k):
+        clock.t += 1.6
+        return insertion(*a, **k)
+
+    built = []
+    monkeypatch.setattr(budgeted, "insertion", charged_insertion)
+    monkeypatch.setattr(budgeted, "build_static", lambda *a, **k: built.append(1))
+    plan = tp.make_planner(name).plan(tp.CleanupMDP(world), tp.Budget(seconds=2.0, clock=clock))
+    st = plan.stats
+    cuts = st["budget"]["cut"]
+    res = tp.simulate(world, plan.actions)
+    assert res.valid and res.t_total == pytest.approx(st["t_total"], abs=1e-6)
+    assert 1.8 < st["first_plan_s"] < 2.0, st
+    assert not built and "model" not in st, cuts
+    assert st["plan"] == "quick legs (first plan)"
+    assert "everything after the first plan (no time left for another plan)" in cuts, cuts
+    assert st["budget"]["used_s"] <= 2.0 + grace_seconds(2.0), cuts
+    if name == "ordering":
+        assert "box-octile" in st["lower_bound_method"]
+        assert st["lower_bound"] <= res.t_total + 1e-6

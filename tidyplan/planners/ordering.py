@@ -230,9 +230,9 @@ class OrderingPlanner(Planner):
         # 1. on a large floor, a plan in hand first (a geometric order planned with quick legs);
         # 2. the static port model, while it fits its share of the budget (else octile distances)
         inc, rate, reserve = fallback(world, ev, meter, stats)
-        if first_plan_only(meter, inc, stats):  # it alone took the whole budget: returned at once
+        if first_plan_only(meter, inc, stats):  # no time for another plan: returned at once
             stats.update(method="first plan", iterations=0, _travel=inc[0])
-            return [int(j) for j in inc[1]], inc[2], None
+            return [int(j) for j in inc[1]], inc[2], self._last_bound(ev, meter, stats)
         floor = greedy_floor(mdp, meter, stats)  # 3. greedy's plan: none returned is worse
         model, ports = build_model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
         sm = model if ports else None
@@ -442,6 +442,18 @@ class OrderingPlanner(Planner):
         stage.seconds = clock() - t
         stats.update(lower_bound_method=stage.octile.method, lower_bound_s=stage.seconds)
         return stage
+
+    def _last_bound(self, ev: OrderEvaluator, meter, stats: dict) -> Optional[float]:
+        """The octile bound (cells) after a first plan that left no time for another, where its
+        setup, priced by ``octile_bound_s``, ends within half the grace after the deadline; else
+        None (cut ``lower bound (no time left after the first plan)``)."""
+        if not self.lower_bound:
+            return None
+        n = ev.world.n_objects
+        if octile_bound_s(n) / meter.cpu_share() > meter.remaining() + 0.5 * grace_seconds(meter.budget.seconds):
+            meter.cut("lower bound (no time left after the first plan)")
+            return None
+        return self._octile_bound(ev, meter, 0.0, stats).lb
 
     def _lagrangian(self, n: int) -> bool:
         """Whether the port bound is the port Lagrangian: asked for, or too many jobs for the port LP."""

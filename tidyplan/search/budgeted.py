@@ -156,21 +156,29 @@ def fallback(world, ev: OrderEvaluator, meter, stats: dict) -> tuple[Optional[Pl
 
 
 def first_plan_only(meter, inc: Optional[PlanInHand], stats: dict) -> bool:
-    """Whether the first plan in hand (the fallback's) already ended at or past the deadline: then
-    it is returned as it is, nothing more is started, and a plan that cost more than the budget and
-    its grace says so in a ``budget overrun`` cut (the contract's one exception: no cheaper valid
-    plan of this floor exists; docs/ordering.md, "The budget")."""
+    """Whether the first plan in hand (the fallback's) left too little time for another plan: then
+    it is returned as it is and nothing more is started (``ordering`` may still add the octile
+    bound where its setup fits). Another plan of any order ends with at least one more quick-leg
+    plan, ``stats["fallback_s"]``; where that would not end within half the grace after the
+    deadline (``quick_too_slow``, the final plan's own rule), the model, greedy and the search are
+    seconds spent past the deadline for nothing (2000x2000/2000 at 10 s: the first plan ended at
+    9.9 s, and what followed ended at 11.2 s). A plan that cost more than the budget and its grace
+    says so in a ``budget overrun`` cut (the contract's one exception: no cheaper valid plan of this
+    floor exists; docs/ordering.md, "The budget")."""
     secs = meter.budget.seconds
     first_s = stats.get("first_plan_s", stats.get("fallback_s", 0.0))
+    if inc is None or meter.deadline is None:
+        return False
+    slack = 0.5 * grace_seconds(secs)
     # (the first plan's own seconds first: no clock read where it clearly left time)
-    if inc is None or meter.deadline is None or first_s < 0.9 * secs or meter.remaining() > 0:
+    if first_s + stats.get("fallback_s", 0.0) < 0.9 * (secs + slack) or not quick_too_slow(meter, stats, slack):
         return False
     if first_s > secs + grace_seconds(secs):
         meter.cut(f"budget overrun: the first valid plan ({inc[3]}) took {first_s:.2f} s, more than the "
                   f"{secs:g} s budget allows; no cheaper plan of this floor exists, so it is returned as it is "
                   f"(raise the budget to search)")
     else:
-        meter.cut("everything after the first plan (no time left)")
+        meter.cut("everything after the first plan (no time left for another plan)")
     stats["plan"] = inc[3]
     return True
 
