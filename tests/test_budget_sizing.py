@@ -16,19 +16,24 @@ from test_evaluate_scale import FakeClock, _scale_floor, _work_clocked
 QUICK_CELLS = 217225
 
 
+def _charge_insertion(monkeypatch, clock, seconds: float) -> None:
+    """The fallback's insertion order (its setup) charged ``seconds`` on ``clock``."""
+    insertion = budgeted.insertion
+
+    def charged_insertion(*a, **k):
+        clock.t += seconds
+        return insertion(*a, **k)
+
+    monkeypatch.setattr(budgeted, "insertion", charged_insertion)
+
+
 def test_the_quick_plans_price_is_its_legs_not_the_first_plans_setup(monkeypatch):
     """The insertion order (1.0 s here on the clock) is made once; only the quick legs (0.2 s) are
     repeated by a later quick plan, so only they price it (``fallback_s``, the final plan's reserve).
     Before, the setup was timed with the legs and every later stage was over-priced 5x."""
     world = _scale_floor(120, 300)
     clock = _work_clocked(monkeypatch, 0.2 / QUICK_CELLS)
-    insertion = budgeted.insertion
-
-    def charged_insertion(*a, **k):
-        clock.t += 1.0
-        return insertion(*a, **k)
-
-    monkeypatch.setattr(budgeted, "insertion", charged_insertion)
+    _charge_insertion(monkeypatch, clock, 1.0)
     ev = evaluator_for(tp.CleanupMDP(world))
     meter = tp.Budget(seconds=10.0, clock=clock).start()
     stats: dict = {}
@@ -139,14 +144,8 @@ def test_a_first_plan_that_leaves_no_time_for_another_is_returned_with_its_octil
 
     world = _scale_floor(120, 300)
     clock = _work_clocked(monkeypatch, 0.3 / QUICK_CELLS)
-    insertion = budgeted.insertion
-
-    def charged_insertion(*a, **k):
-        clock.t += 1.6
-        return insertion(*a, **k)
-
+    _charge_insertion(monkeypatch, clock, 1.6)
     built = []
-    monkeypatch.setattr(budgeted, "insertion", charged_insertion)
     monkeypatch.setattr(budgeted, "build_static", lambda *a, **k: built.append(1))
     plan = tp.make_planner(name).plan(tp.CleanupMDP(world), tp.Budget(seconds=2.0, clock=clock))
     st = plan.stats
