@@ -159,4 +159,5 @@ def test_a_first_plan_that_leaves_no_time_for_another_is_returned_with_its_octil
     assert st["budget"]["used_s"] <= 2.0 + grace_seconds(2.0), cuts
     if name == "ordering":
         assert "box-octile" in st["lower_bound_method"]
+        assert " 0 of " not in st["lower_bound_method"]  # its assignment rows ran on the time left
         assert st["lower_bound"] <= res.t_total + 1e-6

@@ -445,15 +445,23 @@ class OrderingPlanner(Planner):
 
     def _last_bound(self, ev: OrderEvaluator, meter, stats: dict) -> Optional[float]:
         """The octile bound (cells) after a first plan that left no time for another, where its
-        setup, priced by ``octile_bound_s``, ends within half the grace after the deadline; else
-        None (cut ``lower bound (no time left after the first plan)``)."""
+        setup, priced by ``octile_bound_s``, ends within half the grace after the deadline, its
+        assignment rows on the time left; else None (cut ``lower bound (no time left after the
+        first plan)``)."""
         if not self.lower_bound:
             return None
         n = ev.world.n_objects
         if octile_bound_s(n) / meter.cpu_share() > meter.remaining() + 0.5 * grace_seconds(meter.budget.seconds):
             meter.cut("lower bound (no time left after the first plan)")
             return None
-        return self._octile_bound(ev, meter, 0.0, stats).lb
+        ob = self._octile_bound(ev, meter, 0.0, stats).octile
+        secs = 0.9 * meter.remaining()  # nothing else runs: its rows get the time left
+        if not ob.asg.done and secs >= ob.row_s:
+            t = meter.clock()
+            ob.run(secs)
+            stats["lower_bound_s"] += meter.clock() - t
+            stats["lower_bound_method"] = ob.method
+        return ob.lower_bound
 
     def _lagrangian(self, n: int) -> bool:
         """Whether the port bound is the port Lagrangian: asked for, or too many jobs for the port LP."""
