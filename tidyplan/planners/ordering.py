@@ -79,6 +79,13 @@ def _lagrangian_s(n: int, P: int) -> float:
     return 4e-9 * n * n * P * P + 8e-10 * n ** 3 + 0.005
 
 
+def _first_iteration_s(price: float) -> float:
+    """Seconds to give the port Lagrangian so that its first iteration, priced ``price``, starts:
+    the price, 2% and 20 ms more (its check reads the clock before the iteration, and on a
+    stepped test clock each read costs a step)."""
+    return 1.02 * price + 0.02
+
+
 @dataclass
 class _BoundStage:
     """What the bound's first stage leaves to its second: the assignment bound (cells), the port LP's
@@ -223,9 +230,9 @@ class OrderingPlanner(Planner):
         # 1. on a large floor, a plan in hand first (a geometric order planned with quick legs);
         # 2. the static port model, while it fits its share of the budget (else octile distances)
         inc, rate, reserve = fallback(world, ev, meter, stats)
-        if first_plan_only(meter, inc, stats):  # it alone took the whole budget: returned at once
+        if first_plan_only(meter, inc, stats):  # no time for another plan: returned at once
             stats.update(method="first plan", iterations=0, _travel=inc[0])
-            return [int(j) for j in inc[1]], inc[2], None
+            return [int(j) for j in inc[1]], inc[2], self._last_bound(ev, meter, stats)
         floor = greedy_floor(mdp, meter, stats)  # 3. greedy's plan: none returned is worse
         model, ports = build_model(world, ev, meter, stats, self.k_near, reserve, rate, self.max_memory)
         sm = model if ports else None
@@ -436,6 +443,26 @@ class OrderingPlanner(Planner):
         stats.update(lower_bound_method=stage.octile.method, lower_bound_s=stage.seconds)
         return stage
 
+    def _last_bound(self, ev: OrderEvaluator, meter, stats: dict) -> Optional[float]:
+        """The octile bound (cells) after a first plan that left no time for another, where its
+        setup, priced by ``octile_bound_s``, ends within half the grace after the deadline, its
+        assignment rows on the time left; else None (cut ``lower bound (no time left after the
+        first plan)``)."""
+        if not self.lower_bound:
+            return None
+        n = ev.world.n_objects
+        if octile_bound_s(n) / meter.cpu_share() > meter.remaining() + 0.5 * grace_seconds(meter.budget.seconds):
+            meter.cut("lower bound (no time left after the first plan)")
+            return None
+        ob = self._octile_bound(ev, meter, 0.0, stats).octile
+        secs = 0.9 * meter.remaining()  # nothing else runs: its rows get the time left
+        if not ob.asg.done and secs >= ob.row_s:
+            t = meter.clock()
+            ob.run(secs)
+            stats["lower_bound_s"] += meter.clock() - t
+            stats["lower_bound_method"] = ob.method
+        return ob.lower_bound
+
     def _lagrangian(self, n: int) -> bool:
         """Whether the port bound is the port Lagrangian: asked for, or too many jobs for the port LP."""
         return self.bound == "lagrangian" or (self.bound == "port" and n > PORT_LP_MAX_JOBS)
@@ -450,14 +477,18 @@ class OrderingPlanner(Planner):
         clock = meter.clock
         n, P = sm.SO.shape
         t = clock()
-        if timed:
-            avail = meter.remaining() - reserve
-            secs = min(avail, max(_lagrangian_s(n, P), self._bound_share(sm) * max(0.0, avail + searched)))
-        else:
-            secs = self.bound_max_s
         stage.lag = PortLagrangian(sm, float(tour_cost(np.asarray(order, dtype=np.int64), *sm.arrays)), clock=clock)
         stage.lag.iter_s = _lagrangian_s(n, P)
-        res = stage.lag.run(max(0.0, secs - (clock() - t)))
+        if timed:
+            # sized after the setup, with the first iteration's price and a margin as its floor: a
+            # floor of the bare price, less the setup's milliseconds, never fitted it (1000 jobs at
+            # 10 s on 1000x1000: 2.8 s left, priced 1.06 s, the octile bound instead)
+            avail = meter.remaining() - reserve
+            first = _first_iteration_s(stage.lag.iter_s)
+            secs = min(avail, max(first, self._bound_share(sm) * max(0.0, avail + searched)))
+        else:
+            secs = max(0.0, self.bound_max_s - (clock() - t))
+        res = stage.lag.run(max(0.0, secs))
         stage.seconds = clock() - t
         if res.iterations:
             stage.lb = res.lower_bound
