@@ -108,6 +108,19 @@ def _random_fleet(rng, collisions, n_objects=(1, 9), size=((4, 12), (3, 10))):
     return fw
 
 
+def _fleets_with_a_greedy_floor(seed, collisions, tries):
+    """(fleet world, its judged fleet greedy) for ``tries`` random fleets of ``_random_fleet``,
+    skipping those where a deadlock no repair resolves leaves no greedy floor to compare."""
+    rng = np.random.default_rng(seed)
+    for _ in range(tries):
+        try:
+            fw = _random_fleet(rng, collisions)
+            greedy = judge(fw, fleet_baseline(fw))
+        except (tp.ScenarioError, tp.PlannerRefusedError):
+            continue
+        yield fw, greedy
+
+
 @pytest.mark.parametrize("collisions", ["ignore", "avoid"])
 def test_random_fleets_give_plans_the_judge_accepts(collisions):
     """60 random fleets (2-4 robots, baskets of 1-3): every plan is judged valid; under avoid some

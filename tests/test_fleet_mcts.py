@@ -3,7 +3,6 @@ reference's optimum on tiny fleets, its plans are judged valid and never worse t
 greedy's, it follows the one budget contract (an injected clock), and ``tidyplan run --planner
 mcts`` runs a fleet file."""
 
-import numpy as np
 import pytest
 
 import tidyplan as tp
@@ -12,7 +11,7 @@ from tidyplan.fleet.baseline import fleet_baseline
 from tidyplan.fleet.judge import judge
 from tidyplan.planners.mcts.planner import MCTSPlanner
 
-from test_fleet_baseline import _random_fleet
+from test_fleet_baseline import _fleets_with_a_greedy_floor
 from test_ordering_budget import FakeClock
 from test_fleet_run import FLEET_SMALL, run_json
 
@@ -39,14 +38,8 @@ def test_reaches_the_exact_optimum_on_tiny_fleets():
 
 @pytest.mark.parametrize("collisions", ["ignore", "avoid"])
 def test_never_worse_than_the_fleet_greedy_and_judged_valid(collisions):
-    rng = np.random.default_rng(8)
     n_ok = better = 0
-    for _ in range(12):
-        try:
-            fw = _random_fleet(rng, collisions)
-            greedy = judge(fw, fleet_baseline(fw))
-        except (tp.ScenarioError, tp.PlannerRefusedError):
-            continue  # a deadlock no repair resolves: no greedy floor to compare
+    for fw, greedy in _fleets_with_a_greedy_floor(8, collisions, 12):
         plan, stats = MCTSPlanner().plan_fleet(fw, tp.Budget(iterations=40))
         res = judge(fw, plan)  # raises on an invalid plan
         assert res.t_total <= greedy.t_total + 1e-9 and stats["t_total"] == res.t_total

@@ -14,7 +14,7 @@ from tidyplan.fleet.baseline import fleet_baseline
 from tidyplan.fleet.judge import judge
 from tidyplan.planners.ordering import OrderingPlanner
 
-from test_fleet_baseline import _random_fleet, corridor
+from test_fleet_baseline import _random_fleet, corridor, _fleets_with_a_greedy_floor
 from test_fleet_run import FLEET_SMALL, run_json
 from test_ordering_budget import FakeClock
 
@@ -22,14 +22,8 @@ from test_ordering_budget import FakeClock
 
 @pytest.mark.parametrize("collisions", ["ignore", "avoid"])
 def test_never_worse_than_the_fleet_greedy_and_judged_valid(collisions):
-    rng = np.random.default_rng(8)
     n_ok = better = 0
-    for _ in range(25):
-        try:
-            fw = _random_fleet(rng, collisions)
-            greedy = judge(fw, fleet_baseline(fw))
-        except (tp.ScenarioError, tp.PlannerRefusedError):
-            continue  # a deadlock no repair resolves: no greedy floor to compare
+    for fw, greedy in _fleets_with_a_greedy_floor(8, collisions, 25):
         plan, stats = OrderingPlanner(seed=1).plan_fleet(fw, tp.Budget(iterations=300))
         res = judge(fw, plan)  # raises on an invalid plan
         assert res.t_total <= greedy.t_total + 1e-9 and stats["t_total"] == res.t_total
