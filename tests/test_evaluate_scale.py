@@ -30,8 +30,13 @@ def _floor(seed: int, size: int = 40, n_obj: int = 12, n_obs: int = 80, reach: i
 def test_costs_equal_full_dijkstra_legs_and_plans_replay(seed):
     world = _floor(seed, reach=1 + seed % 2)
     ev = OrderEvaluator(world)
-    rng = np.random.default_rng(seed)
-    for _ in range(4):
+    assert_orders_cost_full_dijkstra_legs(world, ev, np.random.default_rng(seed), 4)
+
+
+def assert_orders_cost_full_dijkstra_legs(world, ev, rng, n_orders: int) -> np.ndarray:
+    """For ``n_orders`` random orders: ``ev``'s cost equals full Dijkstra legs, its plan costs it
+    and replays valid to it. Returns the last order."""
+    for _ in range(n_orders):
         order = rng.permutation(world.n_objects)
         ref = reference_cost(world, order)  # a full paths.dijkstra field per leg
         cost = ev.cost(order)
@@ -40,9 +45,11 @@ def test_costs_equal_full_dijkstra_legs_and_plans_replay(seed):
         if actions is None:
             assert np.isinf(ref)
             continue
+        assert travel == pytest.approx(cost, rel=1e-12, abs=1e-9)
         res = tp.simulate(world, actions)
         assert res.valid
         assert res.t_total == pytest.approx(travel * world.s_per_cell + world.t_handling, rel=1e-12, abs=1e-6)
+    return order
 
 
 # ----------------------------------------------------------------------------- greedy's plan is the floor

@@ -9,8 +9,10 @@ import pytest
 
 import tidyplan as tp
 from tidyplan.model.paths import MOVE_LEN, DX, DY, dijkstra, move_target, port_bound, port_ranges
-from tidyplan.search import OrderEvaluator, reference_cost
+from tidyplan.search import OrderEvaluator
 from tidyplan.search.landmarks import landmark_fields
+
+from test_evaluate_scale import assert_orders_cost_full_dijkstra_legs
 
 
 def _walled(seed: int, size: int = 28, n_obj: int = 8) -> tp.World:
@@ -58,20 +60,7 @@ def test_port_bound_is_a_consistent_lower_bound_under_objects(seed):
 def test_landmark_legs_cost_what_full_dijkstra_legs_cost_and_replay(seed):
     world = _walled(seed)
     ev = OrderEvaluator(world, landmarks=True)
-    rng = np.random.default_rng(seed)
-    for _ in range(2):
-        order = rng.permutation(world.n_objects)
-        ref = reference_cost(world, order)  # a full paths.dijkstra field per leg
-        cost = ev.cost(order)
-        assert (np.isinf(ref) and np.isinf(cost)) or cost == pytest.approx(ref, rel=1e-12, abs=1e-9)
-        travel, actions = ev.plan(order)
-        if actions is None:
-            assert np.isinf(ref)
-            continue
-        assert travel == pytest.approx(cost, rel=1e-12, abs=1e-9)
-        res = tp.simulate(world, actions)
-        assert res.valid
-        assert res.t_total == pytest.approx(travel * world.s_per_cell + world.t_handling, rel=1e-12, abs=1e-6)
+    order = assert_orders_cost_full_dijkstra_legs(world, ev, np.random.default_rng(seed), 2)
     quick, qorder, qactions = ev.repaired_plan(order, quick=True)  # valid, never below the exact cost
     res = tp.simulate(world, qactions)
     assert res.valid
